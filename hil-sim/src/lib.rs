@@ -1,0 +1,1 @@
+//! threadcam simulated device (skeleton).

@@ -1,0 +1,354 @@
+//! The device configuration, validated whole.
+//!
+//! Units: pixels for geometry, millidegrees (`_mdeg`) for angles, 1/256 px (`_q8`)
+//! for sub-pixel distances, microseconds (`_us`) for times. A configuration is checked
+//! by [`Config::validate`] against the sensor before the device applies it; a rejected
+//! configuration changes nothing.
+
+use crate::error::ConfigError;
+use core::fmt;
+use postcard::experimental::max_size::MaxSize;
+use serde::{Deserialize, Serialize};
+
+/// Smallest ROI side in pixels: the 3x3 smoothing plus the 7x7 DEDO kernels need at
+/// least this many rows and columns to produce one valid output pixel with margin.
+pub const MIN_ROI_SIDE: u16 = 16;
+
+/// A rectangle of the sensor, in pixels, `x`/`y` its top-left corner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Roi {
+    /// Left column.
+    pub x: u16,
+    /// Top row.
+    pub y: u16,
+    /// Width in pixels.
+    pub width: u16,
+    /// Height in pixels.
+    pub height: u16,
+}
+
+impl Roi {
+    /// Whether the ROI is non-empty and lies inside a `width` x `height` frame.
+    pub fn fits(&self, width: u16, height: u16) -> bool {
+        self.width > 0
+            && self.height > 0
+            && u32::from(self.x) + u32::from(self.width) <= u32::from(width)
+            && u32::from(self.y) + u32::from(self.height) <= u32::from(height)
+    }
+}
+
+/// How the binarisation threshold is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum ThresholdMode {
+    /// Otsu's threshold from the grey-level histogram (seed 000, section 3.1).
+    Otsu,
+    /// A fixed grey level, 1..=254.
+    Fixed {
+        /// The level.
+        level: u8,
+    },
+    /// The midpoint between the local background and object levels (DESIGN step 2).
+    LocalMidpoint,
+}
+
+/// Direction of the thread axis in the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum AxisMode {
+    /// Detected per frame.
+    Auto,
+    /// Along the image rows (within the tilt limit).
+    Horizontal,
+    /// Along the image columns (within the tilt limit).
+    Vertical,
+}
+
+/// Parameters of the vision pipeline (seed 000, sections 3.2-3.5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct VisionParams {
+    /// Nominal included flank angle of the thread, millidegrees (60 000 for API and
+    /// unified threads). The DEDO kernels are generated from it.
+    pub flank_angle_mdeg: u32,
+    /// Seed Eq. (8) `Thred1`: a kernel cell is used while D1 + D2 is below it;
+    /// 1/256 px.
+    pub dedo_thred1_q8: u16,
+    /// Seed Eq. (8) `Thred2`: cells nearer the centre than it get double weight;
+    /// 1/256 px.
+    pub dedo_thred2_q8: u16,
+    /// Smallest DEDO response (grey levels times kernel weight) that makes an edge
+    /// point.
+    pub edge_threshold: u16,
+    /// CDAMRI: components with fewer edge points are dropped.
+    pub min_component_area: u16,
+    /// CDAMRI: largest deviation of a component's long axis from the expected flank
+    /// direction, millidegrees.
+    pub inclination_tolerance_mdeg: u32,
+    /// CDU: largest distance of a fragment's centroid from the line of its neighbour
+    /// for the two to be united, 1/256 px.
+    pub union_distance_q8: u16,
+    /// Largest tilt of the thread axis from the configured or detected direction,
+    /// millidegrees.
+    pub max_tilt_mdeg: u32,
+}
+
+impl Default for VisionParams {
+    fn default() -> Self {
+        VisionParams {
+            flank_angle_mdeg: 60_000,
+            dedo_thred1_q8: 512,
+            dedo_thred2_q8: 362,
+            edge_threshold: 64,
+            min_component_area: 20,
+            inclination_tolerance_mdeg: 10_000,
+            union_distance_q8: 3 * 256,
+            max_tilt_mdeg: 5_000,
+        }
+    }
+}
+
+/// The whole device configuration. Replaced only as a whole, after
+/// [`Config::validate`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Config {
+    /// Region of interest; `None` processes the whole frame.
+    pub roi: Option<Roi>,
+    /// Threshold selection.
+    pub threshold: ThresholdMode,
+    /// Thread axis direction.
+    pub axis: AxisMode,
+    /// Vision pipeline parameters.
+    pub vision: VisionParams,
+    /// Backlight strobe duration per sensor capture, microseconds.
+    pub strobe_us: u32,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            roi: None,
+            threshold: ThresholdMode::Otsu,
+            axis: AxisMode::Auto,
+            vision: VisionParams::default(),
+            strobe_us: 500,
+        }
+    }
+}
+
+/// Smallest and largest nominal included flank angle, millidegrees.
+pub const FLANK_ANGLE_RANGE_MDEG: (u32, u32) = (20_000, 120_000);
+
+/// A numeric configuration parameter with a documented range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum Param {
+    /// [`VisionParams::dedo_thred1_q8`].
+    DedoThred1,
+    /// [`VisionParams::dedo_thred2_q8`].
+    DedoThred2,
+    /// [`VisionParams::edge_threshold`].
+    EdgeThreshold,
+    /// [`VisionParams::min_component_area`].
+    MinComponentArea,
+    /// [`VisionParams::inclination_tolerance_mdeg`].
+    InclinationTolerance,
+    /// [`VisionParams::union_distance_q8`].
+    UnionDistance,
+    /// [`VisionParams::max_tilt_mdeg`].
+    MaxTilt,
+    /// [`Config::strobe_us`].
+    StrobeUs,
+}
+
+impl Param {
+    /// Every parameter, in declaration order.
+    pub const ALL: [Param; 8] = [
+        Param::DedoThred1,
+        Param::DedoThred2,
+        Param::EdgeThreshold,
+        Param::MinComponentArea,
+        Param::InclinationTolerance,
+        Param::UnionDistance,
+        Param::MaxTilt,
+        Param::StrobeUs,
+    ];
+
+    /// Inclusive accepted range.
+    pub const fn range(self) -> (u32, u32) {
+        match self {
+            // The kernel is 7x7: distances beyond its half-diagonal (3*sqrt 2 px) mean
+            // every cell, more than that is meaningless.
+            Param::DedoThred1 => (64, 6 * 256),
+            Param::DedoThred2 => (0, 3 * 256),
+            Param::EdgeThreshold => (1, 60_000),
+            Param::MinComponentArea => (1, 10_000),
+            Param::InclinationTolerance => (500, 45_000),
+            Param::UnionDistance => (0, 64 * 256),
+            Param::MaxTilt => (0, 10_000),
+            Param::StrobeUs => (1, 1_000_000),
+        }
+    }
+
+    /// Name as used in the CLI and in error messages.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Param::DedoThred1 => "dedo_thred1_q8",
+            Param::DedoThred2 => "dedo_thred2_q8",
+            Param::EdgeThreshold => "edge_threshold",
+            Param::MinComponentArea => "min_component_area",
+            Param::InclinationTolerance => "inclination_tolerance_mdeg",
+            Param::UnionDistance => "union_distance_q8",
+            Param::MaxTilt => "max_tilt_mdeg",
+            Param::StrobeUs => "strobe_us",
+        }
+    }
+
+    /// The parameter's value in `config`.
+    pub fn get(self, config: &Config) -> u32 {
+        let v = &config.vision;
+        match self {
+            Param::DedoThred1 => u32::from(v.dedo_thred1_q8),
+            Param::DedoThred2 => u32::from(v.dedo_thred2_q8),
+            Param::EdgeThreshold => u32::from(v.edge_threshold),
+            Param::MinComponentArea => u32::from(v.min_component_area),
+            Param::InclinationTolerance => v.inclination_tolerance_mdeg,
+            Param::UnionDistance => u32::from(v.union_distance_q8),
+            Param::MaxTilt => v.max_tilt_mdeg,
+            Param::StrobeUs => config.strobe_us,
+        }
+    }
+}
+
+impl fmt::Display for Param {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Config {
+    /// Checks the whole configuration against a `sensor_width` x `sensor_height`
+    /// sensor. Returns the first violation found.
+    pub fn validate(&self, sensor_width: u16, sensor_height: u16) -> Result<(), ConfigError> {
+        if let Some(roi) = self.roi {
+            if !roi.fits(sensor_width, sensor_height) {
+                return Err(ConfigError::RoiOutOfSensor {
+                    sensor_width,
+                    sensor_height,
+                });
+            }
+            if roi.width < MIN_ROI_SIDE || roi.height < MIN_ROI_SIDE {
+                return Err(ConfigError::RoiTooSmall { min: MIN_ROI_SIDE });
+            }
+        }
+        if let ThresholdMode::Fixed { level } = self.threshold {
+            if level == 0 || level == 255 {
+                return Err(ConfigError::ThresholdOutOfRange { level });
+            }
+        }
+        let (lo, hi) = FLANK_ANGLE_RANGE_MDEG;
+        let angle = self.vision.flank_angle_mdeg;
+        if !(lo..=hi).contains(&angle) {
+            return Err(ConfigError::FlankAngleOutOfRange {
+                value: angle,
+                min: lo,
+                max: hi,
+            });
+        }
+        for param in Param::ALL {
+            let (lo, hi) = param.range();
+            if !(lo..=hi).contains(&param.get(self)) {
+                return Err(ConfigError::ParameterOutOfRange { param });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_is_valid_for_the_seed_sensor() {
+        assert_eq!(Config::default().validate(5480, 3648), Ok(()));
+    }
+
+    #[test]
+    fn roi_outside_the_sensor_is_rejected() {
+        let mut c = Config::default();
+        c.roi = Some(Roi {
+            x: 5400,
+            y: 0,
+            width: 100,
+            height: 100,
+        });
+        assert_eq!(
+            c.validate(5480, 3648),
+            Err(ConfigError::RoiOutOfSensor {
+                sensor_width: 5480,
+                sensor_height: 3648
+            })
+        );
+        c.roi = Some(Roi {
+            x: 0,
+            y: 0,
+            width: 8,
+            height: 100,
+        });
+        assert_eq!(
+            c.validate(5480, 3648),
+            Err(ConfigError::RoiTooSmall { min: MIN_ROI_SIDE })
+        );
+    }
+
+    #[test]
+    fn every_parameter_range_is_enforced_at_both_ends() {
+        for param in Param::ALL {
+            let (lo, hi) = param.range();
+            for (value, ok) in [(lo, true), (hi, true), (hi + 1, false)]
+                .into_iter()
+                .chain((lo > 0).then(|| (lo - 1, false)))
+            {
+                let mut c = Config::default();
+                let v = &mut c.vision;
+                match param {
+                    Param::DedoThred1 => v.dedo_thred1_q8 = value as u16,
+                    Param::DedoThred2 => v.dedo_thred2_q8 = value as u16,
+                    Param::EdgeThreshold => v.edge_threshold = value as u16,
+                    Param::MinComponentArea => v.min_component_area = value as u16,
+                    Param::InclinationTolerance => v.inclination_tolerance_mdeg = value,
+                    Param::UnionDistance => v.union_distance_q8 = value as u16,
+                    Param::MaxTilt => v.max_tilt_mdeg = value,
+                    Param::StrobeUs => c.strobe_us = value,
+                }
+                // Values that do not fit the field's type cannot be sent at all.
+                if param.get(&c) != value {
+                    continue;
+                }
+                let got = c.validate(5480, 3648);
+                if ok {
+                    assert_eq!(got, Ok(()), "{param} = {value}");
+                } else {
+                    assert_eq!(
+                        got,
+                        Err(ConfigError::ParameterOutOfRange { param }),
+                        "{param} = {value}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn flank_angle_and_fixed_threshold_limits() {
+        let mut c = Config::default();
+        c.vision.flank_angle_mdeg = 19_999;
+        assert!(matches!(
+            c.validate(100, 100),
+            Err(ConfigError::FlankAngleOutOfRange { .. })
+        ));
+        let mut c = Config::default();
+        c.threshold = ThresholdMode::Fixed { level: 255 };
+        assert_eq!(
+            c.validate(100, 100),
+            Err(ConfigError::ThresholdOutOfRange { level: 255 })
+        );
+    }
+}

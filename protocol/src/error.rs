@@ -1,0 +1,269 @@
+//! Typed errors that cross the wire, each with a stable numeric code.
+//!
+//! The codes are part of the protocol: a host script may match on them. Never reuse or
+//! renumber a code; add new ones at the end of their range.
+
+use core::fmt;
+use postcard::experimental::max_size::MaxSize;
+use serde::{Deserialize, Serialize};
+
+/// Why a received frame was dropped. The receiver counts each kind
+/// (see [`crate::LinkCounters`]) and, on the device, answers with
+/// [`crate::ResponseBody::LinkError`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum FrameError {
+    /// The CRC-32 over the payload did not match the one carried in the frame.
+    Crc {
+        /// CRC carried by the frame.
+        received: u32,
+        /// CRC computed over the payload.
+        computed: u32,
+    },
+    /// More bytes arrived before a delimiter than the largest frame can hold.
+    /// The bytes up to the next delimiter were discarded.
+    TooLong {
+        /// Bytes seen before the frame was cut off (at least `max + 1`).
+        len: u32,
+        /// The largest encoded frame, [`crate::MAX_ENCODED_FRAME_LEN`].
+        max: u32,
+    },
+    /// The bytes between two delimiters are not valid COBS.
+    Cobs,
+    /// The frame is shorter than a CRC plus one payload byte.
+    TooShort {
+        /// Decoded length in bytes.
+        len: u32,
+    },
+    /// The CRC matched but the payload is not a valid message: wrong field values,
+    /// truncated fields or trailing bytes.
+    Malformed,
+    /// The CRC matched but the message names a variant this side does not know
+    /// (usually a newer peer).
+    UnknownVariant {
+        /// The variant index found.
+        variant: u32,
+    },
+}
+
+impl FrameError {
+    /// Stable numeric code, 100..=199.
+    pub const fn code(&self) -> u16 {
+        match self {
+            FrameError::Crc { .. } => 100,
+            FrameError::TooLong { .. } => 101,
+            FrameError::Cobs => 102,
+            FrameError::TooShort { .. } => 103,
+            FrameError::Malformed => 104,
+            FrameError::UnknownVariant { .. } => 105,
+        }
+    }
+}
+
+impl fmt::Display for FrameError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FrameError::Crc { received, computed } => write!(
+                f,
+                "frame CRC mismatch (received {received:#010x}, computed {computed:#010x})"
+            ),
+            FrameError::TooLong { len, max } => {
+                write!(f, "frame too long ({len} bytes before a delimiter, max {max})")
+            }
+            FrameError::Cobs => write!(f, "frame is not valid COBS"),
+            FrameError::TooShort { len } => write!(f, "frame too short ({len} bytes)"),
+            FrameError::Malformed => write!(f, "frame payload is not a valid message"),
+            FrameError::UnknownVariant { variant } => {
+                write!(f, "unknown message variant {variant}")
+            }
+        }
+    }
+}
+
+impl core::error::Error for FrameError {}
+
+/// Why a configuration was rejected. A rejected configuration changes nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum ConfigError {
+    /// The region of interest is empty or reaches outside the sensor.
+    RoiOutOfSensor {
+        /// Sensor width in pixels.
+        sensor_width: u16,
+        /// Sensor height in pixels.
+        sensor_height: u16,
+    },
+    /// A region of interest narrower or lower than the vision kernels need.
+    RoiTooSmall {
+        /// Minimum width and height in pixels.
+        min: u16,
+    },
+    /// The nominal included flank angle is outside the supported range.
+    FlankAngleOutOfRange {
+        /// Given value, millidegrees.
+        value: u32,
+        /// Smallest accepted value, millidegrees.
+        min: u32,
+        /// Largest accepted value, millidegrees.
+        max: u32,
+    },
+    /// A parameter is outside its documented range (see [`crate::VisionParams`]).
+    ParameterOutOfRange {
+        /// Which parameter (a [`crate::config::Param`] index, also its name).
+        param: crate::config::Param,
+    },
+    /// A fixed threshold of 0 or 255 would classify every pixel alike.
+    ThresholdOutOfRange {
+        /// Given level.
+        level: u8,
+    },
+}
+
+impl ConfigError {
+    /// Stable numeric code, 200..=299.
+    pub const fn code(&self) -> u16 {
+        match self {
+            ConfigError::RoiOutOfSensor { .. } => 200,
+            ConfigError::RoiTooSmall { .. } => 201,
+            ConfigError::FlankAngleOutOfRange { .. } => 202,
+            ConfigError::ParameterOutOfRange { .. } => 203,
+            ConfigError::ThresholdOutOfRange { .. } => 204,
+        }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::RoiOutOfSensor {
+                sensor_width,
+                sensor_height,
+            } => write!(
+                f,
+                "ROI is empty or outside the {sensor_width}x{sensor_height} sensor"
+            ),
+            ConfigError::RoiTooSmall { min } => {
+                write!(f, "ROI smaller than {min}x{min} px")
+            }
+            ConfigError::FlankAngleOutOfRange { value, min, max } => write!(
+                f,
+                "flank angle {} deg outside {}..={} deg",
+                Milli(*value),
+                Milli(*min),
+                Milli(*max)
+            ),
+            ConfigError::ParameterOutOfRange { param } => {
+                let (lo, hi) = param.range();
+                write!(f, "{} outside {}..={}", param.name(), lo, hi)
+            }
+            ConfigError::ThresholdOutOfRange { level } => {
+                write!(f, "fixed threshold {level} outside 1..=254")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+/// A millidegree value printed in degrees.
+struct Milli(u32);
+
+impl fmt::Display for Milli {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}.{:03}", self.0 / 1000, self.0 % 1000)
+    }
+}
+
+/// An error reply from the device to one request. Nothing was changed on the device.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum DeviceError {
+    /// `Hello` named a protocol version the device does not speak.
+    UnsupportedVersion {
+        /// The device's version.
+        device: u16,
+        /// The version the host asked for.
+        requested: u16,
+    },
+    /// The configuration was rejected whole; the previous one stays in force.
+    InvalidConfig(ConfigError),
+    /// A row arrived but no injected frame is open (`InjectBegin` first).
+    NotInjecting,
+    /// A row segment arrived out of order. Rows must come top to bottom and, within a
+    /// row, segments left to right without gaps.
+    RowOutOfOrder {
+        /// Row the device expects next.
+        expected_row: u16,
+        /// Pixel offset within that row the device expects next.
+        expected_offset: u16,
+        /// Row that arrived.
+        row: u16,
+        /// Offset that arrived.
+        offset: u16,
+    },
+    /// A row segment would reach past the end of the declared row, or its byte count
+    /// is not a whole number of pixels.
+    RowSegmentInvalid {
+        /// Row of the segment.
+        row: u16,
+    },
+    /// The injected frame's size is zero, larger than the device can process, or
+    /// does not contain the configured ROI.
+    FrameSizeInvalid {
+        /// Declared width in pixels.
+        width: u16,
+        /// Declared height in pixels.
+        height: u16,
+    },
+    /// The board's sensor failed to deliver a frame.
+    SensorFault,
+    /// The request is valid but cannot be served in this state (e.g. a sensor capture
+    /// while an injected frame is open).
+    Busy,
+}
+
+impl DeviceError {
+    /// Stable numeric code: 1..=99 for device errors, 200..=299 for configuration
+    /// errors (the code of the inner [`ConfigError`]).
+    pub const fn code(&self) -> u16 {
+        match self {
+            DeviceError::UnsupportedVersion { .. } => 1,
+            DeviceError::InvalidConfig(e) => e.code(),
+            DeviceError::NotInjecting => 2,
+            DeviceError::RowOutOfOrder { .. } => 3,
+            DeviceError::RowSegmentInvalid { .. } => 4,
+            DeviceError::FrameSizeInvalid { .. } => 5,
+            DeviceError::SensorFault => 6,
+            DeviceError::Busy => 7,
+        }
+    }
+}
+
+impl fmt::Display for DeviceError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DeviceError::UnsupportedVersion { device, requested } => write!(
+                f,
+                "device speaks protocol version {device}, host asked for {requested}"
+            ),
+            DeviceError::InvalidConfig(e) => write!(f, "configuration rejected: {e}"),
+            DeviceError::NotInjecting => write!(f, "no injected frame is open"),
+            DeviceError::RowOutOfOrder {
+                expected_row,
+                expected_offset,
+                row,
+                offset,
+            } => write!(
+                f,
+                "row segment {row}@{offset} out of order (expected {expected_row}@{expected_offset})"
+            ),
+            DeviceError::RowSegmentInvalid { row } => {
+                write!(f, "row segment of row {row} does not fit the frame")
+            }
+            DeviceError::FrameSizeInvalid { width, height } => {
+                write!(f, "frame size {width}x{height} not accepted")
+            }
+            DeviceError::SensorFault => write!(f, "sensor failed to deliver a frame"),
+            DeviceError::Busy => write!(f, "device busy with an injected frame"),
+        }
+    }
+}
+
+impl core::error::Error for DeviceError {}

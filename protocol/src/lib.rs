@@ -1,0 +1,36 @@
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
+#![deny(unsafe_code)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::arithmetic_side_effects
+    )
+)]
+
+pub mod config;
+pub mod error;
+pub mod features;
+pub mod frame;
+pub mod message;
+
+pub use config::{AxisMode, Config, Roi, ThresholdMode, VisionParams};
+pub use error::{ConfigError, DeviceError, FrameError};
+pub use features::{Features, FrameSource, FrameStats};
+pub use frame::{
+    FrameDecoder, LinkCounters, MAX_ENCODED_FRAME_LEN, MAX_FRAME_LEN, MAX_PAYLOAD_LEN,
+    decode_request, decode_response, encode_request, encode_response,
+};
+pub use message::{
+    Capacities, EVENT_ID, Info, PixelFormat, Pixels, Request, RequestBody, Response,
+    ResponseBody, RowSegment, Stats, InjectHeader,
+};
+
+/// Version of the wire encoding. Bumped on every change to any message's encoding;
+/// the handshake (`Hello` → `Info`) compares it.
+pub const PROTOCOL_VERSION: u16 = 1;
