@@ -32,8 +32,8 @@ impl Roi {
     pub fn fits(&self, width: u16, height: u16) -> bool {
         self.width > 0
             && self.height > 0
-            && u32::from(self.x) + u32::from(self.width) <= u32::from(width)
-            && u32::from(self.y) + u32::from(self.height) <= u32::from(height)
+            && u32::from(self.x).saturating_add(u32::from(self.width)) <= u32::from(width)
+            && u32::from(self.y).saturating_add(u32::from(self.height)) <= u32::from(height)
     }
 }
 
@@ -237,10 +237,10 @@ impl Config {
                 return Err(ConfigError::RoiTooSmall { min: MIN_ROI_SIDE });
             }
         }
-        if let ThresholdMode::Fixed { level } = self.threshold {
-            if level == 0 || level == 255 {
-                return Err(ConfigError::ThresholdOutOfRange { level });
-            }
+        if let ThresholdMode::Fixed { level } = self.threshold
+            && (level == 0 || level == 255)
+        {
+            return Err(ConfigError::ThresholdOutOfRange { level });
         }
         let (lo, hi) = FLANK_ANGLE_RANGE_MDEG;
         let angle = self.vision.flank_angle_mdeg;
@@ -262,6 +262,7 @@ impl Config {
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
 

@@ -67,7 +67,10 @@ impl fmt::Display for FrameError {
                 "frame CRC mismatch (received {received:#010x}, computed {computed:#010x})"
             ),
             FrameError::TooLong { len, max } => {
-                write!(f, "frame too long ({len} bytes before a delimiter, max {max})")
+                write!(
+                    f,
+                    "frame too long ({len} bytes before a delimiter, max {max})"
+                )
             }
             FrameError::Cobs => write!(f, "frame is not valid COBS"),
             FrameError::TooShort { len } => write!(f, "frame too short ({len} bytes)"),

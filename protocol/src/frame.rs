@@ -38,6 +38,11 @@ pub const MAX_FRAME_LEN: usize = MAX_PAYLOAD_LEN + CRC_LEN;
 /// bytes. Receive and transmit buffers are this long.
 pub const MAX_ENCODED_FRAME_LEN: usize = cobs::max_encoding_length(MAX_FRAME_LEN) + 2;
 
+// The largest request carries a full row segment, and the frame stays near it: a row
+// segment of 4 KiB must not need an 8 KiB receive buffer.
+const _: () = assert!(MAX_PAYLOAD_LEN >= crate::message::MAX_ROW_SEGMENT_BYTES);
+const _: () = assert!(MAX_ENCODED_FRAME_LEN < crate::message::MAX_ROW_SEGMENT_BYTES + 256);
+
 /// Frames dropped by kind, and frames accepted. Counters saturate at `u32::MAX`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub struct LinkCounters {
@@ -129,7 +134,8 @@ pub fn encode_response(resp: &Response, out: &mut [u8]) -> Result<usize, BufferT
 /// Reads the id and the variant tag in front of a message, so that a frame with an
 /// unknown variant is told apart from a malformed one (and its id is known).
 fn peek_id_and_tag(payload: &[u8]) -> Result<(u32, u32), FrameError> {
-    let (id, rest) = postcard::take_from_bytes::<u32>(payload).map_err(|_| FrameError::Malformed)?;
+    let (id, rest) =
+        postcard::take_from_bytes::<u32>(payload).map_err(|_| FrameError::Malformed)?;
     let (tag, _) = postcard::take_from_bytes::<u32>(rest).map_err(|_| FrameError::Malformed)?;
     Ok((id, tag))
 }
@@ -159,19 +165,19 @@ pub fn decode_response(payload: &[u8]) -> Result<Response, FrameError> {
 /// The request id of a payload whose message could not be decoded, when at least the
 /// id is readable.
 pub fn peek_id(payload: &[u8]) -> Option<u32> {
-    postcard::take_from_bytes::<u32>(payload).ok().map(|(id, _)| id)
+    postcard::take_from_bytes::<u32>(payload)
+        .ok()
+        .map(|(id, _)| id)
 }
 
 /// What one call of [`FrameDecoder::feed`] produced.
 #[derive(Debug, PartialEq, Eq)]
-pub enum FeedResult<'a, 'b> {
+pub enum FeedResult<'b> {
     /// All input consumed, no frame complete yet.
     Consumed,
-    /// A frame completed and its CRC matched; the payload (CRC stripped) is valid until
-    /// the next call. `rest` is the unconsumed input.
+    /// A frame completed and its CRC matched; [`FrameDecoder::payload`] holds it
+    /// (CRC stripped) until the next call. `rest` is the unconsumed input.
     Frame {
-        /// The message bytes.
-        payload: &'a [u8],
         /// Input not yet consumed.
         rest: &'b [u8],
     },
@@ -189,6 +195,8 @@ pub enum FeedResult<'a, 'b> {
 pub struct FrameDecoder<const N: usize> {
     buf: [u8; N],
     len: usize,
+    /// Length of the payload of the last good frame (at the start of `buf`).
+    payload_len: usize,
     /// Bytes seen since the buffer overflowed, until the next delimiter.
     overflow: Option<usize>,
     counters: LinkCounters,
@@ -206,6 +214,7 @@ impl<const N: usize> FrameDecoder<N> {
         FrameDecoder {
             buf: [0; N],
             len: 0,
+            payload_len: 0,
             overflow: None,
             counters: LinkCounters {
                 frames_ok: 0,
@@ -238,6 +247,12 @@ impl<const N: usize> FrameDecoder<N> {
         self.counters.record(e);
     }
 
+    /// The payload of the frame the last [`FeedResult::Frame`] announced (empty
+    /// otherwise). Borrowing it shared leaves [`FrameDecoder::counters`] readable.
+    pub fn payload(&self) -> &[u8] {
+        self.buf.get(..self.payload_len).unwrap_or(&[])
+    }
+
     /// Whether part of a frame is buffered (bytes since the last delimiter).
     pub fn in_frame(&self) -> bool {
         self.len > 0 || self.overflow.is_some()
@@ -252,7 +267,7 @@ impl<const N: usize> FrameDecoder<N> {
     /// Consumes input up to and including the next delimiter that ends a non-empty
     /// frame (or all of it). Empty frames (consecutive delimiters) are resync bytes,
     /// skipped without a count.
-    pub fn feed<'a, 'b>(&'a mut self, mut input: &'b [u8]) -> FeedResult<'a, 'b> {
+    pub fn feed<'b>(&mut self, mut input: &'b [u8]) -> FeedResult<'b> {
         loop {
             let Some(pos) = input.iter().position(|&b| b == 0) else {
                 self.take(input);
@@ -264,10 +279,8 @@ impl<const N: usize> FrameDecoder<N> {
             match self.finish() {
                 Ok(None) => continue,
                 Ok(Some(len)) => {
-                    return FeedResult::Frame {
-                        payload: self.buf.get(..len).unwrap_or(&[]),
-                        rest: input,
-                    };
+                    self.payload_len = len;
+                    return FeedResult::Frame { rest: input };
                 }
                 Err(error) => {
                     self.counters.record(&error);
@@ -299,6 +312,7 @@ impl<const N: usize> FrameDecoder<N> {
     /// `Ok(Some(payload_len))` for a good one (payload at the start of `buf`).
     fn finish(&mut self) -> Result<Option<usize>, FrameError> {
         let len = core::mem::take(&mut self.len);
+        self.payload_len = 0;
         if let Some(seen) = self.overflow.take() {
             return Err(FrameError::TooLong {
                 len: u32::try_from(seen).unwrap_or(u32::MAX),
@@ -356,8 +370,8 @@ mod tests {
             loop {
                 match dec.feed(rest) {
                     FeedResult::Consumed => break,
-                    FeedResult::Frame { payload, rest: r } => {
-                        let decoded = decode_request(payload).map(|req| req.id);
+                    FeedResult::Frame { rest: r } => {
+                        let decoded = decode_request(dec.payload()).map(|req| req.id);
                         rest = r;
                         match decoded {
                             Ok(id) => ids.push(id),
@@ -379,9 +393,6 @@ mod tests {
 
     #[test]
     fn max_sizes_are_consistent() {
-        // The largest request is a full row segment.
-        assert!(MAX_PAYLOAD_LEN >= crate::message::MAX_ROW_SEGMENT_BYTES);
-        assert!(MAX_ENCODED_FRAME_LEN < 4096 + 256, "{MAX_ENCODED_FRAME_LEN}");
         let px = [0u8; crate::message::MAX_ROW_SEGMENT_BYTES];
         let req = Request {
             id: u32::MAX,
@@ -410,9 +421,15 @@ mod tests {
     #[test]
     fn resynchronises_after_garbage_in_any_chunking() {
         let mut input = vec![0x55, 0x13, 0xff, 0x00, 0x01];
-        input.extend(frame(&Request { id: 7, body: RequestBody::GetStats }));
+        input.extend(frame(&Request {
+            id: 7,
+            body: RequestBody::GetStats,
+        }));
         input.extend([0xde, 0xad]);
-        input.extend(frame(&Request { id: 8, body: RequestBody::Capture }));
+        input.extend(frame(&Request {
+            id: 8,
+            body: RequestBody::Capture,
+        }));
         for chunk in [1, 2, 3, 7, 64, 10_000] {
             let mut dec = Dec::new();
             let (ids, errs) = run(&mut dec, &input, chunk);
@@ -427,7 +444,10 @@ mod tests {
 
     #[test]
     fn bad_crc_is_reported_with_both_values() {
-        let req = Request { id: 3, body: RequestBody::GetConfig };
+        let req = Request {
+            id: 3,
+            body: RequestBody::GetConfig,
+        };
         let mut payload = postcard::to_slice(&req, &mut [0u8; 64]).unwrap().to_vec();
         let good = CRC32.checksum(&payload);
         payload.extend((good ^ 1).to_le_bytes());
@@ -452,7 +472,10 @@ mod tests {
     fn oversize_frame_is_dropped_and_the_next_one_decodes() {
         let mut input = vec![0x42; MAX_ENCODED_FRAME_LEN + 10];
         input.push(0);
-        input.extend(frame(&Request { id: 9, body: RequestBody::GetStats }));
+        input.extend(frame(&Request {
+            id: 9,
+            body: RequestBody::GetStats,
+        }));
         let mut dec = Dec::new();
         let (ids, errs) = run(&mut dec, &input, 1000);
         assert_eq!(ids, vec![9]);
@@ -492,7 +515,10 @@ mod tests {
         let (_, errs) = run(&mut dec, &[0x03, 0x11, 0x22, 0x00], 4);
         assert_eq!(errs, vec![FrameError::TooShort { len: 2 }]);
         let c = dec.counters();
-        assert_eq!((c.unknown_variant, c.malformed, c.too_short, c.frames_ok), (1, 2, 1, 0));
+        assert_eq!(
+            (c.unknown_variant, c.malformed, c.too_short, c.frames_ok),
+            (1, 2, 1, 0)
+        );
     }
 
     #[test]
@@ -501,11 +527,7 @@ mod tests {
         let mut buf = [0u8; 16];
         let p = postcard::to_slice(&RequestBody::ResetStats, &mut buf).unwrap();
         assert_eq!(u32::from(p[0]) + 1, RequestBody::VARIANTS);
-        let p = postcard::to_slice(
-            &ResponseBody::LinkError(FrameError::Cobs),
-            &mut buf,
-        )
-        .unwrap();
+        let p = postcard::to_slice(&ResponseBody::LinkError(FrameError::Cobs), &mut buf).unwrap();
         assert_eq!(u32::from(p[0]) + 1, ResponseBody::VARIANTS);
     }
 }

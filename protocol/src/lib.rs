@@ -27,8 +27,8 @@ pub use frame::{
     decode_request, decode_response, encode_request, encode_response,
 };
 pub use message::{
-    Capacities, EVENT_ID, Info, PixelFormat, Pixels, Request, RequestBody, Response,
-    ResponseBody, RowSegment, Stats, InjectHeader,
+    Capacities, EVENT_ID, Info, InjectHeader, PixelFormat, Pixels, Request, RequestBody, Response,
+    ResponseBody, RowSegment, Stats,
 };
 
 /// Version of the wire encoding. Bumped on every change to any message's encoding;

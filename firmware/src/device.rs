@@ -1,0 +1,550 @@
+//! The device state machine: reads requests from the link, answers each, captures or
+//! accepts injected frames and processes them row by row.
+//!
+//! ```text
+//!  link bytes ─► FrameDecoder ─► Request ─► dispatch ──► Response ─► encode ─► link
+//!                  │ (errors counted,          │ Capture: strobe, FrameSource rows ─┐
+//!                  │  answered as LinkError)   │ InjectRow: segment ─► grey row ────┤
+//!                  ▼                           │                                    ▼
+//!              LinkCounters                    └─ SetConfig: validate whole,  row processing
+//!                                                 then swap                (frame statistics)
+//! ```
+//!
+//! Invariants:
+//! - Every request is answered by exactly one response with its id. A request whose id
+//!   equals the last one answered is a retry: the stored reply is sent again and the
+//!   request is not executed twice (so every request is safe to retry). `Hello`
+//!   always executes and clears the stored reply (a new host session).
+//! - A rejected request changes nothing: configuration and row segments are checked
+//!   whole before anything is written.
+//! - Nothing that arrives from the link or the sensor can make it panic: all indexing
+//!   is checked and all arithmetic saturating or proven in range.
+// Wire-facing: overflow-checked arithmetic only (see the crate docs).
+#![cfg_attr(not(test), deny(clippy::arithmetic_side_effects))]
+
+use crate::board::FrameSource;
+use crate::frame_stats::FrameStatsAccumulator;
+use crate::{FIRMWARE_VERSION, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH, RX_CHUNK_LEN};
+use embedded_hal::delay::DelayNs;
+use embedded_hal::digital::{InputPin, OutputPin};
+use embedded_io::{Read, ReadReady, Write};
+use threadcam_protocol::frame::{FeedResult, LinkCounters, peek_id};
+use threadcam_protocol::message::{
+    Capacities, FirmwareVersion, Info, InjectHeader, MAX_ROW_SEGMENT_BYTES, PixelFormat, Request,
+    RequestBody, Response, ResponseBody, RowSegment, Stats,
+};
+use threadcam_protocol::{
+    Config, DeviceError, EVENT_ID, Features, FrameDecoder, FrameError, FrameSource as Source,
+    MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, ThresholdMode, decode_request, encode_response,
+};
+
+/// What a board hands the device.
+pub struct Board<L, F, S, T, D> {
+    /// The serial link to the host.
+    pub link: L,
+    /// The sensor.
+    pub frames: F,
+    /// Backlight / strobe output, high while the light is on.
+    pub strobe: S,
+    /// Trigger input: a rising edge starts a capture whose features are sent as an
+    /// event.
+    pub trigger: T,
+    /// Delays (strobe timing).
+    pub delay: D,
+    /// Board name reported in `Info`.
+    pub name: &'static str,
+}
+
+/// A link failure (the only error [`Device::poll`] returns; the device state is intact
+/// and polling may go on).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LinkFault<E>(pub E);
+
+/// An injected frame being received.
+#[derive(Clone, Copy, Debug)]
+struct Injection {
+    header: InjectHeader,
+    frame_id: u32,
+    next_row: u16,
+    next_offset: u16,
+}
+
+/// The device.
+pub struct Device<L, F, S, T, D> {
+    board: Board<L, F, S, T, D>,
+    decoder: FrameDecoder<MAX_ENCODED_FRAME_LEN>,
+    rx_chunk: [u8; RX_CHUNK_LEN],
+    core: Core,
+}
+
+/// Everything but the link and decoder, so that a decoded request (borrowing the
+/// decoder's buffer) can be handled while the rest is mutated.
+struct Core {
+    config: Config,
+    stats: Stats,
+    frame_counter: u32,
+    injection: Option<Injection>,
+    accumulator: FrameStatsAccumulator,
+    /// One grey row being assembled (injection) or read (sensor).
+    row: [u8; MAX_FRAME_WIDTH],
+    tx: [u8; MAX_ENCODED_FRAME_LEN],
+    tx_len: usize,
+    /// Id of the request whose reply is in `tx`, if any.
+    answered: Option<u32>,
+    trigger_was_high: bool,
+    /// The decoder's counters at the last `ResetStats`.
+    link_baseline: LinkCounters,
+}
+
+impl<L, F, S, T, D> Device<L, F, S, T, D>
+where
+    L: Read + ReadReady + Write,
+    F: FrameSource,
+    S: OutputPin,
+    T: InputPin,
+    D: DelayNs,
+{
+    /// A device with the default configuration.
+    pub fn new(board: Board<L, F, S, T, D>) -> Self {
+        let full = full_roi(board.frames.size());
+        Device {
+            board,
+            decoder: FrameDecoder::new(),
+            rx_chunk: [0; RX_CHUNK_LEN],
+            core: Core {
+                config: Config::default(),
+                stats: Stats::default(),
+                frame_counter: 0,
+                injection: None,
+                accumulator: FrameStatsAccumulator::new(full),
+                row: [0; MAX_FRAME_WIDTH],
+                tx: [0; MAX_ENCODED_FRAME_LEN],
+                tx_len: 0,
+                answered: None,
+                trigger_was_high: false,
+                link_baseline: LinkCounters::default(),
+            },
+        }
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &Config {
+        &self.core.config
+    }
+
+    /// The board (e.g. to inspect pins in tests).
+    pub fn board(&self) -> &Board<L, F, S, T, D> {
+        &self.board
+    }
+
+    /// The board, mutable.
+    pub fn board_mut(&mut self) -> &mut Board<L, F, S, T, D> {
+        &mut self.board
+    }
+
+    /// Does one round of work: a trigger edge, and whatever bytes the link has ready.
+    /// Returns `Ok(true)` if anything was done. Call it in the main loop.
+    pub fn poll(&mut self) -> Result<bool, LinkFault<L::Error>> {
+        let mut busy = self.poll_trigger()?;
+        if self.board.link.read_ready().map_err(LinkFault)? {
+            let n = self
+                .board
+                .link
+                .read(&mut self.rx_chunk)
+                .map_err(LinkFault)?;
+            self.receive(n)?;
+            busy = true;
+        }
+        Ok(busy)
+    }
+
+    /// Feeds the first `n` bytes of `rx_chunk` to the decoder and answers every frame.
+    fn receive(&mut self, n: usize) -> Result<(), LinkFault<L::Error>> {
+        let mut input = self.rx_chunk.get(..n).unwrap_or(&[]);
+        while !input.is_empty() {
+            let (rest, failed) = match self.decoder.feed(input) {
+                FeedResult::Consumed => break,
+                FeedResult::Frame { rest } => {
+                    let payload = self.decoder.payload();
+                    let failed = match decode_request(payload) {
+                        Ok(req) => {
+                            let link = self.decoder.counters();
+                            self.core.answer(req, link, &mut self.board)?;
+                            None
+                        }
+                        Err(e) => {
+                            // The id of a CRC-valid frame is trustworthy: echo it.
+                            let id = peek_id(payload).unwrap_or(EVENT_ID);
+                            self.core.send_link_error(id, e, &mut self.board.link)?;
+                            Some(e)
+                        }
+                    };
+                    (rest, failed)
+                }
+                FeedResult::Error { error, rest } => {
+                    self.core
+                        .send_link_error(EVENT_ID, error, &mut self.board.link)?;
+                    (rest, None)
+                }
+            };
+            if let Some(e) = failed {
+                self.decoder.record(&e);
+            }
+            input = rest;
+        }
+        Ok(())
+    }
+
+    fn poll_trigger(&mut self) -> Result<bool, LinkFault<L::Error>> {
+        // A pin that cannot be read is treated as low: no spurious captures.
+        let high = self.board.trigger.is_high().unwrap_or(false);
+        let rising = high && !self.core.trigger_was_high;
+        self.core.trigger_was_high = high;
+        if !rising || self.core.injection.is_some() {
+            return Ok(false);
+        }
+        let body = self.core.capture(&mut self.board, Source::Trigger);
+        self.core.answered = None;
+        self.core.send(EVENT_ID, &body, &mut self.board.link)?;
+        Ok(true)
+    }
+}
+
+/// Link counters counted since `base`.
+fn since(now: &LinkCounters, base: &LinkCounters) -> LinkCounters {
+    LinkCounters {
+        frames_ok: now.frames_ok.saturating_sub(base.frames_ok),
+        crc: now.crc.saturating_sub(base.crc),
+        too_long: now.too_long.saturating_sub(base.too_long),
+        cobs: now.cobs.saturating_sub(base.cobs),
+        too_short: now.too_short.saturating_sub(base.too_short),
+        malformed: now.malformed.saturating_sub(base.malformed),
+        unknown_variant: now.unknown_variant.saturating_sub(base.unknown_variant),
+    }
+}
+
+fn full_roi((width, height): (u16, u16)) -> Roi {
+    Roi {
+        x: 0,
+        y: 0,
+        width,
+        height,
+    }
+}
+
+impl Core {
+    fn answer<L, F, S, T, D>(
+        &mut self,
+        req: Request<'_>,
+        link: &LinkCounters,
+        board: &mut Board<L, F, S, T, D>,
+    ) -> Result<(), LinkFault<L::Error>>
+    where
+        L: Write,
+        F: FrameSource,
+        S: OutputPin,
+        D: DelayNs,
+    {
+        let is_hello = matches!(req.body, RequestBody::Hello { .. });
+        if !is_hello && req.id != EVENT_ID && self.answered == Some(req.id) {
+            self.stats.repeats = self.stats.repeats.saturating_add(1);
+            return self.flush(&mut board.link);
+        }
+        self.stats.requests = self.stats.requests.saturating_add(1);
+        let body = self.execute(req.body, link, board);
+        if matches!(body, ResponseBody::Error(_)) {
+            self.stats.errors = self.stats.errors.saturating_add(1);
+        }
+        self.send(req.id, &body, &mut board.link)?;
+        self.answered = Some(req.id);
+        Ok(())
+    }
+
+    fn execute<L, F, S, T, D>(
+        &mut self,
+        body: RequestBody<'_>,
+        link: &LinkCounters,
+        board: &mut Board<L, F, S, T, D>,
+    ) -> ResponseBody
+    where
+        F: FrameSource,
+        S: OutputPin,
+        D: DelayNs,
+    {
+        match body {
+            RequestBody::Hello { protocol_version } => {
+                if protocol_version == PROTOCOL_VERSION {
+                    ResponseBody::Info(self.info(board))
+                } else {
+                    ResponseBody::Error(DeviceError::UnsupportedVersion {
+                        device: PROTOCOL_VERSION,
+                        requested: protocol_version,
+                    })
+                }
+            }
+            RequestBody::GetConfig => ResponseBody::Config(self.config),
+            RequestBody::SetConfig(config) => {
+                let (w, h) = board.frames.size();
+                match config.validate(w, h) {
+                    Ok(()) => {
+                        self.config = config;
+                        ResponseBody::Config(config)
+                    }
+                    Err(e) => {
+                        self.stats.configs_rejected = self.stats.configs_rejected.saturating_add(1);
+                        ResponseBody::Error(DeviceError::InvalidConfig(e))
+                    }
+                }
+            }
+            RequestBody::Capture => {
+                if self.injection.is_some() {
+                    ResponseBody::Error(DeviceError::Busy)
+                } else {
+                    self.capture(board, Source::Sensor)
+                }
+            }
+            RequestBody::InjectBegin(header) => self.inject_begin(header),
+            RequestBody::InjectRow(segment) => self.inject_row(segment),
+            RequestBody::InjectAbort => {
+                if self.injection.take().is_some() {
+                    self.count_abandoned();
+                }
+                ResponseBody::Ack
+            }
+            RequestBody::GetStats => ResponseBody::Stats(Stats {
+                link: since(link, &self.link_baseline),
+                ..self.stats
+            }),
+            RequestBody::ResetStats => {
+                self.stats = Stats::default();
+                self.link_baseline = *link;
+                ResponseBody::Ack
+            }
+        }
+    }
+
+    fn info<L, F: FrameSource, S, T, D>(&self, board: &Board<L, F, S, T, D>) -> Info {
+        let (sensor_width, sensor_height) = board.frames.size();
+        Info {
+            protocol_version: PROTOCOL_VERSION,
+            firmware_version: FIRMWARE_VERSION,
+            board: Info::pack_board_name(board.name),
+            sensor_width,
+            sensor_height,
+            capacities: Capacities {
+                max_frame_len: u32::try_from(MAX_ENCODED_FRAME_LEN).unwrap_or(u32::MAX),
+                max_row_segment: u16::try_from(MAX_ROW_SEGMENT_BYTES).unwrap_or(u16::MAX),
+                max_width: u16::try_from(MAX_FRAME_WIDTH).unwrap_or(u16::MAX),
+                max_height: u16::try_from(MAX_FRAME_HEIGHT).unwrap_or(u16::MAX),
+            },
+        }
+    }
+
+    /// The ROI of the configuration for a `width` x `height` frame, if it fits.
+    fn roi_for(&self, width: u16, height: u16) -> Option<Roi> {
+        match self.config.roi {
+            None => Some(full_roi((width, height))),
+            Some(roi) => roi.fits(width, height).then_some(roi),
+        }
+    }
+
+    fn next_frame_id(&self) -> u32 {
+        self.frame_counter.wrapping_add(1).max(1)
+    }
+
+    fn capture<L, F, S, T, D>(
+        &mut self,
+        board: &mut Board<L, F, S, T, D>,
+        source: Source,
+    ) -> ResponseBody
+    where
+        F: FrameSource,
+        S: OutputPin,
+        D: DelayNs,
+    {
+        let (width, height) = board.frames.size();
+        let roi = match self.roi_for(width, height) {
+            Some(roi) if usize::from(width) <= MAX_FRAME_WIDTH => roi,
+            _ => return self.sensor_fault(),
+        };
+        let Some(row) = self.row.get_mut(..usize::from(width)) else {
+            return self.sensor_fault();
+        };
+        // Light on for the exposure; off again even if the sensor fails.
+        let exposed = board.strobe.set_high().is_ok() && board.frames.begin_frame().is_ok();
+        board.delay.delay_us(self.config.strobe_us);
+        let off = board.strobe.set_low().is_ok();
+        if !exposed || !off {
+            return self.sensor_fault();
+        }
+        self.accumulator = FrameStatsAccumulator::new(roi);
+        for y in 0..height {
+            if board.frames.read_row(row).is_err() {
+                return self.sensor_fault();
+            }
+            self.accumulator.push_row(y, row);
+        }
+        self.stats.frames_from_sensor = self.stats.frames_from_sensor.saturating_add(1);
+        self.finish_frame(source, width, height)
+    }
+
+    fn sensor_fault(&mut self) -> ResponseBody {
+        self.stats.sensor_faults = self.stats.sensor_faults.saturating_add(1);
+        ResponseBody::Error(DeviceError::SensorFault)
+    }
+
+    fn finish_frame(&mut self, source: Source, width: u16, height: u16) -> ResponseBody {
+        self.frame_counter = self.next_frame_id();
+        self.stats.frames_processed = self.stats.frames_processed.saturating_add(1);
+        let stats = self.accumulator.finish();
+        let threshold = match self.config.threshold {
+            ThresholdMode::Otsu => stats.otsu_threshold,
+            ThresholdMode::Fixed { level } => level,
+            // Until the vision core provides local levels: the midpoint of the
+            // frame's darkest and brightest level.
+            ThresholdMode::LocalMidpoint => {
+                let mid = u16::from(stats.min)
+                    .saturating_add(u16::from(stats.max))
+                    .div_ceil(2);
+                u8::try_from(mid).unwrap_or(u8::MAX)
+            }
+        };
+        ResponseBody::Features(Features {
+            frame_id: self.frame_counter,
+            source,
+            width,
+            height,
+            roi: self.accumulator.roi(),
+            stats,
+            threshold,
+        })
+    }
+
+    fn count_abandoned(&mut self) {
+        self.stats.injections_abandoned = self.stats.injections_abandoned.saturating_add(1);
+    }
+
+    fn inject_begin(&mut self, header: InjectHeader) -> ResponseBody {
+        let InjectHeader { width, height, .. } = header;
+        let size_ok = width > 0
+            && height > 0
+            && usize::from(width) <= MAX_FRAME_WIDTH
+            && usize::from(height) <= MAX_FRAME_HEIGHT;
+        let roi = match self.roi_for(width, height) {
+            Some(roi) if size_ok => roi,
+            _ => return ResponseBody::Error(DeviceError::FrameSizeInvalid { width, height }),
+        };
+        if self.injection.is_some() {
+            self.count_abandoned();
+        }
+        let frame_id = self.next_frame_id();
+        self.accumulator = FrameStatsAccumulator::new(roi);
+        self.injection = Some(Injection {
+            header,
+            frame_id,
+            next_row: 0,
+            next_offset: 0,
+        });
+        ResponseBody::InjectReady { frame_id }
+    }
+
+    fn inject_row(&mut self, segment: RowSegment<'_>) -> ResponseBody {
+        let Some(mut inj) = self.injection else {
+            return ResponseBody::Error(DeviceError::NotInjecting);
+        };
+        let RowSegment {
+            row,
+            offset,
+            pixels,
+        } = segment;
+        if row != inj.next_row || offset != inj.next_offset {
+            return ResponseBody::Error(DeviceError::RowOutOfOrder {
+                expected_row: inj.next_row,
+                expected_offset: inj.next_offset,
+                row,
+                offset,
+            });
+        }
+        let bpp = inj.header.format.bytes_per_pixel();
+        let bytes = pixels.0;
+        let npx = bytes.len().checked_div(bpp).unwrap_or(0);
+        let start = usize::from(offset);
+        let end = start.saturating_add(npx);
+        let valid = !bytes.is_empty()
+            && bytes.len() <= MAX_ROW_SEGMENT_BYTES
+            && bytes.len().checked_rem(bpp) == Some(0)
+            && end <= usize::from(inj.header.width);
+        let dst = match self.row.get_mut(start..end) {
+            Some(dst) if valid => dst,
+            _ => return ResponseBody::Error(DeviceError::RowSegmentInvalid { row }),
+        };
+        match inj.header.format {
+            PixelFormat::Grey8 => dst.copy_from_slice(bytes),
+            PixelFormat::Rgb8 => {
+                for (g, rgb) in dst.iter_mut().zip(bytes.chunks_exact(3)) {
+                    *g = crate::grey::rgb_to_grey(rgb);
+                }
+            }
+        }
+        if end < usize::from(inj.header.width) {
+            // `end < width <= u16::MAX`.
+            inj.next_offset = u16::try_from(end).unwrap_or(u16::MAX);
+            self.injection = Some(inj);
+            return ResponseBody::RowAck {
+                next_row: inj.next_row,
+                next_offset: inj.next_offset,
+            };
+        }
+        let full_row = self.row.get(..usize::from(inj.header.width)).unwrap_or(&[]);
+        self.accumulator.push_row(row, full_row);
+        inj.next_row = row.saturating_add(1);
+        inj.next_offset = 0;
+        if inj.next_row < inj.header.height {
+            self.injection = Some(inj);
+            return ResponseBody::RowAck {
+                next_row: inj.next_row,
+                next_offset: 0,
+            };
+        }
+        self.injection = None;
+        self.stats.frames_injected = self.stats.frames_injected.saturating_add(1);
+        // The id announced in InjectReady; a sensor capture cannot intervene.
+        self.frame_counter = inj.frame_id.wrapping_sub(1);
+        self.finish_frame(Source::Injected, inj.header.width, inj.header.height)
+    }
+
+    /// Encodes `body` under `id` into the reply buffer and sends it.
+    fn send<L: Write>(
+        &mut self,
+        id: u32,
+        body: &ResponseBody,
+        link: &mut L,
+    ) -> Result<(), LinkFault<L::Error>> {
+        let resp = Response { id, body: *body };
+        // Cannot fail: the buffer holds the largest response (MaxSize).
+        self.tx_len = encode_response(&resp, &mut self.tx).unwrap_or(0);
+        self.flush(link)
+    }
+
+    fn flush<L: Write>(&mut self, link: &mut L) -> Result<(), LinkFault<L::Error>> {
+        let frame = self.tx.get(..self.tx_len).unwrap_or(&[]);
+        link.write_all(frame).map_err(LinkFault)?;
+        link.flush().map_err(LinkFault)
+    }
+
+    fn send_link_error<L: Write>(
+        &mut self,
+        id: u32,
+        e: FrameError,
+        link: &mut L,
+    ) -> Result<(), LinkFault<L::Error>> {
+        // The stored reply is overwritten: a retry of the last request re-executes it.
+        self.answered = None;
+        self.send(id, &ResponseBody::LinkError(e), link)
+    }
+}
+
+/// The firmware version compiled in.
+pub const fn firmware_version() -> FirmwareVersion {
+    FIRMWARE_VERSION
+}

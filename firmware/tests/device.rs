@@ -1,0 +1,499 @@
+//! The device state machine against an in-memory link, a pattern sensor and mock pins.
+
+use core::convert::Infallible;
+use embedded_hal::delay::DelayNs;
+use embedded_hal::digital::{ErrorType as PinErrorType, InputPin, OutputPin};
+use std::collections::VecDeque;
+use threadcam_firmware::{Board, Device, FrameSource};
+use threadcam_protocol::frame::{FeedResult, FrameDecoder};
+use threadcam_protocol::message::{
+    InjectHeader, PixelFormat, Pixels, Request, RequestBody, Response, ResponseBody, RowSegment,
+};
+use threadcam_protocol::{
+    Config, ConfigError, DeviceError, EVENT_ID, FrameError, FrameSource as Source,
+    MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, decode_response, encode_request,
+};
+
+#[derive(Default)]
+struct MemLink {
+    rx: VecDeque<u8>,
+    tx: Vec<u8>,
+}
+impl embedded_io::ErrorType for MemLink {
+    type Error = Infallible;
+}
+impl embedded_io::Read for MemLink {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
+        let n = buf.len().min(self.rx.len()).min(37); // odd chunking on purpose
+        for b in buf.iter_mut().take(n) {
+            *b = self.rx.pop_front().unwrap();
+        }
+        Ok(n)
+    }
+}
+impl embedded_io::ReadReady for MemLink {
+    fn read_ready(&mut self) -> Result<bool, Infallible> {
+        Ok(!self.rx.is_empty())
+    }
+}
+impl embedded_io::Write for MemLink {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
+        self.tx.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+}
+
+/// Sensor whose pixel (x, y) is `(x + 3 y) % 251`.
+struct Pattern {
+    size: (u16, u16),
+    y: u16,
+    frames: u32,
+}
+impl FrameSource for Pattern {
+    type Error = ();
+    fn size(&self) -> (u16, u16) {
+        self.size
+    }
+    fn begin_frame(&mut self) -> Result<(), ()> {
+        self.y = 0;
+        self.frames += 1;
+        Ok(())
+    }
+    fn read_row(&mut self, row: &mut [u8]) -> Result<(), ()> {
+        for (x, p) in row.iter_mut().enumerate() {
+            *p = ((x + 3 * self.y as usize) % 251) as u8;
+        }
+        self.y += 1;
+        Ok(())
+    }
+}
+
+#[derive(Default)]
+struct Pin {
+    high: bool,
+    edges: Vec<bool>,
+}
+impl PinErrorType for Pin {
+    type Error = Infallible;
+}
+impl OutputPin for Pin {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        self.high = false;
+        self.edges.push(false);
+        Ok(())
+    }
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        self.high = true;
+        self.edges.push(true);
+        Ok(())
+    }
+}
+impl InputPin for Pin {
+    fn is_high(&mut self) -> Result<bool, Infallible> {
+        Ok(self.high)
+    }
+    fn is_low(&mut self) -> Result<bool, Infallible> {
+        Ok(!self.high)
+    }
+}
+struct NoDelay;
+impl DelayNs for NoDelay {
+    fn delay_ns(&mut self, _: u32) {}
+}
+
+type Dev = Device<MemLink, Pattern, Pin, Pin, NoDelay>;
+
+fn device(w: u16, h: u16) -> Dev {
+    Device::new(Board {
+        link: MemLink::default(),
+        frames: Pattern {
+            size: (w, h),
+            y: 0,
+            frames: 0,
+        },
+        strobe: Pin::default(),
+        trigger: Pin::default(),
+        delay: NoDelay,
+        name: "test-board",
+    })
+}
+
+fn send(dev: &mut Dev, req: &Request<'_>) {
+    let mut buf = vec![0u8; MAX_ENCODED_FRAME_LEN];
+    let n = encode_request(req, &mut buf).unwrap();
+    dev.board_mut().link.rx.extend(&buf[..n]);
+}
+
+fn run(dev: &mut Dev) -> Vec<Response> {
+    while dev.poll().unwrap() {}
+    let tx = std::mem::take(&mut dev.board_mut().link.tx);
+    let mut dec = FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new();
+    let mut out = vec![];
+    let mut input = &tx[..];
+    loop {
+        match dec.feed(input) {
+            FeedResult::Consumed => break,
+            FeedResult::Frame { rest } => {
+                out.push(decode_response(dec.payload()).unwrap());
+                input = rest;
+            }
+            FeedResult::Error { error, .. } => panic!("device sent a bad frame: {error}"),
+        }
+    }
+    out
+}
+
+fn ask(dev: &mut Dev, id: u32, body: RequestBody<'_>) -> ResponseBody {
+    send(dev, &Request { id, body });
+    let mut r = run(dev);
+    assert_eq!(r.len(), 1, "{r:?}");
+    let r = r.remove(0);
+    assert_eq!(r.id, id);
+    r.body
+}
+
+#[test]
+fn handshake_reports_version_board_and_capacities() {
+    let mut dev = device(640, 480);
+    let ResponseBody::Info(info) = ask(
+        &mut dev,
+        1,
+        RequestBody::Hello {
+            protocol_version: PROTOCOL_VERSION,
+        },
+    ) else {
+        panic!()
+    };
+    assert_eq!(info.protocol_version, PROTOCOL_VERSION);
+    assert_eq!(info.board_name(), "test-board");
+    assert_eq!((info.sensor_width, info.sensor_height), (640, 480));
+    assert_eq!(
+        info.capacities.max_frame_len as usize,
+        MAX_ENCODED_FRAME_LEN
+    );
+    assert_eq!(
+        ask(
+            &mut dev,
+            2,
+            RequestBody::Hello {
+                protocol_version: 99
+            }
+        ),
+        ResponseBody::Error(DeviceError::UnsupportedVersion {
+            device: PROTOCOL_VERSION,
+            requested: 99
+        })
+    );
+}
+
+#[test]
+fn rejected_config_changes_nothing_and_accepted_config_is_applied_whole() {
+    let mut dev = device(640, 480);
+    let mut good = Config::default();
+    good.roi = Some(Roi {
+        x: 10,
+        y: 20,
+        width: 100,
+        height: 50,
+    });
+    good.vision.min_component_area = 33;
+    assert_eq!(
+        ask(&mut dev, 1, RequestBody::SetConfig(good)),
+        ResponseBody::Config(good)
+    );
+    let mut bad = good;
+    bad.vision.min_component_area = 77; // valid on its own ...
+    bad.roi = Some(Roi {
+        x: 600,
+        y: 0,
+        width: 100,
+        height: 50,
+    }); // ... but not the ROI
+    assert_eq!(
+        ask(&mut dev, 2, RequestBody::SetConfig(bad)),
+        ResponseBody::Error(DeviceError::InvalidConfig(ConfigError::RoiOutOfSensor {
+            sensor_width: 640,
+            sensor_height: 480
+        }))
+    );
+    assert_eq!(
+        ask(&mut dev, 3, RequestBody::GetConfig),
+        ResponseBody::Config(good)
+    );
+    let ResponseBody::Stats(s) = ask(&mut dev, 4, RequestBody::GetStats) else {
+        panic!()
+    };
+    assert_eq!((s.configs_rejected, s.errors), (1, 1));
+}
+
+#[test]
+fn sensor_capture_strobes_and_reports_exact_statistics_of_the_roi() {
+    let mut dev = device(64, 32);
+    let mut cfg = Config::default();
+    cfg.roi = Some(Roi {
+        x: 4,
+        y: 2,
+        width: 16,
+        height: 16,
+    });
+    ask(&mut dev, 1, RequestBody::SetConfig(cfg));
+    let ResponseBody::Features(f) = ask(&mut dev, 2, RequestBody::Capture) else {
+        panic!()
+    };
+    assert_eq!(dev.board().strobe.edges, vec![true, false]);
+    assert_eq!(f.source, Source::Sensor);
+    assert_eq!(f.frame_id, 1);
+    assert_eq!(f.stats.pixels, 256);
+    // Pixel values x + 3y for x in 4..20, y in 2..18: min 10, max 19 + 51 = 70.
+    assert_eq!((f.stats.min, f.stats.max), (10, 70));
+    let sum: u32 = (2..18).flat_map(|y| (4..20).map(move |x| x + 3 * y)).sum();
+    assert_eq!(f.stats.mean_q8 as u32, (sum * 256 + 128) / 256);
+}
+
+fn inject(
+    dev: &mut Dev,
+    first_id: u32,
+    w: u16,
+    h: u16,
+    px: impl Fn(u16, u16) -> u8,
+) -> ResponseBody {
+    let header = InjectHeader {
+        width: w,
+        height: h,
+        format: PixelFormat::Grey8,
+    };
+    assert!(matches!(
+        ask(dev, first_id, RequestBody::InjectBegin(header)),
+        ResponseBody::InjectReady { .. }
+    ));
+    let mut id = first_id;
+    let mut last = ResponseBody::Ack;
+    for y in 0..h {
+        let row: Vec<u8> = (0..w).map(|x| px(x, y)).collect();
+        // Two segments per row, to exercise offsets.
+        let mid = w / 2;
+        for (offset, part) in [(0, &row[..mid as usize]), (mid, &row[mid as usize..])] {
+            id += 1;
+            last = ask(
+                dev,
+                id,
+                RequestBody::InjectRow(RowSegment {
+                    row: y,
+                    offset,
+                    pixels: Pixels(part),
+                }),
+            );
+        }
+    }
+    last
+}
+
+#[test]
+fn injected_frame_is_processed_like_a_sensor_frame() {
+    let mut dev = device(64, 32);
+    let ResponseBody::Features(f) =
+        inject(&mut dev, 10, 40, 8, |x, _| if x < 10 { 20 } else { 230 })
+    else {
+        panic!()
+    };
+    assert_eq!(f.source, Source::Injected);
+    assert_eq!((f.width, f.height, f.stats.pixels), (40, 8, 320));
+    assert_eq!(
+        (f.stats.min, f.stats.max, f.stats.otsu_threshold),
+        (20, 230, 20)
+    );
+    assert_eq!(f.stats.histogram[20 / 8], 80);
+    let ResponseBody::Stats(s) = ask(&mut dev, 100, RequestBody::GetStats) else {
+        panic!()
+    };
+    assert_eq!((s.frames_injected, s.frames_processed), (1, 1));
+}
+
+#[test]
+fn rgb_rows_are_converted_to_grey() {
+    let mut dev = device(64, 32);
+    let header = InjectHeader {
+        width: 2,
+        height: 1,
+        format: PixelFormat::Rgb8,
+    };
+    ask(&mut dev, 1, RequestBody::InjectBegin(header));
+    let px = [255, 0, 0, 0, 0, 255];
+    let ResponseBody::Features(f) = ask(
+        &mut dev,
+        2,
+        RequestBody::InjectRow(RowSegment {
+            row: 0,
+            offset: 0,
+            pixels: Pixels(&px),
+        }),
+    ) else {
+        panic!()
+    };
+    assert_eq!((f.stats.min, f.stats.max), (29, 77));
+}
+
+#[test]
+fn out_of_order_and_oversized_rows_are_refused_without_effect() {
+    let mut dev = device(64, 32);
+    let header = InjectHeader {
+        width: 8,
+        height: 2,
+        format: PixelFormat::Grey8,
+    };
+    ask(&mut dev, 1, RequestBody::InjectBegin(header));
+    let row = [9u8; 8];
+    assert_eq!(
+        ask(
+            &mut dev,
+            2,
+            RequestBody::InjectRow(RowSegment {
+                row: 1,
+                offset: 0,
+                pixels: Pixels(&row)
+            })
+        ),
+        ResponseBody::Error(DeviceError::RowOutOfOrder {
+            expected_row: 0,
+            expected_offset: 0,
+            row: 1,
+            offset: 0
+        })
+    );
+    assert_eq!(
+        ask(
+            &mut dev,
+            3,
+            RequestBody::InjectRow(RowSegment {
+                row: 0,
+                offset: 0,
+                pixels: Pixels(&[1u8; 9])
+            })
+        ),
+        ResponseBody::Error(DeviceError::RowSegmentInvalid { row: 0 })
+    );
+    // The frame is still open at row 0 and completes normally.
+    assert_eq!(
+        ask(
+            &mut dev,
+            4,
+            RequestBody::InjectRow(RowSegment {
+                row: 0,
+                offset: 0,
+                pixels: Pixels(&row)
+            })
+        ),
+        ResponseBody::RowAck {
+            next_row: 1,
+            next_offset: 0
+        }
+    );
+    let ResponseBody::Features(f) = ask(
+        &mut dev,
+        5,
+        RequestBody::InjectRow(RowSegment {
+            row: 1,
+            offset: 0,
+            pixels: Pixels(&[200; 8]),
+        }),
+    ) else {
+        panic!()
+    };
+    assert_eq!((f.stats.min, f.stats.max, f.stats.pixels), (9, 200, 16));
+    assert_eq!(
+        ask(
+            &mut dev,
+            6,
+            RequestBody::InjectRow(RowSegment {
+                row: 2,
+                offset: 0,
+                pixels: Pixels(&row)
+            })
+        ),
+        ResponseBody::Error(DeviceError::NotInjecting)
+    );
+}
+
+#[test]
+fn a_repeated_request_id_gets_the_stored_reply_without_re_executing() {
+    let mut dev = device(16, 16);
+    let first = ask(&mut dev, 7, RequestBody::Capture);
+    let again = ask(&mut dev, 7, RequestBody::Capture);
+    assert_eq!(first, again);
+    assert_eq!(dev.board().frames.frames, 1, "captured once");
+    let ResponseBody::Features(f) = ask(&mut dev, 8, RequestBody::Capture) else {
+        panic!()
+    };
+    assert_eq!(f.frame_id, 2);
+    let ResponseBody::Stats(s) = ask(&mut dev, 9, RequestBody::GetStats) else {
+        panic!()
+    };
+    assert_eq!((s.repeats, s.frames_from_sensor), (1, 2));
+}
+
+#[test]
+fn garbage_and_bad_frames_are_answered_as_link_errors_and_counted() {
+    let mut dev = device(16, 16);
+    dev.board_mut()
+        .link
+        .rx
+        .extend([0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x00]);
+    // A CRC-valid frame with an unknown request variant (id 5, tag 42).
+    let payload = [5u8, 42];
+    let mut framed = payload.to_vec();
+    framed.extend(
+        threadcam_protocol::frame::CRC32
+            .checksum(&payload)
+            .to_le_bytes(),
+    );
+    let mut enc = vec![0u8; 16];
+    let n = cobs::encode(&framed, &mut enc);
+    dev.board_mut().link.rx.push_back(0);
+    dev.board_mut().link.rx.extend(&enc[..n]);
+    dev.board_mut().link.rx.push_back(0);
+    let replies = run(&mut dev);
+    assert_eq!(replies.len(), 2, "{replies:?}");
+    assert_eq!(replies[0].id, EVENT_ID);
+    assert!(matches!(
+        replies[0].body,
+        ResponseBody::LinkError(FrameError::Crc { .. } | FrameError::Cobs)
+    ));
+    assert_eq!(
+        replies[1],
+        Response {
+            id: 5,
+            body: ResponseBody::LinkError(FrameError::UnknownVariant { variant: 42 })
+        }
+    );
+    let ResponseBody::Stats(s) = ask(&mut dev, 6, RequestBody::GetStats) else {
+        panic!()
+    };
+    assert_eq!(s.link.unknown_variant, 1);
+    assert_eq!(s.link.errors(), 2);
+}
+
+#[test]
+fn trigger_edge_sends_one_event() {
+    let mut dev = device(16, 16);
+    dev.board_mut().trigger.high = true;
+    let events = run(&mut dev);
+    assert_eq!(events.len(), 1);
+    assert_eq!(events[0].id, EVENT_ID);
+    let ResponseBody::Features(f) = events[0].body else {
+        panic!()
+    };
+    assert_eq!(f.source, Source::Trigger);
+    // Still high: no second event until a new rising edge.
+    assert!(run(&mut dev).is_empty());
+}
+
+#[test]
+fn device_static_state_fits_the_budget() {
+    let size = core::mem::size_of::<Dev>();
+    println!("Device state: {size} bytes");
+    // Row buffer + receive and reply frames + histogram + config/counters.
+    assert!(size < 16 * 1024, "{size} bytes");
+}
