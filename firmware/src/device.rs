@@ -28,15 +28,29 @@ use crate::{FIRMWARE_VERSION, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH, RX_CHUNK_LEN};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{InputPin, OutputPin};
 use embedded_io::{Read, ReadReady, Write};
-use threadcam_protocol::frame::{FeedResult, LinkCounters, peek_id};
+use threadcam_protocol::frame::{CRC_LEN, FeedResult, LinkCounters, peek_id};
 use threadcam_protocol::message::{
     Capacities, FirmwareVersion, Info, InjectHeader, MAX_ROW_SEGMENT_BYTES, PixelFormat, Request,
     RequestBody, Response, ResponseBody, RowSegment, Stats,
 };
+use threadcam_protocol::postcard_max_size::MaxSize;
 use threadcam_protocol::{
     Config, DeviceError, EVENT_ID, Features, FrameDecoder, FrameError, FrameSource as Source,
     MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, ThresholdMode, decode_request, encode_response,
 };
+
+/// Largest encoded `LinkError` response: id, tag and error (postcard `MaxSize`), CRC,
+/// COBS overhead and both delimiters.
+const LINK_ERROR_FRAME_LEN: usize = cobs_len(
+    <u32 as MaxSize>::POSTCARD_MAX_SIZE + 1 + <FrameError as MaxSize>::POSTCARD_MAX_SIZE + CRC_LEN,
+);
+
+// Compile-time only: constant operands, overflow would fail the build.
+#[allow(clippy::arithmetic_side_effects)]
+const fn cobs_len(n: usize) -> usize {
+    // One overhead byte per 254 bytes started, plus the two delimiters.
+    n + n / 254 + 1 + 2
+}
 
 /// What a board hands the device.
 pub struct Board<L, F, S, T, D> {
@@ -532,19 +546,45 @@ impl Core {
         link.flush().map_err(LinkFault)
     }
 
+    /// Sends a link error from its own small buffer, so that the stored reply survives
+    /// and a retry of the last request still gets it instead of executing twice.
     fn send_link_error<L: Write>(
         &mut self,
         id: u32,
         e: FrameError,
         link: &mut L,
     ) -> Result<(), LinkFault<L::Error>> {
-        // The stored reply is overwritten: a retry of the last request re-executes it.
-        self.answered = None;
-        self.send(id, &ResponseBody::LinkError(e), link)
+        let mut buf = [0u8; LINK_ERROR_FRAME_LEN];
+        let resp = Response {
+            id,
+            body: ResponseBody::LinkError(e),
+        };
+        let n = encode_response(&resp, &mut buf).unwrap_or(0);
+        link.write_all(buf.get(..n).unwrap_or(&[]))
+            .map_err(LinkFault)?;
+        link.flush().map_err(LinkFault)
     }
 }
 
 /// The firmware version compiled in.
 pub const fn firmware_version() -> FirmwareVersion {
     FIRMWARE_VERSION
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_error_buffer_holds_the_largest_link_error() {
+        let worst = Response {
+            id: u32::MAX,
+            body: ResponseBody::LinkError(FrameError::Crc {
+                received: u32::MAX,
+                computed: u32::MAX,
+            }),
+        };
+        let mut buf = [0u8; LINK_ERROR_FRAME_LEN];
+        assert!(encode_response(&worst, &mut buf).is_ok());
+    }
 }

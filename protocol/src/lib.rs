@@ -19,6 +19,9 @@ pub mod features;
 pub mod frame;
 pub mod message;
 
+/// postcard's `MaxSize`, re-exported so dependants size buffers with the same trait.
+pub use postcard::experimental::max_size as postcard_max_size;
+
 pub use config::{AxisMode, Config, Roi, ThresholdMode, VisionParams};
 pub use error::{ConfigError, DeviceError, FrameError};
 pub use features::{Features, FrameSource, FrameStats};
