@@ -1,1 +1,20 @@
-//! threadcam simulated device (skeleton).
+//! threadcam's simulated device: the firmware's [`threadcam_firmware::Device`] behind
+//! a real pseudo-terminal, with a simulated sensor and a fault-injecting link, so the
+//! host talks to it exactly as to a camera on a serial port.
+//!
+//! ```text
+//!  threadcam (host) ── serialport ──► /dev/pts/N ══ pty ══► PtyLink ─► Device
+//!                                                  (fault)           ▲
+//!                                                          SimSensor ┘ (rows on demand)
+//! ```
+//!
+//! * [`serve`]: start the device on a pty ([`serve::spawn`]), as `threadcam-sim serve` does.
+//! * [`link`]: the pty as an `embedded_io` link.
+//! * [`fault`]: seeded byte drops and bit flips.
+//! * [`sensor`]: the simulated sensor.
+#![deny(missing_docs)]
+
+pub mod fault;
+pub mod link;
+pub mod sensor;
+pub mod serve;

@@ -1,1 +1,112 @@
-fn main() {}
+//! `threadcam-sim`: the simulated threadcam device.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use threadcam_hil_sim::fault::FaultSpec;
+use threadcam_hil_sim::sensor::SimScene;
+use threadcam_hil_sim::serve::{ServeOptions, spawn};
+
+#[derive(Parser)]
+#[command(name = "threadcam-sim", version, about = "The simulated threadcam device")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the firmware on a pseudo-terminal; prints the port path to open.
+    Serve(ServeArgs),
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    /// Also create a symlink at PATH pointing to the port.
+    #[arg(long, value_name = "PATH")]
+    link: Option<PathBuf>,
+    /// Sensor size, WIDTHxHEIGHT pixels.
+    #[arg(long, default_value = "5480x3648", value_parser = parse_size)]
+    sensor: (u16, u16),
+    /// Link faults: drop=P,flip=P,seed=N (probabilities per byte, both directions).
+    #[arg(long, value_name = "SPEC")]
+    fault: Option<FaultSpec>,
+    /// Sensor noise amplitude, grey levels.
+    #[arg(long, default_value_t = 3)]
+    noise: u8,
+    /// Stop when standard input closes (for a parent process that owns the device,
+    /// such as `threadcam demo`). Without it, run until killed.
+    #[arg(long)]
+    exit_on_stdin_close: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u16, u16), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{s:?}: expected WIDTHxHEIGHT"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("{v:?}: not a size in 1..=65535"))
+    };
+    Ok((parse(w)?, parse(h)?))
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Serve(args) => serve(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("threadcam-sim: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
+fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let (w, h) = args.sensor;
+    let opts = ServeOptions {
+        scene: SimScene {
+            noise: args.noise,
+            ..SimScene::for_sensor(w, h)
+        },
+        faults: args.fault.unwrap_or_default(),
+        link: args.link.clone(),
+    };
+    let dev = spawn(opts).context("starting the simulated device")?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}", dev.path().display())?;
+    out.flush()?;
+    drop(out);
+    if let Some(l) = &args.link {
+        eprintln!("threadcam-sim: device port {} (link {})", dev.path().display(), l.display());
+    } else {
+        eprintln!("threadcam-sim: device port {}", dev.path().display());
+    }
+    // Run until killed, or until stdin closes when asked to.
+    let done = Arc::new(AtomicBool::new(false));
+    if args.exit_on_stdin_close {
+        let flag = done.clone();
+        std::thread::spawn(move || {
+            let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
+            flag.store(true, Ordering::Relaxed);
+        });
+    }
+    while !done.load(Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let report = dev.stop();
+    eprintln!(
+        "threadcam-sim: stopped; {} sensor frames, faults injected: {} dropped, {} flipped",
+        report.frames, report.faults.0, report.faults.1
+    );
+    Ok(())
+}
