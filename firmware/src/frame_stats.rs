@@ -104,7 +104,8 @@ pub fn otsu_threshold(histogram: &[u32; 256]) -> u8 {
         .map(|(l, &c)| l.saturating_mul(u128::from(c)))
         .fold(0, u128::saturating_add);
     let (mut w0, mut s0) = (0u128, 0u128);
-    let mut best: Option<(u128, u8)> = None;
+    // (variance, first level reaching it, last level of the plateau)
+    let mut best: Option<(u128, u8, u8)> = None;
     let mut last_level = 0u8;
     for (level, &c) in (0u8..=255).zip(histogram.iter()) {
         w0 = w0.saturating_add(u128::from(c));
@@ -121,18 +122,24 @@ pub fn otsu_threshold(histogram: &[u32; 256]) -> u8 {
             .saturating_mul(diff)
             .checked_div(w0.saturating_mul(w1))
             .unwrap_or(0);
-        if best.is_none_or(|(b, _)| var > b) {
-            best = Some((var, level));
+        match &mut best {
+            Some((b, _, end)) if var == *b && *end == level.saturating_sub(1) => *end = level,
+            Some((b, _, _)) if var <= *b => {}
+            _ => best = Some((var, level, level)),
         }
     }
-    best.map_or(last_level, |(_, t)| t)
+    best.map_or(last_level, |(_, first, end)| {
+        // first <= end <= 255: the midpoint fits u8.
+        u8::try_from(u16::from(first).saturating_add(u16::from(end)) / 2).unwrap_or(end)
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Plain floating-point Otsu, the reference.
+    /// Plain floating-point Otsu, the reference: the middle of the first run of
+    /// levels reaching the largest between-class variance.
     fn otsu_f64(h: &[u32; 256]) -> Option<u8> {
         let n: f64 = h.iter().map(|&c| c as f64).sum();
         let s: f64 = h
@@ -140,23 +147,29 @@ mod tests {
             .enumerate()
             .map(|(l, &c)| l as f64 * c as f64)
             .sum();
-        let (mut w0, mut s0, mut best, mut bt) = (0.0, 0.0, -1.0, None);
+        let (mut w0, mut s0) = (0.0, 0.0);
+        let mut var = [f64::NAN; 256];
         for (l, &c) in h.iter().enumerate() {
             w0 += c as f64;
             s0 += l as f64 * c as f64;
             let w1 = n - w0;
-            if w0 == 0.0 || w1 == 0.0 {
-                continue;
-            }
-            let m0 = s0 / w0;
-            let m1 = (s - s0) / w1;
-            let var = w0 * w1 * (m0 - m1) * (m0 - m1);
-            if var > best * (1.0 + 1e-12) {
-                best = var;
-                bt = Some(l as u8);
+            if w0 > 0.0 && w1 > 0.0 {
+                let (m0, m1) = (s0 / w0, (s - s0) / w1);
+                var[l] = w0 * w1 * (m0 - m1) * (m0 - m1);
             }
         }
-        bt
+        let best = var
+            .iter()
+            .copied()
+            .filter(|v| !v.is_nan())
+            .fold(f64::NAN, f64::max);
+        if best.is_nan() {
+            return None;
+        }
+        let tie = |v: f64| v >= best * (1.0 - 1e-12);
+        let first = var.iter().position(|&v| tie(v))?;
+        let len = var[first..].iter().take_while(|&&v| tie(v)).count();
+        Some(((2 * first + len - 1) / 2) as u8)
     }
 
     fn roi(w: u16, h: u16) -> Roi {
@@ -181,8 +194,8 @@ mod tests {
         assert_eq!((s.min, s.max), (20, 230));
         // mean = (300*20 + 700*230) / 1000 = 167.0
         assert_eq!(s.mean_q8, 167 * 256);
-        // Every t in 20..230 splits the two modes equally well; ties go low.
-        assert_eq!(s.otsu_threshold, 20);
+        // Every t in 20..=229 splits the two modes equally well: the middle is taken.
+        assert_eq!(s.otsu_threshold, 124);
         assert_eq!(s.histogram[20 / 8], 300);
         assert_eq!(s.histogram[230 / 8], 700);
         assert_eq!(s.histogram.iter().sum::<u32>(), 1000);
@@ -272,6 +285,6 @@ mod tests {
         let mut h = [0u32; 256];
         h[255] = (crate::MAX_FRAME_WIDTH * crate::MAX_FRAME_HEIGHT) as u32;
         h[0] = 1;
-        assert_eq!(otsu_threshold(&h), 0);
+        assert_eq!(otsu_threshold(&h), 127);
     }
 }

@@ -303,7 +303,7 @@ fn injected_frame_is_processed_like_a_sensor_frame() {
     assert_eq!((f.width, f.height, f.stats.pixels), (40, 8, 320));
     assert_eq!(
         (f.stats.min, f.stats.max, f.stats.otsu_threshold),
-        (20, 230, 20)
+        (20, 230, 124)
     );
     assert_eq!(f.stats.histogram[20 / 8], 80);
     let ResponseBody::Stats(s) = ask(&mut dev, 100, RequestBody::GetStats) else {

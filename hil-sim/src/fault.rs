@@ -61,7 +61,12 @@ impl FromStr for FaultSpec {
                         spec.flip = p;
                     }
                 }
-                "seed" => spec.seed = value.trim().parse().map_err(|_| err("seed not an integer"))?,
+                "seed" => {
+                    spec.seed = value
+                        .trim()
+                        .parse()
+                        .map_err(|_| err("seed not an integer"))?
+                }
                 _ => return Err(err("unknown key")),
             }
         }
@@ -71,7 +76,11 @@ impl FromStr for FaultSpec {
 
 impl fmt::Display for FaultSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "drop={},flip={},seed={}", self.drop, self.flip, self.seed)
+        write!(
+            f,
+            "drop={},flip={},seed={}",
+            self.drop, self.flip, self.seed
+        )
     }
 }
 

@@ -34,13 +34,15 @@ impl PtyLink {
     pub fn open(faults: FaultSpec) -> serialport::Result<Self> {
         let (mut master, slave) = TTYPort::pair()?;
         master.set_timeout(POLL_WAIT)?;
-        let slave_path = slave
-            .name()
-            .map(PathBuf::from)
-            .ok_or_else(|| serialport::Error::new(serialport::ErrorKind::Unknown, "pty has no name"))?;
+        let slave_path = slave.name().map(PathBuf::from).ok_or_else(|| {
+            serialport::Error::new(serialport::ErrorKind::Unknown, "pty has no name")
+        })?;
         // Different streams for the two directions, both from the one seed.
         let tx_spec = FaultSpec {
-            seed: faults.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1),
+            seed: faults
+                .seed
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                .wrapping_add(1),
             ..faults
         };
         Ok(PtyLink {
@@ -104,7 +106,9 @@ impl embedded_io::ReadReady for PtyLink {
                 self.rx_faults.apply(&buf[..n], &mut self.pending);
                 Ok(!self.pending.is_empty())
             }
-            Err(e) if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock => {
+            Err(e)
+                if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock =>
+            {
                 Ok(false)
             }
             Err(e) => Err(e.into()),

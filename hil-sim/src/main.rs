@@ -11,7 +11,11 @@ use threadcam_hil_sim::sensor::SimScene;
 use threadcam_hil_sim::serve::{ServeOptions, spawn};
 
 #[derive(Parser)]
-#[command(name = "threadcam-sim", version, about = "The simulated threadcam device")]
+#[command(
+    name = "threadcam-sim",
+    version,
+    about = "The simulated threadcam device"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -87,7 +91,11 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
     out.flush()?;
     drop(out);
     if let Some(l) = &args.link {
-        eprintln!("threadcam-sim: device port {} (link {})", dev.path().display(), l.display());
+        eprintln!(
+            "threadcam-sim: device port {} (link {})",
+            dev.path().display(),
+            l.display()
+        );
     } else {
         eprintln!("threadcam-sim: device port {}", dev.path().display());
     }

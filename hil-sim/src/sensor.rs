@@ -108,9 +108,14 @@ impl FrameSource for SimSensor {
         let dy = f64::from(self.row) - axis;
         for (x, p) in row.iter_mut().enumerate() {
             let r = s.radius_at(x as f64, dy < 0.0);
-            let base = if dy.abs() <= r { s.object } else { s.background };
+            let base = if dy.abs() <= r {
+                s.object
+            } else {
+                s.background
+            };
             let n = if s.noise > 0 {
-                self.rng.random_range(-i16::from(s.noise)..=i16::from(s.noise))
+                self.rng
+                    .random_range(-i16::from(s.noise)..=i16::from(s.noise))
             } else {
                 0
             };
@@ -141,7 +146,10 @@ mod tests {
         let dark: usize = rows.iter().flatten().filter(|&&p| p == 30).count();
         // Mean radius = half_major - depth/2 = 30 - 3.4/2: area ~ 200 * 2 * 28.3.
         let expect = 200.0 * 2.0 * (30.0 - s.scene.depth_px / 2.0);
-        assert!((dark as f64 - expect).abs() / expect < 0.03, "{dark} vs {expect}");
+        assert!(
+            (dark as f64 - expect).abs() / expect < 0.03,
+            "{dark} vs {expect}"
+        );
         assert!(s.read_row(&mut rows[0]).is_err(), "no row past the frame");
     }
 }

@@ -1,0 +1,441 @@
+//! The serial client: framing, request ids, timeouts, retries and the handshake.
+//!
+//! Retries: a request is resent, with the same id, when no valid answer arrives within
+//! the timeout or the device reports it could not decode the frame. The device answers
+//! a repeated id from its stored reply without executing the request again
+//! (`threadcam_protocol::message`), so every request is idempotent on the wire and
+//! safe to retry. Ids start at a value derived from the clock and process id, so two
+//! sessions one after the other do not reuse each other's ids; the `Hello` that opens
+//! a session clears the device's stored reply in any case.
+
+use crate::error::HostError;
+use serialport::SerialPort;
+use std::io::{ErrorKind, Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use threadcam_protocol::frame::{FeedResult, FrameDecoder};
+use threadcam_protocol::message::{
+    Info, InjectHeader, PixelFormat, Pixels, Request, RequestBody, Response, ResponseBody,
+    RowSegment, Stats,
+};
+use threadcam_protocol::{
+    Config, EVENT_ID, Features, LinkCounters, MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION,
+    decode_response, encode_request,
+};
+
+/// Client settings.
+#[derive(Clone, Copy, Debug)]
+pub struct ClientOptions {
+    /// Baud rate (ignored by pseudo-terminals and USB CDC links).
+    pub baud: u32,
+    /// How long to wait for each answer.
+    pub timeout: Duration,
+    /// How long to wait for the answer to a sensor capture (exposure, readout and
+    /// processing of a full frame).
+    pub capture_timeout: Duration,
+    /// Resends after the first attempt.
+    pub retries: u32,
+}
+
+impl Default for ClientOptions {
+    fn default() -> Self {
+        ClientOptions {
+            baud: 921_600,
+            timeout: Duration::from_millis(1000),
+            capture_timeout: Duration::from_secs(20),
+            retries: 4,
+        }
+    }
+}
+
+/// A connected device.
+pub struct Client {
+    port: Box<dyn SerialPort>,
+    decoder: Box<FrameDecoder<MAX_ENCODED_FRAME_LEN>>,
+    next_id: u32,
+    options: ClientOptions,
+    info: Info,
+    /// Link errors seen on the host side (answers that did not decode).
+    host_link: LinkCounters,
+    /// Events (trigger captures) received while waiting for answers.
+    events: Vec<Features>,
+    retries_used: u32,
+}
+
+/// Opens `path` as a serial port with the client's settings.
+fn open_port(path: &Path, options: &ClientOptions) -> Result<Box<dyn SerialPort>, HostError> {
+    if !path.exists() {
+        return Err(HostError::PortMissing {
+            path: path.to_path_buf(),
+        });
+    }
+    let name = path.to_string_lossy();
+    let port = serialport::new(name, options.baud)
+        .timeout(options.timeout.min(Duration::from_millis(50)))
+        .open()
+        .map_err(|source| {
+            let busy = matches!(
+                source.kind(),
+                serialport::ErrorKind::Io(ErrorKind::WouldBlock)
+            ) || source.description.contains("Resource busy")
+                || source.description.contains("would block")
+                || source.description.contains("EWOULDBLOCK")
+                || source.description.contains("EBUSY");
+            if busy {
+                HostError::PortBusy {
+                    path: path.to_path_buf(),
+                }
+            } else if matches!(source.kind(), serialport::ErrorKind::NoDevice) {
+                HostError::PortMissing {
+                    path: path.to_path_buf(),
+                }
+            } else {
+                HostError::PortOpen {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            }
+        })?;
+    // Whatever the device said before we came is not for us.
+    let _ = port.clear(serialport::ClearBuffer::All);
+    Ok(port)
+}
+
+fn first_id() -> u32 {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos() ^ (d.as_secs() as u32).rotate_left(16))
+        .unwrap_or(0);
+    (t ^ std::process::id().rotate_left(8)) & 0x3fff_ffff | 1
+}
+
+impl Client {
+    /// Opens the port at `path` and performs the handshake.
+    pub fn connect(path: impl AsRef<Path>, options: ClientOptions) -> Result<Client, HostError> {
+        let port = open_port(path.as_ref(), &options)?;
+        Client::over(port, options)
+    }
+
+    /// Performs the handshake over an already open port.
+    pub fn over(port: Box<dyn SerialPort>, options: ClientOptions) -> Result<Client, HostError> {
+        let mut client = Client {
+            port,
+            decoder: Box::new(FrameDecoder::new()),
+            next_id: first_id(),
+            options,
+            info: placeholder_info(),
+            host_link: LinkCounters::default(),
+            events: Vec::new(),
+            retries_used: 0,
+        };
+        match client.request(RequestBody::Hello {
+            protocol_version: PROTOCOL_VERSION,
+        })? {
+            ResponseBody::Info(info) if info.protocol_version == PROTOCOL_VERSION => {
+                client.info = info;
+                Ok(client)
+            }
+            ResponseBody::Info(info) => Err(HostError::ProtocolVersion {
+                device: info.protocol_version,
+                host: PROTOCOL_VERSION,
+            }),
+            other => Err(unexpected("Hello", &other)),
+        }
+    }
+
+    /// What the device said in the handshake.
+    pub fn info(&self) -> &Info {
+        &self.info
+    }
+
+    /// Frames from the device this host could not decode.
+    pub fn host_link_counters(&self) -> &LinkCounters {
+        &self.host_link
+    }
+
+    /// Resends made so far.
+    pub fn retries_used(&self) -> u32 {
+        self.retries_used
+    }
+
+    /// Trigger events received so far (taken).
+    pub fn take_events(&mut self) -> Vec<Features> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// The port path, if known.
+    pub fn port_name(&self) -> Option<PathBuf> {
+        self.port.name().map(PathBuf::from)
+    }
+
+    /// Sends `body` and waits for its answer, retrying as the module docs say. A
+    /// device error is returned as [`HostError::Device`].
+    pub fn request(&mut self, body: RequestBody<'_>) -> Result<ResponseBody, HostError> {
+        let name = body.name();
+        let id = self.next_id;
+        self.next_id = self.next_id.wrapping_add(1).max(1);
+        let mut frame = vec![0u8; MAX_ENCODED_FRAME_LEN];
+        let n = encode_request(&Request { id, body }, &mut frame).map_err(|_| {
+            HostError::Unexpected {
+                request: name,
+                got: "request too large to encode".into(),
+            }
+        })?;
+        frame.truncate(n);
+        let timeout = match body {
+            RequestBody::Capture => self.options.capture_timeout,
+            _ => self.options.timeout,
+        };
+        let attempts = self.options.retries + 1;
+        let mut last = String::from("no answer");
+        for attempt in 0..attempts {
+            if attempt > 0 {
+                self.retries_used += 1;
+            }
+            self.port.write_all(&frame)?;
+            self.port.flush()?;
+            match self.await_answer(id, timeout)? {
+                Answer::Body(ResponseBody::Error(error)) => {
+                    return Err(HostError::Device {
+                        request: name,
+                        error,
+                    });
+                }
+                Answer::Body(body) => return Ok(body),
+                Answer::DeviceLinkError(e) => {
+                    last = format!("device: {e}");
+                    if attempt + 1 == attempts {
+                        return Err(HostError::Link {
+                            request: name,
+                            error: e,
+                        });
+                    }
+                }
+                Answer::Garbled(why) => last = why,
+                Answer::Timeout => last = format!("timeout {timeout:?}"),
+            }
+        }
+        Err(HostError::Timeout {
+            request: name,
+            attempts,
+            last,
+        })
+    }
+
+    /// Reads until the answer to `id` arrives, the device reports a link error, a
+    /// garbled frame arrives (the answer was likely damaged), or the timeout passes.
+    fn await_answer(&mut self, id: u32, timeout: Duration) -> Result<Answer, HostError> {
+        let deadline = Instant::now() + timeout;
+        let mut buf = [0u8; 1024];
+        let mut garbled = None;
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(garbled.map_or(Answer::Timeout, Answer::Garbled));
+            }
+            let n = match self.port.read(&mut buf) {
+                Ok(0) => continue,
+                Ok(n) => n,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted
+                    ) =>
+                {
+                    // Quiet line: a damaged answer is not coming back on its own.
+                    if let Some(why) = garbled.take() {
+                        return Ok(Answer::Garbled(why));
+                    }
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let mut input = &buf[..n];
+            while !input.is_empty() {
+                match self.decoder.feed(input) {
+                    FeedResult::Consumed => break,
+                    FeedResult::Error { error, rest } => {
+                        garbled = Some(format!("garbled answer: {error}"));
+                        input = rest;
+                    }
+                    FeedResult::Frame { rest } => {
+                        input = rest;
+                        let resp = decode_response(self.decoder.payload());
+                        match resp {
+                            Err(e) => {
+                                self.decoder.record(&e);
+                                garbled = Some(format!("undecodable answer: {e}"));
+                            }
+                            Ok(Response { id: rid, body }) if rid == id => {
+                                if let ResponseBody::LinkError(e) = body {
+                                    return Ok(Answer::DeviceLinkError(e));
+                                }
+                                return Ok(Answer::Body(body));
+                            }
+                            Ok(Response {
+                                id: EVENT_ID,
+                                body: ResponseBody::LinkError(e),
+                            }) => {
+                                // The device could not read a frame; while we wait,
+                                // that was most likely ours.
+                                return Ok(Answer::DeviceLinkError(e));
+                            }
+                            Ok(Response {
+                                id: EVENT_ID,
+                                body: ResponseBody::Features(f),
+                            }) => self.events.push(f),
+                            // A stale answer to an earlier attempt: skip.
+                            Ok(_) => {}
+                        }
+                    }
+                }
+            }
+            self.host_link = *self.decoder.counters();
+        }
+    }
+
+    /// The configuration in force.
+    pub fn get_config(&mut self) -> Result<Config, HostError> {
+        match self.request(RequestBody::GetConfig)? {
+            ResponseBody::Config(c) => Ok(c),
+            other => Err(unexpected("GetConfig", &other)),
+        }
+    }
+
+    /// Replaces the configuration; returns the one now in force.
+    pub fn set_config(&mut self, config: Config) -> Result<Config, HostError> {
+        match self.request(RequestBody::SetConfig(config))? {
+            ResponseBody::Config(c) => Ok(c),
+            other => Err(unexpected("SetConfig", &other)),
+        }
+    }
+
+    /// Captures and processes a sensor frame.
+    pub fn capture(&mut self) -> Result<Features, HostError> {
+        match self.request(RequestBody::Capture)? {
+            ResponseBody::Features(f) => Ok(f),
+            other => Err(unexpected("Capture", &other)),
+        }
+    }
+
+    /// Device statistics.
+    pub fn stats(&mut self) -> Result<Stats, HostError> {
+        match self.request(RequestBody::GetStats)? {
+            ResponseBody::Stats(s) => Ok(s),
+            other => Err(unexpected("GetStats", &other)),
+        }
+    }
+
+    /// Zeroes the device statistics.
+    pub fn reset_stats(&mut self) -> Result<(), HostError> {
+        match self.request(RequestBody::ResetStats)? {
+            ResponseBody::Ack => Ok(()),
+            other => Err(unexpected("ResetStats", &other)),
+        }
+    }
+
+    /// Sends a whole frame (`pixels` row-major, `width * height * bpp` bytes) to the
+    /// device row by row, in segments the device accepts, and returns its features.
+    pub fn inject(
+        &mut self,
+        width: u16,
+        height: u16,
+        format: PixelFormat,
+        pixels: &[u8],
+    ) -> Result<Features, HostError> {
+        let bpp = format.bytes_per_pixel();
+        let row_len = usize::from(width) * bpp;
+        if pixels.len() != row_len * usize::from(height) {
+            return Err(HostError::Unexpected {
+                request: "InjectBegin",
+                got: format!(
+                    "frame of {} bytes for {width}x{height} x {bpp} B/px",
+                    pixels.len()
+                ),
+            });
+        }
+        match self.request(RequestBody::InjectBegin(InjectHeader {
+            width,
+            height,
+            format,
+        }))? {
+            ResponseBody::InjectReady { .. } => {}
+            other => return Err(unexpected("InjectBegin", &other)),
+        }
+        let max_px = (usize::from(self.info.capacities.max_row_segment) / bpp).max(1);
+        let result = self.send_rows(width, height, bpp, max_px, pixels);
+        if result.is_err() {
+            // Leave the device idle; a failure here must not leave it Busy.
+            let _ = self.request(RequestBody::InjectAbort);
+        }
+        result
+    }
+
+    fn send_rows(
+        &mut self,
+        width: u16,
+        height: u16,
+        bpp: usize,
+        max_px: usize,
+        pixels: &[u8],
+    ) -> Result<Features, HostError> {
+        let row_len = usize::from(width) * bpp;
+        for (y, row) in pixels.chunks(row_len).enumerate() {
+            let mut offset = 0usize;
+            while offset < usize::from(width) {
+                let n = max_px.min(usize::from(width) - offset);
+                let seg = RowSegment {
+                    row: y as u16,
+                    offset: offset as u16,
+                    pixels: Pixels(&row[offset * bpp..(offset + n) * bpp]),
+                };
+                let answer = self.request(RequestBody::InjectRow(seg))?;
+                offset += n;
+                let last = y + 1 == usize::from(height) && offset == usize::from(width);
+                match answer {
+                    ResponseBody::Features(f) if last => return Ok(f),
+                    ResponseBody::RowAck { .. } if !last => {}
+                    other => return Err(unexpected("InjectRow", &other)),
+                }
+            }
+        }
+        Err(HostError::Unexpected {
+            request: "InjectRow",
+            got: "empty frame".into(),
+        })
+    }
+}
+
+enum Answer {
+    Body(ResponseBody),
+    DeviceLinkError(threadcam_protocol::FrameError),
+    Garbled(String),
+    Timeout,
+}
+
+fn unexpected(request: &'static str, got: &ResponseBody) -> HostError {
+    HostError::Unexpected {
+        request,
+        got: format!("{got:?}"),
+    }
+}
+
+fn placeholder_info() -> Info {
+    Info {
+        protocol_version: 0,
+        firmware_version: threadcam_protocol::message::FirmwareVersion {
+            major: 0,
+            minor: 0,
+            patch: 0,
+        },
+        board: [0; threadcam_protocol::message::BOARD_NAME_LEN],
+        sensor_width: 0,
+        sensor_height: 0,
+        capacities: threadcam_protocol::message::Capacities {
+            max_frame_len: 0,
+            max_row_segment: 0,
+            max_width: 0,
+            max_height: 0,
+        },
+    }
+}

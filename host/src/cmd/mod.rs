@@ -1,0 +1,50 @@
+//! One module per subcommand.
+
+pub mod capture;
+pub mod config;
+pub mod demo;
+pub mod info;
+pub mod stats;
+
+use std::path::PathBuf;
+use std::time::Duration;
+use threadcam_host::{Client, ClientOptions, HostError};
+
+/// How to reach the device; shared by every subcommand that talks to one.
+#[derive(clap::Args, Clone, Debug)]
+pub struct PortArgs {
+    /// Serial port of the device (e.g. /dev/ttyACM0, or the path `threadcam-sim serve`
+    /// prints).
+    #[arg(long, short, value_name = "PATH")]
+    pub port: PathBuf,
+    /// Answer timeout per attempt, milliseconds.
+    #[arg(long, default_value_t = 1000, value_name = "MS")]
+    pub timeout_ms: u64,
+    /// Resends after the first attempt on timeouts and link errors.
+    #[arg(long, default_value_t = 4)]
+    pub retries: u32,
+    /// Baud rate (ignored by pseudo-terminals and USB links).
+    #[arg(long, default_value_t = 921_600)]
+    pub baud: u32,
+}
+
+impl PortArgs {
+    /// Opens the port and performs the handshake.
+    pub fn connect(&self) -> Result<Client, HostError> {
+        Client::connect(
+            &self.port,
+            ClientOptions {
+                baud: self.baud,
+                timeout: Duration::from_millis(self.timeout_ms),
+                retries: self.retries,
+                ..ClientOptions::default()
+            },
+        )
+    }
+}
+
+/// Prints `value` as pretty JSON on stdout.
+pub fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(value)?);
+    Ok(())
+}

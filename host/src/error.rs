@@ -1,0 +1,89 @@
+//! Host errors: each says what failed and carries the details a script needs.
+
+use std::path::PathBuf;
+use threadcam_protocol::{DeviceError, FrameError};
+
+/// Everything that can go wrong talking to a device.
+#[derive(Debug, thiserror::Error)]
+pub enum HostError {
+    /// No such port.
+    #[error("serial port {path} does not exist")]
+    PortMissing {
+        /// The port path.
+        path: PathBuf,
+    },
+    /// Another program holds the port.
+    #[error("serial port {path} is busy (opened by another program)")]
+    PortBusy {
+        /// The port path.
+        path: PathBuf,
+    },
+    /// The port exists but cannot be opened or configured.
+    #[error("cannot open serial port {path}: {source}")]
+    PortOpen {
+        /// The port path.
+        path: PathBuf,
+        /// Why.
+        source: serialport::Error,
+    },
+    /// Reading or writing the port failed.
+    #[error("serial I/O failed: {0}")]
+    Io(#[from] std::io::Error),
+    /// No valid answer within the timeout, after all retries.
+    #[error("no answer to {request} after {attempts} attempts ({last})")]
+    Timeout {
+        /// The request.
+        request: &'static str,
+        /// Attempts made.
+        attempts: u32,
+        /// What the last attempt saw.
+        last: String,
+    },
+    /// The device speaks another protocol version.
+    #[error("device speaks protocol version {device}, this host speaks {host}")]
+    ProtocolVersion {
+        /// The device's version.
+        device: u16,
+        /// Ours.
+        host: u16,
+    },
+    /// The device refused the request.
+    #[error("device refused {request}: {error} (code {code})", code = error.code())]
+    Device {
+        /// The request.
+        request: &'static str,
+        /// The device's error.
+        error: DeviceError,
+    },
+    /// The device could not decode our frame, repeatedly.
+    #[error("device could not decode {request}: {error} (code {code})", code = error.code())]
+    Link {
+        /// The request.
+        request: &'static str,
+        /// The device's frame error.
+        error: FrameError,
+    },
+    /// The device answered with a message that does not answer the request.
+    #[error("unexpected answer to {request}: {got}")]
+    Unexpected {
+        /// The request.
+        request: &'static str,
+        /// What came back.
+        got: String,
+    },
+}
+
+impl HostError {
+    /// Whether the error is the user's input (exit code 2) rather than the device or
+    /// the link (exit code 3).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            HostError::PortMissing { .. }
+                | HostError::Device {
+                    error: DeviceError::InvalidConfig(_) | DeviceError::FrameSizeInvalid { .. },
+                    ..
+                }
+        )
+    }
+}

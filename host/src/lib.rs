@@ -1,0 +1,18 @@
+//! threadcam host library: the serial client and, as they land, calibration,
+//! pixel-to-world mapping, thread parameters and reports. The `threadcam` CLI is a
+//! thin layer over it.
+//!
+//! ```text
+//!  threadcam CLI ─► Client ── serialport ──► device (camera or threadcam-sim)
+//!                     │  request ids, timeouts, retries, handshake
+//!                     ▼
+//!                  Features ─► (world mapping, thread parameters: next issues)
+//! ```
+#![deny(missing_docs)]
+
+pub mod client;
+pub mod error;
+pub mod report;
+
+pub use client::{Client, ClientOptions};
+pub use error::HostError;

@@ -1,0 +1,70 @@
+//! `threadcam`: the host tool. One module per subcommand in `cmd/`.
+//!
+//! Exit codes: 0 success; 2 bad input (arguments, files, configuration out of
+//! range, port missing); 3 device or link failure (timeout, device error, I/O);
+//! 1 anything else.
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+use threadcam_host::HostError;
+
+/// An input the user can fix: exit code 2 with a one-line reason.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+#[derive(Parser)]
+#[command(
+    name = "threadcam",
+    version,
+    about = "Machine-vision thread gauge: host tool"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Handshake with a device and print what it is.
+    Info(cmd::info::Args),
+    /// Read or change the device configuration.
+    Config(cmd::config::Args),
+    /// Capture frames (or inject an image) and print the features.
+    Capture(cmd::capture::Args),
+    /// Print (and optionally reset) the device counters.
+    Stats(cmd::stats::Args),
+    /// Start the simulated device and show a full round trip over a serial port.
+    Demo(cmd::demo::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Info(a) => cmd::info::run(a),
+        Command::Config(a) => cmd::config::run(a),
+        Command::Capture(a) => cmd::capture::run(a),
+        Command::Stats(a) => cmd::stats::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("threadcam: {e:#}");
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
+fn exit_code(e: &anyhow::Error) -> u8 {
+    if e.downcast_ref::<BadInput>().is_some() {
+        return 2;
+    }
+    match e.downcast_ref::<HostError>() {
+        Some(h) if h.is_bad_input() => 2,
+        Some(_) => 3,
+        None => 1,
+    }
+}
