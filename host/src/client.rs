@@ -19,7 +19,7 @@ use threadcam_protocol::message::{
     RowSegment, Stats,
 };
 use threadcam_protocol::{
-    Config, EVENT_ID, Features, LinkCounters, MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION,
+    Config, DeviceError, EVENT_ID, Features, LinkCounters, MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION,
     decode_response, encode_request,
 };
 
@@ -60,6 +60,7 @@ pub struct Client {
     /// Events (trigger captures) received while waiting for answers.
     events: Vec<Features>,
     retries_used: u32,
+    segment_halvings: u32,
 }
 
 /// Opens `path` as a serial port with the client's settings.
@@ -74,19 +75,10 @@ fn open_port(path: &Path, options: &ClientOptions) -> Result<Box<dyn SerialPort>
         .timeout(options.timeout.min(Duration::from_millis(50)))
         .open()
         .map_err(|source| {
-            let busy = matches!(
-                source.kind(),
-                serialport::ErrorKind::Io(ErrorKind::WouldBlock)
-            ) || source.description.contains("Resource busy")
-                || source.description.contains("would block")
-                || source.description.contains("EWOULDBLOCK")
-                || source.description.contains("EBUSY");
-            if busy {
+            // The path exists (checked above), so serialport's `NoDevice` means the
+            // port is locked (flock) or in exclusive use (TIOCEXCL, EBUSY).
+            if matches!(source.kind(), serialport::ErrorKind::NoDevice) {
                 HostError::PortBusy {
-                    path: path.to_path_buf(),
-                }
-            } else if matches!(source.kind(), serialport::ErrorKind::NoDevice) {
-                HostError::PortMissing {
                     path: path.to_path_buf(),
                 }
             } else {
@@ -127,6 +119,7 @@ impl Client {
             host_link: LinkCounters::default(),
             events: Vec::new(),
             retries_used: 0,
+            segment_halvings: 0,
         };
         match client.request(RequestBody::Hello {
             protocol_version: PROTOCOL_VERSION,
@@ -371,6 +364,11 @@ impl Client {
         result
     }
 
+    /// Sends every row in segments of at most `max_px` pixels. A segment the link
+    /// keeps damaging is resent in halves (down to [`MIN_SEGMENT_PX`]): on a noisy
+    /// line short frames get through where long ones cannot. If the device has
+    /// already taken a segment whose answer was lost, its `RowOutOfOrder` error names
+    /// the position it expects, and sending resumes there.
     fn send_rows(
         &mut self,
         width: u16,
@@ -379,32 +377,77 @@ impl Client {
         max_px: usize,
         pixels: &[u8],
     ) -> Result<Features, HostError> {
-        let row_len = usize::from(width) * bpp;
-        for (y, row) in pixels.chunks(row_len).enumerate() {
-            let mut offset = 0usize;
-            while offset < usize::from(width) {
-                let n = max_px.min(usize::from(width) - offset);
-                let seg = RowSegment {
-                    row: y as u16,
-                    offset: offset as u16,
-                    pixels: Pixels(&row[offset * bpp..(offset + n) * bpp]),
-                };
-                let answer = self.request(RequestBody::InjectRow(seg))?;
-                offset += n;
-                let last = y + 1 == usize::from(height) && offset == usize::from(width);
-                match answer {
-                    ResponseBody::Features(f) if last => return Ok(f),
-                    ResponseBody::RowAck { .. } if !last => {}
-                    other => return Err(unexpected("InjectRow", &other)),
+        let (w, h) = (usize::from(width), usize::from(height));
+        let row_len = w * bpp;
+        let mut seg_px = max_px;
+        let (mut y, mut x) = (0usize, 0usize);
+        while y < h {
+            let n = seg_px.min(w - x);
+            let start = y * row_len + x * bpp;
+            let seg = RowSegment {
+                row: y as u16,
+                offset: x as u16,
+                pixels: Pixels(&pixels[start..start + n * bpp]),
+            };
+            let last = y + 1 == h && x + n == w;
+            match self.request(RequestBody::InjectRow(seg)) {
+                Ok(ResponseBody::Features(f)) if last => return Ok(f),
+                Ok(ResponseBody::RowAck {
+                    next_row,
+                    next_offset,
+                }) if !last => {
+                    (y, x) = (usize::from(next_row), usize::from(next_offset));
                 }
+                Ok(other) => return Err(unexpected("InjectRow", &other)),
+                Err(HostError::Device {
+                    error:
+                        DeviceError::RowOutOfOrder {
+                            expected_row,
+                            expected_offset,
+                            ..
+                        },
+                    ..
+                }) if taken_already(
+                    (y, x),
+                    x + max_px.min(w - x),
+                    w,
+                    (usize::from(expected_row), usize::from(expected_offset)),
+                ) =>
+                {
+                    // An earlier, longer segment from here arrived; only its answer
+                    // was lost. Resume where the device is.
+                    (y, x) = (usize::from(expected_row), usize::from(expected_offset));
+                }
+                Err(HostError::Link { .. } | HostError::Timeout { .. })
+                    if seg_px > MIN_SEGMENT_PX =>
+                {
+                    seg_px = (seg_px / 2).max(MIN_SEGMENT_PX);
+                    self.segment_halvings += 1;
+                }
+                Err(e) => return Err(e),
             }
         }
         Err(HostError::Unexpected {
             request: "InjectRow",
-            got: "empty frame".into(),
+            got: "frame ended without features".into(),
         })
     }
+
+    /// Times a row segment was halved because the link kept damaging it.
+    pub fn segment_halvings(&self) -> u32 {
+        self.segment_halvings
+    }
 }
+
+/// Whether a device expecting `expected` can only have got there by taking a segment
+/// this client sent from `at` (segments from `at` reach at most column `reach` of a
+/// row `width` wide; a completed row makes the device expect the next row's start).
+fn taken_already(at: (usize, usize), reach: usize, width: usize, expected: (usize, usize)) -> bool {
+    expected > at && (expected <= (at.0, reach) || (reach == width && expected == (at.0 + 1, 0)))
+}
+
+/// Smallest row segment the client falls back to on a noisy link, pixels.
+pub const MIN_SEGMENT_PX: usize = 64;
 
 enum Answer {
     Body(ResponseBody),

@@ -1,0 +1,113 @@
+//! Helpers shared by the end-to-end tests.
+#![allow(dead_code)]
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use threadcam_hil_sim::fault::FaultSpec;
+use threadcam_hil_sim::sensor::SimScene;
+use threadcam_hil_sim::serve::{ServeOptions, SimDevice, spawn};
+use threadcam_host::{Client, ClientOptions};
+use threadcam_protocol::frame::{FeedResult, FrameDecoder};
+use threadcam_protocol::message::{Request, RequestBody, Response};
+use threadcam_protocol::{MAX_ENCODED_FRAME_LEN, decode_response, encode_request};
+
+/// A simulated device with a small sensor and optional faults.
+pub fn sim(width: u16, height: u16, faults: Option<&str>) -> SimDevice {
+    spawn(ServeOptions {
+        scene: SimScene::for_sensor(width, height),
+        faults: faults.map_or_else(FaultSpec::default, |f| f.parse().unwrap()),
+        link: None,
+    })
+    .expect("simulated device starts")
+}
+
+/// Client options for tests: short timeouts so fault tests stay fast.
+pub fn quick() -> ClientOptions {
+    ClientOptions {
+        timeout: Duration::from_millis(300),
+        capture_timeout: Duration::from_secs(10),
+        retries: 6,
+        ..ClientOptions::default()
+    }
+}
+
+pub fn connect(dev: &SimDevice) -> Client {
+    Client::connect(dev.path(), quick()).expect("handshake")
+}
+
+/// A raw port on the device, for writing bytes no client would send.
+pub struct Raw {
+    port: Box<dyn serialport::SerialPort>,
+    decoder: Box<FrameDecoder<MAX_ENCODED_FRAME_LEN>>,
+}
+
+impl Raw {
+    pub fn open(path: &Path) -> Raw {
+        let port = serialport::new(path.to_string_lossy(), 115_200)
+            .timeout(Duration::from_millis(50))
+            .open()
+            .expect("raw port opens");
+        Raw {
+            port,
+            decoder: Box::new(FrameDecoder::new()),
+        }
+    }
+
+    pub fn write(&mut self, bytes: &[u8]) {
+        self.port.write_all(bytes).unwrap();
+        self.port.flush().unwrap();
+    }
+
+    pub fn send(&mut self, id: u32, body: RequestBody<'_>) {
+        self.write(&frame(id, body));
+    }
+
+    /// Responses arriving within `wait`.
+    pub fn responses(&mut self, wait: Duration) -> Vec<Response> {
+        let deadline = Instant::now() + wait;
+        let mut out = vec![];
+        let mut buf = [0u8; 512];
+        while Instant::now() < deadline {
+            let n = match self.port.read(&mut buf) {
+                Ok(n) => n,
+                Err(_) => continue,
+            };
+            let mut input = &buf[..n];
+            loop {
+                match self.decoder.feed(input) {
+                    FeedResult::Consumed => break,
+                    FeedResult::Frame { rest } => {
+                        out.push(
+                            decode_response(self.decoder.payload()).expect("device frames decode"),
+                        );
+                        input = rest;
+                    }
+                    FeedResult::Error { error, .. } => panic!("device sent a bad frame: {error}"),
+                }
+            }
+        }
+        out
+    }
+}
+
+pub fn frame(id: u32, body: RequestBody<'_>) -> Vec<u8> {
+    let mut buf = vec![0u8; MAX_ENCODED_FRAME_LEN];
+    let n = encode_request(&Request { id, body }, &mut buf).unwrap();
+    buf.truncate(n);
+    buf
+}
+
+/// A binary of this workspace (built by `cargo test --workspace`, which builds every
+/// member's binaries for their own integration tests).
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(Path::parent).unwrap();
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} not built: run the workspace tests (cargo test --workspace)",
+        path.display()
+    );
+    path
+}

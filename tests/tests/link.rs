@@ -1,0 +1,132 @@
+//! Host and simulated device over a real pseudo-terminal: the happy paths.
+
+mod common;
+
+use common::{connect, sim};
+use std::time::Duration;
+use threadcam_host::HostError;
+use threadcam_protocol::message::PixelFormat;
+use threadcam_protocol::{
+    Config, ConfigError, DeviceError, FrameSource, PROTOCOL_VERSION, Roi, ThresholdMode,
+};
+
+#[test]
+fn handshake_over_a_pty() {
+    let dev = sim(320, 240, None);
+    let client = connect(&dev);
+    let info = client.info();
+    assert_eq!(info.protocol_version, PROTOCOL_VERSION);
+    assert_eq!(info.board_name(), "threadcam-sim");
+    assert_eq!((info.sensor_width, info.sensor_height), (320, 240));
+    assert_eq!(
+        info.capacities.max_frame_len as usize,
+        threadcam_protocol::MAX_ENCODED_FRAME_LEN
+    );
+}
+
+#[test]
+fn configuration_round_trip_and_atomic_rejection() {
+    let dev = sim(320, 240, None);
+    let mut client = connect(&dev);
+    assert_eq!(client.get_config().unwrap(), Config::default());
+    let mut c = Config::default();
+    c.roi = Some(Roi {
+        x: 10,
+        y: 20,
+        width: 200,
+        height: 100,
+    });
+    c.threshold = ThresholdMode::Fixed { level: 90 };
+    c.vision.flank_angle_mdeg = 55_000;
+    assert_eq!(client.set_config(c).unwrap(), c);
+    assert_eq!(client.get_config().unwrap(), c);
+
+    let mut bad = c;
+    bad.vision.flank_angle_mdeg = 60_000; // fine on its own
+    bad.vision.max_tilt_mdeg = 50_000; // out of range
+    match client.set_config(bad) {
+        Err(HostError::Device {
+            error: DeviceError::InvalidConfig(ConfigError::ParameterOutOfRange { param }),
+            ..
+        }) => assert_eq!(param.name(), "max_tilt_mdeg"),
+        other => panic!("expected a rejection, got {other:?}"),
+    }
+    assert_eq!(
+        client.get_config().unwrap(),
+        c,
+        "nothing of the rejected config applied"
+    );
+    assert_eq!(client.stats().unwrap().configs_rejected, 1);
+}
+
+#[test]
+fn sensor_capture_uses_the_strobe_and_reports_the_roi() {
+    let dev = sim(320, 240, None);
+    let mut client = connect(&dev);
+    let mut c = Config::default();
+    c.roi = Some(Roi {
+        x: 0,
+        y: 100,
+        width: 320,
+        height: 40,
+    });
+    client.set_config(c).unwrap();
+    let f = client.capture().unwrap();
+    assert_eq!(dev.strobe().flashes(), 1);
+    assert_eq!(f.source, FrameSource::Sensor);
+    assert_eq!(f.roi, c.roi.unwrap());
+    assert_eq!(f.stats.pixels, 320 * 40);
+    // Rows 100..140 straddle the axis (120): all object, grey 30 +- 3 noise.
+    assert!(f.stats.min >= 27 && f.stats.max <= 33, "{:?}", f.stats);
+    let f2 = client.capture().unwrap();
+    assert_eq!(f2.frame_id, f.frame_id + 1);
+}
+
+#[test]
+fn injected_frame_statistics_are_exact() {
+    let dev = sim(320, 240, None);
+    let mut client = connect(&dev);
+    // 5000 px wide: rows need two segments.
+    let (w, h) = (5000u16, 6u16);
+    let pixels: Vec<u8> = (0..h as usize * w as usize)
+        .map(|i| (i % 7 * 30) as u8)
+        .collect();
+    let f = client.inject(w, h, PixelFormat::Grey8, &pixels).unwrap();
+    assert_eq!(f.source, FrameSource::Injected);
+    assert_eq!((f.width, f.height, f.stats.pixels), (w, h, 30_000));
+    assert_eq!((f.stats.min, f.stats.max), (0, 180));
+    let sum: u64 = pixels.iter().map(|&p| p as u64).sum();
+    assert_eq!(f.stats.mean_q8 as u64, (sum * 256 + 15_000) / 30_000);
+    let rgb: Vec<u8> = [255u8, 0, 0].repeat(16 * 16);
+    let f = client.inject(16, 16, PixelFormat::Rgb8, &rgb).unwrap();
+    assert_eq!((f.stats.min, f.stats.max), (77, 77));
+    let s = client.stats().unwrap();
+    assert_eq!(
+        (s.frames_injected, s.injections_abandoned, s.errors),
+        (2, 0, 0)
+    );
+}
+
+#[test]
+fn a_trigger_edge_reaches_the_host_as_an_event() {
+    let dev = sim(64, 48, None);
+    let mut client = connect(&dev);
+    dev.trigger().set(true);
+    std::thread::sleep(Duration::from_millis(200));
+    client.stats().unwrap();
+    let events = client.take_events();
+    assert_eq!(events.len(), 1);
+    assert_eq!(events[0].source, FrameSource::Trigger);
+    assert_eq!(dev.strobe().flashes(), 1);
+}
+
+#[test]
+fn sessions_can_follow_each_other_on_one_device() {
+    let dev = sim(64, 48, None);
+    for _ in 0..3 {
+        let mut client = connect(&dev);
+        client.capture().unwrap();
+    }
+    let mut client = connect(&dev);
+    assert_eq!(client.stats().unwrap().frames_from_sensor, 3);
+}
