@@ -1,0 +1,361 @@
+//! Every message type, with random field values, survives encode -> frame -> decode in
+//! random chunkings, and random bytes never panic the decoder.
+
+use proptest::prelude::*;
+use threadcam_protocol::config::{Param, VisionParams};
+use threadcam_protocol::features::{FrameStats, HISTOGRAM_BINS};
+use threadcam_protocol::frame::{FeedResult, FrameDecoder};
+use threadcam_protocol::message::{
+    Capacities, FirmwareVersion, Info, InjectHeader, PixelFormat, Pixels, Request, RequestBody,
+    Response, ResponseBody, RowSegment, Stats,
+};
+use threadcam_protocol::*;
+
+fn roi() -> impl Strategy<Value = Roi> {
+    (any::<u16>(), any::<u16>(), any::<u16>(), any::<u16>()).prop_map(|(x, y, width, height)| Roi {
+        x,
+        y,
+        width,
+        height,
+    })
+}
+
+fn config() -> impl Strategy<Value = Config> {
+    (
+        proptest::option::of(roi()),
+        prop_oneof![
+            Just(ThresholdMode::Otsu),
+            Just(ThresholdMode::LocalMidpoint),
+            any::<u8>().prop_map(|level| ThresholdMode::Fixed { level })
+        ],
+        prop_oneof![
+            Just(AxisMode::Auto),
+            Just(AxisMode::Horizontal),
+            Just(AxisMode::Vertical)
+        ],
+        (
+            any::<u32>(),
+            any::<u16>(),
+            any::<u16>(),
+            any::<u16>(),
+            any::<u16>(),
+            any::<u32>(),
+            any::<u16>(),
+            any::<u32>(),
+        ),
+        any::<u32>(),
+    )
+        .prop_map(|(roi, threshold, axis, v, strobe_us)| Config {
+            roi,
+            threshold,
+            axis,
+            vision: VisionParams {
+                flank_angle_mdeg: v.0,
+                dedo_thred1_q8: v.1,
+                dedo_thred2_q8: v.2,
+                edge_threshold: v.3,
+                min_component_area: v.4,
+                inclination_tolerance_mdeg: v.5,
+                union_distance_q8: v.6,
+                max_tilt_mdeg: v.7,
+            },
+            strobe_us,
+        })
+}
+
+fn frame_error() -> impl Strategy<Value = FrameError> {
+    prop_oneof![
+        (any::<u32>(), any::<u32>())
+            .prop_map(|(received, computed)| FrameError::Crc { received, computed }),
+        (any::<u32>(), any::<u32>()).prop_map(|(len, max)| FrameError::TooLong { len, max }),
+        Just(FrameError::Cobs),
+        any::<u32>().prop_map(|len| FrameError::TooShort { len }),
+        Just(FrameError::Malformed),
+        any::<u32>().prop_map(|variant| FrameError::UnknownVariant { variant }),
+    ]
+}
+
+fn device_error() -> impl Strategy<Value = DeviceError> {
+    let config_error = prop_oneof![
+        (any::<u16>(), any::<u16>()).prop_map(|(sensor_width, sensor_height)| {
+            ConfigError::RoiOutOfSensor {
+                sensor_width,
+                sensor_height,
+            }
+        }),
+        any::<u16>().prop_map(|min| ConfigError::RoiTooSmall { min }),
+        (any::<u32>(), any::<u32>(), any::<u32>())
+            .prop_map(|(value, min, max)| ConfigError::FlankAngleOutOfRange { value, min, max }),
+        proptest::sample::select(Param::ALL.to_vec())
+            .prop_map(|param| ConfigError::ParameterOutOfRange { param }),
+        any::<u8>().prop_map(|level| ConfigError::ThresholdOutOfRange { level }),
+    ];
+    prop_oneof![
+        (any::<u16>(), any::<u16>())
+            .prop_map(|(device, requested)| DeviceError::UnsupportedVersion { device, requested }),
+        config_error.prop_map(DeviceError::InvalidConfig),
+        Just(DeviceError::NotInjecting),
+        (any::<u16>(), any::<u16>(), any::<u16>(), any::<u16>()).prop_map(|(a, b, c, d)| {
+            DeviceError::RowOutOfOrder {
+                expected_row: a,
+                expected_offset: b,
+                row: c,
+                offset: d,
+            }
+        }),
+        any::<u16>().prop_map(|row| DeviceError::RowSegmentInvalid { row }),
+        (any::<u16>(), any::<u16>())
+            .prop_map(|(width, height)| DeviceError::FrameSizeInvalid { width, height }),
+        Just(DeviceError::SensorFault),
+        Just(DeviceError::Busy),
+    ]
+}
+
+fn features() -> impl Strategy<Value = Features> {
+    (
+        any::<u32>(),
+        prop_oneof![
+            Just(FrameSource::Sensor),
+            Just(FrameSource::Trigger),
+            Just(FrameSource::Injected)
+        ],
+        (any::<u16>(), any::<u16>()),
+        roi(),
+        (
+            any::<u32>(),
+            any::<u8>(),
+            any::<u8>(),
+            any::<u16>(),
+            any::<u8>(),
+        ),
+        proptest::collection::vec(any::<u32>(), HISTOGRAM_BINS),
+        any::<u8>(),
+    )
+        .prop_map(
+            |(frame_id, source, (width, height), roi, s, hist, threshold)| Features {
+                frame_id,
+                source,
+                width,
+                height,
+                roi,
+                stats: FrameStats {
+                    pixels: s.0,
+                    min: s.1,
+                    max: s.2,
+                    mean_q8: s.3,
+                    otsu_threshold: s.4,
+                    histogram: hist.try_into().unwrap(),
+                },
+                threshold,
+            },
+        )
+}
+
+fn stats() -> impl Strategy<Value = Stats> {
+    proptest::collection::vec(any::<u32>(), 16).prop_map(|v| Stats {
+        frames_processed: v[0],
+        frames_from_sensor: v[1],
+        frames_injected: v[2],
+        injections_abandoned: v[3],
+        requests: v[4],
+        repeats: v[5],
+        errors: v[6],
+        configs_rejected: v[7],
+        sensor_faults: v[8],
+        link: LinkCounters {
+            frames_ok: v[9],
+            crc: v[10],
+            too_long: v[11],
+            cobs: v[12],
+            too_short: v[13],
+            malformed: v[14],
+            unknown_variant: v[15],
+        },
+    })
+}
+
+fn response_body() -> impl Strategy<Value = ResponseBody> {
+    prop_oneof![
+        (
+            any::<u16>(),
+            any::<[u8; 3]>(),
+            any::<[u8; 24]>(),
+            any::<(u16, u16, u32, u16, u16, u16)>()
+        )
+            .prop_map(|(protocol_version, v, board, c)| ResponseBody::Info(Info {
+                protocol_version,
+                firmware_version: FirmwareVersion {
+                    major: v[0],
+                    minor: v[1],
+                    patch: v[2]
+                },
+                board,
+                sensor_width: c.0,
+                sensor_height: c.1,
+                capacities: Capacities {
+                    max_frame_len: c.2,
+                    max_row_segment: c.3,
+                    max_width: c.4,
+                    max_height: c.5
+                },
+            })),
+        config().prop_map(ResponseBody::Config),
+        features().prop_map(ResponseBody::Features),
+        any::<u32>().prop_map(|frame_id| ResponseBody::InjectReady { frame_id }),
+        (any::<u16>(), any::<u16>()).prop_map(|(next_row, next_offset)| ResponseBody::RowAck {
+            next_row,
+            next_offset
+        }),
+        stats().prop_map(ResponseBody::Stats),
+        Just(ResponseBody::Ack),
+        device_error().prop_map(ResponseBody::Error),
+        frame_error().prop_map(ResponseBody::LinkError),
+    ]
+}
+
+/// Requests own their row bytes here; `as_request` borrows them.
+#[derive(Debug, Clone)]
+enum OwnedRequest {
+    Plain(RequestBody<'static>),
+    Row {
+        row: u16,
+        offset: u16,
+        pixels: Vec<u8>,
+    },
+}
+
+fn request_body() -> impl Strategy<Value = OwnedRequest> {
+    prop_oneof![
+        any::<u16>().prop_map(|protocol_version| OwnedRequest::Plain(RequestBody::Hello {
+            protocol_version
+        })),
+        Just(OwnedRequest::Plain(RequestBody::GetConfig)),
+        config().prop_map(|c| OwnedRequest::Plain(RequestBody::SetConfig(c))),
+        Just(OwnedRequest::Plain(RequestBody::Capture)),
+        (
+            any::<u16>(),
+            any::<u16>(),
+            prop_oneof![Just(PixelFormat::Grey8), Just(PixelFormat::Rgb8)]
+        )
+            .prop_map(|(width, height, format)| OwnedRequest::Plain(
+                RequestBody::InjectBegin(InjectHeader {
+                    width,
+                    height,
+                    format
+                })
+            )),
+        (
+            any::<u16>(),
+            any::<u16>(),
+            proptest::collection::vec(any::<u8>(), 0..=message::MAX_ROW_SEGMENT_BYTES)
+        )
+            .prop_map(|(row, offset, pixels)| OwnedRequest::Row {
+                row,
+                offset,
+                pixels
+            }),
+        Just(OwnedRequest::Plain(RequestBody::InjectAbort)),
+        Just(OwnedRequest::Plain(RequestBody::GetStats)),
+        Just(OwnedRequest::Plain(RequestBody::ResetStats)),
+    ]
+}
+
+impl OwnedRequest {
+    fn body(&self) -> RequestBody<'_> {
+        match self {
+            OwnedRequest::Plain(b) => *b,
+            OwnedRequest::Row {
+                row,
+                offset,
+                pixels,
+            } => RequestBody::InjectRow(RowSegment {
+                row: *row,
+                offset: *offset,
+                pixels: Pixels(pixels),
+            }),
+        }
+    }
+}
+
+/// Feeds `wire` in chunks of `chunk` bytes; returns every payload decoded.
+fn payloads(wire: &[u8], chunk: usize) -> Vec<Vec<u8>> {
+    let mut dec = Box::new(FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new());
+    let mut out = vec![];
+    for piece in wire.chunks(chunk) {
+        let mut input = piece;
+        loop {
+            match dec.feed(input) {
+                FeedResult::Consumed => break,
+                FeedResult::Frame { rest } => {
+                    out.push(dec.payload().to_vec());
+                    input = rest;
+                }
+                FeedResult::Error { error, .. } => panic!("{error}"),
+            }
+        }
+    }
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn requests_round_trip(reqs in proptest::collection::vec((any::<u32>(), request_body()), 1..4), chunk in 1usize..600) {
+        let mut wire = vec![];
+        let mut buf = vec![0u8; MAX_ENCODED_FRAME_LEN];
+        for (id, r) in &reqs {
+            let n = encode_request(&Request { id: *id, body: r.body() }, &mut buf).unwrap();
+            prop_assert!(n <= MAX_ENCODED_FRAME_LEN);
+            wire.extend_from_slice(&buf[..n]);
+        }
+        let got = payloads(&wire, chunk);
+        prop_assert_eq!(got.len(), reqs.len());
+        for ((id, r), p) in reqs.iter().zip(&got) {
+            let decoded = decode_request(p).unwrap();
+            prop_assert_eq!(decoded, Request { id: *id, body: r.body() });
+        }
+    }
+
+    #[test]
+    fn responses_round_trip(resps in proptest::collection::vec((any::<u32>(), response_body()), 1..4), chunk in 1usize..600) {
+        let mut wire = vec![];
+        let mut buf = vec![0u8; MAX_ENCODED_FRAME_LEN];
+        for (id, body) in &resps {
+            let n = encode_response(&Response { id: *id, body: *body }, &mut buf).unwrap();
+            wire.extend_from_slice(&buf[..n]);
+        }
+        let got = payloads(&wire, chunk);
+        prop_assert_eq!(got.len(), resps.len());
+        for ((id, body), p) in resps.iter().zip(&got) {
+            prop_assert_eq!(decode_response(p).unwrap(), Response { id: *id, body: *body });
+        }
+    }
+
+    #[test]
+    fn random_bytes_never_panic_and_every_byte_is_accounted(bytes in proptest::collection::vec(any::<u8>(), 0..20_000), chunk in 1usize..5000) {
+        let mut dec = Box::new(FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new());
+        let mut frames = 0u32;
+        for piece in bytes.chunks(chunk) {
+            let mut input = piece;
+            loop {
+                match dec.feed(input) {
+                    FeedResult::Consumed => break,
+                    FeedResult::Frame { rest } => {
+                        if let Err(e) = decode_request(dec.payload()) {
+                            dec.record(&e);
+                        }
+                        let _ = decode_response(dec.payload());
+                        frames += 1;
+                        input = rest;
+                    }
+                    FeedResult::Error { rest, .. } => { frames += 1; input = rest; }
+                }
+            }
+        }
+        let c = dec.counters();
+        prop_assert_eq!(c.frames_ok + c.errors(), frames);
+        // Non-empty frames are at most the number of delimiters.
+        prop_assert!(frames as usize <= bytes.iter().filter(|&&b| b == 0).count());
+    }
+}
