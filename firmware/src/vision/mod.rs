@@ -26,5 +26,6 @@
     )
 )]
 
+pub mod components;
 pub mod dedo;
 pub mod trig;

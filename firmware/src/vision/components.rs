@@ -1,0 +1,1053 @@
+//! Single-pass, row-wise, 8-connected component labelling of edge points with exact
+//! integer accumulators (DESIGN pipeline step 5; replaces the seed's depth-first
+//! search of section 3.4, which needs the whole edge image).
+//!
+//! # Data flow
+//!
+//! ```text
+//! push_row(y, &[EdgePoint]) --runs of adjacent columns--> touch test against the
+//!   previous row's runs (8-connectivity: column ranges overlapping by +-1)
+//!   -> new component | join one | union several (add accumulators, bbox union)
+//!   -> components with no run in this row are closed and handed to the sink
+//! finish(sink) -> every component still open is closed; the labeller is reset
+//! ```
+//!
+//! Only the previous row's runs and the open components are kept: memory is
+//! `O(MAX_RUNS + MAX_OPEN)`, independent of the frame height; no frame buffer.
+//!
+//! # Units and invariants
+//!
+//! * `col`, `row` (bbox, connectivity): integer pixels, `< MAX_COORD`.
+//! * `x_q8`, `y_q8`: the point's sub-pixel position in 1/256 px, `< MAX_COORD_Q8`.
+//! * Rows arrive with strictly increasing `y`; points of a row with strictly
+//!   increasing `col`. Anything else is rejected and counted, never a panic.
+//! * A component's accumulators are exact sums over its points; two components are
+//!   merged by adding them, so the result does not depend on the merge order.
+//!
+//! # Overflow of the accumulators: impossible (proof)
+//!
+//! Columns and rows are `< MAX_COORD = 2^13`, columns strictly increase within a row
+//! and rows strictly increase within a frame, so a frame (and so a component) has at
+//! most `2^26` points. Per point: `w < 2^16`, `x, y < MAX_COORD_Q8 = 2^21`, hence
+//! `w x < 2^37`, `w x x, w x y, w y y < 2^58` (computed in u64). Sums over at most
+//! `2^26` points: `n <= 2^26` (u32), `sum_w < 2^42` (u64), `sum_x, sum_y < 2^63`
+//! (u64), `sum_xx, sum_xy, sum_yy < 2^84` (u128). For the 5480 x 3648 sensor with
+//! every pixel set and weight 65 535: `sum_x < 2.0e7 * 65 535 * 1.41e6 = 1.8e18 <
+//! 2^64`. The additions below are nevertheless `saturating`, so even a wrong proof
+//! could not panic.
+//!
+//! # Capacities
+//!
+//! * `MAX_OPEN` (const generic): components open at once, including ones merged
+//!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (about 112 B each on
+//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list. Overflow: a run that
+//!   needs a new component when none is free is dropped with its points
+//!   ([`Stats::slot_overflows`], [`Stats::points_dropped`]); components later joined
+//!   to it are flagged [`Component::incomplete`].
+//! * `MAX_RUNS` (const generic): runs (maximal sets of adjacent columns) per row,
+//!   at most `width / 2 + 1` for any image. RAM `2 * MAX_RUNS * 6` B. Overflow: the
+//!   row's further runs are dropped ([`Stats::run_overflows`]) and every component
+//!   that could have touched them (open at, closed at, or continued after that row)
+//!   is flagged incomplete.
+//!
+//! Components whose `incomplete` flag is clear are exactly the true 8-connected
+//! components of the points pushed (tested against a flood fill).
+
+/// Exclusive bound of columns and rows, px (2^13 = 8192, room for the 5480 x 3648
+/// sensor). It bounds the accumulators (module docs).
+pub const MAX_COORD: u16 = 1 << 13;
+
+/// Exclusive bound of the sub-pixel coordinates, 1/256 px.
+pub const MAX_COORD_Q8: u32 = (MAX_COORD as u32) << 8;
+
+/// Run label of a run that was dropped for lack of a component slot.
+const DROPPED: u16 = u16::MAX;
+
+/// One edge point, as produced by the edge detector for a row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct EdgePoint {
+    /// Integer column, px: connectivity and bounding box use it.
+    pub col: u16,
+    /// Sub-pixel x, 1/256 px (normally within a pixel of `col * 256 + 128`).
+    pub x_q8: u32,
+    /// Sub-pixel y, 1/256 px (normally within a pixel of `row * 256 + 128`).
+    pub y_q8: u32,
+    /// Weight of the point in the moments (1 for unweighted moments).
+    pub weight: u16,
+}
+
+impl EdgePoint {
+    /// An unweighted point at the centre of pixel (`col`, `row`).
+    pub fn at_pixel(col: u16, row: u16) -> Self {
+        EdgePoint {
+            col,
+            x_q8: (u32::from(col) << 8) | 128,
+            y_q8: (u32::from(row) << 8) | 128,
+            weight: 1,
+        }
+    }
+}
+
+/// Exact weighted raw moments of a set of points (sub-pixel coordinates, Q8).
+///
+/// `sum_x` is in 1/256 px times weight, `sum_xx` in 1/65 536 px^2 times weight.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Moments {
+    /// Number of points (unweighted).
+    pub n: u32,
+    /// Sum of weights.
+    pub sum_w: u64,
+    /// Sum of `w * x_q8`.
+    pub sum_x: u64,
+    /// Sum of `w * y_q8`.
+    pub sum_y: u64,
+    /// Sum of `w * x_q8^2`.
+    pub sum_xx: u128,
+    /// Sum of `w * x_q8 * y_q8`.
+    pub sum_xy: u128,
+    /// Sum of `w * y_q8^2`.
+    pub sum_yy: u128,
+}
+
+impl Moments {
+    /// Adds one point (coordinates already validated `< MAX_COORD_Q8`).
+    pub fn add_point(&mut self, x_q8: u32, y_q8: u32, weight: u16) {
+        let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
+        // Bounds (module docs): wx < 2^37, wxx < 2^58 in u64 for validated inputs;
+        // saturating so that unvalidated inputs cannot panic either.
+        let wx = w.saturating_mul(x);
+        let wy = w.saturating_mul(y);
+        self.n = self.n.saturating_add(1);
+        self.sum_w = self.sum_w.saturating_add(w);
+        self.sum_x = self.sum_x.saturating_add(wx);
+        self.sum_y = self.sum_y.saturating_add(wy);
+        self.sum_xx = self.sum_xx.saturating_add(u128::from(wx.saturating_mul(x)));
+        self.sum_xy = self.sum_xy.saturating_add(u128::from(wx.saturating_mul(y)));
+        self.sum_yy = self.sum_yy.saturating_add(u128::from(wy.saturating_mul(y)));
+    }
+
+    /// Adds another set's moments (the union of two disjoint point sets, seed CDU).
+    pub fn add(&mut self, o: &Moments) {
+        self.n = self.n.saturating_add(o.n);
+        self.sum_w = self.sum_w.saturating_add(o.sum_w);
+        self.sum_x = self.sum_x.saturating_add(o.sum_x);
+        self.sum_y = self.sum_y.saturating_add(o.sum_y);
+        self.sum_xx = self.sum_xx.saturating_add(o.sum_xx);
+        self.sum_xy = self.sum_xy.saturating_add(o.sum_xy);
+        self.sum_yy = self.sum_yy.saturating_add(o.sum_yy);
+    }
+}
+
+/// A connected component of edge points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Component {
+    /// Smallest row, px.
+    pub min_row: u16,
+    /// Smallest column, px.
+    pub min_col: u16,
+    /// Largest row, px (inclusive).
+    pub max_row: u16,
+    /// Largest column, px (inclusive).
+    pub max_col: u16,
+    /// Exact moments of its points.
+    pub moments: Moments,
+    /// Set when a capacity overflow may have cut points off this component or split
+    /// it (see the module docs); clear means exact.
+    pub incomplete: bool,
+}
+
+impl Component {
+    const EMPTY: Component = Component {
+        min_row: u16::MAX,
+        min_col: u16::MAX,
+        max_row: 0,
+        max_col: 0,
+        moments: Moments {
+            n: 0,
+            sum_w: 0,
+            sum_x: 0,
+            sum_y: 0,
+            sum_xx: 0,
+            sum_xy: 0,
+            sum_yy: 0,
+        },
+        incomplete: false,
+    };
+
+    /// Union with another component: moments added, bounding boxes joined.
+    pub fn absorb(&mut self, o: &Component) {
+        self.min_row = self.min_row.min(o.min_row);
+        self.min_col = self.min_col.min(o.min_col);
+        self.max_row = self.max_row.max(o.max_row);
+        self.max_col = self.max_col.max(o.max_col);
+        self.moments.add(&o.moments);
+        self.incomplete |= o.incomplete;
+    }
+
+    /// Number of points (the seed's connected-domain area, in points).
+    pub fn count(&self) -> u32 {
+        self.moments.n
+    }
+}
+
+/// Counters of one frame's labelling. All saturate at `u32::MAX`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Rows accepted.
+    pub rows: u32,
+    /// Rows rejected (row index not increasing, or `>= MAX_COORD`).
+    pub rows_rejected: u32,
+    /// Points accepted.
+    pub points: u32,
+    /// Points rejected (column not increasing within the row, or a coordinate out
+    /// of range).
+    pub points_rejected: u32,
+    /// Components opened.
+    pub opened: u32,
+    /// Components closed and emitted.
+    pub closed: u32,
+    /// Unions of two open components.
+    pub merged: u32,
+    /// Runs dropped because all `MAX_OPEN` slots were in use.
+    pub slot_overflows: u32,
+    /// Runs dropped because the row had more than `MAX_RUNS` runs.
+    pub run_overflows: u32,
+    /// Accepted points lost with dropped runs.
+    pub points_dropped: u32,
+}
+
+impl Stats {
+    /// True when any capacity overflowed this frame (some components are flagged
+    /// incomplete or missing).
+    pub fn overflowed(&self) -> bool {
+        self.slot_overflows > 0 || self.run_overflows > 0
+    }
+}
+
+/// A run of adjacent columns of one row, labelled with its component slot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Run {
+    start: u16,
+    end: u16,
+    label: u16,
+}
+
+impl Run {
+    const EMPTY: Run = Run {
+        start: 0,
+        end: 0,
+        label: DROPPED,
+    };
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum State {
+    Free,
+    /// An open component.
+    Root,
+    /// Merged into `parent` during the current row; freed at the row's end.
+    Alias,
+}
+
+/// Bytes of one component slot, an upper bound valid on x86-64 and thumbv7em
+/// (checked at compile time on every target): the `MAX_OPEN` RAM cost per slot.
+pub const SLOT_BYTES_MAX: usize = 112;
+
+const _: () = assert!(core::mem::size_of::<Slot>() <= SLOT_BYTES_MAX);
+
+/// One component slot.
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    comp: Component,
+    parent: u16,
+    state: State,
+    /// Last row in which a run joined this component.
+    last_row: u16,
+}
+
+impl Slot {
+    const EMPTY: Slot = Slot {
+        comp: Component::EMPTY,
+        parent: 0,
+        state: State::Free,
+        last_row: 0,
+    };
+}
+
+/// The component table: slots, union-find and the free list.
+struct Table<const MAX_OPEN: usize> {
+    slots: [Slot; MAX_OPEN],
+    /// Stack of released slots (`free[..free_len]`).
+    free: [u16; MAX_OPEN],
+    free_len: usize,
+    /// Slots `never_used..MAX_OPEN` have not been handed out since the reset.
+    never_used: usize,
+    stats: Stats,
+}
+
+impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
+    const fn new() -> Self {
+        Table {
+            slots: [Slot::EMPTY; MAX_OPEN],
+            free: [0u16; MAX_OPEN],
+            free_len: 0,
+            never_used: 0,
+            stats: Stats {
+                rows: 0,
+                rows_rejected: 0,
+                points: 0,
+                points_rejected: 0,
+                opened: 0,
+                closed: 0,
+                merged: 0,
+                slot_overflows: 0,
+                run_overflows: 0,
+                points_dropped: 0,
+            },
+        }
+    }
+
+    fn slot(&self, i: u16) -> Option<&Slot> {
+        self.slots.get(usize::from(i))
+    }
+
+    fn slot_mut(&mut self, i: u16) -> Option<&mut Slot> {
+        self.slots.get_mut(usize::from(i))
+    }
+
+    /// Root of `i` (path halving). Chains exist only within a row and are shorter
+    /// than `MAX_OPEN`; the loop is bounded anyway.
+    fn find(&mut self, mut i: u16) -> u16 {
+        for _ in 0..MAX_OPEN {
+            let Some(s) = self.slot(i) else { return i };
+            if s.state != State::Alias {
+                return i;
+            }
+            let p = s.parent;
+            let gp = match self.slot(p) {
+                Some(ps) if ps.state == State::Alias => ps.parent,
+                _ => p,
+            };
+            if let Some(s) = self.slot_mut(i) {
+                s.parent = gp;
+            }
+            i = gp;
+        }
+        i
+    }
+
+    /// Merges root `b` into root `a` (`a != b`).
+    fn union(&mut self, a: u16, b: u16) {
+        let Some(bs) = self.slot_mut(b) else { return };
+        let bc = bs.comp;
+        bs.state = State::Alias;
+        bs.parent = a;
+        if let Some(as_) = self.slot_mut(a) {
+            as_.comp.absorb(&bc);
+        }
+        self.stats.merged = self.stats.merged.saturating_add(1);
+    }
+
+    /// A free slot: the most recently released one, else the lowest never used.
+    fn alloc(&mut self) -> Option<u16> {
+        if let Some(n) = self.free_len.checked_sub(1) {
+            let i = *self.free.get(n)?;
+            self.free_len = n;
+            return Some(i);
+        }
+        if self.never_used < MAX_OPEN {
+            let i = self.never_used as u16; // < MAX_OPEN < u16::MAX
+            self.never_used = self.never_used.saturating_add(1);
+            return Some(i);
+        }
+        None
+    }
+
+    /// Slots in use (roots and this row's aliases).
+    fn in_use(&self) -> usize {
+        self.never_used.saturating_sub(self.free_len)
+    }
+
+    fn release(&mut self, i: u16) {
+        if let Some(s) = self.slot_mut(i) {
+            s.state = State::Free;
+        }
+        if let Some(f) = self.free.get_mut(self.free_len) {
+            *f = i;
+            self.free_len = self.free_len.saturating_add(1);
+        }
+    }
+
+    /// Labels a finished run of row `y`: joins, unites or opens components.
+    /// `prev` is the previous row's runs, `j` the sweep position in it.
+    fn label_run(
+        &mut self,
+        run: &Component,
+        prev: &[Run],
+        j: &mut usize,
+        y: u16,
+        taint: bool,
+    ) -> u16 {
+        let (s, e) = (u32::from(run.min_col), u32::from(run.max_col));
+        // Skip previous-row runs that end left of s - 1: they touch no later run.
+        while let Some(pr) = prev.get(*j) {
+            if u32::from(pr.end) + 1 < s {
+                *j = j.saturating_add(1);
+            } else {
+                break;
+            }
+        }
+        let mut target: Option<u16> = None;
+        let mut incomplete = taint;
+        let mut k = *j;
+        while let Some(pr) = prev.get(k) {
+            if u32::from(pr.start) > e + 1 {
+                break;
+            }
+            if pr.label == DROPPED {
+                incomplete = true;
+            } else {
+                let root = self.find(pr.label);
+                match target {
+                    None => target = Some(root),
+                    Some(t) if t != root => self.union(t, root),
+                    Some(_) => {}
+                }
+            }
+            k = k.saturating_add(1);
+        }
+        let label = match target {
+            Some(t) => t,
+            None => match self.alloc() {
+                Some(t) => {
+                    if let Some(slot) = self.slot_mut(t) {
+                        *slot = Slot {
+                            comp: Component::EMPTY,
+                            parent: t,
+                            state: State::Root,
+                            last_row: y,
+                        };
+                    }
+                    self.stats.opened = self.stats.opened.saturating_add(1);
+                    t
+                }
+                None => {
+                    self.stats.slot_overflows = self.stats.slot_overflows.saturating_add(1);
+                    self.stats.points_dropped =
+                        self.stats.points_dropped.saturating_add(run.moments.n);
+                    return DROPPED;
+                }
+            },
+        };
+        if let Some(slot) = self.slot_mut(label) {
+            slot.comp.absorb(run);
+            slot.comp.incomplete |= incomplete;
+            slot.last_row = y;
+        }
+        label
+    }
+
+    /// End of row `y` (or of the frame when `all`): frees aliases, emits roots not
+    /// continued in row `y` (every root when `all`), flags the survivors and the
+    /// emitted ones `incomplete` when `taint`.
+    fn close(&mut self, y: u16, all: bool, taint: bool, sink: &mut impl FnMut(Component)) {
+        for i in 0..self.never_used {
+            let idx = i as u16; // never_used <= MAX_OPEN < u16::MAX (Labeller::VALID)
+            let Some(s) = self.slot_mut(idx) else { break };
+            match s.state {
+                State::Free => {}
+                State::Alias => self.release(idx),
+                State::Root => {
+                    s.comp.incomplete |= taint;
+                    if all || s.last_row != y {
+                        let c = s.comp;
+                        self.release(idx);
+                        self.stats.closed = self.stats.closed.saturating_add(1);
+                        sink(c);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Streaming 8-connected labeller; see the module docs for the capacities.
+///
+/// `MAX_OPEN`: component slots, `1..u16::MAX`. `MAX_RUNS`: runs per row, `>= 1`.
+pub struct Labeller<const MAX_OPEN: usize, const MAX_RUNS: usize> {
+    table: Table<MAX_OPEN>,
+    runs: [[Run; MAX_RUNS]; 2],
+    run_len: [usize; 2],
+    /// Which of `runs` holds the previous row.
+    prev: usize,
+    prev_row: Option<u16>,
+    /// The previous row dropped runs for lack of run space.
+    taint_next: bool,
+}
+
+impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Default for Labeller<MAX_OPEN, MAX_RUNS> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> {
+    const VALID: () = assert!(
+        MAX_OPEN >= 1 && MAX_OPEN < u16::MAX as usize && MAX_RUNS >= 1,
+        "MAX_OPEN must be in 1..65535 and MAX_RUNS >= 1"
+    );
+
+    /// Static RAM of one labeller, bytes (this target's layout).
+    pub const RAM_BYTES: usize = core::mem::size_of::<Self>();
+
+    /// An empty labeller, ready for a frame.
+    pub const fn new() -> Self {
+        let () = Self::VALID;
+        Labeller {
+            table: Table::new(),
+            runs: [[Run::EMPTY; MAX_RUNS]; 2],
+            run_len: [0; 2],
+            prev: 0,
+            prev_row: None,
+            taint_next: false,
+        }
+    }
+
+    /// This frame's counters so far.
+    pub fn stats(&self) -> Stats {
+        self.table.stats
+    }
+
+    /// Components currently open.
+    pub fn open_count(&self) -> usize {
+        self.table.in_use()
+    }
+
+    /// Feeds the edge points of row `y` (strictly increasing `col`; `y` strictly
+    /// greater than the previous row's). Components that no point of this row
+    /// touches are closed and passed to `sink` in slot order. A gap in `y` closes
+    /// everything open first. Invalid rows and points are counted and skipped.
+    pub fn push_row(&mut self, y: u16, points: &[EdgePoint], sink: &mut impl FnMut(Component)) {
+        let bad_row = y >= MAX_COORD || self.prev_row.is_some_and(|p| y <= p);
+        if bad_row {
+            self.table.stats.rows_rejected = self.table.stats.rows_rejected.saturating_add(1);
+            return;
+        }
+        let contiguous = self
+            .prev_row
+            .is_some_and(|p| u32::from(y) == u32::from(p) + 1);
+        if !contiguous {
+            // Nothing of the previous row can touch this one.
+            self.table.close(y, true, false, sink);
+            self.run_len = [0; 2];
+            self.taint_next = false;
+        }
+        self.prev_row = Some(y);
+        self.table.stats.rows = self.table.stats.rows.saturating_add(1);
+        let taint = core::mem::take(&mut self.taint_next);
+
+        let prev_i = self.prev & 1;
+        let [r0, r1] = &mut self.runs;
+        let (prev_buf, cur_buf) = if prev_i == 0 { (&*r0, r1) } else { (&*r1, r0) };
+        let prev_len = self.run_len.get(prev_i).copied().unwrap_or(0);
+        let prev_runs = prev_buf.get(..prev_len).unwrap_or(&[]);
+        let mut cur_len = 0usize;
+        let mut j = 0usize;
+        let mut run_overflow = false;
+        let table = &mut self.table;
+
+        let mut finish_run = |run: &Component, cur_len: &mut usize, run_overflow: &mut bool| {
+            if *cur_len >= MAX_RUNS {
+                // No room to remember this run for the next row: drop it.
+                *run_overflow = true;
+                table.stats.run_overflows = table.stats.run_overflows.saturating_add(1);
+                table.stats.points_dropped =
+                    table.stats.points_dropped.saturating_add(run.moments.n);
+                return;
+            }
+            let label = table.label_run(run, prev_runs, &mut j, y, taint);
+            if let Some(slot) = cur_buf.get_mut(*cur_len) {
+                *slot = Run {
+                    start: run.min_col,
+                    end: run.max_col,
+                    label,
+                };
+                *cur_len = cur_len.saturating_add(1);
+            }
+        };
+
+        let mut run: Option<Component> = None;
+        let mut last_col: Option<u16> = None;
+        let mut accepted = 0u32;
+        let mut rejected = 0u32;
+        for p in points {
+            let ok = p.col < MAX_COORD
+                && p.x_q8 < MAX_COORD_Q8
+                && p.y_q8 < MAX_COORD_Q8
+                && last_col.is_none_or(|c| p.col > c);
+            if !ok {
+                rejected = rejected.saturating_add(1);
+                continue;
+            }
+            accepted = accepted.saturating_add(1);
+            let adjacent = last_col.is_some_and(|c| u32::from(p.col) == u32::from(c) + 1);
+            last_col = Some(p.col);
+            if !adjacent {
+                if let Some(r) = run.take() {
+                    finish_run(&r, &mut cur_len, &mut run_overflow);
+                }
+                run = Some(Component {
+                    min_row: y,
+                    max_row: y,
+                    min_col: p.col,
+                    max_col: p.col,
+                    ..Component::EMPTY
+                });
+            }
+            if let Some(r) = run.as_mut() {
+                r.max_col = p.col;
+                r.moments.add_point(p.x_q8, p.y_q8, p.weight);
+            }
+        }
+        if let Some(r) = run.take() {
+            finish_run(&r, &mut cur_len, &mut run_overflow);
+        }
+
+        // Resolve this row's labels to roots before the aliases are freed.
+        for r in cur_buf.iter_mut().take(cur_len) {
+            if r.label != DROPPED {
+                r.label = self.table.find(r.label);
+            }
+        }
+        self.table.stats.points = self.table.stats.points.saturating_add(accepted);
+        self.table.stats.points_rejected =
+            self.table.stats.points_rejected.saturating_add(rejected);
+        self.table.close(y, false, run_overflow, sink);
+        let cur_i = prev_i ^ 1;
+        if let Some(l) = self.run_len.get_mut(cur_i) {
+            *l = cur_len;
+        }
+        self.prev = cur_i;
+        self.taint_next = run_overflow;
+    }
+
+    /// Ends the frame: closes every open component (to `sink`, in slot order),
+    /// returns the frame's counters and resets the labeller for the next frame.
+    pub fn finish(&mut self, sink: &mut impl FnMut(Component)) -> Stats {
+        self.table.close(0, true, false, sink);
+        let stats = self.table.stats;
+        *self = Self::new();
+        stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::vec::Vec;
+
+    /// Small deterministic PRNG (xorshift64*), so failures are reproducible.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+        fn below(&mut self, n: u64) -> u64 {
+            self.next() % n
+        }
+    }
+
+    /// A test image: `pts[r][c]` is the point at (c, r), if any.
+    struct Img {
+        w: usize,
+        h: usize,
+        pts: Vec<Vec<Option<EdgePoint>>>,
+    }
+
+    impl Img {
+        fn from_mask(mask: &[Vec<bool>], rng: &mut Rng, weighted: bool) -> Img {
+            let h = mask.len();
+            let w = mask.first().map_or(0, |r| r.len());
+            let pts = mask
+                .iter()
+                .enumerate()
+                .map(|(r, row)| {
+                    row.iter()
+                        .enumerate()
+                        .map(|(c, &on)| {
+                            on.then(|| EdgePoint {
+                                col: c as u16,
+                                // sub-pixel x anywhere in [c, c + 3) px
+                                x_q8: c as u32 * 256 + rng.below(768) as u32,
+                                y_q8: r as u32 * 256 + rng.below(256) as u32,
+                                weight: if weighted {
+                                    1 + rng.below(65_535) as u16
+                                } else {
+                                    1
+                                },
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            Img { w, h, pts }
+        }
+
+        fn row(&self, r: usize) -> Vec<EdgePoint> {
+            self.pts[r].iter().flatten().copied().collect()
+        }
+    }
+
+    /// Reference: iterative 8-connected flood fill over the whole image.
+    fn reference(img: &Img) -> Vec<Component> {
+        let mut seen = vec![vec![false; img.w]; img.h];
+        let mut out = Vec::new();
+        for r0 in 0..img.h {
+            for c0 in 0..img.w {
+                if seen[r0][c0] || img.pts[r0][c0].is_none() {
+                    continue;
+                }
+                let mut comp = Component::EMPTY;
+                let mut stack = vec![(r0, c0)];
+                seen[r0][c0] = true;
+                while let Some((r, c)) = stack.pop() {
+                    let p = img.pts[r][c].unwrap();
+                    comp.min_row = comp.min_row.min(r as u16);
+                    comp.max_row = comp.max_row.max(r as u16);
+                    comp.min_col = comp.min_col.min(c as u16);
+                    comp.max_col = comp.max_col.max(c as u16);
+                    comp.moments.add_point(p.x_q8, p.y_q8, p.weight);
+                    for dr in -1i64..=1 {
+                        for dc in -1i64..=1 {
+                            let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                            if rr < 0 || cc < 0 || rr >= img.h as i64 || cc >= img.w as i64 {
+                                continue;
+                            }
+                            let (rr, cc) = (rr as usize, cc as usize);
+                            if !seen[rr][cc] && img.pts[rr][cc].is_some() {
+                                seen[rr][cc] = true;
+                                stack.push((rr, cc));
+                            }
+                        }
+                    }
+                }
+                out.push(comp);
+            }
+        }
+        out.sort();
+        out
+    }
+
+    /// Runs the labeller over the image's rows; returns the sorted components and
+    /// the frame's stats.
+    fn label<const O: usize, const R: usize>(
+        l: &mut Labeller<O, R>,
+        img: &Img,
+        row_offset: u16,
+    ) -> (Vec<Component>, Stats) {
+        let mut out = Vec::new();
+        let mut sink = |c: Component| out.push(c);
+        for r in 0..img.h {
+            l.push_row(r as u16 + row_offset, &img.row(r), &mut sink);
+        }
+        let st = l.finish(&mut sink);
+        out.sort();
+        (out, st)
+    }
+
+    fn check_exact(mask: &[Vec<bool>], seed: u64, weighted: bool) {
+        let mut rng = Rng(seed | 1);
+        let img = Img::from_mask(mask, &mut rng, weighted);
+        let want = reference(&img);
+        let mut l: Labeller<256, 64> = Labeller::new();
+        let (got, st) = label(&mut l, &img, 0);
+        assert!(!st.overflowed(), "{st:?}");
+        assert_eq!(st.points_rejected, 0);
+        assert_eq!(got.len(), want.len(), "component count, seed {seed}");
+        assert_eq!(got, want, "seed {seed}");
+        assert_eq!(st.closed as usize, want.len());
+        assert_eq!(st.opened, st.closed + st.merged);
+        // The labeller is reusable: a second frame gives the same result.
+        let (again, _) = label(&mut l, &img, 0);
+        assert_eq!(again, want);
+    }
+
+    fn random_mask(rng: &mut Rng, w: usize, h: usize, density_per_mille: u64) -> Vec<Vec<bool>> {
+        (0..h)
+            .map(|_| {
+                (0..w)
+                    .map(|_| rng.below(1000) < density_per_mille)
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn equals_flood_fill_on_random_images() {
+        let mut rng = Rng(0x5eed_0000_0001);
+        let mut n = 0;
+        for &density in &[20u64, 100, 250, 400, 500, 600, 750, 900, 1000] {
+            for _ in 0..400 {
+                let w = 1 + rng.below(64) as usize;
+                let h = 1 + rng.below(40) as usize;
+                let mask = random_mask(&mut rng, w, h, density);
+                let seed = rng.next();
+                check_exact(&mask, seed, seed & 1 == 0);
+                n += 1;
+            }
+        }
+        assert_eq!(n, 3600);
+    }
+
+    fn parse(art: &[&str]) -> Vec<Vec<bool>> {
+        art.iter()
+            .map(|r| r.bytes().map(|b| b == b'#').collect())
+            .collect()
+    }
+
+    /// A square spiral of 1-px wide arms, 2-px gaps.
+    fn spiral(size: usize) -> Vec<Vec<bool>> {
+        let mut m = vec![vec![false; size]; size];
+        let (mut top, mut left, mut bottom, mut right) =
+            (0i64, 0i64, size as i64 - 1, size as i64 - 1);
+        while top <= bottom && left <= right {
+            for c in left..=right {
+                m[top as usize][c as usize] = true;
+            }
+            for r in top..=bottom {
+                m[r as usize][right as usize] = true;
+            }
+            if bottom - top >= 2 {
+                for c in left..=right {
+                    m[bottom as usize][c as usize] = true;
+                }
+            }
+            if right - left >= 2 {
+                for r in (top + 2)..=bottom {
+                    m[r as usize][left as usize] = true;
+                }
+            }
+            top += 2;
+            left += 2;
+            bottom -= 2;
+            right -= 2;
+            if top <= bottom {
+                m[top as usize][(left - 1).max(0) as usize] = true;
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn crafted_worst_cases() {
+        let cases: Vec<Vec<Vec<bool>>> = vec![
+            // nested U shapes that merge only in their last rows
+            parse(&[
+                "#.....#.#...#.#.....#",
+                "#.....#.#...#.#.....#",
+                "#.#.#.#.#.#.#.#.#.#.#",
+                "#.#.#.#.#.#.#.#.#.#.#",
+                "#.#####.#####.#.#.#.#",
+                "#.............#.###.#",
+                "#####################",
+            ]),
+            // a comb: many teeth joined by the last row (chain of unions in one row)
+            parse(&[
+                "#.#.#.#.#.#.#.#.#.#.#.#",
+                "#.#.#.#.#.#.#.#.#.#.#.#",
+                "#######################",
+            ]),
+            // diagonal connections only (8- but not 4-connected)
+            parse(&[
+                "#...#...#",
+                ".#.#.#.#.",
+                "..#...#..",
+                ".#.#.#.#.",
+                "#...#...#",
+            ]),
+            // checkerboard: one component
+            (0..20)
+                .map(|r| (0..31).map(|c| (r + c) % 2 == 0).collect())
+                .collect(),
+            // isolated single pixels
+            (0..15)
+                .map(|r| (0..30).map(|c| r % 2 == 0 && c % 2 == 0).collect())
+                .collect(),
+            // full rows, full image, empty rows between
+            (0..12).map(|r| vec![r % 3 != 1; 40]).collect(),
+            vec![vec![true; 64]; 30],
+            vec![vec![false; 10]; 5],
+            vec![vec![true; 1]; 1],
+            // staircase falling left: each row joins the previous diagonally
+            (0..30)
+                .map(|r| (0..30).map(|c| c == 29 - r).collect())
+                .collect(),
+            // a V whose arms meet at the bottom: merge in the last row
+            (0..20)
+                .map(|r| (0..41).map(|c| c == r || c == 40 - r).collect())
+                .collect(),
+            // inverted V: a split (one component becomes two runs)
+            (0..20)
+                .map(|r| (0..41).map(|c| c == 20 + r || c == 20 - r).collect())
+                .collect(),
+            spiral(41),
+            spiral(40),
+            spiral(7),
+        ];
+        for (i, m) in cases.iter().enumerate() {
+            check_exact(m, i as u64 + 17, i % 2 == 0);
+        }
+        // the spiral really is one component
+        let mut rng = Rng(3);
+        assert_eq!(
+            reference(&Img::from_mask(&spiral(41), &mut rng, false)).len(),
+            1
+        );
+    }
+
+    #[test]
+    fn late_merge_of_many_open_components() {
+        // 30 teeth open for 50 rows, then one row joins them all.
+        let mut m: Vec<Vec<bool>> = (0..50)
+            .map(|_| (0..60).map(|c| c % 2 == 0).collect())
+            .collect();
+        m.push(vec![true; 60]);
+        check_exact(&m, 99, true);
+    }
+
+    #[test]
+    fn row_gaps_and_offsets_close_components() {
+        // Rows pushed with gaps: a gap separates components as an empty row would.
+        let mut rng = Rng(5);
+        let m = random_mask(&mut rng, 30, 20, 500);
+        let img = Img::from_mask(&m, &mut rng, true);
+        let mut l: Labeller<128, 32> = Labeller::new();
+        let mut got = Vec::new();
+        let mut sink = |c: Component| got.push(c);
+        // rows 0..10 at y 0..10, rows 10..20 at y 11..21 (gap at y 10)
+        for r in 0..20 {
+            let y = if r < 10 { r } else { r + 1 } as u16;
+            let pts: Vec<EdgePoint> = img.row(r);
+            l.push_row(y, &pts, &mut sink);
+        }
+        l.finish(&mut sink);
+        got.sort();
+        // reference: same image with an empty row inserted at 10 (and bboxes shifted)
+        let mut pts2 = img.pts.clone();
+        pts2.insert(10, vec![None; 30]);
+        let img2 = Img {
+            w: 30,
+            h: 21,
+            pts: pts2,
+        };
+        assert_eq!(got, reference(&img2));
+    }
+
+    #[test]
+    fn invalid_input_is_counted_not_panicking() {
+        let mut l: Labeller<8, 4> = Labeller::new();
+        let mut n = 0;
+        let mut sink = |_c: Component| n += 1;
+        let p = EdgePoint::at_pixel(5, 0);
+        // unsorted and duplicate columns
+        l.push_row(
+            0,
+            &[p, EdgePoint::at_pixel(3, 0), p, EdgePoint::at_pixel(6, 0)],
+            &mut sink,
+        );
+        assert_eq!(l.stats().points, 2);
+        assert_eq!(l.stats().points_rejected, 2);
+        // out-of-range coordinates
+        let bad = EdgePoint {
+            x_q8: u32::MAX,
+            ..EdgePoint::at_pixel(9, 1)
+        };
+        let bad_col = EdgePoint::at_pixel(MAX_COORD, 1);
+        l.push_row(1, &[bad, bad_col], &mut sink);
+        assert_eq!(l.stats().points_rejected, 4);
+        // row not increasing, row out of range
+        l.push_row(1, &[p], &mut sink);
+        l.push_row(0, &[p], &mut sink);
+        l.push_row(MAX_COORD, &[p], &mut sink);
+        l.push_row(u16::MAX, &[p], &mut sink);
+        assert_eq!(l.stats().rows_rejected, 4);
+        let st = l.finish(&mut sink);
+        assert_eq!(st.rows, 2);
+        assert_eq!(n, 1);
+        // extreme but valid values: largest coordinates and weights
+        let mut l: Labeller<4, 4> = Labeller::new();
+        let top = EdgePoint {
+            col: MAX_COORD - 1,
+            x_q8: MAX_COORD_Q8 - 1,
+            y_q8: MAX_COORD_Q8 - 1,
+            weight: u16::MAX,
+        };
+        let mut got = Vec::new();
+        l.push_row(MAX_COORD - 1, &[top], &mut |c| got.push(c));
+        l.finish(&mut |c| got.push(c));
+        let m = got[0].moments;
+        let x = u128::from(MAX_COORD_Q8 - 1);
+        assert_eq!(m.sum_xx, 65_535 * x * x);
+    }
+
+    #[test]
+    fn capacity_overflow_is_counted_and_flagged() {
+        let mut rng = Rng(0xdead_beef);
+        let mut total_overflows = 0u32;
+        for i in 0..600 {
+            let w = 1 + rng.below(48) as usize;
+            let h = 1 + rng.below(30) as usize;
+            let density = [150u64, 300, 500, 800][i % 4];
+            let m = random_mask(&mut rng, w, h, density);
+            let img = Img::from_mask(&m, &mut rng, i % 2 == 0);
+            let want = reference(&img);
+            let mut l: Labeller<3, 4> = Labeller::new();
+            let (got, st) = label(&mut l, &img, 0);
+            total_overflows += st.slot_overflows + st.run_overflows;
+            // Every point is either in an emitted component or counted as dropped.
+            let emitted: u32 = got.iter().map(|c| c.count()).sum();
+            assert_eq!(emitted + st.points_dropped, st.points, "case {i}: {st:?}");
+            // Every component not flagged incomplete is exact.
+            for c in got.iter().filter(|c| !c.incomplete) {
+                assert!(
+                    want.contains(c),
+                    "case {i}: unflagged component {c:?} is not exact"
+                );
+            }
+            if !st.overflowed() {
+                assert_eq!(got, want);
+            }
+            assert_eq!(st.opened, st.closed + st.merged);
+        }
+        assert!(
+            total_overflows > 1000,
+            "overflow path exercised: {total_overflows}"
+        );
+    }
+
+    #[test]
+    fn ram_cost() {
+        // Printed for the capacity table (x86-64 layout; thumbv7em aligns u128 to 8).
+        println!(
+            "Labeller<128, 256>: {} B; per slot {} B; per run {} B",
+            Labeller::<128, 256>::RAM_BYTES,
+            core::mem::size_of::<Slot>(),
+            core::mem::size_of::<Run>()
+        );
+        const { assert!(Labeller::<128, 256>::RAM_BYTES < 24 * 1024) };
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn prop_equals_flood_fill(
+            w in 1usize..40, h in 1usize..24, density in 0u64..=1000, seed in proptest::prelude::any::<u64>()
+        ) {
+            let mut rng = Rng(seed | 1);
+            let m = random_mask(&mut rng, w, h, density);
+            check_exact(&m, seed, seed & 2 == 0);
+        }
+    }
+}
