@@ -213,10 +213,10 @@ impl Flank {
     /// `half_mdeg`.
     pub fn normal_angle_mdeg(self, half_mdeg: i64) -> i64 {
         match self {
-            Flank::UpperLeft => 180_000 - half_mdeg,
+            Flank::UpperLeft => 180_000i64.wrapping_sub(half_mdeg),
             Flank::UpperRight => half_mdeg,
-            Flank::LowerLeft => 180_000 + half_mdeg,
-            Flank::LowerRight => -half_mdeg,
+            Flank::LowerLeft => 180_000i64.wrapping_add(half_mdeg),
+            Flank::LowerRight => half_mdeg.wrapping_neg(),
         }
     }
 }

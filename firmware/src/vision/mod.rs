@@ -28,4 +28,5 @@
 
 pub mod components;
 pub mod dedo;
+pub mod moments;
 pub mod trig;

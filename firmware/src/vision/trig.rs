@@ -46,7 +46,11 @@ pub fn sin_cos_q30(mdeg: i64) -> (i64, i64) {
 /// overflow: |x| <= 0.79 * 2^30 and every product below fits i128 easily).
 fn sin_cos_octant(mdeg: i64) -> (i64, i64) {
     // x in Q30 radians, rounded: mdeg * pi / 180 000. mdeg * PI_Q30 <= 1.6e14.
-    let x = (i128::from(mdeg) * i128::from(PI_Q30) + 90_000) / 180_000;
+    sin_cos_poly((i128::from(mdeg) * i128::from(PI_Q30) + 90_000) / 180_000)
+}
+
+/// Taylor polynomials for `0 <= x <= pi/4` (Q30 radians).
+fn sin_cos_poly(x: i128) -> (i64, i64) {
     let one = i128::from(ONE_Q30);
     let x2 = (x * x + (one >> 1)) >> 30;
     // sin: x - x^3/3! + x^5/5! - ... ; cos: 1 - x^2/2! + x^4/4! - ...
@@ -113,6 +117,22 @@ const CORDIC_ATAN_Q30: [i64; 32] = [
 /// CORDIC in vectoring mode on i128 after scaling the vector to about 2^60, so the
 /// result is accurate to about 1e-6 deg for any input magnitude, and deterministic.
 pub fn atan2_mdeg(y: i128, x: i128) -> i64 {
+    let total_q30 = i128::from(atan2_q30(y, x));
+    // Q30 radians -> millidegrees, rounded to nearest: * 180 000 / pi.
+    let num = total_q30 * 180_000;
+    let den = i128::from(PI_Q30);
+    let q = if num >= 0 {
+        (num + den / 2) / den
+    } else {
+        (num - den / 2) / den
+    };
+    let q = q as i64;
+    if q <= -180_000 { q + FULL_TURN_MDEG } else { q }
+}
+
+/// Angle of `(x, y)` in Q30 radians, in [-pi, pi] (the CORDIC behind
+/// [`atan2_mdeg`]; error about 2 Q30 units); `(0, 0)` gives 0.
+pub fn atan2_q30(y: i128, x: i128) -> i64 {
     if x == 0 && y == 0 {
         return 0;
     }
@@ -152,17 +172,42 @@ pub fn atan2_mdeg(y: i128, x: i128) -> i64 {
             z -= i128::from(a);
         }
     }
-    let total_q30 = base_q30 + z; // in [-pi, pi] (plus a few units)
-    // Q30 radians -> millidegrees, rounded to nearest: * 180 000 / pi.
-    let num = total_q30 * 180_000;
+    // base + z is in [-pi, pi] plus a few units: fits i64.
+    (base_q30 + z) as i64
+}
+
+/// Sine and cosine of `theta_q30` radians (Q30), returned as `(sin, cos)` in Q30.
+/// Same accuracy as [`sin_cos_q30`] plus the rounding of pi; any input accepted.
+pub fn sin_cos_rad_q30(theta_q30: i64) -> (i64, i64) {
+    let half_pi = PI_Q30 / 2;
+    let t = i128::from(theta_q30).rem_euclid(4 * i128::from(half_pi)) as i64; // [0, 2pi)
+    let quadrant = t / half_pi; // 0..=3
+    let r = t % half_pi;
+    let quarter = half_pi / 2;
+    let (s, c) = if r <= quarter {
+        sin_cos_poly(i128::from(r))
+    } else {
+        let (s, c) = sin_cos_poly(i128::from(half_pi - r));
+        (c, s)
+    };
+    match quadrant {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// Q30 radians -> millidegrees, rounded to nearest.
+pub fn q30_to_mdeg(theta_q30: i64) -> i64 {
+    let num = i128::from(theta_q30) * 180_000;
     let den = i128::from(PI_Q30);
     let q = if num >= 0 {
         (num + den / 2) / den
     } else {
         (num - den / 2) / den
     };
-    let q = q as i64;
-    if q <= -180_000 { q + FULL_TURN_MDEG } else { q }
+    q as i64
 }
 
 #[cfg(test)]
@@ -184,6 +229,12 @@ mod tests {
         assert_eq!(sin_cos_q30(0), (0, ONE_Q30));
         assert_eq!(sin_cos_q30(90_000), (ONE_Q30, 0));
         assert_eq!(sin_cos_q30(30_000).0, ONE_Q30 / 2);
+        for k in -2000i64..2000 {
+            let t = k as f64 * 0.00731;
+            let (s, c) = sin_cos_rad_q30((t * ONE_Q30 as f64).round() as i64);
+            assert!((s as f64 / ONE_Q30 as f64 - t.sin()).abs() < 1e-8, "{t}");
+            assert!((c as f64 / ONE_Q30 as f64 - t.cos()).abs() < 1e-8, "{t}");
+        }
     }
 
     #[test]
