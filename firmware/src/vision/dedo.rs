@@ -657,6 +657,51 @@ mod tests {
         }
     }
 
+    /// The literal reading of Figure 12b (P1, P2 on the edge line, D1/D2 measured
+    /// along it) that the module docs reject: with P1, P2 where the line leaves the
+    /// kernel the kernel is empty; with P1 = P2 = centre it is a strip across the
+    /// edge, and far less selective than our band reading.
+    #[test]
+    fn literal_reading_is_rejected_for_a_reason() {
+        let b = 30f64.to_radians();
+        let (nx, ny) = (-b.cos(), b.sin()); // normal of the upper-left flank
+        let (tx, ty) = (ny, -nx); // along the edge line
+        let mut strip = [[0i8; 7]; 7];
+        let mut empty = true;
+        for r in 0..7 {
+            for c in 0..7 {
+                let (x, y) = (c as f64 - 3.0, 3.0 - r as f64);
+                let t = tx * x + ty * y;
+                let d = nx * x + ny * y;
+                // P1, P2 at +-3.46 px (where a 60 deg line leaves the 7x7 square)
+                if (t - 3.46).abs() + (t + 3.46).abs() < 2.0 {
+                    empty = false;
+                }
+                if 2.0 * t.abs() < 2.0 - 1e-9 && d.abs() > 1e-9 {
+                    let m = if (x * x + y * y).sqrt() < 2f64.sqrt() - 1e-9 {
+                        2
+                    } else {
+                        1
+                    };
+                    strip[r][c] = m * d.signum() as i8;
+                }
+            }
+        }
+        assert!(empty);
+        let strip = Kernel::new(strip);
+        let band = ul60();
+        show("literal reading, P1 = P2 = centre", &strip);
+        let (s0, b0) = (response(&strip, 150.0, 0.7), response(&band, 150.0, 0.7));
+        for d in [15.0, 30.0, 45.0] {
+            let sr = response(&strip, 150.0 + d, 0.7).max(response(&strip, 150.0 - d, 0.7)) as f64
+                / s0 as f64;
+            let br = response(&band, 150.0 + d, 0.7).max(response(&band, 150.0 - d, 0.7)) as f64
+                / b0 as f64;
+            println!("  {d} deg: literal strip {sr:.3}, band (ours) {br:.3}");
+            assert!(br < sr);
+        }
+    }
+
     /// Angular selectivity: DEDO vs the seed's 67.5 / 112.5 deg Sobel templates.
     /// Each kernel is probed at its own peak direction and at +-15/30/45 deg from it;
     /// the ratio response(peak + d) / response(peak) is printed; DEDO must fall off
