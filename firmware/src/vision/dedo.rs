@@ -668,8 +668,8 @@ mod tests {
         let (tx, ty) = (ny, -nx); // along the edge line
         let mut strip = [[0i8; 7]; 7];
         let mut empty = true;
-        for r in 0..7 {
-            for c in 0..7 {
+        for (r, row) in strip.iter_mut().enumerate() {
+            for (c, cell) in row.iter_mut().enumerate() {
                 let (x, y) = (c as f64 - 3.0, 3.0 - r as f64);
                 let t = tx * x + ty * y;
                 let d = nx * x + ny * y;
@@ -683,7 +683,7 @@ mod tests {
                     } else {
                         1
                     };
-                    strip[r][c] = m * d.signum() as i8;
+                    *cell = m * d.signum() as i8;
                 }
             }
         }
