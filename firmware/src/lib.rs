@@ -16,6 +16,7 @@ pub mod board;
 pub mod device;
 pub mod frame_stats;
 pub mod grey;
+pub mod vision;
 
 pub use board::FrameSource;
 pub use device::{Board, Device, LinkFault};
