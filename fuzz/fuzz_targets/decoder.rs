@@ -28,7 +28,9 @@ fn reencode_response(resp: &Response) {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let Some((&chunk, data)) = data.split_first() else { return };
+    let Some((&chunk, data)) = data.split_first() else {
+        return;
+    };
     let chunk = usize::from(chunk).max(1);
     let mut dec = Box::new(FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new());
     let mut frames = 0u32;

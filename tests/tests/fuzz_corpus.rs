@@ -16,15 +16,34 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
     };
     let row = [7u8; 300];
     let mut out = vec![
-        ("req_hello", req(RequestBody::Hello { protocol_version: PROTOCOL_VERSION })),
+        (
+            "req_hello",
+            req(RequestBody::Hello {
+                protocol_version: PROTOCOL_VERSION,
+            }),
+        ),
         ("req_get_config", req(RequestBody::GetConfig)),
-        ("req_set_config", req(RequestBody::SetConfig(Config::default()))),
+        (
+            "req_set_config",
+            req(RequestBody::SetConfig(Config::default())),
+        ),
         ("req_capture", req(RequestBody::Capture)),
         (
             "req_inject_begin",
-            req(RequestBody::InjectBegin(InjectHeader { width: 640, height: 480, format: PixelFormat::Rgb8 })),
+            req(RequestBody::InjectBegin(InjectHeader {
+                width: 640,
+                height: 480,
+                format: PixelFormat::Rgb8,
+            })),
         ),
-        ("req_inject_row", req(RequestBody::InjectRow(RowSegment { row: 3, offset: 100, pixels: Pixels(&row) }))),
+        (
+            "req_inject_row",
+            req(RequestBody::InjectRow(RowSegment {
+                row: 3,
+                offset: 100,
+                pixels: Pixels(&row),
+            })),
+        ),
         ("req_inject_abort", req(RequestBody::InjectAbort)),
         ("req_get_stats", req(RequestBody::GetStats)),
         ("req_reset_stats", req(RequestBody::ResetStats)),
@@ -35,8 +54,22 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
     };
     out.push(("resp_config", resp(ResponseBody::Config(Config::default()))));
     out.push(("resp_stats", resp(ResponseBody::Stats(Stats::default()))));
-    out.push(("resp_error", resp(ResponseBody::Error(DeviceError::RowOutOfOrder { expected_row: 1, expected_offset: 2, row: 3, offset: 4 }))));
-    out.push(("resp_link_error", resp(ResponseBody::LinkError(FrameError::Crc { received: 1, computed: 2 }))));
+    out.push((
+        "resp_error",
+        resp(ResponseBody::Error(DeviceError::RowOutOfOrder {
+            expected_row: 1,
+            expected_offset: 2,
+            row: 3,
+            offset: 4,
+        })),
+    ));
+    out.push((
+        "resp_link_error",
+        resp(ResponseBody::LinkError(FrameError::Crc {
+            received: 1,
+            computed: 2,
+        })),
+    ));
     out.push(("resp_ack", resp(ResponseBody::Ack)));
     let good = out[1].1.clone();
     let mut bad_crc = good.clone();
@@ -44,7 +77,10 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
     bad_crc[k] ^= 0x10;
     out.push(("bad_crc", bad_crc));
     out.push(("truncated", good[..good.len() / 2].to_vec()));
-    out.push(("garbage_then_frame", [&[0x31u8, 0x32, 0xff][..], &good].concat()));
+    out.push((
+        "garbage_then_frame",
+        [&[0x31u8, 0x32, 0xff][..], &good].concat(),
+    ));
     out.push(("empty_frames", vec![0, 0, 0, 0]));
     // Every seed gets a chunk-size prefix; vary it.
     out.into_iter()
@@ -67,7 +103,10 @@ fn seed_corpus_is_current() {
         } else {
             let on_disk = std::fs::read(&path)
                 .unwrap_or_else(|e| panic!("{}: {e} (REGENERATE=1 writes it)", path.display()));
-            assert_eq!(on_disk, bytes, "{name} is stale: REGENERATE=1 rewrites the corpus");
+            assert_eq!(
+                on_disk, bytes,
+                "{name} is stale: REGENERATE=1 rewrites the corpus"
+            );
         }
     }
 }
