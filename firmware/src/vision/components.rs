@@ -21,6 +21,8 @@
 //! * `x_q8`, `y_q8`: the point's sub-pixel position in 1/256 px, `< MAX_COORD_Q8`.
 //! * Rows arrive with strictly increasing `y`; points of a row with strictly
 //!   increasing `col`. Anything else is rejected and counted, never a panic.
+//! * Points carry a class; only points of the same class connect (a component has
+//!   one class). Runs of one row are disjoint in columns whatever their classes.
 //! * A component's accumulators are exact sums over its points; two components are
 //!   merged by adding them, so the result does not depend on the merge order.
 //!
@@ -74,16 +76,20 @@ pub struct EdgePoint {
     pub y_q8: u32,
     /// Weight of the point in the moments (1 for unweighted moments).
     pub weight: u16,
+    /// Edge class (e.g. which flank direction): points of different classes are
+    /// never connected, so one labeller serves every class.
+    pub class: u8,
 }
 
 impl EdgePoint {
-    /// An unweighted point at the centre of pixel (`col`, `row`).
+    /// An unweighted point of class 0 at the centre of pixel (`col`, `row`).
     pub fn at_pixel(col: u16, row: u16) -> Self {
         EdgePoint {
             col,
             x_q8: (u32::from(col) << 8) | 128,
             y_q8: (u32::from(row) << 8) | 128,
             weight: 1,
+            class: 0,
         }
     }
 }
@@ -154,6 +160,8 @@ pub struct Component {
     /// Set when a capacity overflow may have cut points off this component or split
     /// it (see the module docs); clear means exact.
     pub incomplete: bool,
+    /// The class of its points.
+    pub class: u8,
 }
 
 impl Component {
@@ -172,6 +180,7 @@ impl Component {
             sum_yy: 0,
         },
         incomplete: false,
+        class: 0,
     };
 
     /// Union with another component: moments added, bounding boxes joined.
@@ -230,6 +239,7 @@ struct Run {
     start: u16,
     end: u16,
     label: u16,
+    class: u8,
 }
 
 impl Run {
@@ -237,6 +247,7 @@ impl Run {
         start: 0,
         end: 0,
         label: DROPPED,
+        class: 0,
     };
 }
 
@@ -404,7 +415,9 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             if u32::from(pr.start) > e + 1 {
                 break;
             }
-            if pr.label == DROPPED {
+            if pr.class != run.class {
+                // Another class: never connected.
+            } else if pr.label == DROPPED {
                 incomplete = true;
             } else {
                 let root = self.find(pr.label);
@@ -422,7 +435,10 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                 Some(t) => {
                     if let Some(slot) = self.slot_mut(t) {
                         *slot = Slot {
-                            comp: Component::EMPTY,
+                            comp: Component {
+                                class: run.class,
+                                ..Component::EMPTY
+                            },
                             parent: t,
                             state: State::Root,
                             last_row: y,
@@ -571,6 +587,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                     start: run.min_col,
                     end: run.max_col,
                     label,
+                    class: run.class,
                 };
                 *cur_len = cur_len.saturating_add(1);
             }
@@ -590,7 +607,8 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 continue;
             }
             accepted = accepted.saturating_add(1);
-            let adjacent = last_col.is_some_and(|c| u32::from(p.col) == u32::from(c) + 1);
+            let adjacent = last_col.is_some_and(|c| u32::from(p.col) == u32::from(c) + 1)
+                && run.as_ref().is_some_and(|r| r.class == p.class);
             last_col = Some(p.col);
             if !adjacent {
                 if let Some(r) = run.take() {
@@ -601,6 +619,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                     max_row: y,
                     min_col: p.col,
                     max_col: p.col,
+                    class: p.class,
                     ..Component::EMPTY
                 });
             }
@@ -688,6 +707,7 @@ mod tests {
                                 } else {
                                     1
                                 },
+                                class: 0,
                             })
                         })
                         .collect()
@@ -713,6 +733,7 @@ mod tests {
                 let mut comp = Component::EMPTY;
                 let mut stack = vec![(r0, c0)];
                 seen[r0][c0] = true;
+                comp.class = img.pts[r0][c0].unwrap().class;
                 while let Some((r, c)) = stack.pop() {
                     let p = img.pts[r][c].unwrap();
                     comp.min_row = comp.min_row.min(r as u16);
@@ -727,7 +748,8 @@ mod tests {
                                 continue;
                             }
                             let (rr, cc) = (rr as usize, cc as usize);
-                            if !seen[rr][cc] && img.pts[rr][cc].is_some() {
+                            if !seen[rr][cc] && img.pts[rr][cc].is_some_and(|q| q.class == p.class)
+                            {
                                 seen[rr][cc] = true;
                                 stack.push((rr, cc));
                             }
@@ -773,6 +795,40 @@ mod tests {
         // The labeller is reusable: a second frame gives the same result.
         let (again, _) = label(&mut l, &img, 0);
         assert_eq!(again, want);
+    }
+
+    #[test]
+    fn classes_never_connect_and_match_a_class_aware_flood_fill() {
+        let mut rng = Rng(0x5eed_0000_0c1a);
+        for &density in &[300u64, 600, 900, 1000] {
+            for _ in 0..300 {
+                let w = 1 + rng.below(48) as usize;
+                let h = 1 + rng.below(32) as usize;
+                let mask = random_mask(&mut rng, w, h, density);
+                let mut img = Img::from_mask(&mask, &mut rng, false);
+                let classes = 1 + rng.below(4);
+                for p in img.pts.iter_mut().flatten().flatten() {
+                    p.class = rng.below(classes) as u8;
+                }
+                let want = reference(&img);
+                let mut l: Labeller<512, 64> = Labeller::new();
+                let (got, st) = label(&mut l, &img, 0);
+                assert!(!st.overflowed());
+                assert_eq!(got, want);
+            }
+        }
+        // Two touching lines of different classes stay two components.
+        let mut l: Labeller<8, 8> = Labeller::new();
+        let mut got = Vec::new();
+        let a = |c, r, class| EdgePoint {
+            class,
+            ..EdgePoint::at_pixel(c, r)
+        };
+        l.push_row(0, &[a(0, 0, 1), a(1, 0, 2)], &mut |c| got.push(c));
+        l.push_row(1, &[a(0, 1, 1), a(1, 1, 2)], &mut |c| got.push(c));
+        l.finish(&mut |c| got.push(c));
+        assert_eq!(got.len(), 2);
+        assert!(got.iter().all(|c| c.count() == 2));
     }
 
     fn random_mask(rng: &mut Rng, w: usize, h: usize, density_per_mille: u64) -> Vec<Vec<bool>> {
@@ -984,6 +1040,7 @@ mod tests {
             x_q8: MAX_COORD_Q8 - 1,
             y_q8: MAX_COORD_Q8 - 1,
             weight: u16::MAX,
+            class: 0,
         };
         let mut got = Vec::new();
         l.push_row(MAX_COORD - 1, &[top], &mut |c| got.push(c));
