@@ -1,1 +1,2 @@
 //! threadcam simulated device (skeleton).
+pub mod render;

@@ -1,0 +1,494 @@
+//! The synthetic camera: backlit silhouettes of external threads with exact ground
+//! truth (issue 3, item 4; DESIGN.md "The external-thread pipeline").
+//!
+//! ```text
+//!  ThreadParams ──► Profile (world mm, exact outline: segments + root fillet arcs)
+//!  CameraParams ──► Homography H (world mm -> px)            ┐
+//!  Contamination + seed ──► dust / filings / oil / particles  ├─► RowRenderer ─► rows (u8)
+//!                                                             ┘        │
+//!                                                  Truth (JSON) ◄──────┘
+//! ```
+//!
+//! # Pixel convention (the firmware and the host use the same one)
+//!
+//! **The centre of pixel column `i`, row `j` has pixel coordinates `(x, y) = (i, j)`**:
+//! integer coordinates at pixel centres, x to the right, y down. The image therefore
+//! covers `-0.5 <= x < width - 0.5`, `-0.5 <= y < height - 0.5`. Every pixel
+//! coordinate in the truth file (apexes, flank end points, ...) uses this convention;
+//! the intensity of pixel `(i, j)` is the scene sampled (after blur) at exactly that
+//! point. There is no pixel-area integration: the blur PSF is the whole optical and
+//! pixel response.
+//!
+//! # World frame and homography
+//!
+//! World coordinates are mm in the object plane; the thread axis is world x, world y is
+//! radial (see [`profile`] for the profile). `H` maps world to pixels as in the seed's
+//! Eq. (1), `s [u v 1]^T = H [X Y 1]^T`, and is built as
+//! `H = T(centre) · P(g) · R(axis angle) · diag(1/s) · F(tilt)`, see
+//! [`CameraParams::homography`]. With axis angle 0, world +x is image +x and world +y
+//! is image *up* (so the "upper" profile is at the top of the image).
+//!
+//! # Image formation
+//!
+//! Backlight: transmittance `T = 1` in the background, `0` in the rod. The grey level
+//! of a pixel is `obj + (bg(x, y) - obj) * T_blurred`, plus seeded Gaussian noise,
+//! rounded and clamped to 0..=255, where `bg(x, y)` is the vignetted background level.
+//!
+//! Gaussian blur is rendered from the signed distance `d` (px, positive outside) of the
+//! pixel centre to the silhouette outline: `T_blurred = Phi(d / sigma)`, i.e.
+//! `I = bg + (obj - bg) Phi(-d / sigma)`. This is the exact convolution of a Gaussian
+//! PSF with a straight edge; near corners (crest corners, root fillets, contaminant
+//! tips) it is an approximation of the true convolution (it keeps the 50 % level on
+//! the true outline everywhere, and rounds a convex corner slightly less than a true
+//! blur would). The distance is evaluated **in the world plane** at the back-projected
+//! pixel centre (exact distance to the segments and arcs of the outline) and converted
+//! to pixels with the local Jacobian of `H^-1` along the outline normal
+//! (`d_px = d_mm / |J^T n|`): exact for straight edges under an affine `H`, first
+//! order in the perspective terms otherwise (the relative error is about
+//! `|g| · d_px`, below 1e-4 for the tilts used here). Contaminants multiply `T` by
+//! their own blurred transmittance `1 - opacity · Phi(-d_c / sigma_c)`.
+//!
+//! Only pixels whose world point may lie within `6 sigma + 1` px of the outline
+//! evaluate the distance (a Lipschitz bound on the profile height makes that test a
+//! few flops); every other pixel is plain background or object level.
+
+pub mod cli;
+pub mod contamination;
+pub mod geometry;
+pub mod profile;
+pub mod truth;
+
+use serde::{Deserialize, Serialize};
+
+pub use contamination::{Contaminant, ContaminantKind, Contamination};
+pub use geometry::{Homography, V2, normal_cdf};
+pub use profile::ThreadParams;
+pub use truth::{ProfileSide, ToothTruth, Truth};
+
+use profile::Profile;
+
+/// Default sensor width (px): the seed's camera, Table 2.
+pub const DEFAULT_WIDTH: u32 = 5480;
+/// Default sensor height (px): the seed's camera, Table 2.
+pub const DEFAULT_HEIGHT: u32 = 3648;
+/// Default object-side pixel size (mm/px): 2.4 um pixels behind a 0.202x telecentric
+/// lens (seed Table 2) give 0.01188 mm/px; we use 0.0119.
+pub const DEFAULT_MM_PER_PX: f64 = 0.0119;
+/// The blur is evaluated within this many sigmas of an outline (Phi(-6) = 1e-9).
+pub const BLUR_SUPPORT_SIGMAS: f64 = 6.0;
+
+/// Why a scene cannot be rendered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    /// The thread parameters do not describe a profile.
+    #[error("invalid thread parameters: {0}")]
+    Thread(String),
+    /// The camera parameters are out of range.
+    #[error("invalid camera parameters: {0}")]
+    Camera(String),
+    /// The contamination parameters are out of range.
+    #[error("invalid contamination parameters: {0}")]
+    Contamination(String),
+}
+
+/// The camera: sensor, world -> pixel mapping, optics and sensor noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraParams {
+    /// Image width (px). Default 5480.
+    pub width: u32,
+    /// Image height (px). Default 3648.
+    pub height: u32,
+    /// Object-side pixel size at the world origin (mm/px). Default 0.0119.
+    pub mm_per_px: f64,
+    /// Angle of the thread axis (world +x) in the image, degrees, counter-clockwise as
+    /// seen on screen (from image +x towards image -y). 0: horizontal; 90: vertical,
+    /// world +x pointing up. Default 0.
+    pub axis_angle_deg: f64,
+    /// Pixel position of the world origin (a point on the thread axis);
+    /// `None`: the image centre `((width-1)/2, (height-1)/2)`.
+    pub centre_px: Option<[f64; 2]>,
+    /// Tilt of the object plane (deg) `[about world x, about world y]`, modelled as the
+    /// foreshortening of a telecentric view: world y lengths scale by `cos(tilt[0])`,
+    /// world x lengths by `cos(tilt[1])`. Default `[0, 0]`.
+    pub tilt_deg: [f64; 2],
+    /// Perspective coefficients `g` (1/px) about the image centre point `centre_px`:
+    /// a centred pixel offset `q` becomes `q / (1 + g . q)`. Default `[0, 0]`
+    /// (telecentric). `1e-6` bends about 3 px at the image edge.
+    pub perspective: [f64; 2],
+    /// Gaussian blur sigma (px, at the image). 0: point-sampled hard edges. Default 1.0.
+    pub blur_px: f64,
+    /// Standard deviation of the additive Gaussian noise (grey levels). Default 1.0.
+    pub noise: f64,
+    /// Vignetting: relative drop of the background level at the image corners
+    /// (quadratic in the distance from the image centre). Default 0.08.
+    pub vignetting: f64,
+    /// Backlight level at the image centre (grey levels). Default 230.
+    pub background: f64,
+    /// Level of the rod's shadow (grey levels). Default 20.
+    pub object: f64,
+}
+
+impl Default for CameraParams {
+    fn default() -> Self {
+        Self {
+            width: DEFAULT_WIDTH,
+            height: DEFAULT_HEIGHT,
+            mm_per_px: DEFAULT_MM_PER_PX,
+            axis_angle_deg: 0.0,
+            centre_px: None,
+            tilt_deg: [0.0, 0.0],
+            perspective: [0.0, 0.0],
+            blur_px: 1.0,
+            noise: 1.0,
+            vignetting: 0.08,
+            background: 230.0,
+            object: 20.0,
+        }
+    }
+}
+
+impl CameraParams {
+    /// Check ranges.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let bad = |w: &str| Err(SceneError::Camera(w.to_string()));
+        if self.width == 0 || self.height == 0 || self.width > 65_535 || self.height > 65_535 {
+            return bad("width and height must be within 1..=65535");
+        }
+        let nums = [
+            self.mm_per_px,
+            self.axis_angle_deg,
+            self.tilt_deg[0],
+            self.tilt_deg[1],
+            self.perspective[0],
+            self.perspective[1],
+            self.blur_px,
+            self.noise,
+            self.vignetting,
+            self.background,
+            self.object,
+        ];
+        if nums.iter().any(|v| !v.is_finite()) || self.centre_px.is_some_and(|c| !c.iter().all(|v| v.is_finite())) {
+            return bad("all camera parameters must be finite numbers");
+        }
+        if self.mm_per_px <= 0.0 {
+            return bad("mm per px must be > 0");
+        }
+        if self.tilt_deg.iter().any(|t| t.abs() >= 80.0) {
+            return bad("tilts must be within +-80 degrees");
+        }
+        if self.blur_px < 0.0 || self.noise < 0.0 {
+            return bad("blur and noise must be >= 0");
+        }
+        if !(0.0..1.0).contains(&self.vignetting) {
+            return bad("vignetting must be within 0..1");
+        }
+        if !(0.0..=255.0).contains(&self.background) || !(0.0..=255.0).contains(&self.object) {
+            return bad("background and object levels must be within 0..=255");
+        }
+        // The perspective denominator must stay positive over the whole image.
+        let c = self.centre();
+        for (x, y) in [(0.0, 0.0), (self.width as f64, 0.0), (0.0, self.height as f64), (self.width as f64, self.height as f64)] {
+            let q = V2::new(x - 0.5 - c.x, y - 0.5 - c.y);
+            if 1.0 - (self.perspective[0] * q.x + self.perspective[1] * q.y) <= 0.1 {
+                return bad("perspective too strong: the horizon is in the image");
+            }
+        }
+        Ok(())
+    }
+
+    /// Pixel position of the world origin.
+    pub fn centre(&self) -> V2 {
+        match self.centre_px {
+            Some([x, y]) => V2::new(x, y),
+            None => V2::new(0.5 * (self.width as f64 - 1.0), 0.5 * (self.height as f64 - 1.0)),
+        }
+    }
+
+    /// The world (mm) -> pixel homography:
+    /// `H = T(centre) · P(g) · R(axis) · diag(1/s) · F(tilt)` where `F` foreshortens
+    /// (`diag(cos tilt[1], cos tilt[0])`), `R` turns world +x to the screen direction
+    /// `(cos a, -sin a)` and world +y to `(-sin a, -cos a)` (y up on screen), and
+    /// `P(g) = [[1,0,0],[0,1,0],[g1,g2,1]]` acts on centred pixel coordinates.
+    /// `None` if the parameters are degenerate.
+    pub fn homography(&self) -> Option<Homography> {
+        let a = self.axis_angle_deg.to_radians();
+        let (sa, ca) = a.sin_cos();
+        let k = 1.0 / self.mm_per_px;
+        let fx = self.tilt_deg[1].to_radians().cos();
+        let fy = self.tilt_deg[0].to_radians().cos();
+        let m = [[ca * k * fx, -sa * k * fy], [-sa * k * fx, -ca * k * fy]];
+        let [g1, g2] = self.perspective;
+        let c = self.centre();
+        // P(g) · [[M, 0], [0, 1]] = [[M, 0], [g^T M, 1]], then T(c) adds c * row 3.
+        let r3 = [g1 * m[0][0] + g2 * m[1][0], g1 * m[0][1] + g2 * m[1][1], 1.0];
+        let h = [
+            [m[0][0] + c.x * r3[0], m[0][1] + c.x * r3[1], c.x],
+            [m[1][0] + c.y * r3[0], m[1][1] + c.y * r3[1], c.y],
+            r3,
+        ];
+        Homography::from_matrix(h)
+    }
+}
+
+/// Everything that determines a frame: thread, camera, contamination and the seed.
+/// Rendering is a pure function of the `Scene`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scene {
+    /// The thread.
+    pub thread: ThreadParams,
+    /// The camera.
+    pub camera: CameraParams,
+    /// The contamination (none by default).
+    pub contamination: Contamination,
+    /// Seed of the noise and of the contamination placement. The noise of pixel
+    /// `(i, j)` is a pure function of `(seed, i, j)`, so rows can be rendered in any
+    /// order.
+    pub seed: u64,
+}
+
+/// A contaminant placed in the image, with its blur and pixel bounding box.
+#[derive(Debug, Clone)]
+struct Placed {
+    c: Contaminant,
+    sigma: f64,
+    bbox: [f64; 4],
+}
+
+/// Streaming renderer: renders any row of the frame on demand, without holding the
+/// frame (memory O(number of contaminants)). Build once per scene, then call
+/// [`RowRenderer::render_row`] for each row, in any order; the result is identical
+/// to the corresponding row of [`render`].
+#[derive(Debug, Clone)]
+pub struct RowRenderer {
+    scene: Scene,
+    h: Homography,
+    profile: Profile,
+    sigma: f64,
+    margin_mm: f64,
+    placed: Vec<Placed>,
+    truth: Truth,
+    img_centre: V2,
+    inv_r2: f64,
+}
+
+impl RowRenderer {
+    /// Validate the scene, place the contamination and compute the truth.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        scene.camera.validate()?;
+        scene.contamination.validate()?;
+        let profile = Profile::new(&scene.thread)?;
+        let h = scene
+            .camera
+            .homography()
+            .ok_or_else(|| SceneError::Camera("degenerate homography".into()))?;
+        let cam = &scene.camera;
+        let (w, ht) = (cam.width as f64, cam.height as f64);
+        // Largest mm-per-px over the image (corners and centre), for the search margin.
+        let mut max_scale: f64 = 0.0;
+        for (x, y) in [(0.0, 0.0), (w - 1.0, 0.0), (0.0, ht - 1.0), (w - 1.0, ht - 1.0), (0.5 * w, 0.5 * ht)] {
+            let j = h.world_jacobian(V2::new(x, y));
+            // Frobenius norm bounds the largest singular value.
+            let f = (j[0][0].powi(2) + j[0][1].powi(2) + j[1][0].powi(2) + j[1][1].powi(2)).sqrt();
+            max_scale = max_scale.max(f);
+        }
+        let sigma = cam.blur_px;
+        let margin_px = BLUR_SUPPORT_SIGMAS * sigma + 1.0;
+        let margin_mm = margin_px * max_scale * 1.05;
+        if sigma > 0.0 && margin_mm >= 0.5 * scene.thread.pitch_mm {
+            return Err(SceneError::Camera(
+                "blur too wide for this pitch (6 sigma must be below half a pitch)".into(),
+            ));
+        }
+        let teeth = truth::teeth(&profile, &h, cam);
+        let contaminants = contamination::place(scene, &profile, &h, &teeth)?;
+        let placed = contaminants
+            .iter()
+            .map(|c| {
+                let s = (sigma * sigma + c.extra_blur_px * c.extra_blur_px).sqrt();
+                let m = (BLUR_SUPPORT_SIGMAS * s + 1.0) * max_scale * 1.05 + c.radius_mm;
+                let mut bbox = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+                let (a, b) = (c.a(), c.b());
+                let (x0, x1) = (a.x.min(b.x) - m, a.x.max(b.x) + m);
+                let (y0, y1) = (a.y.min(b.y) - m, a.y.max(b.y) + m);
+                for wc in [V2::new(x0, y0), V2::new(x1, y0), V2::new(x0, y1), V2::new(x1, y1)] {
+                    let p = h.to_pixel(wc);
+                    bbox = [bbox[0].min(p.x), bbox[1].min(p.y), bbox[2].max(p.x), bbox[3].max(p.y)];
+                }
+                // Small margin for the curvature of H between the corners.
+                bbox = [bbox[0] - 1.0, bbox[1] - 1.0, bbox[2] + 1.0, bbox[3] + 1.0];
+                Placed { c: c.clone(), sigma: s, bbox }
+            })
+            .collect();
+        let truth = truth::build(scene, &profile, &h, teeth, contaminants);
+        let img_centre = V2::new(0.5 * (w - 1.0), 0.5 * (ht - 1.0));
+        let inv_r2 = 1.0 / img_centre.dot(img_centre).max(1e-9);
+        Ok(Self {
+            scene: scene.clone(),
+            h,
+            profile,
+            sigma,
+            margin_mm,
+            placed,
+            truth,
+            img_centre,
+            inv_r2,
+        })
+    }
+
+    /// Frame width (px).
+    pub fn width(&self) -> u32 {
+        self.scene.camera.width
+    }
+    /// Frame height (px).
+    pub fn height(&self) -> u32 {
+        self.scene.camera.height
+    }
+    /// The scene being rendered.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// The ground truth of the frame.
+    pub fn truth(&self) -> &Truth {
+        &self.truth
+    }
+    /// The world -> pixel homography.
+    pub fn homography(&self) -> &Homography {
+        &self.h
+    }
+
+    /// Render row `y` into `out` (8-bit grey, one byte per pixel). Writes
+    /// `min(out.len(), width)` pixels; a row `y >= height` renders the scene's
+    /// continuation below the sensor. Never panics.
+    pub fn render_row(&self, y: u32, out: &mut [u8]) {
+        let active = self.active(y);
+        let key = noise_key(self.scene.seed);
+        let noise = self.scene.camera.noise;
+        for (i, o) in out.iter_mut().take(self.width() as usize).enumerate() {
+            let mut v = self.linear_at(i as u32, y, &active);
+            if noise > 0.0 {
+                v += noise * gaussian(key, i as u32, y);
+            }
+            *o = v.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+
+    /// Render row `y` as noiseless, unquantised grey levels (the expected value of each
+    /// pixel). Same length rules as [`RowRenderer::render_row`].
+    pub fn render_row_linear(&self, y: u32, out: &mut [f64]) {
+        let active = self.active(y);
+        for (i, o) in out.iter_mut().take(self.width() as usize).enumerate() {
+            *o = self.linear_at(i as u32, y, &active);
+        }
+    }
+
+    /// The noiseless grey level at an arbitrary pixel-plane point (px, pixel-centre
+    /// convention). Useful to sample the ideal image between pixel centres.
+    pub fn linear_at_point(&self, p: V2) -> f64 {
+        let all: Vec<usize> = (0..self.placed.len()).collect();
+        self.value(p, &all)
+    }
+
+    fn active(&self, y: u32) -> Vec<usize> {
+        let yf = y as f64;
+        self.placed
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| yf >= p.bbox[1] && yf <= p.bbox[3])
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    fn linear_at(&self, i: u32, y: u32, active: &[usize]) -> f64 {
+        self.value(V2::new(i as f64, y as f64), active)
+    }
+
+    fn value(&self, p: V2, active: &[usize]) -> f64 {
+        let w = self.h.to_world(p);
+        let mut t = self.object_transmittance(w, p);
+        for &k in active {
+            let pl = &self.placed[k];
+            if p.x >= pl.bbox[0] && p.x <= pl.bbox[2] && p.y >= pl.bbox[1] && p.y <= pl.bbox[3] {
+                t *= self.contaminant_transmittance(pl, w, p);
+            }
+        }
+        let cam = &self.scene.camera;
+        let r = p - self.img_centre;
+        let bg = cam.background * (1.0 - cam.vignetting * r.dot(r) * self.inv_r2);
+        cam.object + (bg - cam.object) * t
+    }
+
+    fn object_transmittance(&self, w: V2, p: V2) -> f64 {
+        let inside = self.profile.contains(w);
+        let hard = if inside { 0.0 } else { 1.0 };
+        if self.sigma <= 0.0 || !self.profile.maybe_near(w, self.margin_mm) {
+            return hard;
+        }
+        let (d, q) = self.profile.nearest(w);
+        let n = if d > 1e-12 {
+            (w - q) * (1.0 / d)
+        } else {
+            self.profile.fallback_normal(w)
+        };
+        let d_px = d / self.h.mm_per_px_along(p, n);
+        let s = if inside { -d_px } else { d_px };
+        normal_cdf(s / self.sigma)
+    }
+
+    fn contaminant_transmittance(&self, pl: &Placed, w: V2, p: V2) -> f64 {
+        let c = &pl.c;
+        let q = geometry::nearest_on_segment(w, c.a(), c.b());
+        let dq = (w - q).norm();
+        let d = dq - c.radius_mm;
+        let n = if dq > 1e-12 { (w - q) * (1.0 / dq) } else { V2::new(1.0, 0.0) };
+        let d_px = d / self.h.mm_per_px_along(p, n);
+        let cover = if pl.sigma > 0.0 {
+            normal_cdf(-d_px / pl.sigma)
+        } else if d_px < 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        1.0 - c.opacity * cover
+    }
+}
+
+/// Render a full frame and its truth. For large frames prefer [`RowRenderer`] if the
+/// frame is consumed row by row.
+pub fn render(scene: &Scene) -> Result<(image::GrayImage, Truth), SceneError> {
+    let r = RowRenderer::new(scene)?;
+    let (w, h) = (r.width() as usize, r.height() as usize);
+    let mut buf = vec![0u8; w * h];
+    for (y, row) in buf.chunks_exact_mut(w).enumerate() {
+        r.render_row(y as u32, row);
+    }
+    let img = image::GrayImage::from_raw(w as u32, h as u32, buf)
+        .ok_or_else(|| SceneError::Camera("image buffer size mismatch".into()))?;
+    Ok((img, r.truth.clone()))
+}
+
+/// SplitMix64 finaliser: a strong 64-bit mix, used as a counter-based generator.
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn noise_key(seed: u64) -> u64 {
+    splitmix(seed ^ 0x6E6F_6973_655F_6B65)
+}
+
+/// Standard normal deviate for pixel `(i, j)`: Box-Muller on two uniforms drawn from a
+/// counter-based hash of `(key, i, j)`, so any row can be rendered independently.
+fn gaussian(key: u64, i: u32, j: u32) -> f64 {
+    let c = splitmix(key ^ ((j as u64) << 32 | i as u64));
+    let d = splitmix(c ^ 0xD1B5_4A32_D192_ED03);
+    let u1 = ((c >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
+    let u2 = (d >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+#[cfg(test)]
+mod tests;

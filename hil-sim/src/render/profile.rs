@@ -1,0 +1,638 @@
+//! The thread: its parameters ([`ThreadParams`]) and the exact profile geometry
+//! derived from them (outline primitives, heights, distances, pitch diameter).
+//!
+//! # World frame (mm)
+//!
+//! The thread axis is the world x axis; world y is radial, "up" is +y. The *upper*
+//! profile is the outline `y = r(x - phase)`, the *lower* profile is
+//! `y = -r(x - phase + P/2)`: the two silhouette edges of a single-start helix are
+//! offset by half a pitch (seed Fig. 9b, Fig. 23).
+//!
+//! One period of `r(u)`, with the crest of tooth 0 centred on `u = 0`:
+//!
+//! ```text
+//!   r
+//!   R_maj  A____B                         A'____
+//!         /      \  right flank     left /
+//!        /        \ (half angle aR)     / flank (aL)
+//!   R_min          C~~~~~~~~~~~~~~~~~~D
+//!                   root: fillet(rho) + flat + fillet(rho)
+//!       -c/2    c/2                   P-c/2      u
+//! ```
+//!
+//! Half angles are measured from the radial direction (the normal to the axis), as
+//! in thread standards; the included angle is `aL + aR`. "Left" is the flank facing
+//! -x, on both profiles (it is the same helicoidal surface). The minor diameter is
+//! the bottom of the root (the root flat, to which the fillets are tangent); the
+//! crest corners are sharp. The sucker rod of seed 000, Sec. 2.1 / Table 1
+//! (1-1/16in 10UNR-2A) is the default, see [`ThreadParams::default`].
+
+use serde::{Deserialize, Serialize};
+
+use super::SceneError;
+use super::geometry::{Prim, V2, line_intersection};
+
+/// Millimetres per inch.
+pub const MM_PER_INCH: f64 = 25.4;
+
+/// Geometry of the (external) thread in the world plane. All lengths in mm, angles in
+/// degrees.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ThreadParams {
+    /// Pitch P (mm). Default 2.54 (10 TPI).
+    pub pitch_mm: f64,
+    /// Major diameter D (crest to crest, mm). Default 26.90 (inside the 26.624-26.952
+    /// range of seed Table 1 as corrected in DESIGN.md).
+    pub major_mm: f64,
+    /// Minor diameter d (root to root, mm). Thread height is `(D - d) / 2`.
+    /// Default `D - 2 * 17H/24` with `H = 0.866025 P` (the UNR external profile:
+    /// crest truncated by H/8, root by H/6) = 23.784 mm (seed Table 1: <= 23.835).
+    pub minor_mm: f64,
+    /// Half angle of the left (-x facing) flank, from the radial direction (deg).
+    pub half_angle_left_deg: f64,
+    /// Half angle of the right (+x facing) flank, from the radial direction (deg).
+    pub half_angle_right_deg: f64,
+    /// Width of the flat crest along the axis (mm). Default P/8 (basic UN).
+    pub crest_flat_mm: f64,
+    /// Radius of the two root fillets (mm), tangent to the flank and to the root flat;
+    /// 0 gives a sharp-cornered flat root. Default 0.125 P, between the UNR
+    /// minimum 0.108 P and the full-radius 0.14434 P (where the flat vanishes).
+    pub root_radius_mm: f64,
+    /// World x of the centre of the crest of upper tooth 0 (mm): the axial phase.
+    pub phase_mm: f64,
+    /// World x where the thread starts (a plane end face); `None`: runs off the image.
+    pub start_mm: Option<f64>,
+    /// World x where the thread ends (a plane end face); `None`: runs off the image.
+    pub end_mm: Option<f64>,
+}
+
+/// Fundamental triangle height of a 60 degree thread, `H = sqrt(3)/2 P`, per mm of pitch.
+pub const UN_H_PER_P: f64 = 0.866_025_403_784_438_6;
+
+impl Default for ThreadParams {
+    fn default() -> Self {
+        let p = MM_PER_INCH / 10.0;
+        let major = 26.90;
+        Self {
+            pitch_mm: p,
+            major_mm: major,
+            minor_mm: major - 2.0 * 17.0 / 24.0 * UN_H_PER_P * p,
+            half_angle_left_deg: 30.0,
+            half_angle_right_deg: 30.0,
+            crest_flat_mm: p / 8.0,
+            root_radius_mm: 0.125 * p,
+            phase_mm: 0.0,
+            start_mm: None,
+            end_mm: None,
+        }
+    }
+}
+
+impl ThreadParams {
+    /// Thread height `(D - d) / 2` (mm).
+    pub fn thread_height_mm(&self) -> f64 {
+        0.5 * (self.major_mm - self.minor_mm)
+    }
+    /// Included angle `aL + aR` (deg).
+    pub fn included_angle_deg(&self) -> f64 {
+        self.half_angle_left_deg + self.half_angle_right_deg
+    }
+    /// Width of the root flat before the fillets are cut (mm):
+    /// `P - c - h (tan aL + tan aR)`.
+    pub fn root_flat_mm(&self) -> f64 {
+        self.pitch_mm - self.crest_flat_mm - self.thread_height_mm() * self.tan_sum()
+    }
+    fn tan_sum(&self) -> f64 {
+        self.half_angle_left_deg.to_radians().tan() + self.half_angle_right_deg.to_radians().tan()
+    }
+    /// The largest root radius that fits (mm): the two fillets then meet at the bottom
+    /// of the root and the root is one arc (for symmetric 60 degree flanks with the
+    /// UNR truncation this is 0.14434 P).
+    pub fn max_root_radius_mm(&self) -> f64 {
+        // Tangent length of a fillet of radius rho at a corner with deflection theta
+        // is rho tan(theta/2); the flank makes (90 - a) with the root flat.
+        let k = |a: f64| (0.5 * (90.0 - a).to_radians()).tan();
+        let f = k(self.half_angle_left_deg) + k(self.half_angle_right_deg);
+        let flank_l = |a: f64| self.thread_height_mm() / a.to_radians().cos();
+        let by_flat = self.root_flat_mm().max(0.0) / f;
+        let by_flank = (flank_l(self.half_angle_left_deg) / k(self.half_angle_left_deg))
+            .min(flank_l(self.half_angle_right_deg) / k(self.half_angle_right_deg));
+        by_flat.min(by_flank)
+    }
+
+    /// Check the parameters describe a thread profile (called by the renderer).
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let bad = |what: &str| Err(SceneError::Thread(what.to_string()));
+        let finite = [
+            self.pitch_mm,
+            self.major_mm,
+            self.minor_mm,
+            self.half_angle_left_deg,
+            self.half_angle_right_deg,
+            self.crest_flat_mm,
+            self.root_radius_mm,
+            self.phase_mm,
+        ];
+        if finite.iter().any(|v| !v.is_finite())
+            || self.start_mm.is_some_and(|v| !v.is_finite())
+            || self.end_mm.is_some_and(|v| !v.is_finite())
+        {
+            return bad("all thread parameters must be finite numbers");
+        }
+        if self.pitch_mm <= 0.0 {
+            return bad("pitch must be > 0");
+        }
+        if self.minor_mm <= 0.0 || self.minor_mm >= self.major_mm {
+            return bad("need 0 < minor diameter < major diameter");
+        }
+        for a in [self.half_angle_left_deg, self.half_angle_right_deg] {
+            if !(0.0..=80.0).contains(&a) {
+                return bad("half angles must be within 0..80 degrees");
+            }
+        }
+        if self.crest_flat_mm < 0.0 || self.crest_flat_mm >= 0.5 * self.pitch_mm {
+            return bad("crest flat must be within 0 .. P/2");
+        }
+        if self.root_flat_mm() < -1e-12 {
+            return bad(
+                "flanks do not fit in one pitch: P - crest flat - height*(tan aL + tan aR) < 0 \
+                 (reduce the thread height, the angle or the crest flat)",
+            );
+        }
+        if self.root_radius_mm < 0.0 || self.root_radius_mm > self.max_root_radius_mm() * (1.0 + 1e-9)
+        {
+            return Err(SceneError::Thread(format!(
+                "root radius must be within 0 .. {:.6} mm for this profile",
+                self.max_root_radius_mm()
+            )));
+        }
+        if let (Some(s), Some(e)) = (self.start_mm, self.end_mm)
+            && s >= e
+        {
+            return bad("thread start must be < end");
+        }
+        // The groove at the minor diameter must be narrower than P/2, else there is no
+        // pitch diameter on the flanks.
+        if self.pitch_mm - self.ridge_width_straight(self.minor_mm * 0.5) >= 0.5 * self.pitch_mm {
+            return bad("root wider than half a pitch: the profile has no pitch diameter");
+        }
+        Ok(())
+    }
+
+    /// Ridge width at radius `r` if the flanks were straight down to the minor
+    /// diameter: `c + (R - r)(tan aL + tan aR)`.
+    fn ridge_width_straight(&self, r: f64) -> f64 {
+        self.crest_flat_mm + (0.5 * self.major_mm - r) * self.tan_sum()
+    }
+}
+
+/// The profile geometry derived from validated [`ThreadParams`].
+#[derive(Debug, Clone)]
+pub(crate) struct Profile {
+    pub(crate) p: f64,
+    pub(crate) phase: f64,
+    pub(crate) r_maj: f64,
+    pub(crate) r_min: f64,
+    pub(crate) c: f64,
+    pub(crate) tl: f64,
+    pub(crate) tr: f64,
+    pub(crate) start: f64,
+    pub(crate) end: f64,
+    /// Fillet at the foot of the right flank: tangent point on the flank, centre,
+    /// tangent point on the flat.
+    fc: (V2, V2, V2),
+    /// Fillet at the foot of the next tooth's left flank: tangent point on the flat,
+    /// centre, tangent point on the flank.
+    fd: (V2, V2, V2),
+    rho: f64,
+    /// One period of the upper outline in local coordinates, u in [-c/2, P - c/2].
+    prims: Vec<Prim>,
+    /// Lipschitz factor sqrt(1 + max|r'|^2) of r(u); infinite for vertical flanks.
+    lip: f64,
+}
+
+/// A fillet of radius `rho` at corner `v` between incoming unit direction `u1` and
+/// outgoing `u2`, turning counter-clockwise. Returns (tangent in, centre, tangent out).
+fn fillet(v: V2, u1: V2, u2: V2, rho: f64) -> (V2, V2, V2) {
+    let cos_t = u1.dot(u2).clamp(-1.0, 1.0);
+    let theta = cos_t.acos();
+    let t = rho * (0.5 * theta).tan();
+    let t1 = v - u1 * t;
+    let t2 = v + u2 * t;
+    (t1, t2 + u2.perp() * rho, t2)
+}
+
+fn arc_prim(t_in: V2, c: V2, t_out: V2, rho: f64) -> Option<Prim> {
+    if rho <= 0.0 {
+        return None;
+    }
+    let a0 = (t_in.y - c.y).atan2(t_in.x - c.x);
+    let a1 = (t_out.y - c.y).atan2(t_out.x - c.x);
+    (a1 > a0).then_some(Prim::Arc { c, r: rho, a0, a1 })
+}
+
+fn seg_prim(a: V2, b: V2) -> Option<Prim> {
+    ((b - a).norm() > 1e-12).then_some(Prim::Seg { a, b })
+}
+
+/// World geometry of one tooth (one ridge) of one profile, with the groove on its +x
+/// side.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ToothGeom {
+    pub(crate) apex: V2,
+    /// Straight part of the left flank: root end, crest end.
+    pub(crate) left: (V2, V2),
+    /// Straight part of the right flank: crest end, root end.
+    pub(crate) right: (V2, V2),
+    pub(crate) crest_point: V2,
+    pub(crate) root_vertex: V2,
+    pub(crate) root_point: V2,
+}
+
+impl Profile {
+    pub(crate) fn new(t: &ThreadParams) -> Result<Self, SceneError> {
+        t.validate()?;
+        let p = t.pitch_mm;
+        let r_maj = 0.5 * t.major_mm;
+        let r_min = 0.5 * t.minor_mm;
+        let h = r_maj - r_min;
+        let c = t.crest_flat_mm;
+        let tl = t.half_angle_left_deg.to_radians().tan();
+        let tr = t.half_angle_right_deg.to_radians().tan();
+        let rho = t.root_radius_mm;
+        let a = V2::new(-0.5 * c, r_maj);
+        let b = V2::new(0.5 * c, r_maj);
+        let cc = V2::new(0.5 * c + h * tr, r_min);
+        let dd = V2::new(p - 0.5 * c - h * tl, r_min);
+        let a2 = V2::new(p - 0.5 * c, r_maj);
+        let flat = V2::new(1.0, 0.0);
+        let fc = fillet(cc, (cc - b).unit(), flat, rho);
+        let fd = fillet(dd, flat, (a2 - dd).unit(), rho);
+        let prims: Vec<Prim> = [
+            seg_prim(a, b),
+            seg_prim(b, fc.0),
+            arc_prim(fc.0, fc.1, fc.2, rho),
+            seg_prim(fc.2, fd.0),
+            arc_prim(fd.0, fd.1, fd.2, rho),
+            seg_prim(fd.2, a2),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        let tmin = tl.min(tr);
+        let lip = if tmin > 1e-3 {
+            (1.0 + 1.0 / (tmin * tmin)).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        Ok(Self {
+            p,
+            phase: t.phase_mm,
+            r_maj,
+            r_min,
+            c,
+            tl,
+            tr,
+            start: t.start_mm.unwrap_or(f64::NEG_INFINITY),
+            end: t.end_mm.unwrap_or(f64::INFINITY),
+            fc,
+            fd,
+            rho,
+            prims,
+            lip,
+        })
+    }
+
+    /// Height r(u) of the profile at local axial coordinate `u` (crest of tooth 0 at 0).
+    pub(crate) fn height_local(&self, u: f64) -> f64 {
+        let k = ((u + 0.5 * self.c) / self.p).floor();
+        let v = u - k * self.p;
+        let (c2, rm, rr) = (0.5 * self.c, self.r_min, self.r_maj);
+        let arc = |cen: V2, x: f64| cen.y - (self.rho * self.rho - (x - cen.x).powi(2)).max(0.0).sqrt();
+        if v <= c2 {
+            rr
+        } else if v < self.fc.0.x {
+            rr - (v - c2) / self.tr
+        } else if v < self.fc.2.x {
+            arc(self.fc.1, v)
+        } else if v <= self.fd.0.x {
+            rm
+        } else if v < self.fd.2.x {
+            arc(self.fd.1, v)
+        } else {
+            rr - (self.p - c2 - v) / self.tl
+        }
+    }
+
+    /// Upper profile height at world x.
+    pub(crate) fn upper(&self, x: f64) -> f64 {
+        self.height_local(x - self.phase)
+    }
+    /// Lower profile depth at world x (the lower outline is `y = -lower(x)`).
+    pub(crate) fn lower(&self, x: f64) -> f64 {
+        self.height_local(x - self.phase + 0.5 * self.p)
+    }
+
+    /// Is `w` inside the silhouette (the rod)?
+    pub(crate) fn contains(&self, w: V2) -> bool {
+        w.x >= self.start && w.x <= self.end && w.y <= self.upper(w.x) && w.y >= -self.lower(w.x)
+    }
+
+    /// Can the outline be within `m` mm of `w`? (Conservative: false means surely not.)
+    pub(crate) fn maybe_near(&self, w: V2, m: f64) -> bool {
+        if w.x < self.start - m || w.x > self.end + m {
+            return false;
+        }
+        if (w.x - self.start).abs() <= m || (w.x - self.end).abs() <= m {
+            return true;
+        }
+        if self.lip.is_finite() {
+            let mu = m * self.lip;
+            (w.y - self.upper(w.x)).abs() <= mu || (w.y + self.lower(w.x)).abs() <= mu
+        } else {
+            let a = w.y.abs();
+            a >= self.r_min - m && a <= self.r_maj + m
+        }
+    }
+
+    /// Unsigned distance from `w` to the outline and the nearest outline point. Exact
+    /// for every `w` whose nearest outline point is less than a pitch away (always the
+    /// case where the renderer uses it).
+    pub(crate) fn nearest(&self, w: V2) -> (f64, V2) {
+        let mut best = (f64::INFINITY, w);
+        let mut consider = |q: V2| {
+            let d = (w - q).norm();
+            if d < best.0 {
+                best = (d, q);
+            }
+        };
+        // Upper profile, periods around w.x.
+        for (sign, shift) in [(1.0, 0.0), (-1.0, 0.5 * self.p)] {
+            // Local frame of this profile: (x + shift, sign * y) lies on y = r(x - phase).
+            let q = V2::new(w.x + shift, sign * w.y);
+            let k = ((q.x - self.phase + 0.5 * self.c) / self.p).floor();
+            for kk in [k - 1.0, k, k + 1.0] {
+                let d = V2::new(self.phase + kk * self.p, 0.0);
+                for prim in &self.prims {
+                    let Some(pr) = prim.shifted(d).clip_x(self.start + shift, self.end + shift) else {
+                        continue;
+                    };
+                    let n = pr.nearest(q);
+                    consider(V2::new(n.x - shift, sign * n.y));
+                }
+            }
+        }
+        for x in [self.start, self.end] {
+            if x.is_finite() {
+                let a = V2::new(x, -self.lower(x));
+                let b = V2::new(x, self.upper(x));
+                consider(super::geometry::nearest_on_segment(w, a, b));
+            }
+        }
+        best
+    }
+
+    /// The unit outward normal of the outline at its point `q` nearest to `w`, when
+    /// `w` is on the outline (used only as a fallback direction).
+    pub(crate) fn fallback_normal(&self, w: V2) -> V2 {
+        let e = 1e-6;
+        let gx = (self.contains(w + V2::new(e, 0.0)) as i32 - self.contains(w - V2::new(e, 0.0)) as i32) as f64;
+        let gy = (self.contains(w + V2::new(0.0, e)) as i32 - self.contains(w - V2::new(0.0, e)) as i32) as f64;
+        let g = V2::new(-gx, -gy);
+        if g.norm() > 0.0 { g.unit() } else { V2::new(0.0, 1.0) }
+    }
+
+    /// Area under one period of r(u) (mm^2), exact.
+    pub(crate) fn period_area(&self) -> f64 {
+        let mut area = 0.0;
+        for prim in &self.prims {
+            match *prim {
+                Prim::Seg { a, b } => area += 0.5 * (a.y + b.y) * (b.x - a.x),
+                Prim::Arc { c, r, a0, a1 } => {
+                    // Lower arc y = c.y - sqrt(r^2 - s^2), s = x - c.x.
+                    let f = |s: f64| {
+                        let s = s.clamp(-r, r);
+                        0.5 * (s * (r * r - s * s).max(0.0).sqrt() + r * r * (s / r).asin())
+                    };
+                    let (s0, s1) = (r * a0.cos(), r * a1.cos());
+                    area += c.y * (s1 - s0) - (f(s1) - f(s0));
+                }
+            }
+        }
+        area
+    }
+
+    /// Ridge width at radius `r` (mm): the axial length of `{u : r(u) >= r}` per period.
+    pub(crate) fn ridge_width(&self, r: f64) -> f64 {
+        if r >= self.r_maj {
+            return self.c;
+        }
+        if r <= self.r_min {
+            return self.p;
+        }
+        let t = self.r_maj - r;
+        // Right side (descending), from the crest centre.
+        let xr = if r >= self.fc.0.y {
+            0.5 * self.c + t * self.tr
+        } else {
+            let cen = self.fc.1;
+            cen.x - (self.rho * self.rho - (cen.y - r).powi(2)).max(0.0).sqrt()
+        };
+        // Left side (ascending, of this tooth), i.e. the next tooth's left flank shifted
+        // back a period.
+        let xl = if r >= self.fd.2.y {
+            -0.5 * self.c - t * self.tl
+        } else {
+            let cen = self.fd.1;
+            cen.x + (self.rho * self.rho - (cen.y - r).powi(2)).max(0.0).sqrt() - self.p
+        };
+        xr - xl
+    }
+
+    /// Standard pitch diameter (mm): where ridge and groove are each P/2 wide.
+    /// Closed form `D - 2 (P/2 - c) / (tan aL + tan aR)` when that radius lies on the
+    /// straight flanks (always, for real threads); bisection on the exact ridge width
+    /// otherwise.
+    pub(crate) fn pitch_diameter(&self) -> f64 {
+        let r = self.r_maj - (0.5 * self.p - self.c) / (self.tl + self.tr);
+        if r >= self.fc.0.y.max(self.fd.2.y) && r <= self.r_maj {
+            return 2.0 * r;
+        }
+        let (mut lo, mut hi) = (self.r_min, self.r_maj);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if self.ridge_width(mid) > 0.5 * self.p {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo + hi
+    }
+
+    /// Radius at which the straight part of the flanks ends at the root (mm).
+    pub(crate) fn flank_root_radius(&self) -> (f64, f64) {
+        (self.fd.2.y, self.fc.0.y)
+    }
+
+    /// Geometry of upper (`lower == false`) or lower tooth `k`.
+    pub(crate) fn tooth(&self, k: i64, lower: bool) -> ToothGeom {
+        let u0 = self.phase + k as f64 * self.p;
+        let (rr, c2) = (self.r_maj, 0.5 * self.c);
+        // Local (upper-profile) coordinates, crest centre at u0.
+        let a = V2::new(u0 - c2, rr);
+        let b = V2::new(u0 + c2, rr);
+        let left_root = self.fd.2 + V2::new(u0 - self.p, 0.0);
+        let right_root = self.fc.0 + V2::new(u0, 0.0);
+        let apex = line_intersection(a, a - left_root, b, b - right_root).unwrap_or(V2::new(u0, rr));
+        let next_left_root = self.fd.2 + V2::new(u0, 0.0);
+        let next_a = V2::new(u0 + self.p - c2, rr);
+        let root_vertex =
+            line_intersection(b, right_root - b, next_a, next_left_root - next_a).unwrap_or(V2::new(u0 + 0.5 * self.p, self.r_min));
+        let root_point = V2::new(root_vertex.x, self.height_local(root_vertex.x - self.phase));
+        let crest_point = V2::new(apex.x, rr);
+        let map = |v: V2| {
+            if lower {
+                V2::new(v.x - 0.5 * self.p, -v.y)
+            } else {
+                v
+            }
+        };
+        ToothGeom {
+            apex: map(apex),
+            left: (map(left_root), map(a)),
+            right: (map(b), map(right_root)),
+            crest_point: map(crest_point),
+            root_vertex: map(root_vertex),
+            root_point: map(root_point),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol
+    }
+
+    #[test]
+    fn default_is_the_seed_sucker_rod() {
+        let t = ThreadParams::default();
+        t.validate().expect("default valid");
+        assert!(close(t.pitch_mm, 2.54, 1e-12));
+        assert!(close(t.included_angle_deg(), 60.0, 1e-12));
+        assert!((26.624..=26.952).contains(&t.major_mm));
+        assert!(t.minor_mm <= 23.835, "minor {}", t.minor_mm);
+        let pr = Profile::new(&t).expect("profile");
+        let d2 = pr.pitch_diameter();
+        // Seed Table 1 (labels corrected in DESIGN.md): 25.146 - 25.303.
+        assert!((25.146..=25.303).contains(&d2), "pitch diameter {d2}");
+        // UN basic relation: d2 = D - 0.649519 P for c = P/8, 60 degrees.
+        assert!(close(d2, t.major_mm - 0.75 * UN_H_PER_P * t.pitch_mm, 1e-12));
+        // Full root radius of the UNR truncation is H/6 = 0.14434 P.
+        assert!(close(t.max_root_radius_mm(), UN_H_PER_P / 6.0 * t.pitch_mm, 1e-9));
+    }
+
+    #[test]
+    fn pitch_diameter_symmetric_and_asymmetric_closed_form_vs_bisection() {
+        for (al, ar, c, rho) in [(30.0, 30.0, 0.3, 0.2), (3.0, 30.0, 0.2, 0.1), (27.5, 32.5, 0.5, 0.0), (14.5, 14.5, 0.4, 0.3)] {
+            let t = ThreadParams {
+                half_angle_left_deg: al,
+                half_angle_right_deg: ar,
+                crest_flat_mm: c,
+                root_radius_mm: rho,
+                minor_mm: 24.2,
+                ..ThreadParams::default()
+            };
+            t.validate().expect("valid");
+            let pr = Profile::new(&t).expect("profile");
+            let d2 = pr.pitch_diameter();
+            let (tl, tr) = (al.to_radians().tan(), ar.to_radians().tan());
+            let formula = t.major_mm - 2.0 * (0.5 * t.pitch_mm - c) / (tl + tr);
+            assert!(close(d2, formula, 1e-12), "{al},{ar}: {d2} vs {formula}");
+            // The exact ridge width at that radius is half a pitch.
+            assert!(close(pr.ridge_width(0.5 * d2), 0.5 * t.pitch_mm, 1e-12));
+            // And the ridge width decreases monotonically.
+            let mut last = f64::INFINITY;
+            for i in 0..=100 {
+                let r = pr.r_min + (pr.r_maj - pr.r_min) * i as f64 / 100.0;
+                let w = pr.ridge_width(r);
+                assert!(w <= last + 1e-12);
+                last = w;
+            }
+        }
+    }
+
+    #[test]
+    fn height_matches_outline_and_area() {
+        let t = ThreadParams::default();
+        let pr = Profile::new(&t).expect("profile");
+        // Every outline primitive point has y = r(x).
+        for prim in &pr.prims {
+            for i in 0..=20 {
+                let s = i as f64 / 20.0;
+                let q = match *prim {
+                    Prim::Seg { a, b } => a + (b - a) * s,
+                    Prim::Arc { c, r, a0, a1 } => {
+                        let phi = a0 + (a1 - a0) * s;
+                        c + V2::new(phi.cos(), phi.sin()) * r
+                    }
+                };
+                assert!(close(pr.height_local(q.x), q.y, 1e-9), "{q:?} vs {}", pr.height_local(q.x));
+            }
+        }
+        // Period area: exact formula vs fine midpoint rule.
+        let n = 200_000;
+        let x0 = -0.5 * pr.c;
+        let num: f64 = (0..n)
+            .map(|i| pr.height_local(x0 + (i as f64 + 0.5) * pr.p / n as f64))
+            .sum::<f64>()
+            * pr.p
+            / n as f64;
+        assert!(close(pr.period_area(), num, 1e-8), "{} vs {num}", pr.period_area());
+    }
+
+    #[test]
+    fn apex_lies_on_both_flank_lines() {
+        let t = ThreadParams {
+            half_angle_left_deg: 25.0,
+            half_angle_right_deg: 35.0,
+            phase_mm: 0.37,
+            ..ThreadParams::default()
+        };
+        let pr = Profile::new(&t).expect("profile");
+        for lower in [false, true] {
+            let g = pr.tooth(3, lower);
+            for (a, b) in [g.left, g.right] {
+                assert!((g.apex - a).cross(b - a).abs() < 1e-9);
+            }
+            let r_apex = pr.r_maj + pr.c / (pr.tl + pr.tr);
+            assert!(close(g.apex.y.abs(), r_apex, 1e-12));
+            let x_expected = 0.37 + 3.0 * t.pitch_mm - 0.5 * pr.c + pr.c * pr.tl / (pr.tl + pr.tr)
+                - if lower { 0.5 * t.pitch_mm } else { 0.0 };
+            assert!(close(g.apex.x, x_expected, 1e-12));
+            assert!(close(g.root_point.y.abs(), pr.r_min, 1e-9) || pr.rho > 0.0);
+        }
+    }
+
+    #[test]
+    fn validation_rejects_nonsense() {
+        let base = ThreadParams::default();
+        let cases = [
+            ThreadParams { pitch_mm: 0.0, ..base.clone() },
+            ThreadParams { minor_mm: 27.0, ..base.clone() },
+            ThreadParams { half_angle_left_deg: 85.0, ..base.clone() },
+            ThreadParams { root_radius_mm: 1.0, ..base.clone() },
+            ThreadParams { crest_flat_mm: 2.0, ..base.clone() },
+            ThreadParams { minor_mm: 20.0, ..base.clone() },
+            ThreadParams { pitch_mm: f64::NAN, ..base.clone() },
+            ThreadParams { start_mm: Some(3.0), end_mm: Some(1.0), ..base.clone() },
+        ];
+        for c in cases {
+            assert!(c.validate().is_err(), "{c:?}");
+        }
+    }
+}
