@@ -538,13 +538,13 @@ mod tests {
 
     #[test]
     fn pitch_diameter_symmetric_and_asymmetric_closed_form_vs_bisection() {
-        for (al, ar, c, rho) in [(30.0, 30.0, 0.3, 0.2), (3.0, 30.0, 0.2, 0.1), (27.5, 32.5, 0.5, 0.0), (14.5, 14.5, 0.4, 0.3)] {
+        for (al, ar, c, rho) in [(30.0, 30.0, 0.3, 0.2), (10.0, 30.0, 0.2, 0.1), (27.5, 32.5, 0.5, 0.0), (14.5, 14.5, 0.6, 0.3)] {
             let t = ThreadParams {
                 half_angle_left_deg: al,
                 half_angle_right_deg: ar,
                 crest_flat_mm: c,
                 root_radius_mm: rho,
-                minor_mm: 24.2,
+                minor_mm: 23.8,
                 ..ThreadParams::default()
             };
             t.validate().expect("valid");
