@@ -29,9 +29,10 @@ impl V2 {
     pub fn cross(self, o: V2) -> f64 {
         self.x * o.y - self.y * o.x
     }
-    /// Euclidean length.
+    /// Euclidean length (plain `sqrt(x^2 + y^2)`: no overflow care needed at mm and
+    /// px magnitudes, and much faster than `hypot`).
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        (self.x * self.x + self.y * self.y).sqrt()
     }
     /// This vector scaled to unit length (returns `self` if it is zero).
     pub fn unit(self) -> V2 {
@@ -170,8 +171,14 @@ pub(crate) enum Prim {
     /// Straight segment from `a` to `b`.
     Seg { a: V2, b: V2 },
     /// Circular arc, centre `c`, radius `r`, counter-clockwise (y-up) from angle `a0`
-    /// to `a1` (radians, `-pi <= a0 <= a1 <= pi`).
+    /// to `a1` (radians, `-pi <= a0 <= a1 <= pi`, spanning less than pi).
     Arc { c: V2, r: f64, a0: f64, a1: f64 },
+}
+
+/// Unit vector at angle `a`.
+fn dir(a: f64) -> V2 {
+    let (s, c) = a.sin_cos();
+    V2::new(c, s)
 }
 
 impl Prim {
@@ -179,22 +186,20 @@ impl Prim {
     pub(crate) fn nearest(&self, p: V2) -> V2 {
         match *self {
             Prim::Seg { a, b } => nearest_on_segment(p, a, b),
-            Prim::Arc { c, r, a0, a1 } => {
-                let d = p - c;
-                let phi = d.y.atan2(d.x);
-                if phi >= a0 && phi <= a1 {
-                    c + V2::new(phi.cos(), phi.sin()) * r
-                } else {
-                    let e0 = c + V2::new(a0.cos(), a0.sin()) * r;
-                    let e1 = c + V2::new(a1.cos(), a1.sin()) * r;
-                    if (p - e0).norm() <= (p - e1).norm() {
-                        e0
-                    } else {
-                        e1
-                    }
-                }
-            }
+            Prim::Arc { c, r, a0, a1 } => nearest_on_arc(p, c, r, dir(a0), dir(a1)),
         }
+    }
+
+    /// Lower bound of the distance from `p` to the primitive (distance to its
+    /// bounding box), cheap.
+    pub(crate) fn bbox_distance(&self, p: V2) -> f64 {
+        let (lo, hi) = match *self {
+            Prim::Seg { a, b } => (V2::new(a.x.min(b.x), a.y.min(b.y)), V2::new(a.x.max(b.x), a.y.max(b.y))),
+            Prim::Arc { c, r, .. } => (c - V2::new(r, r), c + V2::new(r, r)),
+        };
+        let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+        let dy = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+        (dx * dx + dy * dy).sqrt()
     }
 
     /// Translate by `d`.
@@ -255,6 +260,19 @@ impl Prim {
             }
         }
     }
+}
+
+/// The point nearest to `p` of the arc of centre `c`, radius `r`, running
+/// counter-clockwise from unit direction `u0` to `u1` (spanning less than pi).
+pub(crate) fn nearest_on_arc(p: V2, c: V2, r: f64, u0: V2, u1: V2) -> V2 {
+    let d = p - c;
+    let n = d.norm();
+    if n > 0.0 && u0.cross(d) >= 0.0 && d.cross(u1) >= 0.0 {
+        return c + d * (r / n);
+    }
+    let e0 = c + u0 * r;
+    let e1 = c + u1 * r;
+    if (p - e0).norm() <= (p - e1).norm() { e0 } else { e1 }
 }
 
 /// The point of segment `ab` nearest to `p`.

@@ -49,8 +49,10 @@
 //! their own blurred transmittance `1 - opacity · Phi(-d_c / sigma_c)`.
 //!
 //! Only pixels whose world point may lie within `6 sigma + 1` px of the outline
-//! evaluate the distance (a Lipschitz bound on the profile height makes that test a
-//! few flops); every other pixel is plain background or object level.
+//! evaluate the distance: a Lipschitz bound on the profile height gives a lower bound
+//! of the distance in a few flops, and the pixels of the row that the bound proves far
+//! from the outline are filled as plain background or object level without further
+//! geometry.
 
 pub mod cli;
 pub mod contamination;
@@ -267,6 +269,7 @@ pub struct RowRenderer {
     profile: Profile,
     sigma: f64,
     margin_mm: f64,
+    max_scale: f64,
     placed: Vec<Placed>,
     truth: Truth,
     img_centre: V2,
@@ -330,6 +333,7 @@ impl RowRenderer {
             profile,
             sigma,
             margin_mm,
+            max_scale: max_scale * 1.05,
             placed,
             truth,
             img_centre,
@@ -362,32 +366,43 @@ impl RowRenderer {
     /// `min(out.len(), width)` pixels; a row `y >= height` renders the scene's
     /// continuation below the sensor. Never panics.
     pub fn render_row(&self, y: u32, out: &mut [u8]) {
-        let active = self.active(y);
         let key = noise_key(self.scene.seed);
         let noise = self.scene.camera.noise;
-        for (i, o) in out.iter_mut().take(self.width() as usize).enumerate() {
-            let mut v = self.linear_at(i as u32, y, &active);
+        let n = out.len().min(self.width() as usize);
+        let mut pair = [0.0; 2];
+        self.row_values(y, n, |i, v| {
+            let mut v = v;
             if noise > 0.0 {
-                v += noise * gaussian(key, i as u32, y);
+                if i % 2 == 0 {
+                    pair = gaussian_pair(key, (i / 2) as u32, y);
+                }
+                v += noise * pair[i % 2];
             }
-            *o = v.round().clamp(0.0, 255.0) as u8;
-        }
+            if let Some(o) = out.get_mut(i) {
+                // Round half up on the clamped value (v >= 0 here, so + 0.5 then truncate).
+                *o = (v.clamp(0.0, 255.0) + 0.5) as u8;
+            }
+        });
     }
 
     /// Render row `y` as noiseless, unquantised grey levels (the expected value of each
     /// pixel). Same length rules as [`RowRenderer::render_row`].
     pub fn render_row_linear(&self, y: u32, out: &mut [f64]) {
-        let active = self.active(y);
-        for (i, o) in out.iter_mut().take(self.width() as usize).enumerate() {
-            *o = self.linear_at(i as u32, y, &active);
-        }
+        let n = out.len().min(self.width() as usize);
+        self.row_values(y, n, |i, v| {
+            if let Some(o) = out.get_mut(i) {
+                *o = v;
+            }
+        });
     }
 
     /// The noiseless grey level at an arbitrary pixel-plane point (px, pixel-centre
     /// convention). Useful to sample the ideal image between pixel centres.
     pub fn linear_at_point(&self, p: V2) -> f64 {
+        let w = self.h.to_world(p);
+        let (t, _) = self.object_transmittance(w, p);
         let all: Vec<usize> = (0..self.placed.len()).collect();
-        self.value(p, &all)
+        self.shade(p, w, t, &all)
     }
 
     fn active(&self, y: u32) -> Vec<usize> {
@@ -400,15 +415,37 @@ impl RowRenderer {
             .collect()
     }
 
-    fn linear_at(&self, i: u32, y: u32, active: &[usize]) -> f64 {
-        self.value(V2::new(i as f64, y as f64), active)
+    /// Noiseless values of the first `n` pixels of row `y`, in order. Pixels whose
+    /// world point is provably farther than the blur support from the outline are
+    /// skipped in runs (their transmittance is exactly 0 or 1).
+    fn row_values(&self, y: u32, n: usize, mut f: impl FnMut(usize, f64)) {
+        let active = self.active(y);
+        let yf = y as f64;
+        let mut run = 0usize;
+        let mut run_t = 1.0;
+        for i in 0..n {
+            let p = V2::new(i as f64, yf);
+            let w = self.h.to_world(p);
+            let t = if run > 0 {
+                run -= 1;
+                run_t
+            } else {
+                let (t, skip) = self.object_transmittance(w, p);
+                if skip > 0 {
+                    run = skip;
+                    run_t = t;
+                }
+                t
+            };
+            f(i, self.shade(p, w, t, &active));
+        }
     }
 
-    fn value(&self, p: V2, active: &[usize]) -> f64 {
-        let w = self.h.to_world(p);
-        let mut t = self.object_transmittance(w, p);
+    /// Apply contaminants and vignetting to the rod's transmittance `t` at pixel `p`
+    /// (world point `w`).
+    fn shade(&self, p: V2, w: V2, mut t: f64, active: &[usize]) -> f64 {
         for &k in active {
-            let pl = &self.placed[k];
+            let Some(pl) = self.placed.get(k) else { continue };
             if p.x >= pl.bbox[0] && p.x <= pl.bbox[2] && p.y >= pl.bbox[1] && p.y <= pl.bbox[3] {
                 t *= self.contaminant_transmittance(pl, w, p);
             }
@@ -419,11 +456,17 @@ impl RowRenderer {
         cam.object + (bg - cam.object) * t
     }
 
-    fn object_transmittance(&self, w: V2, p: V2) -> f64 {
-        let inside = self.profile.contains(w);
+    /// The rod's blurred transmittance at `p`, and how many following pixels of the
+    /// row are certainly beyond the blur support with the same (hard) value.
+    fn object_transmittance(&self, w: V2, p: V2) -> (f64, usize) {
+        let (inside, lb) = self.profile.classify(w);
         let hard = if inside { 0.0 } else { 1.0 };
-        if self.sigma <= 0.0 || !self.profile.maybe_near(w, self.margin_mm) {
-            return hard;
+        if self.sigma <= 0.0 {
+            return (hard, 0);
+        }
+        if lb > self.margin_mm {
+            let skip = ((lb - self.margin_mm) / self.max_scale).floor();
+            return (hard, if skip >= 1.0 { skip.min(1e6) as usize } else { 0 });
         }
         let (d, q) = self.profile.nearest(w);
         let n = if d > 1e-12 {
@@ -433,7 +476,7 @@ impl RowRenderer {
         };
         let d_px = d / self.h.mm_per_px_along(p, n);
         let s = if inside { -d_px } else { d_px };
-        normal_cdf(s / self.sigma)
+        (normal_cdf(s / self.sigma), 0)
     }
 
     fn contaminant_transmittance(&self, pl: &Placed, w: V2, p: V2) -> f64 {
@@ -480,14 +523,16 @@ fn noise_key(seed: u64) -> u64 {
     splitmix(seed ^ 0x6E6F_6973_655F_6B65)
 }
 
-/// Standard normal deviate for pixel `(i, j)`: Box-Muller on two uniforms drawn from a
-/// counter-based hash of `(key, i, j)`, so any row can be rendered independently.
-fn gaussian(key: u64, i: u32, j: u32) -> f64 {
-    let c = splitmix(key ^ ((j as u64) << 32 | i as u64));
-    let d = splitmix(c ^ 0xD1B5_4A32_D192_ED03);
-    let u1 = ((c >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
-    let u2 = (d >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+/// Two standard normal deviates for the pixels `(2 i2, j)` and `(2 i2 + 1, j)`:
+/// Box-Muller on two 32-bit uniforms from a counter-based hash of `(key, i2, j)`, so
+/// any row can be rendered independently. (Tails are exact to 6.6 sigma.)
+fn gaussian_pair(key: u64, i2: u32, j: u32) -> [f64; 2] {
+    let c = splitmix(key ^ (((j as u64) << 32) | i2 as u64));
+    let u1 = ((c >> 32) as f64 + 0.5) * (1.0 / 4_294_967_296.0);
+    let u2 = (c & 0xFFFF_FFFF) as f64 * (1.0 / 4_294_967_296.0);
+    let r = (-2.0 * u1.ln()).sqrt();
+    let (s, co) = (std::f64::consts::TAU * u2).sin_cos();
+    [r * co, r * s]
 }
 
 #[cfg(test)]

@@ -339,21 +339,28 @@ impl Profile {
         w.x >= self.start && w.x <= self.end && w.y <= self.upper(w.x) && w.y >= -self.lower(w.x)
     }
 
-    /// Can the outline be within `m` mm of `w`? (Conservative: false means surely not.)
-    pub(crate) fn maybe_near(&self, w: V2, m: f64) -> bool {
-        if w.x < self.start - m || w.x > self.end + m {
-            return false;
-        }
-        if (w.x - self.start).abs() <= m || (w.x - self.end).abs() <= m {
-            return true;
-        }
-        if self.lip.is_finite() {
-            let mu = m * self.lip;
-            (w.y - self.upper(w.x)).abs() <= mu || (w.y + self.lower(w.x)).abs() <= mu
+    /// Is `w` inside the rod, and a lower bound of its distance to the outline (mm).
+    ///
+    /// The bound uses the Lipschitz constant L of r(u) (|r'| <= cot of the smaller
+    /// half angle): for any outline point q, `|y - r(x)| <= sqrt(1 + L^2) |w - q|`;
+    /// it is combined with the radial band `[R_min, R_maj]` of each profile and the
+    /// distance to the end faces.
+    pub(crate) fn classify(&self, w: V2) -> (bool, f64) {
+        let ru = self.upper(w.x);
+        let rl = self.lower(w.x);
+        let in_x = w.x >= self.start && w.x <= self.end;
+        let inside = in_x && w.y <= ru && w.y >= -rl;
+        let band = |y: f64, lo: f64, hi: f64| (lo - y).max(y - hi).max(0.0);
+        let (gu, gl) = if self.lip.is_finite() {
+            ((w.y - ru).abs() / self.lip, (w.y + rl).abs() / self.lip)
         } else {
-            let a = w.y.abs();
-            a >= self.r_min - m && a <= self.r_maj + m
-        }
+            (0.0, 0.0)
+        };
+        let du = gu.max(band(w.y, self.r_min, self.r_maj));
+        let dl = gl.max(band(w.y, -self.r_maj, -self.r_min));
+        let dface = (w.x - self.start).abs().min((w.x - self.end).abs());
+        let slab = (self.start - w.x).max(w.x - self.end).max(0.0);
+        (inside, du.min(dl).min(dface).max(slab))
     }
 
     /// Unsigned distance from `w` to the outline and the nearest outline point. Exact
@@ -361,25 +368,43 @@ impl Profile {
     /// case where the renderer uses it).
     pub(crate) fn nearest(&self, w: V2) -> (f64, V2) {
         let mut best = (f64::INFINITY, w);
-        let mut consider = |q: V2| {
-            let d = (w - q).norm();
-            if d < best.0 {
-                best = (d, q);
-            }
-        };
-        // Upper profile, periods around w.x.
-        for (sign, shift) in [(1.0, 0.0), (-1.0, 0.5 * self.p)] {
+        let clip = self.start.is_finite() || self.end.is_finite();
+        let band = |y: f64| (self.r_min - y).max(y - self.r_maj).max(0.0);
+        // Nearer profile first (by the radial band), so the other is usually pruned.
+        let order = if w.y >= 0.0 { [(1.0, 0.0), (-1.0, 0.5 * self.p)] } else { [(-1.0, 0.5 * self.p), (1.0, 0.0)] };
+        for (sign, shift) in order {
             // Local frame of this profile: (x + shift, sign * y) lies on y = r(x - phase).
             let q = V2::new(w.x + shift, sign * w.y);
+            if band(q.y) >= best.0 {
+                continue;
+            }
             let k = ((q.x - self.phase + 0.5 * self.c) / self.p).floor();
-            for kk in [k - 1.0, k, k + 1.0] {
+            // Period k spans [x0, x0 + P) in this frame; a neighbour can only hold a
+            // nearer point if q is nearer than `best` to the shared boundary.
+            let x0 = self.phase + k * self.p - 0.5 * self.c;
+            for kk in [k, k - 1.0, k + 1.0] {
+                if (kk < k && q.x - x0 >= best.0) || (kk > k && x0 + self.p - q.x >= best.0) {
+                    continue;
+                }
                 let d = V2::new(self.phase + kk * self.p, 0.0);
                 for prim in &self.prims {
-                    let Some(pr) = prim.shifted(d).clip_x(self.start + shift, self.end + shift) else {
+                    let pr = prim.shifted(d);
+                    if pr.bbox_distance(q) >= best.0 {
                         continue;
+                    }
+                    let pr = if clip {
+                        match pr.clip_x(self.start + shift, self.end + shift) {
+                            Some(p) => p,
+                            None => continue,
+                        }
+                    } else {
+                        pr
                     };
                     let n = pr.nearest(q);
-                    consider(V2::new(n.x - shift, sign * n.y));
+                    let dist = (q - n).norm();
+                    if dist < best.0 {
+                        best = (dist, V2::new(n.x - shift, sign * n.y));
+                    }
                 }
             }
         }
@@ -387,7 +412,11 @@ impl Profile {
             if x.is_finite() {
                 let a = V2::new(x, -self.lower(x));
                 let b = V2::new(x, self.upper(x));
-                consider(super::geometry::nearest_on_segment(w, a, b));
+                let n = super::geometry::nearest_on_segment(w, a, b);
+                let dist = (w - n).norm();
+                if dist < best.0 {
+                    best = (dist, n);
+                }
             }
         }
         best

@@ -507,6 +507,14 @@ fn full_frame_timing() {
     s.contamination.dust = 20;
     s.contamination.oil = 10;
     s.contamination.particles = 20;
+    for noise in [0.0, 1.0] {
+        let mut s = s.clone();
+        s.camera.noise = noise;
+        s.contamination = Contamination::none();
+        let t0 = std::time::Instant::now();
+        let _ = render(&s).expect("render");
+        println!("clean, noise {noise}: {:.0} ms", t0.elapsed().as_secs_f64() * 1e3);
+    }
     let t0 = std::time::Instant::now();
     let (img, truth) = render(&s).expect("render");
     let dt = t0.elapsed();
