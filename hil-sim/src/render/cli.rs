@@ -132,8 +132,10 @@ impl SceneArgs {
     pub fn to_scene(&self) -> Result<Scene> {
         let mut s = match &self.scene {
             Some(p) => {
-                let txt = std::fs::read_to_string(p).with_context(|| format!("reading scene {}", p.display()))?;
-                serde_json::from_str::<Scene>(&txt).with_context(|| format!("parsing scene {}", p.display()))?
+                let txt = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading scene {}", p.display()))?;
+                serde_json::from_str::<Scene>(&txt)
+                    .with_context(|| format!("parsing scene {}", p.display()))?
             }
             None => Scene::default(),
         };
@@ -142,7 +144,7 @@ impl SceneArgs {
             t.pitch_mm = v;
         }
         if let Some(v) = self.tpi {
-            if !(v > 0.0) {
+            if v.is_nan() || v.is_infinite() || v <= 0.0 {
                 bail!("--tpi must be > 0");
             }
             t.pitch_mm = MM_PER_INCH / v;
@@ -188,7 +190,19 @@ impl SceneArgs {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = self.$f { c.$f = v; } )* };
         }
-        set!(width, height, mm_per_px, axis_angle_deg, tilt_deg, perspective, blur_px, noise, vignetting, background, object);
+        set!(
+            width,
+            height,
+            mm_per_px,
+            axis_angle_deg,
+            tilt_deg,
+            perspective,
+            blur_px,
+            noise,
+            vignetting,
+            background,
+            object
+        );
         if self.centre_px.is_some() {
             c.centre_px = self.centre_px;
         }
@@ -231,9 +245,11 @@ pub struct RenderArgs {
 
 fn write_frame(scene: &Scene, out: &Path, truth_path: &Path) -> Result<super::Truth> {
     let (img, truth) = render(scene)?;
-    img.save(out).with_context(|| format!("writing image {}", out.display()))?;
+    img.save(out)
+        .with_context(|| format!("writing image {}", out.display()))?;
     let json = truth.to_json().context("serialising truth")?;
-    std::fs::write(truth_path, json).with_context(|| format!("writing truth {}", truth_path.display()))?;
+    std::fs::write(truth_path, json)
+        .with_context(|| format!("writing truth {}", truth_path.display()))?;
     Ok(truth)
 }
 
@@ -257,7 +273,10 @@ fn summary(out: &Path, truth_path: &Path, t: &super::Truth) -> serde_json::Value
 /// Run `threadcam-sim render`.
 pub fn run_render(args: &RenderArgs) -> Result<()> {
     let scene = args.scene.to_scene()?;
-    let truth_path = args.truth.clone().unwrap_or_else(|| args.out.with_extension("json"));
+    let truth_path = args
+        .truth
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("json"));
     if truth_path == args.out {
         bail!("--truth must differ from --out");
     }
@@ -330,7 +349,13 @@ pub struct BatchArgs {
 /// and the variation flags).
 pub fn batch_scene(base: &Scene, args: &BatchArgs, i: u32) -> Scene {
     let mut rng = ChaCha8Rng::seed_from_u64(base.seed ^ 0x6261_7463_6800_0000 ^ ((i as u64) << 1));
-    let mut sym = |a: f64| if a > 0.0 { rng.random_range(-a..=a) } else { 0.0 };
+    let mut sym = |a: f64| {
+        if a > 0.0 {
+            rng.random_range(-a..=a)
+        } else {
+            0.0
+        }
+    };
     let mut s = base.clone();
     s.thread.phase_mm = base.thread.phase_mm + base.thread.pitch_mm * sym(0.5);
     s.thread.major_mm += sym(args.vary_diameter_mm);
@@ -365,7 +390,8 @@ pub fn run_batch(args: &BatchArgs) -> Result<()> {
     if args.prefix.is_empty() || args.prefix.contains(['/', '\\']) {
         bail!("--prefix must be a plain, non-empty file name prefix");
     }
-    std::fs::create_dir_all(&args.out_dir).with_context(|| format!("creating {}", args.out_dir.display()))?;
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("creating {}", args.out_dir.display()))?;
     let mut index = Vec::new();
     for i in 0..args.count {
         let scene = batch_scene(&base, args, i);
@@ -377,11 +403,207 @@ pub fn run_batch(args: &BatchArgs) -> Result<()> {
     }
     let idx = args.out_dir.join("batch.json");
     let doc = serde_json::json!({ "base_scene": base, "frames": index });
-    std::fs::write(&idx, serde_json::to_string_pretty(&doc)?).with_context(|| format!("writing {}", idx.display()))?;
+    std::fs::write(&idx, serde_json::to_string_pretty(&doc)?)
+        .with_context(|| format!("writing {}", idx.display()))?;
     if args.json {
         println!("{doc}");
     } else {
-        println!("{} frames in {} (index {})", args.count, args.out_dir.display(), idx.display());
+        println!(
+            "{} frames in {} (index {})",
+            args.count,
+            args.out_dir.display(),
+            idx.display()
+        );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, Parser};
+
+    #[derive(Debug, Parser)]
+    enum Cmd {
+        Render(RenderArgs),
+        Batch(BatchArgs),
+    }
+
+    fn tmp(name: &str) -> PathBuf {
+        let d =
+            std::env::temp_dir().join(format!("threadcam-render-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("temp dir");
+        d
+    }
+
+    fn parse(args: &[&str]) -> Result<Cmd, clap::Error> {
+        Cmd::try_parse_from(std::iter::once("threadcam-sim").chain(args.iter().copied()))
+    }
+
+    #[test]
+    fn flags_are_well_formed() {
+        Cmd::command().debug_assert();
+    }
+
+    #[test]
+    fn render_writes_image_and_truth_with_the_flags_applied() {
+        let d = tmp("render");
+        let out = d.join("f.png");
+        let out_s = out.to_str().expect("utf8 path");
+        let cmd = parse(&[
+            "render",
+            "--out",
+            out_s,
+            "--width",
+            "320",
+            "--height",
+            "240",
+            "--mm-per-px",
+            "0.02",
+            "--tpi",
+            "20",
+            "--major-mm",
+            "4",
+            "--minor-mm",
+            "3.2",
+            "--half-angles",
+            "29,31",
+            "--tilt-deg",
+            "-2,1",
+            "--axis-angle-deg",
+            "-1.5",
+            "--dust",
+            "3",
+            "--oil",
+            "1",
+            "--particles",
+            "2",
+            "--seed",
+            "5",
+            "--root-radius-mm",
+            "0.05",
+        ])
+        .expect("parse");
+        let Cmd::Render(args) = cmd else {
+            panic!("not render")
+        };
+        run_render(&args).expect("render");
+        let img = image::open(&out).expect("png").into_luma8();
+        assert_eq!(img.dimensions(), (320, 240));
+        let truth: super::super::Truth =
+            serde_json::from_str(&std::fs::read_to_string(d.join("f.json")).expect("truth"))
+                .expect("json");
+        assert_eq!(truth.half_angles_deg, [29.0, 31.0]);
+        assert!((truth.pitch_mm - 1.27).abs() < 1e-12);
+        assert_eq!(truth.scene.camera.tilt_deg, [-2.0, 1.0]);
+        assert_eq!(truth.contaminants.len(), 6);
+        assert_eq!(truth.seed, 5);
+        // The scene in the truth re-renders the identical image.
+        let (again, _) = render(&truth.scene).expect("render");
+        assert_eq!(again.as_raw(), img.as_raw());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        let d = tmp("bad");
+        let out = d.join("f.png");
+        let out_s = out.to_str().expect("utf8 path");
+        let cmd = parse(&[
+            "render",
+            "--out",
+            out_s,
+            "--width",
+            "64",
+            "--height",
+            "64",
+            "--minor-mm",
+            "30",
+        ])
+        .expect("parse");
+        let Cmd::Render(args) = cmd else {
+            panic!("not render")
+        };
+        let err = run_render(&args).expect_err("minor > major");
+        assert!(format!("{err:#}").contains("minor"), "{err:#}");
+        assert!(!out.exists());
+        assert!(parse(&["render", "--out", out_s, "--half-angles", "1,2,3"]).is_err());
+        assert!(
+            parse(&[
+                "render",
+                "--out",
+                out_s,
+                "--angle-deg",
+                "60",
+                "--half-angles",
+                "30,30"
+            ])
+            .is_err()
+        );
+        let cmd = parse(&[
+            "render",
+            "--out",
+            out_s,
+            "--scene",
+            "/nonexistent/scene.json",
+        ])
+        .expect("parse");
+        let Cmd::Render(args) = cmd else {
+            panic!("not render")
+        };
+        assert!(run_render(&args).is_err());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn batch_is_reproducible_and_varied() {
+        let d = tmp("batch");
+        let dir = d.to_str().expect("utf8 path");
+        let run = || {
+            let cmd = parse(&[
+                "batch",
+                "--count",
+                "3",
+                "--out-dir",
+                dir,
+                "--width",
+                "200",
+                "--height",
+                "160",
+                "--mm-per-px",
+                "0.03",
+                "--tpi",
+                "16",
+                "--major-mm",
+                "4",
+                "--minor-mm",
+                "3.0",
+                "--dust",
+                "2",
+                "--seed",
+                "11",
+            ])
+            .expect("parse");
+            let Cmd::Batch(args) = cmd else {
+                panic!("not batch")
+            };
+            run_batch(&args).expect("batch");
+            (0..3)
+                .map(|i| std::fs::read(d.join(format!("frame_{i:04}.png"))).expect("png"))
+                .collect::<Vec<_>>()
+        };
+        let a = run();
+        let b = run();
+        assert_eq!(a, b);
+        assert_ne!(a[0], a[1]);
+        assert!(d.join("batch.json").exists());
+        let t: super::super::Truth = serde_json::from_str(
+            &std::fs::read_to_string(d.join("frame_0001.json")).expect("truth"),
+        )
+        .expect("json");
+        assert!((t.scene.camera.axis_angle_deg).abs() <= 3.0);
+        assert!((t.scene.camera.mm_per_px / 0.03 - 1.0).abs() <= 0.02 + 1e-12);
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

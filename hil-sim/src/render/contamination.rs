@@ -206,7 +206,11 @@ pub(crate) fn place(
     let mut rng = ChaCha8Rng::seed_from_u64(scene.seed ^ CONTAMINATION_SALT);
     let mut out = Vec::new();
     let complete: Vec<_> = teeth.iter().filter(|t| t.3).collect();
-    let pool: Vec<_> = if complete.is_empty() { teeth.iter().collect() } else { complete };
+    let pool: Vec<_> = if complete.is_empty() {
+        teeth.iter().collect()
+    } else {
+        complete
+    };
     let mk = |kind, a: V2, b: V2, radius_mm, opacity, extra_blur_px, tooth, surface| Contaminant {
         kind,
         a_mm: a.arr(),
@@ -220,7 +224,9 @@ pub(crate) fn place(
         surface,
     };
     if (cfg.dust > 0 || cfg.oil > 0) && pool.is_empty() {
-        return Err(SceneError::Contamination("no tooth in view to put dust or oil on".into()));
+        return Err(SceneError::Contamination(
+            "no tooth in view to put dust or oil on".into(),
+        ));
     }
     let crest_of = |g: &ToothGeom| (g.left.1, g.right.0);
     for _ in 0..cfg.dust {
@@ -241,11 +247,29 @@ pub(crate) fn place(
             let t = n.perp();
             let dir = n * c + t * s;
             let a = at - dir * (0.3 * len);
-            out.push(mk(ContaminantKind::Filing, a, a + dir * len, r, 1.0, 0.0, Some((side, k)), Some(surface)));
+            out.push(mk(
+                ContaminantKind::Filing,
+                a,
+                a + dir * len,
+                r,
+                1.0,
+                0.0,
+                Some((side, k)),
+                Some(surface),
+            ));
         } else {
             let r = uni(&mut rng, cfg.dust_size_mm);
             let c = at + n * (r * uni(&mut rng, [-0.5, 0.8]));
-            out.push(mk(ContaminantKind::Dust, c, c, r, 1.0, 0.0, Some((side, k)), Some(surface)));
+            out.push(mk(
+                ContaminantKind::Dust,
+                c,
+                c,
+                r,
+                1.0,
+                0.0,
+                Some((side, k)),
+                Some(surface),
+            ));
         }
     }
     for _ in 0..cfg.oil {
@@ -261,14 +285,27 @@ pub(crate) fn place(
         let b = s0 + (s1 - s0) * (t0 + frac);
         let th = uni(&mut rng, cfg.oil_thickness_mm);
         let att = uni(&mut rng, cfg.oil_attenuation);
-        out.push(mk(ContaminantKind::Oil, a, b, th, att, 0.0, Some((side, k)), Some(surface)));
+        out.push(mk(
+            ContaminantKind::Oil,
+            a,
+            b,
+            th,
+            att,
+            0.0,
+            Some((side, k)),
+            Some(surface),
+        ));
     }
     let cam = &scene.camera;
     for _ in 0..cfg.particles {
         let r = uni(&mut rng, cfg.particle_size_mm);
         let op = uni(&mut rng, cfg.particle_opacity);
         let blur = uni(&mut rng, cfg.particle_blur_px);
-        let elong = if rng.random::<f64>() < 0.3 { uni(&mut rng, [1.0, 4.0]) * r } else { 0.0 };
+        let elong = if rng.random::<f64>() < 0.3 {
+            uni(&mut rng, [1.0, 4.0]) * r
+        } else {
+            0.0
+        };
         let ang = uni(&mut rng, [0.0, std::f64::consts::PI]);
         // Rejection sampling of a place clear of the rod (by blur support + 2 radii).
         let clear = r + elong + 0.05;
@@ -286,7 +323,16 @@ pub(crate) fn place(
         }
         let Some(c) = placed else { continue };
         let d = V2::new(ang.cos(), ang.sin()) * (0.5 * elong);
-        out.push(mk(ContaminantKind::Particle, c - d, c + d, r, op, blur, None, None));
+        out.push(mk(
+            ContaminantKind::Particle,
+            c - d,
+            c + d,
+            r,
+            op,
+            blur,
+            None,
+            None,
+        ));
     }
     Ok(out)
 }

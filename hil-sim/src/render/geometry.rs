@@ -194,7 +194,10 @@ impl Prim {
     /// bounding box), cheap.
     pub(crate) fn bbox_distance(&self, p: V2) -> f64 {
         let (lo, hi) = match *self {
-            Prim::Seg { a, b } => (V2::new(a.x.min(b.x), a.y.min(b.y)), V2::new(a.x.max(b.x), a.y.max(b.y))),
+            Prim::Seg { a, b } => (
+                V2::new(a.x.min(b.x), a.y.min(b.y)),
+                V2::new(a.x.max(b.x), a.y.max(b.y)),
+            ),
             Prim::Arc { c, r, .. } => (c - V2::new(r, r), c + V2::new(r, r)),
         };
         let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
@@ -206,7 +209,12 @@ impl Prim {
     pub(crate) fn shifted(&self, d: V2) -> Prim {
         match *self {
             Prim::Seg { a, b } => Prim::Seg { a: a + d, b: b + d },
-            Prim::Arc { c, r, a0, a1 } => Prim::Arc { c: c + d, r, a0, a1 },
+            Prim::Arc { c, r, a0, a1 } => Prim::Arc {
+                c: c + d,
+                r,
+                a0,
+                a1,
+            },
         }
     }
 
@@ -256,7 +264,12 @@ impl Prim {
                 let (ta, tb) = (ang(lo.max(x0)), ang(hi.min(x1)));
                 let b0 = a0.max(ta.min(tb));
                 let b1 = a1.min(ta.max(tb));
-                (b0 <= b1).then_some(Prim::Arc { c, r, a0: b0, a1: b1 })
+                (b0 <= b1).then_some(Prim::Arc {
+                    c,
+                    r,
+                    a0: b0,
+                    a1: b1,
+                })
             }
         }
     }
@@ -272,7 +285,11 @@ pub(crate) fn nearest_on_arc(p: V2, c: V2, r: f64, u0: V2, u1: V2) -> V2 {
     }
     let e0 = c + u0 * r;
     let e1 = c + u1 * r;
-    if (p - e0).norm() <= (p - e1).norm() { e0 } else { e1 }
+    if (p - e0).norm() <= (p - e1).norm() {
+        e0
+    } else {
+        e1
+    }
 }
 
 /// The point of segment `ab` nearest to `p`.
@@ -332,7 +349,7 @@ mod tests {
             (0.0, 0.5),
             (1.0, 0.841_344_746_068_542_9),
             (-1.0, 0.158_655_253_931_457_05),
-            (2.5, 0.993_790_334_674_223_9),
+            (2.5, 0.993_790_334_674_224),
             (-3.0, 0.001_349_898_031_630_094_6),
         ] {
             let got = normal_cdf(x);
@@ -367,7 +384,9 @@ mod tests {
         let dy = (h.to_world(p + V2::new(0.0, e)) - h.to_world(p - V2::new(0.0, e))) * (0.5 / e);
         assert!((j[0][0] - dx.x).abs() < 1e-9 && (j[1][0] - dx.y).abs() < 1e-9);
         assert!((j[0][1] - dy.x).abs() < 1e-9 && (j[1][1] - dy.y).abs() < 1e-9);
-        assert!(Homography::from_matrix([[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]]).is_none());
+        assert!(
+            Homography::from_matrix([[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]]).is_none()
+        );
     }
 
     #[test]
@@ -382,7 +401,10 @@ mod tests {
         let q = arc.nearest(V2::new(0.0, -3.0));
         assert!((q - V2::new(0.0, -1.0)).norm() < 1e-12);
         let q = arc.nearest(V2::new(3.0, 0.0));
-        let e1 = V2::new((-0.25f64 * std::f64::consts::PI).cos(), (-0.25f64 * std::f64::consts::PI).sin());
+        let e1 = V2::new(
+            (-0.25f64 * std::f64::consts::PI).cos(),
+            (-0.25f64 * std::f64::consts::PI).sin(),
+        );
         assert!((q - e1).norm() < 1e-12);
         let Some(Prim::Arc { a0, a1, .. }) = arc.clip_x(0.0, 10.0) else {
             panic!("clip lost the arc")

@@ -170,7 +170,11 @@ impl CameraParams {
             self.background,
             self.object,
         ];
-        if nums.iter().any(|v| !v.is_finite()) || self.centre_px.is_some_and(|c| !c.iter().all(|v| v.is_finite())) {
+        if nums.iter().any(|v| !v.is_finite())
+            || self
+                .centre_px
+                .is_some_and(|c| !c.iter().all(|v| v.is_finite()))
+        {
             return bad("all camera parameters must be finite numbers");
         }
         if self.mm_per_px <= 0.0 {
@@ -190,7 +194,12 @@ impl CameraParams {
         }
         // The perspective denominator must stay positive over the whole image.
         let c = self.centre();
-        for (x, y) in [(0.0, 0.0), (self.width as f64, 0.0), (0.0, self.height as f64), (self.width as f64, self.height as f64)] {
+        for (x, y) in [
+            (0.0, 0.0),
+            (self.width as f64, 0.0),
+            (0.0, self.height as f64),
+            (self.width as f64, self.height as f64),
+        ] {
             let q = V2::new(x - 0.5 - c.x, y - 0.5 - c.y);
             if 1.0 - (self.perspective[0] * q.x + self.perspective[1] * q.y) <= 0.1 {
                 return bad("perspective too strong: the horizon is in the image");
@@ -203,7 +212,10 @@ impl CameraParams {
     pub fn centre(&self) -> V2 {
         match self.centre_px {
             Some([x, y]) => V2::new(x, y),
-            None => V2::new(0.5 * (self.width as f64 - 1.0), 0.5 * (self.height as f64 - 1.0)),
+            None => V2::new(
+                0.5 * (self.width as f64 - 1.0),
+                0.5 * (self.height as f64 - 1.0),
+            ),
         }
     }
 
@@ -223,7 +235,11 @@ impl CameraParams {
         let [g1, g2] = self.perspective;
         let c = self.centre();
         // P(g) · [[M, 0], [0, 1]] = [[M, 0], [g^T M, 1]], then T(c) adds c * row 3.
-        let r3 = [g1 * m[0][0] + g2 * m[1][0], g1 * m[0][1] + g2 * m[1][1], 1.0];
+        let r3 = [
+            g1 * m[0][0] + g2 * m[1][0],
+            g1 * m[0][1] + g2 * m[1][1],
+            1.0,
+        ];
         let h = [
             [m[0][0] + c.x * r3[0], m[0][1] + c.x * r3[1], c.x],
             [m[1][0] + c.y * r3[0], m[1][1] + c.y * r3[1], c.y],
@@ -290,7 +306,13 @@ impl RowRenderer {
         let (w, ht) = (cam.width as f64, cam.height as f64);
         // Largest mm-per-px over the image (corners and centre), for the search margin.
         let mut max_scale: f64 = 0.0;
-        for (x, y) in [(0.0, 0.0), (w - 1.0, 0.0), (0.0, ht - 1.0), (w - 1.0, ht - 1.0), (0.5 * w, 0.5 * ht)] {
+        for (x, y) in [
+            (0.0, 0.0),
+            (w - 1.0, 0.0),
+            (0.0, ht - 1.0),
+            (w - 1.0, ht - 1.0),
+            (0.5 * w, 0.5 * ht),
+        ] {
             let j = h.world_jacobian(V2::new(x, y));
             // Frobenius norm bounds the largest singular value.
             let f = (j[0][0].powi(2) + j[0][1].powi(2) + j[1][0].powi(2) + j[1][1].powi(2)).sqrt();
@@ -311,17 +333,36 @@ impl RowRenderer {
             .map(|c| {
                 let s = (sigma * sigma + c.extra_blur_px * c.extra_blur_px).sqrt();
                 let m = (BLUR_SUPPORT_SIGMAS * s + 1.0) * max_scale * 1.05 + c.radius_mm;
-                let mut bbox = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+                let mut bbox = [
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                ];
                 let (a, b) = (c.a(), c.b());
                 let (x0, x1) = (a.x.min(b.x) - m, a.x.max(b.x) + m);
                 let (y0, y1) = (a.y.min(b.y) - m, a.y.max(b.y) + m);
-                for wc in [V2::new(x0, y0), V2::new(x1, y0), V2::new(x0, y1), V2::new(x1, y1)] {
+                for wc in [
+                    V2::new(x0, y0),
+                    V2::new(x1, y0),
+                    V2::new(x0, y1),
+                    V2::new(x1, y1),
+                ] {
                     let p = h.to_pixel(wc);
-                    bbox = [bbox[0].min(p.x), bbox[1].min(p.y), bbox[2].max(p.x), bbox[3].max(p.y)];
+                    bbox = [
+                        bbox[0].min(p.x),
+                        bbox[1].min(p.y),
+                        bbox[2].max(p.x),
+                        bbox[3].max(p.y),
+                    ];
                 }
                 // Small margin for the curvature of H between the corners.
                 bbox = [bbox[0] - 1.0, bbox[1] - 1.0, bbox[2] + 1.0, bbox[3] + 1.0];
-                Placed { c: c.clone(), sigma: s, bbox }
+                Placed {
+                    c: c.clone(),
+                    sigma: s,
+                    bbox,
+                }
             })
             .collect();
         let truth = truth::build(scene, &profile, &h, teeth, contaminants);
@@ -445,7 +486,9 @@ impl RowRenderer {
     /// (world point `w`).
     fn shade(&self, p: V2, w: V2, mut t: f64, active: &[usize]) -> f64 {
         for &k in active {
-            let Some(pl) = self.placed.get(k) else { continue };
+            let Some(pl) = self.placed.get(k) else {
+                continue;
+            };
             if p.x >= pl.bbox[0] && p.x <= pl.bbox[2] && p.y >= pl.bbox[1] && p.y <= pl.bbox[3] {
                 t *= self.contaminant_transmittance(pl, w, p);
             }
@@ -466,7 +509,14 @@ impl RowRenderer {
         }
         if lb > self.margin_mm {
             let skip = ((lb - self.margin_mm) / self.max_scale).floor();
-            return (hard, if skip >= 1.0 { skip.min(1e6) as usize } else { 0 });
+            return (
+                hard,
+                if skip >= 1.0 {
+                    skip.min(1e6) as usize
+                } else {
+                    0
+                },
+            );
         }
         let (d, q) = self.profile.nearest(w);
         let n = if d > 1e-12 {
@@ -484,7 +534,11 @@ impl RowRenderer {
         let q = geometry::nearest_on_segment(w, c.a(), c.b());
         let dq = (w - q).norm();
         let d = dq - c.radius_mm;
-        let n = if dq > 1e-12 { (w - q) * (1.0 / dq) } else { V2::new(1.0, 0.0) };
+        let n = if dq > 1e-12 {
+            (w - q) * (1.0 / dq)
+        } else {
+            V2::new(1.0, 0.0)
+        };
         let d_px = d / self.h.mm_per_px_along(p, n);
         let cover = if pl.sigma > 0.0 {
             normal_cdf(-d_px / pl.sigma)

@@ -160,7 +160,8 @@ impl ThreadParams {
                  (reduce the thread height, the angle or the crest flat)",
             );
         }
-        if self.root_radius_mm < 0.0 || self.root_radius_mm > self.max_root_radius_mm() * (1.0 + 1e-9)
+        if self.root_radius_mm < 0.0
+            || self.root_radius_mm > self.max_root_radius_mm() * (1.0 + 1e-9)
         {
             return Err(SceneError::Thread(format!(
                 "root radius must be within 0 .. {:.6} mm for this profile",
@@ -309,7 +310,8 @@ impl Profile {
         let k = ((u + 0.5 * self.c) / self.p).floor();
         let v = u - k * self.p;
         let (c2, rm, rr) = (0.5 * self.c, self.r_min, self.r_maj);
-        let arc = |cen: V2, x: f64| cen.y - (self.rho * self.rho - (x - cen.x).powi(2)).max(0.0).sqrt();
+        let arc =
+            |cen: V2, x: f64| cen.y - (self.rho * self.rho - (x - cen.x).powi(2)).max(0.0).sqrt();
         if v <= c2 {
             rr
         } else if v < self.fc.0.x {
@@ -371,7 +373,11 @@ impl Profile {
         let clip = self.start.is_finite() || self.end.is_finite();
         let band = |y: f64| (self.r_min - y).max(y - self.r_maj).max(0.0);
         // Nearer profile first (by the radial band), so the other is usually pruned.
-        let order = if w.y >= 0.0 { [(1.0, 0.0), (-1.0, 0.5 * self.p)] } else { [(-1.0, 0.5 * self.p), (1.0, 0.0)] };
+        let order = if w.y >= 0.0 {
+            [(1.0, 0.0), (-1.0, 0.5 * self.p)]
+        } else {
+            [(-1.0, 0.5 * self.p), (1.0, 0.0)]
+        };
         for (sign, shift) in order {
             // Local frame of this profile: (x + shift, sign * y) lies on y = r(x - phase).
             let q = V2::new(w.x + shift, sign * w.y);
@@ -426,13 +432,20 @@ impl Profile {
     /// `w` is on the outline (used only as a fallback direction).
     pub(crate) fn fallback_normal(&self, w: V2) -> V2 {
         let e = 1e-6;
-        let gx = (self.contains(w + V2::new(e, 0.0)) as i32 - self.contains(w - V2::new(e, 0.0)) as i32) as f64;
-        let gy = (self.contains(w + V2::new(0.0, e)) as i32 - self.contains(w - V2::new(0.0, e)) as i32) as f64;
+        let gx = (self.contains(w + V2::new(e, 0.0)) as i32
+            - self.contains(w - V2::new(e, 0.0)) as i32) as f64;
+        let gy = (self.contains(w + V2::new(0.0, e)) as i32
+            - self.contains(w - V2::new(0.0, e)) as i32) as f64;
         let g = V2::new(-gx, -gy);
-        if g.norm() > 0.0 { g.unit() } else { V2::new(0.0, 1.0) }
+        if g.norm() > 0.0 {
+            g.unit()
+        } else {
+            V2::new(0.0, 1.0)
+        }
     }
 
-    /// Area under one period of r(u) (mm^2), exact.
+    /// Area under one period of r(u) (mm^2), exact (for the renderer's area test).
+    #[cfg(test)]
     pub(crate) fn period_area(&self) -> f64 {
         let mut area = 0.0;
         for prim in &self.prims {
@@ -514,11 +527,12 @@ impl Profile {
         let b = V2::new(u0 + c2, rr);
         let left_root = self.fd.2 + V2::new(u0 - self.p, 0.0);
         let right_root = self.fc.0 + V2::new(u0, 0.0);
-        let apex = line_intersection(a, a - left_root, b, b - right_root).unwrap_or(V2::new(u0, rr));
+        let apex =
+            line_intersection(a, a - left_root, b, b - right_root).unwrap_or(V2::new(u0, rr));
         let next_left_root = self.fd.2 + V2::new(u0, 0.0);
         let next_a = V2::new(u0 + self.p - c2, rr);
-        let root_vertex =
-            line_intersection(b, right_root - b, next_a, next_left_root - next_a).unwrap_or(V2::new(u0 + 0.5 * self.p, self.r_min));
+        let root_vertex = line_intersection(b, right_root - b, next_a, next_left_root - next_a)
+            .unwrap_or(V2::new(u0 + 0.5 * self.p, self.r_min));
         let root_point = V2::new(root_vertex.x, self.height_local(root_vertex.x - self.phase));
         let crest_point = V2::new(apex.x, rr);
         let map = |v: V2| {
@@ -560,14 +574,27 @@ mod tests {
         // Seed Table 1 (labels corrected in DESIGN.md): 25.146 - 25.303.
         assert!((25.146..=25.303).contains(&d2), "pitch diameter {d2}");
         // UN basic relation: d2 = D - 0.649519 P for c = P/8, 60 degrees.
-        assert!(close(d2, t.major_mm - 0.75 * UN_H_PER_P * t.pitch_mm, 1e-12));
+        assert!(close(
+            d2,
+            t.major_mm - 0.75 * UN_H_PER_P * t.pitch_mm,
+            1e-12
+        ));
         // Full root radius of the UNR truncation is H/6 = 0.14434 P.
-        assert!(close(t.max_root_radius_mm(), UN_H_PER_P / 6.0 * t.pitch_mm, 1e-9));
+        assert!(close(
+            t.max_root_radius_mm(),
+            UN_H_PER_P / 6.0 * t.pitch_mm,
+            1e-9
+        ));
     }
 
     #[test]
     fn pitch_diameter_symmetric_and_asymmetric_closed_form_vs_bisection() {
-        for (al, ar, c, rho) in [(30.0, 30.0, 0.3, 0.2), (10.0, 30.0, 0.2, 0.1), (27.5, 32.5, 0.5, 0.0), (14.5, 14.5, 0.6, 0.3)] {
+        for (al, ar, c, rho) in [
+            (30.0, 30.0, 0.3, 0.2),
+            (10.0, 30.0, 0.2, 0.1),
+            (27.5, 32.5, 0.5, 0.0),
+            (14.5, 14.5, 0.6, 0.3),
+        ] {
             let t = ThreadParams {
                 half_angle_left_deg: al,
                 half_angle_right_deg: ar,
@@ -610,7 +637,11 @@ mod tests {
                         c + V2::new(phi.cos(), phi.sin()) * r
                     }
                 };
-                assert!(close(pr.height_local(q.x), q.y, 1e-9), "{q:?} vs {}", pr.height_local(q.x));
+                assert!(
+                    close(pr.height_local(q.x), q.y, 1e-9),
+                    "{q:?} vs {}",
+                    pr.height_local(q.x)
+                );
             }
         }
         // Period area: exact formula vs fine midpoint rule.
@@ -621,7 +652,11 @@ mod tests {
             .sum::<f64>()
             * pr.p
             / n as f64;
-        assert!(close(pr.period_area(), num, 1e-8), "{} vs {num}", pr.period_area());
+        assert!(
+            close(pr.period_area(), num, 1e-8),
+            "{} vs {num}",
+            pr.period_area()
+        );
     }
 
     #[test]
@@ -651,14 +686,39 @@ mod tests {
     fn validation_rejects_nonsense() {
         let base = ThreadParams::default();
         let cases = [
-            ThreadParams { pitch_mm: 0.0, ..base.clone() },
-            ThreadParams { minor_mm: 27.0, ..base.clone() },
-            ThreadParams { half_angle_left_deg: 85.0, ..base.clone() },
-            ThreadParams { root_radius_mm: 1.0, ..base.clone() },
-            ThreadParams { crest_flat_mm: 2.0, ..base.clone() },
-            ThreadParams { minor_mm: 20.0, ..base.clone() },
-            ThreadParams { pitch_mm: f64::NAN, ..base.clone() },
-            ThreadParams { start_mm: Some(3.0), end_mm: Some(1.0), ..base.clone() },
+            ThreadParams {
+                pitch_mm: 0.0,
+                ..base.clone()
+            },
+            ThreadParams {
+                minor_mm: 27.0,
+                ..base.clone()
+            },
+            ThreadParams {
+                half_angle_left_deg: 85.0,
+                ..base.clone()
+            },
+            ThreadParams {
+                root_radius_mm: 1.0,
+                ..base.clone()
+            },
+            ThreadParams {
+                crest_flat_mm: 2.0,
+                ..base.clone()
+            },
+            ThreadParams {
+                minor_mm: 20.0,
+                ..base.clone()
+            },
+            ThreadParams {
+                pitch_mm: f64::NAN,
+                ..base.clone()
+            },
+            ThreadParams {
+                start_mm: Some(3.0),
+                end_mm: Some(1.0),
+                ..base.clone()
+            },
         ];
         for c in cases {
             assert!(c.validate().is_err(), "{c:?}");

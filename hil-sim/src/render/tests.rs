@@ -95,7 +95,10 @@ fn dark_area_matches_analytic_area() {
     let (img, _) = render(&s).expect("render");
     let dark = img.pixels().filter(|q| q.0[0] < 125).count() as f64;
     let rel = (dark - area_px) / area_px;
-    assert!(rel.abs() < 1e-3, "dark pixels {dark} vs {area_px:.1} (rel {rel:.2e})");
+    assert!(
+        rel.abs() < 1e-3,
+        "dark pixels {dark} vs {area_px:.1} (rel {rel:.2e})"
+    );
 
     // Blurred, unquantised: the integral of the darkening equals the area (a Gaussian
     // blur preserves it; the distance-based rendering is exact along edges).
@@ -103,7 +106,10 @@ fn dark_area_matches_analytic_area() {
     let r = RowRenderer::new(&s).expect("renderer");
     let sum: f64 = linear_frame(&r).iter().map(|v| (bg - v) / (bg - ob)).sum();
     let rel = (sum - area_px) / area_px;
-    assert!(rel.abs() < 5e-4, "grey area {sum:.1} vs {area_px:.1} (rel {rel:.2e})");
+    assert!(
+        rel.abs() < 5e-4,
+        "grey area {sum:.1} vs {area_px:.1} (rel {rel:.2e})"
+    );
 }
 
 /// Linear-interpolated 50 % crossings of each row across the straight part of every
@@ -182,7 +188,12 @@ fn blur_width_along_the_normal_is_sigma_in_pixels() {
     s.camera.blur_px = 1.7;
     let r = RowRenderer::new(&s).expect("renderer");
     let (bg, ob) = (s.camera.background, s.camera.object);
-    let t = r.truth().teeth.iter().find(|t| t.complete).expect("a tooth");
+    let t = r
+        .truth()
+        .teeth
+        .iter()
+        .find(|t| t.complete)
+        .expect("a tooth");
     for f in [t.left_flank_px, t.right_flank_px] {
         let (a, b) = (p(f[0]), p(f[1]));
         let m = (a + b) * 0.5;
@@ -194,14 +205,21 @@ fn blur_width_along_the_normal_is_sigma_in_pixels() {
             let (mut lo, mut hi) = (-8.0, 8.0);
             for _ in 0..60 {
                 let mid = 0.5 * (lo + hi);
-                if level(sign * mid) < target { lo = mid } else { hi = mid }
+                if level(sign * mid) < target {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
             }
             0.5 * (lo + hi)
         };
         let x50 = find(0.5);
         let w = find(normal_cdf(1.0)) - find(normal_cdf(-1.0));
         assert!(x50.abs() < 1e-6, "50% at {x50} px from the flank");
-        assert!((w - 2.0 * 1.7).abs() < 2e-3, "+-1 sigma width {w} px, want 3.4");
+        assert!(
+            (w - 2.0 * 1.7).abs() < 2e-3,
+            "+-1 sigma width {w} px, want 3.4"
+        );
     }
 }
 
@@ -225,7 +243,8 @@ fn truth_pitch_diameter_and_apexes() {
     for tooth in &t.teeth {
         let w = h.to_world(p(tooth.apex_px));
         let lower = tooth.profile == ProfileSide::Lower;
-        let x = th.phase_mm + tooth.index as f64 * th.pitch_mm - if lower { 0.5 * th.pitch_mm } else { 0.0 };
+        let x = th.phase_mm + tooth.index as f64 * th.pitch_mm
+            - if lower { 0.5 * th.pitch_mm } else { 0.0 };
         let y = if lower { -r_apex } else { r_apex };
         assert!((w - V2::new(x, y)).norm() < 1e-9, "{tooth:?}: {w:?}");
         // The apex is on both flank lines in pixels too (H preserves lines).
@@ -290,8 +309,12 @@ fn contamination_is_seeded_and_where_it_should_be() {
     let (b, tb) = render(&s).expect("render");
     assert_eq!(a.as_raw(), b.as_raw());
     assert_eq!(ta, tb);
-    let kinds = |t: &Truth, k: ContaminantKind| t.contaminants.iter().filter(|c| c.kind == k).count();
-    assert_eq!(kinds(&ta, ContaminantKind::Dust) + kinds(&ta, ContaminantKind::Filing), 8);
+    let kinds =
+        |t: &Truth, k: ContaminantKind| t.contaminants.iter().filter(|c| c.kind == k).count();
+    assert_eq!(
+        kinds(&ta, ContaminantKind::Dust) + kinds(&ta, ContaminantKind::Filing),
+        8
+    );
     assert_eq!(kinds(&ta, ContaminantKind::Oil), 4);
     assert_eq!(kinds(&ta, ContaminantKind::Particle), 6);
     s.seed += 1;
@@ -303,7 +326,12 @@ fn contamination_is_seeded_and_where_it_should_be() {
     clean.seed -= 1;
     clean.contamination = Contamination::none();
     let (d, _) = render(&clean).expect("render");
-    let changed = a.as_raw().iter().zip(d.as_raw()).filter(|(x, y)| x != y).count();
+    let changed = a
+        .as_raw()
+        .iter()
+        .zip(d.as_raw())
+        .filter(|(x, y)| x != y)
+        .count();
     assert!(changed > 200, "{changed} pixels changed");
 
     // Oil: halfway out through the film (2.5 px from the flank and from the film's
@@ -317,7 +345,12 @@ fn contamination_is_seeded_and_where_it_should_be() {
     let h = *r.homography();
     let (bg, ob) = (s.camera.background, s.camera.object);
     let pr = Profile::new(&s.thread).expect("profile");
-    for c in r.truth().contaminants.iter().filter(|c| c.kind == ContaminantKind::Oil) {
+    for c in r
+        .truth()
+        .contaminants
+        .iter()
+        .filter(|c| c.kind == ContaminantKind::Oil)
+    {
         let (ca, cb) = (c.a(), c.b());
         let m = (ca + cb) * 0.5;
         let mut n = (cb - ca).unit().perp();
@@ -329,14 +362,24 @@ fn contamination_is_seeded_and_where_it_should_be() {
         let want = ob + (bg - ob) * (1.0 - 0.6);
         // Dust from other draws may sit on top; only check clean spots.
         let dusty = r.truth().contaminants.iter().any(|o| {
-            o.kind != ContaminantKind::Oil && (super::geometry::nearest_on_segment(m, o.a(), o.b()) - m).norm() < o.radius_mm + 0.1
+            o.kind != ContaminantKind::Oil
+                && (super::geometry::nearest_on_segment(m, o.a(), o.b()) - m).norm()
+                    < o.radius_mm + 0.1
         });
         if !dusty {
-            assert!((v - want).abs() < 0.03 * (bg - ob), "oil level {v:.1}, want {want:.1}");
+            assert!(
+                (v - want).abs() < 0.03 * (bg - ob),
+                "oil level {v:.1}, want {want:.1}"
+            );
         }
     }
     // Background particles stay clear of the rod.
-    for c in r.truth().contaminants.iter().filter(|c| c.kind == ContaminantKind::Particle) {
+    for c in r
+        .truth()
+        .contaminants
+        .iter()
+        .filter(|c| c.kind == ContaminantKind::Particle)
+    {
         assert!(!pr.contains(c.a()) && !pr.contains(c.b()));
     }
 }
@@ -352,7 +395,12 @@ fn noise_and_vignetting_statistics() {
     let r = RowRenderer::new(&s).expect("renderer");
     let lin = linear_frame(&r);
     let n = lin.len() as f64;
-    let d: Vec<f64> = img.as_raw().iter().zip(&lin).map(|(q, l)| *q as f64 - l).collect();
+    let d: Vec<f64> = img
+        .as_raw()
+        .iter()
+        .zip(&lin)
+        .map(|(q, l)| *q as f64 - l)
+        .collect();
     let mean = d.iter().sum::<f64>() / n;
     let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
     // Quantisation adds 1/12 level^2 of variance.
@@ -392,7 +440,12 @@ fn thread_extent_and_partial_teeth() {
     assert!((mid - 125.0).abs() < 1e-4, "end face level {mid}");
     // Teeth cut by the faces are not complete; complete teeth lie inside.
     for t in &r.truth().teeth {
-        let xs = [t.left_flank_mm[0][0], t.left_flank_mm[1][0], t.right_flank_mm[0][0], t.right_flank_mm[1][0]];
+        let xs = [
+            t.left_flank_mm[0][0],
+            t.left_flank_mm[1][0],
+            t.right_flank_mm[0][0],
+            t.right_flank_mm[1][0],
+        ];
         let inside = xs.iter().all(|x| (-1.6..=1.3).contains(x));
         assert_eq!(t.complete, inside, "{t:?}");
     }
@@ -413,7 +466,11 @@ fn asymmetric_flanks_render_their_own_angles() {
     // The rendered 50 % crossings along rows fit a line at the flank's angle.
     let errs = flank_crossing_errors(&r, None);
     assert!(errs.iter().all(|e| e.abs() < 0.015));
-    for tooth in t.teeth.iter().filter(|x| x.complete && x.profile == ProfileSide::Upper) {
+    for tooth in t
+        .teeth
+        .iter()
+        .filter(|x| x.complete && x.profile == ProfileSide::Upper)
+    {
         for (f, a) in [(tooth.left_flank_mm, 20.0f64), (tooth.right_flank_mm, 35.0)] {
             let d = p(f[1]) - p(f[0]);
             let ang = d.x.abs().atan2(d.y.abs()).to_degrees();
@@ -485,7 +542,10 @@ fn full_size_default_scene_smoke() {
     // 65.2 mm of field / 2.54 mm pitch: 24 or 25 complete teeth per profile.
     let up = t.complete_teeth(ProfileSide::Upper).count();
     let lo = t.complete_teeth(ProfileSide::Lower).count();
-    assert!((24..=26).contains(&up) && (24..=26).contains(&lo), "{up} {lo}");
+    assert!(
+        (24..=26).contains(&up) && (24..=26).contains(&lo),
+        "{up} {lo}"
+    );
     // Helix: below an upper crest lies a lower root, so the dark run through a crest
     // is (D + d) / 2 / s = 25.342 / 0.0119 = 2129.6 px.
     let mut col = Vec::new();
@@ -497,7 +557,10 @@ fn full_size_default_scene_smoke() {
     }
     let dark = col.iter().filter(|v| **v < 125).count() as f64 * 4.0;
     let want = 0.5 * (t.major_diameter_mm + t.minor_diameter_mm) / t.mm_per_px;
-    assert!((dark - want).abs() < 8.0, "dark run {dark} px at a crest, want {want:.1}");
+    assert!(
+        (dark - want).abs() < 8.0,
+        "dark run {dark} px at a crest, want {want:.1}"
+    );
 }
 
 #[test]
@@ -513,7 +576,10 @@ fn full_frame_timing() {
         s.contamination = Contamination::none();
         let t0 = std::time::Instant::now();
         let _ = render(&s).expect("render");
-        println!("clean, noise {noise}: {:.0} ms", t0.elapsed().as_secs_f64() * 1e3);
+        println!(
+            "clean, noise {noise}: {:.0} ms",
+            t0.elapsed().as_secs_f64() * 1e3
+        );
     }
     let t0 = std::time::Instant::now();
     let (img, truth) = render(&s).expect("render");

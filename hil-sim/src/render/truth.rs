@@ -18,8 +18,7 @@ use super::{CameraParams, Scene};
 pub const TRUTH_FORMAT_VERSION: u32 = 1;
 
 /// The pixel convention, spelled out in every truth file.
-pub const PIXEL_CONVENTION: &str =
-    "pixel centre of column i, row j is (x, y) = (i, j); x right, y down; image spans [-0.5, w-0.5) x [-0.5, h-0.5)";
+pub const PIXEL_CONVENTION: &str = "pixel centre of column i, row j is (x, y) = (i, j); x right, y down; image spans [-0.5, w-0.5) x [-0.5, h-0.5)";
 
 /// Which silhouette edge a tooth belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -124,7 +123,9 @@ pub struct Truth {
 impl Truth {
     /// The teeth that are [`ToothTruth::complete`] on one profile.
     pub fn complete_teeth(&self, side: ProfileSide) -> impl Iterator<Item = &ToothTruth> {
-        self.teeth.iter().filter(move |t| t.profile == side && t.complete)
+        self.teeth
+            .iter()
+            .filter(move |t| t.profile == side && t.complete)
     }
     /// Write as pretty JSON.
     pub fn to_json(&self) -> serde_json::Result<String> {
@@ -135,14 +136,19 @@ impl Truth {
 /// World x range seen by the camera (from the image corners), mm.
 pub(crate) fn visible_x_range(h: &Homography, cam: &CameraParams) -> (f64, f64) {
     let (w, ht) = (cam.width as f64 - 0.5, cam.height as f64 - 0.5);
-    let xs = [(-0.5, -0.5), (w, -0.5), (-0.5, ht), (w, ht)].map(|(x, y)| h.to_world(V2::new(x, y)).x);
+    let xs =
+        [(-0.5, -0.5), (w, -0.5), (-0.5, ht), (w, ht)].map(|(x, y)| h.to_world(V2::new(x, y)).x);
     let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     (lo, hi)
 }
 
 /// The teeth of both profiles that touch the image, in world coordinates.
-pub(crate) fn teeth(pr: &Profile, h: &Homography, cam: &CameraParams) -> Vec<(ProfileSide, i64, ToothGeom, bool)> {
+pub(crate) fn teeth(
+    pr: &Profile,
+    h: &Homography,
+    cam: &CameraParams,
+) -> Vec<(ProfileSide, i64, ToothGeom, bool)> {
     let (lo, hi) = visible_x_range(h, cam);
     let (lo, hi) = (lo.max(pr.start - pr.p), hi.min(pr.end + pr.p));
     let mut out = Vec::new();
@@ -150,7 +156,8 @@ pub(crate) fn teeth(pr: &Profile, h: &Homography, cam: &CameraParams) -> Vec<(Pr
         return out;
     }
     let (wf, hf) = (cam.width as f64, cam.height as f64);
-    let in_image = |p: V2, m: f64| p.x >= -m && p.y >= -m && p.x <= wf - 1.0 + m && p.y <= hf - 1.0 + m;
+    let in_image =
+        |p: V2, m: f64| p.x >= -m && p.y >= -m && p.x <= wf - 1.0 + m && p.y <= hf - 1.0 + m;
     for side in [ProfileSide::Upper, ProfileSide::Lower] {
         let lower = side == ProfileSide::Lower;
         let shift = if lower { 0.5 * pr.p } else { 0.0 };
@@ -160,11 +167,14 @@ pub(crate) fn teeth(pr: &Profile, h: &Homography, cam: &CameraParams) -> Vec<(Pr
             let g = pr.tooth(k, lower);
             let pts = [g.left.0, g.left.1, g.right.0, g.right.1];
             let px = pts.map(|p| h.to_pixel(p));
-            let touches = px.iter().any(|p| in_image(*p, 0.5)) && g.right.1.x >= pr.start && g.left.0.x <= pr.end;
+            let touches = px.iter().any(|p| in_image(*p, 0.5))
+                && g.right.1.x >= pr.start
+                && g.left.0.x <= pr.end;
             if !touches {
                 continue;
             }
-            let complete = px.iter().all(|p| in_image(*p, 0.0)) && pts.iter().all(|p| p.x >= pr.start && p.x <= pr.end);
+            let complete = px.iter().all(|p| in_image(*p, 0.0))
+                && pts.iter().all(|p| p.x >= pr.start && p.x <= pr.end);
             out.push((side, k, g, complete));
         }
     }
