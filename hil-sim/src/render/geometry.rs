@@ -390,6 +390,35 @@ mod tests {
     }
 
     #[test]
+    fn seed_homography_reproduces_the_seed_pitch() {
+        // Seed 000, Eq. (5) and the apex pixels of Fig. 25 (one profile, axis vertical):
+        // mapped through H^-1 they must be about a pitch (2.54 mm) apart (DESIGN.md).
+        let h = Homography::from_matrix([
+            [7088.055, -125_869.124, 3.027e6],
+            [125_924.583, 7128.754, 1.65e6],
+            [-0.004, 0.009, 1498.156],
+        ])
+        .expect("seed H is regular");
+        let apex = [
+            (91.0, 41.0),
+            (97.0, 255.0),
+            (98.0, 469.0),
+            (102.0, 683.0),
+            (108.0, 897.0),
+            (113.0, 1111.0),
+            (117.0, 1324.0),
+            (120.0, 1536.0),
+        ];
+        let w: Vec<V2> = apex
+            .iter()
+            .map(|&(x, y)| h.to_world(V2::new(x, y)))
+            .collect();
+        let n = (w.len() - 1) as f64;
+        let pitch = w.windows(2).map(|p| (p[1] - p[0]).norm()).sum::<f64>() / n;
+        assert!((pitch - 2.54).abs() < 0.01, "seed pitch {pitch} mm");
+    }
+
+    #[test]
     fn arc_nearest_and_clip() {
         // Lower half circle of radius 1 about the origin.
         let arc = Prim::Arc {

@@ -166,6 +166,10 @@ fn straight_edge_half_level_is_on_the_true_flank() {
     assert!(errs.len() > 400, "{} samples", errs.len());
     let max = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+    eprintln!(
+        "linear: {} crossings, max {max:.4} px, mean {mean:.5} px",
+        errs.len()
+    );
     // Linear interpolation of a Gaussian edge sampled at 1 px: <= 0.012 px at sigma 1.
     assert!(max < 0.015, "max {max} px");
     assert!(mean.abs() < 0.003, "mean {mean} px");
@@ -174,6 +178,7 @@ fn straight_edge_half_level_is_on_the_true_flank() {
     let errs = flank_crossing_errors(&r, Some(&img));
     let max = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+    eprintln!("8-bit: max {max:.4} px, mean {mean:.5} px");
     assert!(max < 0.02, "8-bit: max {max} px");
     assert!(mean.abs() < 0.005, "8-bit: mean {mean} px");
 }
@@ -215,6 +220,7 @@ fn blur_width_along_the_normal_is_sigma_in_pixels() {
         };
         let x50 = find(0.5);
         let w = find(normal_cdf(1.0)) - find(normal_cdf(-1.0));
+        eprintln!("flank normal: 50% at {x50:.2e} px, +-1 sigma width {w:.5} px (want 3.4)");
         assert!(x50.abs() < 1e-6, "50% at {x50} px from the flank");
         assert!(
             (w - 2.0 * 1.7).abs() < 2e-3,
@@ -405,6 +411,7 @@ fn noise_and_vignetting_statistics() {
     let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
     // Quantisation adds 1/12 level^2 of variance.
     let want = (16.0f64 + 1.0 / 12.0).sqrt();
+    eprintln!("noise: mean {mean:.4}, sd {sd:.4} (want {want:.4})");
     assert!(mean.abs() < 0.03, "noise mean {mean}");
     assert!((sd - want).abs() < 0.03, "noise sd {sd}, want {want}");
     // Vignetting: corner 10 % darker than the centre.
@@ -592,4 +599,9 @@ fn full_frame_timing() {
         dt.as_secs_f64() * 1e3,
         (img.width() * img.height()) as f64 / dt.as_secs_f64() / 1e6
     );
+}
+#[test]
+fn row_renderer_can_be_shared_across_threads() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<RowRenderer>();
 }
