@@ -95,6 +95,7 @@ fn dark_area_matches_analytic_area() {
     let (img, _) = render(&s).expect("render");
     let dark = img.pixels().filter(|q| q.0[0] < 125).count() as f64;
     let rel = (dark - area_px) / area_px;
+    eprintln!("hard edges: {dark} dark px vs {area_px:.1} analytic (rel {rel:.2e})");
     assert!(
         rel.abs() < 1e-3,
         "dark pixels {dark} vs {area_px:.1} (rel {rel:.2e})"
@@ -106,6 +107,7 @@ fn dark_area_matches_analytic_area() {
     let r = RowRenderer::new(&s).expect("renderer");
     let sum: f64 = linear_frame(&r).iter().map(|v| (bg - v) / (bg - ob)).sum();
     let rel = (sum - area_px) / area_px;
+    eprintln!("blurred: grey area {sum:.1} vs {area_px:.1} (rel {rel:.2e})");
     assert!(
         rel.abs() < 5e-4,
         "grey area {sum:.1} vs {area_px:.1} (rel {rel:.2e})"
