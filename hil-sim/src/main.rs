@@ -25,6 +25,10 @@ struct Cli {
 enum Command {
     /// Run the firmware on a pseudo-terminal; prints the port path to open.
     Serve(ServeArgs),
+    /// Render one synthetic thread image and its exact ground truth.
+    Render(threadcam_hil_sim::render::cli::RenderArgs),
+    /// Render a seeded batch of varied thread images with their truth files.
+    Batch(threadcam_hil_sim::render::cli::BatchArgs),
 }
 
 #[derive(clap::Args)]
@@ -65,12 +69,18 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Serve(args) => serve(args),
+        Command::Render(args) => threadcam_hil_sim::render::cli::run_render(&args),
+        Command::Batch(args) => threadcam_hil_sim::render::cli::run_batch(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("threadcam-sim: {e:#}");
-            std::process::ExitCode::from(1)
+            // A scene the renderer rejects is bad input.
+            let bad_input = e
+                .chain()
+                .any(|c| c.is::<threadcam_hil_sim::render::SceneError>());
+            std::process::ExitCode::from(if bad_input { 2 } else { 1 })
         }
     }
 }
