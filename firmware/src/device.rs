@@ -24,6 +24,7 @@
 
 use crate::board::FrameSource;
 use crate::frame_stats::FrameStatsAccumulator;
+use crate::vision::pipeline::Pipeline;
 use crate::{FIRMWARE_VERSION, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH, RX_CHUNK_LEN};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{InputPin, OutputPin};
@@ -36,7 +37,8 @@ use threadcam_protocol::message::{
 use threadcam_protocol::postcard_max_size::MaxSize;
 use threadcam_protocol::{
     Config, DeviceError, EVENT_ID, Features, FrameDecoder, FrameError, FrameSource as Source,
-    MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, ThresholdMode, decode_request, encode_response,
+    MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, ThresholdMode, Vision, decode_request,
+    encode_response,
 };
 
 /// Largest encoded `LinkError` response: id, tag and error (postcard `MaxSize`), CRC,
@@ -83,6 +85,21 @@ struct Injection {
     next_offset: u16,
 }
 
+/// Static RAM the device's own state may take on any target, bytes: the 192 KiB of
+/// an STM32F4-class MCU less [`STACK_RESERVE`]. Checked at compile time.
+pub const STATIC_RAM_BUDGET: usize = 192 * 1024 - STACK_RESERVE;
+
+/// Stack the device needs besides its static state, bytes: a `Features` reply (about
+/// 11 KB) is built, wrapped in a `Response` and encoded on the stack.
+pub const STACK_RESERVE: usize = 32 * 1024;
+
+const _: () = assert!(
+    core::mem::size_of::<Core>()
+        + core::mem::size_of::<FrameDecoder<MAX_ENCODED_FRAME_LEN>>()
+        + RX_CHUNK_LEN
+        <= STATIC_RAM_BUDGET
+);
+
 /// The device.
 pub struct Device<L, F, S, T, D> {
     board: Board<L, F, S, T, D>,
@@ -99,6 +116,8 @@ struct Core {
     frame_counter: u32,
     injection: Option<Injection>,
     accumulator: FrameStatsAccumulator,
+    /// The streaming vision core.
+    pipeline: Pipeline<MAX_FRAME_WIDTH>,
     /// One grey row being assembled (injection) or read (sensor).
     row: [u8; MAX_FRAME_WIDTH],
     tx: [u8; MAX_ENCODED_FRAME_LEN],
@@ -131,6 +150,7 @@ where
                 frame_counter: 0,
                 injection: None,
                 accumulator: FrameStatsAccumulator::new(full),
+                pipeline: Pipeline::new(),
                 row: [0; MAX_FRAME_WIDTH],
                 tx: [0; MAX_ENCODED_FRAME_LEN],
                 tx_len: 0,
@@ -219,7 +239,7 @@ where
         }
         let body = self.core.capture(&mut self.board, Source::Trigger);
         self.core.answered = None;
-        self.core.send(EVENT_ID, &body, &mut self.board.link)?;
+        self.core.send(EVENT_ID, body, &mut self.board.link)?;
         Ok(true)
     }
 }
@@ -269,7 +289,7 @@ impl Core {
         if matches!(body, ResponseBody::Error(_)) {
             self.stats.errors = self.stats.errors.saturating_add(1);
         }
-        self.send(req.id, &body, &mut board.link)?;
+        self.send(req.id, body, &mut board.link)?;
         self.answered = Some(req.id);
         Ok(())
     }
@@ -381,6 +401,7 @@ impl Core {
             Some(roi) if usize::from(width) <= MAX_FRAME_WIDTH => roi,
             _ => return self.sensor_fault(),
         };
+        self.start_frame(roi);
         let Some(row) = self.row.get_mut(..usize::from(width)) else {
             return self.sensor_fault();
         };
@@ -391,15 +412,22 @@ impl Core {
         if !exposed || !off {
             return self.sensor_fault();
         }
-        self.accumulator = FrameStatsAccumulator::new(roi);
         for y in 0..height {
             if board.frames.read_row(row).is_err() {
                 return self.sensor_fault();
             }
             self.accumulator.push_row(y, row);
+            self.pipeline.push_row(y, row);
         }
         self.stats.frames_from_sensor = self.stats.frames_from_sensor.saturating_add(1);
         self.finish_frame(source, width, height)
+    }
+
+    /// Resets the statistics and the vision pipeline for a frame of `roi`. A ROI the
+    /// pipeline cannot take (narrower than its kernels) gives statistics only.
+    fn start_frame(&mut self, roi: Roi) {
+        self.accumulator = FrameStatsAccumulator::new(roi);
+        let _ = self.pipeline.begin(&self.config, roi);
     }
 
     fn sensor_fault(&mut self) -> ResponseBody {
@@ -423,7 +451,7 @@ impl Core {
                 u8::try_from(mid).unwrap_or(u8::MAX)
             }
         };
-        ResponseBody::Features(Features {
+        let mut features = Features {
             frame_id: self.frame_counter,
             source,
             width,
@@ -431,7 +459,10 @@ impl Core {
             roi: self.accumulator.roi(),
             stats,
             threshold,
-        })
+            vision: Vision::default(),
+        };
+        self.pipeline.finish(&mut features.vision);
+        ResponseBody::Features(features)
     }
 
     fn count_abandoned(&mut self) {
@@ -452,7 +483,7 @@ impl Core {
             self.count_abandoned();
         }
         let frame_id = self.next_frame_id();
-        self.accumulator = FrameStatsAccumulator::new(roi);
+        self.start_frame(roi);
         self.injection = Some(Injection {
             header,
             frame_id,
@@ -511,6 +542,7 @@ impl Core {
         }
         let full_row = self.row.get(..usize::from(inj.header.width)).unwrap_or(&[]);
         self.accumulator.push_row(row, full_row);
+        self.pipeline.push_row(row, full_row);
         inj.next_row = row.saturating_add(1);
         inj.next_offset = 0;
         if inj.next_row < inj.header.height {
@@ -531,10 +563,10 @@ impl Core {
     fn send<L: Write>(
         &mut self,
         id: u32,
-        body: &ResponseBody,
+        body: ResponseBody,
         link: &mut L,
     ) -> Result<(), LinkFault<L::Error>> {
-        let resp = Response { id, body: *body };
+        let resp = Response { id, body };
         // Cannot fail: the buffer holds the largest response (MaxSize).
         self.tx_len = encode_response(&resp, &mut self.tx).unwrap_or(0);
         self.flush(link)

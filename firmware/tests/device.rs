@@ -482,7 +482,7 @@ fn trigger_edge_sends_one_event() {
     let events = run(&mut dev);
     assert_eq!(events.len(), 1);
     assert_eq!(events[0].id, EVENT_ID);
-    let ResponseBody::Features(f) = events[0].body else {
+    let ResponseBody::Features(f) = &events[0].body else {
         panic!()
     };
     assert_eq!(f.source, Source::Trigger);
@@ -494,6 +494,10 @@ fn trigger_edge_sends_one_event() {
 fn device_static_state_fits_the_budget() {
     let size = core::mem::size_of::<Dev>();
     println!("Device state: {size} bytes");
-    // Row buffer + receive and reply frames + histogram + config/counters.
-    assert!(size < 16 * 1024, "{size} bytes");
+    // Vision pipeline + row buffer + receive and reply frames + histogram +
+    // config/counters, within the budget that leaves the stack its reserve.
+    assert!(
+        size <= threadcam_firmware::device::STATIC_RAM_BUDGET,
+        "{size} bytes"
+    );
 }

@@ -24,7 +24,7 @@ fn reencode_response(resp: &Response) {
     let n = encode_response(resp, &mut buf).expect("a decoded response fits a frame");
     let mut dec = Box::new(FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new());
     assert!(matches!(dec.feed(&buf[..n]), FeedResult::Frame { .. }));
-    assert_eq!(decode_response(dec.payload()), Ok(*resp));
+    assert_eq!(decode_response(dec.payload()).as_ref(), Ok(resp));
 }
 
 fuzz_target!(|data: &[u8]| {

@@ -188,13 +188,15 @@ impl Client {
             self.port.write_all(&frame)?;
             self.port.flush()?;
             match self.await_answer(id, timeout)? {
-                Answer::Body(ResponseBody::Error(error)) => {
-                    return Err(HostError::Device {
-                        request: name,
-                        error,
-                    });
+                Answer::Body(body) => {
+                    if let ResponseBody::Error(error) = *body {
+                        return Err(HostError::Device {
+                            request: name,
+                            error,
+                        });
+                    }
+                    return Ok(*body);
                 }
-                Answer::Body(body) => return Ok(body),
                 Answer::DeviceLinkError(e) => {
                     last = format!("device: {e}");
                     if attempt + 1 == attempts {
@@ -263,7 +265,7 @@ impl Client {
                                 if let ResponseBody::LinkError(e) = body {
                                     return Ok(Answer::DeviceLinkError(e));
                                 }
-                                return Ok(Answer::Body(body));
+                                return Ok(Answer::Body(Box::new(body)));
                             }
                             Ok(Response {
                                 id: EVENT_ID,
@@ -450,7 +452,7 @@ fn taken_already(at: (usize, usize), reach: usize, width: usize, expected: (usiz
 pub const MIN_SEGMENT_PX: usize = 64;
 
 enum Answer {
-    Body(ResponseBody),
+    Body(Box<ResponseBody>),
     DeviceLinkError(threadcam_protocol::FrameError),
     Garbled(String),
     Timeout,

@@ -74,8 +74,10 @@ pub struct VisionParams {
     /// Seed Eq. (8) `Thred2`: cells nearer the centre than it get double weight;
     /// 1/256 px.
     pub dedo_thred2_q8: u16,
-    /// Smallest DEDO response (grey levels times kernel weight) that makes an edge
-    /// point.
+    /// Smallest edge contrast, grey levels: an edge point needs at least this
+    /// difference between its local background and object levels, and a DEDO
+    /// response of at least this many grey levels times the kernel's positive
+    /// weight sum (the response of a sharp step of this contrast).
     pub edge_threshold: u16,
     /// CDAMRI: components with fewer edge points are dropped.
     pub min_component_area: u16,
@@ -96,7 +98,7 @@ impl Default for VisionParams {
             flank_angle_mdeg: 60_000,
             dedo_thred1_q8: 512,
             dedo_thred2_q8: 362,
-            edge_threshold: 64,
+            edge_threshold: 40,
             min_component_area: 20,
             inclination_tolerance_mdeg: 10_000,
             union_distance_q8: 3 * 256,
@@ -177,7 +179,7 @@ impl Param {
             // every cell, more than that is meaningless.
             Param::DedoThred1 => (64, 6 * 256),
             Param::DedoThred2 => (0, 3 * 256),
-            Param::EdgeThreshold => (1, 60_000),
+            Param::EdgeThreshold => (1, 255),
             Param::MinComponentArea => (1, 10_000),
             Param::InclinationTolerance => (500, 45_000),
             Param::UnionDistance => (0, 64 * 256),

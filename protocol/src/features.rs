@@ -1,11 +1,22 @@
-//! What a capture returns.
+//! What a capture returns: grey-level statistics of the ROI and the geometric
+//! features the streaming vision core found (flank lines, teeth), with a counter for
+//! every stage so a user can see why a frame failed.
 //!
-//! Until the streaming vision core lands, a capture reports whole-frame grey-level
-//! statistics over the ROI: exact integer sums, no floating point.
+//! Units: positions are frame pixel coordinates in 1/256 px (`_q8`), the centre of
+//! pixel column `i`, row `j` at `(256 i, 256 j)`, x right, y down. Second moments are
+//! in 1/65 536 px^2 (`_q16`).
 
 use crate::config::Roi;
+use heapless::Vec;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
+
+/// Most flank lines a frame reports (both profiles, both flank directions: a
+/// 5480 px frame of a 10 TPI rod at 0.0119 mm/px shows about 104).
+pub const MAX_LINES: usize = 128;
+
+/// Most teeth a frame reports (about 52 on the frame above).
+pub const MAX_TEETH: usize = 64;
 
 /// Number of bins of the coarse histogram carried in [`FrameStats`]; each bin covers
 /// `256 / HISTOGRAM_BINS` grey levels. (The device keeps all 256 bins internally.)
@@ -41,7 +52,7 @@ pub struct FrameStats {
 }
 
 /// The features of one processed frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub struct Features {
     /// Frame counter of the device, starting at 1 after power-up.
     pub frame_id: u32,
@@ -57,4 +68,175 @@ pub struct Features {
     pub stats: FrameStats,
     /// The threshold the configured [`crate::ThresholdMode`] selects for this frame.
     pub threshold: u8,
+    /// The geometric features.
+    pub vision: Vision,
+}
+
+/// A sub-pixel point, frame coordinates, 1/256 px.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Point {
+    /// x, 1/256 px.
+    pub x_q8: i32,
+    /// y, 1/256 px.
+    pub y_q8: i32,
+}
+
+/// Direction of the thread axis found in the frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum Axis {
+    /// Along the rows; the upper profile is at the top of the image.
+    Horizontal,
+    /// Along the columns, pointing up; the "upper" profile is the left one.
+    Vertical,
+}
+
+/// Which profile of the silhouette: the two sides of the rod.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum Side {
+    /// Top profile (horizontal axis) or left profile (vertical axis).
+    Upper,
+    /// Bottom profile (horizontal axis) or right profile (vertical axis).
+    Lower,
+}
+
+/// Which flank of a tooth, looking along the axis direction (+x for a horizontal
+/// axis, up for a vertical one): the left flank faces backwards along the axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum Hand {
+    /// Faces the negative axis direction.
+    Left,
+    /// Faces the positive axis direction.
+    Right,
+}
+
+/// One flank line: the union (CDU) of the edge components of one flank, with exact
+/// moments of its sub-pixel edge points. A total least-squares line is the principal
+/// axis of `(sxx, sxy, syy)` through the centroid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct FlankLine {
+    /// Profile.
+    pub side: Side,
+    /// Flank.
+    pub hand: Hand,
+    /// Edge points.
+    pub points: u32,
+    /// Centroid.
+    pub centroid: Point,
+    /// Central second moment sum (x - cx)^2, 1/65 536 px^2.
+    pub sxx_q16: i64,
+    /// Central second moment sum (x - cx)(y - cy), 1/65 536 px^2.
+    pub sxy_q16: i64,
+    /// Central second moment sum (y - cy)^2, 1/65 536 px^2.
+    pub syy_q16: i64,
+    /// End points: the centroid plus and minus sqrt(3 lambda_max / n) along the line
+    /// (exact for evenly spread points).
+    pub ends: [Point; 2],
+    /// Components united into this line (CDU); 1 when it was never broken.
+    pub fragments: u16,
+    /// The line touches the ROI border: the flank may run off the image.
+    pub partial: bool,
+}
+
+/// One tooth: a left and a right flank of one profile matched (LREM).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Tooth {
+    /// Profile.
+    pub side: Side,
+    /// Index of the left flank in [`Vision::lines`].
+    pub left: u8,
+    /// Index of the right flank in [`Vision::lines`].
+    pub right: u8,
+    /// Intersection of the two flank lines.
+    pub apex: Point,
+    /// Centroid of the crest edge points between the two flanks, if any.
+    pub crest: Option<Point>,
+    /// Centroid of the root edge points between this tooth's right flank and the
+    /// next tooth's left flank, if any.
+    pub root: Option<Point>,
+}
+
+/// Counters of every stage of the vision pipeline for one frame. All saturate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct VisionCounters {
+    /// Pixels whose gradient made them an edge candidate.
+    pub candidates: u32,
+    /// Candidates rejected: too little contrast between the local levels (noise,
+    /// oil-film borders that do not reach the object level).
+    pub rejected_contrast: u32,
+    /// Candidates rejected: no 50 % crossing near the gradient maximum.
+    pub rejected_crossing: u32,
+    /// Candidates rejected: edge direction outside every class's tolerance, or the
+    /// strongest DEDO kernel disagreeing with the direction.
+    pub rejected_direction: u32,
+    /// Flank candidates rejected: DEDO response below the threshold.
+    pub rejected_dedo: u32,
+    /// Edge points labelled (flank and crest/root).
+    pub edge_points: u32,
+    /// Edge points dropped: more than the per-row capacity.
+    pub points_overflow: u32,
+    /// Components opened by the labeller.
+    pub components_opened: u32,
+    /// Components closed.
+    pub components_closed: u32,
+    /// Unions of touching components within a row (labeller).
+    pub components_merged: u32,
+    /// Components dropped by the labeller's capacity (slots or runs).
+    pub components_overflow: u32,
+    /// Components removed by the area filter (CDAMRI).
+    pub filtered_area: u32,
+    /// Components removed by the inclination / elongation filter (CDAMRI).
+    pub filtered_inclination: u32,
+    /// Components dropped: segment store full.
+    pub segments_overflow: u32,
+    /// Fragments united into another (CDU).
+    pub united: u32,
+    /// Lines dropped: more than [`MAX_LINES`].
+    pub lines_overflow: u32,
+    /// Flank pairs rejected as partial teeth (a flank touching the ROI border).
+    pub partial_teeth: u32,
+    /// Flanks left without a partner (LREM).
+    pub unmatched_flanks: u32,
+    /// Teeth dropped: more than [`MAX_TEETH`].
+    pub teeth_overflow: u32,
+}
+
+impl VisionCounters {
+    /// Whether any capacity overflowed (results may be incomplete).
+    pub fn overflowed(&self) -> bool {
+        self.points_overflow > 0
+            || self.components_overflow > 0
+            || self.segments_overflow > 0
+            || self.lines_overflow > 0
+            || self.teeth_overflow > 0
+    }
+}
+
+/// What the vision core found in one frame.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Vision {
+    /// Axis direction found (or configured); `None` when no flank was found.
+    pub axis: Option<Axis>,
+    /// Darkest smoothed level of the frame (the object level).
+    pub dark: u8,
+    /// Brightest smoothed level of the frame (the backlight level).
+    pub bright: u8,
+    /// Flank lines, sorted by profile, hand and position along the axis.
+    pub lines: Vec<FlankLine, MAX_LINES>,
+    /// Complete teeth, sorted by profile and position along the axis.
+    pub teeth: Vec<Tooth, MAX_TEETH>,
+    /// Stage counters.
+    pub counters: VisionCounters,
+}
+
+impl Default for Vision {
+    fn default() -> Self {
+        Vision {
+            axis: None,
+            dark: 0,
+            bright: 0,
+            lines: Vec::new(),
+            teeth: Vec::new(),
+            counters: VisionCounters::default(),
+        }
+    }
 }

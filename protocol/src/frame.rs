@@ -38,10 +38,11 @@ pub const MAX_FRAME_LEN: usize = MAX_PAYLOAD_LEN + CRC_LEN;
 /// bytes. Receive and transmit buffers are this long.
 pub const MAX_ENCODED_FRAME_LEN: usize = cobs::max_encoding_length(MAX_FRAME_LEN) + 2;
 
-// The largest request carries a full row segment, and the frame stays near it: a row
-// segment of 4 KiB must not need an 8 KiB receive buffer.
+// A frame holds a full row segment, and the largest message (a Features reply with
+// every line and tooth) stays within the 16 KiB the device budgets for each of its
+// receive and reply buffers.
 const _: () = assert!(MAX_PAYLOAD_LEN >= crate::message::MAX_ROW_SEGMENT_BYTES);
-const _: () = assert!(MAX_ENCODED_FRAME_LEN < crate::message::MAX_ROW_SEGMENT_BYTES + 256);
+const _: () = assert!(MAX_ENCODED_FRAME_LEN <= 16 * 1024);
 
 /// Frames dropped by kind, and frames accepted. Counters saturate at `u32::MAX`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, MaxSize)]

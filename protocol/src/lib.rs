@@ -24,7 +24,10 @@ pub use postcard::experimental::max_size as postcard_max_size;
 
 pub use config::{AxisMode, Config, Roi, ThresholdMode, VisionParams};
 pub use error::{ConfigError, DeviceError, FrameError};
-pub use features::{Features, FrameSource, FrameStats};
+pub use features::{
+    Axis, Features, FlankLine, FrameSource, FrameStats, Hand, Point, Side, Tooth, Vision,
+    VisionCounters,
+};
 pub use frame::{
     FrameDecoder, LinkCounters, MAX_ENCODED_FRAME_LEN, MAX_FRAME_LEN, MAX_PAYLOAD_LEN,
     decode_request, decode_response, encode_request, encode_response,
@@ -36,4 +39,4 @@ pub use message::{
 
 /// Version of the wire encoding. Bumped on every change to any message's encoding;
 /// the handshake (`Hello` → `Info`) compares it.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;

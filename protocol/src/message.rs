@@ -155,7 +155,7 @@ pub struct RowSegment<'a> {
 }
 
 /// A reply or event from the device.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub struct Response {
     /// The id of the request answered, or [`EVENT_ID`].
     pub id: u32,
@@ -164,7 +164,11 @@ pub struct Response {
 }
 
 /// What the device answers. Variants are only ever appended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+///
+/// `Features` makes this large (about 10 KB): there is no allocator to box it, and
+/// the device builds one response at a time.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum ResponseBody {
     /// Answer to `Hello`.
     Info(Info),

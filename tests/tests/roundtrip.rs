@@ -111,6 +111,101 @@ fn device_error() -> impl Strategy<Value = DeviceError> {
     ]
 }
 
+fn point() -> impl Strategy<Value = Point> {
+    (any::<i32>(), any::<i32>()).prop_map(|(x_q8, y_q8)| Point { x_q8, y_q8 })
+}
+
+fn side() -> impl Strategy<Value = Side> {
+    prop_oneof![Just(Side::Upper), Just(Side::Lower)]
+}
+
+fn line() -> impl Strategy<Value = FlankLine> {
+    (
+        side(),
+        prop_oneof![Just(Hand::Left), Just(Hand::Right)],
+        any::<u32>(),
+        point(),
+        (any::<i64>(), any::<i64>(), any::<i64>()),
+        (point(), point()),
+        any::<u16>(),
+        any::<bool>(),
+    )
+        .prop_map(
+            |(side, hand, points, centroid, s, ends, fragments, partial)| FlankLine {
+                side,
+                hand,
+                points,
+                centroid,
+                sxx_q16: s.0,
+                sxy_q16: s.1,
+                syy_q16: s.2,
+                ends: [ends.0, ends.1],
+                fragments,
+                partial,
+            },
+        )
+}
+
+fn tooth() -> impl Strategy<Value = Tooth> {
+    (
+        side(),
+        any::<u8>(),
+        any::<u8>(),
+        point(),
+        proptest::option::of(point()),
+        proptest::option::of(point()),
+    )
+        .prop_map(|(side, left, right, apex, crest, root)| Tooth {
+            side,
+            left,
+            right,
+            apex,
+            crest,
+            root,
+        })
+}
+
+fn vision() -> impl Strategy<Value = Vision> {
+    (
+        proptest::option::of(prop_oneof![Just(Axis::Horizontal), Just(Axis::Vertical)]),
+        any::<(u8, u8)>(),
+        // Mostly short lists, sometimes full ones (the largest frame).
+        prop_oneof![0usize..8, Just(features::MAX_LINES)]
+            .prop_flat_map(|n| proptest::collection::vec(line(), n)),
+        prop_oneof![0usize..8, Just(features::MAX_TEETH)]
+            .prop_flat_map(|n| proptest::collection::vec(tooth(), n)),
+        proptest::collection::vec(any::<u32>(), 19),
+    )
+        .prop_map(|(axis, (dark, bright), lines, teeth, c)| Vision {
+            axis,
+            dark,
+            bright,
+            lines: lines.into_iter().collect(),
+            teeth: teeth.into_iter().collect(),
+            counters: VisionCounters {
+                candidates: c[0],
+                rejected_contrast: c[1],
+                rejected_crossing: c[2],
+                rejected_direction: c[3],
+                rejected_dedo: c[4],
+                edge_points: c[5],
+                points_overflow: c[6],
+                components_opened: c[7],
+                components_closed: c[8],
+                components_merged: c[9],
+                components_overflow: c[10],
+                filtered_area: c[11],
+                filtered_inclination: c[12],
+                segments_overflow: c[13],
+                united: c[14],
+                lines_overflow: c[15],
+                partial_teeth: c[16],
+                unmatched_flanks: c[17],
+                teeth_overflow: c[18],
+            },
+        })
+}
+
 fn features() -> impl Strategy<Value = Features> {
     (
         any::<u32>(),
@@ -130,9 +225,10 @@ fn features() -> impl Strategy<Value = Features> {
         ),
         proptest::collection::vec(any::<u32>(), HISTOGRAM_BINS),
         any::<u8>(),
+        vision(),
     )
         .prop_map(
-            |(frame_id, source, (width, height), roi, s, hist, threshold)| Features {
+            |(frame_id, source, (width, height), roi, s, hist, threshold, vision)| Features {
                 frame_id,
                 source,
                 width,
@@ -147,6 +243,7 @@ fn features() -> impl Strategy<Value = Features> {
                     histogram: hist.try_into().unwrap(),
                 },
                 threshold,
+                vision,
             },
         )
 }
@@ -322,13 +419,14 @@ proptest! {
         let mut wire = vec![];
         let mut buf = vec![0u8; MAX_ENCODED_FRAME_LEN];
         for (id, body) in &resps {
-            let n = encode_response(&Response { id: *id, body: *body }, &mut buf).unwrap();
+            let n = encode_response(&Response { id: *id, body: body.clone() }, &mut buf).unwrap();
+            prop_assert!(n <= MAX_ENCODED_FRAME_LEN);
             wire.extend_from_slice(&buf[..n]);
         }
         let got = payloads(&wire, chunk);
         prop_assert_eq!(got.len(), resps.len());
         for ((id, body), p) in resps.iter().zip(&got) {
-            prop_assert_eq!(decode_response(p).unwrap(), Response { id: *id, body: *body });
+            prop_assert_eq!(decode_response(p).unwrap(), Response { id: *id, body: body.clone() });
         }
     }
 

@@ -28,5 +28,8 @@
 
 pub mod components;
 pub mod dedo;
+pub mod edges;
 pub mod moments;
+pub mod pipeline;
+pub mod teeth;
 pub mod trig;

@@ -1,0 +1,600 @@
+//! Pipeline steps 1-4 (seed 000 sections 3.1-3.2, DESIGN steps 1-4): 3x3 Gaussian,
+//! edge candidates, the local 50 % level, sub-pixel edge points, and their class by
+//! direction and DEDO response. Streaming: three raw rows and seven smoothed rows are
+//! kept, nothing else; memory `10 W` bytes for rows `W` pixels wide.
+//!
+//! ```text
+//! row ─► raw ring (3) ─► 3x3 Gaussian ─► smoothed ring (7) ─► centre row c = newest - 3
+//!                                                              │ candidates: local max of
+//!                                                              │ the row or column gradient
+//!                                                              ▼
+//!            levels L, R at +-3 px along the gradient axis, contrast test
+//!            50 % crossing of (L + R) / 2, linear between the two samples around it
+//!            direction (Sobel) -> nearest class within the gate; flanks: DEDO check
+//!                                                              ▼
+//!                                                EdgePoint { col, x_q8, y_q8, class }
+//! ```
+//!
+//! # Units and conventions
+//!
+//! Positions are frame pixel coordinates: the centre of column `i`, row `j` is at
+//! `(i, j)`, x right, y down, in 1/256 px (`_q8`). Directions (edge normals, from the
+//! dark object towards the bright background) are millidegrees counter-clockwise
+//! from +x with y **up**, the convention of [`dedo`](super::dedo).
+//!
+//! # The 3x3 Gaussian
+//!
+//! `[1 2 1]^T [1 2 1] / 16`, rounded half up: `(sum + 8) >> 4`. Edge columns repeat
+//! their neighbour; the first and last rows of the ROI produce no smoothed row.
+//!
+//! # Why the edge sits at the local 50 % level
+//!
+//! The binarising threshold (Otsu) lies wherever the histogram puts it, often many
+//! grey levels from the midpoint; locating edges there would move both edges of a
+//! diameter the same way and bias every diameter by a fraction of the blur width
+//! (DESIGN step 2). Each point is instead placed where the smoothed profile crosses
+//! the mean of the levels `L` and `R` found 3 px before and after it along the
+//! gradient axis: local, so vignetting and uneven backlight do not move it, and for a
+//! straight blurred edge the tails of `L` and `R` cancel, so the level is unbiased.
+//! An edge must reach [`FULL_EDGE_Q8`] of the frame's object-to-background contrast:
+//! the border of an oil film that attenuates the backlight by half or more does not,
+//! and neither does the film-to-object step behind it (DESIGN, pitfalls).
+//!
+//! # Classes
+//!
+//! For each axis direction `A` (0 deg horizontal, 90 deg vertical) six classes, by the
+//! nominal outward normal: the four flanks of [`Flank`] (normal `A + 180 - b`, `A + b`,
+//! `A + 180 + b`, `A - b` for the half angle `b`) and the two flats parallel to the
+//! axis: crest or root of the upper profile (normal `A + 90`) and of the lower
+//! (`A - 90`). Class id = `6 * axis + kind`. A point takes the class whose normal is
+//! nearest its Sobel direction if within the gate (the inclination tolerance); flank
+//! points must also have their class's DEDO kernel as the strongest of the four, with
+//! a response of at least `edge_threshold` times the kernel's positive weight sum.
+//! The gate also trims each flank to its straight part: where the profile turns into
+//! the crest or the root arc, the direction leaves the gate (DESIGN, pitfalls).
+
+use super::components::EdgePoint;
+use super::dedo::{DEDO_SIZE, DedoBank, DedoParams, Flank};
+use super::trig::atan2_mdeg;
+use threadcam_protocol::VisionCounters;
+
+/// Smoothed rows kept: the 7x7 DEDO window.
+pub const RING_ROWS: usize = DEDO_SIZE;
+
+/// Distance of the local levels from the candidate along the gradient axis, px.
+pub const LEVEL_OFFSET: usize = 3;
+
+/// Smallest central difference (grey levels over 2 px) that makes a pixel worth a
+/// closer look; the contrast test decides.
+pub const MIN_GRADIENT: i32 = 8;
+
+/// Edge points one row can hold (RAM 16 B each). A crest row of a 10 TPI rod on the
+/// 5480 px sensor has about 52 x 27 crest points; more are dropped and counted.
+pub const MAX_ROW_POINTS: usize = 1024;
+
+/// Fraction of the frame's `bright - dark` contrast an edge must reach, 1/256.
+pub const FULL_EDGE_Q8: i32 = 154; // 0.60
+
+/// Classes per axis direction (four flanks, two flats).
+pub const KINDS: u8 = 6;
+
+/// Kind of the flat (crest or root) of the upper profile.
+pub const UPPER_FLAT: u8 = 4;
+
+/// Kind of the flat (crest or root) of the lower profile.
+pub const LOWER_FLAT: u8 = 5;
+
+/// Class id of `kind` for axis `axis` (0 horizontal, 1 vertical).
+pub const fn class_id(axis: u8, kind: u8) -> u8 {
+    axis.wrapping_mul(KINDS).wrapping_add(kind)
+}
+
+/// Nominal outward normal of `kind` for an axis at `axis_mdeg` and half angle
+/// `half_mdeg` (module docs).
+pub fn kind_normal_mdeg(kind: u8, axis_mdeg: i64, half_mdeg: i64) -> i64 {
+    let rel = match kind {
+        0 => Flank::UpperLeft.normal_angle_mdeg(half_mdeg),
+        1 => Flank::UpperRight.normal_angle_mdeg(half_mdeg),
+        2 => Flank::LowerLeft.normal_angle_mdeg(half_mdeg),
+        3 => Flank::LowerRight.normal_angle_mdeg(half_mdeg),
+        UPPER_FLAT => 90_000,
+        _ => -90_000,
+    };
+    axis_mdeg.saturating_add(rel)
+}
+
+/// Smallest angle between two directions, millidegrees in [0, 180 000].
+pub fn direction_deviation_mdeg(a: i64, b: i64) -> i64 {
+    let d = a.wrapping_sub(b).rem_euclid(360_000);
+    d.min(360_000 - d)
+}
+
+/// Settings of the edge stage, checked once per frame by [`EdgeStage::begin`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EdgeParams {
+    /// Nominal included flank angle, millidegrees.
+    pub included_angle_mdeg: u32,
+    /// DEDO Thred1, 1/256 px.
+    pub thred1_q8: u16,
+    /// DEDO Thred2, 1/256 px.
+    pub thred2_q8: u16,
+    /// Which axis directions to look for: `[horizontal, vertical]`.
+    pub axes: [bool; 2],
+    /// Direction gate, millidegrees.
+    pub gate_mdeg: u32,
+    /// Smallest edge contrast, grey levels.
+    pub edge_threshold: u16,
+}
+
+/// The edge stage of one frame.
+pub struct EdgeStage<const W: usize> {
+    raw: [[u8; W]; 3],
+    smooth: [[u8; W]; RING_ROWS],
+    width: usize,
+    raw_rows: usize,
+    smooth_rows: usize,
+    /// Frame coordinates of the ROI's top-left pixel.
+    origin: (u16, u16),
+    classes: Classifier,
+    dark: u8,
+    bright: u8,
+    points: [EdgePoint; MAX_ROW_POINTS],
+    n_points: usize,
+}
+
+const EMPTY_POINT: EdgePoint = EdgePoint {
+    col: 0,
+    x_q8: 0,
+    y_q8: 0,
+    weight: 0,
+    class: 0,
+};
+
+impl<const W: usize> Default for EdgeStage<W> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const W: usize> EdgeStage<W> {
+    /// An idle stage (call [`EdgeStage::begin`] before each frame).
+    pub const fn new() -> Self {
+        EdgeStage {
+            raw: [[0; W]; 3],
+            smooth: [[0; W]; RING_ROWS],
+            width: 0,
+            raw_rows: 0,
+            smooth_rows: 0,
+            origin: (0, 0),
+            classes: Classifier {
+                params: EdgeParams {
+                    included_angle_mdeg: 60_000,
+                    thred1_q8: 512,
+                    thred2_q8: 362,
+                    axes: [true, true],
+                    gate_mdeg: 10_000,
+                    edge_threshold: 40,
+                },
+                banks: [None, None],
+                pos_sum: [[0; 4]; 2],
+                normals: [[0; KINDS as usize]; 2],
+            },
+            dark: u8::MAX,
+            bright: 0,
+            points: [EMPTY_POINT; MAX_ROW_POINTS],
+            n_points: 0,
+        }
+    }
+
+    /// Starts a frame of ROI rows `width` pixels wide (at most `W`) whose top-left
+    /// pixel is at `origin` in the frame. Returns `false` (and processes nothing) if
+    /// the width or the DEDO parameters are unusable.
+    pub fn begin(&mut self, width: usize, origin: (u16, u16), params: EdgeParams) -> bool {
+        self.width = 0;
+        self.origin = origin;
+        self.raw_rows = 0;
+        self.smooth_rows = 0;
+        self.dark = u8::MAX;
+        self.bright = 0;
+        self.n_points = 0;
+        if width > W || width < 2 * (LEVEL_OFFSET + 2) + 1 {
+            return false;
+        }
+        let cls = &mut self.classes;
+        cls.params = params;
+        let half = i64::from(params.included_angle_mdeg / 2);
+        for (axis, axis_mdeg) in [(0usize, 0i64), (1, 90_000)] {
+            let bank = DedoBank::new(DedoParams {
+                included_angle_mdeg: params.included_angle_mdeg,
+                axis_angle_mdeg: axis_mdeg as i32,
+                thred1_q8: params.thred1_q8,
+                thred2_q8: params.thred2_q8,
+            })
+            .ok();
+            let Some(bank) = bank else { return false };
+            if let Some(sums) = cls.pos_sum.get_mut(axis) {
+                for (sum, k) in sums.iter_mut().zip(bank.kernels.iter()) {
+                    *sum = k
+                        .weights
+                        .iter()
+                        .flatten()
+                        .map(|&w| i32::from(w.max(0)))
+                        .sum();
+                }
+            }
+            if let Some(n) = cls.normals.get_mut(axis) {
+                for (kind, normal) in (0u8..).zip(n.iter_mut()) {
+                    *normal = kind_normal_mdeg(kind, axis_mdeg, half);
+                }
+            }
+            if let Some(b) = cls.banks.get_mut(axis) {
+                *b = Some(bank);
+            }
+        }
+        self.width = width;
+        true
+    }
+
+    /// Darkest and brightest smoothed level seen so far in this frame.
+    pub fn levels(&self) -> (u8, u8) {
+        (self.dark, self.bright)
+    }
+
+    /// Takes the next ROI row (`row.len()` should be the ROI width; shorter rows are
+    /// padded with their last pixel, longer ones cut). When a centre row is complete,
+    /// returns its frame row index and its edge points (frame coordinates).
+    pub fn push_row(
+        &mut self,
+        row: &[u8],
+        counters: &mut VisionCounters,
+    ) -> Option<(u16, &[EdgePoint])> {
+        let w = self.width;
+        if w == 0 {
+            return None;
+        }
+        let slot = self.raw_rows % 3;
+        if let Some(dst) = self.raw.get_mut(slot).and_then(|r| r.get_mut(..w)) {
+            let last = row.last().copied().unwrap_or(0);
+            for (i, d) in dst.iter_mut().enumerate() {
+                *d = row.get(i).copied().unwrap_or(last);
+            }
+        }
+        self.raw_rows = self.raw_rows.saturating_add(1);
+        if self.raw_rows < 3 {
+            return None;
+        }
+        self.smooth_newest();
+        if self.smooth_rows < RING_ROWS {
+            return None;
+        }
+        // Centre row: smoothed row index (ROI rows) newest - 3; smoothed row k is ROI
+        // row k + 1 (the first ROI row has no smoothed row).
+        let centre_roi_row = self
+            .smooth_rows
+            .saturating_sub(RING_ROWS / 2 + 1)
+            .saturating_add(1);
+        self.find_edges(centre_roi_row, counters);
+        let points = self.points.get(..self.n_points).unwrap_or(&[]);
+        let frame_row = u16::try_from(centre_roi_row)
+            .unwrap_or(u16::MAX)
+            .saturating_add(self.origin.1);
+        Some((frame_row, points))
+    }
+
+    /// Smooths the three newest raw rows into the ring.
+    fn smooth_newest(&mut self) {
+        let w = self.width;
+        let n = self.raw_rows;
+        // Oldest, middle, newest raw rows.
+        let idx = [n % 3, (n + 1) % 3, (n + 2) % 3];
+        let (Some(r0), Some(r1), Some(r2)) = (
+            self.raw.get(idx[0]),
+            self.raw.get(idx[1]),
+            self.raw.get(idx[2]),
+        ) else {
+            return;
+        };
+        let Some(out) = self.smooth.get_mut(self.smooth_rows % RING_ROWS) else {
+            return;
+        };
+        let (mut dark, mut bright) = (self.dark, self.bright);
+        smooth_row(r0, r1, r2, w, out);
+        // Levels from the interior (edge columns repeat a neighbour).
+        for &v in out.get(1..w.saturating_sub(1)).unwrap_or(&[]) {
+            dark = dark.min(v);
+            bright = bright.max(v);
+        }
+        self.dark = dark;
+        self.bright = bright;
+        self.smooth_rows = self.smooth_rows.saturating_add(1);
+    }
+
+    fn find_edges(&mut self, c: usize, counters: &mut VisionCounters) {
+        self.n_points = 0;
+        let Some(win) = window(&self.smooth, self.smooth_rows) else {
+            return;
+        };
+        let w = self.width;
+        let [sm3, sm2, sm1, s0, sp1, sp2, sp3] = win;
+        let k = LEVEL_OFFSET;
+        let contrast_min = {
+            let full = i32::from(self.bright) - i32::from(self.dark);
+            ((full.max(0) * FULL_EDGE_Q8) >> 8).max(i32::from(self.classes.params.edge_threshold))
+        };
+        let at = |r: &[u8; W], x: usize| i32::from(r.get(x).copied().unwrap_or(0));
+        let x_lo = k + 2;
+        let x_hi = w.saturating_sub(k + 2);
+        for x in x_lo..x_hi {
+            let gx = at(s0, x + 1) - at(s0, x - 1);
+            let gy = at(sp1, x) - at(sm1, x);
+            if gx.abs() < MIN_GRADIENT && gy.abs() < MIN_GRADIENT {
+                continue;
+            }
+            // Sobel, y down.
+            let sx = (at(sm1, x + 1) + 2 * at(s0, x + 1) + at(sp1, x + 1))
+                - (at(sm1, x - 1) + 2 * at(s0, x - 1) + at(sp1, x - 1));
+            let sy = (at(sp1, x - 1) + 2 * at(sp1, x) + at(sp1, x + 1))
+                - (at(sm1, x - 1) + 2 * at(sm1, x) + at(sm1, x + 1));
+            let along_row = sx.abs() >= sy.abs();
+            let is_max = if along_row {
+                let gl = at(s0, x) - at(s0, x - 2);
+                let gr = at(s0, x + 2) - at(s0, x);
+                gx.abs() >= MIN_GRADIENT && gx.abs() > gl.abs() && gx.abs() >= gr.abs()
+            } else {
+                let gu = at(s0, x) - at(sm2, x);
+                let gd = at(sp2, x) - at(s0, x);
+                gy.abs() >= MIN_GRADIENT && gy.abs() > gu.abs() && gy.abs() >= gd.abs()
+            };
+            if !is_max {
+                continue;
+            }
+            counters.candidates = counters.candidates.saturating_add(1);
+            // The profile across the edge, offsets -3..=3 along the gradient axis.
+            let p: [i32; 7] = if along_row {
+                [
+                    at(s0, x - 3),
+                    at(s0, x - 2),
+                    at(s0, x - 1),
+                    at(s0, x),
+                    at(s0, x + 1),
+                    at(s0, x + 2),
+                    at(s0, x + 3),
+                ]
+            } else {
+                [
+                    at(sm3, x),
+                    at(sm2, x),
+                    at(sm1, x),
+                    at(s0, x),
+                    at(sp1, x),
+                    at(sp2, x),
+                    at(sp3, x),
+                ]
+            };
+            let (l, r) = (p[0], p[6]);
+            if (r - l).abs() < contrast_min {
+                counters.rejected_contrast = counters.rejected_contrast.saturating_add(1);
+                continue;
+            }
+            let Some(offset_q8) = crossing_q8(&p) else {
+                counters.rejected_crossing = counters.rejected_crossing.saturating_add(1);
+                continue;
+            };
+            let normal = atan2_mdeg(i128::from(-sy), i128::from(sx));
+            let Some(class) = self.classes.classify(normal, &win, x) else {
+                counters.rejected_direction = counters.rejected_direction.saturating_add(1);
+                continue;
+            };
+            let Some(class) = class else {
+                counters.rejected_dedo = counters.rejected_dedo.saturating_add(1);
+                continue;
+            };
+            let col = (x as u16).saturating_add(self.origin.0);
+            let xi = i64::from(col) * 256;
+            let yi = (c as i64 + i64::from(self.origin.1)) * 256;
+            let (px, py) = if along_row {
+                (xi + offset_q8, yi)
+            } else {
+                (xi, yi + offset_q8)
+            };
+            let point = EdgePoint {
+                col,
+                x_q8: px.max(0) as u32,
+                y_q8: py.max(0) as u32,
+                weight: 1,
+                class,
+            };
+            match self.points.get_mut(self.n_points) {
+                Some(slot) => {
+                    *slot = point;
+                    self.n_points += 1;
+                }
+                None => counters.points_overflow = counters.points_overflow.saturating_add(1),
+            }
+        }
+    }
+}
+
+/// The smoothed ring rows for centre offsets -3..=3 (oldest first), once seven
+/// smoothed rows exist.
+fn window<const W: usize>(
+    smooth: &[[u8; W]; RING_ROWS],
+    rows: usize,
+) -> Option<[&[u8; W]; RING_ROWS]> {
+    let newest = rows.checked_sub(1)?;
+    let mut out: [&[u8; W]; RING_ROWS] = [smooth.first()?; RING_ROWS];
+    for (k, o) in out.iter_mut().enumerate() {
+        let age = RING_ROWS - 1 - k;
+        *o = smooth.get(newest.checked_sub(age)? % RING_ROWS)?;
+    }
+    Some(out)
+}
+
+/// Class nominal directions and the DEDO kernels of one frame.
+struct Classifier {
+    params: EdgeParams,
+    banks: [Option<DedoBank>; 2],
+    /// Sum of each kernel's positive weights: its response to a unit step.
+    pos_sum: [[i32; 4]; 2],
+    normals: [[i64; KINDS as usize]; 2],
+}
+
+impl Classifier {
+    /// The class of a point with outward normal `normal` at column `x` of the window:
+    /// `None` when no class is within the gate or DEDO disagrees with the direction,
+    /// `Some(None)` when the DEDO response is too weak, `Some(Some(class))` otherwise.
+    fn classify<const W: usize>(
+        &self,
+        normal: i64,
+        win: &[&[u8; W]; RING_ROWS],
+        x: usize,
+    ) -> Option<Option<u8>> {
+        let mut best: Option<(i64, u8, u8)> = None;
+        for (axis, normals) in (0u8..).zip(self.normals.iter()) {
+            if !self
+                .params
+                .axes
+                .get(usize::from(axis))
+                .copied()
+                .unwrap_or(false)
+            {
+                continue;
+            }
+            for (kind, &n) in (0u8..).zip(normals.iter()) {
+                let d = direction_deviation_mdeg(normal, n);
+                if best.is_none_or(|(bd, _, _)| d < bd) {
+                    best = Some((d, axis, kind));
+                }
+            }
+        }
+        let (dev, axis, kind) = best?;
+        if dev > i64::from(self.params.gate_mdeg) {
+            return None;
+        }
+        if kind >= 4 {
+            return Some(Some(class_id(axis, kind)));
+        }
+        // DEDO: the class's kernel must respond most, and strongly enough.
+        let bank = self.banks.get(usize::from(axis))?.as_ref()?;
+        let rows: [&[u8]; RING_ROWS] = win.map(|r| r.as_slice());
+        let mut responses = [i32::MIN; 4];
+        for (resp, k) in responses.iter_mut().zip(bank.kernels.iter()) {
+            *resp = k.apply(&rows, x)?;
+        }
+        let strongest =
+            (0u8..4).max_by_key(|&i| responses.get(usize::from(i)).copied().unwrap_or(i32::MIN))?;
+        if strongest != kind {
+            return None;
+        }
+        let need = self
+            .pos_sum
+            .get(usize::from(axis))
+            .and_then(|s| s.get(usize::from(kind)))
+            .copied()
+            .unwrap_or(i32::MAX)
+            .saturating_mul(i32::from(self.params.edge_threshold));
+        if responses.get(usize::from(kind)).copied().unwrap_or(0) < need {
+            return Some(None);
+        }
+        Some(Some(class_id(axis, kind)))
+    }
+}
+
+/// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
+fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
+    let (Some(r0), Some(r1), Some(r2)) = (r0.get(..w), r1.get(..w), r2.get(..w)) else {
+        return;
+    };
+    let Some(out) = out.get_mut(..w) else { return };
+    let col = |x: usize| -> u16 {
+        let (a, b, c) = (r0.get(x), r1.get(x), r2.get(x));
+        u16::from(a.copied().unwrap_or(0))
+            + 2 * u16::from(b.copied().unwrap_or(0))
+            + u16::from(c.copied().unwrap_or(0))
+    };
+    if w < 3 {
+        return;
+    }
+    // Vertical sums per column, then [1 2 1] across: at most 16 * 255 + 8 < 2^16.
+    let mut prev = col(0);
+    let mut cur = col(0);
+    for x in 0..w {
+        let next = if x + 1 < w { col(x + 1) } else { cur };
+        let left = if x == 0 { next } else { prev };
+        let right = if x + 1 == w { left } else { next };
+        let s = left + 2 * cur + right + 8;
+        if let Some(o) = out.get_mut(x) {
+            *o = (s >> 4) as u8;
+        }
+        prev = cur;
+        cur = next;
+    }
+}
+
+/// Sub-pixel offset (1/256 px, relative to the profile's centre sample) where the
+/// profile crosses the mean of its end samples, interpolated linearly between the
+/// two samples around it; the crossing nearest the centre wins. `None` if the profile
+/// does not cross within +-2 samples.
+fn crossing_q8(p: &[i32; 7]) -> Option<i64> {
+    let mid2 = p[0] + p[6];
+    let f = |i: usize| 2 * p.get(i).copied().unwrap_or(0) - mid2;
+    // Pairs (i, i+1) by distance of their midpoint from the centre (index 3).
+    for i in [2usize, 3, 1, 4] {
+        let (a, b) = (f(i), f(i + 1));
+        let crosses = (a <= 0 && b > 0) || (a >= 0 && b < 0);
+        if crosses && a != b {
+            let (a, b) = (i64::from(a), i64::from(b));
+            // Zero of the line through (0, a) and (1, b): t = a / (a - b), in [0, 1).
+            let t_q8 = (a * 256 * 2 + (a - b)) / (2 * (a - b));
+            return Some((i as i64 - 3) * 256 + t_q8);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_of_a_linear_ramp_is_exact() {
+        // 0, 10, 20, ... 60: midpoint 30 at index 3 exactly.
+        let p = [0, 10, 20, 30, 40, 50, 60];
+        assert_eq!(crossing_q8(&p), Some(0));
+        // Shifted by a quarter sample: values 2.5 higher.
+        let p = [5, 15, 25, 35, 45, 55, 65];
+        assert_eq!(crossing_q8(&p), Some(0));
+        // Mid 30 between index 2 (25) and 3 (35): t = 0.5 -> offset -0.5 px.
+        let p = [0, 15, 25, 35, 45, 55, 60];
+        assert_eq!(crossing_q8(&p), Some(-128));
+        // Falling edges too.
+        let p = [60, 50, 40, 30, 20, 10, 0];
+        assert_eq!(crossing_q8(&p), Some(0));
+        assert_eq!(crossing_q8(&[9; 7]), None);
+    }
+
+    #[test]
+    fn smoothing_is_the_rounded_binomial_and_keeps_flat_rows() {
+        let r = [100u8; 8];
+        let mut out = [0u8; 8];
+        smooth_row(&r, &r, &r, 8, &mut out);
+        assert_eq!(out, [100; 8]);
+        let r1 = [0u8, 0, 0, 16, 0, 0, 0, 0];
+        let z = [0u8; 8];
+        smooth_row(&z, &r1, &z, 8, &mut out);
+        // 16 * [1 2 1]/16 * 2/4 -> 2, 4, 2 at columns 2, 3, 4.
+        assert_eq!(out, [0, 0, 2, 4, 2, 0, 0, 0]);
+    }
+
+    #[test]
+    fn class_normals_are_thirty_degrees_apart_for_a_sixty_degree_thread() {
+        let mut all = vec![];
+        for axis in [0i64, 90_000] {
+            for kind in 0..KINDS {
+                all.push(kind_normal_mdeg(kind, axis, 30_000).rem_euclid(360_000));
+            }
+        }
+        all.sort();
+        assert_eq!(all, (0..12).map(|i| i * 30_000).collect::<Vec<_>>());
+    }
+}

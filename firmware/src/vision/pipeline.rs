@@ -1,0 +1,192 @@
+//! The whole device-side pipeline for one frame, fed one row at a time (DESIGN steps
+//! 1-8): [`edges`](super::edges) -> [`components`](super::components) ->
+//! [`teeth`](super::teeth).
+//!
+//! ```text
+//! begin(config, frame size) ─► push_row(y, frame row) x height ─► finish(&mut Vision)
+//!      ROI, kernels, filters       ROI crop ─► EdgeStage ─► Labeller ─► SegmentStore
+//! ```
+//!
+//! Memory is fixed at construction: for rows up to `W` pixels,
+//! `10 W + 16 * MAX_ROW_POINTS` bytes of row state, the labeller
+//! (`MAX_OPEN` slots of about 112 B, `MAX_RUNS` runs of 12 B) and the segment store
+//! (`MAX_SEGMENTS` x about 96 B). [`Pipeline::RAM_BYTES`] is the exact figure for a
+//! given `W` on the build target.
+
+use super::components::Labeller;
+use super::edges::{EdgeParams, EdgeStage};
+use super::teeth::{SegmentStore, TeethParams};
+use threadcam_protocol::{Axis, AxisMode, Config, Roi, Vision, VisionCounters};
+
+/// Components open at once. A horizontal 10 TPI rod on the 5480 px sensor keeps
+/// about 52 flank and 52 crest/root components of one profile open at a time.
+pub const MAX_OPEN: usize = 192;
+
+/// Runs of edge points per row (a crest row has about 52 runs plus the flanks').
+pub const MAX_RUNS: usize = 256;
+
+/// The pipeline for rows up to `W` pixels wide.
+pub struct Pipeline<const W: usize> {
+    edges: EdgeStage<W>,
+    labeller: Labeller<MAX_OPEN, MAX_RUNS>,
+    store: SegmentStore,
+    roi: Roi,
+    active: bool,
+    counters: VisionCounters,
+}
+
+impl<const W: usize> Default for Pipeline<W> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const W: usize> Pipeline<W> {
+    /// Static RAM of the pipeline, bytes, on this target.
+    pub const RAM_BYTES: usize = core::mem::size_of::<Self>();
+
+    /// An idle pipeline.
+    pub const fn new() -> Self {
+        Pipeline {
+            edges: EdgeStage::new(),
+            labeller: Labeller::new(),
+            store: SegmentStore::new(),
+            roi: Roi {
+                x: 0,
+                y: 0,
+                width: 0,
+                height: 0,
+            },
+            active: false,
+            counters: VisionCounters {
+                candidates: 0,
+                rejected_contrast: 0,
+                rejected_crossing: 0,
+                rejected_direction: 0,
+                rejected_dedo: 0,
+                edge_points: 0,
+                points_overflow: 0,
+                components_opened: 0,
+                components_closed: 0,
+                components_merged: 0,
+                components_overflow: 0,
+                filtered_area: 0,
+                filtered_inclination: 0,
+                segments_overflow: 0,
+                united: 0,
+                lines_overflow: 0,
+                partial_teeth: 0,
+                unmatched_flanks: 0,
+                teeth_overflow: 0,
+            },
+        }
+    }
+
+    /// Starts a frame of `roi` (frame coordinates) with `config`'s vision
+    /// parameters. A ROI wider than `W` or too small is refused.
+    pub fn begin(&mut self, config: &Config, roi: Roi) -> Result<(), PipelineError> {
+        self.active = false;
+        self.counters = VisionCounters::default();
+        self.labeller = Labeller::new();
+        let v = &config.vision;
+        let axes = match config.axis {
+            AxisMode::Auto => [true, true],
+            AxisMode::Horizontal => [true, false],
+            AxisMode::Vertical => [false, true],
+        };
+        let ok = self.edges.begin(
+            usize::from(roi.width),
+            (roi.x, roi.y),
+            EdgeParams {
+                included_angle_mdeg: v.flank_angle_mdeg,
+                thred1_q8: v.dedo_thred1_q8,
+                thred2_q8: v.dedo_thred2_q8,
+                axes,
+                gate_mdeg: v.inclination_tolerance_mdeg,
+                edge_threshold: v.edge_threshold,
+            },
+        );
+        if !ok {
+            return Err(PipelineError::RoiWidth {
+                width: roi.width,
+                max: u16::try_from(W).unwrap_or(u16::MAX),
+            });
+        }
+        self.store.begin(TeethParams {
+            included_angle_mdeg: v.flank_angle_mdeg,
+            axis: match config.axis {
+                AxisMode::Auto => None,
+                AxisMode::Horizontal => Some(Axis::Horizontal),
+                AxisMode::Vertical => Some(Axis::Vertical),
+            },
+            min_area: u32::from(v.min_component_area),
+            inclination_tolerance_mdeg: v.inclination_tolerance_mdeg,
+            union_distance_q8: u32::from(v.union_distance_q8),
+            roi,
+        });
+        self.roi = roi;
+        self.active = true;
+        Ok(())
+    }
+
+    /// Takes frame row `y` (the whole frame row; the ROI is cut out here). Rows
+    /// outside the ROI are ignored.
+    pub fn push_row(&mut self, y: u16, row: &[u8]) {
+        let r = self.roi;
+        if !self.active || y < r.y || u32::from(y) >= u32::from(r.y) + u32::from(r.height) {
+            return;
+        }
+        let x0 = usize::from(r.x);
+        let x1 = x0.saturating_add(usize::from(r.width)).min(row.len());
+        let roi_row = row.get(x0..x1).unwrap_or(&[]);
+        let Some((frame_row, points)) = self.edges.push_row(roi_row, &mut self.counters) else {
+            return;
+        };
+        let counters = &mut self.counters;
+        counters.edge_points = counters
+            .edge_points
+            .saturating_add(u32::try_from(points.len()).unwrap_or(u32::MAX));
+        let store = &mut self.store;
+        self.labeller
+            .push_row(frame_row, points, &mut |comp| store.offer(comp, counters));
+    }
+
+    /// Ends the frame: lines and teeth into `out` (replacing its contents).
+    pub fn finish(&mut self, out: &mut Vision) {
+        let store = &mut self.store;
+        let counters = &mut self.counters;
+        let stats = self
+            .labeller
+            .finish(&mut |comp| store.offer(comp, counters));
+        let c = &mut self.counters;
+        c.components_opened = stats.opened;
+        c.components_closed = stats.closed;
+        c.components_merged = stats.merged;
+        c.components_overflow = stats.slot_overflows.saturating_add(stats.run_overflows);
+        let (dark, bright) = self.edges.levels();
+        out.dark = dark;
+        out.bright = bright;
+        out.counters = self.counters;
+        if self.active {
+            self.store.finish(out);
+        } else {
+            out.axis = None;
+            out.lines.clear();
+            out.teeth.clear();
+        }
+        self.active = false;
+    }
+}
+
+/// Why a frame cannot be processed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PipelineError {
+    /// The ROI is wider than the pipeline's row capacity, or too narrow for the
+    /// kernels, or the kernel parameters are unusable.
+    RoiWidth {
+        /// ROI width, px.
+        width: u16,
+        /// The pipeline's capacity, px.
+        max: u16,
+    },
+}

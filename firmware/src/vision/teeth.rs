@@ -1,0 +1,487 @@
+//! Pipeline steps 6-8 (seed 000 sections 3.3-3.5): filtering closed components
+//! (CDAMRI), centroid sort (CDC), union of collinear fragments (CDU), flank lines,
+//! left/right matching (LREM) and the teeth with their apex, crest and root points.
+//!
+//! ```text
+//! closed component ─► area / elongation / inclination filter ─► segment store
+//! frame end: axis (configured, or the direction with more flank points)
+//!   per profile and flank: sort by axial position (CDC), unite collinear
+//!   neighbours (CDU: add moments), fit (TLS) ─► FlankLine
+//!   per profile: left flank + next right flank (LREM) ─► apex = intersection;
+//!   crest = flat points between them; root = flat points up to the next tooth
+//! ```
+//!
+//! Positions are frame coordinates (1/256 px, y down). The "axial" coordinate `u`
+//! is x for a horizontal axis and -y for a vertical one (the axis points up).
+
+use super::components::{Component, Moments};
+use super::edges::{KINDS, LOWER_FLAT, UPPER_FLAT, kind_normal_mdeg};
+use super::moments::{LineFit, inclination_deviation_mdeg};
+use super::trig::sin_cos_q30;
+use heapless::Vec;
+use threadcam_protocol::features::MAX_LINES;
+use threadcam_protocol::{Axis, FlankLine, Hand, Point, Roi, Side, Tooth, Vision, VisionCounters};
+
+/// Closed components kept for the frame-end steps (RAM about 96 B each).
+pub const MAX_SEGMENTS: usize = 256;
+
+/// Smallest elongation `(l1 - l2) / (l1 + l2)` of a kept component, 1/65 536: 0.9
+/// (a flank fragment is a line of points; a dust blob's outline is not).
+pub const MIN_ANISOTROPY_Q16: u32 = 58_982;
+
+/// Smallest crest or root fragment, points.
+pub const MIN_FLAT_POINTS: u32 = 3;
+
+/// A line whose bounding box comes this close to the ROI border may be cut off by
+/// it, px.
+pub const BORDER_MARGIN: u16 = 6;
+
+/// Settings of the frame-end steps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TeethParams {
+    /// Nominal included flank angle, millidegrees.
+    pub included_angle_mdeg: u32,
+    /// Axis to use (`None`: the one with more flank points).
+    pub axis: Option<Axis>,
+    /// Smallest flank component, points.
+    pub min_area: u32,
+    /// Largest inclination error of a component and of a united fragment, mdeg.
+    pub inclination_tolerance_mdeg: u32,
+    /// Largest distance of a fragment's centroid from its neighbour's line, 1/256 px.
+    pub union_distance_q8: u32,
+    /// The ROI (frame coordinates).
+    pub roi: Roi,
+}
+
+/// The components kept during a frame.
+pub struct SegmentStore {
+    segs: [Component; MAX_SEGMENTS],
+    n: usize,
+    params: TeethParams,
+}
+
+const EMPTY: Component = Component {
+    min_row: 0,
+    min_col: 0,
+    max_row: 0,
+    max_col: 0,
+    moments: Moments {
+        n: 0,
+        sum_w: 0,
+        sum_x: 0,
+        sum_y: 0,
+        sum_xx: 0,
+        sum_xy: 0,
+        sum_yy: 0,
+    },
+    incomplete: false,
+    class: 0,
+};
+
+fn axis_index(a: Axis) -> u8 {
+    match a {
+        Axis::Horizontal => 0,
+        Axis::Vertical => 1,
+    }
+}
+
+fn axis_mdeg(axis: u8) -> i64 {
+    if axis == 0 { 0 } else { 90_000 }
+}
+
+/// Axial coordinate of a point (module docs), 1/256 px.
+fn axial(axis: u8, x_q8: i64, y_q8: i64) -> i64 {
+    if axis == 0 { x_q8 } else { -y_q8 }
+}
+
+impl Default for SegmentStore {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl SegmentStore {
+    /// An empty store.
+    pub const fn new() -> Self {
+        SegmentStore {
+            segs: [EMPTY; MAX_SEGMENTS],
+            n: 0,
+            params: TeethParams {
+                included_angle_mdeg: 60_000,
+                axis: None,
+                min_area: 20,
+                inclination_tolerance_mdeg: 10_000,
+                union_distance_q8: 768,
+                roi: Roi {
+                    x: 0,
+                    y: 0,
+                    width: 0,
+                    height: 0,
+                },
+            },
+        }
+    }
+
+    /// Starts a frame.
+    pub fn begin(&mut self, params: TeethParams) {
+        self.n = 0;
+        self.params = params;
+    }
+
+    fn half_mdeg(&self) -> i64 {
+        i64::from(self.params.included_angle_mdeg / 2)
+    }
+
+    /// CDAMRI: keeps `c` if it passes the area, elongation and inclination filters.
+    pub fn offer(&mut self, c: Component, counters: &mut VisionCounters) {
+        let kind = c.class % KINDS;
+        let axis = c.class / KINDS;
+        let min = if kind >= UPPER_FLAT {
+            MIN_FLAT_POINTS
+        } else {
+            self.params.min_area
+        };
+        if c.count() < min {
+            counters.filtered_area = counters.filtered_area.saturating_add(1);
+            return;
+        }
+        // Expected line direction: the normal turned by 90 deg (y up, mod 180).
+        let expected =
+            kind_normal_mdeg(kind, axis_mdeg(axis), self.half_mdeg()).saturating_add(90_000);
+        let ok = LineFit::from_moments(&c.moments).is_some_and(|f| {
+            f.anisotropy_q16 >= MIN_ANISOTROPY_Q16
+                && inclination_deviation_mdeg(i64::from(f.inclination_mdeg()), expected)
+                    <= self.params.inclination_tolerance_mdeg
+        });
+        if !ok {
+            counters.filtered_inclination = counters.filtered_inclination.saturating_add(1);
+            return;
+        }
+        match self.segs.get_mut(self.n) {
+            Some(s) => {
+                *s = c;
+                self.n += 1;
+            }
+            None => counters.segments_overflow = counters.segments_overflow.saturating_add(1),
+        }
+    }
+
+    fn touches_border(&self, c: &Component) -> bool {
+        let r = self.params.roi;
+        let m = BORDER_MARGIN;
+        let right = r.x.saturating_add(r.width).saturating_sub(1);
+        let bottom = r.y.saturating_add(r.height).saturating_sub(1);
+        c.incomplete
+            || c.min_col <= r.x.saturating_add(m)
+            || c.min_row <= r.y.saturating_add(m)
+            || c.max_col.saturating_add(m) >= right
+            || c.max_row.saturating_add(m) >= bottom
+    }
+
+    /// Frame end: lines and teeth into `out` (its counters are added to).
+    pub fn finish(&mut self, out: &mut Vision) {
+        out.lines.clear();
+        out.teeth.clear();
+        let segs = self.segs.get(..self.n).unwrap_or(&[]);
+        // Axis: configured, or the one with more flank points.
+        let axis = match self.params.axis {
+            Some(a) => Some(axis_index(a)),
+            None => {
+                let mut pts = [0u64; 2];
+                for s in segs.iter().filter(|s| s.class % KINDS < UPPER_FLAT) {
+                    if let Some(p) = pts.get_mut(usize::from(s.class / KINDS)) {
+                        *p = p.saturating_add(u64::from(s.count()));
+                    }
+                }
+                match pts {
+                    [0, 0] => None,
+                    [h, v] => Some(if v > h { 1 } else { 0 }),
+                }
+            }
+        };
+        out.axis = axis.map(|a| {
+            if a == 0 {
+                Axis::Horizontal
+            } else {
+                Axis::Vertical
+            }
+        });
+        let Some(axis) = axis else { return };
+
+        // Sort the segment indices by (class, axial position): CDC.
+        let mut order: Vec<u16, MAX_SEGMENTS> = Vec::new();
+        for (i, s) in segs.iter().enumerate() {
+            if s.class / KINDS == axis {
+                let _ = order.push(i as u16);
+            }
+        }
+        let key = |i: &u16| {
+            let s = segs.get(usize::from(*i)).unwrap_or(&EMPTY);
+            let (cx, cy) = centroid(&s.moments);
+            (s.class, axial(axis, cx, cy))
+        };
+        order.sort_unstable_by_key(key);
+
+        // CDU over each flank class, then lines.
+        let mut i = 0;
+        while let Some(&first) = order.get(i) {
+            let Some(seg) = segs.get(usize::from(first)) else {
+                break;
+            };
+            let kind = seg.class % KINDS;
+            if kind >= UPPER_FLAT {
+                i += 1;
+                continue;
+            }
+            let mut merged = *seg;
+            let mut fragments = 1u16;
+            let mut partial = self.touches_border(seg);
+            let mut j = i + 1;
+            while let Some(next) = order.get(j).and_then(|&k| segs.get(usize::from(k))) {
+                if next.class != seg.class || !self.collinear(&merged, next) {
+                    break;
+                }
+                merged.absorb(next);
+                partial |= self.touches_border(next);
+                fragments = fragments.saturating_add(1);
+                out.counters.united = out.counters.united.saturating_add(1);
+                j += 1;
+            }
+            i = j;
+            match flank_line(&merged, kind, fragments, partial) {
+                Some(line) => {
+                    if out.lines.push(line).is_err() {
+                        out.counters.lines_overflow = out.counters.lines_overflow.saturating_add(1);
+                    }
+                }
+                None => {
+                    out.counters.filtered_inclination =
+                        out.counters.filtered_inclination.saturating_add(1);
+                }
+            }
+        }
+        // Lines are in (class, axial) order: Upper-left, upper-right, lower-left,
+        // lower-right, each along the axis. LREM per profile.
+        for side in [Side::Upper, Side::Lower] {
+            self.match_side(axis, side, segs, &order, out);
+        }
+    }
+
+    /// CDU test: `next` continues the line of `cur` (centroid near its line, same
+    /// direction within the tolerance).
+    fn collinear(&self, cur: &Component, next: &Component) -> bool {
+        let (Some(a), Some(b)) = (
+            LineFit::from_moments(&cur.moments),
+            LineFit::from_moments(&next.moments),
+        ) else {
+            return false;
+        };
+        let d = a
+            .distance_q8(i64::from(b.cx_q8), i64::from(b.cy_q8))
+            .unsigned_abs();
+        d <= u64::from(self.params.union_distance_q8)
+            && inclination_deviation_mdeg(
+                i64::from(a.inclination_mdeg()),
+                i64::from(b.inclination_mdeg()),
+            ) <= self.params.inclination_tolerance_mdeg
+    }
+
+    fn match_side(
+        &self,
+        axis: u8,
+        side: Side,
+        segs: &[Component],
+        order: &[u16],
+        out: &mut Vision,
+    ) {
+        let half = self.half_mdeg();
+        let flat = if side == Side::Upper {
+            UPPER_FLAT
+        } else {
+            LOWER_FLAT
+        };
+        // Outward direction of the profile (y up) -> image frame (y down).
+        let (s, c) = sin_cos_q30(kind_normal_mdeg(flat, axis_mdeg(axis), half));
+        let outward = (c, -s);
+        let line_u =
+            |l: &FlankLine| axial(axis, i64::from(l.centroid.x_q8), i64::from(l.centroid.y_q8));
+        let idx: Vec<(u8, Hand, i64), MAX_LINES> = out
+            .lines
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| l.side == side)
+            .map(|(i, l)| (i as u8, l.hand, line_u(l)))
+            .collect();
+        // Merge the left and right flanks of this profile by axial position.
+        let mut seq: Vec<(u8, Hand, i64), MAX_LINES> = idx.clone();
+        seq.sort_unstable_by_key(|&(_, _, u)| u);
+        let flats = |lo: i64, hi: i64| -> Option<Point> {
+            let mut m = Moments::default();
+            for &k in order {
+                let Some(sg) = segs.get(usize::from(k)) else {
+                    continue;
+                };
+                if sg.class != super::edges::class_id(axis, flat) {
+                    continue;
+                }
+                let (cx, cy) = centroid(&sg.moments);
+                let u = axial(axis, cx, cy);
+                if u > lo && u < hi {
+                    m.add(&sg.moments);
+                }
+            }
+            (m.n > 0).then(|| {
+                let (x, y) = centroid(&m);
+                Point {
+                    x_q8: x as i32,
+                    y_q8: y as i32,
+                }
+            })
+        };
+        let mut k = 0;
+        while let Some(&(li, hand, lu)) = seq.get(k) {
+            if hand != Hand::Left {
+                out.counters.unmatched_flanks = out.counters.unmatched_flanks.saturating_add(1);
+                k += 1;
+                continue;
+            }
+            let Some(&(ri, Hand::Right, ru)) = seq.get(k + 1) else {
+                out.counters.unmatched_flanks = out.counters.unmatched_flanks.saturating_add(1);
+                k += 1;
+                continue;
+            };
+            k += 2;
+            let (Some(l), Some(r)) = (
+                out.lines.get(usize::from(li)),
+                out.lines.get(usize::from(ri)),
+            ) else {
+                continue;
+            };
+            let Some(apex) = intersect(l, r) else {
+                continue;
+            };
+            // The apex must lie outward of both flanks' centroids.
+            let mid = (
+                (i64::from(l.centroid.x_q8) + i64::from(r.centroid.x_q8)) / 2,
+                (i64::from(l.centroid.y_q8) + i64::from(r.centroid.y_q8)) / 2,
+            );
+            let out_dot = (i64::from(apex.x_q8) - mid.0) * outward.0
+                + (i64::from(apex.y_q8) - mid.1) * outward.1;
+            if out_dot <= 0 {
+                out.counters.unmatched_flanks = out.counters.unmatched_flanks.saturating_add(2);
+                continue;
+            }
+            if l.partial || r.partial {
+                out.counters.partial_teeth = out.counters.partial_teeth.saturating_add(1);
+                continue;
+            }
+            let next_left_u = seq
+                .get(k..)
+                .unwrap_or(&[])
+                .iter()
+                .find(|&&(_, h, _)| h == Hand::Left)
+                .map(|&(_, _, u)| u);
+            let tooth = Tooth {
+                side,
+                left: li,
+                right: ri,
+                apex,
+                crest: flats(lu, ru),
+                root: next_left_u.and_then(|nu| flats(ru, nu)),
+            };
+            if out.teeth.push(tooth).is_err() {
+                out.counters.teeth_overflow = out.counters.teeth_overflow.saturating_add(1);
+            }
+        }
+    }
+}
+
+/// Centroid of `m`, 1/256 px, rounded.
+fn centroid(m: &Moments) -> (i64, i64) {
+    let w = u128::from(m.sum_w.max(1));
+    let r = |s: u64| ((u128::from(s) + w / 2) / w) as i64;
+    (r(m.sum_x), r(m.sum_y))
+}
+
+/// The reported line of a united flank (None if degenerate).
+fn flank_line(c: &Component, kind: u8, fragments: u16, partial: bool) -> Option<FlankLine> {
+    let fit = LineFit::from_moments(&c.moments)?;
+    let m = &c.moments;
+    let w = i128::from(m.sum_w).max(1);
+    // Central sums in 1/65 536 px^2: (W S - X Y) / W, rounded.
+    let central = |sxy: u128, x: u64, y: u64| -> i64 {
+        let num = i128::try_from(sxy).unwrap_or(i128::MAX) * w - i128::from(x) * i128::from(y);
+        let q = (num + w / 2).div_euclid(w) / w;
+        i64::try_from(q).unwrap_or(i64::MAX)
+    };
+    let sxx = central(m.sum_xx, m.sum_x, m.sum_x);
+    let sxy = central(m.sum_xy, m.sum_x, m.sum_y);
+    let syy = central(m.sum_yy, m.sum_y, m.sum_y);
+    // Largest eigenvalue of the central sums, per point; half length sqrt(3 l1).
+    let (a, b, cc) = (i128::from(sxx), i128::from(sxy), i128::from(syy));
+    let disc = ((a - cc) * (a - cc) + 4 * b * b).unsigned_abs().isqrt() as i128;
+    let l1 = ((a + cc + disc) / 2).max(0) / i128::from(m.n.max(1));
+    let half = (3 * l1).unsigned_abs().isqrt() as i64; // 1/256 px
+    let (dx, dy) = fit.dir_q30;
+    let along = |sign: i64| Point {
+        x_q8: (i64::from(fit.cx_q8) + sign * ((half * dx) >> 30)) as i32,
+        y_q8: (i64::from(fit.cy_q8) + sign * ((half * dy) >> 30)) as i32,
+    };
+    let (side, hand) = match kind {
+        0 => (Side::Upper, Hand::Left),
+        1 => (Side::Upper, Hand::Right),
+        2 => (Side::Lower, Hand::Left),
+        _ => (Side::Lower, Hand::Right),
+    };
+    Some(FlankLine {
+        side,
+        hand,
+        points: m.n,
+        centroid: Point {
+            x_q8: fit.cx_q8 as i32,
+            y_q8: fit.cy_q8 as i32,
+        },
+        sxx_q16: sxx,
+        sxy_q16: sxy,
+        syy_q16: syy,
+        ends: [along(-1), along(1)],
+        fragments,
+        partial,
+    })
+}
+
+/// Direction of a line from its central moments, Q30 unit vector (image frame).
+fn direction(l: &FlankLine) -> Option<(i128, i128)> {
+    let (a, b, c) = (
+        i128::from(l.sxx_q16),
+        i128::from(l.sxy_q16),
+        i128::from(l.syy_q16),
+    );
+    if a == 0 && b == 0 && c == 0 {
+        return None;
+    }
+    let theta = super::trig::atan2_q30(2 * b, a - c) / 2;
+    let (s, co) = super::trig::sin_cos_rad_q30(theta);
+    Some((i128::from(co), i128::from(s)))
+}
+
+/// Intersection of two flank lines, 1/256 px.
+fn intersect(l: &FlankLine, r: &FlankLine) -> Option<Point> {
+    let (d1, d2) = (direction(l)?, direction(r)?);
+    let cross = d1.0 * d2.1 - d1.1 * d2.0; // Q60
+    if cross.unsigned_abs() < (1u128 << 50) {
+        return None; // (nearly) parallel
+    }
+    let (dx, dy) = (
+        i128::from(r.centroid.x_q8) - i128::from(l.centroid.x_q8),
+        i128::from(r.centroid.y_q8) - i128::from(l.centroid.y_q8),
+    );
+    // t = cross(c2 - c1, d2) / cross(d1, d2), in 1/256 px.
+    let t = ((dx * d2.1 - dy * d2.0) << 30) / cross;
+    let x = i128::from(l.centroid.x_q8) + ((t * d1.0) >> 30);
+    let y = i128::from(l.centroid.y_q8) + ((t * d1.1) >> 30);
+    Some(Point {
+        x_q8: i32::try_from(x).ok()?,
+        y_q8: i32::try_from(y).ok()?,
+    })
+}
