@@ -101,7 +101,7 @@ impl Default for VisionParams {
             edge_threshold: 40,
             min_component_area: 20,
             inclination_tolerance_mdeg: 10_000,
-            union_distance_q8: 3 * 256,
+            union_distance_q8: 128,
             max_tilt_mdeg: 5_000,
         }
     }

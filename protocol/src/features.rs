@@ -170,6 +170,9 @@ pub struct VisionCounters {
     pub rejected_direction: u32,
     /// Flank candidates rejected: DEDO response below the threshold.
     pub rejected_dedo: u32,
+    /// Candidates rejected: edge wider than the frame's sharp edges (an oil film
+    /// or a blurred particle broadens the transition; DESIGN, pitfalls).
+    pub rejected_width: u32,
     /// Edge points labelled (flank and crest/root).
     pub edge_points: u32,
     /// Edge points dropped: more than the per-row capacity.
@@ -190,12 +193,21 @@ pub struct VisionCounters {
     pub segments_overflow: u32,
     /// Fragments united into another (CDU).
     pub united: u32,
+    /// Fragments parallel to a flank but off its line (a particle's or film's
+    /// outline), dropped in CDU.
+    pub rejected_fragments: u32,
     /// Lines dropped: more than [`MAX_LINES`].
     pub lines_overflow: u32,
     /// Flank pairs rejected as partial teeth (a flank touching the ROI border).
     pub partial_teeth: u32,
+    /// Flank pairs rejected because a flank has less than half the points of the
+    /// frame's median flank (too short to place the apex).
+    pub short_flanks: u32,
     /// Flanks left without a partner (LREM).
     pub unmatched_flanks: u32,
+    /// Teeth dropped because their apex lies off the robust line through the
+    /// profile's apexes (a flank displaced over its whole length, e.g. by a film).
+    pub irregular_teeth: u32,
     /// Teeth dropped: more than [`MAX_TEETH`].
     pub teeth_overflow: u32,
 }

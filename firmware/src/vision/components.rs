@@ -162,6 +162,9 @@ pub struct Component {
     pub incomplete: bool,
     /// The class of its points.
     pub class: u8,
+    /// This is one piece of a larger connected component, cut every
+    /// `chunk_points` points (see [`Labeller::set_chunk_points`]).
+    pub split: bool,
 }
 
 impl Component {
@@ -181,6 +184,7 @@ impl Component {
         },
         incomplete: false,
         class: 0,
+        split: false,
     };
 
     /// Union with another component: moments added, bounding boxes joined.
@@ -191,6 +195,7 @@ impl Component {
         self.max_col = self.max_col.max(o.max_col);
         self.moments.add(&o.moments);
         self.incomplete |= o.incomplete;
+        self.split |= o.split;
     }
 
     /// Number of points (the seed's connected-domain area, in points).
@@ -294,6 +299,8 @@ struct Table<const MAX_OPEN: usize> {
     /// Slots `never_used..MAX_OPEN` have not been handed out since the reset.
     never_used: usize,
     stats: Stats,
+    /// Cut components into pieces of at least this many points (0: never).
+    chunk_points: u32,
 }
 
 impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
@@ -303,6 +310,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             free: [0u16; MAX_OPEN],
             free_len: 0,
             never_used: 0,
+            chunk_points: 0,
             stats: Stats {
                 rows: 0,
                 rows_rejected: 0,
@@ -467,6 +475,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// continued in row `y` (every root when `all`), flags the survivors and the
     /// emitted ones `incomplete` when `taint`.
     fn close(&mut self, y: u16, all: bool, taint: bool, sink: &mut impl FnMut(Component)) {
+        let chunk = self.chunk_points;
         for i in 0..self.never_used {
             let idx = i as u16; // never_used <= MAX_OPEN < u16::MAX (Labeller::VALID)
             let Some(s) = self.slot_mut(idx) else { break };
@@ -478,8 +487,23 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                     if all || s.last_row != y {
                         let c = s.comp;
                         self.release(idx);
+                        // A piece cut at the end of the previous row may have
+                        // received nothing since.
+                        if c.moments.n > 0 {
+                            self.stats.closed = self.stats.closed.saturating_add(1);
+                            sink(c);
+                        }
+                    } else if chunk > 0 && s.comp.moments.n >= chunk {
+                        // Emit the piece so far; the slot goes on with an empty one.
+                        let mut piece = s.comp;
+                        piece.split = true;
+                        s.comp = Component {
+                            class: piece.class,
+                            split: true,
+                            ..Component::EMPTY
+                        };
                         self.stats.closed = self.stats.closed.saturating_add(1);
-                        sink(c);
+                        sink(piece);
                     }
                 }
             }
@@ -527,6 +551,14 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             prev_row: None,
             taint_next: false,
         }
+    }
+
+    /// Cuts every component into pieces: at the end of a row, an open component with
+    /// at least `points` points is emitted (flagged [`Component::split`]) and goes
+    /// on as a new, empty one. The pieces' moments add up to the whole component's.
+    /// 0 (the default) never cuts. Kept across frames.
+    pub fn set_chunk_points(&mut self, points: u32) {
+        self.table.chunk_points = points;
     }
 
     /// This frame's counters so far.
@@ -655,7 +687,9 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
     pub fn finish(&mut self, sink: &mut impl FnMut(Component)) -> Stats {
         self.table.close(0, true, false, sink);
         let stats = self.table.stats;
+        let chunk = self.table.chunk_points;
         *self = Self::new();
+        self.table.chunk_points = chunk;
         stats
     }
 }
@@ -795,6 +829,39 @@ mod tests {
         // The labeller is reusable: a second frame gives the same result.
         let (again, _) = label(&mut l, &img, 0);
         assert_eq!(again, want);
+    }
+
+    #[test]
+    fn chunked_pieces_add_up_to_the_flood_fill_components() {
+        let mut rng = Rng(0x5eed_c4c4);
+        for _ in 0..400 {
+            let w = 1 + rng.below(40) as usize;
+            let h = 1 + rng.below(40) as usize;
+            let density = 200 + rng.below(700);
+            let mask = random_mask(&mut rng, w, h, density);
+            let img = Img::from_mask(&mask, &mut rng, false);
+            let want = reference(&img);
+            let mut l: Labeller<256, 64> = Labeller::new();
+            l.set_chunk_points(1 + rng.below(12) as u32);
+            let (pieces, st) = label(&mut l, &img, 0);
+            assert!(!st.overflowed());
+            // Unsplit pieces are exactly components of the flood fill; all pieces
+            // together carry exactly the points of all components.
+            assert!(pieces.iter().all(|p| p.count() > 0));
+            for p in pieces.iter().filter(|p| !p.split) {
+                assert!(want.contains(p), "unsplit piece {p:?}");
+            }
+            let sums = pieces.iter().map(|p| p.moments).collect::<Vec<_>>();
+            let sum_all = sums.iter().fold(Moments::default(), |mut a, m| {
+                a.add(m);
+                a
+            });
+            let want_all = want.iter().fold(Moments::default(), |mut a, c| {
+                a.add(&c.moments);
+                a
+            });
+            assert_eq!(sum_all, want_all);
+        }
     }
 
     #[test]

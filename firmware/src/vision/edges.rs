@@ -75,6 +75,16 @@ pub const MAX_ROW_POINTS: usize = 1024;
 /// Fraction of the frame's `bright - dark` contrast an edge must reach, 1/256.
 pub const FULL_EDGE_Q8: i32 = 154; // 0.60
 
+/// Bins of the edge-width histogram, 1/16 px each (0 to 8 px).
+pub const WIDTH_BINS: usize = 128;
+
+/// Edge widths seen before the width test starts.
+pub const MIN_WIDTH_SAMPLES: u32 = 48;
+
+/// An edge is broadened when its 25-75 % width exceeds the frame's reference width
+/// (the first quartile of all widths so far) times this, 1/256, plus 1/16 px.
+pub const WIDTH_LIMIT_Q8: i64 = 320; // 1.25
+
 /// Classes per axis direction (four flanks, two flats).
 pub const KINDS: u8 = 6;
 
@@ -140,6 +150,13 @@ pub struct EdgeStage<const W: usize> {
     bright: u8,
     points: [EdgePoint; MAX_ROW_POINTS],
     n_points: usize,
+    widths: WidthStats,
+}
+
+/// Histogram of perpendicular 25-75 % edge widths of one frame, 1/16 px bins.
+struct WidthStats {
+    bins: [u16; WIDTH_BINS],
+    n: u32,
 }
 
 const EMPTY_POINT: EdgePoint = EdgePoint {
@@ -183,6 +200,10 @@ impl<const W: usize> EdgeStage<W> {
             bright: 0,
             points: [EMPTY_POINT; MAX_ROW_POINTS],
             n_points: 0,
+            widths: WidthStats {
+                bins: [0; WIDTH_BINS],
+                n: 0,
+            },
         }
     }
 
@@ -197,6 +218,10 @@ impl<const W: usize> EdgeStage<W> {
         self.dark = u8::MAX;
         self.bright = 0;
         self.n_points = 0;
+        self.widths = WidthStats {
+            bins: [0; WIDTH_BINS],
+            n: 0,
+        };
         if width > W || width < 2 * (LEVEL_OFFSET + 2) + 1 {
             return false;
         }
@@ -376,10 +401,29 @@ impl<const W: usize> EdgeStage<W> {
                 counters.rejected_contrast = counters.rejected_contrast.saturating_add(1);
                 continue;
             }
-            let Some(offset_q8) = crossing_q8(&p) else {
+            let Some(offset_q8) = crossing_q8(&p, 2 * (l + r), 0) else {
                 counters.rejected_crossing = counters.rejected_crossing.saturating_add(1);
                 continue;
             };
+            // Width between the 25 % and 75 % crossings, across the edge.
+            let (q1, q3) = (
+                crossing_q8(&p, 3 * l + r, offset_q8),
+                crossing_q8(&p, l + 3 * r, offset_q8),
+            );
+            let along = i64::from(if along_row { sx } else { sy }).unsigned_abs();
+            let g = (i64::from(sx).pow(2) + i64::from(sy).pow(2))
+                .unsigned_abs()
+                .isqrt()
+                .max(1);
+            let width_q8 = match (q1, q3) {
+                (Some(a), Some(b)) => (a - b).unsigned_abs() * along / g,
+                // A quartile outside the window: wider than 3 px either way.
+                _ => 6 * 256,
+            };
+            if self.widths.broadened(width_q8) {
+                counters.rejected_width = counters.rejected_width.saturating_add(1);
+                continue;
+            }
             let normal = atan2_mdeg(i128::from(-sy), i128::from(sx));
             let Some(class) = self.classes.classify(normal, &win, x) else {
                 counters.rejected_direction = counters.rejected_direction.saturating_add(1);
@@ -412,6 +456,40 @@ impl<const W: usize> EdgeStage<W> {
                 None => counters.points_overflow = counters.points_overflow.saturating_add(1),
             }
         }
+    }
+}
+
+impl WidthStats {
+    /// Records an edge width and says whether it is broadened against the frame's
+    /// reference (module docs).
+    fn broadened(&mut self, width_q8: u64) -> bool {
+        let bin = usize::try_from(width_q8 / 16)
+            .unwrap_or(usize::MAX)
+            .min(WIDTH_BINS - 1);
+        let verdict = self.n >= MIN_WIDTH_SAMPLES && {
+            let quartile = self.n / 4;
+            let mut seen = 0u32;
+            let mut ref_bin = WIDTH_BINS - 1;
+            for (b, &n) in self.bins.iter().enumerate() {
+                seen = seen.saturating_add(u32::from(n));
+                if seen > quartile {
+                    ref_bin = b;
+                    break;
+                }
+            }
+            let ref_q8 = ref_bin as i64 * 16 + 8;
+            (width_q8 as i64) > ref_q8 * WIDTH_LIMIT_Q8 / 256 + 16
+        };
+        if self.bins.get(bin) == Some(&u16::MAX) {
+            // Keep the shape: halve every bin.
+            self.bins.iter_mut().for_each(|v| *v /= 2);
+            self.n = self.bins.iter().map(|&v| u32::from(v)).sum();
+        }
+        if let Some(n) = self.bins.get_mut(bin) {
+            *n = n.saturating_add(1);
+            self.n = self.n.saturating_add(1);
+        }
+        verdict
     }
 }
 
@@ -531,25 +609,26 @@ fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
     }
 }
 
-/// Sub-pixel offset (1/256 px, relative to the profile's centre sample) where the
-/// profile crosses the mean of its end samples, interpolated linearly between the
-/// two samples around it; the crossing nearest the centre wins. `None` if the profile
-/// does not cross within +-2 samples.
-fn crossing_q8(p: &[i32; 7]) -> Option<i64> {
-    let mid2 = p[0] + p[6];
-    let f = |i: usize| 2 * p.get(i).copied().unwrap_or(0) - mid2;
-    // Pairs (i, i+1) by distance of their midpoint from the centre (index 3).
-    for i in [2usize, 3, 1, 4] {
-        let (a, b) = (f(i), f(i + 1));
+/// Sub-pixel offset (1/256 px, relative to the profile's centre sample, index 3)
+/// where the profile crosses the level `level4 / 4`, interpolated linearly between
+/// the two samples around it; of several crossings the one nearest `near_q8` wins.
+/// `None` if the profile does not cross that level.
+fn crossing_q8(p: &[i32; 7], level4: i32, near_q8: i64) -> Option<i64> {
+    let f = |i: usize| 4 * p.get(i).copied().unwrap_or(0) - level4;
+    let mut best: Option<i64> = None;
+    for i in 0..6usize {
+        let (a, b) = (i64::from(f(i)), i64::from(f(i + 1)));
         let crosses = (a <= 0 && b > 0) || (a >= 0 && b < 0);
         if crosses && a != b {
-            let (a, b) = (i64::from(a), i64::from(b));
             // Zero of the line through (0, a) and (1, b): t = a / (a - b), in [0, 1).
             let t_q8 = (a * 256 * 2 + (a - b)) / (2 * (a - b));
-            return Some((i as i64 - 3) * 256 + t_q8);
+            let at = (i as i64 - 3) * 256 + t_q8;
+            if best.is_none_or(|x| (at - near_q8).abs() < (x - near_q8).abs()) {
+                best = Some(at);
+            }
         }
     }
-    None
+    best
 }
 
 #[cfg(test)]
@@ -558,19 +637,44 @@ mod tests {
 
     #[test]
     fn crossing_of_a_linear_ramp_is_exact() {
+        let mid = |p: &[i32; 7]| crossing_q8(p, 2 * (p[0] + p[6]), 0);
         // 0, 10, 20, ... 60: midpoint 30 at index 3 exactly.
         let p = [0, 10, 20, 30, 40, 50, 60];
-        assert_eq!(crossing_q8(&p), Some(0));
+        assert_eq!(mid(&p), Some(0));
+        // Quartiles of the ramp: 15 and 45, at -1.5 and +1.5 px.
+        assert_eq!(crossing_q8(&p, 60, 0), Some(-384)); // level4 = 3 L + R, L = 0
+        assert_eq!(crossing_q8(&p, 180, 0), Some(384)); // level4 = L + 3 R
         // Shifted by a quarter sample: values 2.5 higher.
         let p = [5, 15, 25, 35, 45, 55, 65];
-        assert_eq!(crossing_q8(&p), Some(0));
+        assert_eq!(mid(&p), Some(0));
         // Mid 30 between index 2 (25) and 3 (35): t = 0.5 -> offset -0.5 px.
         let p = [0, 15, 25, 35, 45, 55, 60];
-        assert_eq!(crossing_q8(&p), Some(-128));
+        assert_eq!(mid(&p), Some(-128));
         // Falling edges too.
         let p = [60, 50, 40, 30, 20, 10, 0];
-        assert_eq!(crossing_q8(&p), Some(0));
-        assert_eq!(crossing_q8(&[9; 7]), None);
+        assert_eq!(mid(&p), Some(0));
+        assert_eq!(mid(&[9; 7]), None);
+        // Two crossings: the one nearest the hint wins.
+        let p = [0, 100, 0, 100, 0, 100, 100];
+        assert_eq!(crossing_q8(&p, 200, 0), Some(-128));
+        assert_eq!(crossing_q8(&p, 200, 150), Some(128));
+    }
+
+    #[test]
+    fn widths_beyond_the_frames_sharp_edges_are_broadened() {
+        let mut w = WidthStats {
+            bins: [0; WIDTH_BINS],
+            n: 0,
+        };
+        // Before enough samples nothing is judged.
+        assert!(!w.broadened(2000));
+        for i in 0..100 {
+            assert!(!w.broadened(600 + (i % 5)), "sharp edge {i}");
+        }
+        // Reference ~600 (bin 37, centre 600): limit 600 * 1.25 + 16 = 766.
+        assert!(!w.broadened(760));
+        assert!(w.broadened(800));
+        assert!(w.broadened(5000));
     }
 
     #[test]

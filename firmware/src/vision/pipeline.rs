@@ -64,6 +64,7 @@ impl<const W: usize> Pipeline<W> {
                 rejected_crossing: 0,
                 rejected_direction: 0,
                 rejected_dedo: 0,
+                rejected_width: 0,
                 edge_points: 0,
                 points_overflow: 0,
                 components_opened: 0,
@@ -74,9 +75,12 @@ impl<const W: usize> Pipeline<W> {
                 filtered_inclination: 0,
                 segments_overflow: 0,
                 united: 0,
+                rejected_fragments: 0,
                 lines_overflow: 0,
                 partial_teeth: 0,
+                short_flanks: 0,
                 unmatched_flanks: 0,
+                irregular_teeth: 0,
                 teeth_overflow: 0,
             },
         }
@@ -88,6 +92,7 @@ impl<const W: usize> Pipeline<W> {
         self.active = false;
         self.counters = VisionCounters::default();
         self.labeller = Labeller::new();
+        self.labeller.set_chunk_points(super::teeth::PIECE_POINTS);
         let v = &config.vision;
         let axes = match config.axis {
             AxisMode::Auto => [true, true],

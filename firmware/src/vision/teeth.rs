@@ -32,6 +32,25 @@ pub const MIN_ANISOTROPY_Q16: u32 = 58_982;
 /// Smallest crest or root fragment, points.
 pub const MIN_FLAT_POINTS: u32 = 3;
 
+/// Points per piece: the labeller cuts flank components into pieces of this many
+/// points, so that a stretch of flank displaced by a film or a particle becomes a
+/// piece of its own that CDU can leave out instead of a bend in one component.
+pub const PIECE_POINTS: u32 = 24;
+
+/// Smallest piece kept, points (the tail piece of a component may be short).
+pub const MIN_PIECE_POINTS: u32 = 8;
+
+/// Largest gap between the bounding boxes of consecutive pieces of one flank, px.
+pub const PIECE_GAP: u16 = 4;
+
+/// Fragments one CDU group can hold.
+pub const MAX_GROUP: usize = 32;
+
+/// Fragments this near a flank's line (1/256 px) belong to its group: far below the
+/// distance between parallel flanks of neighbouring teeth (pitch x cos(half angle),
+/// about 185 px on the seed's rod), far above a fragment's noise.
+pub const GROUP_DISTANCE_Q8: u64 = 12 * 256;
+
 /// A line whose bounding box comes this close to the ROI border may be cut off by
 /// it, px.
 pub const BORDER_MARGIN: u16 = 6;
@@ -56,6 +75,8 @@ pub struct TeethParams {
 /// The components kept during a frame.
 pub struct SegmentStore {
     segs: [Component; MAX_SEGMENTS],
+    /// Pieces united into each kept segment so far.
+    fragments: [u16; MAX_SEGMENTS],
     n: usize,
     params: TeethParams,
 }
@@ -76,6 +97,7 @@ const EMPTY: Component = Component {
     },
     incomplete: false,
     class: 0,
+    split: false,
 };
 
 fn axis_index(a: Axis) -> u8 {
@@ -105,6 +127,7 @@ impl SegmentStore {
     pub const fn new() -> Self {
         SegmentStore {
             segs: [EMPTY; MAX_SEGMENTS],
+            fragments: [0; MAX_SEGMENTS],
             n: 0,
             params: TeethParams {
                 included_angle_mdeg: 60_000,
@@ -133,11 +156,18 @@ impl SegmentStore {
     }
 
     /// CDAMRI: keeps `c` if it passes the area, elongation and inclination filters.
+    /// A piece of a cut component (see [`PIECE_POINTS`]) is united at once with a
+    /// kept flank it continues (same class, near, collinear: online CDU); a piece
+    /// off every line it is near is kept as another candidate for that flank, and
+    /// [`SegmentStore::finish`] keeps the best supported.
     pub fn offer(&mut self, c: Component, counters: &mut VisionCounters) {
         let kind = c.class % KINDS;
         let axis = c.class / KINDS;
         let min = if kind >= UPPER_FLAT {
             MIN_FLAT_POINTS
+        } else if c.split {
+            // A piece of a long component: its whole passed any area test.
+            MIN_PIECE_POINTS
         } else {
             self.params.min_area
         };
@@ -157,12 +187,30 @@ impl SegmentStore {
             counters.filtered_inclination = counters.filtered_inclination.saturating_add(1);
             return;
         }
-        match self.segs.get_mut(self.n) {
-            Some(s) => {
+        if kind < UPPER_FLAT && c.split {
+            let n = self.n;
+            let mut target = None;
+            for (i, s) in self.segs.iter().take(n).enumerate() {
+                if s.class == c.class && bbox_gap(s, &c) <= PIECE_GAP && self.collinear(s, &c) {
+                    target = Some(i);
+                    break;
+                }
+            }
+            if let Some(i) = target {
+                if let (Some(s), Some(f)) = (self.segs.get_mut(i), self.fragments.get_mut(i)) {
+                    s.absorb(&c);
+                    *f = f.saturating_add(1);
+                }
+                return;
+            }
+        }
+        match (self.segs.get_mut(self.n), self.fragments.get_mut(self.n)) {
+            (Some(s), Some(f)) => {
                 *s = c;
+                *f = 1;
                 self.n += 1;
             }
-            None => counters.segments_overflow = counters.segments_overflow.saturating_add(1),
+            _ => counters.segments_overflow = counters.segments_overflow.saturating_add(1),
         }
     }
 
@@ -222,32 +270,95 @@ impl SegmentStore {
         };
         order.sort_unstable_by_key(key);
 
-        // CDU over each flank class, then lines.
+        // CDU over each flank class, then lines. A group is a run of fragments (in
+        // axial order) near one line; within it the largest fragment anchors the
+        // flank and the others are united if collinear with it (refitting after
+        // each), otherwise dropped as the outline of something else.
         let mut i = 0;
-        while let Some(&first) = order.get(i) {
-            let Some(seg) = segs.get(usize::from(first)) else {
-                break;
-            };
+        while let Some(seg) = order.get(i).and_then(|&k| segs.get(usize::from(k))) {
             let kind = seg.class % KINDS;
             if kind >= UPPER_FLAT {
                 i += 1;
                 continue;
             }
-            let mut merged = *seg;
-            let mut fragments = 1u16;
-            let mut partial = self.touches_border(seg);
-            let mut j = i + 1;
-            while let Some(next) = order.get(j).and_then(|&k| segs.get(usize::from(k))) {
-                if next.class != seg.class || !self.collinear(&merged, next) {
+            let mut group: Vec<u16, MAX_GROUP> = Vec::new();
+            let mut anchor = *seg;
+            let mut j = i;
+            while let Some(&k) = order.get(j) {
+                let Some(next) = segs.get(usize::from(k)) else {
+                    break;
+                };
+                let near = j == i || self.near(&anchor, next, GROUP_DISTANCE_Q8);
+                if next.class != seg.class || !near || group.push(k).is_err() {
                     break;
                 }
-                merged.absorb(next);
-                partial |= self.touches_border(next);
-                fragments = fragments.saturating_add(1);
-                out.counters.united = out.counters.united.saturating_add(1);
+                if next.count() > anchor.count() {
+                    anchor = *next;
+                }
                 j += 1;
             }
-            i = j;
+            i = j.max(i + 1);
+            // Anchor: the innermost well-supported candidate. Contamination on a
+            // backlit silhouette only ever adds opacity, so a film's or particle's
+            // outline parallel to a flank lies outside the true edge; of parallel
+            // candidates with real support the innermost is the flank. The anchor
+            // goes first, the rest largest first.
+            let total: u32 = group
+                .iter()
+                .filter_map(|&k| segs.get(usize::from(k)))
+                .map(|s| s.count())
+                .sum();
+            let (so, co) = sin_cos_q30(kind_normal_mdeg(kind, axis_mdeg(axis), self.half_mdeg()));
+            let outward = |k: u16| {
+                let (cx, cy) = segs
+                    .get(usize::from(k))
+                    .map_or((0, 0), |s| centroid(&s.moments));
+                (i128::from(cx) * i128::from(co) - i128::from(cy) * i128::from(so)) >> 30
+            };
+            let supported = |k: u16| {
+                segs.get(usize::from(k)).is_some_and(|s| {
+                    s.count() >= 2 * MIN_PIECE_POINTS && s.count().saturating_mul(4) >= total
+                })
+            };
+            let anchor = group
+                .iter()
+                .copied()
+                .filter(|&k| supported(k))
+                .min_by_key(|&k| outward(k));
+            group.sort_unstable_by_key(|&k| {
+                (
+                    Some(k) != anchor,
+                    core::cmp::Reverse(segs.get(usize::from(k)).map_or(0, |s| s.count())),
+                )
+            });
+            let mut merged: Option<Component> = None;
+            let mut fragments = 0u16;
+            let mut partial = false;
+            for &k in &group {
+                let Some(frag) = segs.get(usize::from(k)) else {
+                    continue;
+                };
+                let pieces = self.fragments.get(usize::from(k)).copied().unwrap_or(1);
+                match &mut merged {
+                    None => merged = Some(*frag),
+                    Some(m) if self.collinear(m, frag) => {
+                        m.absorb(frag);
+                        out.counters.united = out.counters.united.saturating_add(1);
+                    }
+                    Some(_) => {
+                        out.counters.rejected_fragments =
+                            out.counters.rejected_fragments.saturating_add(1);
+                        continue;
+                    }
+                }
+                fragments = fragments.saturating_add(pieces);
+                partial |= self.touches_border(frag);
+            }
+            let Some(merged) = merged else { continue };
+            if merged.count() < self.params.min_area {
+                out.counters.filtered_area = out.counters.filtered_area.saturating_add(1);
+                continue;
+            }
             match flank_line(&merged, kind, fragments, partial) {
                 Some(line) => {
                     if out.lines.push(line).is_err() {
@@ -260,16 +371,31 @@ impl SegmentStore {
                 }
             }
         }
+        // Fragments were united largest-first: restore axial order within classes.
+        out.lines.sort_unstable_by_key(|l| {
+            (
+                l.side as u8,
+                l.hand as u8,
+                axial(axis, i64::from(l.centroid.x_q8), i64::from(l.centroid.y_q8)),
+            )
+        });
         // Lines are in (class, axial) order: Upper-left, upper-right, lower-left,
         // lower-right, each along the axis. LREM per profile.
         for side in [Side::Upper, Side::Lower] {
             self.match_side(axis, side, segs, &order, out);
         }
+        drop_irregular(out);
     }
 
-    /// CDU test: `next` continues the line of `cur` (centroid near its line, same
-    /// direction within the tolerance).
+    /// CDU test: `next` continues the line of `cur` (centroid within the union
+    /// distance of its line, same direction within the tolerance).
     fn collinear(&self, cur: &Component, next: &Component) -> bool {
+        self.near(cur, next, u64::from(self.params.union_distance_q8))
+    }
+
+    /// `next`'s centroid lies within `dist_q8` of `cur`'s line and the two run in
+    /// the same direction within the inclination tolerance.
+    fn near(&self, cur: &Component, next: &Component, dist_q8: u64) -> bool {
         let (Some(a), Some(b)) = (
             LineFit::from_moments(&cur.moments),
             LineFit::from_moments(&next.moments),
@@ -279,7 +405,7 @@ impl SegmentStore {
         let d = a
             .distance_q8(i64::from(b.cx_q8), i64::from(b.cy_q8))
             .unsigned_abs();
-        d <= u64::from(self.params.union_distance_q8)
+        d <= dist_q8
             && inclination_deviation_mdeg(
                 i64::from(a.inclination_mdeg()),
                 i64::from(b.inclination_mdeg()),
@@ -338,6 +464,16 @@ impl SegmentStore {
                 }
             })
         };
+        // The frame's median flank length: a flank with less than half of it was cut
+        // short (film, particle) and would place the apex poorly.
+        let mut lens: Vec<u32, MAX_LINES> = out
+            .lines
+            .iter()
+            .filter(|l| !l.partial)
+            .map(|l| l.points)
+            .collect();
+        lens.sort_unstable();
+        let median = lens.get(lens.len() / 2).copied().unwrap_or(0);
         let mut k = 0;
         while let Some(&(li, hand, lu)) = seq.get(k) {
             if hand != Hand::Left {
@@ -375,6 +511,10 @@ impl SegmentStore {
                 out.counters.partial_teeth = out.counters.partial_teeth.saturating_add(1);
                 continue;
             }
+            if l.points.min(r.points).saturating_mul(2) < median {
+                out.counters.short_flanks = out.counters.short_flanks.saturating_add(1);
+                continue;
+            }
             let next_left_u = seq
                 .get(k..)
                 .unwrap_or(&[])
@@ -394,6 +534,87 @@ impl SegmentStore {
             }
         }
     }
+}
+
+/// Gap between two bounding boxes, px (0 when they touch or overlap): the larger of
+/// the row and column gaps.
+fn bbox_gap(a: &Component, b: &Component) -> u16 {
+    let gap = |lo_a: u16, hi_a: u16, lo_b: u16, hi_b: u16| {
+        lo_b.saturating_sub(hi_a).max(lo_a.saturating_sub(hi_b))
+    };
+    gap(a.min_row, a.max_row, b.min_row, b.max_row)
+        .max(gap(a.min_col, a.max_col, b.min_col, b.max_col))
+}
+
+/// Apexes of one profile lie on a line (the crest line of the flank-line
+/// intersections, tapered or not). A tooth whose apex is farther than this from the
+/// robust line through all of them is dropped, 1/256 px (0.5 px).
+pub const APEX_TOLERANCE_Q8: i128 = 128;
+
+/// Teeth a profile needs before the apex-line test applies.
+pub const MIN_TEETH_FOR_LINE: usize = 4;
+
+/// Drops teeth whose apex lies off the least-median-of-squares line through the
+/// apexes of their profile (every pair of apexes is tried as the line; the one with
+/// the smallest median residual wins).
+fn drop_irregular(out: &mut Vision) {
+    let mut keep = [true; threadcam_protocol::features::MAX_TEETH];
+    for side in [Side::Upper, Side::Lower] {
+        let pts: Vec<(usize, i128, i128), { threadcam_protocol::features::MAX_TEETH }> = out
+            .teeth
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.side == side)
+            .map(|(i, t)| (i, i128::from(t.apex.x_q8), i128::from(t.apex.y_q8)))
+            .collect();
+        if pts.len() < MIN_TEETH_FOR_LINE {
+            continue;
+        }
+        // |cross(b - a, p - a)| / |b - a|: distance of p from the line through a, b.
+        let dist = |a: &(usize, i128, i128), b: &(usize, i128, i128), p: &(usize, i128, i128)| {
+            let (dx, dy) = (b.1 - a.1, b.2 - a.2);
+            let len = (dx * dx + dy * dy).unsigned_abs().isqrt().max(1) as i128;
+            (dx * (p.2 - a.2) - dy * (p.1 - a.1)).abs() / len
+        };
+        let mut best: Option<(i128, usize, usize)> = None;
+        for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                let (Some(a), Some(b)) = (pts.get(i), pts.get(j)) else {
+                    continue;
+                };
+                let mut r: Vec<i128, { threadcam_protocol::features::MAX_TEETH }> =
+                    pts.iter().map(|p| dist(a, b, p)).collect();
+                r.sort_unstable();
+                let med = r.get(r.len() / 2).copied().unwrap_or(i128::MAX);
+                if best.is_none_or(|(m, _, _)| med < m) {
+                    best = Some((med, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else { continue };
+        let (Some(a), Some(b)) = (pts.get(i), pts.get(j)) else {
+            continue;
+        };
+        for p in &pts {
+            if dist(a, b, p) > APEX_TOLERANCE_Q8
+                && let Some(k) = keep.get_mut(p.0)
+            {
+                *k = false;
+            }
+        }
+    }
+    let mut idx = 0;
+    let before = out.teeth.len();
+    out.teeth.retain(|_| {
+        let k = keep.get(idx).copied().unwrap_or(true);
+        idx += 1;
+        k
+    });
+    let dropped = before.saturating_sub(out.teeth.len());
+    out.counters.irregular_teeth = out
+        .counters
+        .irregular_teeth
+        .saturating_add(u32::try_from(dropped).unwrap_or(u32::MAX));
 }
 
 /// Centroid of `m`, 1/256 px, rounded.
