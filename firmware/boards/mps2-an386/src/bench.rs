@@ -1,0 +1,82 @@
+//! Boot-time measurements, printed on the console, that do not depend on host speed
+//! when QEMU runs with `-icount shift=0` (one instruction = 1 ns of virtual time, so
+//! SysTick at 25 MHz ticks once per 40 instructions).
+//!
+//! - `calib`: a loop of exactly 2 instructions per iteration (`subs`, `bne`) run for
+//!   [`CALIB_ITERATIONS`]: instructions per SysTick tick, measured, not assumed.
+//! - `row`: the device's per-row work on injected/sensor rows as it stands
+//!   (`FrameStatsAccumulator::push_row`, the histogram of the ROI) over
+//!   [`BENCH_ROWS`] rows of [`MAX_FRAME_WIDTH`] pixels.
+//!
+//! Figures are QEMU instructions, not Cortex-M4 cycles (no pipeline, wait-state or
+//! bus model): a lower bound on cycles for code running from zero-wait-state memory.
+
+use crate::clock::Clock;
+use core::fmt::Write;
+use core::hint::black_box;
+use threadcam_firmware::MAX_FRAME_WIDTH;
+use threadcam_firmware::frame_stats::FrameStatsAccumulator;
+use threadcam_protocol::Roi;
+
+/// Iterations of the calibration loop (2 instructions each).
+pub const CALIB_ITERATIONS: u32 = 1_000_000;
+/// Rows of the row benchmark.
+pub const BENCH_ROWS: u16 = 16;
+
+/// Runs `iterations` of a 2-instruction loop.
+#[inline(never)]
+fn two_instruction_loop(iterations: u32) {
+    if iterations == 0 {
+        return;
+    }
+    // SAFETY: register-only loop: no memory access, no stack, flags clobbered (the
+    // default for `asm!`).
+    unsafe {
+        core::arch::asm!(
+            "2:",
+            "subs {n}, #1",
+            "bne 2b",
+            n = inout(reg) iterations => _,
+            options(nomem, nostack),
+        );
+    }
+}
+
+/// Runs the benchmarks and prints one line each on `out`.
+pub fn run(clock: &Clock, out: &mut impl Write) {
+    let t0 = clock.now();
+    two_instruction_loop(black_box(CALIB_ITERATIONS));
+    let calib_ticks = clock.now() - t0;
+    let _ = writeln!(
+        out,
+        "bench calib: insns={} ticks={}",
+        2 * u64::from(CALIB_ITERATIONS),
+        calib_ticks
+    );
+
+    let width = MAX_FRAME_WIDTH as u16;
+    let mut row = [0u8; MAX_FRAME_WIDTH];
+    let mut acc = FrameStatsAccumulator::new(Roi {
+        x: 0,
+        y: 0,
+        width,
+        height: BENCH_ROWS,
+    });
+    let mut ticks = 0;
+    for y in 0..BENCH_ROWS {
+        // A different, busy grey pattern per row (so no bin stays hot in a way real
+        // frames would not).
+        for (x, p) in row.iter_mut().enumerate() {
+            *p = ((x as u32).wrapping_mul(7) ^ u32::from(y).wrapping_mul(13)) as u8;
+        }
+        let t = clock.now();
+        acc.push_row(y, black_box(&row));
+        ticks += clock.now() - t;
+    }
+    let stats = black_box(acc.finish());
+    let _ = writeln!(
+        out,
+        "bench row: stage=frame_stats width={} rows={} ticks={} pixels={}",
+        width, BENCH_ROWS, ticks, stats.pixels
+    );
+}

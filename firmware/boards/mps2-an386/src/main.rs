@@ -1,0 +1,144 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![no_main]
+#![deny(unsafe_op_in_unsafe_fn)]
+
+mod bench;
+mod clock;
+mod fpgaio;
+mod memory;
+mod mmio;
+mod sensor;
+mod uart;
+
+use core::fmt::Write;
+use core::mem::MaybeUninit;
+use cortex_m_rt::{ExceptionFrame, entry, exception};
+use threadcam_firmware::{Board, Device};
+
+/// Board name reported in `Info`.
+pub const BOARD_NAME: &str = "mps2-an386";
+
+/// Baud rate programmed into the link UART (QEMU's pty ignores it; a real CMSDK UART
+/// at 25 MHz PCLK gets BAUDDIV 27, 0.5 % off).
+pub const LINK_BAUD: u32 = 921_600;
+/// Baud rate of the console UART.
+pub const CONSOLE_BAUD: u32 = 115_200;
+
+/// Idle polls (nothing received) after which the console report is refreshed.
+const IDLE_POLLS_PER_REPORT: u32 = 20_000;
+
+type BoardDevice = Device<uart::CmsdkUart, sensor::TestCard, fpgaio::Led0, fpgaio::Button0, clock::Delay>;
+
+/// What the console reports while the device runs; printed when it changes.
+#[derive(Clone, Copy, PartialEq, Eq, Default)]
+struct Report {
+    busiest_poll_ticks: u64,
+    stack_high_water: usize,
+    overruns: u32,
+    flashes: u32,
+}
+
+#[entry]
+fn main() -> ! {
+    // The device (about 15.6 KiB) lives in .bss, not on the stack. cortex-m-rt turns
+    // this into a `&'static mut` that only `main` (which runs once) can see.
+    static mut DEVICE: MaybeUninit<BoardDevice> = MaybeUninit::uninit();
+
+    let Some(cp) = cortex_m::Peripherals::take() else {
+        // Cannot happen: `main` is the only taker.
+        loop {
+            cortex_m::asm::nop();
+        }
+    };
+    let clock = clock::Clock::start(cp.SYST);
+    // SAFETY: UART1 is the console, used by `main` only (and the panic handler).
+    let mut console = unsafe { uart::CmsdkUart::new(uart::UART1_BASE, CONSOLE_BAUD) };
+    let layout = memory::layout();
+    let _ = writeln!(
+        console,
+        "threadcam {BOARD_NAME}: firmware {}.{}.{}, protocol {}",
+        threadcam_firmware::FIRMWARE_VERSION.major,
+        threadcam_firmware::FIRMWARE_VERSION.minor,
+        threadcam_firmware::FIRMWARE_VERSION.patch,
+        threadcam_protocol::PROTOCOL_VERSION
+    );
+    let _ = writeln!(
+        console,
+        "memory: {layout} device={}",
+        core::mem::size_of::<BoardDevice>()
+    );
+    bench::run(&clock, &mut console);
+
+    // SAFETY: UART0 is the host link, owned by the device from here on.
+    let link = unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) };
+    // SAFETY: LED0 is written by the device's strobe only.
+    let strobe = unsafe { fpgaio::Led0::new() };
+    let device: &'static mut BoardDevice = DEVICE.write(Device::new(Board {
+        link,
+        frames: sensor::TestCard::default(),
+        strobe,
+        trigger: fpgaio::Button0::new(),
+        delay: clock.delay(),
+        name: BOARD_NAME,
+    }));
+    let _ = writeln!(console, "ready: host link on UART0");
+
+    let mut shown = Report::default();
+    let mut now = Report::default();
+    let mut idle: u32 = 0;
+    loop {
+        let t0 = clock.now();
+        // The link cannot fail (`Infallible`): nothing to handle.
+        let Ok(busy) = device.poll();
+        if busy {
+            now.busiest_poll_ticks = now.busiest_poll_ticks.max(clock.now() - t0);
+            idle = 0;
+            continue;
+        }
+        idle = idle.saturating_add(1);
+        if idle == IDLE_POLLS_PER_REPORT {
+            now.stack_high_water = memory::stack_high_water();
+            now.overruns = device.board().link.overruns();
+            now.flashes = device.board().strobe.flashes;
+            if now != shown {
+                shown = now;
+                let _ = writeln!(
+                    console,
+                    "report: busiest_poll_ticks={} stack_high_water={} uart_overruns={} strobe_flashes={}",
+                    now.busiest_poll_ticks, now.stack_high_water, now.overruns, now.flashes
+                );
+            }
+        }
+    }
+}
+
+/// Prints the location on the console (UART1) and, framed by zero bytes so the host's
+/// decoder drops it as one bad frame, on the link (UART0); then stops QEMU through
+/// semihosting (exit status 1). Without semihosting the `bkpt` faults and the core
+/// stays in the HardFault handler: halted either way.
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
+    cortex_m::interrupt::disable();
+    // SAFETY: interrupts are off and `main` never runs again: the UARTs are ours.
+    let mut console = unsafe { uart::CmsdkUart::new(uart::UART1_BASE, CONSOLE_BAUD) };
+    let _ = writeln!(console, "PANIC: {info}");
+    // SAFETY: as above.
+    let mut link = unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) };
+    let _ = write!(link, "\0PANIC: {info}\0");
+    let _ = embedded_io::Write::flush(&mut link);
+    cortex_m_semihosting::debug::exit(cortex_m_semihosting::debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::nop();
+    }
+}
+
+#[exception]
+unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
+    // SAFETY: a HardFault does not return; nothing else drives the console again.
+    let mut console = unsafe { uart::CmsdkUart::new(uart::UART1_BASE, CONSOLE_BAUD) };
+    let _ = writeln!(console, "HARDFAULT: pc={:#010x} lr={:#010x}", frame.pc(), frame.lr());
+    loop {
+        cortex_m::asm::nop();
+    }
+}
