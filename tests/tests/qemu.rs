@@ -1,0 +1,690 @@
+//! The firmware on a real Cortex-M4F image: the board crate `firmware/boards/mps2-an386`
+//! built for `thumbv7em-none-eabihf`, booted under `qemu-system-arm -machine
+//! mps2-an386`, its UART0 on a pty that the host's `Client` opens like any serial port.
+//!
+//! ```text
+//!  Client ──► /dev/pts/N ══ QEMU chardev ══ CMSDK UART0 ──► Device (ARM code)
+//!  Client ──► /dev/pts/M ══ threadcam-sim (same Device, x86) ◄── the reference
+//!  test  ◄── QEMU stdio ══ CMSDK UART1: console (memory layout, benchmarks, stack)
+//! ```
+//!
+//! QEMU runs with `-icount shift=0`: every instruction is 1 ns of virtual time, so the
+//! SysTick figures on the console count instructions (40 per tick at 25 MHz, checked
+//! by a calibration loop), independent of the host's speed. They are not Cortex-M4
+//! cycles.
+//!
+//! Skips, with a loud `#### SKIP` line, when `qemu-system-arm` or the
+//! `thumbv7em-none-eabihf` target is not installed. Every wait is bounded. Set
+//! `THREADCAM_BOARD_ELF` to use a prebuilt image instead of building it.
+
+mod common;
+
+use common::{Raw, frame};
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::time::{Duration, Instant};
+use threadcam_firmware::FrameSource as _;
+use threadcam_hil_sim::sensor::{SimScene, SimSensor};
+use threadcam_host::{Client, ClientOptions, HostError};
+use threadcam_protocol::frame::CRC32;
+use threadcam_protocol::message::{PixelFormat, RequestBody, ResponseBody, Stats};
+use threadcam_protocol::{
+    Config, ConfigError, DeviceError, EVENT_ID, Features, FrameError, FrameSource,
+    MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, ThresholdMode,
+};
+
+const BOARD: &str = "mps2-an386";
+const TARGET: &str = "thumbv7em-none-eabihf";
+/// The board's test-card sensor (firmware/boards/mps2-an386/src/sensor.rs).
+const SENSOR: (u16, u16) = (320, 240);
+
+/// Budgets of issue 6 for the image (the target part: STM32F4-class).
+const FLASH_BUDGET: u64 = 256 * 1024;
+const RAM_BUDGET: u64 = 192 * 1024;
+/// Instructions per pixel for the whole streaming pipeline. Only the stages the
+/// device runs today are measured (see `budgets_flash_ram_and_instructions_per_pixel`).
+const INSNS_PER_PIXEL_BUDGET: f64 = 30.0;
+/// SysTick runs at 25 MHz; under `-icount shift=0` that is 40 instructions a tick.
+const INSNS_PER_TICK: f64 = 40.0;
+
+const BUILD_TIMEOUT: Duration = Duration::from_secs(900);
+const BOOT_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// One QEMU at a time: the machine has two cores and each QEMU spins one.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn skip(why: &str) {
+    println!("\n#### SKIP: {why}: no MCU-in-the-loop test in this run\n");
+    eprintln!("\n#### SKIP: {why}: no MCU-in-the-loop test in this run\n");
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn in_path(name: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}
+
+fn target_installed() -> bool {
+    let rustc = std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into());
+    let Ok(out) = Command::new(rustc).args(["--print", "sysroot"]).output() else {
+        return false;
+    };
+    let sysroot = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    Path::new(&sysroot)
+        .join("lib/rustlib")
+        .join(TARGET)
+        .join("lib")
+        .is_dir()
+}
+
+/// Where the board image is built: `$CARGO_TARGET_DIR/mps2-an386` or
+/// `<workspace>/target/mps2-an386` (`.ci/run` builds it there first). A directory of
+/// its own: the `cargo test` running this holds the lock of the workspace's.
+fn board_target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target"))
+        .join(BOARD)
+}
+
+/// The image: `Ok(path)`, or `Err(reason)` to skip. Panics if it should build and
+/// does not.
+fn board_elf() -> Result<PathBuf, String> {
+    static ELF: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    ELF.get_or_init(|| {
+        if in_path("qemu-system-arm").is_none() {
+            return Err("qemu-system-arm not installed (apt-get install qemu-system-arm)".into());
+        }
+        if let Some(elf) = std::env::var_os("THREADCAM_BOARD_ELF") {
+            return Ok(PathBuf::from(elf));
+        }
+        if !target_installed() {
+            return Err(format!(
+                "target {TARGET} not installed (rustup target add {TARGET})"
+            ));
+        }
+        let manifest = workspace_root().join("firmware/boards/mps2-an386/Cargo.toml");
+        let dir = board_target_dir();
+        std::fs::create_dir_all(&dir).unwrap();
+        let log_path = dir.join("build.log");
+        let log = std::fs::File::create(&log_path).unwrap();
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut child = Command::new(cargo)
+            .args(["build", "--release", "--target", TARGET, "--manifest-path"])
+            .arg(&manifest)
+            .env("CARGO_TARGET_DIR", &dir)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("cargo runs");
+        let status = wait_bounded(&mut child, BUILD_TIMEOUT, "building the board image");
+        let log = std::fs::read_to_string(&log_path).unwrap_or_default();
+        assert!(status.success(), "board image does not build:\n{log}");
+        Ok(dir
+            .join(TARGET)
+            .join("release")
+            .join("threadcam-mps2-an386"))
+    })
+    .clone()
+}
+
+fn wait_bounded(child: &mut Child, limit: Duration, what: &str) -> std::process::ExitStatus {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: no result after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// A QEMU running the board image; killed on drop.
+struct Qemu {
+    child: Child,
+    pty: PathBuf,
+    lines: Receiver<String>,
+    /// Every console (and QEMU) line so far.
+    console: Vec<String>,
+}
+
+fn forward(stream: impl Read + Send + 'static, prefix: &'static str, tx: Sender<String>) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stream).lines() {
+            let Ok(line) = line else { break };
+            if tx.send(format!("{prefix}{}", line.trim_end())).is_err() {
+                break;
+            }
+        }
+    });
+}
+
+impl Qemu {
+    /// Boots the image and waits for the pty and the firmware's `ready:` line.
+    fn boot(elf: &Path) -> Qemu {
+        let mut child = Command::new("qemu-system-arm")
+            .args(["-machine", BOARD, "-display", "none", "-monitor", "none"])
+            .args(["-icount", "shift=0"])
+            .args(["-semihosting-config", "enable=on,target=native"])
+            .args(["-serial", "pty", "-serial", "stdio", "-kernel"])
+            .arg(elf)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("qemu-system-arm starts");
+        let (tx, lines) = mpsc::channel();
+        forward(child.stdout.take().unwrap(), "", tx.clone());
+        forward(child.stderr.take().unwrap(), "qemu: ", tx);
+        let mut q = Qemu {
+            child,
+            pty: PathBuf::new(),
+            lines,
+            console: vec![],
+        };
+        let redirected = q.wait_for("char device redirected", BOOT_TIMEOUT);
+        // "char device redirected to /dev/pts/N (label serial0)"
+        q.pty = redirected
+            .split_whitespace()
+            .find(|w| w.starts_with("/dev/"))
+            .map(PathBuf::from)
+            .unwrap_or_else(|| panic!("no pty in {redirected:?}"));
+        q.wait_for("ready:", BOOT_TIMEOUT);
+        q
+    }
+
+    /// The next line containing `needle` (after those already read), within `limit`.
+    fn wait_for(&mut self, needle: &str, limit: Duration) -> String {
+        let deadline = Instant::now() + limit;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.console.push(line.clone());
+                    if line.contains(needle) {
+                        return line;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    panic!("no {needle:?} from QEMU within {limit:?}: {:#?}", self.console)
+                }
+                Err(RecvTimeoutError::Disconnected) => {
+                    let status = self.child.try_wait();
+                    panic!("QEMU ended ({status:?}) before {needle:?}: {:#?}", self.console)
+                }
+            }
+        }
+    }
+
+    /// Reads what the console printed within `wait`; the last line starting with
+    /// `prefix`.
+    fn latest(&mut self, prefix: &str, wait: Duration) -> Option<String> {
+        let deadline = Instant::now() + wait;
+        while let Ok(line) = self
+            .lines
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+        {
+            self.console.push(line);
+        }
+        self.console
+            .iter()
+            .rev()
+            .find(|l| l.starts_with(prefix))
+            .cloned()
+    }
+
+    fn connect(&self) -> Client {
+        Client::connect(&self.pty, options()).expect("handshake with the MCU image")
+    }
+}
+
+impl Drop for Qemu {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn options() -> ClientOptions {
+    ClientOptions {
+        timeout: Duration::from_millis(1000),
+        capture_timeout: Duration::from_secs(10),
+        retries: 4,
+        ..ClientOptions::default()
+    }
+}
+
+/// `key=value` of a console line, as a number.
+fn field(line: &str, key: &str) -> u64 {
+    line.split_whitespace()
+        .find_map(|w| w.strip_prefix(key)?.strip_prefix('='))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no {key}= in {line:?}"))
+}
+
+/// Boots the image, or says why not (SKIP).
+fn boot() -> Option<Qemu> {
+    match board_elf() {
+        Ok(elf) => Some(Qemu::boot(&elf)),
+        Err(why) => {
+            skip(&why);
+            None
+        }
+    }
+}
+
+// --- frames ---------------------------------------------------------------------
+
+struct TestFrame {
+    width: u16,
+    height: u16,
+    format: PixelFormat,
+    pixels: Vec<u8>,
+}
+
+fn grey_pattern(width: u16, height: u16) -> TestFrame {
+    let mut pixels = vec![];
+    for y in 0..u32::from(height) {
+        for x in 0..u32::from(width) {
+            pixels.push(((x * 5 + y * 3) ^ (x * y)) as u8);
+        }
+    }
+    TestFrame {
+        width,
+        height,
+        format: PixelFormat::Grey8,
+        pixels,
+    }
+}
+
+fn rgb_pattern(width: u16, height: u16) -> TestFrame {
+    let mut pixels = vec![];
+    for y in 0..u32::from(height) {
+        for x in 0..u32::from(width) {
+            pixels.extend([(x * 6) as u8, (y * 8) as u8, ((x + y) * 3) as u8]);
+        }
+    }
+    TestFrame {
+        width,
+        height,
+        format: PixelFormat::Rgb8,
+        pixels,
+    }
+}
+
+/// A frame rendered by the simulator's thread scene (backlit V thread, seeded noise).
+fn rendered(width: u16, height: u16, seed: u64) -> TestFrame {
+    let mut scene = SimScene::for_sensor(width, height);
+    scene.seed = seed;
+    let mut sensor = SimSensor::new(scene);
+    sensor.begin_frame().unwrap();
+    let mut pixels = vec![0u8; usize::from(width) * usize::from(height)];
+    for row in pixels.chunks_exact_mut(usize::from(width)) {
+        sensor.read_row(row).unwrap();
+    }
+    TestFrame {
+        width,
+        height,
+        format: PixelFormat::Grey8,
+        pixels,
+    }
+}
+
+fn inject(client: &mut Client, f: &TestFrame) -> Features {
+    client
+        .inject(f.width, f.height, f.format, &f.pixels)
+        .unwrap_or_else(|e| panic!("inject {}x{}: {e}", f.width, f.height))
+}
+
+/// The same requests, in the same order, for both devices: the features of every
+/// injected frame under several configurations.
+fn session(client: &mut Client) -> Vec<Features> {
+    let grey = grey_pattern(64, 48);
+    let thread = rendered(160, 120, 7);
+    let rgb = rgb_pattern(40, 30);
+    let mut out = vec![inject(client, &grey), inject(client, &thread)];
+
+    let mut c = Config::default();
+    // Fits every frame of the session (the smallest is 40 x 30).
+    c.roi = Some(Roi {
+        x: 4,
+        y: 2,
+        width: 32,
+        height: 24,
+    });
+    c.threshold = ThresholdMode::Fixed { level: 100 };
+    client.set_config(c).unwrap();
+    out.push(inject(client, &grey));
+    out.push(inject(client, &rgb));
+
+    c.roi = None;
+    c.threshold = ThresholdMode::LocalMidpoint;
+    client.set_config(c).unwrap();
+    out.push(inject(client, &thread));
+    out.push(inject(client, &rendered(160, 120, 8)));
+
+    client.set_config(Config::default()).unwrap();
+    out.push(inject(client, &rgb));
+    out
+}
+
+// --- tests ----------------------------------------------------------------------
+
+#[test]
+fn handshake_and_configuration_round_trip_on_the_mcu() {
+    let _one = one_at_a_time();
+    let Some(qemu) = boot() else { return };
+    let mut client = qemu.connect();
+    let info = *client.info();
+    assert_eq!(info.board_name(), BOARD);
+    assert_eq!(info.protocol_version, PROTOCOL_VERSION);
+    assert_eq!((info.sensor_width, info.sensor_height), SENSOR);
+    assert_eq!(
+        info.capacities.max_frame_len as usize,
+        MAX_ENCODED_FRAME_LEN
+    );
+    assert_eq!(
+        info.capacities.max_width as usize,
+        threadcam_firmware::MAX_FRAME_WIDTH
+    );
+
+    assert_eq!(client.get_config().unwrap(), Config::default());
+    let mut c = Config::default();
+    c.roi = Some(Roi {
+        x: 10,
+        y: 20,
+        width: 200,
+        height: 100,
+    });
+    c.threshold = ThresholdMode::Fixed { level: 90 };
+    c.vision.flank_angle_mdeg = 55_000;
+    assert_eq!(client.set_config(c).unwrap(), c);
+    assert_eq!(client.get_config().unwrap(), c);
+    let mut bad = c;
+    bad.vision.max_tilt_mdeg = 50_000;
+    match client.set_config(bad) {
+        Err(HostError::Device {
+            error: DeviceError::InvalidConfig(ConfigError::ParameterOutOfRange { param }),
+            ..
+        }) => assert_eq!(param.name(), "max_tilt_mdeg"),
+        other => panic!("expected a rejection, got {other:?}"),
+    }
+    assert_eq!(client.get_config().unwrap(), c, "rejected config not applied");
+    assert_eq!(client.stats().unwrap().configs_rejected, 1);
+
+    // A second session on the same device: the handshake again, state kept.
+    drop(client);
+    let mut again = qemu.connect();
+    assert_eq!(again.get_config().unwrap(), c);
+}
+
+#[test]
+fn injected_frames_give_features_bit_identical_to_the_simulator() {
+    let _one = one_at_a_time();
+    let Some(qemu) = boot() else { return };
+    let sim = common::sim(SENSOR.0, SENSOR.1, None);
+    let mut reference = Client::connect(sim.path(), options()).unwrap();
+    let mut mcu = qemu.connect();
+
+    let expected = session(&mut reference);
+    let got = session(&mut mcu);
+    assert_eq!(got.len(), expected.len());
+    for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+        assert_eq!(g, e, "frame {i}: MCU (left) and simulator (right) differ");
+    }
+    assert!(got.iter().all(|f| f.source == FrameSource::Injected));
+
+    let (s_mcu, s_sim) = (mcu.stats().unwrap(), reference.stats().unwrap());
+    let counts = |s: &Stats| {
+        (
+            s.frames_processed,
+            s.frames_injected,
+            s.injections_abandoned,
+            s.errors,
+            s.configs_rejected,
+        )
+    };
+    assert_eq!(counts(&s_mcu), counts(&s_sim));
+    assert_eq!(s_mcu.link.errors(), 0, "{:?}", s_mcu.link);
+    assert_eq!(mcu.retries_used(), 0, "the link to QEMU lost nothing");
+}
+
+#[test]
+fn sensor_capture_flashes_the_strobe_led() {
+    let _one = one_at_a_time();
+    let Some(mut qemu) = boot() else { return };
+    let mut client = qemu.connect();
+    let f = client.capture().unwrap();
+    assert_eq!(f.source, FrameSource::Sensor);
+    assert_eq!((f.width, f.height), SENSOR);
+    // The test card: background 200, rod 30.
+    assert_eq!((f.stats.min, f.stats.max), (30, 200), "{:?}", f.stats);
+    assert_eq!(client.stats().unwrap().frames_from_sensor, 1);
+    let report = qemu
+        .latest("report:", Duration::from_millis(1500))
+        .expect("a console report");
+    assert_eq!(field(&report, "strobe_flashes"), 1, "{report}");
+}
+
+#[test]
+fn protocol_abuse_against_the_mcu_build() {
+    let _one = one_at_a_time();
+    let Some(qemu) = boot() else { return };
+    // `Raw::responses` always waits this long: enough for QEMU to answer a short frame.
+    let wait = Duration::from_millis(400);
+    let mut raw = Raw::open(&qemu.pty);
+    // QEMU notices a newly opened pty within a second (it polls while no one has it
+    // open): one round trip first, so the fixed waits below start on a live link.
+    raw.send(1, RequestBody::GetStats);
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while raw.responses(Duration::from_millis(100)).is_empty() {
+        assert!(Instant::now() < deadline, "no answer from the MCU image");
+    }
+
+    // Garbage: two frames that are not frames.
+    raw.write(&[0x13, 0x37, 0xff, 0xfe, 0x00, 0x42, 0x00]);
+    let r = raw.responses(wait);
+    assert_eq!(r.len(), 2, "{r:?}");
+    assert!(
+        r.iter()
+            .all(|r| r.id == EVENT_ID && matches!(r.body, ResponseBody::LinkError(_)))
+    );
+
+    // A bad CRC: rejected with both CRCs.
+    let mut p = vec![5u8, 1]; // id 5, GetConfig
+    let crc = CRC32.checksum(&p) ^ 0x8000_0000;
+    p.extend(crc.to_le_bytes());
+    let mut enc = vec![0u8; p.len() + 8];
+    let n = cobs::encode(&p, &mut enc);
+    let mut bad = vec![0];
+    bad.extend(&enc[..n]);
+    bad.push(0);
+    raw.write(&bad);
+    let r = raw.responses(wait);
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert_eq!(
+        r[0].body,
+        ResponseBody::LinkError(FrameError::Crc {
+            received: crc,
+            computed: crc ^ 0x8000_0000
+        })
+    );
+
+    // Oversize, then a good frame: dropped, counted, and the link recovers.
+    let mut big = vec![0x41u8; 3 * MAX_ENCODED_FRAME_LEN];
+    big.push(0);
+    raw.write(&big);
+    raw.send(3, RequestBody::GetConfig);
+    // 12 KiB through the one-byte UART: about half a second under QEMU.
+    let r = raw.responses(Duration::from_secs(2));
+    assert_eq!(r.len(), 2, "{r:?}");
+    assert!(matches!(
+        r[0].body,
+        ResponseBody::LinkError(FrameError::TooLong { .. })
+    ));
+    assert_eq!((r[1].id, r[1].body), (3, ResponseBody::Config(Config::default())));
+
+    // Unknown request variant: told apart, id echoed.
+    let mut p = vec![77u8, 120];
+    p.extend(CRC32.checksum(&p).to_le_bytes());
+    let mut enc = vec![0u8; p.len() + 8];
+    let n = cobs::encode(&p, &mut enc);
+    let mut unknown = vec![0];
+    unknown.extend(&enc[..n]);
+    unknown.push(0);
+    raw.write(&unknown);
+    let r = raw.responses(wait);
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert_eq!(
+        (r[0].id, r[0].body),
+        (77, ResponseBody::LinkError(FrameError::UnknownVariant { variant: 120 }))
+    );
+
+    // Half a frame, then a whole one: the half is dropped, the whole one answered.
+    let good = frame(9, RequestBody::GetStats);
+    raw.write(&good[..good.len() / 2]);
+    raw.write(&good);
+    let r = raw.responses(wait);
+    assert_eq!(r.len(), 2, "{r:?}");
+    assert!(matches!(r[1].body, ResponseBody::Stats(_)) && r[1].id == 9);
+
+    // A row before any InjectBegin: a typed error, nothing else changes.
+    raw.send(
+        10,
+        RequestBody::InjectRow(threadcam_protocol::message::RowSegment {
+            row: 0,
+            offset: 0,
+            pixels: threadcam_protocol::message::Pixels(&[1, 2, 3]),
+        }),
+    );
+    let r = raw.responses(wait);
+    assert_eq!(
+        r.iter().map(|r| (r.id, r.body)).collect::<Vec<_>>(),
+        vec![(10, ResponseBody::Error(DeviceError::NotInjecting))]
+    );
+    drop(raw);
+
+    // Still responsive, and every abuse was counted.
+    let mut client = qemu.connect();
+    assert_eq!(client.get_config().unwrap(), Config::default());
+    let s = client.stats().unwrap();
+    assert_eq!(s.link.crc, 1, "{:?}", s.link);
+    assert_eq!(s.link.too_long, 1, "{:?}", s.link);
+    assert_eq!(s.link.unknown_variant, 1, "{:?}", s.link);
+    assert!(s.link.errors() >= 5, "{:?}", s.link);
+}
+
+#[test]
+fn a_long_run_of_injected_frames_does_not_drift_or_leak() {
+    const FRAMES: usize = 300;
+    let _one = one_at_a_time();
+    let Some(mut qemu) = boot() else { return };
+    let mut client = qemu.connect();
+    let f = grey_pattern(24, 6);
+    let first = inject(&mut client, &f);
+    let early = qemu
+        .latest("report:", Duration::from_millis(1000))
+        .expect("a console report");
+    let t = Instant::now();
+    for i in 1..FRAMES {
+        let last = inject(&mut client, &f);
+        assert_eq!(last.frame_id, first.frame_id + i as u32);
+        assert_eq!(
+            Features {
+                frame_id: first.frame_id,
+                ..last
+            },
+            first,
+            "frame {i} differs from the first"
+        );
+    }
+    let elapsed = t.elapsed();
+    let s = client.stats().unwrap();
+    assert_eq!(s.frames_injected as usize, FRAMES);
+    assert_eq!((s.errors, s.injections_abandoned, s.link.errors()), (0, 0, 0));
+    // Hello, 7 requests a frame, and this GetStats.
+    assert_eq!(s.requests as usize, 2 + FRAMES * 7, "{s:?}");
+    assert_eq!(client.retries_used(), 0);
+    let late = qemu
+        .latest("report:", Duration::from_millis(1000))
+        .expect("a console report");
+    assert_eq!(
+        field(&late, "stack_high_water"),
+        field(&early, "stack_high_water"),
+        "the stack grew during the run: {early} -> {late}"
+    );
+    assert_eq!(field(&late, "uart_overruns"), 0);
+    println!(
+        "long run: {FRAMES} frames of 24x6 in {elapsed:?} ({:.1} ms per frame, 7 requests each)",
+        elapsed.as_secs_f64() * 1e3 / FRAMES as f64
+    );
+}
+
+#[test]
+fn budgets_flash_ram_and_instructions_per_pixel() {
+    let _one = one_at_a_time();
+    let Some(mut qemu) = boot() else { return };
+    // Work the device a little (the deepest paths: handshake, config, injection of
+    // the widest row the protocol takes in one segment, and a sensor capture).
+    let mut client = qemu.connect();
+    inject(&mut client, &grey_pattern(4096, 2));
+    inject(&mut client, &rendered(160, 120, 3));
+    client.capture().unwrap();
+    drop(client);
+    let report = qemu
+        .latest("report:", Duration::from_millis(1500))
+        .expect("a console report");
+
+    let mem = qemu.latest("memory:", Duration::ZERO).unwrap();
+    let calib = qemu.latest("bench calib:", Duration::ZERO).unwrap();
+    let row = qemu.latest("bench row:", Duration::ZERO).unwrap();
+
+    let flash = field(&mem, "flash");
+    let static_ram = field(&mem, "static_ram");
+    let stack = field(&report, "stack_high_water");
+    let insns_per_tick = field(&calib, "insns") as f64 / field(&calib, "ticks") as f64;
+    let pixels = field(&row, "width") * field(&row, "rows");
+    let insns_per_px = field(&row, "ticks") as f64 * insns_per_tick / pixels as f64;
+    let busiest = field(&report, "busiest_poll_ticks") as f64 * insns_per_tick;
+    println!("{mem}\n{calib}\n{row}\n{report}");
+    println!(
+        "budgets: flash {flash} B of {FLASH_BUDGET}; RAM {static_ram} B static + {stack} B \
+         stack = {} B of {RAM_BUDGET}; frame statistics {insns_per_px:.2} insns/px; \
+         busiest request {busiest:.0} insns; {insns_per_tick:.3} insns/tick",
+        static_ram + stack
+    );
+
+    assert!(
+        (insns_per_tick - INSNS_PER_TICK).abs() < 0.1,
+        "QEMU not in -icount shift=0 mode? {insns_per_tick} insns/tick"
+    );
+    assert!(flash <= FLASH_BUDGET, "flash {flash} B > {FLASH_BUDGET} B");
+    assert!(
+        static_ram + stack <= RAM_BUDGET,
+        "RAM {static_ram} + {stack} B > {RAM_BUDGET} B"
+    );
+    assert!(
+        insns_per_px <= INSNS_PER_PIXEL_BUDGET,
+        "frame statistics alone take {insns_per_px:.2} insns/px > {INSNS_PER_PIXEL_BUDGET}"
+    );
+}
