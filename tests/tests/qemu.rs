@@ -226,11 +226,17 @@ impl Qemu {
                     }
                 }
                 Err(RecvTimeoutError::Timeout) => {
-                    panic!("no {needle:?} from QEMU within {limit:?}: {:#?}", self.console)
+                    panic!(
+                        "no {needle:?} from QEMU within {limit:?}: {:#?}",
+                        self.console
+                    )
                 }
                 Err(RecvTimeoutError::Disconnected) => {
                     let status = self.child.try_wait();
-                    panic!("QEMU ended ({status:?}) before {needle:?}: {:#?}", self.console)
+                    panic!(
+                        "QEMU ended ({status:?}) before {needle:?}: {:#?}",
+                        self.console
+                    )
                 }
             }
         }
@@ -429,7 +435,11 @@ fn handshake_and_configuration_round_trip_on_the_mcu() {
         }) => assert_eq!(param.name(), "max_tilt_mdeg"),
         other => panic!("expected a rejection, got {other:?}"),
     }
-    assert_eq!(client.get_config().unwrap(), c, "rejected config not applied");
+    assert_eq!(
+        client.get_config().unwrap(),
+        c,
+        "rejected config not applied"
+    );
     assert_eq!(client.stats().unwrap().configs_rejected, 1);
 
     // A second session on the same device: the handshake again, state kept.
@@ -542,7 +552,10 @@ fn protocol_abuse_against_the_mcu_build() {
         r[0].body,
         ResponseBody::LinkError(FrameError::TooLong { .. })
     ));
-    assert_eq!((r[1].id, r[1].body), (3, ResponseBody::Config(Config::default())));
+    assert_eq!(
+        (r[1].id, r[1].body),
+        (3, ResponseBody::Config(Config::default()))
+    );
 
     // Unknown request variant: told apart, id echoed.
     let mut p = vec![77u8, 120];
@@ -557,7 +570,10 @@ fn protocol_abuse_against_the_mcu_build() {
     assert_eq!(r.len(), 1, "{r:?}");
     assert_eq!(
         (r[0].id, r[0].body),
-        (77, ResponseBody::LinkError(FrameError::UnknownVariant { variant: 120 }))
+        (
+            77,
+            ResponseBody::LinkError(FrameError::UnknownVariant { variant: 120 })
+        )
     );
 
     // Half a frame, then a whole one: the half is dropped, the whole one answered.
@@ -621,7 +637,10 @@ fn a_long_run_of_injected_frames_does_not_drift_or_leak() {
     let elapsed = t.elapsed();
     let s = client.stats().unwrap();
     assert_eq!(s.frames_injected as usize, FRAMES);
-    assert_eq!((s.errors, s.injections_abandoned, s.link.errors()), (0, 0, 0));
+    assert_eq!(
+        (s.errors, s.injections_abandoned, s.link.errors()),
+        (0, 0, 0)
+    );
     // Hello, 7 requests a frame, and this GetStats.
     assert_eq!(s.requests as usize, 2 + FRAMES * 7, "{s:?}");
     assert_eq!(client.retries_used(), 0);

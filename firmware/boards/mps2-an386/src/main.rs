@@ -28,7 +28,8 @@ pub const CONSOLE_BAUD: u32 = 115_200;
 /// Idle polls (nothing received) after which the console report is refreshed.
 const IDLE_POLLS_PER_REPORT: u32 = 20_000;
 
-type BoardDevice = Device<uart::CmsdkUart, sensor::TestCard, fpgaio::Led0, fpgaio::Button0, clock::Delay>;
+type BoardDevice =
+    Device<uart::CmsdkUart, sensor::TestCard, fpgaio::Led0, fpgaio::Button0, clock::Delay>;
 
 /// What the console reports while the device runs; printed when it changes.
 #[derive(Clone, Copy, PartialEq, Eq, Default)]
@@ -137,7 +138,12 @@ fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
     // SAFETY: a HardFault does not return; nothing else drives the console again.
     let mut console = unsafe { uart::CmsdkUart::new(uart::UART1_BASE, CONSOLE_BAUD) };
-    let _ = writeln!(console, "HARDFAULT: pc={:#010x} lr={:#010x}", frame.pc(), frame.lr());
+    let _ = writeln!(
+        console,
+        "HARDFAULT: pc={:#010x} lr={:#010x}",
+        frame.pc(),
+        frame.lr()
+    );
     loop {
         cortex_m::asm::nop();
     }
