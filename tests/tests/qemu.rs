@@ -273,7 +273,9 @@ impl Drop for Qemu {
 
 fn options() -> ClientOptions {
     ClientOptions {
-        timeout: Duration::from_millis(1000),
+        // QEMU polls a pty nobody has open once a second: a fresh connection's first
+        // answer can take that long.
+        timeout: Duration::from_millis(3000),
         capture_timeout: Duration::from_secs(10),
         retries: 4,
         ..ClientOptions::default()
@@ -685,11 +687,18 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
     let pixels = field(&row, "width") * field(&row, "rows");
     let insns_per_px = field(&row, "ticks") as f64 * insns_per_tick / pixels as f64;
     let busiest = field(&report, "busiest_poll_ticks") as f64 * insns_per_tick;
+    // The largest request is a row segment of the 4096-px rows injected above.
+    let request_bytes = field(&report, "largest_request_bytes");
+    assert!(request_bytes > 4096, "{report}");
+    let row_insns = field(&report, "largest_request_ticks") as f64 * insns_per_tick;
+    let row_insns_per_px = row_insns / 4096.0;
     println!("{mem}\n{calib}\n{row}\n{report}");
     println!(
         "budgets: flash {flash} B of {FLASH_BUDGET}; RAM {static_ram} B static + {stack} B \
          stack = {} B of {RAM_BUDGET}; frame statistics {insns_per_px:.2} insns/px; \
-         busiest request {busiest:.0} insns; {insns_per_tick:.3} insns/tick",
+         busiest request {busiest:.0} insns; a 4096 px InjectRow ({request_bytes} B \
+         frame) answered in {row_insns:.0} insns = {row_insns_per_px:.2} insns/px (link \
+         decoding included); {insns_per_tick:.3} insns/tick",
         static_ram + stack
     );
 

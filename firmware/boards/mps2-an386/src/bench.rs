@@ -4,6 +4,10 @@
 //!
 //! - `calib`: a loop of exactly 2 instructions per iteration (`subs`, `bne`) run for
 //!   [`CALIB_ITERATIONS`]: instructions per SysTick tick, measured, not assumed.
+//! - `link`: what the link costs the device for the largest request, an `InjectRow`
+//!   of [`LINK_ROW_PX`] grey pixels (one 4 KiB segment): the frame decoder (copy into
+//!   its buffer, COBS decode in place, CRC-32 check), the postcard decode of the
+//!   request, and, separately, the CRC-32 alone.
 //! - `row`: the device's per-row work on injected/sensor rows as it stands
 //!   (`FrameStatsAccumulator::push_row`, the histogram of the ROI) over
 //!   [`BENCH_ROWS`] rows of [`MAX_FRAME_WIDTH`] pixels.
@@ -16,7 +20,14 @@ use core::fmt::Write;
 use core::hint::black_box;
 use threadcam_firmware::MAX_FRAME_WIDTH;
 use threadcam_firmware::frame_stats::FrameStatsAccumulator;
-use threadcam_protocol::Roi;
+use threadcam_protocol::frame::{CRC32, FeedResult};
+use threadcam_protocol::message::{Pixels, Request, RequestBody, RowSegment};
+use threadcam_protocol::{
+    FrameDecoder, MAX_ENCODED_FRAME_LEN, Roi, decode_request, encode_request,
+};
+
+/// Pixels of the row segment of the link benchmark (the protocol's largest segment).
+pub const LINK_ROW_PX: usize = threadcam_protocol::message::MAX_ROW_SEGMENT_BYTES;
 
 /// Iterations of the calibration loop (2 instructions each).
 pub const CALIB_ITERATIONS: u32 = 1_000_000;
@@ -54,6 +65,8 @@ pub fn run(clock: &Clock, out: &mut impl Write) {
         calib_ticks
     );
 
+    link(clock, out);
+
     let width = MAX_FRAME_WIDTH as u16;
     let mut row = [0u8; MAX_FRAME_WIDTH];
     let mut acc = FrameStatsAccumulator::new(Roi {
@@ -78,5 +91,44 @@ pub fn run(clock: &Clock, out: &mut impl Write) {
         out,
         "bench row: stage=frame_stats width={} rows={} ticks={} pixels={}",
         width, BENCH_ROWS, ticks, stats.pixels
+    );
+}
+
+#[inline(never)]
+fn link(clock: &Clock, out: &mut impl Write) {
+    let mut pixels = [0u8; LINK_ROW_PX];
+    for (x, p) in pixels.iter_mut().enumerate() {
+        // Includes zeros, as real rows do (COBS has work to do).
+        *p = (x as u32).wrapping_mul(37) as u8;
+    }
+    let req = Request {
+        id: 0x1234_5678,
+        body: RequestBody::InjectRow(RowSegment {
+            row: 7,
+            offset: 0,
+            pixels: Pixels(&pixels),
+        }),
+    };
+    let mut wire = [0u8; MAX_ENCODED_FRAME_LEN];
+    let Ok(n) = encode_request(&req, &mut wire) else {
+        let _ = writeln!(out, "bench link: encode failed");
+        return;
+    };
+    let mut decoder = FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new();
+    let t0 = clock.now();
+    let ok = match decoder.feed(black_box(wire.get(..n).unwrap_or(&[]))) {
+        FeedResult::Frame { .. } => {
+            matches!(decode_request(decoder.payload()), Ok(r) if r.id == req.id)
+        }
+        _ => false,
+    };
+    let decode_ticks = clock.now() - t0;
+    let t1 = clock.now();
+    let crc = black_box(CRC32.checksum(black_box(&pixels)));
+    let crc_ticks = clock.now() - t1;
+    let _ = writeln!(
+        out,
+        "bench link: frame_bytes={n} pixels={LINK_ROW_PX} decode_ticks={decode_ticks} crc_ticks={crc_ticks} ok={} crc={crc:#010x}",
+        u8::from(ok)
     );
 }

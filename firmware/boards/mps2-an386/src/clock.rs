@@ -58,7 +58,7 @@ impl Clock {
 }
 
 /// Ticks since [`Clock::start`] (only meaningful once it has been called).
-fn now() -> u64 {
+pub fn now() -> u64 {
     loop {
         let before = WRAPS.load(Ordering::Acquire);
         let current = SYST::get_current() & RELOAD;

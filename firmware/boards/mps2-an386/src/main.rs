@@ -9,6 +9,7 @@ mod fpgaio;
 mod memory;
 mod mmio;
 mod sensor;
+mod timed;
 mod uart;
 
 use core::fmt::Write;
@@ -29,12 +30,14 @@ pub const CONSOLE_BAUD: u32 = 115_200;
 const IDLE_POLLS_PER_REPORT: u32 = 20_000;
 
 type BoardDevice =
-    Device<uart::CmsdkUart, sensor::TestCard, fpgaio::Led0, fpgaio::Button0, clock::Delay>;
+    Device<timed::TimedLink, sensor::TestCard, fpgaio::Led0, fpgaio::Button0, clock::Delay>;
 
 /// What the console reports while the device runs; printed when it changes.
 #[derive(Clone, Copy, PartialEq, Eq, Default)]
 struct Report {
     busiest_poll_ticks: u64,
+    largest_request_bytes: usize,
+    largest_request_ticks: u64,
     stack_high_water: usize,
     overruns: u32,
     flashes: u32,
@@ -70,9 +73,11 @@ fn main() -> ! {
         core::mem::size_of::<BoardDevice>()
     );
     bench::run(&clock, &mut console);
+    // The benchmarks' buffers (about 19 KiB) are not the device's stack.
+    memory::repaint_free_stack();
 
     // SAFETY: UART0 is the host link, owned by the device from here on.
-    let link = unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) };
+    let link = timed::TimedLink::new(unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) });
     // SAFETY: LED0 is written by the device's strobe only.
     let strobe = unsafe { fpgaio::Led0::new() };
     let device: &'static mut BoardDevice = DEVICE.write(Device::new(Board {
@@ -100,14 +105,22 @@ fn main() -> ! {
         idle = idle.saturating_add(1);
         if idle == IDLE_POLLS_PER_REPORT {
             now.stack_high_water = memory::stack_high_water();
-            now.overruns = device.board().link.overruns();
+            let link = &device.board().link;
+            now.overruns = link.uart().overruns();
+            now.largest_request_bytes = link.largest_request_bytes;
+            now.largest_request_ticks = link.largest_request_ticks;
             now.flashes = device.board().strobe.flashes;
             if now != shown {
                 shown = now;
                 let _ = writeln!(
                     console,
-                    "report: busiest_poll_ticks={} stack_high_water={} uart_overruns={} strobe_flashes={}",
-                    now.busiest_poll_ticks, now.stack_high_water, now.overruns, now.flashes
+                    "report: busiest_poll_ticks={} largest_request_bytes={} largest_request_ticks={} stack_high_water={} uart_overruns={} strobe_flashes={}",
+                    now.busiest_poll_ticks,
+                    now.largest_request_bytes,
+                    now.largest_request_ticks,
+                    now.stack_high_water,
+                    now.overruns,
+                    now.flashes
                 );
             }
         }

@@ -108,3 +108,23 @@ pub fn stack_high_water() -> usize {
     }
     top - p
 }
+
+/// Paints the free stack again (everything below the current stack pointer, less a
+/// margin for this function's own frame), so that the high-water mark from here on
+/// measures what runs after the call (the device), not the boot benchmarks.
+#[inline(never)]
+pub fn repaint_free_stack() {
+    const MARGIN: usize = 256;
+    let sp = cortex_m::register::msp::read() as usize;
+    // SAFETY: address of a linker symbol only.
+    let bottom = unsafe { addr(&_stack_end) };
+    let mut p = bottom;
+    while p + 4 <= sp.saturating_sub(MARGIN) {
+        // SAFETY: [_stack_end, sp - MARGIN) is stack RAM below every live frame of
+        // this thread (the stack grows down); an exception taken meanwhile pushes
+        // its frame below `sp` and is finished before this loop goes on, so no live
+        // data is overwritten. Aligned: `_stack_end` is 4-byte aligned (link.x).
+        unsafe { core::ptr::write_volatile(p as *mut u32, cortex_m_rt::STACK_PAINT_VALUE) };
+        p += 4;
+    }
+}
