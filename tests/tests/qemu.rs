@@ -47,6 +47,9 @@ const RAM_BUDGET: u64 = 192 * 1024;
 /// Instructions per pixel for the whole streaming pipeline. Only the stages the
 /// device runs today are measured (see `budgets_flash_ram_and_instructions_per_pixel`).
 const INSNS_PER_PIXEL_BUDGET: f64 = 30.0;
+/// Regression guard for the whole answer to an `InjectRow` (COBS, CRC-32, postcard,
+/// row copy, frame statistics, `RowAck`), instructions per pixel.
+const ROW_ANSWER_INSNS_PER_PIXEL_GUARD: f64 = 45.0;
 /// SysTick runs at 25 MHz; under `-icount shift=0` that is 40 instructions a tick.
 const INSNS_PER_TICK: f64 = 40.0;
 
@@ -668,7 +671,16 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
     // Work the device a little (the deepest paths: handshake, config, injection of
     // the widest row the protocol takes in one segment, and a sensor capture).
     let mut client = qemu.connect();
-    inject(&mut client, &grey_pattern(4096, 2));
+    // Rows of the protocol's largest segment, all alike: the first row is the
+    // longest request (the device keeps the first of the longest), answered with a
+    // RowAck, so its time is one row's work without the end-of-frame statistics.
+    let wide = TestFrame {
+        width: 4096,
+        height: 3,
+        format: PixelFormat::Grey8,
+        pixels: (0..3 * 4096u32).map(|i| (i % 4096 * 37) as u8).collect(),
+    };
+    inject(&mut client, &wide);
     inject(&mut client, &rendered(160, 120, 3));
     client.capture().unwrap();
     drop(client);
@@ -687,7 +699,7 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
     let pixels = field(&row, "width") * field(&row, "rows");
     let insns_per_px = field(&row, "ticks") as f64 * insns_per_tick / pixels as f64;
     let busiest = field(&report, "busiest_poll_ticks") as f64 * insns_per_tick;
-    // The largest request is a row segment of the 4096-px rows injected above.
+    // The largest request is row 0 of the 4096-px frame injected above.
     let request_bytes = field(&report, "largest_request_bytes");
     assert!(request_bytes > 4096, "{report}");
     let row_insns = field(&report, "largest_request_ticks") as f64 * insns_per_tick;
@@ -714,5 +726,12 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
     assert!(
         insns_per_px <= INSNS_PER_PIXEL_BUDGET,
         "frame statistics alone take {insns_per_px:.2} insns/px > {INSNS_PER_PIXEL_BUDGET}"
+    );
+    // Not the budget (that is for the vision pipeline, which the device does
+    // not run yet) but a guard: the whole answer to a row, link decoding included,
+    // measured at about 33 insns/px.
+    assert!(
+        row_insns_per_px <= ROW_ANSWER_INSNS_PER_PIXEL_GUARD,
+        "answering a 4096 px row takes {row_insns_per_px:.2} insns/px"
     );
 }

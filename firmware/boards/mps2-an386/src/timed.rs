@@ -19,7 +19,8 @@ pub struct TimedLink {
     frame_len: usize,
     /// The last request frame: when its delimiter was read, and its length.
     pending: Option<(u64, usize)>,
-    /// The longest request frame answered so far: its length, bytes.
+    /// The longest request frame answered so far (the first of that length): its
+    /// length, bytes.
     pub largest_request_bytes: usize,
     /// The time it took to answer that request, ticks.
     pub largest_request_ticks: u64,
@@ -76,7 +77,7 @@ impl Write for TimedLink {
     fn flush(&mut self) -> Result<(), Infallible> {
         self.uart.flush()?;
         if let Some((start, len)) = self.pending.take()
-            && len >= self.largest_request_bytes
+            && len > self.largest_request_bytes
         {
             self.largest_request_bytes = len;
             self.largest_request_ticks = clock::now().saturating_sub(start);
