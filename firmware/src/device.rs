@@ -26,6 +26,7 @@ use crate::board::FrameSource;
 use crate::frame_stats::FrameStatsAccumulator;
 use crate::vision::pipeline::Pipeline;
 use crate::{FIRMWARE_VERSION, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH, RX_CHUNK_LEN};
+use core::borrow::BorrowMut;
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{InputPin, OutputPin};
 use embedded_io::{Read, ReadReady, Write};
@@ -94,30 +95,37 @@ pub const STATIC_RAM_BUDGET: usize = 192 * 1024 - STACK_RESERVE;
 pub const STACK_RESERVE: usize = 32 * 1024;
 
 const _: () = assert!(
-    core::mem::size_of::<Core>()
+    core::mem::size_of::<Core<&'static mut DevicePipeline>>()
+        + core::mem::size_of::<DevicePipeline>()
         + core::mem::size_of::<FrameDecoder<MAX_ENCODED_FRAME_LEN>>()
         + RX_CHUNK_LEN
         <= STATIC_RAM_BUDGET
 );
 
-/// The device.
-pub struct Device<L, F, S, T, D> {
+/// The vision pipeline a device runs, sized for the widest frame.
+pub type DevicePipeline = Pipeline<MAX_FRAME_WIDTH>;
+
+/// The device. `P` owns or borrows the vision pipeline (most of the device's RAM):
+/// `&'static mut DevicePipeline` on an MCU, where it lives in a zero-initialised
+/// static (`.bss`, no flash image, never on the stack), or `Box<DevicePipeline>` on
+/// a desktop.
+pub struct Device<L, F, S, T, D, P = &'static mut DevicePipeline> {
     board: Board<L, F, S, T, D>,
     decoder: FrameDecoder<MAX_ENCODED_FRAME_LEN>,
     rx_chunk: [u8; RX_CHUNK_LEN],
-    core: Core,
+    core: Core<P>,
 }
 
 /// Everything but the link and decoder, so that a decoded request (borrowing the
 /// decoder's buffer) can be handled while the rest is mutated.
-struct Core {
+struct Core<P> {
     config: Config,
     stats: Stats,
     frame_counter: u32,
     injection: Option<Injection>,
     accumulator: FrameStatsAccumulator,
     /// The streaming vision core.
-    pipeline: Pipeline<MAX_FRAME_WIDTH>,
+    pipeline: P,
     /// One grey row being assembled (injection) or read (sensor).
     row: [u8; MAX_FRAME_WIDTH],
     tx: [u8; MAX_ENCODED_FRAME_LEN],
@@ -129,16 +137,18 @@ struct Core {
     link_baseline: LinkCounters,
 }
 
-impl<L, F, S, T, D> Device<L, F, S, T, D>
+impl<L, F, S, T, D, P> Device<L, F, S, T, D, P>
 where
     L: Read + ReadReady + Write,
     F: FrameSource,
     S: OutputPin,
     T: InputPin,
     D: DelayNs,
+    P: BorrowMut<DevicePipeline>,
 {
-    /// A device with the default configuration.
-    pub fn new(board: Board<L, F, S, T, D>) -> Self {
+    /// A device with the default configuration, running `pipeline` (in any state:
+    /// every frame starts it afresh).
+    pub fn new(board: Board<L, F, S, T, D>, pipeline: P) -> Self {
         let full = full_roi(board.frames.size());
         Device {
             board,
@@ -150,7 +160,7 @@ where
                 frame_counter: 0,
                 injection: None,
                 accumulator: FrameStatsAccumulator::new(full),
-                pipeline: Pipeline::new(),
+                pipeline,
                 row: [0; MAX_FRAME_WIDTH],
                 tx: [0; MAX_ENCODED_FRAME_LEN],
                 tx_len: 0,
@@ -266,7 +276,7 @@ fn full_roi((width, height): (u16, u16)) -> Roi {
     }
 }
 
-impl Core {
+impl<P: BorrowMut<DevicePipeline>> Core<P> {
     fn answer<L, F, S, T, D>(
         &mut self,
         req: Request<'_>,
@@ -417,7 +427,7 @@ impl Core {
                 return self.sensor_fault();
             }
             self.accumulator.push_row(y, row);
-            self.pipeline.push_row(y, row);
+            self.pipeline.borrow_mut().push_row(y, row);
         }
         self.stats.frames_from_sensor = self.stats.frames_from_sensor.saturating_add(1);
         self.finish_frame(source, width, height)
@@ -427,7 +437,8 @@ impl Core {
     /// pipeline cannot take (narrower than its kernels) gives statistics only.
     fn start_frame(&mut self, roi: Roi) {
         self.accumulator = FrameStatsAccumulator::new(roi);
-        let _ = self.pipeline.begin(&self.config, roi);
+        let config = self.config;
+        let _ = self.pipeline.borrow_mut().begin(&config, roi);
     }
 
     fn sensor_fault(&mut self) -> ResponseBody {
@@ -461,7 +472,7 @@ impl Core {
             threshold,
             vision: Vision::default(),
         };
-        self.pipeline.finish(&mut features.vision);
+        self.pipeline.borrow_mut().finish(&mut features.vision);
         ResponseBody::Features(features)
     }
 
@@ -542,7 +553,7 @@ impl Core {
         }
         let full_row = self.row.get(..usize::from(inj.header.width)).unwrap_or(&[]);
         self.accumulator.push_row(row, full_row);
-        self.pipeline.push_row(row, full_row);
+        self.pipeline.borrow_mut().push_row(row, full_row);
         inj.next_row = row.saturating_add(1);
         inj.next_offset = 0;
         if inj.next_row < inj.header.height {

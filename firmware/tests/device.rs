@@ -4,6 +4,7 @@ use core::convert::Infallible;
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{ErrorType as PinErrorType, InputPin, OutputPin};
 use std::collections::VecDeque;
+use threadcam_firmware::device::DevicePipeline;
 use threadcam_firmware::{Board, Device, FrameSource};
 use threadcam_protocol::frame::{FeedResult, FrameDecoder};
 use threadcam_protocol::message::{
@@ -104,21 +105,24 @@ impl DelayNs for NoDelay {
     fn delay_ns(&mut self, _: u32) {}
 }
 
-type Dev = Device<MemLink, Pattern, Pin, Pin, NoDelay>;
+type Dev = Device<MemLink, Pattern, Pin, Pin, NoDelay, Box<DevicePipeline>>;
 
 fn device(w: u16, h: u16) -> Dev {
-    Device::new(Board {
-        link: MemLink::default(),
-        frames: Pattern {
-            size: (w, h),
-            y: 0,
-            frames: 0,
+    Device::new(
+        Board {
+            link: MemLink::default(),
+            frames: Pattern {
+                size: (w, h),
+                y: 0,
+                frames: 0,
+            },
+            strobe: Pin::default(),
+            trigger: Pin::default(),
+            delay: NoDelay,
+            name: "test-board",
         },
-        strobe: Pin::default(),
-        trigger: Pin::default(),
-        delay: NoDelay,
-        name: "test-board",
-    })
+        Box::new(DevicePipeline::new()),
+    )
 }
 
 fn send(dev: &mut Dev, req: &Request<'_>) {
@@ -492,7 +496,8 @@ fn trigger_edge_sends_one_event() {
 
 #[test]
 fn device_static_state_fits_the_budget() {
-    let size = core::mem::size_of::<Dev>();
+    // The device itself plus the pipeline it is handed.
+    let size = core::mem::size_of::<Dev>() + core::mem::size_of::<DevicePipeline>();
     println!("Device state: {size} bytes");
     // Vision pipeline + row buffer + receive and reply frames + histogram +
     // config/counters, within the budget that leaves the stack its reserve.

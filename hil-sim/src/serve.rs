@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
+use threadcam_firmware::device::DevicePipeline;
 use threadcam_firmware::{Board, Device};
 
 /// The board name the simulated device reports.
@@ -209,7 +210,10 @@ pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
     let stop_flag = stop.clone();
     let thread = std::thread::Builder::new()
         .name("threadcam-sim-device".into())
-        .spawn(move || run_device(Device::new(board), &stop_flag))
+        .spawn(move || {
+            let pipeline = Box::new(DevicePipeline::new());
+            run_device(Device::new(board, pipeline), &stop_flag)
+        })
         .map_err(|e| ServeError::Pty(e.into()))?;
     Ok(SimDevice {
         path,
@@ -221,7 +225,8 @@ pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
     })
 }
 
-type SimBoardDevice = Device<PtyLink, SimSensor, SimStrobe, SimTrigger, StdDelay>;
+type SimBoardDevice =
+    Device<PtyLink, SimSensor, SimStrobe, SimTrigger, StdDelay, Box<DevicePipeline>>;
 
 fn run_device(mut dev: SimBoardDevice, stop: &AtomicBool) -> ServeReport {
     let mut link_faults = 0;

@@ -558,7 +558,7 @@ fn protocol_abuse_against_the_mcu_build() {
         ResponseBody::LinkError(FrameError::TooLong { .. })
     ));
     assert_eq!(
-        (r[1].id, r[1].body),
+        (r[1].id, r[1].body.clone()),
         (3, ResponseBody::Config(Config::default()))
     );
 
@@ -574,7 +574,7 @@ fn protocol_abuse_against_the_mcu_build() {
     let r = raw.responses(wait);
     assert_eq!(r.len(), 1, "{r:?}");
     assert_eq!(
-        (r[0].id, r[0].body),
+        (r[0].id, r[0].body.clone()),
         (
             77,
             ResponseBody::LinkError(FrameError::UnknownVariant { variant: 120 })
@@ -600,7 +600,7 @@ fn protocol_abuse_against_the_mcu_build() {
     );
     let r = raw.responses(wait);
     assert_eq!(
-        r.iter().map(|r| (r.id, r.body)).collect::<Vec<_>>(),
+        r.iter().map(|r| (r.id, r.body.clone())).collect::<Vec<_>>(),
         vec![(10, ResponseBody::Error(DeviceError::NotInjecting))]
     );
     drop(raw);

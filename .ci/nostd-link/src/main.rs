@@ -3,6 +3,7 @@
 #![no_main]
 
 use core::convert::Infallible;
+use threadcam_firmware::device::DevicePipeline;
 use threadcam_firmware::{Board, Device, FrameSource};
 
 struct Link;
@@ -73,20 +74,24 @@ impl embedded_hal::delay::DelayNs for Delay {
 }
 
 static mut DEVICE: Option<Device<Link, Sensor, Pin, Pin, Delay>> = None;
+static mut PIPELINE: DevicePipeline = DevicePipeline::new();
 
 #[unsafe(no_mangle)]
 pub extern "C" fn _start() -> ! {
     #[allow(static_mut_refs)]
     // SAFETY: single-threaded, the only access to DEVICE.
     let dev = unsafe {
-        DEVICE.insert(Device::new(Board {
-            link: Link,
-            frames: Sensor,
-            strobe: Pin,
-            trigger: Pin,
-            delay: Delay,
-            name: "nostd-link",
-        }))
+        DEVICE.insert(Device::new(
+            Board {
+                link: Link,
+                frames: Sensor,
+                strobe: Pin,
+                trigger: Pin,
+                delay: Delay,
+                name: "nostd-link",
+            },
+            &mut PIPELINE,
+        ))
     };
     loop {
         let _ = core::hint::black_box(dev.poll());

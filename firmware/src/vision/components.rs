@@ -168,6 +168,27 @@ pub struct Component {
 }
 
 impl Component {
+    /// All zero bits: storage only, not a valid empty component.
+    const ZERO: Component = Component {
+        min_row: 0,
+        min_col: 0,
+        max_row: 0,
+        max_col: 0,
+        moments: Moments {
+            n: 0,
+            sum_w: 0,
+            sum_x: 0,
+            sum_y: 0,
+            sum_xx: 0,
+            sum_xy: 0,
+            sum_yy: 0,
+        },
+        incomplete: false,
+        class: 0,
+        split: false,
+    };
+
+    /// The empty component: the identity of [`Component::absorb`].
     const EMPTY: Component = Component {
         min_row: u16::MAX,
         min_col: u16::MAX,
@@ -248,10 +269,11 @@ struct Run {
 }
 
 impl Run {
+    /// Storage of an unused run (all zero bits; see `Slot::EMPTY`).
     const EMPTY: Run = Run {
         start: 0,
         end: 0,
-        label: DROPPED,
+        label: 0,
         class: 0,
     };
 }
@@ -282,8 +304,11 @@ struct Slot {
 }
 
 impl Slot {
+    /// Storage of a free slot: all zero bits, so a labeller in a `static` needs no
+    /// initial image (it lands in `.bss`). A slot's component is set when it is
+    /// handed out.
     const EMPTY: Slot = Slot {
-        comp: Component::EMPTY,
+        comp: Component::ZERO,
         parent: 0,
         state: State::Free,
         last_row: 0,

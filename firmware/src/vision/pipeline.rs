@@ -16,7 +16,7 @@
 use super::components::Labeller;
 use super::edges::{EdgeParams, EdgeStage};
 use super::teeth::{SegmentStore, TeethParams};
-use threadcam_protocol::{Axis, AxisMode, Config, Roi, Vision, VisionCounters};
+use threadcam_protocol::{AxisMode, Config, Roi, Vision, VisionCounters};
 
 /// Components open at once. A horizontal 10 TPI rod on the 5480 px sensor keeps
 /// about 52 flank and 52 crest/root components of one profile open at a time.
@@ -45,7 +45,8 @@ impl<const W: usize> Pipeline<W> {
     /// Static RAM of the pipeline, bytes, on this target.
     pub const RAM_BYTES: usize = core::mem::size_of::<Self>();
 
-    /// An idle pipeline.
+    /// An idle pipeline. Its state is all zero bits, so a `static` pipeline needs no
+    /// initial image in flash (it lands in `.bss`) and is never built on the stack.
     pub const fn new() -> Self {
         Pipeline {
             edges: EdgeStage::new(),
@@ -119,11 +120,7 @@ impl<const W: usize> Pipeline<W> {
         }
         self.store.begin(TeethParams {
             included_angle_mdeg: v.flank_angle_mdeg,
-            axis: match config.axis {
-                AxisMode::Auto => None,
-                AxisMode::Horizontal => Some(Axis::Horizontal),
-                AxisMode::Vertical => Some(Axis::Vertical),
-            },
+            axis: config.axis,
             min_area: u32::from(v.min_component_area),
             inclination_tolerance_mdeg: v.inclination_tolerance_mdeg,
             union_distance_q8: u32::from(v.union_distance_q8),

@@ -20,7 +20,9 @@ use super::moments::{LineFit, inclination_deviation_mdeg};
 use super::trig::sin_cos_q30;
 use heapless::Vec;
 use threadcam_protocol::features::MAX_LINES;
-use threadcam_protocol::{Axis, FlankLine, Hand, Point, Roi, Side, Tooth, Vision, VisionCounters};
+use threadcam_protocol::{
+    Axis, AxisMode, FlankLine, Hand, Point, Roi, Side, Tooth, Vision, VisionCounters,
+};
 
 /// Closed components kept for the frame-end steps (RAM about 96 B each).
 pub const MAX_SEGMENTS: usize = 256;
@@ -60,8 +62,8 @@ pub const BORDER_MARGIN: u16 = 6;
 pub struct TeethParams {
     /// Nominal included flank angle, millidegrees.
     pub included_angle_mdeg: u32,
-    /// Axis to use (`None`: the one with more flank points).
-    pub axis: Option<Axis>,
+    /// Axis to use (`Auto`: the one with more flank points).
+    pub axis: AxisMode,
     /// Smallest flank component, points.
     pub min_area: u32,
     /// Largest inclination error of a component and of a united fragment, mdeg.
@@ -100,13 +102,6 @@ const EMPTY: Component = Component {
     split: false,
 };
 
-fn axis_index(a: Axis) -> u8 {
-    match a {
-        Axis::Horizontal => 0,
-        Axis::Vertical => 1,
-    }
-}
-
 fn axis_mdeg(axis: u8) -> i64 {
     if axis == 0 { 0 } else { 90_000 }
 }
@@ -129,12 +124,13 @@ impl SegmentStore {
             segs: [EMPTY; MAX_SEGMENTS],
             fragments: [0; MAX_SEGMENTS],
             n: 0,
+            // All zero bits (see `EdgeStage::new`); `begin` sets the parameters.
             params: TeethParams {
-                included_angle_mdeg: 60_000,
-                axis: None,
-                min_area: 20,
-                inclination_tolerance_mdeg: 10_000,
-                union_distance_q8: 768,
+                included_angle_mdeg: 0,
+                axis: AxisMode::Auto,
+                min_area: 0,
+                inclination_tolerance_mdeg: 0,
+                union_distance_q8: 0,
                 roi: Roi {
                     x: 0,
                     y: 0,
@@ -233,8 +229,9 @@ impl SegmentStore {
         let segs = self.segs.get(..self.n).unwrap_or(&[]);
         // Axis: configured, or the one with more flank points.
         let axis = match self.params.axis {
-            Some(a) => Some(axis_index(a)),
-            None => {
+            AxisMode::Horizontal => Some(0),
+            AxisMode::Vertical => Some(1),
+            AxisMode::Auto => {
                 let mut pts = [0u64; 2];
                 for s in segs.iter().filter(|s| s.class % KINDS < UPPER_FLAT) {
                     if let Some(p) = pts.get_mut(usize::from(s.class / KINDS)) {
@@ -263,12 +260,18 @@ impl SegmentStore {
                 let _ = order.push(i as u16);
             }
         }
-        let key = |i: &u16| {
-            let s = segs.get(usize::from(*i)).unwrap_or(&EMPTY);
-            let (cx, cy) = centroid(&s.moments);
-            (s.class, axial(axis, cx, cy))
-        };
-        order.sort_unstable_by_key(key);
+        let mut keyed: Vec<((u8, i64), u16), MAX_SEGMENTS> = order
+            .iter()
+            .map(|&i| {
+                let s = segs.get(usize::from(i)).unwrap_or(&EMPTY);
+                let (cx, cy) = centroid(&s.moments);
+                ((s.class, axial(axis, cx, cy)), i)
+            })
+            .collect();
+        insertion_sort_by_key(&mut keyed, |&(k, _)| k);
+        for (o, &(_, i)) in order.iter_mut().zip(keyed.iter()) {
+            *o = i;
+        }
 
         // CDU over each flank class, then lines. A group is a run of fragments (in
         // axial order) near one line; within it the largest fragment anchors the
@@ -325,7 +328,7 @@ impl SegmentStore {
                 .copied()
                 .filter(|&k| supported(k))
                 .min_by_key(|&k| outward(k));
-            group.sort_unstable_by_key(|&k| {
+            insertion_sort_by_key(&mut group, |&k| {
                 (
                     Some(k) != anchor,
                     core::cmp::Reverse(segs.get(usize::from(k)).map_or(0, |s| s.count())),
@@ -372,7 +375,7 @@ impl SegmentStore {
             }
         }
         // Fragments were united largest-first: restore axial order within classes.
-        out.lines.sort_unstable_by_key(|l| {
+        insertion_sort_by_key(&mut out.lines, |l| {
             (
                 l.side as u8,
                 l.hand as u8,
@@ -440,7 +443,7 @@ impl SegmentStore {
             .collect();
         // Merge the left and right flanks of this profile by axial position.
         let mut seq: Vec<(u8, Hand, i64), MAX_LINES> = idx.clone();
-        seq.sort_unstable_by_key(|&(_, _, u)| u);
+        insertion_sort_by_key(&mut seq, |&(_, _, u)| u);
         let flats = |lo: i64, hi: i64| -> Option<Point> {
             let mut m = Moments::default();
             for &k in order {
@@ -472,7 +475,7 @@ impl SegmentStore {
             .filter(|l| !l.partial)
             .map(|l| l.points)
             .collect();
-        lens.sort_unstable();
+        insertion_sort_by_key(&mut lens, |&n| n);
         let median = lens.get(lens.len() / 2).copied().unwrap_or(0);
         let mut k = 0;
         while let Some(&(li, hand, lu)) = seq.get(k) {
@@ -584,7 +587,7 @@ fn drop_irregular(out: &mut Vision) {
                 };
                 let mut r: Vec<i128, { threadcam_protocol::features::MAX_TEETH }> =
                     pts.iter().map(|p| dist(a, b, p)).collect();
-                r.sort_unstable();
+                insertion_sort_by_key(&mut r, |&d| d);
                 let med = r.get(r.len() / 2).copied().unwrap_or(i128::MAX);
                 if best.is_none_or(|(m, _, _)| med < m) {
                     best = Some((med, i, j));
@@ -615,6 +618,25 @@ fn drop_irregular(out: &mut Vision) {
         .counters
         .irregular_teeth
         .saturating_add(u32::try_from(dropped).unwrap_or(u32::MAX));
+}
+
+/// Stable insertion sort. The lists sorted at frame end hold at most a few hundred
+/// entries, mostly nearly in order already; core's `sort_unstable` would add about
+/// 250 KB of sorting networks to the MCU image for these element types.
+fn insertion_sort_by_key<T, K: Ord>(v: &mut [T], mut key: impl FnMut(&T) -> K) {
+    for i in 1..v.len() {
+        let mut j = i;
+        while j > 0 {
+            let (Some(a), Some(b)) = (v.get(j - 1), v.get(j)) else {
+                break;
+            };
+            if key(a) <= key(b) {
+                break;
+            }
+            v.swap(j - 1, j);
+            j -= 1;
+        }
+    }
 }
 
 /// Centroid of `m`, 1/256 px, rounded.

@@ -15,6 +15,7 @@ mod uart;
 use core::fmt::Write;
 use core::mem::MaybeUninit;
 use cortex_m_rt::{ExceptionFrame, entry, exception};
+use threadcam_firmware::device::DevicePipeline;
 use threadcam_firmware::{Board, Device};
 
 /// Board name reported in `Info`.
@@ -45,9 +46,12 @@ struct Report {
 
 #[entry]
 fn main() -> ! {
-    // The device (about 15.6 KiB) lives in .bss, not on the stack. cortex-m-rt turns
-    // this into a `&'static mut` that only `main` (which runs once) can see.
+    // The device (about 18 KiB) and its vision pipeline (about 130 KiB) live in
+    // .bss, not on the stack: the pipeline's initial state is all zero bits, so it
+    // needs no flash image either. cortex-m-rt turns these into `&'static mut`s that
+    // only `main` (which runs once) can see.
     static mut DEVICE: MaybeUninit<BoardDevice> = MaybeUninit::uninit();
+    static mut PIPELINE: DevicePipeline = DevicePipeline::new();
 
     let Some(cp) = cortex_m::Peripherals::take() else {
         // Cannot happen: `main` is the only taker.
@@ -80,14 +84,17 @@ fn main() -> ! {
     let link = timed::TimedLink::new(unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) });
     // SAFETY: LED0 is written by the device's strobe only.
     let strobe = unsafe { fpgaio::Led0::new() };
-    let device: &'static mut BoardDevice = DEVICE.write(Device::new(Board {
-        link,
-        frames: sensor::TestCard::default(),
-        strobe,
-        trigger: fpgaio::Button0::new(),
-        delay: clock.delay(),
-        name: BOARD_NAME,
-    }));
+    let device: &'static mut BoardDevice = DEVICE.write(Device::new(
+        Board {
+            link,
+            frames: sensor::TestCard::default(),
+            strobe,
+            trigger: fpgaio::Button0::new(),
+            delay: clock.delay(),
+            name: BOARD_NAME,
+        },
+        PIPELINE,
+    ));
     let _ = writeln!(console, "ready: host link on UART0");
 
     let mut shown = Report::default();
