@@ -45,6 +45,37 @@ pub const MIN_PIECE_POINTS: u32 = 8;
 /// Largest gap between the bounding boxes of consecutive pieces of one flank, px.
 pub const PIECE_GAP: u16 = 4;
 
+/// Flank components touching the ROI border remembered per frame (about 8 on the
+/// seed's frame: the flanks cut by the left and right image edges). More are not
+/// remembered: a flank cut by the border may then be taken as whole, which the
+/// partial-tooth test of its neighbour usually still catches.
+pub const MAX_BORDER_TOUCHES: usize = 64;
+
+/// A component's class and bounding box.
+#[derive(Clone, Copy, Debug)]
+struct Bbox {
+    class: u8,
+    rows: (u16, u16),
+    cols: (u16, u16),
+}
+
+impl Bbox {
+    fn of(c: &Component) -> Self {
+        Bbox {
+            class: c.class,
+            rows: (c.min_row, c.max_row),
+            cols: (c.min_col, c.max_col),
+        }
+    }
+
+    fn gap(&self, c: &Component) -> u16 {
+        let g = |(lo, hi): (u16, u16), lo_b: u16, hi_b: u16| {
+            lo_b.saturating_sub(hi).max(lo.saturating_sub(hi_b))
+        };
+        g(self.rows, c.min_row, c.max_row).max(g(self.cols, c.min_col, c.max_col))
+    }
+}
+
 /// Fragments one CDU group can hold.
 pub const MAX_GROUP: usize = 32;
 
@@ -80,6 +111,8 @@ pub struct SegmentStore {
     /// Pieces united into each kept segment so far.
     fragments: [u16; MAX_SEGMENTS],
     n: usize,
+    /// Flank components that touched the ROI border (kept or not).
+    border: Vec<Bbox, MAX_BORDER_TOUCHES>,
     params: TeethParams,
 }
 
@@ -124,6 +157,7 @@ impl SegmentStore {
             segs: [EMPTY; MAX_SEGMENTS],
             fragments: [0; MAX_SEGMENTS],
             n: 0,
+            border: Vec::new(),
             // All zero bits (see `EdgeStage::new`); `begin` sets the parameters.
             params: TeethParams {
                 included_angle_mdeg: 0,
@@ -144,6 +178,7 @@ impl SegmentStore {
     /// Starts a frame.
     pub fn begin(&mut self, params: TeethParams) {
         self.n = 0;
+        self.border.clear();
         self.params = params;
     }
 
@@ -167,6 +202,11 @@ impl SegmentStore {
         } else {
             self.params.min_area
         };
+        if kind < UPPER_FLAT && self.touches_border(&c) {
+            // Remembered even if dropped below: a flank whose last piece at the
+            // border is too small to keep is still cut by the border.
+            let _ = self.border.push(Bbox::of(&c));
+        }
         if c.count() < min {
             counters.filtered_area = counters.filtered_area.saturating_add(1);
             return;
@@ -358,6 +398,10 @@ impl SegmentStore {
                 partial |= self.touches_border(frag);
             }
             let Some(merged) = merged else { continue };
+            partial |= self
+                .border
+                .iter()
+                .any(|b| b.class == merged.class && b.gap(&merged) <= PIECE_GAP);
             if merged.count() < self.params.min_area {
                 out.counters.filtered_area = out.counters.filtered_area.saturating_add(1);
                 continue;
@@ -477,6 +521,18 @@ impl SegmentStore {
             .collect();
         insertion_sort_by_key(&mut lens, |&n| n);
         let median = lens.get(lens.len() / 2).copied().unwrap_or(0);
+        // And its median length (1/256 px): a left and a right flank of one tooth
+        // meet within about 0.7 flank lengths of their centroids; a left flank paired
+        // with the right flank of the next tooth (its own was lost) meets them more
+        // than two lengths away.
+        let mut lengths: Vec<i64, MAX_LINES> = out
+            .lines
+            .iter()
+            .filter(|l| !l.partial)
+            .map(|l| distance_q8(&l.ends[0], &l.ends[1]))
+            .collect();
+        insertion_sort_by_key(&mut lengths, |&n| n);
+        let median_len = lengths.get(lengths.len() / 2).copied().unwrap_or(0);
         let mut k = 0;
         while let Some(&(li, hand, lu)) = seq.get(k) {
             if hand != Hand::Left {
@@ -506,7 +562,8 @@ impl SegmentStore {
             );
             let out_dot = (i64::from(apex.x_q8) - mid.0) * outward.0
                 + (i64::from(apex.y_q8) - mid.1) * outward.1;
-            if out_dot <= 0 {
+            let far = |line: &FlankLine| distance_q8(&line.centroid, &apex) * 4 > median_len * 5;
+            if out_dot <= 0 || far(l) || far(r) {
                 out.counters.unmatched_flanks = out.counters.unmatched_flanks.saturating_add(2);
                 continue;
             }
@@ -639,6 +696,15 @@ fn insertion_sort_by_key<T, K: Ord>(v: &mut [T], mut key: impl FnMut(&T) -> K) {
     }
 }
 
+/// Distance between two points, 1/256 px.
+fn distance_q8(a: &Point, b: &Point) -> i64 {
+    let (dx, dy) = (
+        i64::from(a.x_q8) - i64::from(b.x_q8),
+        i64::from(a.y_q8) - i64::from(b.y_q8),
+    );
+    i64::try_from((dx * dx + dy * dy).unsigned_abs().isqrt()).unwrap_or(i64::MAX)
+}
+
 /// Centroid of `m`, 1/256 px, rounded.
 fn centroid(m: &Moments) -> (i64, i64) {
     let w = u128::from(m.sum_w.max(1));
@@ -654,7 +720,7 @@ fn flank_line(c: &Component, kind: u8, fragments: u16, partial: bool) -> Option<
     // Central sums in 1/65 536 px^2: (W S - X Y) / W, rounded.
     let central = |sxy: u128, x: u64, y: u64| -> i64 {
         let num = i128::try_from(sxy).unwrap_or(i128::MAX) * w - i128::from(x) * i128::from(y);
-        let q = (num + w / 2).div_euclid(w) / w;
+        let q = (num + w / 2).div_euclid(w);
         i64::try_from(q).unwrap_or(i64::MAX)
     };
     let sxx = central(m.sum_xx, m.sum_x, m.sum_x);
