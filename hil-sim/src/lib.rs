@@ -12,10 +12,12 @@
 //! * [`link`]: the pty as an `embedded_io` link.
 //! * [`fault`]: seeded byte drops and bit flips.
 //! * [`sensor`]: the simulated sensor.
+//! * [`bench`]: the device pipeline timed on a rendered frame (`threadcam-sim bench`).
 //! * [`render`]: the synthetic camera: backlit thread silhouettes with exact ground
 //!   truth (`threadcam-sim render` / `batch`).
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod fault;
 pub mod link;
 pub mod render;

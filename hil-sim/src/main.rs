@@ -29,6 +29,9 @@ enum Command {
     Render(threadcam_hil_sim::render::cli::RenderArgs),
     /// Render a seeded batch of varied thread images with their truth files.
     Batch(threadcam_hil_sim::render::cli::BatchArgs),
+    /// Time the device's vision pipeline on a rendered full frame (build with
+    /// --release).
+    Bench(threadcam_hil_sim::bench::BenchArgs),
 }
 
 #[derive(clap::Args)]
@@ -71,6 +74,7 @@ fn main() -> std::process::ExitCode {
         Command::Serve(args) => serve(args),
         Command::Render(args) => threadcam_hil_sim::render::cli::run_render(&args),
         Command::Batch(args) => threadcam_hil_sim::render::cli::run_batch(&args),
+        Command::Bench(args) => threadcam_hil_sim::bench::run_bench(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

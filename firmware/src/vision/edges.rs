@@ -72,6 +72,9 @@ pub const MIN_GRADIENT: i32 = 8;
 /// 5480 px sensor has about 52 x 27 crest points; more are dropped and counted.
 pub const MAX_ROW_POINTS: usize = 1024;
 
+/// Columns scanned per block by the fast gradient pass (a stack buffer of flags).
+pub const SCAN_CHUNK: usize = 256;
+
 /// Fraction of the frame's `bright - dark` contrast an edge must reach, 1/256.
 pub const FULL_EDGE_Q8: i32 = 154; // 0.60
 
@@ -281,9 +284,15 @@ impl<const W: usize> EdgeStage<W> {
         }
         let slot = self.raw_rows % 3;
         if let Some(dst) = self.raw.get_mut(slot).and_then(|r| r.get_mut(..w)) {
-            let last = row.last().copied().unwrap_or(0);
-            for (i, d) in dst.iter_mut().enumerate() {
-                *d = row.get(i).copied().unwrap_or(last);
+            match row.get(..w) {
+                Some(src) => dst.copy_from_slice(src),
+                None => {
+                    // A short row: pad with its last pixel.
+                    let last = row.last().copied().unwrap_or(0);
+                    for (i, d) in dst.iter_mut().enumerate() {
+                        *d = row.get(i).copied().unwrap_or(last);
+                    }
+                }
             }
         }
         self.raw_rows = self.raw_rows.saturating_add(1);
@@ -351,111 +360,156 @@ impl<const W: usize> EdgeStage<W> {
         let at = |r: &[u8; W], x: usize| i32::from(r.get(x).copied().unwrap_or(0));
         let x_lo = k + 2;
         let x_hi = w.saturating_sub(k + 2);
-        for x in x_lo..x_hi {
-            let gx = at(s0, x + 1) - at(s0, x - 1);
-            let gy = at(sp1, x) - at(sm1, x);
-            if gx.abs() < MIN_GRADIENT && gy.abs() < MIN_GRADIENT {
-                continue;
+        // Fast pass over a chunk: which columns have any gradient at all. Almost
+        // every pixel is flat background or object; this loop is branch-free and
+        // vectorises, the rest runs only where the flags are set.
+        let mut flags = [0u8; SCAN_CHUNK];
+        let mut start = x_lo;
+        let mut hits: [u16; SCAN_CHUNK] = [0; SCAN_CHUNK];
+        while start < x_hi {
+            let end = start.saturating_add(SCAN_CHUNK).min(x_hi);
+            let n = end - start;
+            let (Some(left), Some(right), Some(up), Some(down)) = (
+                s0.get(start - 1..end - 1),
+                s0.get(start + 1..end + 1),
+                sm1.get(start..end),
+                sp1.get(start..end),
+            ) else {
+                break;
+            };
+            let min = MIN_GRADIENT as u8;
+            for (f, ((&l, &r), (&u, &d))) in flags
+                .iter_mut()
+                .zip(left.iter().zip(right).zip(up.iter().zip(down)))
+            {
+                *f = u8::from(l.abs_diff(r) >= min) | u8::from(u.abs_diff(d) >= min);
             }
-            // Sobel, y down.
-            let sx = (at(sm1, x + 1) + 2 * at(s0, x + 1) + at(sp1, x + 1))
-                - (at(sm1, x - 1) + 2 * at(s0, x - 1) + at(sp1, x - 1));
-            let sy = (at(sp1, x - 1) + 2 * at(sp1, x) + at(sp1, x + 1))
-                - (at(sm1, x - 1) + 2 * at(sm1, x) + at(sm1, x + 1));
-            let along_row = sx.abs() >= sy.abs();
-            let is_max = if along_row {
-                let gl = at(s0, x) - at(s0, x - 2);
-                let gr = at(s0, x + 2) - at(s0, x);
-                gx.abs() >= MIN_GRADIENT && gx.abs() > gl.abs() && gx.abs() >= gr.abs()
-            } else {
-                let gu = at(s0, x) - at(sm2, x);
-                let gd = at(sp2, x) - at(s0, x);
-                gy.abs() >= MIN_GRADIENT && gy.abs() > gu.abs() && gy.abs() >= gd.abs()
-            };
-            if !is_max {
-                continue;
-            }
-            counters.candidates = counters.candidates.saturating_add(1);
-            // The profile across the edge, offsets -3..=3 along the gradient axis.
-            let p: [i32; 7] = if along_row {
-                [
-                    at(s0, x - 3),
-                    at(s0, x - 2),
-                    at(s0, x - 1),
-                    at(s0, x),
-                    at(s0, x + 1),
-                    at(s0, x + 2),
-                    at(s0, x + 3),
-                ]
-            } else {
-                [
-                    at(sm3, x),
-                    at(sm2, x),
-                    at(sm1, x),
-                    at(s0, x),
-                    at(sp1, x),
-                    at(sp2, x),
-                    at(sp3, x),
-                ]
-            };
-            let (l, r) = (p[0], p[6]);
-            if (r - l).abs() < contrast_min {
-                counters.rejected_contrast = counters.rejected_contrast.saturating_add(1);
-                continue;
-            }
-            let Some(offset_q8) = crossing_q8(&p, 2 * (l + r), 0) else {
-                counters.rejected_crossing = counters.rejected_crossing.saturating_add(1);
-                continue;
-            };
-            // Width between the 25 % and 75 % crossings, across the edge.
-            let (q1, q3) = (
-                crossing_q8(&p, 3 * l + r, offset_q8),
-                crossing_q8(&p, l + 3 * r, offset_q8),
-            );
-            let along = i64::from(if along_row { sx } else { sy }).unsigned_abs();
-            let g = (i64::from(sx).pow(2) + i64::from(sy).pow(2))
-                .unsigned_abs()
-                .isqrt()
-                .max(1);
-            let width_q8 = match (q1, q3) {
-                (Some(a), Some(b)) => (a - b).unsigned_abs() * along / g,
-                // A quartile outside the window: wider than 3 px either way.
-                _ => 6 * 256,
-            };
-            if self.widths.broadened(width_q8) {
-                counters.rejected_width = counters.rejected_width.saturating_add(1);
-                continue;
-            }
-            let normal = atan2_mdeg(i128::from(-sy), i128::from(sx));
-            let Some(class) = self.classes.classify(normal, &win, x) else {
-                counters.rejected_direction = counters.rejected_direction.saturating_add(1);
-                continue;
-            };
-            let Some(class) = class else {
-                counters.rejected_dedo = counters.rejected_dedo.saturating_add(1);
-                continue;
-            };
-            let col = (x as u16).saturating_add(self.origin.0);
-            let xi = i64::from(col) * 256;
-            let yi = (c as i64 + i64::from(self.origin.1)) * 256;
-            let (px, py) = if along_row {
-                (xi + offset_q8, yi)
-            } else {
-                (xi, yi + offset_q8)
-            };
-            let point = EdgePoint {
-                col,
-                x_q8: px.max(0) as u32,
-                y_q8: py.max(0) as u32,
-                weight: 1,
-                class,
-            };
-            match self.points.get_mut(self.n_points) {
-                Some(slot) => {
-                    *slot = point;
-                    self.n_points += 1;
+            let chunk_start = start;
+            start = end;
+            // Collect the set flags, eight at a time (mostly all zero).
+            let mut n_hits = 0usize;
+            for (w8, bytes) in flags.get(..n).unwrap_or(&[]).chunks(8).enumerate() {
+                let mut word = [0u8; 8];
+                for (o, &b) in word.iter_mut().zip(bytes) {
+                    *o = b;
                 }
-                None => counters.points_overflow = counters.points_overflow.saturating_add(1),
+                if u64::from_ne_bytes(word) == 0 {
+                    continue;
+                }
+                for (j, &b) in bytes.iter().enumerate() {
+                    if b != 0
+                        && let Some(h) = hits.get_mut(n_hits)
+                    {
+                        *h = (w8 * 8 + j) as u16;
+                        n_hits += 1;
+                    }
+                }
+            }
+            for &i in hits.get(..n_hits).unwrap_or(&[]) {
+                let i = usize::from(i);
+                let x = chunk_start + i;
+                let gx = at(s0, x + 1) - at(s0, x - 1);
+                let gy = at(sp1, x) - at(sm1, x);
+                // Sobel, y down.
+                let sx = (at(sm1, x + 1) + 2 * at(s0, x + 1) + at(sp1, x + 1))
+                    - (at(sm1, x - 1) + 2 * at(s0, x - 1) + at(sp1, x - 1));
+                let sy = (at(sp1, x - 1) + 2 * at(sp1, x) + at(sp1, x + 1))
+                    - (at(sm1, x - 1) + 2 * at(sm1, x) + at(sm1, x + 1));
+                let along_row = sx.abs() >= sy.abs();
+                let is_max = if along_row {
+                    let gl = at(s0, x) - at(s0, x - 2);
+                    let gr = at(s0, x + 2) - at(s0, x);
+                    gx.abs() >= MIN_GRADIENT && gx.abs() > gl.abs() && gx.abs() >= gr.abs()
+                } else {
+                    let gu = at(s0, x) - at(sm2, x);
+                    let gd = at(sp2, x) - at(s0, x);
+                    gy.abs() >= MIN_GRADIENT && gy.abs() > gu.abs() && gy.abs() >= gd.abs()
+                };
+                if !is_max {
+                    continue;
+                }
+                counters.candidates = counters.candidates.saturating_add(1);
+                // The profile across the edge, offsets -3..=3 along the gradient axis.
+                let p: [i32; 7] = if along_row {
+                    [
+                        at(s0, x - 3),
+                        at(s0, x - 2),
+                        at(s0, x - 1),
+                        at(s0, x),
+                        at(s0, x + 1),
+                        at(s0, x + 2),
+                        at(s0, x + 3),
+                    ]
+                } else {
+                    [
+                        at(sm3, x),
+                        at(sm2, x),
+                        at(sm1, x),
+                        at(s0, x),
+                        at(sp1, x),
+                        at(sp2, x),
+                        at(sp3, x),
+                    ]
+                };
+                let (l, r) = (p[0], p[6]);
+                if (r - l).abs() < contrast_min {
+                    counters.rejected_contrast = counters.rejected_contrast.saturating_add(1);
+                    continue;
+                }
+                let Some(offset_q8) = crossing_q8(&p, 2 * (l + r), 0) else {
+                    counters.rejected_crossing = counters.rejected_crossing.saturating_add(1);
+                    continue;
+                };
+                // Width between the 25 % and 75 % crossings, across the edge.
+                let (q1, q3) = (
+                    crossing_q8(&p, 3 * l + r, offset_q8),
+                    crossing_q8(&p, l + 3 * r, offset_q8),
+                );
+                let along = i64::from(if along_row { sx } else { sy }).unsigned_abs();
+                let g = (i64::from(sx).pow(2) + i64::from(sy).pow(2))
+                    .unsigned_abs()
+                    .isqrt()
+                    .max(1);
+                let width_q8 = match (q1, q3) {
+                    (Some(a), Some(b)) => (a - b).unsigned_abs() * along / g,
+                    // A quartile outside the window: wider than 3 px either way.
+                    _ => 6 * 256,
+                };
+                if self.widths.broadened(width_q8) {
+                    counters.rejected_width = counters.rejected_width.saturating_add(1);
+                    continue;
+                }
+                let normal = atan2_mdeg(i128::from(-sy), i128::from(sx));
+                let Some(class) = self.classes.classify(normal, &win, x) else {
+                    counters.rejected_direction = counters.rejected_direction.saturating_add(1);
+                    continue;
+                };
+                let Some(class) = class else {
+                    counters.rejected_dedo = counters.rejected_dedo.saturating_add(1);
+                    continue;
+                };
+                let col = (x as u16).saturating_add(self.origin.0);
+                let xi = i64::from(col) * 256;
+                let yi = (c as i64 + i64::from(self.origin.1)) * 256;
+                let (px, py) = if along_row {
+                    (xi + offset_q8, yi)
+                } else {
+                    (xi, yi + offset_q8)
+                };
+                let point = EdgePoint {
+                    col,
+                    x_q8: px.max(0) as u32,
+                    y_q8: py.max(0) as u32,
+                    weight: 1,
+                    class,
+                };
+                match self.points.get_mut(self.n_points) {
+                    Some(slot) => {
+                        *slot = point;
+                        self.n_points += 1;
+                    }
+                    None => counters.points_overflow = counters.points_overflow.saturating_add(1),
+                }
             }
         }
     }
@@ -581,33 +635,59 @@ impl Classifier {
 }
 
 /// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
+///
+/// In blocks: the vertical `[1 2 1]` sums of a block (plus one column each side) go
+/// to a stack buffer, then the horizontal `[1 2 1]`; both loops are plain slice
+/// arithmetic that vectorises. Sums stay below `16 * 255 + 8 < 2^16`.
 fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
     let (Some(r0), Some(r1), Some(r2)) = (r0.get(..w), r1.get(..w), r2.get(..w)) else {
         return;
     };
     let Some(out) = out.get_mut(..w) else { return };
-    let col = |x: usize| -> u16 {
-        let (a, b, c) = (r0.get(x), r1.get(x), r2.get(x));
-        u16::from(a.copied().unwrap_or(0))
-            + 2 * u16::from(b.copied().unwrap_or(0))
-            + u16::from(c.copied().unwrap_or(0))
-    };
     if w < 3 {
         return;
     }
-    // Vertical sums per column, then [1 2 1] across: at most 16 * 255 + 8 < 2^16.
-    let mut prev = col(0);
-    let mut cur = col(0);
-    for x in 0..w {
-        let next = if x + 1 < w { col(x + 1) } else { cur };
-        let left = if x == 0 { next } else { prev };
-        let right = if x + 1 == w { left } else { next };
-        let s = left + 2 * cur + right + 8;
-        if let Some(o) = out.get_mut(x) {
-            *o = (s >> 4) as u8;
+    let mut v = [0u16; SCAN_CHUNK + 2];
+    let mut x0 = 0;
+    while x0 < w {
+        let x1 = x0.saturating_add(SCAN_CHUNK).min(w);
+        // Columns x0-1 ..= x1 (mirrored at the frame's ends) into v[0 ..= n+1].
+        let lo = x0.saturating_sub(1);
+        let hi = x1.saturating_add(1).min(w);
+        let (Some(a), Some(b), Some(c)) = (r0.get(lo..hi), r1.get(lo..hi), r2.get(lo..hi)) else {
+            return;
+        };
+        let first = usize::from(x0 == 0); // v[0] is mirrored below when x0 == 0
+        for (d, ((&a, &b), &c)) in v.iter_mut().skip(first).zip(a.iter().zip(b).zip(c)) {
+            *d = u16::from(a) + 2 * u16::from(b) + u16::from(c);
         }
-        prev = cur;
-        cur = next;
+        let n = x1 - x0;
+        if x0 == 0 {
+            // Column -1 mirrors column 1.
+            let m = v.get(2).copied().unwrap_or(0);
+            if let Some(v0) = v.get_mut(0) {
+                *v0 = m;
+            }
+        }
+        if x1 == w {
+            // Column w mirrors column w - 2.
+            let m = v.get(n - 1).copied().unwrap_or(0);
+            if let Some(vn) = v.get_mut(n + 1) {
+                *vn = m;
+            }
+        }
+        let (Some(left), Some(mid), Some(right), Some(dst)) = (
+            v.get(..n),
+            v.get(1..n + 1),
+            v.get(2..n + 2),
+            out.get_mut(x0..x1),
+        ) else {
+            return;
+        };
+        for (o, ((&l, &m), &r)) in dst.iter_mut().zip(left.iter().zip(mid).zip(right)) {
+            *o = ((l + 2 * m + r + 8) >> 4) as u8;
+        }
+        x0 = x1;
     }
 }
 
@@ -677,6 +757,39 @@ mod tests {
         assert!(!w.broadened(760));
         assert!(w.broadened(800));
         assert!(w.broadened(5000));
+    }
+
+    #[test]
+    fn blocked_smoothing_equals_the_naive_3x3_on_random_rows() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for w in [3usize, 4, 7, 255, 256, 257, 258, 511, 513, 1000] {
+            let rows: Vec<Vec<u8>> = (0..3)
+                .map(|_| (0..w).map(|_| next() as u8).collect())
+                .collect();
+            let mut out = vec![0u8; w];
+            smooth_row(&rows[0], &rows[1], &rows[2], w, &mut out);
+            let col = |x: isize| {
+                // Mirror at the ends: column -1 is column 1, column w is w - 2.
+                let x = if x < 0 {
+                    1
+                } else if x as usize >= w {
+                    w - 2
+                } else {
+                    x as usize
+                };
+                rows[0][x] as u32 + 2 * rows[1][x] as u32 + rows[2][x] as u32
+            };
+            for x in 0..w as isize {
+                let want = (col(x - 1) + 2 * col(x) + col(x + 1) + 8) >> 4;
+                assert_eq!(out[x as usize] as u32, want, "w {w} x {x}");
+            }
+        }
     }
 
     #[test]
