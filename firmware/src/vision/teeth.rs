@@ -873,6 +873,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::single_range_in_vec_init)] // one-piece flanks among split ones
     fn fourteen_fragments_unite_into_eight_lines_and_four_teeth() {
         // The seed's Figure 18 situation: dust breaks the flanks into 14 pieces.
         let splits: [&[core::ops::Range<u16>]; 8] = [
