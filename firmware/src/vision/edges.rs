@@ -55,7 +55,7 @@
 
 use super::components::EdgePoint;
 use super::dedo::{DEDO_SIZE, DedoBank, DedoParams, Flank};
-use super::trig::atan2_mdeg;
+use super::trig::sin_cos_q30;
 use threadcam_protocol::VisionCounters;
 
 /// Smoothed rows kept: the 7x7 DEDO window.
@@ -200,6 +200,8 @@ impl<const W: usize> EdgeStage<W> {
                 banks: [None, None],
                 pos_sum: [[0; 4]; 2],
                 normals: [[0; KINDS as usize]; 2],
+                units: [[(0, 0); KINDS as usize]; 2],
+                cos_gate_q14: 0,
             },
             dark: 0,
             bright: 0,
@@ -232,6 +234,7 @@ impl<const W: usize> EdgeStage<W> {
         }
         let cls = &mut self.classes;
         cls.params = params;
+        cls.cos_gate_q14 = round_q30_to_q14(sin_cos_q30(i64::from(params.gate_mdeg)).1);
         let half = i64::from(params.included_angle_mdeg / 2);
         for (axis, axis_mdeg) in [(0usize, 0i64), (1, 90_000)] {
             let bank = DedoBank::new(DedoParams {
@@ -252,9 +255,11 @@ impl<const W: usize> EdgeStage<W> {
                         .sum();
                 }
             }
-            if let Some(n) = cls.normals.get_mut(axis) {
-                for (kind, normal) in (0u8..).zip(n.iter_mut()) {
+            if let (Some(n), Some(u)) = (cls.normals.get_mut(axis), cls.units.get_mut(axis)) {
+                for ((kind, normal), unit) in (0u8..).zip(n.iter_mut()).zip(u.iter_mut()) {
                     *normal = kind_normal_mdeg(kind, axis_mdeg, half);
+                    let (sin, cos) = sin_cos_q30(*normal);
+                    *unit = (round_q30_to_q14(cos), round_q30_to_q14(sin));
                 }
             }
             if let Some(b) = cls.banks.get_mut(axis) {
@@ -479,8 +484,8 @@ impl<const W: usize> EdgeStage<W> {
                     counters.rejected_width = counters.rejected_width.saturating_add(1);
                     continue;
                 }
-                let normal = atan2_mdeg(i128::from(-sy), i128::from(sx));
-                let Some(class) = self.classes.classify(normal, &win, x) else {
+                // Outward normal (y up): the gradient, dark to bright.
+                let Some(class) = self.classes.classify((sx, -sy), &win, x) else {
                     counters.rejected_direction = counters.rejected_direction.saturating_add(1);
                     continue;
                 };
@@ -571,20 +576,30 @@ struct Classifier {
     /// Sum of each kernel's positive weights: its response to a unit step.
     pos_sum: [[i32; 4]; 2],
     normals: [[i64; KINDS as usize]; 2],
+    /// The class normals as unit vectors, Q14 (y up).
+    units: [[(i64, i64); KINDS as usize]; 2],
+    /// cos(gate), Q14.
+    cos_gate_q14: i64,
 }
 
 impl Classifier {
     /// The class of a point with outward normal `normal` at column `x` of the window:
     /// `None` when no class is within the gate or DEDO disagrees with the direction,
     /// `Some(None)` when the DEDO response is too weak, `Some(Some(class))` otherwise.
+    ///
+    /// The nearest class direction is the one with the largest dot product with the
+    /// gradient `g = (gx, gy)` (y up); it is within the gate when
+    /// `n . g >= cos(gate) |g|`, compared squared in integers: no angle is computed
+    /// per point.
     fn classify<const W: usize>(
         &self,
-        normal: i64,
+        g: (i32, i32),
         win: &[&[u8; W]; RING_ROWS],
         x: usize,
     ) -> Option<Option<u8>> {
+        let (gx, gy) = (i64::from(g.0), i64::from(g.1));
         let mut best: Option<(i64, u8, u8)> = None;
-        for (axis, normals) in (0u8..).zip(self.normals.iter()) {
+        for (axis, units) in (0u8..).zip(self.units.iter()) {
             if !self
                 .params
                 .axes
@@ -594,15 +609,17 @@ impl Classifier {
             {
                 continue;
             }
-            for (kind, &n) in (0u8..).zip(normals.iter()) {
-                let d = direction_deviation_mdeg(normal, n);
-                if best.is_none_or(|(bd, _, _)| d < bd) {
-                    best = Some((d, axis, kind));
+            for (kind, &(ux, uy)) in (0u8..).zip(units.iter()) {
+                let dot = ux * gx + uy * gy; // Q14
+                if best.is_none_or(|(bd, _, _)| dot > bd) {
+                    best = Some((dot, axis, kind));
                 }
             }
         }
-        let (dev, axis, kind) = best?;
-        if dev > i64::from(self.params.gate_mdeg) {
+        let (dot, axis, kind) = best?;
+        // |g| < 2^13 and the units are Q14: every product below fits i64 easily.
+        let g2 = gx * gx + gy * gy;
+        if dot <= 0 || dot * dot < self.cos_gate_q14 * self.cos_gate_q14 * g2 {
             return None;
         }
         if kind >= 4 {
@@ -632,6 +649,11 @@ impl Classifier {
         }
         Some(Some(class_id(axis, kind)))
     }
+}
+
+/// A Q30 value rounded to Q14.
+fn round_q30_to_q14(v: i64) -> i64 {
+    (v + (1 << 15)) >> 16
 }
 
 /// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
