@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use threadcam_hil_sim::fault::FaultSpec;
 use threadcam_hil_sim::sensor::SimScene;
-use threadcam_hil_sim::serve::{ServeOptions, spawn};
+use threadcam_hil_sim::serve::{SensorScene, ServeOptions, spawn};
 
 #[derive(Parser)]
 #[command(
@@ -45,7 +45,14 @@ struct ServeArgs {
     /// Link faults: drop=P,flip=P,seed=N (probabilities per byte, both directions).
     #[arg(long, value_name = "SPEC")]
     fault: Option<FaultSpec>,
-    /// Sensor noise amplitude, grey levels.
+    /// Show the plain test pattern instead of the synthetic thread camera.
+    #[arg(long)]
+    pattern: bool,
+    /// Scene for the synthetic camera (JSON: a `Scene`, e.g. the `scene` object of
+    /// a truth file); its camera size replaces --sensor.
+    #[arg(long, value_name = "FILE", conflicts_with = "pattern")]
+    scene: Option<PathBuf>,
+    /// Noise amplitude of the test pattern, grey levels.
     #[arg(long, default_value_t = 3)]
     noise: u8,
     /// Stop when standard input closes (for a parent process that owns the device,
@@ -91,11 +98,23 @@ fn main() -> std::process::ExitCode {
 
 fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let (w, h) = args.sensor;
-    let opts = ServeOptions {
-        scene: SimScene {
+    let scene = if args.pattern {
+        SensorScene::Pattern(SimScene {
             noise: args.noise,
             ..SimScene::for_sensor(w, h)
-        },
+        })
+    } else if let Some(path) = &args.scene {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let scene: threadcam_hil_sim::render::Scene = serde_json::from_str(&text).map_err(|e| {
+            threadcam_hil_sim::render::SceneError::Camera(format!("{}: {e}", path.display()))
+        })?;
+        SensorScene::Rendered(scene)
+    } else {
+        SensorScene::rendered(w, h)
+    };
+    let opts = ServeOptions {
+        scene,
         faults: args.fault.unwrap_or_default(),
         link: args.link.clone(),
     };

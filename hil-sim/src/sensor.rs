@@ -1,10 +1,13 @@
-//! The simulated image sensor: a [`FrameSource`] that renders each row when the
+//! The simulated image sensors: [`FrameSource`]s that render each row when the
 //! device reads it, so no frame buffer exists on either side.
 //!
-//! Until the synthetic thread camera lands, the scene is a backlit silhouette of a
-//! 60 degree V thread with a horizontal axis, rendered with a hard edge (each pixel
-//! is the background or object level by its centre) and seeded noise. Pixel centre
-//! of column `x`, row `y` is at `(x, y)`.
+//! * [`RenderedSensor`] (the default of `threadcam-sim serve`): the synthetic camera
+//!   of [`crate::render`], exact blur, noise, vignetting and contamination, a new
+//!   noise seed per frame.
+//! * [`SimSensor`]: a plain test pattern, a hard-edged 60 degree V thread with seeded
+//!   noise, cheap to render (for link tests that only need grey levels).
+//!
+//! Pixel centre of column `x`, row `y` is at `(x, y)`.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -123,6 +126,107 @@ impl FrameSource for SimSensor {
         }
         self.row += 1;
         Ok(())
+    }
+}
+
+/// The synthetic camera as a sensor: frame `k` is `scene` with seed `scene.seed + k`.
+pub struct RenderedSensor {
+    scene: crate::render::Scene,
+    renderer: Option<crate::render::RowRenderer>,
+    row: u32,
+    frames: u64,
+}
+
+impl RenderedSensor {
+    /// A sensor showing `scene` (checked here: a bad scene is an error now, not a
+    /// sensor fault later).
+    pub fn new(scene: crate::render::Scene) -> Result<Self, crate::render::SceneError> {
+        crate::render::RowRenderer::new(&scene)?;
+        Ok(RenderedSensor {
+            scene,
+            renderer: None,
+            row: 0,
+            frames: 0,
+        })
+    }
+
+    /// Frames started so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
+
+impl FrameSource for RenderedSensor {
+    type Error = ();
+
+    fn size(&self) -> (u16, u16) {
+        let c = &self.scene.camera;
+        (
+            u16::try_from(c.width).unwrap_or(u16::MAX),
+            u16::try_from(c.height).unwrap_or(u16::MAX),
+        )
+    }
+
+    fn begin_frame(&mut self) -> Result<(), ()> {
+        let mut scene = self.scene.clone();
+        scene.seed = scene.seed.wrapping_add(self.frames);
+        self.renderer = Some(crate::render::RowRenderer::new(&scene).map_err(|_| ())?);
+        self.row = 0;
+        self.frames += 1;
+        Ok(())
+    }
+
+    fn read_row(&mut self, row: &mut [u8]) -> Result<(), ()> {
+        let r = self.renderer.as_ref().ok_or(())?;
+        if self.row >= r.height() {
+            return Err(());
+        }
+        r.render_row(self.row, row);
+        self.row += 1;
+        Ok(())
+    }
+}
+
+/// Either sensor, chosen at start-up.
+pub enum AnySensor {
+    /// The synthetic camera.
+    Rendered(RenderedSensor),
+    /// The test pattern.
+    Pattern(SimSensor),
+}
+
+impl AnySensor {
+    /// Frames started so far.
+    pub fn frames(&self) -> u64 {
+        match self {
+            AnySensor::Rendered(s) => s.frames(),
+            AnySensor::Pattern(s) => s.frames(),
+        }
+    }
+}
+
+impl FrameSource for AnySensor {
+    type Error = ();
+
+    fn size(&self) -> (u16, u16) {
+        match self {
+            AnySensor::Rendered(s) => s.size(),
+            AnySensor::Pattern(s) => s.size(),
+        }
+    }
+
+    fn begin_frame(&mut self) -> Result<(), ()> {
+        match self {
+            AnySensor::Rendered(s) => s.begin_frame(),
+            AnySensor::Pattern(s) => s.begin_frame(),
+        }
+    }
+
+    fn read_row(&mut self, row: &mut [u8]) -> Result<(), ()> {
+        match self {
+            AnySensor::Rendered(s) => s.read_row(row),
+            AnySensor::Pattern(s) => s.read_row(row),
+        }
     }
 }
 

@@ -6,7 +6,8 @@
 
 use crate::fault::FaultSpec;
 use crate::link::PtyLink;
-use crate::sensor::{SimScene, SimSensor};
+use crate::render::{Scene, SceneError};
+use crate::sensor::{AnySensor, RenderedSensor, SimScene, SimSensor};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{ErrorType, InputPin, OutputPin};
 use std::convert::Infallible;
@@ -21,11 +22,31 @@ use threadcam_firmware::{Board, Device};
 /// The board name the simulated device reports.
 pub const SIM_BOARD: &str = "threadcam-sim";
 
+/// What the simulated sensor shows.
+#[derive(Clone, Debug)]
+pub enum SensorScene {
+    /// The synthetic camera (a thread with exact truth).
+    Rendered(Scene),
+    /// The plain test pattern.
+    Pattern(SimScene),
+}
+
+impl SensorScene {
+    /// The synthetic camera's default scene (the seed's rod) on a `width` x
+    /// `height` sensor, the rod centred.
+    pub fn rendered(width: u16, height: u16) -> Self {
+        let mut scene = Scene::default();
+        scene.camera.width = u32::from(width);
+        scene.camera.height = u32::from(height);
+        SensorScene::Rendered(scene)
+    }
+}
+
 /// How to run the simulated device.
 #[derive(Clone, Debug)]
 pub struct ServeOptions {
     /// What the sensor sees.
-    pub scene: SimScene,
+    pub scene: SensorScene,
     /// Faults on the link.
     pub faults: FaultSpec,
     /// Also make a symlink at this path pointing to the pty.
@@ -35,7 +56,7 @@ pub struct ServeOptions {
 impl Default for ServeOptions {
     fn default() -> Self {
         ServeOptions {
-            scene: SimScene::for_sensor(5480, 3648),
+            scene: SensorScene::rendered(5480, 3648),
             faults: FaultSpec::default(),
             link: None,
         }
@@ -175,6 +196,9 @@ pub enum ServeError {
     /// The pseudo-terminal could not be opened.
     #[error("cannot open a pseudo-terminal: {0}")]
     Pty(#[from] serialport::Error),
+    /// The scene cannot be rendered.
+    #[error("bad scene: {0}")]
+    Scene(#[from] SceneError),
     /// The `--link` symlink could not be made.
     #[error("cannot create link {path}: {source}")]
     Link {
@@ -187,6 +211,10 @@ pub enum ServeError {
 
 /// Starts the simulated device on a new pty, on its own thread.
 pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
+    let frames = match opts.scene {
+        SensorScene::Rendered(scene) => AnySensor::Rendered(RenderedSensor::new(scene)?),
+        SensorScene::Pattern(scene) => AnySensor::Pattern(SimSensor::new(scene)),
+    };
     let link = PtyLink::open(opts.faults)?;
     let path = link.path().to_path_buf();
     if let Some(l) = &opts.link {
@@ -201,7 +229,7 @@ pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
     let trigger = SimTrigger::default();
     let board = Board {
         link,
-        frames: SimSensor::new(opts.scene),
+        frames,
         strobe: strobe.clone(),
         trigger: trigger.clone(),
         delay: StdDelay,
@@ -226,7 +254,7 @@ pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
 }
 
 type SimBoardDevice =
-    Device<PtyLink, SimSensor, SimStrobe, SimTrigger, StdDelay, Box<DevicePipeline>>;
+    Device<PtyLink, AnySensor, SimStrobe, SimTrigger, StdDelay, Box<DevicePipeline>>;
 
 fn run_device(mut dev: SimBoardDevice, stop: &AtomicBool) -> ServeReport {
     let mut link_faults = 0;

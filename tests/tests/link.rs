@@ -130,3 +130,63 @@ fn sessions_can_follow_each_other_on_one_device() {
     let mut client = connect(&dev);
     assert_eq!(client.stats().unwrap().frames_from_sensor, 3);
 }
+
+/// A 1400 x 2600 window of the seed's camera and rod.
+fn thread_scene() -> threadcam_hil_sim::render::Scene {
+    let mut s = threadcam_hil_sim::render::Scene::default();
+    s.camera.width = 1400;
+    s.camera.height = 2600;
+    s
+}
+
+#[test]
+fn the_simulated_camera_serves_thread_features_over_the_link() {
+    let scene = thread_scene();
+    let truth = threadcam_hil_sim::render::render(&scene).unwrap().1;
+    let dev = common::sim_rendered(scene);
+    let mut client = connect(&dev);
+    let f = client.capture().unwrap();
+    let v = &f.vision;
+    let complete = truth.teeth.iter().filter(|t| t.complete).count();
+    assert_eq!(v.teeth.len(), complete, "{:?}", v.counters);
+    assert_eq!(v.axis, Some(threadcam_protocol::Axis::Horizontal));
+    // Frame 1 is the truth's seed; its apexes match the truth.
+    for t in &v.teeth {
+        let (x, y) = (t.apex.x_q8 as f64 / 256.0, t.apex.y_q8 as f64 / 256.0);
+        let best = truth
+            .teeth
+            .iter()
+            .map(|tt| ((tt.apex_px[0] - x).powi(2) + (tt.apex_px[1] - y).powi(2)).sqrt())
+            .fold(f64::INFINITY, f64::min);
+        assert!(best < 0.1, "apex off by {best} px");
+    }
+}
+
+#[test]
+fn an_injected_frame_gives_the_same_features_as_the_pipeline_in_process() {
+    // The very frame, once over the pty (row segments, COBS, CRC) and once straight
+    // into the firmware pipeline: bit-identical vision features.
+    let (img, _) = threadcam_hil_sim::render::render(&thread_scene()).unwrap();
+    let (w, h) = img.dimensions();
+    let dev = sim(320, 240, None);
+    let mut client = connect(&dev);
+    let over_link = client
+        .inject(w as u16, h as u16, PixelFormat::Grey8, img.as_raw())
+        .unwrap();
+    let mut p: Box<threadcam_firmware::device::DevicePipeline> =
+        Box::new(threadcam_firmware::vision::pipeline::Pipeline::new());
+    let roi = Roi {
+        x: 0,
+        y: 0,
+        width: w as u16,
+        height: h as u16,
+    };
+    p.begin(&Config::default(), roi).unwrap();
+    for (y, row) in img.as_raw().chunks(w as usize).enumerate() {
+        p.push_row(y as u16, row);
+    }
+    let mut local = threadcam_protocol::Vision::default();
+    p.finish(&mut local);
+    assert!(!local.teeth.is_empty());
+    assert_eq!(over_link.vision, local);
+}

@@ -6,17 +6,28 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use threadcam_hil_sim::fault::FaultSpec;
 use threadcam_hil_sim::sensor::SimScene;
-use threadcam_hil_sim::serve::{ServeOptions, SimDevice, spawn};
+use threadcam_hil_sim::serve::{SensorScene, ServeOptions, SimDevice, spawn};
 use threadcam_host::{Client, ClientOptions};
 use threadcam_protocol::frame::{FeedResult, FrameDecoder};
 use threadcam_protocol::message::{Request, RequestBody, Response};
 use threadcam_protocol::{MAX_ENCODED_FRAME_LEN, decode_response, encode_request};
 
-/// A simulated device with a small sensor and optional faults.
+/// A simulated device whose small sensor shows the plain test pattern, with
+/// optional faults.
 pub fn sim(width: u16, height: u16, faults: Option<&str>) -> SimDevice {
     spawn(ServeOptions {
-        scene: SimScene::for_sensor(width, height),
+        scene: SensorScene::Pattern(SimScene::for_sensor(width, height)),
         faults: faults.map_or_else(FaultSpec::default, |f| f.parse().unwrap()),
+        link: None,
+    })
+    .expect("simulated device starts")
+}
+
+/// A simulated device whose sensor is the synthetic camera showing `scene`.
+pub fn sim_rendered(scene: threadcam_hil_sim::render::Scene) -> SimDevice {
+    spawn(ServeOptions {
+        scene: SensorScene::Rendered(scene),
+        faults: FaultSpec::default(),
         link: None,
     })
     .expect("simulated device starts")
