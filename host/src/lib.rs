@@ -10,6 +10,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod calib;
 pub mod client;
 pub mod error;
 pub mod report;

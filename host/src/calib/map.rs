@@ -1,0 +1,123 @@
+//! Pixel <-> world-plane mapping (DESIGN step 9; seed 000 Eq. 1, 6, 7).
+//!
+//! ```text
+//! pixel (u, v), distorted ──K^-1──► normalised (x_d, y_d) ──undistort (Newton)──►
+//!   (x, y) ──K──► undistorted pixel ──H^-1, de-homogenise (Eq. 6-7)──► world (X, Y) mm
+//! ```
+//!
+//! Without a camera matrix (a homography-only file) the first three steps are the
+//! identity. The inverse, world -> distorted pixel, is H, de-homogenise, K^-1,
+//! distort, K.
+
+use super::camera::Intrinsics;
+use super::distortion::Distortion;
+use super::homography::apply;
+use super::io::{CalibFileError, Calibration};
+use nalgebra::Matrix3;
+
+/// Why a point could not be mapped.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum MapError {
+    /// The input coordinates are not finite.
+    #[error("point ({0}, {1}) is not finite")]
+    NonFinite(f64, f64),
+    /// Undistortion did not converge (the pixel lies where the distortion model folds
+    /// back, far outside the calibrated field).
+    #[error("pixel ({u}, {v}) cannot be undistorted: the distortion model is not invertible there")]
+    NotInvertible {
+        /// Pixel u.
+        u: f64,
+        /// Pixel v.
+        v: f64,
+    },
+    /// The point maps to the line at infinity of the other plane (the horizon).
+    #[error("point ({0}, {1}) maps to infinity (it lies on the plane's horizon)")]
+    AtInfinity(f64, f64),
+}
+
+/// A ready-to-use mapping, built once from a checked [`Calibration`].
+#[derive(Clone, Debug)]
+pub struct WorldMap {
+    h: Matrix3<f64>,
+    h_inv: Matrix3<f64>,
+    camera: Option<Intrinsics>,
+    distortion: Distortion,
+}
+
+impl WorldMap {
+    /// Builds the map (inverts H once, seed Eq. 6).
+    pub fn new(cal: &Calibration) -> Result<Self, CalibFileError> {
+        let h_inv = cal
+            .homography
+            .try_inverse()
+            .ok_or(CalibFileError::SingularHomography)?;
+        if h_inv.iter().any(|x| !x.is_finite()) {
+            return Err(CalibFileError::SingularHomography);
+        }
+        Ok(WorldMap {
+            h: cal.homography,
+            h_inv,
+            camera: cal.camera,
+            distortion: if cal.camera.is_some() {
+                cal.distortion
+            } else {
+                Distortion::default()
+            },
+        })
+    }
+
+    /// The homography world mm -> undistorted pixel.
+    pub fn homography(&self) -> &Matrix3<f64> {
+        &self.h
+    }
+
+    /// Removes lens distortion from a pixel: the undistorted pixel (px), to within
+    /// [`super::distortion::UNDISTORT_TOLERANCE`] times the focal length.
+    pub fn undistort_pixel(&self, u: f64, v: f64) -> Result<(f64, f64), MapError> {
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(MapError::NonFinite(u, v));
+        }
+        match &self.camera {
+            Some(k) if !self.distortion.is_zero() => {
+                let (xd, yd) = k.normalise(u, v);
+                let (x, y) = self
+                    .distortion
+                    .undistort(xd, yd)
+                    .ok_or(MapError::NotInvertible { u, v })?;
+                Ok(k.denormalise(x, y))
+            }
+            _ => Ok((u, v)),
+        }
+    }
+
+    /// Applies lens distortion to an undistorted pixel (px).
+    pub fn distort_pixel(&self, u: f64, v: f64) -> Result<(f64, f64), MapError> {
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(MapError::NonFinite(u, v));
+        }
+        match &self.camera {
+            Some(k) if !self.distortion.is_zero() => {
+                let (x, y) = k.normalise(u, v);
+                let (xd, yd) = self.distortion.distort(x, y);
+                Ok(k.denormalise(xd, yd))
+            }
+            _ => Ok((u, v)),
+        }
+    }
+
+    /// Pixel (as the camera sees it, distorted) -> world plane, mm: undistort, then
+    /// H^-1 and de-homogenise (seed 000 Eq. 6-7).
+    pub fn pixel_to_world(&self, u: f64, v: f64) -> Result<(f64, f64), MapError> {
+        let (uu, vu) = self.undistort_pixel(u, v)?;
+        apply(&self.h_inv, uu, vu).ok_or(MapError::AtInfinity(u, v))
+    }
+
+    /// World plane (mm) -> distorted pixel: H (seed 000 Eq. 1), then distortion.
+    pub fn world_to_pixel(&self, x: f64, y: f64) -> Result<(f64, f64), MapError> {
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(MapError::NonFinite(x, y));
+        }
+        let (u, v) = apply(&self.h, x, y).ok_or(MapError::AtInfinity(x, y))?;
+        self.distort_pixel(u, v)
+    }
+}
