@@ -38,6 +38,10 @@ enum Command {
     Stats(cmd::stats::Args),
     /// Start the simulated device and show a full round trip over a serial port.
     Demo(cmd::demo::Args),
+    /// Calibrate a camera from point correspondences (Zhang's method).
+    Calibrate(cmd::calibrate::Args),
+    /// Map pixels to world mm through a calibration file, or back.
+    Map(cmd::map::Args),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +52,8 @@ fn main() -> ExitCode {
         Command::Capture(a) => cmd::capture::run(a),
         Command::Stats(a) => cmd::stats::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
+        Command::Map(a) => cmd::map::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,7 +8,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use threadcam_host::calib::camera::project;
-use threadcam_host::calib::points::read_correspondences;
+use threadcam_host::calib::points::{Points, read_correspondences};
 use threadcam_host::calib::zhang::plane_homography;
 use threadcam_host::calib::*;
 
@@ -200,7 +200,7 @@ fn zhang_dir() -> Option<PathBuf> {
     }
 }
 
-fn zhang_data(d: &Path) -> (Vec<(f64, f64)>, Vec<Vec<(f64, f64)>>) {
+fn zhang_data(d: &Path) -> (Points, Vec<Points>) {
     let imgs: Vec<PathBuf> = (1..=5).map(|i| d.join(format!("data{i}.txt"))).collect();
     read_correspondences(&d.join("Model.txt"), &imgs).unwrap()
 }
@@ -358,7 +358,7 @@ fn synthetic_views(
     tilt: f64,
     noise: f64,
     seed: u64,
-) -> (Vec<(f64, f64)>, Vec<Vec<(f64, f64)>>, Vec<Pose>) {
+) -> (Points, Vec<Points>, Vec<Pose>) {
     let model = grid();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut views = Vec::new();
@@ -674,5 +674,234 @@ fn a_seed_like_long_focal_length_without_tilt_is_flagged() {
             );
         }
         Err(e) => assert!(matches!(e, ZhangError::NearAffine { .. }), "{e}"),
+    }
+}
+
+fn threadcam(args: &[&str], stdin: Option<&str>) -> std::process::Output {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_threadcam"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut input = child.stdin.take().unwrap();
+    input.write_all(stdin.unwrap_or("").as_bytes()).unwrap();
+    drop(input);
+    child.wait_with_output().unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("threadcam-calib-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+#[test]
+fn cli_calibrate_on_zhang_data_writes_the_file_and_map_uses_it() {
+    let Some(d) = zhang_dir() else { return };
+    let out = tmp("zhang.json");
+    let mut args: Vec<String> = vec!["calibrate".into(), "--points".into()];
+    args.push(d.join("Model.txt").display().to_string());
+    for i in 1..=5 {
+        args.push(d.join(format!("data{i}.txt")).display().to_string());
+    }
+    for a in [
+        "--distortion",
+        "k1k2",
+        "--skew",
+        "--image-size",
+        "640x480",
+        "--json",
+        "--out",
+    ] {
+        args.push(a.into());
+    }
+    args.push(out.display().to_string());
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = threadcam(&refs, None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["model"], "pinhole");
+    assert!((rep["intrinsics"]["alpha"].as_f64().unwrap() - 832.5).abs() < 0.05);
+    assert!((rep["rms_px"].as_f64().unwrap() - 0.336).abs() < 0.0005);
+    assert_eq!(rep["views"].as_array().unwrap().len(), 5);
+    let cal = Calibration::load(&out).unwrap();
+    assert_eq!(cal.image_size, Some((640, 480)));
+    assert_eq!(cal.poses.len(), 5);
+    assert!((cal.distortion.k1 + 0.228601).abs() < 1e-6);
+    let raw: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(raw["distortion"].as_array().unwrap().len(), 5);
+
+    // map: the first corner of data1 lands near the model's (0, -0.5) inch, to within
+    // the view's reprojection error (0.78 px max / ~62 px per inch).
+    let o = threadcam(
+        &[
+            "map",
+            "--calibration",
+            out.to_str().unwrap(),
+            "--json",
+            "63.43921044061905",
+            "405.57679766845445",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!((v[0]["x_mm"].as_f64().unwrap() - 0.0).abs() < 0.015);
+    assert!((v[0]["y_mm"].as_f64().unwrap() + 0.5).abs() < 0.015);
+    // From stdin, inverse, plain text.
+    let o = threadcam(
+        &["map", "--calibration", out.to_str().unwrap(), "--inverse"],
+        Some("0 -0.5\n0.5 -0.5\n"),
+    );
+    assert!(o.status.success());
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2);
+}
+
+#[test]
+fn cli_map_bad_input_exits_2_with_one_line() {
+    let good = tmp("seed.json");
+    std::fs::write(&good, "{\"homography\": [7088.055, -125869.124, 3.027e6, 125924.583, 7128.754, 1.65e6, -0.004, 0.009, 1498.156]}").unwrap();
+    let bad = tmp("bad.json");
+    std::fs::write(&bad, "{\"homography\": [1, 2, 3]}").unwrap();
+    let cases: Vec<(Vec<&str>, Option<&str>, &str)> = vec![
+        (
+            vec!["map", "--calibration", bad.to_str().unwrap(), "1", "2"],
+            None,
+            "9 numbers",
+        ),
+        (
+            vec!["map", "--calibration", "/nonexistent.json", "1", "2"],
+            None,
+            "nonexistent",
+        ),
+        (
+            vec![
+                "map",
+                "--calibration",
+                good.to_str().unwrap(),
+                "1",
+                "2",
+                "3",
+            ],
+            None,
+            "pairs",
+        ),
+        (
+            vec!["map", "--calibration", good.to_str().unwrap(), "1", "x"],
+            None,
+            "not a finite",
+        ),
+        (
+            vec!["map", "--calibration", good.to_str().unwrap()],
+            Some(""),
+            "pairs",
+        ),
+        (
+            vec![
+                "calibrate",
+                "--points",
+                "/nonexistent-model.txt",
+                "/nonexistent-1.txt",
+            ],
+            None,
+            "nonexistent",
+        ),
+    ];
+    for (args, stdin, want) in cases {
+        let o = threadcam(&args, stdin);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    // The seed's H works from the CLI: the two first Fig. 25 apexes are ~2.54 mm apart.
+    let o = threadcam(
+        &[
+            "map",
+            "--calibration",
+            good.to_str().unwrap(),
+            "91",
+            "41",
+            "97",
+            "255",
+        ],
+        None,
+    );
+    assert!(o.status.success());
+    let t = String::from_utf8_lossy(&o.stdout);
+    let n: Vec<f64> = t.split_whitespace().map(|x| x.parse().unwrap()).collect();
+    let d = (n[2] - n[0]).hypot(n[3] - n[1]);
+    assert!((d - 2.54).abs() < 0.02, "{d}");
+}
+
+#[test]
+fn cli_calibrate_telecentric_points_write_a_homography_only_file() {
+    let mag = 0.202 / 0.0024;
+    let model = grid();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut files = Vec::new();
+    let mut angle0 = 0.0;
+    let mtext: String = model.iter().map(|m| format!("{} {}\n", m.0, m.1)).collect();
+    let mp = tmp("tele-model.txt");
+    std::fs::write(&mp, mtext).unwrap();
+    for i in 0..4 {
+        let a: f64 = 0.4 * (rng.random::<f64>() - 0.5);
+        if i == 0 {
+            angle0 = a;
+        }
+        let text: String = model
+            .iter()
+            .map(|m| {
+                let (c, s) = (a.cos(), a.sin());
+                let u = 2000.0 + mag * (c * m.0 - s * m.1) + gauss(&mut rng, 0.05);
+                let v = 1500.0
+                    + mag * (s * m.0 + c * m.1) * (1.0 + 0.01 * i as f64)
+                    + gauss(&mut rng, 0.05);
+                format!("{u} {v}   ")
+            })
+            .collect();
+        let p = tmp(&format!("tele-{i}.txt"));
+        std::fs::write(&p, text).unwrap();
+        files.push(p);
+    }
+    let out = tmp("tele.json");
+    let mut args = vec![
+        "calibrate",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+        "--points",
+        mp.to_str().unwrap(),
+    ];
+    args.extend(files.iter().map(|p| p.to_str().unwrap()));
+    let o = threadcam(&args, None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["model"], "homography-only");
+    let cal = Calibration::load(&out).unwrap();
+    assert!(cal.camera.is_none() && cal.distortion.is_zero());
+    // Noise-free pixels of (0, 0) and (100, 0) mm in view 0 (the world frame) map to
+    // 100 mm apart within 1 um.
+    let map = WorldMap::new(&cal).unwrap();
+    let (c, s) = (angle0.cos(), angle0.sin());
+    let wa = map.pixel_to_world(2000.0, 1500.0).unwrap();
+    let wb = map
+        .pixel_to_world(2000.0 + mag * 100.0 * c, 1500.0 + mag * 100.0 * s)
+        .unwrap();
+    let len = (wb.0 - wa.0).hypot(wb.1 - wa.1);
+    assert!((len - 100.0).abs() < 1e-3, "{len}");
+}
+
+#[test]
+fn new_subcommands_have_help() {
+    for sub in ["calibrate", "map"] {
+        let o = threadcam(&[sub, "--help"], None);
+        assert!(o.status.success(), "{sub} --help");
+        assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
     }
 }

@@ -5,6 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
+/// Points (x, y): target units for a model, pixels for an image.
+pub type Points = Vec<(f64, f64)>;
+
 /// Why a points file was rejected (bad input, exit code 2).
 #[derive(Debug, thiserror::Error)]
 pub enum PointsError {
@@ -83,11 +86,10 @@ pub fn read_points(path: &Path) -> Result<Vec<(f64, f64)>, PointsError> {
 
 /// Reads a model file and image files, checking that every image has the model's
 /// point count. Returns (model, images).
-#[allow(clippy::type_complexity)]
 pub fn read_correspondences(
     model: &Path,
     images: &[PathBuf],
-) -> Result<(Vec<(f64, f64)>, Vec<Vec<(f64, f64)>>), PointsError> {
+) -> Result<(Points, Vec<Points>), PointsError> {
     let m = read_points(model)?;
     let mut views = Vec::with_capacity(images.len());
     for p in images {

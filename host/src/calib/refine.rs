@@ -172,7 +172,7 @@ pub fn standard_deviations(jac: &DMatrix<f64>, r: &DVector<f64>) -> Option<DVect
     }
     let s2 = r.norm_squared() / (m - n) as f64;
     let norms: Vec<f64> = (0..n).map(|j| jac.column(j).norm()).collect();
-    if norms.iter().any(|x| !(*x > 0.0)) {
+    if norms.iter().any(|x| x.is_nan() || *x <= 0.0) {
         return None;
     }
     let mut js = jac.clone();

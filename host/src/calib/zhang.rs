@@ -79,6 +79,18 @@ impl DistortionModel {
     }
 }
 
+impl std::fmt::Display for DistortionModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DistortionModel::None => "none",
+            DistortionModel::K1 => "k1",
+            DistortionModel::K1K2 => "k1k2",
+            DistortionModel::K1K2K3 => "k1k2k3",
+            DistortionModel::Full => "full",
+        })
+    }
+}
+
 impl std::str::FromStr for DistortionModel {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
@@ -343,14 +355,15 @@ pub fn closed_form(
     }
     let [b11, b12, b22, b13, b23, b33] = b;
     let den = b11 * b22 - b12 * b12;
-    if !(b11 > 0.0 && den > 0.0) {
+    if b11.is_nan() || den.is_nan() || b11 <= 0.0 || den <= 0.0 {
         return Err(ZhangError::NearAffine {
             detail: "B = K^-T K^-1 from the closed form is not positive definite".into(),
         });
     }
     let v0 = (b12 * b13 - b11 * b23) / den;
     let lambda = b33 - (b13 * b13 + v0 * (b12 * b13 - b11 * b23)) / b11;
-    if !(lambda / b11 > 0.0) {
+    let ratio = lambda / b11;
+    if ratio.is_nan() || ratio <= 0.0 {
         return Err(ZhangError::NearAffine {
             detail: "the closed form gives an imaginary focal length (lambda/B11 <= 0)".into(),
         });

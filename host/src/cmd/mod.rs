@@ -1,9 +1,11 @@
 //! One module per subcommand.
 
+pub mod calibrate;
 pub mod capture;
 pub mod config;
 pub mod demo;
 pub mod info;
+pub mod map;
 pub mod stats;
 
 use std::path::PathBuf;
