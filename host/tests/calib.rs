@@ -905,3 +905,30 @@ fn new_subcommands_have_help() {
         assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
     }
 }
+
+#[test]
+fn main_image_picks_the_world_frame() {
+    let Some(d) = zhang_dir() else { return };
+    let (model, views) = zhang_data(&d);
+    for main in [0, 2] {
+        let opts = ZhangOptions {
+            distortion: DistortionModel::K1K2,
+            skew: true,
+            main_image: main,
+            ..ZhangOptions::default()
+        };
+        let rep = calibrate(&model, &views, &opts).unwrap();
+        let map = WorldMap::new(&rep.to_calibration()).unwrap();
+        // The file's homography (+ K, distortion) reproduces the main view's refined
+        // projection: world -> pixel misses each observed corner by exactly that view's
+        // reprojection error, and pixel -> world inverts it.
+        let mut worst: f64 = 0.0;
+        for (m, p) in model.iter().zip(&views[main]) {
+            let (u, v) = map.world_to_pixel(m.0, m.1).unwrap();
+            worst = worst.max((u - p.0).hypot(v - p.1));
+            let (x, y) = map.pixel_to_world(u, v).unwrap();
+            assert!((x - m.0).abs() < 1e-9 && (y - m.1).abs() < 1e-9);
+        }
+        assert!((worst - rep.views[main].max_px).abs() < 1e-6, "{worst}");
+    }
+}
