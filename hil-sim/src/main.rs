@@ -109,7 +109,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         let scene: threadcam_hil_sim::render::Scene = serde_json::from_str(&text).map_err(|e| {
             threadcam_hil_sim::render::SceneError::Camera(format!("{}: {e}", path.display()))
         })?;
-        SensorScene::Rendered(scene)
+        SensorScene::Rendered(Box::new(scene))
     } else {
         SensorScene::rendered(w, h)
     };

@@ -190,9 +190,9 @@ impl FrameSource for RenderedSensor {
 /// Either sensor, chosen at start-up.
 pub enum AnySensor {
     /// The synthetic camera.
-    Rendered(RenderedSensor),
+    Rendered(Box<RenderedSensor>),
     /// The test pattern.
-    Pattern(SimSensor),
+    Pattern(Box<SimSensor>),
 }
 
 impl AnySensor {

@@ -26,7 +26,7 @@ pub const SIM_BOARD: &str = "threadcam-sim";
 #[derive(Clone, Debug)]
 pub enum SensorScene {
     /// The synthetic camera (a thread with exact truth).
-    Rendered(Scene),
+    Rendered(Box<Scene>),
     /// The plain test pattern.
     Pattern(SimScene),
 }
@@ -38,7 +38,7 @@ impl SensorScene {
         let mut scene = Scene::default();
         scene.camera.width = u32::from(width);
         scene.camera.height = u32::from(height);
-        SensorScene::Rendered(scene)
+        SensorScene::Rendered(Box::new(scene))
     }
 }
 
@@ -212,8 +212,8 @@ pub enum ServeError {
 /// Starts the simulated device on a new pty, on its own thread.
 pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
     let frames = match opts.scene {
-        SensorScene::Rendered(scene) => AnySensor::Rendered(RenderedSensor::new(scene)?),
-        SensorScene::Pattern(scene) => AnySensor::Pattern(SimSensor::new(scene)),
+        SensorScene::Rendered(scene) => AnySensor::Rendered(Box::new(RenderedSensor::new(*scene)?)),
+        SensorScene::Pattern(scene) => AnySensor::Pattern(Box::new(SimSensor::new(scene))),
     };
     let link = PtyLink::open(opts.faults)?;
     let path = link.path().to_path_buf();

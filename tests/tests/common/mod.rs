@@ -26,7 +26,7 @@ pub fn sim(width: u16, height: u16, faults: Option<&str>) -> SimDevice {
 /// A simulated device whose sensor is the synthetic camera showing `scene`.
 pub fn sim_rendered(scene: threadcam_hil_sim::render::Scene) -> SimDevice {
     spawn(ServeOptions {
-        scene: SensorScene::Rendered(scene),
+        scene: SensorScene::Rendered(Box::new(scene)),
         faults: FaultSpec::default(),
         link: None,
     })
