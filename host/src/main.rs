@@ -4,6 +4,14 @@
 //! range, port missing); 3 device or link failure (timeout, device error, I/O);
 //! 1 anything else.
 
+/// `println!` for the CLI's output: a closed pipe (`threadcam ... | head`) ends the
+/// program quietly with success instead of a panic.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::cmd::write_line(format_args!($($arg)*))
+    };
+}
+
 mod cmd;
 
 use clap::{Parser, Subcommand};

@@ -67,11 +67,65 @@ pub fn config_text(c: &Config) -> String {
     )
 }
 
+fn px(p: &threadcam_protocol::Point) -> String {
+    format!(
+        "({:.2}, {:.2})",
+        f64::from(p.x_q8) / 256.0,
+        f64::from(p.y_q8) / 256.0
+    )
+}
+
+/// The vision features as text lines: axis, lines, teeth (at most `max_teeth`
+/// listed) and the stage counters that explain rejections.
+pub fn vision_text(v: &threadcam_protocol::Vision, max_teeth: usize) -> String {
+    let c = &v.counters;
+    let mut out = format!(
+        "axis {}, levels dark {} bright {}; {} flank lines, {} teeth",
+        v.axis.map_or("not found".to_owned(), |a| format!("{a:?}")),
+        v.dark,
+        v.bright,
+        v.lines.len(),
+        v.teeth.len()
+    );
+    for (i, t) in v.teeth.iter().take(max_teeth).enumerate() {
+        out.push_str(&format!(
+            "\n  tooth {i:2} {:?}: apex {} crest {} root {}",
+            t.side,
+            px(&t.apex),
+            t.crest.as_ref().map_or("-".to_owned(), px),
+            t.root.as_ref().map_or("-".to_owned(), px)
+        ));
+    }
+    if v.teeth.len() > max_teeth {
+        out.push_str(&format!("\n  ... {} more", v.teeth.len() - max_teeth));
+    }
+    out.push_str(&format!(
+        "\nedge points {} (rejected: contrast {}, direction {}, DEDO {}, width {}); components {} (filtered: area {}, inclination {}); united {}, outlier fragments {}; teeth rejected: partial {}, short flank {}, irregular {}, unmatched flanks {}{}",
+        c.edge_points,
+        c.rejected_contrast,
+        c.rejected_direction,
+        c.rejected_dedo,
+        c.rejected_width,
+        c.components_closed,
+        c.filtered_area,
+        c.filtered_inclination,
+        c.united,
+        c.rejected_fragments,
+        c.partial_teeth,
+        c.short_flanks,
+        c.irregular_teeth,
+        c.unmatched_flanks,
+        if c.overflowed() { "; CAPACITY OVERFLOW" } else { "" }
+    ));
+    out
+}
+
 /// Features as text lines.
 pub fn features_text(f: &Features) -> String {
     let s = &f.stats;
+    let vision = vision_text(&f.vision, 6);
     format!(
-        "frame {} ({:?}), {} x {} px, roi x {} y {} w {} h {}\ngrey min {} max {} mean {:.2}, Otsu threshold {}, threshold used {}\npixels {}",
+        "frame {} ({:?}), {} x {} px, roi x {} y {} w {} h {}\ngrey min {} max {} mean {:.2}, Otsu threshold {}, threshold used {}\npixels {}\n{vision}",
         f.frame_id,
         f.source,
         f.width,

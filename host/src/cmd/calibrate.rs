@@ -137,7 +137,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
                 print_json(&v)
             } else {
-                println!("{}", table(&rep, &args.out));
+                out!("{}", table(&rep, &args.out));
                 Ok(())
             }
         }
@@ -168,12 +168,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     "out": args.out.display().to_string(),
                 }))
             } else {
-                println!("warning: {reason}");
-                println!(
+                out!("warning: {reason}");
+                out!(
                     "main image {} plane homography RMS {rms:.4} px",
                     args.main_image
                 );
-                println!("wrote {}", args.out.display());
+                out!("wrote {}", args.out.display());
                 Ok(())
             }
         }

@@ -69,7 +69,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for _ in 0..args.count {
         let f = one(&mut client, frame.as_ref())?;
         if !args.json {
-            println!("{}", features_text(&f));
+            out!("{}", features_text(&f));
         }
         all.push(f);
     }

@@ -196,7 +196,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if json {
         print_json(&config)
     } else {
-        println!("{}", config_text(&config));
+        out!("{}", config_text(&config));
         Ok(())
     }
 }

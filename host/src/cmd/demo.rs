@@ -97,10 +97,10 @@ fn start_sim(args: &Args) -> anyhow::Result<(Sim, PathBuf)> {
 /// Runs `threadcam demo`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let (_sim, port) = start_sim(args)?;
-    println!("== simulated device on {}", port.display());
+    out!("== simulated device on {}", port.display());
     let t = Instant::now();
     let mut client = Client::connect(&port, ClientOptions::default())?;
-    println!(
+    out!(
         "== handshake ({:.1} ms)\n{}",
         ms(t),
         info_text(client.info())
@@ -122,7 +122,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         client.get_config()? == config,
         "configuration did not round-trip"
     );
-    println!(
+    out!(
         "== configuration set and read back ({:.1} ms)\n{}",
         ms(t),
         config_text(&applied)
@@ -130,10 +130,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
     let t = Instant::now();
     let f = client.capture()?;
-    println!("== sensor capture ({:.1} ms)\n{}", ms(t), features_text(&f));
+    out!("== sensor capture ({:.1} ms)\n{}", ms(t), features_text(&f));
+
+    // Whole frame again for the next steps.
+    client.set_config(threadcam_protocol::Config::default())?;
+    let t = Instant::now();
+    let f = client.capture()?;
+    out!(
+        "== full-frame capture of the simulated camera's thread ({:.1} ms incl. rendering the rows)\n{}",
+        ms(t),
+        features_text(&f)
+    );
 
     // A 640 x 480 frame made here: dark rod with a 60 deg V thread on a bright field.
-    client.set_config(threadcam_protocol::Config::default())?;
     let (w, h) = (640u16, 480u16);
     let pixels: Vec<u8> = (0..h)
         .flat_map(|y| {
@@ -150,7 +159,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .collect();
     let t = Instant::now();
     let f = client.inject(w, h, PixelFormat::Grey8, &pixels)?;
-    println!(
+    out!(
         "== injected frame, {} rows over the link ({:.1} ms)\n{}",
         h,
         ms(t),
@@ -158,8 +167,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
 
     let s = client.stats()?;
-    println!("== device counters\n{}", stats_text(&s));
-    println!(
+    out!("== device counters\n{}", stats_text(&s));
+    out!(
         "== host: {} resends, {} undecodable answers",
         client.retries_used(),
         client.host_link_counters().errors()

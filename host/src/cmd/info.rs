@@ -19,7 +19,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.json {
         print_json(&info_json(client.info()))
     } else {
-        println!("{}", info_text(client.info()));
+        out!("{}", info_text(client.info()));
         Ok(())
     }
 }

@@ -74,9 +74,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         for (u, v, x, y) in rows {
             if args.inverse {
-                println!("{u:.6} {v:.6}");
+                out!("{u:.6} {v:.6}");
             } else {
-                println!("{x:.6} {y:.6}");
+                out!("{x:.6} {y:.6}");
             }
         }
         Ok(())

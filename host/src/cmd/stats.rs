@@ -26,7 +26,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.json {
         print_json(&stats)
     } else {
-        println!("{}", stats_text(&stats));
+        out!("{}", stats_text(&stats));
         Ok(())
     }
 }
