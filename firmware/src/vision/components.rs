@@ -168,8 +168,9 @@ pub struct Component {
 }
 
 impl Component {
-    /// All zero bits: storage only, not a valid empty component.
-    const ZERO: Component = Component {
+    /// All zero bits: storage only (in a `static` it needs no flash image), not a
+    /// valid empty component.
+    pub const ZERO: Component = Component {
         min_row: 0,
         min_col: 0,
         max_row: 0,

@@ -116,12 +116,6 @@ pub fn kind_normal_mdeg(kind: u8, axis_mdeg: i64, half_mdeg: i64) -> i64 {
     axis_mdeg.saturating_add(rel)
 }
 
-/// Smallest angle between two directions, millidegrees in [0, 180 000].
-pub fn direction_deviation_mdeg(a: i64, b: i64) -> i64 {
-    let d = a.wrapping_sub(b).rem_euclid(360_000);
-    d.min(360_000 - d)
-}
-
 /// Settings of the edge stage, checked once per frame by [`EdgeStage::begin`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct EdgeParams {

@@ -116,24 +116,7 @@ pub struct SegmentStore {
     params: TeethParams,
 }
 
-const EMPTY: Component = Component {
-    min_row: 0,
-    min_col: 0,
-    max_row: 0,
-    max_col: 0,
-    moments: Moments {
-        n: 0,
-        sum_w: 0,
-        sum_x: 0,
-        sum_y: 0,
-        sum_xx: 0,
-        sum_xy: 0,
-        sum_yy: 0,
-    },
-    incomplete: false,
-    class: 0,
-    split: false,
-};
+const EMPTY: Component = Component::ZERO;
 
 fn axis_mdeg(axis: u8) -> i64 {
     if axis == 0 { 0 } else { 90_000 }
