@@ -37,7 +37,12 @@ impl Roi {
     }
 }
 
-/// How the binarisation threshold is chosen.
+/// How the binarisation threshold reported in `Features::threshold` is chosen.
+///
+/// Edge points never sit at this level: the vision core places each at the 50 %
+/// level between its own local background and object levels (DESIGN step 2), which
+/// needs no threshold before the frame ends and is not biased by where Otsu's level
+/// falls. The threshold is the frame's binarisation level for users who want one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum ThresholdMode {
     /// Otsu's threshold from the grey-level histogram (seed 000, section 3.1).
