@@ -681,9 +681,10 @@ fn insertion_sort_by_key<T, K: Ord>(v: &mut [T], mut key: impl FnMut(&T) -> K) {
 
 /// Distance between two points, 1/256 px.
 fn distance_q8(a: &Point, b: &Point) -> i64 {
+    // i32 coordinates: differences below 2^33, squares below 2^66: i128.
     let (dx, dy) = (
-        i64::from(a.x_q8) - i64::from(b.x_q8),
-        i64::from(a.y_q8) - i64::from(b.y_q8),
+        i128::from(a.x_q8) - i128::from(b.x_q8),
+        i128::from(a.y_q8) - i128::from(b.y_q8),
     );
     i64::try_from((dx * dx + dy * dy).unsigned_abs().isqrt()).unwrap_or(i64::MAX)
 }
@@ -702,7 +703,11 @@ fn flank_line(c: &Component, kind: u8, fragments: u16, partial: bool) -> Option<
     let w = i128::from(m.sum_w).max(1);
     // Central sums in 1/65 536 px^2: (W S - X Y) / W, rounded.
     let central = |sxy: u128, x: u64, y: u64| -> i64 {
-        let num = i128::try_from(sxy).unwrap_or(i128::MAX) * w - i128::from(x) * i128::from(y);
+        // Below 2^126 for labeller moments (components.rs); saturating regardless.
+        let num = i128::try_from(sxy)
+            .unwrap_or(i128::MAX)
+            .saturating_mul(w)
+            .saturating_sub(i128::from(x).saturating_mul(i128::from(y)));
         let q = (num + w / 2).div_euclid(w);
         i64::try_from(q).unwrap_or(i64::MAX)
     };
