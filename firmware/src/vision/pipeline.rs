@@ -192,3 +192,85 @@ pub enum PipelineError {
         max: u16,
     },
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use threadcam_protocol::{AxisMode, Config, Roi, Vision};
+
+    /// Sensor data can be anything: random noise, stripes, checkerboards, blocks,
+    /// in any size and with any axis setting. Debug builds check every arithmetic
+    /// operation for overflow, so this finds any panic the pixels can reach.
+    #[test]
+    fn arbitrary_pixels_never_panic() {
+        let mut seed = 0x0123_4567_89ab_cdefu64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let mut p: std::boxed::Box<Pipeline<512>> = std::boxed::Box::new(Pipeline::new());
+        let mut v = Vision::default();
+        for case in 0..600u32 {
+            let w = 8 + (next() % 500) as usize;
+            let h = 8 + (next() % 200) as usize;
+            let kind = case % 5;
+            let period = 1 + (next() % 12) as usize;
+            let axis =
+                [AxisMode::Auto, AxisMode::Horizontal, AxisMode::Vertical][case as usize % 3];
+            let config = Config {
+                axis,
+                ..Config::default()
+            };
+            let roi = Roi {
+                x: 0,
+                y: 0,
+                width: w as u16,
+                height: h as u16,
+            };
+            let started = p.begin(&config, roi).is_ok();
+            let mut row = std::vec![0u8; w];
+            for y in 0..h {
+                for (x, px) in row.iter_mut().enumerate() {
+                    *px = match kind {
+                        0 => next() as u8,
+                        1 => {
+                            if (x / period) % 2 == 0 {
+                                0
+                            } else {
+                                255
+                            }
+                        }
+                        2 => {
+                            if ((x / period) + (y / period)) % 2 == 0 {
+                                10
+                            } else {
+                                240
+                            }
+                        }
+                        3 => ((x * 7 + y * 13) % 256) as u8,
+                        _ => {
+                            if (x + 3 * y) % (period * 8) < period * 4 {
+                                20
+                            } else {
+                                230
+                            }
+                        }
+                    };
+                }
+                p.push_row(y as u16, &row);
+            }
+            p.finish(&mut v);
+            if !started {
+                assert!(v.teeth.is_empty());
+            }
+            assert!(v.lines.len() <= threadcam_protocol::features::MAX_LINES);
+            for t in &v.teeth {
+                assert!(
+                    usize::from(t.left) < v.lines.len() && usize::from(t.right) < v.lines.len()
+                );
+            }
+        }
+    }
+}
