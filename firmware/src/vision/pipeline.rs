@@ -210,7 +210,7 @@ mod tests {
             seed ^= seed << 17;
             seed
         };
-        let mut p: std::boxed::Box<Pipeline<512>> = std::boxed::Box::new(Pipeline::new());
+        let mut p: std::boxed::Box<Pipeline<512>> = std::boxed::Box::default();
         let mut v = Vision::default();
         for case in 0..600u32 {
             let w = 8 + (next() % 500) as usize;
@@ -236,14 +236,14 @@ mod tests {
                     *px = match kind {
                         0 => next() as u8,
                         1 => {
-                            if (x / period) % 2 == 0 {
+                            if (x / period).is_multiple_of(2) {
                                 0
                             } else {
                                 255
                             }
                         }
                         2 => {
-                            if ((x / period) + (y / period)) % 2 == 0 {
+                            if ((x / period) + (y / period)).is_multiple_of(2) {
                                 10
                             } else {
                                 240
