@@ -90,9 +90,9 @@ struct Injection {
 /// an STM32F4-class MCU less [`STACK_RESERVE`]. Checked at compile time.
 pub const STATIC_RAM_BUDGET: usize = 192 * 1024 - STACK_RESERVE;
 
-/// Stack the device needs besides its static state, bytes: a `Features` reply (about
-/// 11 KB) is built, wrapped in a `Response` and encoded on the stack.
-pub const STACK_RESERVE: usize = 32 * 1024;
+/// Stack the device needs besides its static state, bytes. Features are written in
+/// place and encoded by reference; this covers the request path and the encoder.
+pub const STACK_RESERVE: usize = 24 * 1024;
 
 const _: () = assert!(
     core::mem::size_of::<Core<&'static mut DevicePipeline>>()
@@ -101,6 +101,67 @@ const _: () = assert!(
         + RX_CHUNK_LEN
         <= STATIC_RAM_BUDGET
 );
+
+/// Marks an answer whose features are in the device's features buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct FeaturesReady;
+
+/// An answer of the device before encoding.
+type Answer = ResponseBody<FeaturesReady>;
+
+const EMPTY_FEATURES: Features = Features {
+    frame_id: 0,
+    source: Source::Sensor,
+    width: 0,
+    height: 0,
+    roi: Roi {
+        x: 0,
+        y: 0,
+        width: 0,
+        height: 0,
+    },
+    stats: threadcam_protocol::FrameStats {
+        pixels: 0,
+        min: 0,
+        max: 0,
+        mean_q8: 0,
+        otsu_threshold: 0,
+        histogram: [0; threadcam_protocol::features::HISTOGRAM_BINS],
+    },
+    threshold: 0,
+    vision: Vision {
+        axis: None,
+        dark: 0,
+        bright: 0,
+        lines: heapless::Vec::new(),
+        teeth: heapless::Vec::new(),
+        counters: threadcam_protocol::VisionCounters {
+            candidates: 0,
+            rejected_contrast: 0,
+            rejected_crossing: 0,
+            rejected_direction: 0,
+            rejected_dedo: 0,
+            rejected_width: 0,
+            edge_points: 0,
+            points_overflow: 0,
+            components_opened: 0,
+            components_closed: 0,
+            components_merged: 0,
+            components_overflow: 0,
+            filtered_area: 0,
+            filtered_inclination: 0,
+            segments_overflow: 0,
+            united: 0,
+            rejected_fragments: 0,
+            lines_overflow: 0,
+            partial_teeth: 0,
+            short_flanks: 0,
+            unmatched_flanks: 0,
+            irregular_teeth: 0,
+            teeth_overflow: 0,
+        },
+    },
+};
 
 /// The vision pipeline a device runs, sized for the widest frame.
 pub type DevicePipeline = Pipeline<MAX_FRAME_WIDTH>;
@@ -126,6 +187,9 @@ struct Core<P> {
     accumulator: FrameStatsAccumulator,
     /// The streaming vision core.
     pipeline: P,
+    /// The last frame's features, filled in place by the pipeline and encoded from
+    /// here (static, not on the stack).
+    features: Features,
     /// One grey row being assembled (injection) or read (sensor).
     row: [u8; MAX_FRAME_WIDTH],
     tx: [u8; MAX_ENCODED_FRAME_LEN],
@@ -161,6 +225,7 @@ where
                 injection: None,
                 accumulator: FrameStatsAccumulator::new(full),
                 pipeline,
+                features: EMPTY_FEATURES,
                 row: [0; MAX_FRAME_WIDTH],
                 tx: [0; MAX_ENCODED_FRAME_LEN],
                 tx_len: 0,
@@ -309,7 +374,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         body: RequestBody<'_>,
         link: &LinkCounters,
         board: &mut Board<L, F, S, T, D>,
-    ) -> ResponseBody
+    ) -> Answer
     where
         F: FrameSource,
         S: OutputPin,
@@ -396,11 +461,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.frame_counter.wrapping_add(1).max(1)
     }
 
-    fn capture<L, F, S, T, D>(
-        &mut self,
-        board: &mut Board<L, F, S, T, D>,
-        source: Source,
-    ) -> ResponseBody
+    fn capture<L, F, S, T, D>(&mut self, board: &mut Board<L, F, S, T, D>, source: Source) -> Answer
     where
         F: FrameSource,
         S: OutputPin,
@@ -441,12 +502,12 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         let _ = self.pipeline.borrow_mut().begin(&config, roi);
     }
 
-    fn sensor_fault(&mut self) -> ResponseBody {
+    fn sensor_fault(&mut self) -> Answer {
         self.stats.sensor_faults = self.stats.sensor_faults.saturating_add(1);
         ResponseBody::Error(DeviceError::SensorFault)
     }
 
-    fn finish_frame(&mut self, source: Source, width: u16, height: u16) -> ResponseBody {
+    fn finish_frame(&mut self, source: Source, width: u16, height: u16) -> Answer {
         self.frame_counter = self.next_frame_id();
         self.stats.frames_processed = self.stats.frames_processed.saturating_add(1);
         let stats = self.accumulator.finish();
@@ -462,25 +523,24 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
                 u8::try_from(mid).unwrap_or(u8::MAX)
             }
         };
-        let mut features = Features {
-            frame_id: self.frame_counter,
-            source,
-            width,
-            height,
-            roi: self.accumulator.roi(),
-            stats,
-            threshold,
-            vision: Vision::default(),
-        };
-        self.pipeline.borrow_mut().finish(&mut features.vision);
-        ResponseBody::Features(features)
+        // Written in place: the features (about 11 KB) never travel the stack.
+        let f = &mut self.features;
+        f.frame_id = self.frame_counter;
+        f.source = source;
+        f.width = width;
+        f.height = height;
+        f.roi = self.accumulator.roi();
+        f.stats = stats;
+        f.threshold = threshold;
+        self.pipeline.borrow_mut().finish(&mut f.vision);
+        ResponseBody::Features(FeaturesReady)
     }
 
     fn count_abandoned(&mut self) {
         self.stats.injections_abandoned = self.stats.injections_abandoned.saturating_add(1);
     }
 
-    fn inject_begin(&mut self, header: InjectHeader) -> ResponseBody {
+    fn inject_begin(&mut self, header: InjectHeader) -> Answer {
         let InjectHeader { width, height, .. } = header;
         let size_ok = width > 0
             && height > 0
@@ -504,7 +564,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         ResponseBody::InjectReady { frame_id }
     }
 
-    fn inject_row(&mut self, segment: RowSegment<'_>) -> ResponseBody {
+    fn inject_row(&mut self, segment: RowSegment<'_>) -> Answer {
         let Some(mut inj) = self.injection else {
             return ResponseBody::Error(DeviceError::NotInjecting);
         };
@@ -570,16 +630,23 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.finish_frame(Source::Injected, inj.header.width, inj.header.height)
     }
 
-    /// Encodes `body` under `id` into the reply buffer and sends it.
+    /// Encodes `body` under `id` into the reply buffer and sends it; features are
+    /// encoded straight from `self.features`.
     fn send<L: Write>(
         &mut self,
         id: u32,
-        body: ResponseBody,
+        body: Answer,
         link: &mut L,
     ) -> Result<(), LinkFault<L::Error>> {
-        let resp = Response { id, body };
+        let Core {
+            features,
+            tx,
+            tx_len,
+            ..
+        } = self;
+        let body = body.map_features(|FeaturesReady| &*features);
         // Cannot fail: the buffer holds the largest response (MaxSize).
-        self.tx_len = encode_response(&resp, &mut self.tx).unwrap_or(0);
+        *tx_len = encode_response(&Response { id, body }, tx).unwrap_or(0);
         self.flush(link)
     }
 
@@ -600,7 +667,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         let mut buf = [0u8; LINK_ERROR_FRAME_LEN];
         let resp = Response {
             id,
-            body: ResponseBody::LinkError(e),
+            body: ResponseBody::<&Features>::LinkError(e),
         };
         let n = encode_response(&resp, &mut buf).unwrap_or(0);
         link.write_all(buf.get(..n).unwrap_or(&[]))
@@ -622,7 +689,7 @@ mod tests {
     fn link_error_buffer_holds_the_largest_link_error() {
         let worst = Response {
             id: u32::MAX,
-            body: ResponseBody::LinkError(FrameError::Crc {
+            body: ResponseBody::<Features>::LinkError(FrameError::Crc {
                 received: u32::MAX,
                 computed: u32::MAX,
             }),

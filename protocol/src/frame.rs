@@ -28,7 +28,7 @@ const fn max(a: usize, b: usize) -> usize {
 /// Largest postcard encoding of any message, either direction, bytes.
 pub const MAX_PAYLOAD_LEN: usize = max(
     <Request<'static> as MaxSize>::POSTCARD_MAX_SIZE,
-    <Response as MaxSize>::POSTCARD_MAX_SIZE,
+    <Response<crate::Features> as MaxSize>::POSTCARD_MAX_SIZE,
 );
 
 /// Largest decoded frame: payload plus CRC, bytes.
@@ -128,7 +128,11 @@ pub fn encode_request(req: &Request<'_>, out: &mut [u8]) -> Result<usize, Buffer
 
 /// Encodes `resp` as one complete frame, both delimiters included, into `out`; returns the
 /// frame's length.
-pub fn encode_response(resp: &Response, out: &mut [u8]) -> Result<usize, BufferTooSmall> {
+/// `resp` may hold its features by value or by reference (same bytes).
+pub fn encode_response<F: Serialize>(
+    resp: &Response<F>,
+    out: &mut [u8],
+) -> Result<usize, BufferTooSmall> {
     encode(resp, out)
 }
 
@@ -160,7 +164,7 @@ pub fn decode_request(payload: &[u8]) -> Result<Request<'_>, FrameError> {
 
 /// Decodes a response from a payload returned by [`FrameDecoder::feed`].
 pub fn decode_response(payload: &[u8]) -> Result<Response, FrameError> {
-    decode_exact(payload, ResponseBody::VARIANTS)
+    decode_exact(payload, ResponseBody::<crate::Features>::VARIANTS)
 }
 
 /// The request id of a payload whose message could not be decoded, when at least the
@@ -523,12 +527,60 @@ mod tests {
     }
 
     #[test]
+    fn features_by_reference_encode_like_features_by_value() {
+        let f = crate::Features {
+            frame_id: 7,
+            source: crate::FrameSource::Injected,
+            width: 10,
+            height: 20,
+            roi: crate::Roi {
+                x: 1,
+                y: 2,
+                width: 3,
+                height: 4,
+            },
+            stats: crate::FrameStats {
+                pixels: 12,
+                min: 1,
+                max: 200,
+                mean_q8: 300,
+                otsu_threshold: 99,
+                histogram: [5; crate::features::HISTOGRAM_BINS],
+            },
+            threshold: 99,
+            vision: crate::Vision::default(),
+        };
+        let (mut a, mut b) = (
+            vec![0u8; MAX_ENCODED_FRAME_LEN],
+            vec![0u8; MAX_ENCODED_FRAME_LEN],
+        );
+        let by_value = Response {
+            id: 9,
+            body: ResponseBody::Features(f.clone()),
+        };
+        let by_ref = Response {
+            id: 9,
+            body: ResponseBody::Features(&f),
+        };
+        let na = encode_response(&by_value, &mut a).unwrap();
+        let nb = encode_response(&by_ref, &mut b).unwrap();
+        assert_eq!(a[..na], b[..nb]);
+    }
+
+    #[test]
     fn variant_counts_match_the_enums() {
         // The last variant's tag is VARIANTS - 1.
         let mut buf = [0u8; 16];
         let p = postcard::to_slice(&RequestBody::ResetStats, &mut buf).unwrap();
         assert_eq!(u32::from(p[0]) + 1, RequestBody::VARIANTS);
-        let p = postcard::to_slice(&ResponseBody::LinkError(FrameError::Cobs), &mut buf).unwrap();
-        assert_eq!(u32::from(p[0]) + 1, ResponseBody::VARIANTS);
+        let p = postcard::to_slice(
+            &ResponseBody::<crate::Features>::LinkError(FrameError::Cobs),
+            &mut buf,
+        )
+        .unwrap();
+        assert_eq!(
+            u32::from(p[0]) + 1,
+            ResponseBody::<crate::Features>::VARIANTS
+        );
     }
 }

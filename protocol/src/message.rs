@@ -155,27 +155,32 @@ pub struct RowSegment<'a> {
 }
 
 /// A reply or event from the device.
+///
+/// `F` is how the features are held: by value ([`Features`], the default, what a
+/// host decodes) or by reference (`&Features`: the device encodes its features from
+/// where its pipeline wrote them, never copying 11 KB onto its stack). Both encode
+/// to the same bytes.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
-pub struct Response {
+pub struct Response<F = Features> {
     /// The id of the request answered, or [`EVENT_ID`].
     pub id: u32,
     /// The answer.
-    pub body: ResponseBody,
+    pub body: ResponseBody<F>,
 }
 
-/// What the device answers. Variants are only ever appended.
+/// What the device answers. Variants are only ever appended. `F`: see [`Response`].
 ///
-/// `Features` makes this large (about 10 KB): there is no allocator to box it, and
-/// the device builds one response at a time.
+/// With `F = Features` this is large (about 11 KB); a host boxes it where it keeps
+/// many.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
-pub enum ResponseBody {
+pub enum ResponseBody<F = Features> {
     /// Answer to `Hello`.
     Info(Info),
     /// The configuration in force (after `GetConfig` or a successful `SetConfig`).
     Config(Config),
     /// The features of a processed frame.
-    Features(Features),
+    Features(F),
     /// An injected frame is open; send its rows.
     InjectReady {
         /// Device frame counter value the frame will get.
@@ -198,9 +203,30 @@ pub enum ResponseBody {
     LinkError(FrameError),
 }
 
-impl ResponseBody {
+impl<F> ResponseBody<F> {
     /// Number of variants; a received tag at or above it is an unknown variant.
     pub const VARIANTS: u32 = 9;
+
+    /// The same answer with the features held another way.
+    pub fn map_features<G>(self, f: impl FnOnce(F) -> G) -> ResponseBody<G> {
+        match self {
+            ResponseBody::Info(i) => ResponseBody::Info(i),
+            ResponseBody::Config(c) => ResponseBody::Config(c),
+            ResponseBody::Features(x) => ResponseBody::Features(f(x)),
+            ResponseBody::InjectReady { frame_id } => ResponseBody::InjectReady { frame_id },
+            ResponseBody::RowAck {
+                next_row,
+                next_offset,
+            } => ResponseBody::RowAck {
+                next_row,
+                next_offset,
+            },
+            ResponseBody::Stats(s) => ResponseBody::Stats(s),
+            ResponseBody::Ack => ResponseBody::Ack,
+            ResponseBody::Error(e) => ResponseBody::Error(e),
+            ResponseBody::LinkError(e) => ResponseBody::LinkError(e),
+        }
+    }
 }
 
 /// Firmware version, semantic.
