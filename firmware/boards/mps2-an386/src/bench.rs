@@ -66,7 +66,14 @@ pub fn run(clock: &Clock, out: &mut impl Write) {
     );
 
     link(clock, out);
+    frame_stats(clock, out);
+}
 
+/// The row statistics benchmark. Not inlined, like [`link`]: the two benchmarks'
+/// buffers are never on the stack together (the boot benchmarks must fit the stack
+/// the device gets: `main` prints their high-water mark before it repaints).
+#[inline(never)]
+fn frame_stats(clock: &Clock, out: &mut impl Write) {
     let width = MAX_FRAME_WIDTH as u16;
     let mut row = [0u8; MAX_FRAME_WIDTH];
     let mut acc = FrameStatsAccumulator::new(Roi {
@@ -109,11 +116,13 @@ fn link(clock: &Clock, out: &mut impl Write) {
             pixels: Pixels(&pixels),
         }),
     };
-    let mut wire = [0u8; MAX_ENCODED_FRAME_LEN];
+    // The encoded frame: the segment, its COBS overhead (1 in 254) and the header.
+    let mut wire = [0u8; LINK_ROW_PX + LINK_ROW_PX / 254 + 64];
     let Ok(n) = encode_request(&req, &mut wire) else {
         let _ = writeln!(out, "bench link: encode failed");
         return;
     };
+    // The device's decoder type (its buffer the largest frame).
     let mut decoder = FrameDecoder::<MAX_ENCODED_FRAME_LEN>::new();
     let t0 = clock.now();
     let ok = match decoder.feed(black_box(wire.get(..n).unwrap_or(&[]))) {

@@ -8,6 +8,7 @@ mod clock;
 mod fpgaio;
 mod memory;
 mod mmio;
+mod pipetime;
 mod sensor;
 mod timed;
 mod uart;
@@ -30,8 +31,14 @@ pub const CONSOLE_BAUD: u32 = 115_200;
 /// Idle polls (nothing received) after which the console report is refreshed.
 const IDLE_POLLS_PER_REPORT: u32 = 20_000;
 
-type BoardDevice =
-    Device<timed::TimedLink, sensor::TestCard, fpgaio::Led0, fpgaio::Button0, clock::Delay>;
+type BoardDevice = Device<
+    timed::TimedLink,
+    sensor::TestCard,
+    fpgaio::Led0,
+    fpgaio::Button0,
+    clock::Delay,
+    pipetime::TimedPipeline,
+>;
 
 /// What the console reports while the device runs; printed when it changes.
 #[derive(Clone, Copy, PartialEq, Eq, Default)]
@@ -76,27 +83,30 @@ fn main() -> ! {
         "memory: {layout} device={}",
         core::mem::size_of::<BoardDevice>()
     );
+    // Each stage's stack is measured on its own (painted afresh before it): the boot
+    // benchmarks, the construction of the device, the device's main loop. The image
+    // needs the deepest of the three.
     bench::run(&clock, &mut console);
-    // The benchmarks' buffers (about 19 KiB) are not the device's stack.
+    let bench_stack = memory::stack_high_water();
     memory::repaint_free_stack();
-
-    // SAFETY: UART0 is the host link, owned by the device from here on.
-    let link = timed::TimedLink::new(unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) });
-    // SAFETY: LED0 is written by the device's strobe only.
-    let strobe = unsafe { fpgaio::Led0::new() };
-    let device: &'static mut BoardDevice = DEVICE.write(Device::new(
-        Board {
-            link,
-            frames: sensor::TestCard::default(),
-            strobe,
-            trigger: fpgaio::Button0::new(),
-            delay: clock.delay(),
-            name: BOARD_NAME,
-        },
-        PIPELINE,
-    ));
+    let device = init_device(DEVICE, PIPELINE, &clock);
+    let init_stack = memory::stack_high_water();
+    memory::repaint_free_stack();
+    let _ = writeln!(
+        console,
+        "boot stack: bench={bench_stack} init={init_stack} region={}",
+        layout.stack_region
+    );
     let _ = writeln!(console, "ready: host link on UART0");
+    serve(device, &clock, &mut console)
+}
 
+/// The main loop: polls the device, reports on the console when idle. Not inlined:
+/// the device's frame (`Device::poll` and all it inlines, about 22 KiB) is then on
+/// the stack only from here on, not under the boot benchmarks.
+#[inline(never)]
+fn serve(device: &mut BoardDevice, clock: &clock::Clock, console: &mut uart::CmsdkUart) -> ! {
+    let mut shown_times = pipetime::FrameTimes::default();
     let mut shown = Report::default();
     let mut now = Report::default();
     let mut idle: u32 = 0;
@@ -117,6 +127,21 @@ fn main() -> ! {
             now.largest_request_bytes = link.largest_request_bytes;
             now.largest_request_ticks = link.largest_request_ticks;
             now.flashes = device.board().strobe.flashes;
+            let times = pipetime::last_frame();
+            if times != shown_times {
+                shown_times = times;
+                let _ = writeln!(
+                    console,
+                    "pipeline: frame={} rows={} row_ticks={} min_row_ticks={} max_row_ticks={} last_row_ticks={} finish_ticks={}",
+                    times.frame,
+                    times.rows,
+                    times.row_ticks,
+                    times.min_row_ticks,
+                    times.max_row_ticks,
+                    times.last_row_ticks,
+                    times.finish_ticks
+                );
+            }
             if now != shown {
                 shown = now;
                 let _ = writeln!(
@@ -132,6 +157,33 @@ fn main() -> ! {
             }
         }
     }
+}
+
+/// Builds the device in its static. Not inlined: `Device::new` returns the device
+/// (about 30 KiB) by value, and that temporary is on this function's stack frame,
+/// which is gone once the device runs (in `main` it would stay for good, under the
+/// boot benchmarks and the main loop).
+#[inline(never)]
+fn init_device(
+    slot: &'static mut MaybeUninit<BoardDevice>,
+    pipeline: &'static mut DevicePipeline,
+    clock: &clock::Clock,
+) -> &'static mut BoardDevice {
+    // SAFETY: UART0 is the host link, owned by the device from here on.
+    let link = timed::TimedLink::new(unsafe { uart::CmsdkUart::new(uart::UART0_BASE, LINK_BAUD) });
+    // SAFETY: LED0 is written by the device's strobe only.
+    let strobe = unsafe { fpgaio::Led0::new() };
+    slot.write(Device::new(
+        Board {
+            link,
+            frames: sensor::TestCard::default(),
+            strobe,
+            trigger: fpgaio::Button0::new(),
+            delay: clock.delay(),
+            name: BOARD_NAME,
+        },
+        pipetime::TimedPipeline::new(pipeline),
+    ))
 }
 
 /// Prints the location on the console (UART1) and, framed by zero bytes so the host's

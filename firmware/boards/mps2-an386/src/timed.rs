@@ -5,6 +5,9 @@
 //! without delay (no baud-rate model), so this is decoding (COBS, CRC-32, postcard),
 //! the work of the request (for an `InjectRow`: the row copy and the row
 //! processing), and encoding the answer.
+//!
+//! It also marks, for [`crate::pipetime`], each request's delimiter (with the
+//! request's length) and the first `write` of each answer.
 
 use crate::clock;
 use crate::uart::CmsdkUart;
@@ -19,6 +22,8 @@ pub struct TimedLink {
     frame_len: usize,
     /// The last request frame: when its delimiter was read, and its length.
     pending: Option<(u64, usize)>,
+    /// Whether the answer to the last request has begun (its first `write`).
+    answering: bool,
     /// The longest request frame answered so far (the first of that length): its
     /// length, bytes.
     pub largest_request_bytes: usize,
@@ -33,6 +38,7 @@ impl TimedLink {
             uart,
             frame_len: 0,
             pending: None,
+            answering: false,
             largest_request_bytes: 0,
             largest_request_ticks: 0,
         }
@@ -62,6 +68,8 @@ impl Read for TimedLink {
                 self.frame_len = self.frame_len.saturating_add(1);
             } else if self.frame_len > 0 {
                 self.pending = Some((clock::now(), self.frame_len));
+                crate::pipetime::request(self.frame_len);
+                self.answering = false;
                 self.frame_len = 0;
             }
         }
@@ -71,6 +79,10 @@ impl Read for TimedLink {
 
 impl Write for TimedLink {
     fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
+        if !self.answering {
+            self.answering = true;
+            crate::pipetime::reply();
+        }
         self.uart.write(buf)
     }
 
