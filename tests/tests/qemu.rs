@@ -52,7 +52,7 @@ const RAM_BUDGET: u64 = 192 * 1024;
 const INSNS_PER_PIXEL_BUDGET: f64 = 30.0;
 /// The window of the seed's sucker rod the pipeline is timed on: at the seed's scale,
 /// as wide as the link affords (a 5480 px frame would take minutes to inject).
-const PIPELINE_WINDOW: (u16, u16) = (1400, 240);
+const PIPELINE_WINDOW: (u16, u16) = (1400, 176);
 /// Regression guard for the whole answer to an `InjectRow` (COBS, CRC-32, postcard,
 /// row copy, frame statistics, `RowAck`), instructions per pixel.
 const ROW_ANSWER_INSNS_PER_PIXEL_GUARD: f64 = 45.0;
@@ -61,14 +61,14 @@ const INSNS_PER_TICK: f64 = 40.0;
 
 /// Windows of the seed's scene injected for bit-identity: the upper profile, two or
 /// three teeth. The link to QEMU moves about 15-30 KiB/s: every pixel costs time.
-const ROD_WINDOW: (u16, u16) = (560, 240);
+const ROD_WINDOW: (u16, u16) = (480, 176);
 /// The ROI of the second configuration: inside the board's 320 x 240 sensor (a ROI
-/// must fit the sensor) and around the tooth at column 180 (or 200.6) of a window.
+/// must fit the sensor) and around the tooth at column 150 (or 170.6) of a window.
 const ROD_ROI: Roi = Roi {
     x: 40,
     y: 8,
     width: 280,
-    height: 224,
+    height: 160,
 };
 
 const BUILD_TIMEOUT: Duration = Duration::from_secs(900);
@@ -389,8 +389,8 @@ fn rod_window(width: u16, height: u16, apex_x: f64, seed: u64) -> TestFrame {
     scene.camera.height = u32::from(height);
     // The world origin is on the axis; upper tooth 0 has its crest centred at world
     // x = 0 (phase 0). Mean radius of the profile below the middle row.
-    let mean_radius_px = 0.25 * (scene.thread.major_mm + scene.thread.minor_mm)
-        / scene.camera.mm_per_px;
+    let mean_radius_px =
+        0.25 * (scene.thread.major_mm + scene.thread.minor_mm) / scene.camera.mm_per_px;
     scene.camera.centre_px = Some([apex_x, 0.5 * (f64::from(height) - 1.0) + mean_radius_px]);
     scene.seed = seed;
     let (img, truth) = render(&scene).unwrap();
@@ -539,8 +539,8 @@ fn injected_frames_give_features_bit_identical_to_the_simulator() {
     // teeth (and the same as the pipeline run in process).
     let t = Instant::now();
     let windows = [
-        rod_window(ROD_WINDOW.0, ROD_WINDOW.1, 180.0, 11),
-        rod_window(ROD_WINDOW.0, ROD_WINDOW.1, 200.6, 12),
+        rod_window(ROD_WINDOW.0, ROD_WINDOW.1, 150.0, 11),
+        rod_window(ROD_WINDOW.0, ROD_WINDOW.1, 170.6, 12),
     ];
     let mut horizontal_roi = Config::default();
     horizontal_roi.axis = AxisMode::Horizontal;
@@ -561,7 +561,11 @@ fn injected_frames_give_features_bit_identical_to_the_simulator() {
                 "rod window {i}, {config:?}: no teeth: {:?}",
                 g.vision
             );
-            assert_eq!(g.vision, in_process(w, &config), "rod window {i}, {config:?}");
+            assert_eq!(
+                g.vision,
+                in_process(w, &config),
+                "rod window {i}, {config:?}"
+            );
             println!(
                 "rod window {i} ({}x{}), axis {:?}, roi {:?}: {} teeth, {} lines, identical",
                 w.width,
@@ -914,7 +918,8 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
     if static_ram + stack > RAM_BUDGET {
         println!("#### RAM BUDGET BROKEN: {static_ram} + {stack} B > {RAM_BUDGET} B");
     }
-    // TODO(issue 6): broken, measured 80.4 insns/px on the 1400 x 240 rod window.
+    // TODO(issue 6): broken, measured 90.0 insns/px on the 1400 x 176 rod window
+    // (80.4 on 1400 x 240; about 54 on rows without a flank).
     // Restore once the pipeline is within the issue's target.
     // assert!(
     //     pipeline_insns_per_px <= INSNS_PER_PIXEL_BUDGET,

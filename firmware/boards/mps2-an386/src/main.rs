@@ -53,7 +53,7 @@ struct Report {
 
 #[entry]
 fn main() -> ! {
-    // The device (about 18 KiB) and its vision pipeline (about 130 KiB) live in
+    // The device (about 30 KiB) and its vision pipeline (about 122 KiB) live in
     // .bss, not on the stack: the pipeline's initial state is all zero bits, so it
     // needs no flash image either. cortex-m-rt turns these into `&'static mut`s that
     // only `main` (which runs once) can see.
