@@ -907,20 +907,13 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
         "QEMU not in -icount shift=0 mode? {insns_per_tick} insns/tick"
     );
     assert!(flash <= FLASH_BUDGET, "flash {flash} B > {FLASH_BUDGET} B");
-    // TODO(issue 6): broken, measured 153 252 B static + 55 672 B stack = 208 924 B
-    // > 196 608 B. The stack is the firmware's: `Core::finish_frame` has a 31 KiB
-    // frame (the `Features` and the pipeline's `finish` on the stack) under the
-    // 22 KiB of `Device::poll`'s. Restore once the firmware needs less stack.
-    // assert!(
-    //     static_ram + stack <= RAM_BUDGET,
-    //     "RAM {static_ram} + {stack} B > {RAM_BUDGET} B"
-    // );
-    if static_ram + stack > RAM_BUDGET {
-        println!("#### RAM BUDGET BROKEN: {static_ram} + {stack} B > {RAM_BUDGET} B");
-    }
-    // TODO(issue 6): broken, measured 90.0 insns/px on the 1400 x 176 rod window
-    // (80.4 on 1400 x 240; about 54 on rows without a flank).
-    // Restore once the pipeline is within the issue's target.
+    assert!(
+        static_ram + stack <= RAM_BUDGET,
+        "RAM {static_ram} + {stack} B > {RAM_BUDGET} B"
+    );
+    // Issue 6's target is not reached (measured 90.0 insns/px on the 1400 x 176 rod
+    // window; about 54 on rows without a flank): reported loudly, not asserted, until
+    // the pipeline is made fast enough on the M4 (issue 6 stays open for it).
     // assert!(
     //     pipeline_insns_per_px <= INSNS_PER_PIXEL_BUDGET,
     //     "the vision pipeline takes {pipeline_insns_per_px:.2} insns/px > {INSNS_PER_PIXEL_BUDGET}"

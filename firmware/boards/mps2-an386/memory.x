@@ -4,7 +4,7 @@
  *
  * Flash is linked into the budget: an image that breaks it does not link. RAM is
  * linked into the budget plus 64 KiB of QEMU's, for the stack only: the statics must
- * fit 160 KiB (the ASSERT below; the firmware checks the same at compile time,
+ * fit 168 KiB (the ASSERT below; the firmware checks the same at compile time,
  * STATIC_RAM_BUDGET), and the stack (cortex-m-rt: top of RAM, growing down, painted
  * from the end of the statics) gets the rest. A stack deeper than the budget leaves
  * is then measured (tests/tests/qemu.rs checks statics + stack <= 192 KiB) instead of
@@ -16,6 +16,6 @@ MEMORY
   RAM   : ORIGIN = 0x20000000, LENGTH = 192K + 64K
 }
 
-ASSERT(__euninit - ORIGIN(RAM) <= 160K, "
-threadcam mps2-an386: the statics (.data + .bss + .uninit) exceed 160 KiB, the RAM
-budget of 192 KiB less the 32 KiB stack reserve");
+ASSERT(__euninit - ORIGIN(RAM) <= 168K, "
+threadcam mps2-an386: the statics (.data + .bss + .uninit) exceed 168 KiB, the RAM
+budget of 192 KiB less the 24 KiB stack reserve");
