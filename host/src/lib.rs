@@ -6,13 +6,15 @@
 //!  threadcam CLI ─► Client ── serialport ──► device (camera or threadcam-sim)
 //!                     │  request ids, timeouts, retries, handshake
 //!                     ▼
-//!                  Features ─► (world mapping, thread parameters: next issues)
+//!                  Features ─► measure: world mapping (calib), thread parameters
+//!  image file ─► measure::pipeline (the firmware's vision core, in-process) ─┘
 //! ```
 #![deny(missing_docs)]
 
 pub mod calib;
 pub mod client;
 pub mod error;
+pub mod measure;
 pub mod report;
 
 pub use client::{Client, ClientOptions};

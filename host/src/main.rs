@@ -1,8 +1,8 @@
 //! `threadcam`: the host tool. One module per subcommand in `cmd/`.
 //!
 //! Exit codes: 0 success; 2 bad input (arguments, files, configuration out of
-//! range, port missing); 3 device or link failure (timeout, device error, I/O);
-//! 1 anything else.
+//! range, port missing); 3 device or link failure (timeout, device error, I/O), or
+//! no thread measured in an image (`measure`); 1 anything else.
 
 /// `println!` for the CLI's output: a closed pipe (`threadcam ... | head`) ends the
 /// program quietly with success instead of a panic.
@@ -22,6 +22,11 @@ use threadcam_host::HostError;
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct BadInput(pub String);
+
+/// An image that holds no measurable thread: exit code 3, saying which stage lost it.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct NotMeasured(pub String);
 
 #[derive(Parser)]
 #[command(
@@ -50,6 +55,9 @@ enum Command {
     Calibrate(cmd::calibrate::Args),
     /// Map pixels to world mm through a calibration file, or back.
     Map(cmd::map::Args),
+    /// Measure a thread in image files: the device's pipeline in-process, world mm,
+    /// pitch, diameters, flank angles with uncertainties.
+    Measure(cmd::measure::Args),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +70,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Map(a) => cmd::map::run(a),
+        Command::Measure(a) => cmd::measure::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -75,6 +84,9 @@ fn main() -> ExitCode {
 fn exit_code(e: &anyhow::Error) -> u8 {
     if e.downcast_ref::<BadInput>().is_some() {
         return 2;
+    }
+    if e.downcast_ref::<NotMeasured>().is_some() {
+        return 3;
     }
     match e.downcast_ref::<HostError>() {
         Some(h) if h.is_bad_input() => 2,

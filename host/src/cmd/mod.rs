@@ -6,6 +6,7 @@ pub mod config;
 pub mod demo;
 pub mod info;
 pub mod map;
+pub mod measure;
 pub mod stats;
 
 use std::path::PathBuf;

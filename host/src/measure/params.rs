@@ -1,0 +1,725 @@
+//! Thread parameters from the device's features, in world millimetres (DESIGN steps 9
+//! and 10; seed 000 sections 4.2-4.3).
+//!
+//! ```text
+//! Vision (1/256 px) ─► every point to the world plane (Mapping: undistort, H^-1)
+//!   flank line: 5 points along its fitted segment mapped, TLS line refitted in mm
+//!   apex = intersection of the two world flank lines; crest, root points mapped
+//! ─► axis direction d: mean of the crest lines' directions (apex lines without crests)
+//! ─► per tooth: included angle, half angles against the normal n to d, pitch to the
+//!    next apex, crest/root/pitch-line point distances to the other profile's line
+//! ─► robust estimates over teeth
+//! ```
+//!
+//! Definitions:
+//! - **pitch**: per profile, the least-squares slope of the apexes' axial positions
+//!   `apex . d` against their tooth index (a missing tooth leaves a gap of two
+//!   indices), i.e. the mean axial distance between adjacent apexes; the two profiles
+//!   combined weighted by their index spread (inverse variance for equal scatter).
+//!   Per tooth: the axial distance to the next apex of its profile.
+//! - **major / minor diameter**: the perpendicular distances of one profile's crest
+//!   (root) points to the robust TLS line through the other profile's crest (root)
+//!   points, estimated each way and averaged (seed 4.2.3).
+//! - **pitch diameter** (standard sense): on each tooth, the depth below its apex at
+//!   which the axis-parallel width between its two flank lines is P/2 (P the measured
+//!   pitch); with ridge + groove = P there the groove is P/2 as well. Those pitch-line
+//!   points of one profile against the line through the other profile's, both ways.
+//! - **effective diameter**: (major + minor) / 2, the seed's number; not the pitch
+//!   diameter.
+//! - **angles**: from direction vectors, never slopes: the included angle between the
+//!   two flank directions pointing inward from the apex; half angles `[left, right]`
+//!   between each flank and the normal to the axis.
+//!
+//! Robust estimates over teeth ([`Estimate`]): values farther than 3.5 sigma from the
+//! median (sigma = 1.4826 MAD, never below a floor of 0.1 um or 0.01 deg) are rejected
+//! and counted (Hampel's rule); the estimate is the mean of the rest, the uncertainty
+//! `2 s / sqrt(n)` (k = 2) from their spread. The pitch's uncertainty is that of the
+//! regression slope, `2 s_res / sqrt(sum (k - mean k)^2)`.
+
+use super::Mapping;
+use serde::Serialize;
+use threadcam_protocol::{FlankLine, Hand, Side, Vision};
+
+/// Rejection floor for lengths, mm (0.1 um).
+pub const FLOOR_MM: f64 = 1e-4;
+/// Rejection floor for angles, deg.
+pub const FLOOR_DEG: f64 = 0.01;
+/// Hampel's rejection limit, in robust standard deviations.
+pub const REJECT_SIGMA: f64 = 3.5;
+/// Points sampled along each flank segment to map it to the world plane.
+pub const LINE_SAMPLES: usize = 5;
+
+/// A 2-D point or vector, world mm.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct V {
+    /// x, mm.
+    pub x: f64,
+    /// y, mm.
+    pub y: f64,
+}
+
+impl V {
+    fn new(x: f64, y: f64) -> V {
+        V { x, y }
+    }
+    fn dot(self, o: V) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+    fn cross(self, o: V) -> f64 {
+        self.x * o.y - self.y * o.x
+    }
+    fn add(self, o: V) -> V {
+        V::new(self.x + o.x, self.y + o.y)
+    }
+    fn sub(self, o: V) -> V {
+        V::new(self.x - o.x, self.y - o.y)
+    }
+    fn scale(self, k: f64) -> V {
+        V::new(self.x * k, self.y * k)
+    }
+    fn perp(self) -> V {
+        V::new(-self.y, self.x)
+    }
+    fn unit(self) -> V {
+        let n = self.dot(self).sqrt();
+        if n > 0.0 { self.scale(1.0 / n) } else { self }
+    }
+    fn arr(self) -> [f64; 2] {
+        [self.x, self.y]
+    }
+}
+
+/// A line: a point on it and a unit direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Line {
+    /// A point (the centroid of the points it was fitted to), mm.
+    pub p: V,
+    /// Unit direction.
+    pub d: V,
+}
+
+impl Line {
+    /// Signed perpendicular distance of `q` (positive to the left of `d`).
+    fn offset(&self, q: V) -> f64 {
+        self.d.cross(q.sub(self.p))
+    }
+    fn intersect(&self, o: &Line) -> Option<V> {
+        let den = self.d.cross(o.d);
+        if den.abs() < 1e-12 {
+            return None;
+        }
+        let s = o.p.sub(self.p).cross(o.d) / den;
+        Some(self.p.add(self.d.scale(s)))
+    }
+}
+
+/// Total least-squares line through points (None for fewer than two or coincident
+/// points).
+fn tls(points: &[V]) -> Option<Line> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let c = points.iter().fold(V::default(), |a, &p| a.add(p)).scale(1.0 / n);
+    let (mut a, mut b, mut cc) = (0.0, 0.0, 0.0);
+    for p in points {
+        let q = p.sub(c);
+        a += q.x * q.x;
+        b += q.x * q.y;
+        cc += q.y * q.y;
+    }
+    if a + cc <= 0.0 {
+        return None;
+    }
+    let th = 0.5 * (2.0 * b).atan2(a - cc);
+    Some(Line {
+        p: c,
+        d: V::new(th.cos(), th.sin()),
+    })
+}
+
+fn median(v: &[f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let m = s.len() / 2;
+    Some(if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        0.5 * (s[m - 1] + s[m])
+    })
+}
+
+/// Which values survive Hampel's rule (module doc).
+fn inliers(v: &[f64], floor: f64) -> Vec<bool> {
+    let Some(m) = median(v) else {
+        return vec![];
+    };
+    let dev: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
+    let sigma = 1.4826 * median(&dev).unwrap_or(0.0);
+    let cut = (REJECT_SIGMA * sigma).max(floor);
+    dev.iter().map(|&d| d <= cut).collect()
+}
+
+/// Robust TLS line: fitted, residual outliers dropped (Hampel), refitted.
+fn robust_line(points: &[V], floor: f64) -> Option<Line> {
+    let l = tls(points)?;
+    if points.len() < 3 {
+        return Some(l);
+    }
+    let res: Vec<f64> = points.iter().map(|&p| l.offset(p)).collect();
+    let keep = inliers(&res, floor);
+    let kept: Vec<V> = points
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(p, _)| *p)
+        .collect();
+    if kept.len() == points.len() {
+        return Some(l);
+    }
+    tls(&kept).or(Some(l))
+}
+
+/// A parameter estimated over teeth.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    /// The estimate (mm or deg).
+    pub value: f64,
+    /// Expanded uncertainty, k = 2, same unit; `None` when the spread is unknown
+    /// (fewer than two values, or two points for a slope).
+    pub uncertainty: Option<f64>,
+    /// Values used.
+    pub n: usize,
+    /// Values rejected as outliers.
+    pub rejected: usize,
+}
+
+/// Hampel-filtered mean of `v` with its k = 2 uncertainty (module doc).
+pub fn robust_mean(v: &[f64], floor: f64) -> Option<Estimate> {
+    let keep = inliers(v, floor);
+    let kept: Vec<f64> = v
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(x, _)| *x)
+        .collect();
+    if kept.is_empty() {
+        return None;
+    }
+    let n = kept.len();
+    let mean = kept.iter().sum::<f64>() / n as f64;
+    let uncertainty = (n >= 2).then(|| {
+        let var = kept.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        2.0 * var.sqrt() / (n as f64).sqrt()
+    });
+    Some(Estimate {
+        value: mean,
+        uncertainty,
+        n,
+        rejected: v.len() - n,
+    })
+}
+
+/// The mean of two estimates of one quantity (the "both ways" of a diameter).
+fn mean_of_two(a: Option<Estimate>, b: Option<Estimate>) -> Option<Estimate> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Estimate {
+            value: 0.5 * (a.value + b.value),
+            uncertainty: a
+                .uncertainty
+                .zip(b.uncertainty)
+                .map(|(x, y)| 0.5 * (x * x + y * y).sqrt()),
+            n: a.n + b.n,
+            rejected: a.rejected + b.rejected,
+        }),
+        (a, b) => a.or(b),
+    }
+}
+
+/// One tooth in world mm, with its own parameters.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ToothParams {
+    /// Profile: `"upper"` or `"lower"` (as the device labels them).
+    pub side: &'static str,
+    /// Apex: intersection of the world flank lines, mm.
+    pub apex_mm: [f64; 2],
+    /// Crest point, mm.
+    pub crest_mm: Option<[f64; 2]>,
+    /// Root point (groove after this tooth), mm.
+    pub root_mm: Option<[f64; 2]>,
+    /// Pitch-line point (module doc), mm.
+    pub pitch_point_mm: Option<[f64; 2]>,
+    /// Included angle, deg.
+    pub flank_angle_deg: f64,
+    /// Half angles `[left, right]` against the normal to the axis, deg.
+    pub half_angles_deg: [f64; 2],
+    /// Axial distance to the next apex of this profile (divided by the number of
+    /// pitches between them), mm; `None` on the last tooth.
+    pub pitch_mm: Option<f64>,
+    /// Crest point's distance to the other profile's crest line, mm.
+    pub major_diameter_mm: Option<f64>,
+    /// Root point's distance to the other profile's root line, mm.
+    pub minor_diameter_mm: Option<f64>,
+    /// Pitch-line point's distance to the other profile's pitch line, mm.
+    pub pitch_diameter_mm: Option<f64>,
+    /// Index of the left flank in the device's line list.
+    pub left_line: u8,
+    /// Index of the right flank.
+    pub right_line: u8,
+}
+
+/// A profile's pitch regression.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RowPitch {
+    pitch: f64,
+    /// Residual standard deviation, mm (None with two points).
+    s_res: Option<f64>,
+    /// Residual degrees of freedom.
+    dof: usize,
+    /// Sum of squared index deviations.
+    skk: f64,
+    n: usize,
+    rejected: usize,
+}
+
+impl RowPitch {
+    fn estimate(&self) -> Estimate {
+        Estimate {
+            value: self.pitch,
+            uncertainty: self.s_res.map(|s| 2.0 * s / self.skk.sqrt()),
+            n: self.n,
+            rejected: self.rejected,
+        }
+    }
+}
+
+/// Least-squares fit of `a = a0 + P k`; returns (P, a0).
+fn slope(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return None;
+    }
+    let km = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let am = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let skk: f64 = pts.iter().map(|p| (p.0 - km).powi(2)).sum();
+    if skk <= 0.0 {
+        return None;
+    }
+    let ska: f64 = pts.iter().map(|p| (p.0 - km) * (p.1 - am)).sum();
+    let p = ska / skk;
+    Some((p, am - p * km, skk))
+}
+
+/// Pitch of one profile from its sorted axial apex positions; also the per-tooth
+/// pitch to the next apex.
+fn row_pitch(axial: &[f64]) -> (Option<RowPitch>, Vec<Option<f64>>) {
+    let mut per = vec![None; axial.len()];
+    let diffs: Vec<f64> = axial.windows(2).map(|w| w[1] - w[0]).collect();
+    let Some(p0) = median(&diffs).filter(|p| *p > 0.0) else {
+        return (None, per);
+    };
+    let mut k = 0.0;
+    let mut pts = vec![(0.0, axial[0])];
+    for (i, d) in diffs.iter().enumerate() {
+        let m = (d / p0).round().max(1.0);
+        per[i] = Some(d / m);
+        k += m;
+        pts.push((k, axial[i + 1]));
+    }
+    let Some((p, a0, _)) = slope(&pts) else {
+        return (None, per);
+    };
+    let res: Vec<f64> = pts.iter().map(|&(k, a)| a - a0 - p * k).collect();
+    let keep = inliers(&res, FLOOR_MM);
+    let kept: Vec<(f64, f64)> = pts
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(p, _)| *p)
+        .collect();
+    let Some((p, a0, skk)) = slope(&kept) else {
+        return (None, per);
+    };
+    let dof = kept.len().saturating_sub(2);
+    let s_res = (dof > 0).then(|| {
+        let ss: f64 = kept.iter().map(|&(k, a)| (a - a0 - p * k).powi(2)).sum();
+        (ss / dof as f64).sqrt()
+    });
+    (
+        Some(RowPitch {
+            pitch: p,
+            s_res,
+            dof,
+            skk,
+            n: kept.len(),
+            rejected: pts.len() - kept.len(),
+        }),
+        per,
+    )
+}
+
+/// Both profiles' pitches combined (module doc).
+fn combine_pitch(rows: &[RowPitch]) -> Option<Estimate> {
+    let skk: f64 = rows.iter().map(|r| r.skk).sum();
+    if rows.is_empty() || skk <= 0.0 {
+        return None;
+    }
+    let pitch = rows.iter().map(|r| r.skk * r.pitch).sum::<f64>() / skk;
+    let dof: usize = rows.iter().map(|r| r.dof).sum();
+    let uncertainty = (dof > 0 && rows.iter().all(|r| r.dof == 0 || r.s_res.is_some())).then(|| {
+        let ss: f64 = rows
+            .iter()
+            .map(|r| r.s_res.unwrap_or(0.0).powi(2) * r.dof as f64)
+            .sum();
+        2.0 * (ss / dof as f64).sqrt() / skk.sqrt()
+    });
+    Some(Estimate {
+        value: pitch,
+        uncertainty,
+        n: rows.iter().map(|r| r.n).sum(),
+        rejected: rows.iter().map(|r| r.rejected).sum(),
+    })
+}
+
+/// Everything measured on one frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ThreadParams {
+    /// Pitch, both profiles combined.
+    pub pitch: Option<Estimate>,
+    /// Pitch of the upper profile.
+    pub pitch_upper: Option<Estimate>,
+    /// Pitch of the lower profile.
+    pub pitch_lower: Option<Estimate>,
+    /// Major diameter.
+    pub major_diameter: Option<Estimate>,
+    /// Minor diameter.
+    pub minor_diameter: Option<Estimate>,
+    /// Pitch diameter, standard sense.
+    pub pitch_diameter: Option<Estimate>,
+    /// (major + minor) / 2.
+    pub effective_diameter: Option<Estimate>,
+    /// Included flank angle, deg.
+    pub flank_angle: Option<Estimate>,
+    /// Left half angle, deg.
+    pub half_angle_left: Option<Estimate>,
+    /// Right half angle, deg.
+    pub half_angle_right: Option<Estimate>,
+    /// Unit direction of the thread axis in the world plane.
+    pub axis_direction: Option<[f64; 2]>,
+    /// Teeth measured, upper then lower, each in axial order.
+    pub teeth: Vec<ToothParams>,
+    /// Teeth the device reported that could not be mapped to the world plane.
+    pub unmappable_teeth: usize,
+}
+
+/// A tooth in world coordinates, before its parameters.
+struct WTooth {
+    side: Side,
+    apex: V,
+    left: Line,
+    right: Line,
+    crest: Option<V>,
+    root: Option<V>,
+    lines: (u8, u8),
+}
+
+fn q8(v: i32) -> f64 {
+    f64::from(v) / 256.0
+}
+
+/// A device flank line mapped to the world plane: points along its fitted segment
+/// mapped, a TLS line through them.
+fn world_line(l: &FlankLine, map: &Mapping) -> Option<Line> {
+    let (cx, cy) = (q8(l.centroid.x_q8), q8(l.centroid.y_q8));
+    let s = 1.0 / 65_536.0;
+    let (a, b, c) = (l.sxx_q16 as f64 * s, l.sxy_q16 as f64 * s, l.syy_q16 as f64 * s);
+    let th = 0.5 * (2.0 * b).atan2(a - c);
+    let (ux, uy) = (th.cos(), th.sin());
+    let l1 = 0.5 * (a + c + ((a - c).powi(2) + 4.0 * b * b).sqrt());
+    let half = (3.0 * l1 / f64::from(l.points.max(1))).sqrt().max(1.0);
+    let mut pts = Vec::with_capacity(LINE_SAMPLES);
+    for i in 0..LINE_SAMPLES {
+        let t = half * (2.0 * i as f64 / (LINE_SAMPLES - 1) as f64 - 1.0);
+        let (x, y) = map.to_world(cx + t * ux, cy + t * uy).ok()?;
+        pts.push(V::new(x, y));
+    }
+    tls(&pts)
+}
+
+fn world_point(p: &threadcam_protocol::Point, map: &Mapping) -> Option<V> {
+    map.to_world(q8(p.x_q8), q8(p.y_q8))
+        .ok()
+        .map(|(x, y)| V::new(x, y))
+}
+
+/// Measures the thread parameters from a frame's features.
+pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
+    let mut unmappable = 0;
+    let mut teeth: Vec<WTooth> = vec![];
+    for t in &vision.teeth {
+        let (Some(l), Some(r)) = (
+            vision.lines.get(usize::from(t.left)),
+            vision.lines.get(usize::from(t.right)),
+        ) else {
+            unmappable += 1;
+            continue;
+        };
+        debug_assert!(l.hand == Hand::Left && r.hand == Hand::Right);
+        let (Some(left), Some(right)) = (world_line(l, map), world_line(r, map)) else {
+            unmappable += 1;
+            continue;
+        };
+        let Some(apex) = left.intersect(&right) else {
+            unmappable += 1;
+            continue;
+        };
+        teeth.push(WTooth {
+            side: t.side,
+            apex,
+            left,
+            right,
+            crest: t.crest.as_ref().and_then(|p| world_point(p, map)),
+            root: t.root.as_ref().and_then(|p| world_point(p, map)),
+            lines: (t.left, t.right),
+        });
+    }
+
+    // Axis direction: the crest lines of both profiles (apex lines where a profile
+    // has fewer than two crest points).
+    let mut dirs: Vec<V> = vec![];
+    for side in [Side::Upper, Side::Lower] {
+        let crests: Vec<V> = teeth
+            .iter()
+            .filter(|t| t.side == side)
+            .filter_map(|t| t.crest)
+            .collect();
+        let pts = if crests.len() >= 2 {
+            crests
+        } else {
+            teeth
+                .iter()
+                .filter(|t| t.side == side)
+                .map(|t| t.apex)
+                .collect()
+        };
+        if let Some(l) = robust_line(&pts, FLOOR_MM) {
+            dirs.push(l.d);
+        }
+    }
+    let axis = match dirs.as_slice() {
+        [] => None,
+        [d] => Some(*d),
+        [a, b, ..] => {
+            let b = if a.dot(*b) < 0.0 { b.scale(-1.0) } else { *b };
+            Some(a.add(b).unit())
+        }
+    };
+    let Some(d) = axis else {
+        return ThreadParams {
+            pitch: None,
+            pitch_upper: None,
+            pitch_lower: None,
+            major_diameter: None,
+            minor_diameter: None,
+            pitch_diameter: None,
+            effective_diameter: None,
+            flank_angle: None,
+            half_angle_left: None,
+            half_angle_right: None,
+            axis_direction: None,
+            teeth: vec![],
+            unmappable_teeth: unmappable + teeth.len(),
+        };
+    };
+    let nrm = d.perp();
+    teeth.sort_by(|a, b| {
+        (a.side == Side::Lower)
+            .cmp(&(b.side == Side::Lower))
+            .then(a.apex.dot(d).total_cmp(&b.apex.dot(d)))
+    });
+
+    // Angles, and the per-tooth ridge width per unit depth.
+    struct Ang {
+        included: f64,
+        half: [f64; 2],
+        inward: V,
+        width_per_depth: f64,
+    }
+    let angles: Vec<Ang> = teeth
+        .iter()
+        .map(|t| {
+            let mid = t.left.p.add(t.right.p).scale(0.5);
+            let out = if t.apex.sub(mid).dot(nrm) >= 0.0 {
+                nrm
+            } else {
+                nrm.scale(-1.0)
+            };
+            let inward = |u: V| if u.dot(out) > 0.0 { u.scale(-1.0) } else { u };
+            let (ul, ur) = (inward(t.left.d), inward(t.right.d));
+            let half = |u: V| u.dot(d).abs().atan2(u.dot(nrm).abs()).to_degrees();
+            let axial_per_depth = |u: V| u.dot(d) / u.dot(out).abs().max(1e-12);
+            Ang {
+                included: ul.dot(ur).clamp(-1.0, 1.0).acos().to_degrees(),
+                half: [half(ul), half(ur)],
+                inward: out.scale(-1.0),
+                width_per_depth: (axial_per_depth(ur) - axial_per_depth(ul)).abs(),
+            }
+        })
+        .collect();
+
+    // Pitch per profile.
+    let mut per_pitch = vec![None; teeth.len()];
+    let mut rows = vec![];
+    let mut row_est = [None, None];
+    for (si, side) in [Side::Upper, Side::Lower].into_iter().enumerate() {
+        let idx: Vec<usize> = (0..teeth.len()).filter(|&i| teeth[i].side == side).collect();
+        if idx.len() < 2 {
+            continue;
+        }
+        let axial: Vec<f64> = idx.iter().map(|&i| teeth[i].apex.dot(d)).collect();
+        let (row, per) = row_pitch(&axial);
+        for (j, &i) in idx.iter().enumerate() {
+            per_pitch[i] = per[j];
+        }
+        if let Some(r) = row {
+            row_est[si] = Some(r.estimate());
+            rows.push(r);
+        }
+    }
+    let pitch = combine_pitch(&rows);
+
+    // Pitch-line points.
+    let pitch_points: Vec<Option<V>> = teeth
+        .iter()
+        .zip(&angles)
+        .map(|(t, a)| {
+            let p = pitch?.value;
+            (a.width_per_depth > 1e-9).then(|| t.apex.add(a.inward.scale(0.5 * p / a.width_per_depth)))
+        })
+        .collect();
+
+    // Diameters: points of one profile against the line through the other's.
+    let diameter = |pts: &[Option<V>]| -> (Option<Estimate>, Vec<Option<f64>>) {
+        let mut per = vec![None; teeth.len()];
+        let of = |side: Side| -> Vec<(usize, V)> {
+            (0..teeth.len())
+                .filter(|&i| teeth[i].side == side)
+                .filter_map(|i| pts[i].map(|p| (i, p)))
+                .collect()
+        };
+        let (up, lo) = (of(Side::Upper), of(Side::Lower));
+        let line = |v: &[(usize, V)]| {
+            robust_line(&v.iter().map(|p| p.1).collect::<Vec<_>>(), FLOOR_MM)
+        };
+        let (Some(lu), Some(ll)) = (line(&up), line(&lo)) else {
+            return (None, per);
+        };
+        let mut ways = [None, None];
+        for (w, (pts, other)) in [(&up, &ll), (&lo, &lu)].into_iter().enumerate() {
+            let vals: Vec<f64> = pts
+                .iter()
+                .map(|&(i, p)| {
+                    let v = other.offset(p).abs();
+                    per[i] = Some(v);
+                    v
+                })
+                .collect();
+            ways[w] = robust_mean(&vals, FLOOR_MM);
+        }
+        (mean_of_two(ways[0], ways[1]), per)
+    };
+    let crests: Vec<Option<V>> = teeth.iter().map(|t| t.crest).collect();
+    let roots: Vec<Option<V>> = teeth.iter().map(|t| t.root).collect();
+    let (major, per_major) = diameter(&crests);
+    let (minor, per_minor) = diameter(&roots);
+    let (pd, per_pd) = diameter(&pitch_points);
+    let effective = major.zip(minor).map(|(a, b)| Estimate {
+        value: 0.5 * (a.value + b.value),
+        uncertainty: a
+            .uncertainty
+            .zip(b.uncertainty)
+            .map(|(x, y)| 0.5 * (x * x + y * y).sqrt()),
+        n: a.n.min(b.n),
+        rejected: a.rejected.max(b.rejected),
+    });
+
+    let inc: Vec<f64> = angles.iter().map(|a| a.included).collect();
+    let hl: Vec<f64> = angles.iter().map(|a| a.half[0]).collect();
+    let hr: Vec<f64> = angles.iter().map(|a| a.half[1]).collect();
+
+    let per_tooth = teeth
+        .iter()
+        .enumerate()
+        .map(|(i, t)| ToothParams {
+            side: match t.side {
+                Side::Upper => "upper",
+                Side::Lower => "lower",
+            },
+            apex_mm: t.apex.arr(),
+            crest_mm: t.crest.map(V::arr),
+            root_mm: t.root.map(V::arr),
+            pitch_point_mm: pitch_points[i].map(V::arr),
+            flank_angle_deg: angles[i].included,
+            half_angles_deg: angles[i].half,
+            pitch_mm: per_pitch[i],
+            major_diameter_mm: per_major[i],
+            minor_diameter_mm: per_minor[i],
+            pitch_diameter_mm: per_pd[i],
+            left_line: t.lines.0,
+            right_line: t.lines.1,
+        })
+        .collect();
+
+    ThreadParams {
+        pitch,
+        pitch_upper: row_est[0],
+        pitch_lower: row_est[1],
+        major_diameter: major,
+        minor_diameter: minor,
+        pitch_diameter: pd,
+        effective_diameter: effective,
+        flank_angle: robust_mean(&inc, FLOOR_DEG),
+        half_angle_left: robust_mean(&hl, FLOOR_DEG),
+        half_angle_right: robust_mean(&hr, FLOOR_DEG),
+        axis_direction: Some(d.arr()),
+        teeth: per_tooth,
+        unmappable_teeth: unmappable,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hampel_rejects_a_particle_and_keeps_the_rest() {
+        let mut v = vec![26.9, 26.9001, 26.8999, 26.9002, 26.8998, 26.9];
+        v.push(27.2);
+        let e = robust_mean(&v, FLOOR_MM).unwrap();
+        assert_eq!(e.rejected, 1);
+        assert!((e.value - 26.9).abs() < 1e-6);
+        assert!(e.uncertainty.unwrap() < 2e-4);
+    }
+
+    #[test]
+    fn row_pitch_bridges_a_missing_tooth() {
+        let a = [0.0, 2.54, 5.08, 10.16, 12.7];
+        let (r, per) = row_pitch(&a);
+        let r = r.unwrap();
+        assert!((r.pitch - 2.54).abs() < 1e-12);
+        assert_eq!(r.rejected, 0);
+        assert!((per[2].unwrap() - 2.54).abs() < 1e-12);
+        assert_eq!(per[4], None);
+    }
+
+    #[test]
+    fn tls_is_orientation_free() {
+        let pts: Vec<V> = (0..5).map(|i| V::new(1.0, i as f64)).collect();
+        let l = tls(&pts).unwrap();
+        assert!(l.d.x.abs() < 1e-12);
+        assert!(l.offset(V::new(3.0, 7.0)).abs() - 2.0 < 1e-12);
+    }
+}

@@ -1,0 +1,119 @@
+//! Image files through the firmware's vision pipeline, in-process: the very code the
+//! device runs, fed one row at a time.
+//!
+//! ```text
+//! file ─► image::open ─► 8-bit grey ─► Pipeline<MAX_WIDTH>::begin / push_row / finish ─► Vision
+//! ```
+//!
+//! Grey conversion: grey images (8 or 16 bit) through `image`'s `into_luma8` (16-bit
+//! levels scaled to 8 bits); colour images (with or without alpha, 8 or 16 bit)
+//! first to 8-bit RGB, then the firmware's integer weighted average
+//! [`threadcam_firmware::grey::rgb_to_grey`] (BT.601, 77/150/29), the same as the
+//! device applies to an RGB sensor.
+
+use image::{DynamicImage, GrayImage};
+use std::path::Path;
+use threadcam_firmware::grey::rgb_to_grey;
+use threadcam_firmware::vision::pipeline::Pipeline;
+use threadcam_protocol::{AxisMode, Config, Roi, Vision};
+
+/// Widest image row the in-process pipeline takes, px (the seed's 5480 px sensor).
+/// The boxed pipeline costs [`Pipeline::<MAX_WIDTH>::RAM_BYTES`] of heap.
+pub const MAX_WIDTH: usize = 5480;
+
+/// Why an image cannot be run through the pipeline. All are bad input (exit 2).
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    /// The file cannot be read or decoded.
+    #[error("{path}: {reason}")]
+    Unreadable {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The image is wider than [`MAX_WIDTH`], taller than a row index allows, or empty.
+    #[error("image size {width}x{height} not usable (width 1..={max_width}, height 1..=65535)", max_width = MAX_WIDTH)]
+    Size {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+    },
+    /// The pipeline refused the frame geometry.
+    #[error("the vision pipeline refuses a {width} px wide frame (too narrow for its kernels)")]
+    Refused {
+        /// Width, px.
+        width: u32,
+    },
+}
+
+/// Reads an image file (PNG, TIFF, BMP, JPEG; 8 or 16 bit; grey or colour) as 8-bit
+/// grey (module doc for the conversion).
+pub fn load_grey(path: &Path) -> Result<GrayImage, ImageError> {
+    let unreadable = |reason: String| ImageError::Unreadable {
+        path: path.display().to_string(),
+        reason,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| unreadable(e.to_string()))?;
+    if meta.len() == 0 {
+        return Err(unreadable("empty file".into()));
+    }
+    let img = image::ImageReader::open(path)
+        .map_err(|e| unreadable(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| unreadable(e.to_string()))?
+        .decode()
+        .map_err(|e| unreadable(e.to_string()))?;
+    Ok(to_grey(img))
+}
+
+/// 8-bit grey from any decoded image (module doc).
+pub fn to_grey(img: DynamicImage) -> GrayImage {
+    if img.color().has_color() {
+        let rgb = img.into_rgb8();
+        let (w, h) = rgb.dimensions();
+        let pixels = rgb.pixels().map(|p| rgb_to_grey(&p.0)).collect();
+        GrayImage::from_raw(w, h, pixels).unwrap_or_default()
+    } else {
+        img.into_luma8()
+    }
+}
+
+/// Runs the device pipeline over the whole image, row by row, with the default
+/// configuration and the given axis mode.
+pub fn run(img: &GrayImage, axis: AxisMode) -> Result<Vision, ImageError> {
+    let (w, h) = img.dimensions();
+    let size = ImageError::Size {
+        width: w,
+        height: h,
+    };
+    if w == 0 || h == 0 || w as usize > MAX_WIDTH {
+        return Err(size);
+    }
+    let (Ok(width), Ok(height)) = (u16::try_from(w), u16::try_from(h)) else {
+        return Err(size);
+    };
+    let config = Config {
+        axis,
+        ..Config::default()
+    };
+    let mut p: Box<Pipeline<MAX_WIDTH>> = Box::new(Pipeline::new());
+    p.begin(
+        &config,
+        Roi {
+            x: 0,
+            y: 0,
+            width,
+            height,
+        },
+    )
+    .map_err(|_| ImageError::Refused { width: w })?;
+    for (y, row) in img.as_raw().chunks_exact(w as usize).enumerate() {
+        // y < height <= u16::MAX.
+        p.push_row(y as u16, row);
+    }
+    let mut v = Vision::default();
+    p.finish(&mut v);
+    Ok(v)
+}

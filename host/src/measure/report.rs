@@ -1,0 +1,144 @@
+//! A measurement as JSON (the keys issue 4 fixes, plus more) and as a text table.
+//!
+//! JSON keys per image: `image`, `width`, `height`, `axis`, `mapping`, `pitch_mm`,
+//! `pitch_upper_mm`, `pitch_lower_mm`, `major_diameter_mm`, `minor_diameter_mm`,
+//! `pitch_diameter_mm` (standard sense), `effective_diameter_mm` ((major+minor)/2),
+//! `flank_angle_deg`, `half_angles_deg` ([left, right]), `teeth`, `teeth_upper`,
+//! `teeth_lower`, `elapsed_ms`, `uncertainty` (k = 2, per parameter, same keys and
+//! units), `rejected` (teeth rejected as outliers, per parameter), `per_tooth`,
+//! `counters` (the device pipeline's stage counters). A value that could not be
+//! measured is `null`.
+
+use super::{Mapping, Measurement, params::Estimate};
+use serde_json::{Map, Value, json};
+use threadcam_protocol::Axis;
+
+const KEYS: [&str; 8] = [
+    "pitch_mm",
+    "pitch_upper_mm",
+    "pitch_lower_mm",
+    "major_diameter_mm",
+    "minor_diameter_mm",
+    "pitch_diameter_mm",
+    "effective_diameter_mm",
+    "flank_angle_deg",
+];
+
+fn estimates(m: &Measurement) -> [Option<Estimate>; 8] {
+    let p = &m.params;
+    [
+        p.pitch,
+        p.pitch_upper,
+        p.pitch_lower,
+        p.major_diameter,
+        p.minor_diameter,
+        p.pitch_diameter,
+        p.effective_diameter,
+        p.flank_angle,
+    ]
+}
+
+fn axis_name(a: Option<Axis>) -> &'static str {
+    match a {
+        Some(Axis::Horizontal) => "horizontal",
+        Some(Axis::Vertical) => "vertical",
+        None => "none",
+    }
+}
+
+/// The mapping as JSON: `{"mm_per_px": S}` or `{"calibration": FILE}`.
+pub fn mapping_json(map: &Mapping, calibration: Option<&str>) -> Value {
+    match map {
+        Mapping::Scale(s) => json!({ "mm_per_px": s }),
+        Mapping::Calibrated(_) => json!({ "calibration": calibration }),
+    }
+}
+
+/// One image's JSON object.
+pub fn json(image: &str, mapping: Value, m: &Measurement) -> Value {
+    let p = &m.params;
+    let mut o = Map::new();
+    o.insert("image".into(), json!(image));
+    o.insert("width".into(), json!(m.width));
+    o.insert("height".into(), json!(m.height));
+    o.insert("axis".into(), json!(axis_name(m.vision.axis)));
+    o.insert("mapping".into(), mapping);
+    let est = estimates(m);
+    let (mut unc, mut rej) = (Map::new(), Map::new());
+    for (k, e) in KEYS.iter().zip(est) {
+        o.insert((*k).into(), json!(e.map(|e| e.value)));
+        unc.insert((*k).into(), json!(e.and_then(|e| e.uncertainty)));
+        rej.insert((*k).into(), json!(e.map(|e| e.rejected)));
+    }
+    let halves = [p.half_angle_left, p.half_angle_right];
+    o.insert(
+        "half_angles_deg".into(),
+        json!(halves.map(|e| e.map(|e| e.value))),
+    );
+    unc.insert(
+        "half_angles_deg".into(),
+        json!(halves.map(|e| e.and_then(|e| e.uncertainty))),
+    );
+    rej.insert(
+        "half_angles_deg".into(),
+        json!(halves.map(|e| e.map(|e| e.rejected))),
+    );
+    o.insert("teeth".into(), json!(p.teeth.len()));
+    let count = |s: &str| p.teeth.iter().filter(|t| t.side == s).count();
+    o.insert("teeth_upper".into(), json!(count("upper")));
+    o.insert("teeth_lower".into(), json!(count("lower")));
+    o.insert("unmappable_teeth".into(), json!(p.unmappable_teeth));
+    o.insert("elapsed_ms".into(), json!(m.elapsed_ms));
+    o.insert("uncertainty".into(), Value::Object(unc));
+    o.insert("rejected".into(), Value::Object(rej));
+    o.insert("axis_direction".into(), json!(p.axis_direction));
+    o.insert("per_tooth".into(), json!(p.teeth));
+    o.insert("counters".into(), json!(m.vision.counters));
+    Value::Object(o)
+}
+
+fn fmt(e: Option<Estimate>, unit: &str, digits: usize, scale: f64, u_unit: &str) -> String {
+    match e {
+        None => "-".into(),
+        Some(e) => {
+            let u = e
+                .uncertainty
+                .map_or("-".into(), |u| format!("{:.2} {u_unit}", u * scale));
+            format!(
+                "{:.*} {unit}  ± {u} (k=2)  n {} rejected {}",
+                digits, e.value, e.n, e.rejected
+            )
+        }
+    }
+}
+
+/// One image as text lines.
+pub fn text(image: &str, m: &Measurement) -> String {
+    let p = &m.params;
+    let mm = |e| fmt(e, "mm", 4, 1e3, "um");
+    let deg = |e| fmt(e, "deg", 3, 1.0, "deg");
+    let rows = [
+        ("pitch", mm(p.pitch)),
+        ("  upper profile", mm(p.pitch_upper)),
+        ("  lower profile", mm(p.pitch_lower)),
+        ("major diameter", mm(p.major_diameter)),
+        ("minor diameter", mm(p.minor_diameter)),
+        ("pitch diameter", mm(p.pitch_diameter)),
+        ("(major+minor)/2", mm(p.effective_diameter)),
+        ("flank angle", deg(p.flank_angle)),
+        ("half angle left", deg(p.half_angle_left)),
+        ("half angle right", deg(p.half_angle_right)),
+    ];
+    let mut s = format!(
+        "{image}: {} x {} px, axis {}, {} teeth, {:.1} ms",
+        m.width,
+        m.height,
+        axis_name(m.vision.axis),
+        p.teeth.len(),
+        m.elapsed_ms
+    );
+    for (k, v) in rows {
+        s.push_str(&format!("\n  {k:<17} {v}"));
+    }
+    s
+}
