@@ -33,7 +33,13 @@ pub struct Args {
     #[arg(value_name = "IMAGE", required = true)]
     images: Vec<PathBuf>,
     /// Plain scale: world mm = pixel x S (a telecentric, aligned, undistorted camera).
-    #[arg(long, value_name = "S", conflicts_with = "calibration", required_unless_present = "calibration")]
+    #[arg(
+        long,
+        value_name = "S",
+        allow_hyphen_values = true,
+        conflicts_with = "calibration",
+        required_unless_present = "calibration"
+    )]
     mm_per_px: Option<f64>,
     /// Calibration file (JSON: `homography`, optional `camera_matrix`, `distortion`):
     /// points are undistorted and mapped through H^-1.
@@ -58,9 +64,7 @@ fn mapping(args: &Args) -> Result<Mapping, BadInput> {
         Some(s) => Err(BadInput(format!(
             "--mm-per-px {s}: must be a positive finite number"
         ))),
-        None => Err(BadInput(
-            "give --mm-per-px S or --calibration FILE".into(),
-        )),
+        None => Err(BadInput("give --mm-per-px S or --calibration FILE".into())),
     }
 }
 

@@ -120,7 +120,10 @@ fn tls(points: &[V]) -> Option<Line> {
         return None;
     }
     let n = points.len() as f64;
-    let c = points.iter().fold(V::default(), |a, &p| a.add(p)).scale(1.0 / n);
+    let c = points
+        .iter()
+        .fold(V::default(), |a, &p| a.add(p))
+        .scale(1.0 / n);
     let (mut a, mut b, mut cc) = (0.0, 0.0, 0.0);
     for p in points {
         let q = p.sub(c);
@@ -369,13 +372,14 @@ fn combine_pitch(rows: &[RowPitch]) -> Option<Estimate> {
     }
     let pitch = rows.iter().map(|r| r.skk * r.pitch).sum::<f64>() / skk;
     let dof: usize = rows.iter().map(|r| r.dof).sum();
-    let uncertainty = (dof > 0 && rows.iter().all(|r| r.dof == 0 || r.s_res.is_some())).then(|| {
-        let ss: f64 = rows
-            .iter()
-            .map(|r| r.s_res.unwrap_or(0.0).powi(2) * r.dof as f64)
-            .sum();
-        2.0 * (ss / dof as f64).sqrt() / skk.sqrt()
-    });
+    let uncertainty =
+        (dof > 0 && rows.iter().all(|r| r.dof == 0 || r.s_res.is_some())).then(|| {
+            let ss: f64 = rows
+                .iter()
+                .map(|r| r.s_res.unwrap_or(0.0).powi(2) * r.dof as f64)
+                .sum();
+            2.0 * (ss / dof as f64).sqrt() / skk.sqrt()
+        });
     Some(Estimate {
         value: pitch,
         uncertainty,
@@ -435,7 +439,11 @@ fn q8(v: i32) -> f64 {
 fn world_line(l: &FlankLine, map: &Mapping) -> Option<Line> {
     let (cx, cy) = (q8(l.centroid.x_q8), q8(l.centroid.y_q8));
     let s = 1.0 / 65_536.0;
-    let (a, b, c) = (l.sxx_q16 as f64 * s, l.sxy_q16 as f64 * s, l.syy_q16 as f64 * s);
+    let (a, b, c) = (
+        l.sxx_q16 as f64 * s,
+        l.sxy_q16 as f64 * s,
+        l.syy_q16 as f64 * s,
+    );
     let th = 0.5 * (2.0 * b).atan2(a - c);
     let (ux, uy) = (th.cos(), th.sin());
     let l1 = 0.5 * (a + c + ((a - c).powi(2) + 4.0 * b * b).sqrt());
@@ -575,7 +583,9 @@ pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
     let mut rows = vec![];
     let mut row_est = [None, None];
     for (si, side) in [Side::Upper, Side::Lower].into_iter().enumerate() {
-        let idx: Vec<usize> = (0..teeth.len()).filter(|&i| teeth[i].side == side).collect();
+        let idx: Vec<usize> = (0..teeth.len())
+            .filter(|&i| teeth[i].side == side)
+            .collect();
         if idx.len() < 2 {
             continue;
         }
@@ -597,7 +607,8 @@ pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
         .zip(&angles)
         .map(|(t, a)| {
             let p = pitch?.value;
-            (a.width_per_depth > 1e-9).then(|| t.apex.add(a.inward.scale(0.5 * p / a.width_per_depth)))
+            (a.width_per_depth > 1e-9)
+                .then(|| t.apex.add(a.inward.scale(0.5 * p / a.width_per_depth)))
         })
         .collect();
 
@@ -611,9 +622,8 @@ pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
                 .collect()
         };
         let (up, lo) = (of(Side::Upper), of(Side::Lower));
-        let line = |v: &[(usize, V)]| {
-            robust_line(&v.iter().map(|p| p.1).collect::<Vec<_>>(), FLOOR_MM)
-        };
+        let line =
+            |v: &[(usize, V)]| robust_line(&v.iter().map(|p| p.1).collect::<Vec<_>>(), FLOOR_MM);
         let (Some(lu), Some(ll)) = (line(&up), line(&lo)) else {
             return (None, per);
         };
