@@ -213,6 +213,33 @@ pub struct VisionCounters {
 }
 
 impl VisionCounters {
+    /// All counters zero (a `const`, for statics; `Default` gives the same).
+    pub const ZERO: VisionCounters = VisionCounters {
+        candidates: 0,
+        rejected_contrast: 0,
+        rejected_crossing: 0,
+        rejected_direction: 0,
+        rejected_dedo: 0,
+        rejected_width: 0,
+        edge_points: 0,
+        points_overflow: 0,
+        components_opened: 0,
+        components_closed: 0,
+        components_merged: 0,
+        components_overflow: 0,
+        filtered_area: 0,
+        filtered_inclination: 0,
+        segments_overflow: 0,
+        united: 0,
+        rejected_fragments: 0,
+        lines_overflow: 0,
+        partial_teeth: 0,
+        short_flanks: 0,
+        unmatched_flanks: 0,
+        irregular_teeth: 0,
+        teeth_overflow: 0,
+    };
+
     /// Whether any capacity overflowed (results may be incomplete).
     pub fn overflowed(&self) -> bool {
         self.points_overflow > 0
@@ -240,15 +267,20 @@ pub struct Vision {
     pub counters: VisionCounters,
 }
 
+impl Vision {
+    /// Nothing found (a `const`, for statics; `Default` gives the same).
+    pub const EMPTY: Vision = Vision {
+        axis: None,
+        dark: 0,
+        bright: 0,
+        lines: Vec::new(),
+        teeth: Vec::new(),
+        counters: VisionCounters::ZERO,
+    };
+}
+
 impl Default for Vision {
     fn default() -> Self {
-        Vision {
-            axis: None,
-            dark: 0,
-            bright: 0,
-            lines: Vec::new(),
-            teeth: Vec::new(),
-            counters: VisionCounters::default(),
-        }
+        Vision::EMPTY
     }
 }
