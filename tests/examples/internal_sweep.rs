@@ -5,13 +5,15 @@
 //! cargo run --release -p threadcam-tests --example internal_sweep            # 30 frames
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 60 --json
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 device  # the device's extractor
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 normal  # Steger without the ghost fit
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 nospeckle  # or speckle=0.5: scaled
 //! ```
 //!
 //! Prints one line per frame and the summary table (the one in BENCHMARKS.md); exits
 //! 1 when a target is missed.
 
-use threadcam_host::internal::{Extractor, StegerOptions};
-use threadcam_tests::internal_sweep::{run_frame_with, summarise};
+use threadcam_host::internal::{CentreMode, Extractor, StegerOptions};
+use threadcam_tests::internal_sweep::{run_frame_scaled, summarise};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -19,12 +21,24 @@ fn main() {
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(30);
     let extractor = if args.iter().any(|a| a == "device") {
         Extractor::Device(threadcam_protocol::config::StripeParams::default())
+    } else if args.iter().any(|a| a == "normal") {
+        Extractor::Steger(StegerOptions {
+            mode: CentreMode::Normal,
+            ..StegerOptions::default()
+        })
     } else {
         Extractor::Steger(StegerOptions::default())
     };
+    let speckle_scale = if args.iter().any(|a| a == "nospeckle") {
+        0.0
+    } else {
+        args.iter()
+            .find_map(|a| a.strip_prefix("speckle=").and_then(|v| v.parse().ok()))
+            .unwrap_or(1.0)
+    };
     let mut frames = vec![];
     for i in 0..n {
-        let (f, _) = run_frame_with(i, &extractor);
+        let (f, _) = run_frame_scaled(i, &extractor, speckle_scale);
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(
             "frame {i:2}: {} coupling, {}/{} points, apexes L/R {}/{}, {:.0} ms; pitch {} um, tooth height {} um, taper {} mm/m; se {}{}",

@@ -49,13 +49,54 @@ impl Mix {
     }
 }
 
-/// The scene of sweep frame `i` (module doc).
+/// Margin (px) the stripes of a sweep frame keep from the image border.
+pub const FRAME_MARGIN_PX: f64 = 8.0;
+
+/// Pose draws per frame before the sweep gives up on keeping the stripes in view.
+const MAX_DRAWS: u32 = 8;
+
+/// Sweep frame `i`: its scene, image and truth (module doc). A draw whose lit stripe
+/// comes within [`FRAME_MARGIN_PX`] of the image border (the camera aimed off the
+/// thread: a set-up error, not a measurement) is drawn again from the same stream.
+pub fn frame(i: u32) -> (InternalScene, image::GrayImage, InternalTruth) {
+    let mut r = Mix(0x696e_7465_726e_0000 ^ u64::from(i));
+    let mut last = None;
+    for _ in 0..MAX_DRAWS {
+        let scene = draw_scene(i, &mut r);
+        let (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
+        let in_view = stripes_in_view(&truth, FRAME_MARGIN_PX);
+        last = Some((scene, img, truth));
+        if in_view {
+            break;
+        }
+    }
+    last.expect("MAX_DRAWS > 0")
+}
+
+/// The scene of sweep frame `i` ([`frame`]).
 pub fn frame_scene(i: u32) -> InternalScene {
+    frame(i).0
+}
+
+/// Whether every lit stripe point projects at least `margin` px inside the image.
+pub fn stripes_in_view(t: &InternalTruth, margin: f64) -> bool {
+    let (w, h) = (f64::from(t.image_width), f64::from(t.image_height));
+    t.sides
+        .iter()
+        .flat_map(|s| &s.points)
+        .filter(|p| p.lit)
+        .all(|p| {
+            (margin..=w - 1.0 - margin).contains(&p.px[0])
+                && (margin..=h - 1.0 - margin).contains(&p.px[1])
+        })
+}
+
+/// One draw of frame `i`'s scene from its stream `r`.
+fn draw_scene(i: u32, r: &mut Mix) -> InternalScene {
     let mut s = InternalScene::default();
     if i == 0 {
         return s;
     }
-    let mut r = Mix(0x696e_7465_726e_0000 ^ u64::from(i));
     s.seed = u64::from(i) + 7000;
     s.coupling = if i.is_multiple_of(2) {
         Coupling::Tubing2_7_8
@@ -121,8 +162,22 @@ pub fn run_frame(i: u32) -> (FrameErrors, Option<InternalRun>) {
 
 /// [`run_frame`] with a given extractor.
 pub fn run_frame_with(i: u32, extractor: &Extractor) -> (FrameErrors, Option<InternalRun>) {
-    let scene = frame_scene(i);
-    let (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
+    run_frame_scaled(i, extractor, 1.0)
+}
+
+/// [`run_frame_with`] with the frame's speckle contrast multiplied by
+/// `speckle_scale` (0: none): how the errors grow with the speckle, the dominant
+/// random error (BENCHMARKS.md).
+pub fn run_frame_scaled(
+    i: u32,
+    extractor: &Extractor,
+    speckle_scale: f64,
+) -> (FrameErrors, Option<InternalRun>) {
+    let (mut scene, mut img, mut truth) = frame(i);
+    if speckle_scale != 1.0 {
+        scene.speckle *= speckle_scale;
+        (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
+    }
     let rec = Reconstructor::new(&truth_rig(&truth)).expect("truth rig reconstructs");
     let mut f = FrameErrors {
         frame: i,

@@ -15,9 +15,12 @@ use common::bin;
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
-use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{ProfileOptions, Reconstructor, measure_points};
-use threadcam_tests::internal_sweep::{frame_scene, run_frame, summarise, targets, truth_rig};
+use threadcam_host::internal::{
+    Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_points,
+};
+use threadcam_tests::internal_sweep::{
+    frame, run_frame, run_frame_scaled, summarise, targets, truth_rig,
+};
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("threadcam-mint-{name}-{}", std::process::id()));
@@ -31,7 +34,7 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
     // Frame 0 is the seed's scene; 5 and 17 move the camera, change the coupling and
     // shadow some roots.
     for i in [0, 5, 17] {
-        let (_, truth) = render_internal(&frame_scene(i)).unwrap();
+        let (_, _, truth) = frame(i);
         let rec = Reconstructor::new(&truth_rig(&truth)).unwrap();
         let r = nalgebra::Matrix3::from_row_slice(&truth.camera_r.concat());
         let t = nalgebra::Vector3::from(truth.camera_t);
@@ -82,14 +85,14 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
 }
 
 /// The issue's accuracy targets on 20 sweep frames. Measured (BENCHMARKS.md, the same
-/// 20 frames): pitch p95 1.50 um, met; tooth height p95 27.2 um and taper p95
-/// 2.51 mm/m, both MISSED: the renderer's speckle (0.1-0.3 at 1 px grain) moves each
-/// stripe centre by 0.16 px rms, 30 um radially on this rig's foreshortened
-/// 0.19 mm/px radial scale, and the mirror's ghost stripe passes 2 px from the crests
-/// and pulls them (-13 um on the seed's frame without speckle). Frame 17 (3-1/2 in,
-/// roots shadowed) keeps no whole root arc on its left side and is refused. The test
-/// asserts the met target and guards the missed ones at their measured figures plus
-/// 25 % against regressions (never a wider target: they are reported as misses).
+/// 20 frames, Steger with the background fit, the form fit): pitch p95 1.69 um, met;
+/// tooth height p95 19.1 um and taper p95 0.92 mm/m, both MISSED: the renderer's
+/// speckle (0.1-0.3 at 1 px grain) scatters each stripe centre by about 0.16 px, 30 um
+/// radially on this rig's foreshortened 0.19 mm/px radial scale, and neighbouring
+/// centres share it; the fits' standard errors (which the test checks against the
+/// errors) are 5-12 um and 0.3-0.9 mm/m a frame. The test asserts the met target and
+/// guards the missed ones at their measured figures plus 25 % against regressions
+/// (never a wider target: they are reported as misses).
 #[test]
 fn accuracy_sweep_against_the_issue_targets() {
     let frames: Vec<_> = (0..20)
@@ -101,7 +104,7 @@ fn accuracy_sweep_against_the_issue_targets() {
         .collect();
     let s = summarise(&frames);
     eprint!("{}", s.table());
-    assert!(s.failed <= 1, "failed frames: {frames:#?}");
+    assert_eq!(s.failed, 0, "failed frames: {frames:#?}");
     assert!(
         s.pitch_um.p95 <= targets::PITCH_UM,
         "pitch p95 {} um",
@@ -119,7 +122,8 @@ fn accuracy_sweep_against_the_issue_targets() {
         "taper p95 {} mm/m",
         s.taper_mm_per_m.p95
     );
-    // The fits' standard errors are honest: |error| < 4 se on all but one frame.
+    // The fits' standard errors are honest: |error| < 4 se on all but one frame
+    // (measured: at most 2.3 se).
     let over = frames
         .iter()
         .filter(|f| {
@@ -127,16 +131,57 @@ fn accuracy_sweep_against_the_issue_targets() {
                 return false;
             };
             f.pitch_um.unwrap().abs() > 4.0 * p
-                || f.tooth_height_um.unwrap().abs() > 4.0 * h + 10.0
+                || f.tooth_height_um.unwrap().abs() > 4.0 * h
                 || f.taper_mm_per_m.unwrap().abs() > 4.0 * t
         })
         .count();
     assert!(over <= 1, "{over} frames with errors beyond 4 se");
 }
 
+/// The same pipeline on speckle-free frames (the sweep's first 10 with the speckle
+/// off, every other effect kept: noise, blur, the ghost): the pitch and taper targets
+/// are met, which places the misses above on the speckle. The tooth height is not:
+/// the ghost's remainder after the background fit (about -4 um, BENCHMARKS.md) is
+/// guarded at its measured figure plus 25 %.
+#[test]
+fn speckle_free_frames_meet_the_pitch_and_taper_targets() {
+    let steger = Extractor::Steger(StegerOptions::default());
+    let frames: Vec<_> = (0..10)
+        .map(|i| {
+            let (f, _) = run_frame_scaled(i, &steger, 0.0);
+            eprintln!("{f:?}");
+            f
+        })
+        .collect();
+    let s = summarise(&frames);
+    eprint!("{}", s.table());
+    assert_eq!(s.failed, 0, "failed frames: {frames:#?}");
+    assert!(
+        s.pitch_um.p95 <= targets::PITCH_UM,
+        "pitch p95 {} um",
+        s.pitch_um.p95
+    );
+    assert!(
+        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
+        "taper p95 {} mm/m",
+        s.taper_mm_per_m.p95
+    );
+    // TARGET MISSED (tooth height <= 3 um) even without speckle.
+    assert!(
+        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM
+            || s.tooth_height_um.p95 <= GUARD_SPECKLE_FREE_UM,
+        "tooth height p95 {} um",
+        s.tooth_height_um.p95
+    );
+}
+
+/// Regression guard of the speckle-free tooth height (um): the measured p95 of the
+/// 10 frames plus 25 %.
+const GUARD_SPECKLE_FREE_UM: f64 = 9.0;
+
 /// Regression guards of the missed targets (tooth height um, taper mm/m): the
 /// measured p95 of the 20 frames plus 25 %.
-const GUARD: (f64, f64) = (34.0, 3.2);
+const GUARD: (f64, f64) = (24.0, 1.15);
 
 fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
     let out = Command::new(bin("threadcam")).args(args).output().unwrap();
@@ -150,7 +195,7 @@ fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
 #[test]
 fn measure_internal_cli_json_overlay_and_exit_codes() {
     let dir = tmpdir("cli");
-    let (img, truth) = render_internal(&frame_scene(0)).unwrap();
+    let (_, img, truth) = frame(0);
     let png = dir.join("f0.png");
     let tj = dir.join("f0.json");
     img.save(&png).unwrap();
@@ -255,7 +300,7 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
 #[test]
 fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_device() {
     let dir = tmpdir("port");
-    let (img, truth) = render_internal(&frame_scene(3)).unwrap();
+    let (_, img, truth) = frame(3);
     let png = dir.join("f3.png");
     let tj = dir.join("f3.json");
     img.save(&png).unwrap();

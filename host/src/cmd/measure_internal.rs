@@ -181,6 +181,12 @@ pub fn json(
                 "root_line_mm": [s.root_intercept_mm, s.slope],
                 "line_rms_um": s.line_rms_mm * 1e3,
                 "apexes": s.crests.iter().chain(&s.roots).collect::<Vec<_>>(),
+                "apex_lines": s.apex_lines,
+                "form": s.form.as_ref().map(|f| serde_json::json!({
+                    "fit": f,
+                    "included_angle_deg": f.form.included_angle_deg(),
+                    "root_trunc_mm": f.form.root_trunc_mm(),
+                })),
             })
         })
         .collect();
@@ -268,6 +274,15 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
             s.tooth_height_mm,
             s.line_rms_mm * 1e3
         ));
+        match &s.form {
+            Some(f) => t.push_str(&format!(
+                "; form fit: {} points, rms {:.1} um, flank angle {:.2} deg",
+                f.points,
+                f.rms_mm * 1e3,
+                f.form.included_angle_deg()
+            )),
+            None => t.push_str("; form fit failed: apex lines used"),
+        }
     }
     t.push_str(&format!(
         "\n  verdict ({}): {}",

@@ -14,8 +14,11 @@
 //!      thread's tooth tips) and root runs ─► a circle fitted to each crest / root arc,
 //!      after removing the cone slope (the form sits on the pitch cone radially) ─►
 //!      apex = arc centre ∓ arc radius, radially
-//!   ─► per side: crest line and root line with a common slope b (least squares):
-//!      tooth height = root intercept - crest intercept (radial, ⟂ axis)
+//!   ─► per side: crest line and root line with a common slope b (least squares
+//!      over the apexes), the start of
+//!   ─► per side: the whole-profile form fit (super::form_fit: every point, the
+//!      API 5B round form by orthogonal distance): slope b, crest line, tooth height
+//!      = root line - crest line (radial, ⟂ axis); the apex lines when it fails
 //!   ─► pitch: apex u = c(side, kind) + P n (n integer for crests, +1/2 for roots),
 //!      and the same for the flanks' crossings of the side's pitch line (the mid line
 //!      of crest and root lines; n + 1/4 rising, n + 3/4 falling: a straight-line fit
@@ -37,12 +40,14 @@
 //! # Uncertainty
 //!
 //! Standard errors (k = 1) of the least-squares fits from their residuals: the pitch
-//! from the apex positions, the tooth height and each side's slope from the apex
-//! radii. They cover the random part of stripe extraction within one frame. Not
+//! from the apex positions, the tooth height and each side's slope from the form fit
+//! (inflated for neighbouring points' correlated errors, [`super::form_fit`]) or,
+//! without it, from the apex radii. They cover the random part of stripe extraction within one frame. Not
 //! included: the rig calibration's uncertainty (camera, laser plane, mirrors), biases
 //! of the stripe extractor that repeat from tooth to tooth, deviations of the real
 //! thread form from its arcs, and temperature. Verdicts use `U = 2 se`.
 
+use super::form_fit::{Form, FormFit, fit_form};
 use super::reconstruct::{Face, RealPoint};
 use super::rig::Plane;
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
@@ -173,6 +178,31 @@ pub struct SideProfile {
     pub tooth_height_se_mm: f64,
     /// RMS of the apex radii about their lines (mm).
     pub line_rms_mm: f64,
+    /// The crest and root lines through the apexes alone (the values above when the
+    /// form fit fails).
+    pub apex_lines: ApexLines,
+    /// The whole-profile form fit ([`super::form_fit`]): the source of the slope, the
+    /// lines and the tooth height above when present.
+    pub form: Option<FormFit>,
+}
+
+/// A side's crest and root lines fitted to the apexes alone, with a common slope.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ApexLines {
+    /// Slope `dr/du` (mm/mm).
+    pub slope: f64,
+    /// Its standard error.
+    pub slope_se: f64,
+    /// Crest line intercept (mm).
+    pub crest_intercept_mm: f64,
+    /// Root line intercept (mm).
+    pub root_intercept_mm: f64,
+    /// Root minus crest intercept (mm).
+    pub tooth_height_mm: f64,
+    /// Its standard error (mm).
+    pub tooth_height_se_mm: f64,
+    /// RMS of the apex radii about their lines (mm).
+    pub rms_mm: f64,
 }
 
 /// The thread axis in the laser plane (camera frame).
@@ -600,6 +630,27 @@ fn analyse_side(
     let Some((b, b_se, ac, ar, h, h_se, rms)) = side_lines(&mut crests, &mut roots) else {
         return Err(too_few(&crests, &roots));
     };
+    let apex_lines = ApexLines {
+        slope: b,
+        slope_se: b_se,
+        crest_intercept_mm: ac,
+        root_intercept_mm: ar,
+        tooth_height_mm: h,
+        tooth_height_se_mm: h_se,
+        rms_mm: rms,
+    };
+    let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&pts, start));
+    let (slope, slope_se, crest, root, height, height_se) = match &form {
+        Some(f) => (
+            f.form.slope,
+            f.slope_se(),
+            f.form.crest_intercept_mm,
+            f.form.root_intercept_mm(),
+            f.form.tooth_height_mm,
+            f.tooth_height_se(),
+        ),
+        None => (b, b_se, ac, ar, h, h_se),
+    };
     Ok(SideProfile {
         face,
         w_sign: 1.0,
@@ -608,13 +659,43 @@ fn analyse_side(
         crests,
         roots,
         flanks: vec![],
-        slope: b,
-        slope_se: b_se,
-        crest_intercept_mm: ac,
-        root_intercept_mm: ar,
-        tooth_height_mm: h,
-        tooth_height_se_mm: h_se,
+        slope,
+        slope_se,
+        crest_intercept_mm: crest,
+        root_intercept_mm: root,
+        tooth_height_mm: height,
+        tooth_height_se_mm: height_se,
         line_rms_mm: rms,
+        apex_lines,
+        form,
+    })
+}
+
+/// The start of a side's form fit from its apexes: the crest bisectors' line
+/// `u = u0 + P n`, the apex lines, the crest arcs' mean radius (which is `S_c` for
+/// 60 deg flanks) and 60 deg flanks.
+fn form_start(crests: &[Apex], lines: &ApexLines) -> Option<Form> {
+    let n = crests.len();
+    if n < 2 {
+        return None;
+    }
+    let mut a = DMatrix::zeros(n, 2);
+    let mut y = DVector::zeros(n);
+    for (i, c) in crests.iter().enumerate() {
+        a[(i, 0)] = 1.0;
+        a[(i, 1)] = c.index;
+        y[i] = c.u_mm;
+    }
+    let (x, _, _) = lsq(&a, &y)?;
+    let rho = crests.iter().map(|c| c.arc_radius_mm).sum::<f64>() / n as f64;
+    Some(Form {
+        u0_mm: x[0],
+        pitch_mm: x[1],
+        crest_intercept_mm: lines.crest_intercept_mm,
+        slope: lines.slope,
+        tooth_height_mm: lines.tooth_height_mm,
+        crest_trunc_mm: rho,
+        flank_slope: 3f64.sqrt(),
     })
 }
 

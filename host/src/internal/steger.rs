@@ -33,6 +33,20 @@
 //! normal only, on the profile sampled along `n` (bilinear, 0.25 px steps) and smoothed
 //! in 1-D: the same sub-pixel rule, no smoothing along the curve, no curvature term.
 //! [`CentreMode::Hessian`] is the textbook 2-D form, kept for comparison (tests).
+//!
+//! # The mirror's ghost
+//!
+//! A back-silvered mirror shows a second, weaker and wider stripe (its front face),
+//! which crosses the main one in the image (on the seed's rig it runs 0-12 px beside
+//! it). Its flank under the main stripe is a sloped background, and a sloped
+//! background moves a derivative-based centre towards it: on the renderer's frame 0
+//! with a ghost of 8 % and no other noise, Steger's centres gave the tooth height
+//! 15 um short. [`CentreMode::GaussRamp`] (the default) therefore refines each
+//! centre by a least-squares fit of `b0 + b1 s + a exp(-(s - c)^2 / (2 w^2))` to the
+//! profile along the normal over `±2.5` stripe sigmas (raw samples, bilinear,
+//! 0.25 px): the ramp absorbs the ghost's slope, leaving its curvature (the same
+//! frame: 4.4 um short). The price is noise: unsmoothed samples scatter more under
+//! speckle than the smoothed derivatives do (BENCHMARKS.md has both).
 
 use image::GrayImage;
 
@@ -46,6 +60,9 @@ pub const LOCAL_WINDOW_RADIUS: u32 = 7;
 /// best of 1.0, 1.2 and 1.7 on the internal sweep's tooth height.
 pub const SIGMA_PER_STRIPE_SIGMA: f64 = 1.2;
 
+/// Step of the profile along the normal in [`CentreMode::Normal`] (px).
+const STEP: f64 = 0.25;
+
 /// Kernel half-length in sigmas.
 const KERNEL_SIGMAS: f64 = 4.0;
 
@@ -57,6 +74,10 @@ pub enum CentreMode {
     Hessian,
     /// The normal from the 2-D Hessian, the derivatives along it in 1-D.
     Normal,
+    /// [`CentreMode::Normal`]'s centre refined by a least-squares fit of a Gaussian
+    /// on a sloped background to the raw profile along the normal (module doc, "The
+    /// mirror's ghost").
+    GaussRamp,
 }
 
 /// Extraction settings.
@@ -83,7 +104,7 @@ impl Default for StegerOptions {
             sigma_px: None,
             threshold: None,
             min_strength_fraction: 0.25,
-            mode: CentreMode::Normal,
+            mode: CentreMode::GaussRamp,
         }
     }
 }
@@ -320,12 +341,12 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
         }
     }
 
+    let stripe_sigma = estimate_sigma(img, &cand);
     let sigma = match opt.sigma_px {
         Some(s) => s,
-        None => (SIGMA_PER_STRIPE_SIGMA * estimate_sigma(img, &cand)).max(0.8),
+        None => (SIGMA_PER_STRIPE_SIGMA * stripe_sigma).max(0.8),
     };
     let k2 = Kernels::new(sigma, 1.0);
-    const STEP: f64 = 0.25;
     let k1 = Kernels::new(sigma, STEP);
 
     let mut raw = Vec::with_capacity(cand.len());
@@ -340,7 +361,7 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
                 let den = d[2] * n[0] * n[0] + 2.0 * d[3] * n[0] * n[1] + d[4] * n[1] * n[1];
                 (-(d[0] * n[0] + d[1] * n[1]) / den, -lambda)
             }
-            CentreMode::Normal => {
+            CentreMode::Normal | CentreMode::GaussRamp => {
                 // The profile along n, smoothed and differentiated in 1-D at s = 0.
                 let (mut r1, mut r2) = (0.0, 0.0);
                 for (i, kk) in (-k1.r..=k1.r).enumerate() {
@@ -368,13 +389,178 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
     let mut strengths: Vec<f64> = raw.iter().map(|p| p.strength).collect();
     let top = percentile(&mut strengths, 0.9);
     let keep = opt.min_strength_fraction * top;
-    let points = raw.into_iter().filter(|p| p.strength >= keep).collect();
+    let mut points: Vec<StripeCentre> = raw.into_iter().filter(|p| p.strength >= keep).collect();
+    if opt.mode == CentreMode::GaussRamp {
+        points = refine_gauss_ramp(img, &points, stripe_sigma, &k1);
+    }
     Ok(Extraction {
         points,
         sigma_px: sigma,
         threshold,
         candidates: cand.len(),
     })
+}
+
+/// Half-width of the [`CentreMode::GaussRamp`] fit window, in stripe sigmas: wide
+/// enough for the Gaussian's flanks and a background on either side, narrow enough
+/// that the twice-as-wide ghost is a smooth background across it.
+pub const GAUSS_RAMP_WINDOW_SIGMAS: f64 = 2.5;
+
+/// Radius (px) of the neighbourhood along the stripe over which the background's
+/// slope and curvature are taken as the median: the ghost changes over tens of
+/// pixels, the speckle over one.
+pub const GAUSS_RAMP_NEIGHBOURS_PX: f64 = 5.0;
+
+/// Step of the profile samples along the normal (px).
+const GAUSS_RAMP_STEP: f64 = 0.25;
+
+/// A profile fit along a normal: the background's slope and curvature (grey levels
+/// per px, per px², at the Normal-mode centre).
+#[derive(Clone, Copy, Debug)]
+struct ProfileFit {
+    b1: f64,
+    b2: f64,
+}
+
+/// Gauss-Newton on `v(s) = b0 + b1 s + b2 s^2 + a exp(-(s - c)^2 / (2 w^2))` over the
+/// bilinear profile along `n` at `|s| <= GAUSS_RAMP_WINDOW_SIGMAS sigma` from
+/// `(x, y)`. `None` when the fit diverges, the peak is not positive, the width leaves `sigma / 2 .. 2 sigma` or
+/// the centre moves by more than a pixel.
+fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Option<ProfileFit> {
+    use nalgebra::{Matrix6, Vector6};
+    let half = GAUSS_RAMP_WINDOW_SIGMAS * sigma;
+    let m = (half / GAUSS_RAMP_STEP).ceil() as i64;
+    let samples: Vec<(f64, f64)> = (-m..=m)
+        .map(|k| {
+            let s = k as f64 * GAUSS_RAMP_STEP;
+            (s, bilinear(img, x + s * n[0], y + s * n[1]))
+        })
+        .collect();
+    let lo = samples.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let hi = samples
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    // p = (a, c, w, b0, b1, b2)
+    let mut p = Vector6::new(hi - lo, 0.0, sigma, lo, 0.0, 0.0);
+    for _ in 0..15 {
+        let mut jtj = Matrix6::<f64>::zeros();
+        let mut jtr = Vector6::<f64>::zeros();
+        for &(s, v) in &samples {
+            let d = s - p[1];
+            let w2 = p[2] * p[2];
+            let e = (-d * d / (2.0 * w2)).exp();
+            let model = p[3] + p[4] * s + p[5] * s * s + p[0] * e;
+            let j = Vector6::new(
+                e,
+                p[0] * e * d / w2,
+                p[0] * e * d * d / (w2 * p[2]),
+                1.0,
+                s,
+                s * s,
+            );
+            jtj += j * j.transpose();
+            jtr += j * (v - model);
+        }
+        let step = jtj.cholesky()?.solve(&jtr);
+        p += step;
+        if !p.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        if step[1].abs() < 1e-6 && step[2].abs() < 1e-6 {
+            break;
+        }
+    }
+    let ok = p[0] > 0.0 && p[2] > 0.5 * sigma && p[2] < 2.0 * sigma && p[1].abs() <= 1.0;
+    ok.then_some(ProfileFit { b1: p[4], b2: p[5] })
+}
+
+/// [`CentreMode::GaussRamp`]: each centre's profile fitted with a free quadratic
+/// background; the background's slope and curvature replaced by their medians over
+/// the centres within [`GAUSS_RAMP_NEIGHBOURS_PX`] (same normal within 30 deg);
+/// Steger's 1-D rule applied to the profile less that background. Normals are
+/// oriented (`n_y > 0`) so that slopes compare. A centre whose own fit fails still
+/// gets its neighbours' background; one whose corrected profile has no maximum
+/// within a pixel is dropped.
+fn refine_gauss_ramp(
+    img: &GrayImage,
+    pts: &[StripeCentre],
+    sigma: f64,
+    k1: &Kernels,
+) -> Vec<StripeCentre> {
+    use std::collections::HashMap;
+    let oriented: Vec<StripeCentre> = pts
+        .iter()
+        .map(|p| {
+            let flip = p.normal[1] < 0.0 || (p.normal[1] == 0.0 && p.normal[0] < 0.0);
+            let n = if flip {
+                [-p.normal[0], -p.normal[1]]
+            } else {
+                p.normal
+            };
+            StripeCentre { normal: n, ..*p }
+        })
+        .collect();
+    let first: Vec<Option<ProfileFit>> = oriented
+        .iter()
+        .map(|p| fit_profile(img, (p.x, p.y), p.normal, sigma))
+        .collect();
+    let cell = GAUSS_RAMP_NEIGHBOURS_PX;
+    let key = |p: &StripeCentre| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+    for (i, p) in oriented.iter().enumerate() {
+        if first[i].is_some() {
+            grid.entry(key(p)).or_default().push(i);
+        }
+    }
+    let mut out = Vec::with_capacity(pts.len());
+    for p in &oriented {
+        let (kx, ky) = key(p);
+        let (mut b1, mut b2) = (Vec::new(), Vec::new());
+        for gx in kx - 1..=kx + 1 {
+            for gy in ky - 1..=ky + 1 {
+                for &j in grid.get(&(gx, gy)).into_iter().flatten() {
+                    let q = &oriented[j];
+                    let near = (q.x - p.x).hypot(q.y - p.y) <= cell;
+                    let along = q.normal[0] * p.normal[0] + q.normal[1] * p.normal[1] >= 0.866;
+                    if let (true, true, Some(f)) = (near, along, first[j]) {
+                        b1.push(f.b1);
+                        b2.push(f.b2);
+                    }
+                }
+            }
+        }
+        // No neighbour with a background fit: none (plain CentreMode::Normal).
+        let (b1, b2) = (percentile(&mut b1, 0.5), percentile(&mut b2, 0.5));
+        // Steger's 1-D rule on the profile less that background: its smoothed first
+        // and second derivatives at s are b1 + 2 b2 s and 2 b2 (the kernels are exact
+        // on parabolas). Twice, from the centre found.
+        let (mut cx, mut cy) = (p.x, p.y);
+        let mut t_sum = 0.0;
+        let mut ok = true;
+        for _ in 0..2 {
+            let (mut r1, mut r2) = (0.0, 0.0);
+            for (i, kk) in (-k1.r..=k1.r).enumerate() {
+                let s = kk as f64 * STEP;
+                let v = bilinear(img, cx + s * p.normal[0], cy + s * p.normal[1]);
+                r1 += v * k1.g1[i];
+                r2 += v * k1.g2[i];
+            }
+            let (d1, d2) = (r1 - b1 - 2.0 * b2 * t_sum, r2 - 2.0 * b2);
+            if d2 >= 0.0 {
+                ok = false;
+                break;
+            }
+            let t = -d1 / d2;
+            cx += t * p.normal[0];
+            cy += t * p.normal[1];
+            t_sum += t;
+        }
+        if ok && t_sum.abs() <= 1.0 {
+            out.push(StripeCentre { x: cx, y: cy, ..*p });
+        }
+    }
+    out
 }
 
 /// The stripe's Gaussian sigma (px) from the candidates: at the brightest pixel of
@@ -444,7 +630,11 @@ mod tests {
 
     #[test]
     fn straight_stripes_are_centred_to_a_few_hundredths_of_a_pixel() {
-        for mode in [CentreMode::Hessian, CentreMode::Normal] {
+        for mode in [
+            CentreMode::Hessian,
+            CentreMode::Normal,
+            CentreMode::GaussRamp,
+        ] {
             for (a, cy) in [(0.0, 30.3), (0.3, 31.77), (1.2, 29.5)] {
                 let img = stripe(64, 64, 32.0, cy, a, 1.4);
                 let opt = StegerOptions {
@@ -472,6 +662,55 @@ mod tests {
                 let mean = sum / inner.len() as f64;
                 assert!(mean.abs() < 0.01, "{mode:?} a {a}: mean {mean} px");
             }
+        }
+    }
+
+    /// Mean signed offset (px, along the normal) of the centres within 20 px of
+    /// the middle from the line at angle `a` through `(32, cy)`.
+    fn mean_offset(img: &GrayImage, mode: CentreMode, a: f64, cy: f64) -> f64 {
+        let opt = StegerOptions {
+            mode,
+            ..StegerOptions::default()
+        };
+        let e = extract(img, &opt).unwrap();
+        let (nx, ny) = (-f64::sin(a), a.cos());
+        let d: Vec<f64> = e
+            .points
+            .iter()
+            .filter(|p| (p.x - 32.0).abs() < 20.0 && (p.y - 32.0).abs() < 20.0)
+            .map(|p| (p.x - 32.0) * nx + (p.y - cy) * ny)
+            .filter(|d| d.abs() < 2.0)
+            .collect();
+        assert!(d.len() > 25, "{mode:?}: {} points", d.len());
+        d.iter().sum::<f64>() / d.len() as f64
+    }
+
+    #[test]
+    fn the_gauss_ramp_fit_resists_a_ghost_beside_the_stripe() {
+        // The renderer's ghost: 8 % of the stripe, twice its width, here 3 px aside.
+        let (s, level, off) = (1.4, 0.08, 3.0);
+        for a in [0.0, 0.4] {
+            let cy = 30.3;
+            let (nx, ny) = (-f64::sin(a), a.cos());
+            let img = GrayImage::from_fn(64, 64, |x, y| {
+                let d = (x as f64 - 32.0) * nx + (y as f64 - cy) * ny;
+                let g = (-d * d / (2.0 * s * s)).exp();
+                let dg = d - off;
+                let ghost = level * (-dg * dg / (8.0 * s * s)).exp();
+                image::Luma([(10.0 + 200.0 * (g + ghost)).round() as u8])
+            });
+            let normal = mean_offset(&img, CentreMode::Normal, a, cy);
+            let ramp = mean_offset(&img, CentreMode::GaussRamp, a, cy);
+            eprintln!(
+                "ghost 3 px aside, angle {a}: Normal {normal:+.4} px, GaussRamp {ramp:+.4} px"
+            );
+            // The derivative rule is pulled towards the ghost; the ramp fit removes
+            // most of it.
+            assert!(normal > 0.03, "a {a}: Normal {normal} px");
+            assert!(
+                ramp.abs() < 0.25 * normal,
+                "a {a}: GaussRamp {ramp} px, Normal {normal} px"
+            );
         }
     }
 
