@@ -10,7 +10,8 @@
 //!
 //! Environment: `CLEAN` (no speckle, noise or ghost), then `SPECKLE`, `NOISE`,
 //! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px) override the scene; `IMG=out.png`
-//! saves the frame.
+//! saves the frame; `DUMP=points.csv` writes each point's face, pixel, z (mm),
+//! feature (0 crest, 1 flank, 2 root) and radial error (mm).
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
 use threadcam_host::internal::{
@@ -147,6 +148,9 @@ fn main() {
             let thread = scene.thread().expect("thread");
             let r = Matrix3::from_row_slice(&truth.camera_r.concat());
             let t = Vector3::from(truth.camera_t);
+            let mut dump = std::env::var("DUMP")
+                .ok()
+                .map(|p| std::fs::File::create(p).expect("dump file"));
             for face in [Face::I1, Face::I2] {
                 let mut acc = [(0.0f64, 0.0f64, 0usize); 3];
                 for p in run.real.iter().filter(|p| p.face == face) {
@@ -159,6 +163,11 @@ fn main() {
                         threadcam_hil_sim::internal::Feature::Root => 2,
                     };
                     let e = rho - rt;
+                    if let Some(out) = dump.as_mut() {
+                        use std::io::Write;
+                        writeln!(out, "{face:?},{},{},{},{k},{e}", p.px[0], p.px[1], w.z)
+                            .expect("dump written");
+                    }
                     if e.abs() < 0.2 {
                         acc[k].0 += e;
                         acc[k].1 += e * e;
