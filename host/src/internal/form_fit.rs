@@ -150,6 +150,14 @@ impl Form {
         })
     }
 
+    /// The form's radius (mm) at axial `u`: `a + b u` plus the curve's depth.
+    pub fn radius(&self, u: f64) -> Option<f64> {
+        let c = self.curve()?;
+        let t = (u - self.u0_mm) / self.pitch_mm;
+        let x = ((t - t.round()) * self.pitch_mm).abs();
+        Some(self.crest_intercept_mm + self.slope * u + c.depth(x))
+    }
+
     /// Signed orthogonal distance (mm) of the axis-frame point `(u, r)` from the
     /// curve: positive beyond it (larger `s` than the curve at the same `x`).
     pub fn distance(&self, u: f64, r: f64) -> Option<f64> {
@@ -408,6 +416,19 @@ mod tests {
         let u_fl = f.u0_mm + xm;
         let r_fl = f.crest_intercept_mm + f.slope * u_fl + c.depth(xm);
         assert!((f.distance(u_fl, r_fl + 0.01).unwrap() - 0.005).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_radius_is_the_curve_the_samples_lie_on() {
+        let f = form();
+        for p in sample(&f, 0.0) {
+            assert!((f.radius(p[0]).unwrap() - p[1]).abs() < 1e-12);
+        }
+        // Crest apex at a + b u0, root apex h beyond its line.
+        let u = f.u0_mm;
+        assert!((f.radius(u).unwrap() - (f.crest_intercept_mm + f.slope * u)).abs() < 1e-12);
+        let u = f.u0_mm + 0.5 * f.pitch_mm;
+        assert!((f.radius(u).unwrap() - (f.root_intercept_mm() + f.slope * u)).abs() < 1e-12);
     }
 
     #[test]

@@ -27,6 +27,8 @@ const ROOT: Rgb = [90, 130, 255];
 const APEX: Rgb = [255, 235, 0];
 const AXES: Rgb = [150, 150, 150];
 const TEXT: Rgb = [235, 235, 235];
+/// The fitted form on the profile plot.
+const FORM: Rgb = [255, 255, 255];
 
 fn status_colour(s: Status) -> Rgb {
     match s {
@@ -249,6 +251,31 @@ pub fn draw(
         let (sa, sb) = u_range(s);
         for (a, col) in [(s.crest_intercept_mm, CREST), (s.root_intercept_mm, ROOT)] {
             full.line(to(sa, a + s.slope * sa), to(sb, a + s.slope * sb), lw, col);
+        }
+        if let Some(f) = &s.form {
+            // The fitted form, every 0.02 mm.
+            let n = ((sb - sa) / 0.02).ceil().max(1.0) as usize;
+            let pts: Vec<[f64; 2]> = (0..=n)
+                .filter_map(|i| {
+                    let u = sa + (sb - sa) * i as f64 / n as f64;
+                    f.form.radius(u).map(|r| to(u, r))
+                })
+                .collect();
+            for w in pts.windows(2) {
+                full.line(w[0], w[1], 0.5 * lw, FORM);
+            }
+            full.text(
+                x0 as i64 + 2 * ts,
+                top as i64 + 9 * ts,
+                &format!(
+                    "FORM FIT: {} POINTS, RMS {:.1} UM, FLANKS {:.2} DEG",
+                    f.points,
+                    f.rms_mm * 1e3,
+                    f.form.included_angle_deg()
+                ),
+                ts,
+                FORM,
+            );
         }
         for ap in s.crests.iter().chain(&s.roots) {
             full.disc(to(ap.u_mm, ap.r_mm), 1.5 * lw, APEX);
