@@ -9,13 +9,15 @@
 //! ```
 //!
 //! Environment: `CLEAN` (no speckle, noise or ghost), then `SPECKLE`, `NOISE`,
-//! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px) override the scene; `IMG=out.png`
+//! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px) override the scene; `MODE=normal|ghost`
+//! picks Steger's centre mode (default: the background fit); `IMG=out.png`
 //! saves the frame; `DUMP=points.csv` writes each point's face, pixel, z (mm),
 //! feature (0 crest, 1 flank, 2 root) and radial error (mm).
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
 use threadcam_host::internal::{
-    Extractor, Face, ProfileOptions, RealPoint, Reconstructor, StegerOptions, measure, measure_grey,
+    CentreMode, Extractor, Face, ProfileOptions, RealPoint, Reconstructor, StegerOptions, measure,
+    measure_grey,
 };
 use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
 
@@ -136,12 +138,16 @@ fn main() {
         scene.crest_trunc_mm, truth.crest_radius_mm, truth.root_radius_mm
     );
     let opt = ProfileOptions::default();
-    match measure_grey(
-        &img,
-        &rec,
-        &Extractor::Steger(StegerOptions::default()),
-        &opt,
-    ) {
+    let mode = match std::env::var("MODE").as_deref() {
+        Ok("normal") => CentreMode::Normal,
+        Ok("ghost") => CentreMode::Ghost,
+        _ => CentreMode::GaussRamp,
+    };
+    let steger = Extractor::Steger(StegerOptions {
+        mode,
+        ..StegerOptions::default()
+    });
+    match measure_grey(&img, &rec, &steger, &opt) {
         Ok(run) => {
             report("steger", &run.measurement, th, taper);
             // Radial error of each measured point against the true surface.

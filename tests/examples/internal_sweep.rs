@@ -21,6 +21,11 @@ fn main() {
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(30);
     let extractor = if args.iter().any(|a| a == "device") {
         Extractor::Device(threadcam_protocol::config::StripeParams::default())
+    } else if args.iter().any(|a| a == "ghost") {
+        Extractor::Steger(StegerOptions {
+            mode: CentreMode::Ghost,
+            ..StegerOptions::default()
+        })
     } else if args.iter().any(|a| a == "normal") {
         Extractor::Steger(StegerOptions {
             mode: CentreMode::Normal,

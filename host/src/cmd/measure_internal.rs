@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
 use threadcam_host::internal::{
-    Extractor, InternalMeasureError, InternalRig, InternalRun, ProfileOptions, Reconstructor,
-    StegerOptions, measure_grey,
+    CentreMode, Extractor, InternalMeasureError, InternalRig, InternalRun, ProfileOptions,
+    Reconstructor, StegerOptions, measure_grey,
 };
 use threadcam_host::measure::load_grey;
 use threadcam_host::tolerance::Verdict;
@@ -29,6 +29,34 @@ pub enum ExtractorArg {
     /// The floating-point reference: local threshold + Steger's Hessian method
     /// (host/src/internal/steger.rs).
     Steger,
+}
+
+/// Where Steger's sub-pixel centre comes from (`host/src/internal/steger.rs`, module
+/// doc; figures in BENCHMARKS.md).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CentreModeArg {
+    /// Derivatives along the normal, the background under the stripe (the mirror's
+    /// ghost) fitted as a parabola and removed: the least biased under speckle.
+    GaussRamp,
+    /// The ghost fitted as a second, wider Gaussian and removed: the least biased
+    /// without speckle, biased by speckle.
+    Ghost,
+    /// Derivatives along the normal, nothing removed.
+    Normal,
+    /// Steger's 2-D Hessian as published (curvature bias at the crests).
+    Hessian,
+}
+
+impl CentreModeArg {
+    /// The library's mode.
+    pub fn mode(self) -> CentreMode {
+        match self {
+            CentreModeArg::GaussRamp => CentreMode::GaussRamp,
+            CentreModeArg::Ghost => CentreMode::Ghost,
+            CentreModeArg::Normal => CentreMode::Normal,
+            CentreModeArg::Hessian => CentreMode::Hessian,
+        }
+    }
 }
 
 /// The device extractor's parameters with `--threshold` (a grey level) applied.
@@ -97,6 +125,9 @@ pub struct Args {
     /// estimated sigma.
     #[arg(long, value_name = "PX")]
     stripe_sigma: Option<f64>,
+    /// With `--extractor steger`: where the sub-pixel centre comes from.
+    #[arg(long, value_enum, default_value = "gauss-ramp")]
+    centre_mode: CentreModeArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// Default: 20 % of the image's bright-to-median range. With `device`: the
     /// device's stripe threshold (grey level, default 40).
@@ -224,6 +255,7 @@ pub fn json(
             "name": if ex.is_some() { "steger" } else { "device" },
             "sigma_px": ex.map(|e| e.sigma_px),
             "threshold": ex.map(|e| e.threshold),
+            "centre_mode": ex.map(|e| e.mode),
         },
         "elapsed_ms": run.elapsed_ms,
     });
@@ -302,6 +334,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let steger = StegerOptions {
         sigma_px: args.stripe_sigma,
         threshold: args.threshold,
+        mode: args.centre_mode.mode(),
         ..StegerOptions::default()
     };
     let extractor = match args.extractor {

@@ -8,7 +8,7 @@
 //! calibration, bad option: one line on stderr); 3 nothing measurable (fewer than two
 //! steps in the frame; the line says what was found).
 
-use super::measure_internal::ExtractorArg;
+use super::measure_internal::{CentreModeArg, ExtractorArg};
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::PathBuf;
@@ -39,6 +39,9 @@ pub struct Args {
     /// Stripe-centre extractor.
     #[arg(long, value_enum, default_value = "device")]
     extractor: ExtractorArg,
+    /// With `--extractor steger`: where the sub-pixel centre comes from.
+    #[arg(long, value_enum, default_value = "gauss-ramp")]
+    centre_mode: CentreModeArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// With `device`: the device's stripe threshold (grey level, default 40).
     #[arg(long, value_name = "LEVELS")]
@@ -135,6 +138,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let extractor = match args.extractor {
         ExtractorArg::Steger => Extractor::Steger(StegerOptions {
             threshold: args.threshold,
+            mode: args.centre_mode.mode(),
             ..StegerOptions::default()
         }),
         ExtractorArg::Device => {

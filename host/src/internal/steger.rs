@@ -45,8 +45,16 @@
 //! centre by a least-squares fit of `b0 + b1 s + a exp(-(s - c)^2 / (2 w^2))` to the
 //! profile along the normal over `±2.5` stripe sigmas (raw samples, bilinear,
 //! 0.25 px): the ramp absorbs the ghost's slope, leaving its curvature (the same
-//! frame: 4.4 um short). The price is noise: unsmoothed samples scatter more under
-//! speckle than the smoothed derivatives do (BENCHMARKS.md has both).
+//! frame: 4.4 um short). The background's slope and curvature are medians over the
+//! centres within 5 px, and the centre itself is Steger's 1-D rule on the profile less
+//! that background, so most of the smoothing's noise averaging is kept; speckle still
+//! makes the per-centre fits noisy (BENCHMARKS.md has the figures).
+//!
+//! [`CentreMode::Ghost`] models the ghost as what it is, a second Gaussian beside the
+//! stripe (peak, offset and width fitted per centre over `±7` stripe sigmas, medians
+//! over 5 px, subtracted): on speckle-free frames it leaves -1.7 um of tooth height
+//! against -4.3 um, but speckle bumps beside the stripe pass for a ghost and bias it
+//! (+7.5 um mean on the speckled sweep), so it is not the default.
 
 use image::GrayImage;
 
@@ -78,6 +86,10 @@ pub enum CentreMode {
     /// on a sloped background to the raw profile along the normal (module doc, "The
     /// mirror's ghost").
     GaussRamp,
+    /// [`CentreMode::Normal`]'s centre with the ghost modelled: a second, wider
+    /// Gaussian fitted beside the stripe, its parameters the median over neighbours,
+    /// subtracted before Steger's 1-D rule.
+    Ghost,
 }
 
 /// Extraction settings.
@@ -133,6 +145,8 @@ pub struct Extraction {
     pub threshold: f64,
     /// Pixels that passed the local threshold.
     pub candidates: usize,
+    /// Where the centres came from.
+    pub mode: CentreMode,
 }
 
 /// Why no extraction was possible.
@@ -361,7 +375,7 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
                 let den = d[2] * n[0] * n[0] + 2.0 * d[3] * n[0] * n[1] + d[4] * n[1] * n[1];
                 (-(d[0] * n[0] + d[1] * n[1]) / den, -lambda)
             }
-            CentreMode::Normal | CentreMode::GaussRamp => {
+            CentreMode::Normal | CentreMode::GaussRamp | CentreMode::Ghost => {
                 // The profile along n, smoothed and differentiated in 1-D at s = 0.
                 let (mut r1, mut r2) = (0.0, 0.0);
                 for (i, kk) in (-k1.r..=k1.r).enumerate() {
@@ -392,12 +406,15 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
     let mut points: Vec<StripeCentre> = raw.into_iter().filter(|p| p.strength >= keep).collect();
     if opt.mode == CentreMode::GaussRamp {
         points = refine_gauss_ramp(img, &points, stripe_sigma, &k1);
+    } else if opt.mode == CentreMode::Ghost {
+        points = refine_ghost(img, &points, stripe_sigma, &k1);
     }
     Ok(Extraction {
         points,
         sigma_px: sigma,
         threshold,
         candidates: cand.len(),
+        mode: opt.mode,
     })
 }
 
@@ -475,22 +492,10 @@ fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> 
     ok.then_some(ProfileFit { b1: p[4], b2: p[5] })
 }
 
-/// [`CentreMode::GaussRamp`]: each centre's profile fitted with a free quadratic
-/// background; the background's slope and curvature replaced by their medians over
-/// the centres within [`GAUSS_RAMP_NEIGHBOURS_PX`] (same normal within 30 deg);
-/// Steger's 1-D rule applied to the profile less that background. Normals are
-/// oriented (`n_y > 0`) so that slopes compare. A centre whose own fit fails still
-/// gets its neighbours' background; one whose corrected profile has no maximum
-/// within a pixel is dropped.
-fn refine_gauss_ramp(
-    img: &GrayImage,
-    pts: &[StripeCentre],
-    sigma: f64,
-    k1: &Kernels,
-) -> Vec<StripeCentre> {
-    use std::collections::HashMap;
-    let oriented: Vec<StripeCentre> = pts
-        .iter()
+/// The centres with their normals oriented (`n_y > 0`), so that the background
+/// fits of neighbours compare (a slope or an offset changes sign with the normal).
+fn oriented(pts: &[StripeCentre]) -> Vec<StripeCentre> {
+    pts.iter()
         .map(|p| {
             let flip = p.normal[1] < 0.0 || (p.normal[1] == 0.0 && p.normal[0] < 0.0);
             let n = if flip {
@@ -500,67 +505,276 @@ fn refine_gauss_ramp(
             };
             StripeCentre { normal: n, ..*p }
         })
-        .collect();
-    let first: Vec<Option<ProfileFit>> = oriented
-        .iter()
-        .map(|p| fit_profile(img, (p.x, p.y), p.normal, sigma))
-        .collect();
-    let cell = GAUSS_RAMP_NEIGHBOURS_PX;
-    let key = |p: &StripeCentre| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+        .collect()
+}
+
+/// For each centre, the indices of the centres with `Some` fit within `radius` px
+/// whose normals are within 30 deg of its own (itself included).
+fn neighbours<F>(pts: &[StripeCentre], fits: &[Option<F>], radius: f64) -> Vec<Vec<usize>> {
+    use std::collections::HashMap;
+    let key = |p: &StripeCentre| ((p.x / radius).floor() as i64, (p.y / radius).floor() as i64);
     let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-    for (i, p) in oriented.iter().enumerate() {
-        if first[i].is_some() {
+    for (i, p) in pts.iter().enumerate() {
+        if fits[i].is_some() {
             grid.entry(key(p)).or_default().push(i);
         }
     }
-    let mut out = Vec::with_capacity(pts.len());
-    for p in &oriented {
-        let (kx, ky) = key(p);
-        let (mut b1, mut b2) = (Vec::new(), Vec::new());
-        for gx in kx - 1..=kx + 1 {
-            for gy in ky - 1..=ky + 1 {
-                for &j in grid.get(&(gx, gy)).into_iter().flatten() {
-                    let q = &oriented[j];
-                    let near = (q.x - p.x).hypot(q.y - p.y) <= cell;
-                    let along = q.normal[0] * p.normal[0] + q.normal[1] * p.normal[1] >= 0.866;
-                    if let (true, true, Some(f)) = (near, along, first[j]) {
-                        b1.push(f.b1);
-                        b2.push(f.b2);
+    pts.iter()
+        .map(|p| {
+            let (kx, ky) = key(p);
+            let mut out = Vec::new();
+            for gx in kx - 1..=kx + 1 {
+                for gy in ky - 1..=ky + 1 {
+                    for &j in grid.get(&(gx, gy)).into_iter().flatten() {
+                        let q = &pts[j];
+                        let near = (q.x - p.x).hypot(q.y - p.y) <= radius;
+                        let along = q.normal[0] * p.normal[0] + q.normal[1] * p.normal[1] >= 0.866;
+                        if near && along {
+                            out.push(j);
+                        }
                     }
                 }
             }
+            out
+        })
+        .collect()
+}
+
+/// Steger's 1-D rule on the profile along `p.normal` less `background(s)` (`s` in px
+/// from `p`), twice from the centre found; `None` when the corrected profile has no
+/// maximum within a pixel of `p`.
+fn centre_less(
+    img: &GrayImage,
+    p: &StripeCentre,
+    k1: &Kernels,
+    background: impl Fn(f64) -> f64,
+) -> Option<StripeCentre> {
+    let (mut cx, mut cy) = (p.x, p.y);
+    let mut t_sum = 0.0;
+    for _ in 0..2 {
+        let (mut r1, mut r2) = (0.0, 0.0);
+        for (i, kk) in (-k1.r..=k1.r).enumerate() {
+            let s = kk as f64 * STEP;
+            let v = bilinear(img, cx + s * p.normal[0], cy + s * p.normal[1]);
+            let v = v - background(s + t_sum);
+            r1 += v * k1.g1[i];
+            r2 += v * k1.g2[i];
         }
-        // No neighbour with a background fit: none (plain CentreMode::Normal).
-        let (b1, b2) = (percentile(&mut b1, 0.5), percentile(&mut b2, 0.5));
-        // Steger's 1-D rule on the profile less that background: its smoothed first
-        // and second derivatives at s are b1 + 2 b2 s and 2 b2 (the kernels are exact
-        // on parabolas). Twice, from the centre found.
-        let (mut cx, mut cy) = (p.x, p.y);
-        let mut t_sum = 0.0;
-        let mut ok = true;
-        for _ in 0..2 {
-            let (mut r1, mut r2) = (0.0, 0.0);
-            for (i, kk) in (-k1.r..=k1.r).enumerate() {
-                let s = kk as f64 * STEP;
-                let v = bilinear(img, cx + s * p.normal[0], cy + s * p.normal[1]);
-                r1 += v * k1.g1[i];
-                r2 += v * k1.g2[i];
-            }
-            let (d1, d2) = (r1 - b1 - 2.0 * b2 * t_sum, r2 - 2.0 * b2);
-            if d2 >= 0.0 {
-                ok = false;
-                break;
-            }
-            let t = -d1 / d2;
-            cx += t * p.normal[0];
-            cy += t * p.normal[1];
-            t_sum += t;
+        if r2 >= 0.0 {
+            return None;
         }
-        if ok && t_sum.abs() <= 1.0 {
-            out.push(StripeCentre { x: cx, y: cy, ..*p });
+        let t = -r1 / r2;
+        cx += t * p.normal[0];
+        cy += t * p.normal[1];
+        t_sum += t;
+    }
+    (t_sum.abs() <= 1.0).then_some(StripeCentre { x: cx, y: cy, ..*p })
+}
+
+/// [`CentreMode::GaussRamp`]: each centre's profile fitted with a free quadratic
+/// background ([`fit_profile`]); the background's slope and curvature replaced by
+/// their medians over the centres within [`GAUSS_RAMP_NEIGHBOURS_PX`]; then
+/// [`centre_less`] that background. A centre whose own fit fails still gets its
+/// neighbours' background (none without neighbours: plain [`CentreMode::Normal`]).
+fn refine_gauss_ramp(
+    img: &GrayImage,
+    pts: &[StripeCentre],
+    sigma: f64,
+    k1: &Kernels,
+) -> Vec<StripeCentre> {
+    let pts = oriented(pts);
+    let fits: Vec<Option<ProfileFit>> = pts
+        .iter()
+        .map(|p| fit_profile(img, (p.x, p.y), p.normal, sigma))
+        .collect();
+    let near = neighbours(&pts, &fits, GAUSS_RAMP_NEIGHBOURS_PX);
+    pts.iter()
+        .zip(&near)
+        .filter_map(|(p, js)| {
+            let (mut b1, mut b2): (Vec<f64>, Vec<f64>) = js
+                .iter()
+                .filter_map(|&j| fits[j])
+                .map(|f| (f.b1, f.b2))
+                .unzip();
+            let (b1, b2) = (percentile(&mut b1, 0.5), percentile(&mut b2, 0.5));
+            centre_less(img, p, k1, |s| b1 * s + b2 * s * s)
+        })
+        .collect()
+}
+
+/// Half-width of the [`CentreMode::Ghost`] fit window, in stripe sigmas: the ghost
+/// (twice as wide) matters within about two of its widths of the stripe.
+pub const GHOST_WINDOW_SIGMAS: f64 = 7.0;
+
+/// Radius (px) of the neighbourhood over which the ghost's parameters are taken as
+/// the median (15 px: speckle-free tooth height -9.6 um mean instead of -1.7 um on
+/// the internal sweep: the ghost's offset changes faster than that).
+pub const GHOST_NEIGHBOURS_PX: f64 = 5.0;
+
+/// A ghost below this peak (grey levels) is not modelled.
+const GHOST_MIN_LEVEL: f64 = 1.5;
+
+/// A ghost beside a centre: peak (grey levels), offset along the oriented normal
+/// from the centre (px) and sigma (px).
+#[derive(Clone, Copy, Debug)]
+struct GhostFit {
+    a: f64,
+    c: f64,
+    w: f64,
+}
+
+/// Levenberg-Marquardt on `v(s) = b0 + a G(s - c, w) + a2 G(s - c2, w2)` over the
+/// profile along `n` at `|s| <= GHOST_WINDOW_SIGMAS sigma`. `Some(a = 0)` when the
+/// residual of the stripe alone shows no ghost; `None` when the fit fails.
+fn fit_ghost(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Option<GhostFit> {
+    use nalgebra::{SMatrix, SVector};
+    type V7 = SVector<f64, 7>;
+    let half = GHOST_WINDOW_SIGMAS * sigma;
+    let m = (half / GAUSS_RAMP_STEP).ceil() as i64;
+    let samples: Vec<(f64, f64)> = (-m..=m)
+        .map(|k| {
+            let s = k as f64 * GAUSS_RAMP_STEP;
+            (s, bilinear(img, x + s * n[0], y + s * n[1]))
+        })
+        .collect();
+    let mut lows: Vec<f64> = samples.iter().map(|p| p.1).collect();
+    let lo = percentile(&mut lows, 0.1);
+    let peak = samples
+        .iter()
+        .filter(|p| p.0.abs() <= 0.5)
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let a0 = peak - lo;
+    // Where the stripe alone leaves most, smoothed over a pixel: the ghost's start.
+    let res: Vec<f64> = samples
+        .iter()
+        .map(|&(s, v)| v - lo - a0 * (-s * s / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let (mut best, mut at) = (f64::NEG_INFINITY, 0.0);
+    for i in 2..res.len().saturating_sub(2) {
+        let v = res[i - 2..=i + 2].iter().sum::<f64>() / 5.0;
+        if v > best {
+            best = v;
+            at = samples[i].0;
         }
     }
-    out
+    if best < GHOST_MIN_LEVEL {
+        return Some(GhostFit {
+            a: 0.0,
+            c: 0.0,
+            w: 0.0,
+        });
+    }
+    let model = |p: &V7, s: f64| {
+        let (d, d2) = (s - p[1], s - p[4]);
+        let (e, e2) = (
+            (-d * d / (2.0 * p[2] * p[2])).exp(),
+            (-d2 * d2 / (2.0 * p[5] * p[5])).exp(),
+        );
+        (
+            p[6] + p[0] * e + p[3] * e2,
+            V7::from([
+                e,
+                p[0] * e * d / (p[2] * p[2]),
+                p[0] * e * d * d / (p[2] * p[2] * p[2]),
+                e2,
+                p[3] * e2 * d2 / (p[5] * p[5]),
+                p[3] * e2 * d2 * d2 / (p[5] * p[5] * p[5]),
+                1.0,
+            ]),
+        )
+    };
+    let cost = |p: &V7| {
+        samples
+            .iter()
+            .map(|&(s, v)| (v - model(p, s).0).powi(2))
+            .sum::<f64>()
+    };
+    let mut p = V7::from([a0, 0.0, sigma, best, at, 2.0 * sigma, lo]);
+    let mut c0 = cost(&p);
+    let mut mu = 1e-3;
+    for _ in 0..40 {
+        let mut jtj = SMatrix::<f64, 7, 7>::zeros();
+        let mut jtr = V7::zeros();
+        for &(s, v) in &samples {
+            let (f, j) = model(&p, s);
+            jtj += j * j.transpose();
+            jtr += j * (v - f);
+        }
+        let mut damped = jtj;
+        for i in 0..7 {
+            damped[(i, i)] += mu * jtj[(i, i)].max(1e-12);
+        }
+        let Some(step) = damped.cholesky().map(|c| c.solve(&jtr)) else {
+            mu *= 10.0;
+            continue;
+        };
+        let trial = p + step;
+        let c1 = cost(&trial);
+        if c1.is_finite() && c1 <= c0 {
+            let done = (c0 - c1) <= 1e-10 * c0.max(1e-12);
+            p = trial;
+            c0 = c1;
+            mu = (mu / 10.0).max(1e-9);
+            if done {
+                break;
+            }
+        } else {
+            mu *= 10.0;
+            if mu > 1e8 {
+                break;
+            }
+        }
+    }
+    let ok = p[0] > 0.0
+        && (0.5 * sigma..2.0 * sigma).contains(&p[2])
+        && p[1].abs() <= 1.0
+        && p[3] >= 0.0
+        && (sigma..6.0 * sigma).contains(&p[5])
+        && p[4].abs() <= half;
+    ok.then_some(GhostFit {
+        a: p[3],
+        c: p[4],
+        w: p[5],
+    })
+}
+
+/// [`CentreMode::Ghost`]: [`fit_ghost`] at each centre, the ghost's peak, offset and
+/// width replaced by their medians over the centres within [`GHOST_NEIGHBOURS_PX`]
+/// (the peak's median counts centres without a ghost as 0), then [`centre_less`]
+/// that ghost.
+fn refine_ghost(
+    img: &GrayImage,
+    pts: &[StripeCentre],
+    sigma: f64,
+    k1: &Kernels,
+) -> Vec<StripeCentre> {
+    let pts = oriented(pts);
+    let fits: Vec<Option<GhostFit>> = pts
+        .iter()
+        .map(|p| fit_ghost(img, (p.x, p.y), p.normal, sigma))
+        .collect();
+    let near = neighbours(&pts, &fits, GHOST_NEIGHBOURS_PX);
+    pts.iter()
+        .zip(&near)
+        .filter_map(|(p, js)| {
+            let found: Vec<GhostFit> = js.iter().filter_map(|&j| fits[j]).collect();
+            let mut a: Vec<f64> = found.iter().map(|f| f.a).collect();
+            let present: Vec<&GhostFit> = found.iter().filter(|f| f.a > 0.0).collect();
+            let mut c: Vec<f64> = present.iter().map(|f| f.c).collect();
+            let mut w: Vec<f64> = present.iter().map(|f| f.w).collect();
+            let ga = percentile(&mut a, 0.5);
+            if ga > 0.0 && !c.is_empty() {
+                let (gc, gw) = (percentile(&mut c, 0.5), percentile(&mut w, 0.5));
+                centre_less(img, p, k1, |s| {
+                    let d = s - gc;
+                    ga * (-d * d / (2.0 * gw * gw)).exp()
+                })
+            } else {
+                centre_less(img, p, k1, |_| 0.0)
+            }
+        })
+        .collect()
 }
 
 /// The stripe's Gaussian sigma (px) from the candidates: at the brightest pixel of
@@ -701,8 +915,9 @@ mod tests {
             });
             let normal = mean_offset(&img, CentreMode::Normal, a, cy);
             let ramp = mean_offset(&img, CentreMode::GaussRamp, a, cy);
+            let ghost = mean_offset(&img, CentreMode::Ghost, a, cy);
             eprintln!(
-                "ghost 3 px aside, angle {a}: Normal {normal:+.4} px, GaussRamp {ramp:+.4} px"
+                "ghost 3 px aside, angle {a}: Normal {normal:+.4} px, GaussRamp {ramp:+.4} px, Ghost {ghost:+.4} px"
             );
             // The derivative rule is pulled towards the ghost; the ramp fit removes
             // most of it.
@@ -711,6 +926,8 @@ mod tests {
                 ramp.abs() < 0.25 * normal,
                 "a {a}: GaussRamp {ramp} px, Normal {normal} px"
             );
+            // The ghost model is this ghost: nothing left.
+            assert!(ghost.abs() < 0.05 * normal, "a {a}: Ghost {ghost} px");
         }
     }
 
