@@ -75,9 +75,9 @@ fn main() {
                     s.face.side(),
                     s.crests.len(),
                     s.roots.len(),
-                    s.tooth_height_mm,
-                    s.slope,
-                    s.line_rms_mm * 1e3,
+                    s.lines.tooth_height_mm,
+                    s.lines.slope,
+                    s.apex_lines.rms_mm * 1e3,
                     s.outliers
                 );
             }
@@ -149,10 +149,10 @@ fn main() {
                     s.face.side(),
                     s.crests.len(),
                     s.roots.len(),
-                    s.tooth_height_mm,
-                    s.tooth_height_se_mm * 1e3,
-                    s.slope,
-                    s.line_rms_mm * 1e3,
+                    s.lines.tooth_height_mm,
+                    s.lines.tooth_height_se_mm * 1e3,
+                    s.lines.slope,
+                    s.apex_lines.rms_mm * 1e3,
                     s.outliers
                 );
             }

@@ -19,7 +19,7 @@ use threadcam_host::internal::{
     Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_points,
 };
 use threadcam_tests::internal_sweep::{
-    frame, run_frame, run_frame_scaled, summarise, targets, truth_rig,
+    FrameErrors, Summary, frame, run_frame_scaled, summarise, targets, truth_rig,
 };
 
 fn tmpdir(name: &str) -> PathBuf {
@@ -84,6 +84,22 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
     }
 }
 
+/// Sweep frames `0..n` with the speckle scaled by `speckle_scale`, printed; asserts
+/// that every frame measured.
+fn sweep(n: u32, extractor: &Extractor, speckle_scale: f64) -> (Vec<FrameErrors>, Summary) {
+    let frames: Vec<_> = (0..n)
+        .map(|i| {
+            let (f, _) = run_frame_scaled(i, extractor, speckle_scale);
+            eprintln!("{f:?}");
+            f
+        })
+        .collect();
+    let s = summarise(&frames);
+    eprint!("{}", s.table());
+    assert_eq!(s.failed, 0, "failed frames: {frames:#?}");
+    (frames, s)
+}
+
 /// The issue's accuracy targets on 20 sweep frames. Measured (BENCHMARKS.md, the same
 /// 20 frames, Steger with the background fit, the form fit): pitch p95 1.69 um, met;
 /// tooth height p95 19.1 um and taper p95 0.92 mm/m, both MISSED: the renderer's
@@ -95,16 +111,7 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
 /// (never a wider target: they are reported as misses).
 #[test]
 fn accuracy_sweep_against_the_issue_targets() {
-    let frames: Vec<_> = (0..20)
-        .map(|i| {
-            let (f, _) = run_frame(i);
-            eprintln!("{f:?}");
-            f
-        })
-        .collect();
-    let s = summarise(&frames);
-    eprint!("{}", s.table());
-    assert_eq!(s.failed, 0, "failed frames: {frames:#?}");
+    let (frames, s) = sweep(20, &Extractor::Steger(StegerOptions::default()), 1.0);
     assert!(
         s.pitch_um.p95 <= targets::PITCH_UM,
         "pitch p95 {} um",
@@ -145,17 +152,7 @@ fn accuracy_sweep_against_the_issue_targets() {
 /// guarded at its measured figure plus 25 %.
 #[test]
 fn speckle_free_frames_meet_the_pitch_and_taper_targets() {
-    let steger = Extractor::Steger(StegerOptions::default());
-    let frames: Vec<_> = (0..10)
-        .map(|i| {
-            let (f, _) = run_frame_scaled(i, &steger, 0.0);
-            eprintln!("{f:?}");
-            f
-        })
-        .collect();
-    let s = summarise(&frames);
-    eprint!("{}", s.table());
-    assert_eq!(s.failed, 0, "failed frames: {frames:#?}");
+    let (_, s) = sweep(10, &Extractor::Steger(StegerOptions::default()), 0.0);
     assert!(
         s.pitch_um.p95 <= targets::PITCH_UM,
         "pitch p95 {} um",

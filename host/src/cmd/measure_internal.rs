@@ -204,13 +204,13 @@ pub fn json(
                 "outliers": s.outliers,
                 "crests": s.crests.len(),
                 "roots": s.roots.len(),
-                "tooth_height_mm": s.tooth_height_mm,
-                "tooth_height_se_mm": s.tooth_height_se_mm,
-                "slope": s.slope,
-                "slope_se": s.slope_se,
-                "crest_line_mm": [s.crest_intercept_mm, s.slope],
-                "root_line_mm": [s.root_intercept_mm, s.slope],
-                "line_rms_um": s.line_rms_mm * 1e3,
+                "tooth_height_mm": s.lines.tooth_height_mm,
+                "tooth_height_se_mm": s.lines.tooth_height_se_mm,
+                "slope": s.lines.slope,
+                "slope_se": s.lines.slope_se,
+                "crest_line_mm": [s.lines.crest_intercept_mm, s.lines.slope],
+                "root_line_mm": [s.lines.root_intercept_mm, s.lines.slope],
+                "line_rms_um": s.apex_lines.rms_mm * 1e3,
                 "apexes": s.crests.iter().chain(&s.roots).collect::<Vec<_>>(),
                 "apex_lines": s.apex_lines,
                 "form": s.form.as_ref().map(|f| serde_json::json!({
@@ -303,8 +303,8 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
             s.face.name(),
             s.crests.len(),
             s.roots.len(),
-            s.tooth_height_mm,
-            s.line_rms_mm * 1e3
+            s.lines.tooth_height_mm,
+            s.apex_lines.rms_mm * 1e3
         ));
         match &s.form {
             Some(f) => t.push_str(&format!(

@@ -67,7 +67,7 @@ fn image_line(
     let mut last = None;
     for i in 0..=N {
         let u = u0 + (u1 - u0) * i as f64 / N as f64;
-        let p = pixel(rec, run, s, u, a + s.slope * u);
+        let p = pixel(rec, run, s, u, a + s.lines.slope * u);
         if let (Some(p), Some(q)) = (p, last) {
             c.line(q, p, w, col);
         }
@@ -114,12 +114,21 @@ pub fn draw(
             rec,
             run,
             s,
-            s.crest_intercept_mm,
+            s.lines.crest_intercept_mm,
             range,
             lw,
             CREST,
         );
-        image_line(&mut full, rec, run, s, s.root_intercept_mm, range, lw, ROOT);
+        image_line(
+            &mut full,
+            rec,
+            run,
+            s,
+            s.lines.root_intercept_mm,
+            range,
+            lw,
+            ROOT,
+        );
         for a in s.crests.iter().chain(&s.roots) {
             if let Some(q) = pixel(rec, run, s, a.u_mm, a.r_mm) {
                 full.disc(q, 1.5 * lw, APEX);
@@ -234,7 +243,7 @@ pub fn draw(
             "{} ({}): R MM VS AXIAL U MM, H {:.4} MM, {} CRESTS {} ROOTS",
             face.side().to_uppercase(),
             face.name(),
-            s.tooth_height_mm,
+            s.lines.tooth_height_mm,
             s.crests.len(),
             s.roots.len()
         );
@@ -249,8 +258,16 @@ pub fn draw(
             full.disc(to(p[0], p[1]), 0.6 * lw, SIDE[face.index()]);
         }
         let (sa, sb) = u_range(s);
-        for (a, col) in [(s.crest_intercept_mm, CREST), (s.root_intercept_mm, ROOT)] {
-            full.line(to(sa, a + s.slope * sa), to(sb, a + s.slope * sb), lw, col);
+        for (a, col) in [
+            (s.lines.crest_intercept_mm, CREST),
+            (s.lines.root_intercept_mm, ROOT),
+        ] {
+            full.line(
+                to(sa, a + s.lines.slope * sa),
+                to(sb, a + s.lines.slope * sb),
+                lw,
+                col,
+            );
         }
         if let Some(f) = &s.form {
             // The fitted form, every 0.02 mm.

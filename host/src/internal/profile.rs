@@ -164,31 +164,20 @@ pub struct SideProfile {
     pub roots: Vec<Apex>,
     /// Flank crossings of the pitch line (for the pitch).
     pub flanks: Vec<FlankCrossing>,
-    /// Slope of the crest and root lines `dr/du` (mm/mm).
-    pub slope: f64,
-    /// Its standard error.
-    pub slope_se: f64,
-    /// Crest line `r = crest_intercept + slope u` (mm).
-    pub crest_intercept_mm: f64,
-    /// Root line `r = root_intercept + slope u` (mm).
-    pub root_intercept_mm: f64,
-    /// Tooth height of this side (mm).
-    pub tooth_height_mm: f64,
-    /// Its standard error (mm).
-    pub tooth_height_se_mm: f64,
-    /// RMS of the apex radii about their lines (mm).
-    pub line_rms_mm: f64,
-    /// The crest and root lines through the apexes alone (the values above when the
-    /// form fit fails).
-    pub apex_lines: ApexLines,
-    /// The whole-profile form fit ([`super::form_fit`]): the source of the slope, the
-    /// lines and the tooth height above when present.
+    /// The crest and root lines with their common slope, and the tooth height: from
+    /// the whole-profile form fit ([`super::form_fit`]) when it converged, else
+    /// [`Self::apex_lines`].
+    pub lines: SideLines,
+    /// The same fitted to the apexes alone.
+    pub apex_lines: SideLines,
+    /// The form fit, when it converged.
     pub form: Option<FormFit>,
 }
 
-/// A side's crest and root lines fitted to the apexes alone, with a common slope.
+/// A side's crest and root lines `r = intercept + slope u` with a common slope, and
+/// the tooth height between them.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct ApexLines {
+pub struct SideLines {
     /// Slope `dr/du` (mm/mm).
     pub slope: f64,
     /// Its standard error.
@@ -201,7 +190,8 @@ pub struct ApexLines {
     pub tooth_height_mm: f64,
     /// Its standard error (mm).
     pub tooth_height_se_mm: f64,
-    /// RMS of the apex radii about their lines (mm).
+    /// RMS of the fit's residuals (mm): apex radii about the lines, or points about
+    /// the form.
     pub rms_mm: f64,
 }
 
@@ -630,7 +620,7 @@ fn analyse_side(
     let Some((b, b_se, ac, ar, h, h_se, rms)) = side_lines(&mut crests, &mut roots) else {
         return Err(too_few(&crests, &roots));
     };
-    let apex_lines = ApexLines {
+    let apex_lines = SideLines {
         slope: b,
         slope_se: b_se,
         crest_intercept_mm: ac,
@@ -640,17 +630,15 @@ fn analyse_side(
         rms_mm: rms,
     };
     let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&pts, start));
-    let (slope, slope_se, crest, root, height, height_se) = match &form {
-        Some(f) => (
-            f.form.slope,
-            f.slope_se(),
-            f.form.crest_intercept_mm,
-            f.form.root_intercept_mm(),
-            f.form.tooth_height_mm,
-            f.tooth_height_se(),
-        ),
-        None => (b, b_se, ac, ar, h, h_se),
-    };
+    let lines = form.as_ref().map_or(apex_lines, |f| SideLines {
+        slope: f.form.slope,
+        slope_se: f.slope_se(),
+        crest_intercept_mm: f.form.crest_intercept_mm,
+        root_intercept_mm: f.form.root_intercept_mm(),
+        tooth_height_mm: f.form.tooth_height_mm,
+        tooth_height_se_mm: f.tooth_height_se(),
+        rms_mm: f.rms_mm,
+    });
     Ok(SideProfile {
         face,
         w_sign: 1.0,
@@ -659,13 +647,7 @@ fn analyse_side(
         crests,
         roots,
         flanks: vec![],
-        slope,
-        slope_se,
-        crest_intercept_mm: crest,
-        root_intercept_mm: root,
-        tooth_height_mm: height,
-        tooth_height_se_mm: height_se,
-        line_rms_mm: rms,
+        lines,
         apex_lines,
         form,
     })
@@ -674,7 +656,7 @@ fn analyse_side(
 /// The start of a side's form fit from its apexes: the crest bisectors' line
 /// `u = u0 + P n`, the apex lines, the crest arcs' mean radius (which is `S_c` for
 /// 60 deg flanks) and 60 deg flanks.
-fn form_start(crests: &[Apex], lines: &ApexLines) -> Option<Form> {
+fn form_start(crests: &[Apex], lines: &SideLines) -> Option<Form> {
     let n = crests.len();
     if n < 2 {
         return None;
@@ -711,9 +693,12 @@ fn flank_crossings(s: &SideProfile, p0: f64) -> Vec<FlankCrossing> {
     let Some(c0) = s.crests.first() else {
         return vec![];
     };
-    let mid = 0.5 * (s.crest_intercept_mm + s.root_intercept_mm);
-    let band = FLANK_BAND * s.tooth_height_mm;
-    let d: Vec<f64> = pts.iter().map(|p| p[1] - mid - s.slope * p[0]).collect();
+    let mid = 0.5 * (s.lines.crest_intercept_mm + s.lines.root_intercept_mm);
+    let band = FLANK_BAND * s.lines.tooth_height_mm;
+    let d: Vec<f64> = pts
+        .iter()
+        .map(|p| p[1] - mid - s.lines.slope * p[0])
+        .collect();
     let mut out: Vec<FlankCrossing> = Vec::new();
     for i in 0..pts.len().saturating_sub(1) {
         let rising = d[i] <= 0.0 && d[i + 1] > 0.0;
@@ -901,8 +886,8 @@ pub fn measure(
     loop {
         // Pitch lines in w: w = sign (mid + b u); the axis is their bisector.
         let [l, r] = &sides;
-        let mid = |s: &SideProfile| 0.5 * (s.crest_intercept_mm + s.root_intercept_mm);
-        let slope_mid = 0.5 * (l.w_sign * l.slope + r.w_sign * r.slope);
+        let mid = |s: &SideProfile| 0.5 * (s.lines.crest_intercept_mm + s.lines.root_intercept_mm);
+        let slope_mid = 0.5 * (l.w_sign * l.lines.slope + r.w_sign * r.lines.slope);
         let offset = 0.5 * (l.w_sign * mid(l) + r.w_sign * mid(r));
         if (slope_mid.abs() < 1e-10 && offset.abs() < 1e-7) || iterations >= MAX_AXIS_ITERATIONS {
             break;
@@ -910,7 +895,7 @@ pub fn measure(
         let m = Vector2::new(-a.y, a.x);
         q += m * offset;
         a = (a + m * slope_mid).normalize();
-        let slopes = [Some(l.slope), Some(r.slope)];
+        let slopes = [Some(l.lines.slope), Some(r.lines.slope)];
         sides = [
             side_in(0, &a, &q, slopes[0])?,
             side_in(1, &a, &q, slopes[1])?,
@@ -927,13 +912,14 @@ pub fn measure(
         s.flanks = flank_crossings(s, p0);
     }
     let (p, p_se, p_rms) = pitch_fit(&sides, true).ok_or(too_few)?;
-    let taper = sides[0].slope + sides[1].slope;
-    let taper_se = sides[0].slope_se.hypot(sides[1].slope_se);
-    let h = 0.5 * (sides[0].tooth_height_mm + sides[1].tooth_height_mm);
+    let taper = sides[0].lines.slope + sides[1].lines.slope;
+    let taper_se = sides[0].lines.slope_se.hypot(sides[1].lines.slope_se);
+    let h = 0.5 * (sides[0].lines.tooth_height_mm + sides[1].lines.tooth_height_mm);
     let h_se = 0.5
         * sides[0]
+            .lines
             .tooth_height_se_mm
-            .hypot(sides[1].tooth_height_se_mm);
+            .hypot(sides[1].lines.tooth_height_se_mm);
     let (umin, umax) = sides
         .iter()
         .flat_map(|s| s.crests.iter().chain(&s.roots))
@@ -941,8 +927,9 @@ pub fn measure(
             (lo.min(a.u_mm), hi.max(a.u_mm))
         });
     let uc = 0.5 * (umin + umax);
-    let pitch_line =
-        |s: &SideProfile| 0.5 * (s.crest_intercept_mm + s.root_intercept_mm) + s.slope * uc;
+    let pitch_line = |s: &SideProfile| {
+        0.5 * (s.lines.crest_intercept_mm + s.lines.root_intercept_mm) + s.lines.slope * uc
+    };
     let span_threads = (umax - umin) / p;
     let a3 = e1 * a.x + e2 * a.y;
     let m2 = Vector2::new(-a.y, a.x);

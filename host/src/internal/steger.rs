@@ -431,6 +431,18 @@ pub const GAUSS_RAMP_NEIGHBOURS_PX: f64 = 5.0;
 /// Step of the profile samples along the normal (px).
 const GAUSS_RAMP_STEP: f64 = 0.25;
 
+/// The profile along `n` through `(x, y)`: `(s, grey)` every [`GAUSS_RAMP_STEP`] px
+/// for `|s| <= half` (bilinear).
+fn profile_samples(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], half: f64) -> Vec<(f64, f64)> {
+    let m = (half / GAUSS_RAMP_STEP).ceil() as i64;
+    (-m..=m)
+        .map(|k| {
+            let s = k as f64 * GAUSS_RAMP_STEP;
+            (s, bilinear(img, x + s * n[0], y + s * n[1]))
+        })
+        .collect()
+}
+
 /// A profile fit along a normal: the background's slope and curvature (grey levels
 /// per px, per px², at the Normal-mode centre).
 #[derive(Clone, Copy, Debug)]
@@ -445,14 +457,7 @@ struct ProfileFit {
 /// the centre moves by more than a pixel.
 fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Option<ProfileFit> {
     use nalgebra::{Matrix6, Vector6};
-    let half = GAUSS_RAMP_WINDOW_SIGMAS * sigma;
-    let m = (half / GAUSS_RAMP_STEP).ceil() as i64;
-    let samples: Vec<(f64, f64)> = (-m..=m)
-        .map(|k| {
-            let s = k as f64 * GAUSS_RAMP_STEP;
-            (s, bilinear(img, x + s * n[0], y + s * n[1]))
-        })
-        .collect();
+    let samples = profile_samples(img, (x, y), n, GAUSS_RAMP_WINDOW_SIGMAS * sigma);
     let lo = samples.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
     let hi = samples
         .iter()
@@ -630,13 +635,7 @@ fn fit_ghost(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Op
     use nalgebra::{SMatrix, SVector};
     type V7 = SVector<f64, 7>;
     let half = GHOST_WINDOW_SIGMAS * sigma;
-    let m = (half / GAUSS_RAMP_STEP).ceil() as i64;
-    let samples: Vec<(f64, f64)> = (-m..=m)
-        .map(|k| {
-            let s = k as f64 * GAUSS_RAMP_STEP;
-            (s, bilinear(img, x + s * n[0], y + s * n[1]))
-        })
-        .collect();
+    let samples = profile_samples(img, (x, y), n, half);
     let mut lows: Vec<f64> = samples.iter().map(|p| p.1).collect();
     let lo = percentile(&mut lows, 0.1);
     let peak = samples
