@@ -83,9 +83,11 @@ fn speckle_free_frames_meet_the_2um_target() {
 /// REGRESSION GUARD, NOT THE TARGET. With speckle the 2 um target is MISSED on single
 /// frames (BENCHMARKS.md "Step block"): the speckle moves each stripe centre by about
 /// 0.16 px, 20-30 um along the step normal at this rig's 0.13 mm/px, and a 20 mm step
-/// gives about 200 columns, so one frame's standard uncertainty is 4-10 um. The guard:
-/// every frame within 50 um (measured max 41 um) and within 6 standard uncertainties of
-/// the truth (measured max 5.8), and the stated uncertainty not below 3 um.
+/// gives about 200 columns, and neighbouring columns share the speckle, so one frame's
+/// standard uncertainty is 6-20 um (with the correlation factor; 4-10 um without, which
+/// left errors of up to 5.8 of them). The guard: every frame within 50 um (measured max
+/// 41 um) and within 4 standard uncertainties of the truth (measured max 3.5 over the
+/// 20 sweep frames), and the stated uncertainty not below 3 um.
 #[test]
 fn speckled_frames_regression_guard() {
     for i in 0..6 {
@@ -95,7 +97,7 @@ fn speckled_frames_regression_guard() {
         };
         eprintln!("frame {i}: plane distance {e:+.2} um (se {se:.2})");
         assert!(e.abs() <= 50.0, "frame {i}: {e:+.2} um");
-        assert!(e.abs() <= 6.0 * se, "frame {i}: {e:+.2} um, se {se:.2}");
+        assert!(e.abs() <= 4.0 * se, "frame {i}: {e:+.2} um, se {se:.2}");
         assert!(se >= 3.0, "frame {i}: se {se:.2} um");
     }
 }

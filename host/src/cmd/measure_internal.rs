@@ -229,7 +229,7 @@ pub fn json(
         "tooth_height_mm": m.tooth_height_mm,
         "uncertainty": {
             "k": 1,
-            "kind": "standard errors of the fits; calibration, repeating extractor bias and form deviations not included",
+            "kind": "standard errors of the fits, inflated for neighbouring points' correlated errors; calibration, repeating extractor bias and form deviations not included",
             "pitch_mm": m.pitch_se_mm,
             "taper_mm_per_m": m.taper_se_mm_per_m,
             "tooth_height_mm": m.tooth_height_se_mm,

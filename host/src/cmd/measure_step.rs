@@ -80,7 +80,7 @@ pub fn json(name: &str, run: &StepRun, extractor: &str) -> serde_json::Value {
         "upper_middle_mm": m.upper_middle_mm,
         "uncertainty": {
             "k": 1,
-            "kind": "standard errors of the line fits, points independent; calibration and repeating extractor bias not included",
+            "kind": "standard errors of the line fits, inflated for neighbouring points' correlated errors; calibration and repeating extractor bias not included",
             "step_height_mm": m.step_height_se_mm,
             "plane_distance_mm": m.plane_distance_se_mm,
         },

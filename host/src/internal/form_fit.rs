@@ -35,11 +35,11 @@
 //! A first fit, then the points farther than `max(4.5 robust sigmas, 15 um)` from
 //! the curve are dropped once and the fit is repeated. The standard errors are those
 //! of least squares, `s² (JᵀJ)⁻¹`, inflated for the correlation of neighbouring
-//! points' errors (speckle grains span neighbouring stripe columns): by
-//! `(1 + rho1) / (1 - rho1)`, with `rho1` the lag-1 autocorrelation of the residuals
-//! in `u` order (the variance factor of an AR(1) series' mean).
+//! points' errors (speckle grains span neighbouring stripe columns) by
+//! [`super::correlated::variance_factor`] of the residuals in `u` order.
 
 use super::super::calib::refine::{LmOptions, levenberg_marquardt};
+use super::correlated::variance_factor;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -337,13 +337,7 @@ pub fn fit_form(pts: &[[f64; 2]], start: Form) -> Option<FormFit> {
     let r = &fit.residuals;
     let m = r.len();
     let rss = r.norm_squared();
-    let lag: f64 = r.iter().zip(r.iter().skip(1)).map(|(a, b)| a * b).sum();
-    let rho1 = if rss > 0.0 {
-        (lag / rss).clamp(-0.9, 0.9)
-    } else {
-        0.0
-    };
-    let inflate = ((1.0 + rho1) / (1.0 - rho1)).max(1.0);
+    let (rho1, inflate) = variance_factor(r.as_slice());
     let s2 = rss / (m - ix::N) as f64;
     let ata = fit.jacobian.transpose() * &fit.jacobian;
     let inv = ata.try_inverse()?;

@@ -19,6 +19,7 @@
 //! [`calib`] produces the rig (seed 4.2 b-c, `threadcam calibrate-internal`).
 
 pub mod calib;
+pub mod correlated;
 pub mod form_fit;
 pub mod overlay;
 pub mod pipeline;

@@ -46,6 +46,7 @@
 //! are `e_i = distance_i - nominal` over the middle points: maximum `|e_i|`, mean,
 //! RMS, and the standard deviation.
 
+use super::correlated::variance_factor;
 use super::pipeline::{Extractor, device_points};
 use super::reconstruct::{Face, RealPoint, Reconstructor};
 use super::rig::Plane;
@@ -298,6 +299,15 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// The variance factor of a line's residuals taken along it
+/// ([`super::correlated::variance_factor`]).
+fn correlation_factor(l: &Line, p: &[P2]) -> f64 {
+    let mut r: Vec<(f64, f64)> = p.iter().map(|q| (along(l, q), dist(l, q))).collect();
+    r.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let res: Vec<f64> = r.iter().map(|v| v.1).collect();
+    variance_factor(&res).1
+}
+
 /// A TLS line with the 4-sigma (MAD) outlier loop: the line and the points kept.
 fn robust_line(mut p: Vec<P2>) -> (Line, Vec<P2>, usize) {
     let n0 = p.len();
@@ -521,9 +531,15 @@ pub fn measure_points(
         },
     );
     let n_l_pts = lp.len() as f64;
-    let se = (middle.s.powi(2) / n_m
-        + lower.s.powi(2) / n_l_pts
-        + lever * lever * lower.s.powi(2) / stt_l.max(1e-12))
+    // Neighbouring points share speckle: each line's variances grow by its residuals'
+    // AR(1) factor (super::correlated).
+    let (fl, fm) = (
+        correlation_factor(lower, lp),
+        correlation_factor(middle, mp),
+    );
+    let se = (fm * middle.s.powi(2) / n_m
+        + fl * lower.s.powi(2) / n_l_pts
+        + fl * lever * lever * lower.s.powi(2) / stt_l.max(1e-12))
     .sqrt();
 
     // Common-direction fit: pooled scatter of both centred sets.
@@ -563,8 +579,10 @@ pub fn measure_points(
     );
     // Offsets of both sets, and the common direction's error over the lever between
     // the centroids.
-    let plane_se =
-        (s_pool.powi(2) * (1.0 / n_m + 1.0 / n_l_pts + lever_c * lever_c / stt.max(1e-12))).sqrt();
+    let f_pool = (fl * n_l_pts + fm * n_m) / (n_l_pts + n_m);
+    let plane_se = (s_pool.powi(2)
+        * (fm / n_m + fl / n_l_pts + f_pool * lever_c * lever_c / stt.max(1e-12)))
+    .sqrt();
 
     let e: Vec<f64> = d.iter().map(|v| v - opt.nominal_mm).collect();
     let errors = PointErrors {
