@@ -16,6 +16,7 @@
 //! camera pose h 46-54 mm, l 136-144 mm, phi 17-23 deg. Frame 0 is the seed's
 //! default scene.
 
+use crate::stats::{Mix, Stat, stat};
 use serde::Serialize;
 use threadcam_hil_sim::internal::{Coupling, InternalScene, InternalTruth, render_internal};
 use threadcam_host::internal::{
@@ -30,23 +31,6 @@ pub mod targets {
     pub const TOOTH_HEIGHT_UM: f64 = 3.0;
     /// Taper, mm/m.
     pub const TAPER_MM_PER_M: f64 = 0.1;
-}
-
-/// SplitMix64 so a frame depends on its index only.
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
 }
 
 /// Margin (px) the stripes of a sweep frame keep from the image border.
@@ -212,37 +196,6 @@ pub fn run_frame_scaled(
             f.failure = Some(e.to_string());
             (f, None)
         }
-    }
-}
-
-/// Statistics of one parameter's |error|.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct Stat {
-    /// Frames that measured it.
-    pub n: usize,
-    /// 95th percentile |error| (nearest rank).
-    pub p95: f64,
-    /// Largest |error|.
-    pub max: f64,
-    /// Mean signed error.
-    pub mean: f64,
-    /// RMS error.
-    pub rms: f64,
-}
-
-/// Nearest-rank 95th percentile, max, mean and RMS.
-pub fn stat(values: impl Iterator<Item = Option<f64>>) -> Stat {
-    let v: Vec<f64> = values.flatten().collect();
-    let mut a: Vec<f64> = v.iter().map(|x| x.abs()).collect();
-    a.sort_by(f64::total_cmp);
-    let n = v.len();
-    let rank = ((0.95 * n as f64).ceil() as usize).clamp(1, n.max(1));
-    Stat {
-        n,
-        p95: a.get(rank - 1).copied().unwrap_or(f64::NAN),
-        max: a.last().copied().unwrap_or(f64::NAN),
-        mean: v.iter().sum::<f64>() / n.max(1) as f64,
-        rms: (v.iter().map(|x| x * x).sum::<f64>() / n.max(1) as f64).sqrt(),
     }
 }
 

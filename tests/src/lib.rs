@@ -3,5 +3,6 @@
 
 pub mod calib_internal;
 pub mod internal_sweep;
+pub mod stats;
 pub mod step_sweep;
 pub mod sweep;

@@ -15,28 +15,12 @@
 //! default scene. The truth of the in-plane measure is the truth's `line_distance_mm`
 //! (= 10 mm without roll).
 
+use crate::stats::Mix;
 use serde::Serialize;
 use threadcam_hil_sim::internal::calib::MirrorName;
 use threadcam_hil_sim::internal::step_block::{StepScene, StepTruth, render_step};
 use threadcam_host::internal::step::{StepOptions, StepRun, measure_step};
 use threadcam_host::internal::{Extractor, InternalRig, Reconstructor, StegerOptions};
-
-/// SplitMix64 so a frame depends on its index only.
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-}
 
 /// The scene of frame `i` (module doc).
 pub fn frame_scene(i: u32) -> StepScene {

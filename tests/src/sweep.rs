@@ -15,6 +15,7 @@
 //! 0.8-1.5 px, noise 1-4 grey levels; dust and iron filings on the thread, oil films,
 //! background particles; the thread's axial phase random.
 
+use crate::stats::{Mix, Stat, stat};
 use serde::Serialize;
 use threadcam_hil_sim::render::{Scene, Truth, render};
 use threadcam_host::calib::{Calibration, WorldMap};
@@ -33,23 +34,6 @@ pub mod targets {
     pub const DIAMETER_UM: f64 = 2.0;
     /// Included angle, deg.
     pub const ANGLE_DEG: f64 = 0.03;
-}
-
-/// A small deterministic generator (SplitMix64) so a frame depends on its index only.
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
 }
 
 /// Frame size of the sweep: the seed's sensor, or a reduced one for `cargo test`.
@@ -178,33 +162,6 @@ pub fn run_frame(i: u32, sensor: Sensor) -> FrameErrors {
             angle_deg: None,
             failure: Some(e.to_string()),
         },
-    }
-}
-
-/// Statistics of one parameter's |error| over the frames.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct Stat {
-    /// Frames that measured it.
-    pub n: usize,
-    /// 95th percentile of |error| (nearest rank).
-    pub p95: f64,
-    /// Largest |error|.
-    pub max: f64,
-    /// Mean signed error (bias).
-    pub mean: f64,
-}
-
-/// 95th percentile (nearest rank), max and mean of the values' magnitudes.
-pub fn stat(values: impl Iterator<Item = Option<f64>>) -> Stat {
-    let v: Vec<f64> = values.flatten().collect();
-    let mut a: Vec<f64> = v.iter().map(|x| x.abs()).collect();
-    a.sort_by(f64::total_cmp);
-    let rank = ((0.95 * a.len() as f64).ceil() as usize).clamp(1, a.len().max(1));
-    Stat {
-        n: v.len(),
-        p95: a.get(rank - 1).copied().unwrap_or(f64::NAN),
-        max: a.last().copied().unwrap_or(f64::NAN),
-        mean: v.iter().sum::<f64>() / v.len().max(1) as f64,
     }
 }
 
