@@ -152,8 +152,8 @@ fn main() {
             report("steger", &run.measurement, th, taper);
             // Radial error of each measured point against the true surface.
             let thread = scene.thread().expect("thread");
-            let r = Matrix3::from_row_slice(&truth.camera_r.concat());
-            let t = Vector3::from(truth.camera_t);
+            let r = Matrix3::from_row_slice(&truth.rig.camera_r.concat());
+            let t = Vector3::from(truth.rig.camera_t);
             let mut dump = std::env::var("DUMP")
                 .ok()
                 .map(|p| std::fs::File::create(p).expect("dump file"));
@@ -196,8 +196,8 @@ fn main() {
         Err(e) => println!("steger: {e}"),
     }
     // The renderer's exact points, in the camera frame.
-    let r = Matrix3::from_row_slice(&truth.camera_r.concat());
-    let t = Vector3::from(truth.camera_t);
+    let r = Matrix3::from_row_slice(&truth.rig.camera_r.concat());
+    let t = Vector3::from(truth.rig.camera_t);
     let mut pts = vec![];
     for (k, s) in truth.sides.iter().enumerate() {
         for p in s.points.iter().filter(|p| p.lit && p.visible) {

@@ -48,8 +48,8 @@ fn main() {
                 .expect("truth pixel reconstructs");
             assert_eq!(rp.face.index(), k, "face of {:?}", p.px);
             // Truth real_mm is world; compare in camera frame.
-            let r = nalgebra::Matrix3::from_row_slice(&truth.camera_r.concat());
-            let t = nalgebra::Vector3::from(truth.camera_t);
+            let r = nalgebra::Matrix3::from_row_slice(&truth.rig.camera_r.concat());
+            let t = nalgebra::Vector3::from(truth.rig.camera_t);
             let w = r * nalgebra::Vector3::from(p.real_mm) + t;
             worst = worst.max((w - rp.real_mm).norm());
             px.push((p.px[0], p.px[1]));

@@ -147,8 +147,8 @@ pub fn reconstruction_error(
     };
     let (_, it) = threadcam_hil_sim::internal::render_internal(&scene)
         .expect("the default internal scene renders");
-    let r = Matrix3::from_fn(|i, j| it.camera_r[i][j]);
-    let t = Vector3::from(it.camera_t);
+    let r = Matrix3::from_fn(|i, j| it.rig.camera_r[i][j]);
+    let t = Vector3::from(it.rig.camera_t);
     let (mut max, mut sq, mut n) = (0.0f64, 0.0, 0usize);
     for (side, mirror) in it.sides.iter().zip(mirrors) {
         for p in side.points.iter().filter(|p| p.visible) {

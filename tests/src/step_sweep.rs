@@ -139,7 +139,7 @@ pub fn run_frame(
 pub fn calibrated_rig(seed: u64) -> InternalRig {
     let (_, rep) = crate::calib_internal::run_seed(seed, false);
     let (_, truth) = render_step(&StepScene::default()).expect("frame 0 renders");
-    let k = truth.camera_k;
+    let k = truth.rig.camera_k;
     InternalRig {
         camera: threadcam_host::calib::camera::Intrinsics {
             alpha: k[0][0],
@@ -149,7 +149,7 @@ pub fn calibrated_rig(seed: u64) -> InternalRig {
             v0: k[1][2],
         },
         distortion: threadcam_host::calib::distortion::Distortion::from_array(
-            truth.camera_distortion,
+            truth.rig.camera_distortion,
         ),
         image_size: Some((truth.image_width, truth.image_height)),
         laser_plane: rep.laser.plane,

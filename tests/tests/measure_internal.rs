@@ -36,8 +36,8 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
     for i in [0, 5, 17] {
         let (_, _, truth) = frame(i);
         let rec = Reconstructor::new(&truth_rig(&truth)).unwrap();
-        let r = nalgebra::Matrix3::from_row_slice(&truth.camera_r.concat());
-        let t = nalgebra::Vector3::from(truth.camera_t);
+        let r = nalgebra::Matrix3::from_row_slice(&truth.rig.camera_r.concat());
+        let t = nalgebra::Vector3::from(truth.rig.camera_t);
         let mut px = vec![];
         let mut worst: f64 = 0.0;
         for (k, side) in truth.sides.iter().enumerate() {

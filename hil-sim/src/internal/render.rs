@@ -231,6 +231,55 @@ pub struct MirrorTruth {
     pub matrix: [[f64; 4]; 4],
 }
 
+/// The rig of a rendered frame, world frame: what a perfect calibration would give.
+/// Flattened into the truth files of `render-internal` and `render-internal-step`:
+/// its keys are those the host's `InternalRig::from_truth_json_str` reads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RigTruth {
+    /// Intrinsic matrix K (row-major).
+    pub camera_k: [[f64; 3]; 3],
+    /// World-to-camera rotation R (row-major).
+    pub camera_r: [[f64; 3]; 3],
+    /// Translation t (`x_cam = R x + t`).
+    pub camera_t: [f64; 3],
+    /// Lens distortion `[k1, k2, p1, p2, k3]` (as the calibration file stores it).
+    pub camera_distortion: [f64; 5],
+    /// Optical centre O_c (mm).
+    pub camera_centre_mm: [f64; 3],
+    /// Laser centre O_e (mm).
+    pub laser_origin_mm: [f64; 3],
+    /// The emitted fan's plane, `n . x = d`.
+    pub laser_plane: ([f64; 3], f64),
+    /// The two mirrors.
+    pub mirrors: Vec<MirrorTruth>,
+}
+
+impl RigTruth {
+    /// The truth of `rig` with the emitted fan's plane `laser_plane`.
+    pub(super) fn of(rig: &Rig, laser_plane: ([f64; 3], f64)) -> RigTruth {
+        let cam = &rig.camera;
+        RigTruth {
+            camera_k: mat3(&cam.k()),
+            camera_r: mat3(&cam.rot),
+            camera_t: arr3(&cam.t()),
+            camera_distortion: cam.distortion,
+            camera_centre_mm: arr3(&cam.centre),
+            laser_origin_mm: arr3(&rig.laser),
+            laser_plane,
+            mirrors: rig
+                .sides
+                .iter()
+                .map(|sd| MirrorTruth {
+                    name: sd.mirror_name.into(),
+                    n: arr3(&sd.mirror.plane.n),
+                    d: sd.mirror.plane.d,
+                    matrix: mat4(&sd.mirror.matrix()),
+                })
+                .collect(),
+        }
+    }
+}
+
 /// The truth file of an internal-thread frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InternalTruth {
@@ -256,23 +305,11 @@ pub struct InternalTruth {
     pub pitch_radius_mm: f64,
     /// Prism clip radius (mm).
     pub prism_radius_mm: f64,
-    /// Intrinsic matrix K (row-major).
-    pub camera_k: [[f64; 3]; 3],
-    /// World-to-camera rotation R (row-major).
-    pub camera_r: [[f64; 3]; 3],
-    /// Translation t (`x_cam = R x + t`).
-    pub camera_t: [f64; 3],
-    /// Lens distortion `[k1, k2, p1, p2, k3]` (as the calibration file stores it).
-    pub camera_distortion: [f64; 5],
-    /// Optical centre O_c (mm).
-    pub camera_centre_mm: [f64; 3],
-    /// Laser centre O_e (mm).
-    pub laser_origin_mm: [f64; 3],
-    /// The emitted fan's plane, `n . x = d` (X = 0; each face maps it onto itself in
-    /// this rig, so it is also the reflected plane, the seed's RSLP).
-    pub laser_plane: ([f64; 3], f64),
-    /// The two mirrors.
-    pub mirrors: Vec<MirrorTruth>,
+    /// The rig (its keys at the top level of the JSON). Its `laser_plane` is `X = 0`:
+    /// each face maps it onto itself in this rig, so it is also the reflected plane,
+    /// the seed's RSLP.
+    #[serde(flatten)]
+    pub rig: RigTruth,
     /// Per side: profile and per-point truth.
     pub sides: Vec<SideTruth>,
     /// Number of visible truth points over both sides.
@@ -560,7 +597,6 @@ pub fn render_internal(s: &InternalScene) -> Result<(GrayImage, InternalTruth), 
         .iter()
         .map(|sd| sd.points.iter().filter(|p| p.visible).count())
         .sum();
-    let cam = &rig.camera;
     let truth = InternalTruth {
         scene: s.clone(),
         image_width: w,
@@ -573,23 +609,7 @@ pub fn render_internal(s: &InternalScene) -> Result<(GrayImage, InternalTruth), 
         root_radius_mm: t.root_radius(),
         pitch_radius_mm: t.pitch_radius,
         prism_radius_mm: rig.prism_radius,
-        camera_k: mat3(&cam.k()),
-        camera_r: mat3(&cam.rot),
-        camera_t: arr3(&cam.t()),
-        camera_distortion: cam.distortion,
-        camera_centre_mm: arr3(&cam.centre),
-        laser_origin_mm: arr3(&rig.laser),
-        laser_plane: ([1.0, 0.0, 0.0], 0.0),
-        mirrors: rig
-            .sides
-            .iter()
-            .map(|sd| MirrorTruth {
-                name: sd.mirror_name.into(),
-                n: arr3(&sd.mirror.plane.n),
-                d: sd.mirror.plane.d,
-                matrix: mat4(&sd.mirror.matrix()),
-            })
-            .collect(),
+        rig: RigTruth::of(&rig, ([1.0, 0.0, 0.0], 0.0)),
         sides,
         visible_points,
     };

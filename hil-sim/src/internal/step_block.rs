@@ -74,7 +74,7 @@ use serde::{Deserialize, Serialize};
 
 use super::calib::{MirrorName, PlaneTruth};
 use super::geometry::{Mirror, Plane, V3};
-use super::render::{MirrorTruth, Rig, Side, form_image};
+use super::render::{Rig, RigTruth, Side, form_image};
 use super::{InternalError, InternalScene};
 
 /// Outward nudge of a face sample for the "exposed" test (mm).
@@ -255,25 +255,12 @@ pub struct StepTruth {
     pub normal_out_of_plane_deg: f64,
     /// The mirror that shows the block.
     pub face: String,
-    /// Intrinsic matrix K (row-major).
-    pub camera_k: [[f64; 3]; 3],
-    /// World-to-camera rotation R (row-major).
-    pub camera_r: [[f64; 3]; 3],
-    /// Translation t (`x_cam = R x + t`).
-    pub camera_t: [f64; 3],
-    /// Lens distortion `[k1, k2, p1, p2, k3]`.
-    pub camera_distortion: [f64; 5],
-    /// Optical centre O_c (mm).
-    pub camera_centre_mm: [f64; 3],
-    /// Laser centre O_e (mm).
-    pub laser_origin_mm: [f64; 3],
-    /// The emitted fan's plane, world: normal and offset, `n . x = d`.
-    pub laser_plane: ([f64; 3], f64),
+    /// The rig (its keys at the top level of the JSON).
+    #[serde(flatten)]
+    pub rig: RigTruth,
     /// The fan reflected by the face (the plane the real stripe lies in), world and
     /// camera frame.
     pub lit_plane: PlaneTruth,
-    /// The two mirrors (world).
-    pub mirrors: Vec<MirrorTruth>,
     /// The step tops, lower first.
     pub steps: Vec<StepPlaneTruth>,
     /// Centre-line points every `truth_step_mm` along each lit face segment.
@@ -359,16 +346,6 @@ fn rot(axis: V3, deg: f64) -> Matrix3<f64> {
 
 fn arr(v: &V3) -> [f64; 3] {
     [v.x, v.y, v.z]
-}
-
-fn mat3(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    let mut o = [[0.0; 3]; 3];
-    for (i, row) in o.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = m[(i, j)];
-        }
-    }
-    o
 }
 
 fn validate(s: &StepScene) -> Result<(), InternalError> {
@@ -699,33 +676,8 @@ pub fn render_step(s: &StepScene) -> Result<(GrayImage, StepTruth), InternalErro
         line_distance_mm: s.block.middle_lower_mm / in_plane,
         normal_out_of_plane_deg: along.abs().asin().to_degrees(),
         face: side.mirror_name.into(),
-        camera_k: mat3(&cam.k()),
-        camera_r: mat3(&cam.rot),
-        camera_t: arr(&cam.t()),
-        camera_distortion: cam.distortion,
-        camera_centre_mm: arr(&cam.centre),
-        laser_origin_mm: arr(&rig.laser),
-        laser_plane: (arr(&fan.n), fan.d),
+        rig: RigTruth::of(&rig, (arr(&fan.n), fan.d)),
         lit_plane: plane_truth(&lit_plane),
-        mirrors: rig
-            .sides
-            .iter()
-            .map(|sd| MirrorTruth {
-                name: sd.mirror_name.into(),
-                n: arr(&sd.mirror.plane.n),
-                d: sd.mirror.plane.d,
-                matrix: {
-                    let m = sd.mirror.matrix();
-                    let mut o = [[0.0; 4]; 4];
-                    for (i, row) in o.iter_mut().enumerate() {
-                        for (j, v) in row.iter_mut().enumerate() {
-                            *v = m[(i, j)];
-                        }
-                    }
-                    o
-                },
-            })
-            .collect(),
         steps,
         points,
         visible_points,
@@ -1000,11 +952,7 @@ mod tests {
         let s = clean(720, 540);
         let (_, t) = render_step(&s).unwrap();
         let (_, ti) = super::super::render_internal(&s.rig).unwrap();
-        assert_eq!(t.camera_k, ti.camera_k);
-        assert_eq!(t.camera_r, ti.camera_r);
-        assert_eq!(t.camera_t, ti.camera_t);
-        assert_eq!(t.laser_plane, ti.laser_plane);
-        assert_eq!(t.mirrors, ti.mirrors);
+        assert_eq!(t.rig, ti.rig);
         let v: serde_json::Value = serde_json::from_str(&t.to_json().unwrap()).unwrap();
         for key in [
             "camera_k",

@@ -79,8 +79,8 @@ fn lens_distortion_moves_the_stripe_as_the_model_says_and_tracing_still_agrees()
     };
     let (_, t) = render(&s);
     let (_, t0) = render(&small_scene());
-    assert_eq!(t.camera_distortion, d);
-    let k = t.camera_k;
+    assert_eq!(t.rig.camera_distortion, d);
+    let k = t.rig.camera_k;
     let mut moved: f64 = 0.0;
     let mut n = 0;
     for (side, (sd, sd0)) in t.sides.iter().zip(&t0.sides).enumerate() {
