@@ -14,9 +14,8 @@
 
 mod common;
 
-use common::bin;
+use common::{threadcam, tmpdir};
 use serde_json::Value;
-use std::process::Command;
 use threadcam_hil_sim::render::{Scene, Truth, render};
 use threadcam_host::calib::{Calibration, WorldMap};
 use threadcam_host::measure::{Mapping, Measurement, measure_grey};
@@ -162,24 +161,9 @@ fn small_frame(dir: &std::path::Path) -> (std::path::PathBuf, Truth) {
     (path, truth)
 }
 
-fn tmpdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("threadcam-measure-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(bin("threadcam")).args(args).output().unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn cli_json_keys_and_exit_codes() {
-    let dir = tmpdir("cli");
+    let dir = tmpdir("measure", "cli");
     let (png, truth) = small_frame(&dir);
     let png = png.to_str().unwrap();
     let s = truth.mm_per_px.to_string();

@@ -5,18 +5,10 @@
 
 mod common;
 
-use common::{bin, sim_rendered};
+use common::{sim_rendered, threadcam, tmpdir};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use threadcam_hil_sim::render::{Scene, Truth, render};
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("threadcam-mcli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// The seed's rod on a small frame (0.03 mm/px, 1000 x 1100 px), or with another
 /// major diameter.
@@ -41,15 +33,6 @@ fn frame(dir: &Path, name: &str, s: &Scene) -> (PathBuf, Truth) {
     (path, truth)
 }
 
-fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(bin("threadcam")).args(args).output().unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 fn json(args: &[&str]) -> Value {
     let (code, out, err) = threadcam(args);
     assert_eq!(code, Some(0), "threadcam {args:?}: {err}");
@@ -58,7 +41,7 @@ fn json(args: &[&str]) -> Value {
 
 #[test]
 fn verdicts_pass_fail_and_indeterminate() {
-    let dir = tmpdir("verdict");
+    let dir = tmpdir("mcli", "verdict");
     let (good, _) = frame(&dir, "good.png", &scene(None));
     // 150 um over the 26.952 mm maximum major diameter.
     let (big, _) = frame(&dir, "big.png", &scene(Some(27.10)));
@@ -173,7 +156,7 @@ fn verdicts_pass_fail_and_indeterminate() {
 
 #[test]
 fn bad_tolerances_are_bad_input() {
-    let dir = tmpdir("badtol");
+    let dir = tmpdir("mcli", "badtol");
     let (good, _) = frame(&dir, "good.png", &scene(None));
     let good = good.to_str().unwrap();
     let typo = dir.join("typo.toml");
@@ -224,7 +207,7 @@ fn bad_tolerances_are_bad_input() {
 
 #[test]
 fn overlay_csv_summary_and_directories() {
-    let dir = tmpdir("batch");
+    let dir = tmpdir("mcli", "batch");
     let images = dir.join("images");
     std::fs::create_dir_all(&images).unwrap();
     let mut truths = vec![];
@@ -342,7 +325,7 @@ fn comparable(v: &Value) -> Value {
 
 #[test]
 fn the_device_over_a_port_gives_the_in_process_numbers() {
-    let dir = tmpdir("port");
+    let dir = tmpdir("mcli", "port");
     let mut s = scene(None);
     s.camera.axis_angle_deg = 1.2;
     s.contamination.dust = 5;

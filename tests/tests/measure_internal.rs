@@ -11,23 +11,14 @@
 
 mod common;
 
-use common::bin;
+use common::{threadcam, tmpdir};
 use serde_json::Value;
-use std::path::PathBuf;
-use std::process::Command;
 use threadcam_host::internal::{
     Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_points,
 };
 use threadcam_tests::internal_sweep::{
     FrameErrors, Summary, frame, run_frame_scaled, summarise, targets, truth_rig,
 };
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("threadcam-mint-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
@@ -180,18 +171,9 @@ const GUARD_SPECKLE_FREE_UM: f64 = 9.0;
 /// measured p95 of the 20 frames plus 25 %.
 const GUARD: (f64, f64) = (24.0, 1.15);
 
-fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(bin("threadcam")).args(args).output().unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn measure_internal_cli_json_overlay_and_exit_codes() {
-    let dir = tmpdir("cli");
+    let dir = tmpdir("mint", "cli");
     let (_, img, truth) = frame(0);
     let png = dir.join("f0.png");
     let tj = dir.join("f0.json");
@@ -296,7 +278,7 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
 
 #[test]
 fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_device() {
-    let dir = tmpdir("port");
+    let dir = tmpdir("mint", "port");
     let (_, img, truth) = frame(3);
     let png = dir.join("f3.png");
     let tj = dir.join("f3.json");

@@ -13,9 +13,8 @@
 
 mod common;
 
-use common::bin;
+use common::threadcam;
 use serde_json::Value;
-use std::process::Command;
 use threadcam_hil_sim::internal::step_block::{Surface, render_step};
 use threadcam_host::internal::Reconstructor;
 use threadcam_host::internal::step::{StepOptions, measure_points};
@@ -100,15 +99,6 @@ fn speckled_frames_regression_guard() {
         assert!(e.abs() <= 4.0 * se, "frame {i}: {e:+.2} um, se {se:.2}");
         assert!(se >= 3.0, "frame {i}: se {se:.2} um");
     }
-}
-
-fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(bin("threadcam")).args(args).output().unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

@@ -123,6 +123,28 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// Runs the `threadcam` binary: exit code, stdout, stderr.
+pub fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = std::process::Command::new(bin("threadcam"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// A fresh, empty directory under the system temp dir, named after the test file
+/// (`group`), the case and the process.
+pub fn tmpdir(group: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("threadcam-{group}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
 /// A band of rows of the internal-thread renderer's default frame (seed 001 rig)
 /// around its laser stripes: `(width, height, grey pixels)`, `height` rows from `top`,
 /// `width` columns from the left.
