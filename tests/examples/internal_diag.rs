@@ -9,8 +9,8 @@
 //! ```
 //!
 //! Environment: `CLEAN` (no speckle, noise or ghost), then `SPECKLE`, `NOISE`,
-//! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px) override the scene; `MODE=normal|ghost`
-//! picks Steger's centre mode (default: the background fit); `IMG=out.png`
+//! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px) override the scene; `MODE=normal|gaussramp`
+//! picks Steger's centre mode (default: the ghost model); `IMG=out.png`
 //! saves the frame; `DUMP=points.csv` writes each point's face, pixel, z (mm),
 //! feature (0 crest, 1 flank, 2 root) and radial error (mm).
 use nalgebra::{Matrix3, Vector3};
@@ -140,8 +140,8 @@ fn main() {
     let opt = ProfileOptions::default();
     let mode = match std::env::var("MODE").as_deref() {
         Ok("normal") => CentreMode::Normal,
-        Ok("ghost") => CentreMode::Ghost,
-        _ => CentreMode::GaussRamp,
+        Ok("gaussramp") => CentreMode::GaussRamp,
+        _ => CentreMode::Ghost,
     };
     let steger = Extractor::Steger(StegerOptions {
         mode,

@@ -5,7 +5,7 @@
 //! cargo run --release -p threadcam-tests --example internal_sweep            # 30 frames
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 60 --json
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 device  # the device's extractor
-//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 normal  # Steger without the ghost fit
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 gaussramp  # or normal: other centre modes
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 nospeckle  # or speckle=0.5: scaled
 //! ```
 //!
@@ -21,9 +21,9 @@ fn main() {
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(30);
     let extractor = if args.iter().any(|a| a == "device") {
         Extractor::Device(threadcam_protocol::config::StripeParams::default())
-    } else if args.iter().any(|a| a == "ghost") {
+    } else if args.iter().any(|a| a == "gaussramp") {
         Extractor::Steger(StegerOptions {
-            mode: CentreMode::Ghost,
+            mode: CentreMode::GaussRamp,
             ..StegerOptions::default()
         })
     } else if args.iter().any(|a| a == "normal") {

@@ -92,8 +92,8 @@ fn sweep(n: u32, extractor: &Extractor, speckle_scale: f64) -> (Vec<FrameErrors>
 }
 
 /// The issue's accuracy targets on 20 sweep frames. Measured (BENCHMARKS.md, the same
-/// 20 frames, Steger with the background fit, the form fit): pitch p95 1.69 um, met;
-/// tooth height p95 19.1 um and taper p95 0.92 mm/m, both MISSED: the renderer's
+/// 20 frames, Steger with the ghost model, the form fit): pitch p95 1.62 um, met;
+/// tooth height p95 15.8 um and taper p95 0.92 mm/m, both MISSED: the renderer's
 /// speckle (0.1-0.3 at 1 px grain) scatters each stripe centre by about 0.16 px, 30 um
 /// radially on this rig's foreshortened 0.19 mm/px radial scale, and neighbouring
 /// centres share it; the fits' standard errors (which the test checks against the
@@ -138,9 +138,9 @@ fn accuracy_sweep_against_the_issue_targets() {
 
 /// The same pipeline on speckle-free frames (the sweep's first 10 with the speckle
 /// off, every other effect kept: noise, blur, the ghost): the pitch and taper targets
-/// are met, which places the misses above on the speckle. The tooth height is not:
-/// the ghost's remainder after the background fit (about -4 um, BENCHMARKS.md) is
-/// guarded at its measured figure plus 25 %.
+/// are met (taper p95 0.091 mm/m), which places the misses above on the speckle. The
+/// tooth height just misses (p95 3.23 um, mean -2.3 um: what the ghost model and the
+/// extraction leave, BENCHMARKS.md) and is guarded at that figure plus 25 %.
 #[test]
 fn speckle_free_frames_meet_the_pitch_and_taper_targets() {
     let (_, s) = sweep(10, &Extractor::Steger(StegerOptions::default()), 0.0);
@@ -164,12 +164,12 @@ fn speckle_free_frames_meet_the_pitch_and_taper_targets() {
 }
 
 /// Regression guard of the speckle-free tooth height (um): the measured p95 of the
-/// 10 frames plus 25 %.
-const GUARD_SPECKLE_FREE_UM: f64 = 9.0;
+/// 10 frames (3.23 um) plus 25 %.
+const GUARD_SPECKLE_FREE_UM: f64 = 4.0;
 
 /// Regression guards of the missed targets (tooth height um, taper mm/m): the
 /// measured p95 of the 20 frames plus 25 %.
-const GUARD: (f64, f64) = (24.0, 1.15);
+const GUARD: (f64, f64) = (20.0, 1.15);
 
 #[test]
 fn measure_internal_cli_json_overlay_and_exit_codes() {

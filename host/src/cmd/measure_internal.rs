@@ -35,12 +35,12 @@ pub enum ExtractorArg {
 /// doc; figures in BENCHMARKS.md).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CentreModeArg {
-    /// Derivatives along the normal, the background under the stripe (the mirror's
-    /// ghost) fitted as a parabola and removed: the least biased under speckle.
-    GaussRamp,
-    /// The ghost fitted as a second, wider Gaussian and removed: the least biased
-    /// without speckle, biased by speckle.
+    /// Derivatives along the normal, the mirror's ghost fitted beside the stripe as a
+    /// second, wider Gaussian and removed.
     Ghost,
+    /// Derivatives along the normal, the background under the stripe fitted as a
+    /// parabola and removed.
+    GaussRamp,
     /// Derivatives along the normal, nothing removed.
     Normal,
     /// Steger's 2-D Hessian as published (curvature bias at the crests).
@@ -126,7 +126,7 @@ pub struct Args {
     #[arg(long, value_name = "PX")]
     stripe_sigma: Option<f64>,
     /// With `--extractor steger`: where the sub-pixel centre comes from.
-    #[arg(long, value_enum, default_value = "gauss-ramp")]
+    #[arg(long, value_enum, default_value = "ghost")]
     centre_mode: CentreModeArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// Default: 20 % of the image's bright-to-median range. With `device`: the

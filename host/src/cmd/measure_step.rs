@@ -40,7 +40,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "device")]
     extractor: ExtractorArg,
     /// With `--extractor steger`: where the sub-pixel centre comes from.
-    #[arg(long, value_enum, default_value = "gauss-ramp")]
+    #[arg(long, value_enum, default_value = "ghost")]
     centre_mode: CentreModeArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// With `device`: the device's stripe threshold (grey level, default 40).

@@ -41,20 +41,22 @@
 //! it). Its flank under the main stripe is a sloped background, and a sloped
 //! background moves a derivative-based centre towards it: on the renderer's frame 0
 //! with a ghost of 8 % and no other noise, Steger's centres gave the tooth height
-//! 15 um short. [`CentreMode::GaussRamp`] (the default) therefore refines each
-//! centre by a least-squares fit of `b0 + b1 s + a exp(-(s - c)^2 / (2 w^2))` to the
-//! profile along the normal over `±2.5` stripe sigmas (raw samples, bilinear,
-//! 0.25 px): the ramp absorbs the ghost's slope, leaving its curvature (the same
-//! frame: 4.4 um short). The background's slope and curvature are medians over the
-//! centres within 5 px, and the centre itself is Steger's 1-D rule on the profile less
-//! that background, so most of the smoothing's noise averaging is kept; speckle still
-//! makes the per-centre fits noisy (BENCHMARKS.md has the figures).
+//! 15 um short. Two refinements remove it; both fit the profile along the normal at
+//! each centre (raw samples, bilinear, 0.25 px), take the fitted background's
+//! parameters as medians over the centres within 5 px (the ghost changes slowly along
+//! the stripe, speckle does not), and apply Steger's 1-D rule to the profile less that
+//! background, so the smoothing's noise averaging is kept.
 //!
-//! [`CentreMode::Ghost`] models the ghost as what it is, a second Gaussian beside the
-//! stripe (peak, offset and width fitted per centre over `±7` stripe sigmas, medians
-//! over 5 px, subtracted): on speckle-free frames it leaves -1.7 um of tooth height
-//! against -4.3 um, but speckle bumps beside the stripe pass for a ghost and bias it
-//! (+7.5 um mean on the speckled sweep), so it is not the default.
+//! - [`CentreMode::Ghost`] (the default) models the ghost as what it is, a second,
+//!   wider Gaussian beside the stripe: peak, offset and width (held within 1.5-3
+//!   stripe sigmas, which keeps speckle bumps, about one sigma wide, from passing for
+//!   it) over `±7` stripe sigmas. Frame 0 with the ghost alone: 1.7 um short.
+//! - [`CentreMode::GaussRamp`] takes the background for a parabola over `±2.5` stripe
+//!   sigmas: it absorbs the ghost's slope and curvature, not its shape beyond (the
+//!   same frame: 4.4 um short).
+//!
+//! On the internal sweep (BENCHMARKS.md) the ghost model is the better of the two
+//! with speckle and without.
 
 use image::GrayImage;
 
@@ -88,7 +90,7 @@ pub enum CentreMode {
     GaussRamp,
     /// [`CentreMode::Normal`]'s centre with the ghost modelled: a second, wider
     /// Gaussian fitted beside the stripe, its parameters the median over neighbours,
-    /// subtracted before Steger's 1-D rule.
+    /// subtracted before Steger's 1-D rule (module doc; the default).
     Ghost,
 }
 
@@ -116,7 +118,7 @@ impl Default for StegerOptions {
             sigma_px: None,
             threshold: None,
             min_strength_fraction: 0.25,
-            mode: CentreMode::GaussRamp,
+            mode: CentreMode::Ghost,
         }
     }
 }
@@ -630,7 +632,10 @@ struct GhostFit {
 
 /// Levenberg-Marquardt on `v(s) = b0 + a G(s - c, w) + a2 G(s - c2, w2)` over the
 /// profile along `n` at `|s| <= GHOST_WINDOW_SIGMAS sigma`. `Some(a = 0)` when the
-/// residual of the stripe alone shows no ghost; `None` when the fit fails.
+/// residual of the stripe alone shows no ghost; `None` when the fit fails or leaves the
+/// plausible ranges (the ghost's width within 1.5-3 stripe sigmas: the renderer's is
+/// twice the stripe's, a speckle bump about one; 1-6 sigmas let speckle pass for a
+/// ghost: tooth height +7.5 um mean on the speckled sweep).
 fn fit_ghost(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Option<GhostFit> {
     use nalgebra::{SMatrix, SVector};
     type V7 = SVector<f64, 7>;
@@ -729,7 +734,7 @@ fn fit_ghost(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Op
         && (0.5 * sigma..2.0 * sigma).contains(&p[2])
         && p[1].abs() <= 1.0
         && p[3] >= 0.0
-        && (sigma..6.0 * sigma).contains(&p[5])
+        && (1.5 * sigma..3.0 * sigma).contains(&p[5])
         && p[4].abs() <= half;
     ok.then_some(GhostFit {
         a: p[3],
