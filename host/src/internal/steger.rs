@@ -50,7 +50,8 @@
 //! - [`CentreMode::Ghost`] (the default) models the ghost as what it is, a second,
 //!   wider Gaussian beside the stripe: peak, offset and width (held within 1.5-3
 //!   stripe sigmas, which keeps speckle bumps, about one sigma wide, from passing for
-//!   it) over `±7` stripe sigmas. Frame 0 with the ghost alone: 1.7 um short.
+//!   it) over `±7` stripe sigmas. Frame 0 with the ghost alone: 2.0 um short (1.0 um
+//!   without the ghost: the extraction's own curvature bias).
 //! - [`CentreMode::GaussRamp`] takes the background for a parabola over `±2.5` stripe
 //!   sigmas: it absorbs the ghost's slope and curvature, not its shape beyond (the
 //!   same frame: 4.4 um short).
@@ -70,7 +71,8 @@ pub const LOCAL_WINDOW_RADIUS: u32 = 7;
 /// best of 1.0, 1.2 and 1.7 on the internal sweep's tooth height.
 pub const SIGMA_PER_STRIPE_SIGMA: f64 = 1.2;
 
-/// Step of the profile along the normal in [`CentreMode::Normal`] (px).
+/// Step of the profile samples along the normal (px), in every mode but
+/// [`CentreMode::Hessian`].
 const STEP: f64 = 0.25;
 
 /// Kernel half-length in sigmas.
@@ -84,9 +86,9 @@ pub enum CentreMode {
     Hessian,
     /// The normal from the 2-D Hessian, the derivatives along it in 1-D.
     Normal,
-    /// [`CentreMode::Normal`]'s centre refined by a least-squares fit of a Gaussian
-    /// on a sloped background to the raw profile along the normal (module doc, "The
-    /// mirror's ghost").
+    /// [`CentreMode::Normal`]'s centre with the background under the stripe removed:
+    /// a parabola fitted beside a Gaussian, its slope and curvature the median over
+    /// neighbours (module doc, "The mirror's ghost").
     GaussRamp,
     /// [`CentreMode::Normal`]'s centre with the ghost modelled: a second, wider
     /// Gaussian fitted beside the stripe, its parameters the median over neighbours,
@@ -430,16 +432,13 @@ pub const GAUSS_RAMP_WINDOW_SIGMAS: f64 = 2.5;
 /// pixels, the speckle over one.
 pub const GAUSS_RAMP_NEIGHBOURS_PX: f64 = 5.0;
 
-/// Step of the profile samples along the normal (px).
-const GAUSS_RAMP_STEP: f64 = 0.25;
-
-/// The profile along `n` through `(x, y)`: `(s, grey)` every [`GAUSS_RAMP_STEP`] px
+/// The profile along `n` through `(x, y)`: `(s, grey)` every [`STEP`] px
 /// for `|s| <= half` (bilinear).
 fn profile_samples(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], half: f64) -> Vec<(f64, f64)> {
-    let m = (half / GAUSS_RAMP_STEP).ceil() as i64;
+    let m = (half / STEP).ceil() as i64;
     (-m..=m)
         .map(|k| {
-            let s = k as f64 * GAUSS_RAMP_STEP;
+            let s = k as f64 * STEP;
             (s, bilinear(img, x + s * n[0], y + s * n[1]))
         })
         .collect()
@@ -455,8 +454,8 @@ struct ProfileFit {
 
 /// Gauss-Newton on `v(s) = b0 + b1 s + b2 s^2 + a exp(-(s - c)^2 / (2 w^2))` over the
 /// bilinear profile along `n` at `|s| <= GAUSS_RAMP_WINDOW_SIGMAS sigma` from
-/// `(x, y)`. `None` when the fit diverges, the peak is not positive, the width leaves `sigma / 2 .. 2 sigma` or
-/// the centre moves by more than a pixel.
+/// `(x, y)`. `None` when the fit diverges, the peak is not positive, the width leaves
+/// `sigma / 2 .. 2 sigma` or the centre moves by more than a pixel.
 fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Option<ProfileFit> {
     use nalgebra::{Matrix6, Vector6};
     let samples = profile_samples(img, (x, y), n, GAUSS_RAMP_WINDOW_SIGMAS * sigma);
@@ -614,8 +613,9 @@ fn refine_gauss_ramp(
 pub const GHOST_WINDOW_SIGMAS: f64 = 7.0;
 
 /// Radius (px) of the neighbourhood over which the ghost's parameters are taken as
-/// the median (15 px: speckle-free tooth height -9.6 um mean instead of -1.7 um on
-/// the internal sweep: the ghost's offset changes faster than that).
+/// the median (15 px, tried with the ghost's width free: speckle-free tooth height
+/// -9.6 um mean on the internal sweep against -1.7 um: the ghost's offset changes
+/// faster than that).
 pub const GHOST_NEIGHBOURS_PX: f64 = 5.0;
 
 /// A ghost below this peak (grey levels) is not modelled.
