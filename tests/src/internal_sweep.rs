@@ -41,20 +41,19 @@ const MAX_DRAWS: u32 = 8;
 
 /// Sweep frame `i`: its scene, image and truth (module doc). A draw whose lit stripe
 /// comes within [`FRAME_MARGIN_PX`] of the image border (the camera aimed off the
-/// thread: a set-up error, not a measurement) is drawn again from the same stream.
+/// thread: a set-up error, not a measurement; frame 17's first draw) is drawn again
+/// from the same stream. So the sweep measures in-view frames only; `measure-internal`
+/// on an off-view frame refuses it (exit 3, too few whole crests or roots).
 pub fn frame(i: u32) -> (InternalScene, image::GrayImage, InternalTruth) {
     let mut r = Mix(0x696e_7465_726e_0000 ^ u64::from(i));
-    let mut last = None;
     for _ in 0..MAX_DRAWS {
         let scene = draw_scene(i, &mut r);
         let (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
-        let in_view = stripes_in_view(&truth, FRAME_MARGIN_PX);
-        last = Some((scene, img, truth));
-        if in_view {
-            break;
+        if stripes_in_view(&truth, FRAME_MARGIN_PX) {
+            return (scene, img, truth);
         }
     }
-    last.expect("MAX_DRAWS > 0")
+    panic!("sweep frame {i}: no pose in {MAX_DRAWS} draws keeps the stripes in view");
 }
 
 /// The scene of sweep frame `i` ([`frame`]).

@@ -229,7 +229,7 @@ pub fn json(
         "tooth_height_mm": m.tooth_height_mm,
         "uncertainty": {
             "k": 1,
-            "kind": "standard errors of the fits, inflated for neighbouring points' correlated errors; calibration, repeating extractor bias and form deviations not included",
+            "kind": "standard errors of the fits: tooth height and taper from the form fits over every point, inflated for neighbouring points' correlated errors (the apex lines' own, uninflated, where a side's form fit failed: sides[].form null); pitch and lead from the scatter of the apex and flank-crossing positions, one per feature; calibration, repeating extractor bias and form deviations not included",
             "pitch_mm": m.pitch_se_mm,
             "taper_mm_per_m": m.taper_se_mm_per_m,
             "tooth_height_mm": m.tooth_height_se_mm,

@@ -165,7 +165,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             ExtractorArg::Device => "device",
             ExtractorArg::Steger => "steger",
         };
-        print_json(&json(&name, &run, ex))?;
+        let mut o = json(&name, &run, ex);
+        if let (ExtractorArg::Steger, Some(obj)) = (args.extractor, o.as_object_mut()) {
+            obj.insert(
+                "centre_mode".into(),
+                serde_json::json!(args.centre_mode.mode()),
+            );
+        }
+        print_json(&o)?;
     } else {
         out!("{}", text(&name, &run));
     }

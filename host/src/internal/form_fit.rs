@@ -26,9 +26,23 @@
 //! `r = a + b u`), `h` (the tooth height: root apex line minus crest apex line,
 //! radially), `S_c` (the crest truncation: it sets `rho_c`; `S_r` follows from `H`),
 //! and `k` (the flank slope `ds/d|x|`: the flank angle is fitted, not assumed). The
-//! residual of a point is its signed distance from the curve in the `(x, s)` plane
-//! (`s` is radial, so the distance ignores the `b` shear: a relative error of
-//! `b²/2`, 1e-4 of a 30 um residual at 1:16).
+//! residual of a point is its signed distance from the curve in the `(x, s)` plane.
+//! That plane is `(u, r)` sheared by the slope `b`, so a flank point's distance there
+//! differs from its distance in `(u, r)` by about `± k b / (1 + k²)` (1.4 % at 1:16,
+//! opposite on the two flanks): a weighting of the points, not a bias (the model is
+//! exact in `(x, s)`).
+//!
+//! # The form's shear: a departure from API 5B to note
+//!
+//! The form is added radially to the cone (`r = a + b u + d(x)`), as the simulator's
+//! renderer builds its thread (hil-sim `internal/thread.rs`). The flanks are then
+//! sheared by the taper: their slopes are `k + b` and `b - k`, half angles 30 deg
+//! `∓ 0.45 deg` at 1:16: the bisector tilts by about `b / (1 + k²)`. API 5B (as
+//! recalled, not checked against the standard) and the renderer's own doc put the
+//! bisector perpendicular to the axis. The renderer and this fit agree with each
+//! other, so the sweep cannot show the difference; on a real part the fit would see
+//! flanks 0.45 deg off its model. Changing both to the API convention is an open
+//! item.
 //!
 //! # Outliers and uncertainty
 //!
@@ -281,18 +295,26 @@ fn residuals(pts: &[[f64; 2]], p: &DVector<f64>) -> Option<DVector<f64>> {
     ))
 }
 
-/// Central-difference Jacobian; steps relative to each parameter's scale.
+/// Central-difference Jacobian with fixed steps; one-sided where a step would leave
+/// the form's domain (a truncation at 0, no flank left), so that a fit near the edge
+/// of the domain still gets its derivatives.
 fn jacobian(pts: &[[f64; 2]], p: &DVector<f64>) -> Option<DMatrix<f64>> {
     // Steps (mm or mm/mm): small against the form's sizes, large against rounding.
     const STEP: [f64; ix::N] = [1e-6, 1e-7, 1e-6, 1e-8, 1e-6, 1e-6, 1e-6];
+    let r0 = residuals(pts, p)?;
     let mut j = DMatrix::zeros(pts.len(), ix::N);
     for (col, h) in STEP.iter().enumerate() {
         let mut hi = p.clone();
         hi[col] += h;
         let mut lo = p.clone();
         lo[col] -= h;
-        let (rh, rl) = (residuals(pts, &hi)?, residuals(pts, &lo)?);
-        j.set_column(col, &((rh - rl) / (2.0 * h)));
+        let d = match (residuals(pts, &hi), residuals(pts, &lo)) {
+            (Some(rh), Some(rl)) => (rh - rl) / (2.0 * h),
+            (Some(rh), None) => (rh - &r0) / *h,
+            (None, Some(rl)) => (&r0 - rl) / *h,
+            (None, None) => return None,
+        };
+        j.set_column(col, &d);
     }
     Some(j)
 }

@@ -40,9 +40,11 @@
 //! # Uncertainty
 //!
 //! Standard errors (k = 1) of the least-squares fits from their residuals: the pitch
-//! from the apex positions, the tooth height and each side's slope from the form fit
-//! (inflated for neighbouring points' correlated errors, [`super::form_fit`]) or,
-//! without it, from the apex radii. They cover the random part of stripe extraction within one frame. Not
+//! from the apex positions and flank crossings (one per feature, not inflated: the
+//! features are on different teeth), the tooth height and each side's slope from the
+//! form fit (inflated for neighbouring points' correlated errors,
+//! [`super::form_fit`]) or, without it, from the apex radii (one per apex, not
+//! inflated). They cover the random part of stripe extraction within one frame. Not
 //! included: the rig calibration's uncertainty (camera, laser plane, mirrors), biases
 //! of the stripe extractor that repeat from tooth to tooth, deviations of the real
 //! thread form from its arcs, and temperature. Verdicts use `U = 2 se`.

@@ -56,8 +56,8 @@
 //!   sigmas: it absorbs the ghost's slope and curvature, not its shape beyond (the
 //!   same frame: 4.4 um short).
 //!
-//! On the internal sweep (BENCHMARKS.md) the ghost model is the better of the two
-//! with speckle and without.
+//! On the internal sweep (BENCHMARKS.md) the ghost model gives the lower tooth height
+//! and taper errors of the two, with speckle and without.
 
 use image::GrayImage;
 
@@ -80,7 +80,7 @@ const KERNEL_SIGMAS: f64 = 4.0;
 
 /// Where the sub-pixel centre's derivatives are taken (module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "kebab-case")]
 pub enum CentreMode {
     /// 2-D Gaussian derivatives (Steger 1998 as published).
     Hessian,
@@ -454,8 +454,9 @@ struct ProfileFit {
 
 /// Gauss-Newton on `v(s) = b0 + b1 s + b2 s^2 + a exp(-(s - c)^2 / (2 w^2))` over the
 /// bilinear profile along `n` at `|s| <= GAUSS_RAMP_WINDOW_SIGMAS sigma` from
-/// `(x, y)`. `None` when the fit diverges, the peak is not positive, the width leaves
-/// `sigma / 2 .. 2 sigma` or the centre moves by more than a pixel.
+/// `(x, y)`. `None` when the fit does not converge in 15 steps, the peak is not
+/// positive, the width leaves `sigma / 2 .. 2 sigma` or the centre moves by more than
+/// a pixel.
 fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> Option<ProfileFit> {
     use nalgebra::{Matrix6, Vector6};
     let samples = profile_samples(img, (x, y), n, GAUSS_RAMP_WINDOW_SIGMAS * sigma);
@@ -466,6 +467,7 @@ fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> 
         .fold(f64::NEG_INFINITY, f64::max);
     // p = (a, c, w, b0, b1, b2)
     let mut p = Vector6::new(hi - lo, 0.0, sigma, lo, 0.0, 0.0);
+    let mut converged = false;
     for _ in 0..15 {
         let mut jtj = Matrix6::<f64>::zeros();
         let mut jtr = Vector6::<f64>::zeros();
@@ -491,10 +493,12 @@ fn fit_profile(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], sigma: f64) -> 
             return None;
         }
         if step[1].abs() < 1e-6 && step[2].abs() < 1e-6 {
+            converged = true;
             break;
         }
     }
-    let ok = p[0] > 0.0 && p[2] > 0.5 * sigma && p[2] < 2.0 * sigma && p[1].abs() <= 1.0;
+    let ok =
+        converged && p[0] > 0.0 && p[2] > 0.5 * sigma && p[2] < 2.0 * sigma && p[1].abs() <= 1.0;
     ok.then_some(ProfileFit { b1: p[4], b2: p[5] })
 }
 
