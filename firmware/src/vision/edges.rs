@@ -48,23 +48,20 @@
 //! removes the worst of them (the first 1-2 px); the rest, 0.15-0.25 px out over
 //! the next 2 px, pass it and still bias short flanks slightly.
 //!
-//! # Flat blocks
+//! # The gradient pre-scan, four columns at a time
 //!
-//! Most of a backlit frame is flat background or flat object. With
-//! [`SKIP_FLAT_BLOCKS`] each smoothed row is summarised per [`FLAT_BLOCK`] columns:
-//! the smallest and largest value over the block and one column each side. When the
-//! three rows around the centre row span less than [`MIN_GRADIENT`] in a block, no
-//! column there can pass the gradient pre-scan (its differences are between values
-//! of that span), so the pre-scan skips the block: exact, the edge points are the
-//! same as with the full scan. The summaries also give the frame's levels.
-//!
-//! Exact minima and maxima cost more than the skip saves on an MCU, so most blocks
-//! are only checked against a window of eight levels kept per block, during the
-//! smoothing, on the 16-bit lanes it already has (`summarise` and
-//! `smooth_row_swar`): a block within its window gets the window as its summary (a
-//! superset, so still exact), and since windows are chosen within the frame's levels
-//! it cannot change them. The exact minimum and maximum are taken only for blocks
-//! outside their window (edges, or a first row), which then get a new window.
+//! A column of the centre row is looked at closely only where its central
+//! difference along the row or the column reaches [`MIN_GRADIENT`]: most of a
+//! backlit frame is flat background or flat object, so few are. With
+//! [`WORD_SCAN`] (on `arm`: the Cortex-M4 has no vector unit but has the DSP
+//! extension's byte-lane instructions) the test runs on 32-bit words of four
+//! columns: per-byte absolute differences from two saturating byte subtractions
+//! (`UQSUB8`, see [`uqsub8`]), one mask for the four columns, the columns of a word
+//! with a hit picked out afterwards; the frame's levels come from the same
+//! instructions (per-byte minimum and maximum of four smoothed values). Exact: the
+//! same columns, the same levels as the plain per-column scan the desktop runs
+//! vectorised (unit test `word_scan_changes_no_output` runs both on the host, with
+//! the instructions modelled in plain Rust).
 //!
 //! # Classes
 //!
@@ -100,26 +97,15 @@ pub const MIN_GRADIENT: i32 = 8;
 /// 5480 px sensor has about 52 x 27 crest points; more are dropped and counted.
 pub const MAX_ROW_POINTS: usize = 1024;
 
-/// Columns scanned per block by the fast gradient pass (a stack buffer of flags).
+/// Columns scanned per block by the fast gradient pass (a stack buffer of hits).
 pub const SCAN_CHUNK: usize = 256;
 
-/// Whether flat blocks are tracked and skipped (module docs, "Flat blocks"): on
-/// `arm` (the MCU, no vector unit: the summaries cost less than the pre-scan they
-/// save). Elsewhere `false`: the full pre-scan and one min/max over each row, both
-/// vectorised, are faster than per-block summaries there. The skip is exact: both
-/// paths give the same points and levels (unit test
-/// `flat_block_skip_changes_no_output` runs both on the host).
-pub const SKIP_FLAT_BLOCKS: bool = cfg!(target_arch = "arm");
-
-/// Columns per flat block: the unit in which rows without any gradient are skipped
-/// (module docs, "Flat blocks").
-pub const FLAT_BLOCK: usize = 16;
-
-/// Flat blocks tracked per row (RAM 10 B each: three rows of min/max summaries,
-/// three rows of verdicts and a window; 3.4 KB): 352 cover 5632 px. Columns beyond
-/// them are never skipped (always scanned), so a wider row costs time, not
-/// correctness.
-pub const MAX_FLAT_BLOCKS: usize = 352;
+/// Whether the gradient pre-scan and the levels run four columns at a time on
+/// 32-bit words (module docs, "The gradient pre-scan"): on `arm` (the MCU, no
+/// vector unit, the DSP extension's `UQSUB8`). Elsewhere `false`: the plain
+/// per-column loops vectorise. Exact: both paths give the same points and levels
+/// (unit test `word_scan_changes_no_output` runs both on the host).
+pub const WORD_SCAN: bool = cfg!(target_arch = "arm");
 
 /// Fraction of the frame's `bright - dark` contrast an edge must reach, 1/256.
 pub const FULL_EDGE_Q8: i32 = 154; // 0.60
@@ -215,20 +201,9 @@ pub struct EdgeStage<const W: usize> {
     points: [EdgePoint; MAX_ROW_POINTS],
     n_points: usize,
     widths: WidthStats,
-    /// Per smoothed row (ring of 3, by smoothed row index), per flat block: the
-    /// smallest and largest smoothed value over the block's columns and one more
-    /// on each side (within the interior `1..w-1`).
-    summary: [[(u8, u8); MAX_FLAT_BLOCKS]; 3],
-    /// Per centre row (ring of 3, by smoothed row index), per flat block: `true`
-    /// when no column of the block can pass the gradient pre-scan.
-    flat: [[bool; MAX_FLAT_BLOCKS]; 3],
-    /// Per flat block, its window of eight levels `base ..= base + 7` as `base +
-    /// 1`, or 0 for none (module docs, "Flat blocks"); always within the frame's
-    /// levels `dark ..= bright`.
-    windows: [u8; MAX_FLAT_BLOCKS],
-    /// [`SKIP_FLAT_BLOCKS`], set by `begin`: a field so that a host test can run
-    /// both paths (`false` until then, to keep the stage all zero bits).
-    skip_flat: bool,
+    /// [`WORD_SCAN`], set by `begin`: a field so that a host test can run both
+    /// paths (`false` until then, to keep the stage all zero bits).
+    word_scan: bool,
 }
 
 /// Histogram of perpendicular 25-75 % edge widths of one frame, 1/16 px bins.
@@ -287,30 +262,26 @@ impl<const W: usize> EdgeStage<W> {
             points: [EMPTY_POINT; MAX_ROW_POINTS],
             n_points: 0,
             widths: WidthStats::EMPTY,
-            summary: [[(0, 0); MAX_FLAT_BLOCKS]; 3],
-            flat: [[false; MAX_FLAT_BLOCKS]; 3],
-            windows: [0; MAX_FLAT_BLOCKS],
-            skip_flat: false,
+            word_scan: false,
         }
     }
 
-    /// Whether this frame skips flat blocks: [`SKIP_FLAT_BLOCKS`], a constant
-    /// outside tests (so the other path is not even compiled in), the field in
-    /// tests.
+    /// Whether this frame scans words: [`WORD_SCAN`], a constant outside tests
+    /// (so the other path is not even compiled in), the field in tests.
     #[inline(always)]
-    fn skip_flat(&self) -> bool {
+    fn word_scan(&self) -> bool {
         if cfg!(test) {
-            self.skip_flat
+            self.word_scan
         } else {
-            SKIP_FLAT_BLOCKS
+            WORD_SCAN
         }
     }
 
-    /// Turns the flat-block skip on or off for the frame begun (tests of its
+    /// Turns the word scan on or off for the frame begun (tests of its
     /// exactness).
     #[cfg(test)]
-    pub(super) fn set_skip_flat_blocks(&mut self, on: bool) {
-        self.skip_flat = on;
+    pub(super) fn set_word_scan(&mut self, on: bool) {
+        self.word_scan = on;
     }
 
     /// Starts a frame of ROI rows `width` pixels wide (at most `W`) whose top-left
@@ -325,8 +296,7 @@ impl<const W: usize> EdgeStage<W> {
         self.bright = 0;
         self.n_points = 0;
         self.widths = WidthStats::EMPTY;
-        self.skip_flat = SKIP_FLAT_BLOCKS;
-        self.windows = [0; MAX_FLAT_BLOCKS];
+        self.word_scan = WORD_SCAN;
         if width > W || width < 2 * (LEVEL_OFFSET + 2) + 1 {
             return false;
         }
@@ -423,11 +393,10 @@ impl<const W: usize> EdgeStage<W> {
         Some((frame_row, points))
     }
 
-    /// Smooths the three newest raw rows into the ring, updates the levels and the
-    /// flat blocks.
+    /// Smooths the three newest raw rows into the ring and updates the levels.
     fn smooth_newest(&mut self) {
         let w = self.width;
-        let skip_flat = self.skip_flat();
+        let word_scan = self.word_scan();
         let n = self.raw_rows;
         // Oldest, middle, newest raw rows.
         let idx = [n % 3, (n + 1) % 3, (n + 2) % 3];
@@ -441,58 +410,20 @@ impl<const W: usize> EdgeStage<W> {
         let Some(out) = self.smooth.get_mut(self.smooth_rows % RING_ROWS) else {
             return;
         };
-        if !skip_flat {
-            #[cfg(target_arch = "arm")]
-            smooth_row_swar(r0, r1, r2, w, out, None);
-            #[cfg(not(target_arch = "arm"))]
+        // Levels from the interior (edge columns repeat a neighbour).
+        let levels = (self.dark, self.bright);
+        (self.dark, self.bright) = if word_scan {
+            smooth_row_swar(r0, r1, r2, w, out);
+            levels_words(out.get(1..w.saturating_sub(1)).unwrap_or(&[]), levels)
+        } else {
             smooth_row(r0, r1, r2, w, out);
-            // Levels from the interior (edge columns repeat a neighbour).
-            let (mut dark, mut bright) = (self.dark, self.bright);
+            let (mut dark, mut bright) = levels;
             for &v in out.get(1..w.saturating_sub(1)).unwrap_or(&[]) {
                 dark = dark.min(v);
                 bright = bright.max(v);
             }
-            self.dark = dark;
-            self.bright = bright;
-            self.smooth_rows = self.smooth_rows.saturating_add(1);
-            return;
-        }
-        // Block summaries; the levels from the interior (edge columns repeat a
-        // neighbour), which the summaries' windows cover exactly.
-        let row = self.smooth_rows;
-        let mut fits = [0u32; FIT_WORDS];
-        smooth_row_swar(r0, r1, r2, w, out, Some((&self.windows, &mut fits)));
-        if let Some(sum) = self.summary.get_mut(row % 3) {
-            let levels = (self.dark, self.bright);
-            (self.dark, self.bright) = summarise(
-                out.get(..w).unwrap_or(&[]),
-                &fits,
-                &mut self.windows,
-                sum,
-                levels,
-            );
-        }
-        // The centre row one above this one now has its three rows summarised.
-        if let Some(centre) = row.checked_sub(1)
-            && row >= 2
-        {
-            let [a, b, c] = [(row - 2) % 3, centre % 3, row % 3].map(|i| self.summary.get(i));
-            if let (Some(a), Some(b), Some(c), Some(flat)) =
-                (a, b, c, self.flat.get_mut(centre % 3))
-            {
-                let blocks = w.div_ceil(FLAT_BLOCK).min(MAX_FLAT_BLOCKS);
-                for ((f, &(a0, a1)), (&(b0, b1), &(c0, c1))) in flat
-                    .iter_mut()
-                    .zip(a.iter())
-                    .zip(b.iter().zip(c.iter()))
-                    .take(blocks)
-                {
-                    let lo = a0.min(b0).min(c0);
-                    let hi = a1.max(b1).max(c1);
-                    *f = hi.saturating_sub(lo) < MIN_GRADIENT as u8;
-                }
-            }
-        }
+            (dark, bright)
+        };
         self.smooth_rows = self.smooth_rows.saturating_add(1);
     }
 
@@ -515,19 +446,9 @@ impl<const W: usize> EdgeStage<W> {
         // ([`collect_hits`]); the rest runs only there.
         let mut start = x_lo;
         let mut hits: [u16; SCAN_CHUNK] = [0; SCAN_CHUNK];
-        // The centre row's flat blocks (smoothed row index newest - 3).
-        let flat = match self.skip_flat() {
-            true => self
-                .smooth_rows
-                .checked_sub(RING_ROWS / 2 + 1)
-                .and_then(|m| self.flat.get(m % 3))
-                .map(|f| f.as_slice())
-                .unwrap_or(&[]),
-            false => &[],
-        };
-        while let Some((span_start, span_end)) = next_span(flat, start, x_hi) {
-            start = span_start;
-            let end = start.saturating_add(SCAN_CHUNK).min(span_end);
+        let word_scan = self.word_scan();
+        while start < x_hi {
+            let end = start.saturating_add(SCAN_CHUNK).min(x_hi);
             let (Some(left), Some(right), Some(up), Some(down)) = (
                 s0.get(start - 1..end - 1),
                 s0.get(start + 1..end + 1),
@@ -536,8 +457,12 @@ impl<const W: usize> EdgeStage<W> {
             ) else {
                 break;
             };
-            let n_hits =
-                collect_hits::<{ cfg!(target_arch = "arm") }>([left, right, up, down], &mut hits);
+            let rows = [left, right, up, down];
+            let n_hits = if word_scan {
+                collect_hits_words(rows, &mut hits)
+            } else {
+                collect_hits(rows, &mut hits)
+            };
             let chunk_start = start;
             start = end;
             for &i in hits.get(..n_hits).unwrap_or(&[]) {
@@ -931,25 +856,12 @@ impl Classifier {
 /// `|left[i] - right[i]|` or `|up[i] - down[i]|` reaches [`MIN_GRADIENT`]; returns
 /// how many (the slices are at most [`SCAN_CHUNK`] long).
 ///
-/// With `BRANCH_FREE` (on `arm`: no vector unit) one pass appends branch-free (the slot after the
-/// last hit is overwritten by the next; the count stays below `SCAN_CHUNK` at
-/// each write). Elsewhere a flag pass that vectorises, then the set flags
-/// collected eight at a time (almost all zero).
-fn collect_hits<const BRANCH_FREE: bool>(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
+/// A flag pass that vectorises, then the set flags collected eight at a time
+/// (almost all zero): the desktop's. The MCU's is [`collect_hits_words`].
+fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     let [left, right, up, down] = rows;
     let min = MIN_GRADIENT as u8;
     let mut n_hits = 0usize;
-    if BRANCH_FREE {
-        for (i, ((&l, &r), (&u, &d))) in left.iter().zip(right).zip(up.iter().zip(down)).enumerate()
-        {
-            let hit = (l.abs_diff(r) >= min) | (u.abs_diff(d) >= min);
-            if let Some(h) = hits.get_mut(n_hits % SCAN_CHUNK) {
-                *h = i as u16;
-            }
-            n_hits += usize::from(hit);
-        }
-        return n_hits.min(SCAN_CHUNK);
-    }
     let mut flags = [0u8; SCAN_CHUNK];
     for (f, ((&l, &r), (&u, &d))) in flags
         .iter_mut()
@@ -978,110 +890,129 @@ fn collect_hits<const BRANCH_FREE: bool>(rows: [&[u8]; 4], hits: &mut [u16; SCAN
     n_hits
 }
 
+/// [`collect_hits`] four columns at a time (module docs, "The gradient
+/// pre-scan"): the same hits in the same order. A byte of
+/// `|l - r| | |u - d|` (per byte, from [`uqsub8`]) reaches [`MIN_GRADIENT`] (8)
+/// exactly when one of its bits 3..7 is set; a word without any costs one test.
+/// The last one to three columns go column by column.
+fn collect_hits_words(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
+    const HIGH: u32 = 0xf8f8_f8f8;
+    const _: () = assert!(MIN_GRADIENT == 8, "the mask HIGH tests bytes >= 8");
+    let [left, right, up, down] = rows;
+    let n = left
+        .len()
+        .min(right.len())
+        .min(up.len())
+        .min(down.len())
+        .min(SCAN_CHUNK);
+    let (Some(left), Some(right), Some(up), Some(down)) =
+        (left.get(..n), right.get(..n), up.get(..n), down.get(..n))
+    else {
+        return 0;
+    };
+    let mut n_hits = 0usize;
+    let mut push = |i: usize| {
+        if let Some(h) = hits.get_mut(n_hits) {
+            *h = i as u16;
+            n_hits += 1;
+        }
+    };
+    let words = left
+        .chunks_exact(4)
+        .zip(right.chunks_exact(4))
+        .zip(up.chunks_exact(4).zip(down.chunks_exact(4)));
+    let mut base = 0usize;
+    for ((l, r), (u, d)) in words {
+        let (l, r, u, d) = (word(l), word(r), word(u), word(d));
+        let mut m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
+        while m != 0 {
+            let byte = m.trailing_zeros() / 8;
+            push(base + byte as usize);
+            m &= !(0xff << (8 * byte));
+        }
+        base += 4;
+    }
+    let min = MIN_GRADIENT as u8;
+    let tail = n - n % 4;
+    for (i, ((&l, &r), (&u, &d))) in left
+        .iter()
+        .zip(right)
+        .zip(up.iter().zip(down))
+        .enumerate()
+        .skip(tail)
+    {
+        if l.abs_diff(r) >= min || u.abs_diff(d) >= min {
+            push(i);
+        }
+    }
+    n_hits
+}
+
+/// Four bytes as a little-endian word (0 if `c` is not four long).
+#[inline(always)]
+fn word(c: &[u8]) -> u32 {
+    <[u8; 4]>::try_from(c).map(u32::from_le_bytes).unwrap_or(0)
+}
+
+/// Per-byte saturating subtraction `a - b` of four bytes: the Cortex-M4's `UQSUB8`
+/// (DSP extension) on `arm`, the same in plain Rust elsewhere (for the host tests
+/// of the word paths).
+#[inline(always)]
+fn uqsub8(a: u32, b: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: UQSUB8 reads two registers and writes one; it touches no memory,
+        // no stack and no flags (unlike USUB8 it leaves the GE bits alone). The
+        // firmware's only ARM target is thumbv7em (Cortex-M4F), which has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "uqsub8 {out}, {a}, {b}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        u32::from_le_bytes([
+            a[0].saturating_sub(b[0]),
+            a[1].saturating_sub(b[1]),
+            a[2].saturating_sub(b[2]),
+            a[3].saturating_sub(b[3]),
+        ])
+    }
+}
+
+/// The levels `(dark, bright)` widened by the values of `px`, four at a time: per
+/// byte, `max(a, v) = a + sat(v - a)` and `min(a, v) = a - sat(a - v)` (no carry or
+/// borrow crosses a byte), reduced over the four lanes at the end.
+fn levels_words(px: &[u8], (dark, bright): (u8, u8)) -> (u8, u8) {
+    let (mut lo, mut hi) = (
+        u32::from_ne_bytes([dark; 4]),
+        u32::from_ne_bytes([bright; 4]),
+    );
+    let words = px.chunks_exact(4);
+    let rest = words.remainder();
+    for c in words {
+        let v = word(c);
+        hi += uqsub8(v, hi);
+        lo -= uqsub8(lo, v);
+    }
+    let (lo, hi) = (lo.to_le_bytes(), hi.to_le_bytes());
+    let dark = lo.iter().chain(rest).fold(u8::MAX, |a, &v| a.min(v));
+    let bright = hi.iter().chain(rest).fold(0, |a, &v| a.max(v));
+    (dark, bright)
+}
+
 /// A Q30 value rounded to Q14.
 fn round_q30_to_q14(v: i64) -> i64 {
     (v + (1 << 15)) >> 16
-}
-
-/// The first run of columns at or after `start` (and before `end`) whose blocks
-/// are not flat: `(first, end of the run)`, the run cut after [`SCAN_CHUNK`]
-/// columns or more (the caller scans a chunk at a time, then asks again: an uncut
-/// walk would cost `O(width^2)` a row without flat blocks); `None` if all are flat.
-fn next_span(flat: &[bool], start: usize, end: usize) -> Option<(usize, usize)> {
-    if flat.is_empty() {
-        return (start < end).then_some((start, end));
-    }
-    let is_flat = |x: usize| flat.get(x / FLAT_BLOCK).copied().unwrap_or(false);
-    let mut s = start;
-    while s < end && is_flat(s) {
-        s = (s / FLAT_BLOCK + 1) * FLAT_BLOCK;
-    }
-    if s >= end {
-        return None;
-    }
-    let mut e = s;
-    let cut = end.min(s.saturating_add(SCAN_CHUNK));
-    while e < cut && !is_flat(e) {
-        e = (e / FLAT_BLOCK + 1) * FLAT_BLOCK;
-    }
-    Some((s, e.min(end)))
-}
-
-/// Words of a bit set with one bit per flat block.
-const FIT_WORDS: usize = MAX_FLAT_BLOCKS.div_ceil(32);
-
-/// No block has a window (smoothing without the block check).
-const NO_WINDOWS: [u8; MAX_FLAT_BLOCKS] = [0; MAX_FLAT_BLOCKS];
-
-/// Flat-block summaries of a smoothed row `row` (the ROI width) and the frame's
-/// levels `(dark, bright)` updated with the row's interior `1..w-1`, returned.
-///
-/// Block `b`'s summary bounds its values over columns
-/// `b * FLAT_BLOCK - 1 ..= (b + 1) * FLAT_BLOCK` within the interior: its window `(base, base + 7)` when the
-/// smoothing found the block's columns within it (bit `b` of `fits`) and the two
-/// columns beside it are too, its exact smallest and largest value otherwise. A
-/// window lies within the levels (it is chosen so, and they only widen), so a
-/// block within its window cannot change them; an exact block updates them, then
-/// gets a new window around its values if they span fewer than eight levels.
-// Not inlined: the summaries in their own function leave `push_row`'s registers
-// to the rest (measured on the MCU: 0.35 insns/px fewer).
-#[inline(never)]
-fn summarise(
-    row: &[u8],
-    fits: &[u32; FIT_WORDS],
-    windows: &mut [u8; MAX_FLAT_BLOCKS],
-    out: &mut [(u8, u8); MAX_FLAT_BLOCKS],
-    levels: (u8, u8),
-) -> (u8, u8) {
-    let w = row.len();
-    let interior = row.get(1..w.saturating_sub(1)).unwrap_or(&[]);
-    let range = |px: &[u8]| {
-        let (mut lo, mut hi) = (u32::from(u8::MAX), 0u32);
-        for &v in px {
-            let v = u32::from(v);
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-        (lo as u8, hi as u8)
-    };
-    // Interior index i is column i + 1: block b's window starts at column
-    // b * FLAT_BLOCK - 1, interior index b * FLAT_BLOCK - 2.
-    let (mut dark, mut bright) = levels;
-    let mut covered = 0usize;
-    for (b, (o, win)) in out.iter_mut().zip(windows.iter_mut()).enumerate() {
-        let start = (b * FLAT_BLOCK).saturating_sub(2);
-        if start >= interior.len() {
-            break;
-        }
-        let end = ((b + 1) * FLAT_BLOCK).min(interior.len());
-        covered = end;
-        let fit = fits.get(b / 32).is_some_and(|f| f >> (b % 32) & 1 != 0);
-        let base = win.wrapping_sub(1);
-        let inside = |i: usize| {
-            interior
-                .get(i)
-                .is_none_or(|&v| v.wrapping_sub(base) < MIN_GRADIENT as u8)
-        };
-        // The columns beside the block: interior indices start and end - 1 (in
-        // the block itself for the first and a cut last one: no harm).
-        if fit && *win != 0 && inside(start) && inside(end - 1) {
-            *o = (base, base.saturating_add(MIN_GRADIENT as u8 - 1));
-            continue;
-        }
-        let (lo, hi) = range(interior.get(start..end).unwrap_or(&[]));
-        *o = (lo, hi);
-        dark = dark.min(lo);
-        bright = bright.max(hi);
-        let span = MIN_GRADIENT as u8 - 1;
-        *win = if hi.saturating_sub(lo) <= span && bright.saturating_sub(dark) >= span {
-            // base <= lo (dark <= lo) and base + 7 = max(hi, dark + 7) <= bright.
-            hi.saturating_sub(span).max(dark).saturating_add(1)
-        } else {
-            0
-        };
-    }
-    let (lo, hi) = range(interior.get(covered..).unwrap_or(&[]));
-    (dark.min(lo), bright.max(hi))
 }
 
 /// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
@@ -1151,22 +1082,7 @@ fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
 /// no carry crosses a lane), the neighbours across lanes come by 16-bit shifts, and
 /// the rounded results pack back into bytes. The last one to seven pixels (and
 /// rows narrower than 8) go through [`smooth_row`]'s scalar rule.
-///
-/// With `blocks = Some((windows, fits))`, bit `b` of `fits` is set when the
-/// [`FLAT_BLOCK`] smoothed pixels of block `b` all lie within its window (see
-/// [`summarise`]), checked on the 16-bit lanes before packing: a lane `v` plus
-/// `0x8000 - base` lies in `0x8000 ..= 0x8007` exactly when `base <= v <= base +
-/// 7`, otherwise it has one of bits 3..15 set (below `0x8000`: bits 8..15); so
-/// one OR over the block's lanes and a mask tell. No window (0): plus `0x4000`,
-/// bit 14, never within.
-fn smooth_row_swar(
-    r0: &[u8],
-    r1: &[u8],
-    r2: &[u8],
-    w: usize,
-    out: &mut [u8],
-    blocks: Option<(&[u8; MAX_FLAT_BLOCKS], &mut [u32; FIT_WORDS])>,
-) {
+fn smooth_row_swar(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
     const M: u32 = 0x00ff_00ff;
     const HALF: u32 = 0x0008_0008;
     let (Some(r0), Some(r1), Some(r2)) = (r0.get(..w), r1.get(..w), r2.get(..w)) else {
@@ -1177,7 +1093,6 @@ fn smooth_row_swar(
         smooth_row(r0, r1, r2, w, out);
         return;
     }
-    let word = |c: &[u8]| <[u8; 4]>::try_from(c).map(u32::from_le_bytes).unwrap_or(0);
     let vertical = |a: u32, b: u32, c: u32| {
         let even = (a & M) + ((b & M) << 1) + (c & M);
         let odd = ((a >> 8) & M) + (((b >> 8) & M) << 1) + ((c >> 8) & M);
@@ -1203,50 +1118,16 @@ fn smooth_row_swar(
         odd = next_odd;
         (((he + HALF) >> 4) & M, ((ho + HALF) >> 4) & M)
     };
-    // Whole blocks first: block b's words come with the word after them (the rows
-    // from column 4 on, in blocks: columns 16 b + 4 .. 16 b + 20).
-    let (windows, mut fits) = match blocks {
-        Some((windows, fits)) => (windows, Some(fits)),
-        None => (&NO_WINDOWS, None),
-    };
     fn from(r: &[u8], x: usize, n: usize) -> core::slice::ChunksExact<'_, u8> {
         r.get(x..).unwrap_or(&[]).chunks_exact(n)
     }
-    let rows = from(r0, 4, FLAT_BLOCK)
-        .zip(from(r1, 4, FLAT_BLOCK))
-        .zip(from(r2, 4, FLAT_BLOCK));
+    // Word by word: output word k (columns 4k..4k+4) with the vertical sums of the
+    // word after it.
     let mut done = 0usize;
-    for ((b, (((a, b_), c), o)), &win) in rows
-        .zip(out.chunks_exact_mut(FLAT_BLOCK))
-        .enumerate()
-        .zip(windows.iter())
-    {
-        let lane = match win {
-            0 => 0x4000,
-            base1 => 0x8001 - u32::from(base1),
-        } * 0x0001_0001;
-        let mut any = 0u32;
-        for ((a, b_), (c, o)) in a
-            .chunks_exact(4)
-            .zip(b_.chunks_exact(4))
-            .zip(c.chunks_exact(4).zip(o.chunks_exact_mut(4)))
-        {
-            let (e, d) = step(vertical(word(a), word(b_), word(c)));
-            any |= (e + lane) | (d + lane);
-            o.copy_from_slice(&(e | (d << 8)).to_le_bytes());
-        }
-        done += FLAT_BLOCK;
-        if any & 0x7ff8_7ff8 == 0
-            && let Some(f) = fits.as_mut().and_then(|f| f.get_mut(b / 32))
-        {
-            *f |= 1 << (b % 32);
-        }
-    }
-    // Then word by word.
-    for (((a, b), c), o) in from(r0, done + 4, 4)
-        .zip(from(r1, done + 4, 4))
-        .zip(from(r2, done + 4, 4))
-        .zip(out.get_mut(done..).unwrap_or(&mut []).chunks_exact_mut(4))
+    for (((a, b), c), o) in from(r0, 4, 4)
+        .zip(from(r1, 4, 4))
+        .zip(from(r2, 4, 4))
+        .zip(out.chunks_exact_mut(4))
     {
         let (e, d) = step(vertical(word(a), word(b), word(c)));
         o.copy_from_slice(&(e | (d << 8)).to_le_bytes());
@@ -1306,18 +1187,42 @@ mod tests {
             seed ^= seed << 17;
             seed
         };
-        for n in [0usize, 1, 7, 8, 9, 100, 255, 256] {
-            for spread in [3u64, 12, 256] {
+        for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 100, 255, 256] {
+            for spread in [3u64, 9, 12, 256] {
                 let rows: Vec<Vec<u8>> = (0..4)
                     .map(|_| (0..n).map(|_| (100 + next() % spread) as u8).collect())
                     .collect();
                 let r = [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]];
                 let (mut a, mut b) = ([0u16; SCAN_CHUNK], [0u16; SCAN_CHUNK]);
-                let (na, nb) = (
-                    collect_hits::<true>(r, &mut a),
-                    collect_hits::<false>(r, &mut b),
-                );
+                let (na, nb) = (collect_hits_words(r, &mut a), collect_hits(r, &mut b));
                 assert_eq!(a[..na], b[..nb], "n {n} spread {spread}");
+            }
+        }
+    }
+
+    #[test]
+    fn word_levels_and_byte_subtraction_are_exact() {
+        let mut seed = 0x0bad_cafe_f00d_1234u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for n in 0usize..40 {
+            let px: Vec<u8> = (0..n).map(|_| next() as u8).collect();
+            for levels in [(u8::MAX, 0u8), (100, 120), (0, 255)] {
+                let want = px
+                    .iter()
+                    .fold(levels, |(lo, hi), &v| (lo.min(v), hi.max(v)));
+                assert_eq!(levels_words(&px, levels), want, "{px:?} {levels:?}");
+            }
+        }
+        for _ in 0..1000 {
+            let (a, b) = (next() as u32, (next() >> 32) as u32);
+            let got = uqsub8(a, b).to_le_bytes();
+            for ((g, x), y) in got.iter().zip(a.to_le_bytes()).zip(b.to_le_bytes()) {
+                assert_eq!(*g, x.saturating_sub(y));
             }
         }
     }
@@ -1390,93 +1295,6 @@ mod tests {
             for x in 0..w as isize {
                 let want = (col(x - 1) + 2 * col(x) + col(x + 1) + 8) >> 4;
                 assert_eq!(out[x as usize] as u32, want, "w {w} x {x}");
-            }
-        }
-    }
-
-    #[test]
-    fn block_summaries_cover_each_block_and_one_column_each_side() {
-        let mut seed = 0x51_7cc1_b727_220au64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
-        for w in (8usize..70).chain([255, 256, 257, 1000, 5480, 5700]) {
-            // Rows mostly flat (one level per 40 columns, noise 0..2) so that windows
-            // are made and used, with spikes.
-            let levels_of: Vec<u8> = (0..w / 40 + 1).map(|_| next() as u8).collect();
-            let mut windows = [0u8; MAX_FLAT_BLOCKS];
-            let mut levels = (u8::MAX, 0u8);
-            let mut want_levels = (u8::MAX, 0u8);
-            let mut used = 0usize;
-            for r in 0..12 {
-                let rows: Vec<Vec<u8>> = (0..3)
-                    .map(|_| {
-                        (0..w)
-                            .map(|x| {
-                                let n = next();
-                                if n % 211 == 0 {
-                                    (n >> 8) as u8
-                                } else {
-                                    levels_of[x / 40].saturating_add((n % 3) as u8)
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect();
-                let mut row = vec![0u8; w];
-                let mut plain = vec![0u8; w];
-                let mut fits = [0u32; FIT_WORDS];
-                smooth_row_swar(
-                    &rows[0],
-                    &rows[1],
-                    &rows[2],
-                    w,
-                    &mut row,
-                    Some((&windows, &mut fits)),
-                );
-                smooth_row(&rows[0], &rows[1], &rows[2], w, &mut plain);
-                assert_eq!(row, plain, "w {w} row {r}");
-                // The fit bits are right where set.
-                for b in 0..MAX_FLAT_BLOCKS.min(w / FLAT_BLOCK) {
-                    if fits[b / 32] >> (b % 32) & 1 != 0 {
-                        let base = windows[b].wrapping_sub(1);
-                        assert!(windows[b] != 0, "w {w} block {b}");
-                        for &v in &row[b * FLAT_BLOCK..(b + 1) * FLAT_BLOCK] {
-                            assert!(v >= base && v - base < 8, "w {w} block {b}");
-                        }
-                        used += 1;
-                    }
-                }
-                let mut out = [(0u8, 0u8); MAX_FLAT_BLOCKS];
-                levels = summarise(&row, &fits, &mut windows, &mut out, levels);
-                let interior = &row[1..w - 1];
-                want_levels = (
-                    want_levels.0.min(*interior.iter().min().unwrap()),
-                    want_levels.1.max(*interior.iter().max().unwrap()),
-                );
-                assert_eq!(levels, want_levels, "w {w} row {r}");
-                // The blocks the pre-scan can reach (columns 5..w-5).
-                let reach = (w - 5).div_ceil(FLAT_BLOCK).min(MAX_FLAT_BLOCKS);
-                for (b, got) in out.iter().enumerate().take(reach) {
-                    let lo = (b * FLAT_BLOCK).saturating_sub(1).max(1);
-                    let hi = ((b + 1) * FLAT_BLOCK + 1).min(w - 1);
-                    let px = &row[lo..hi];
-                    let (mn, mx) = (*px.iter().min().unwrap(), *px.iter().max().unwrap());
-                    // At least the window (a superset is conservative).
-                    assert!(got.0 <= mn && got.1 >= mx, "w {w} row {r} block {b}");
-                }
-                // Windows within the levels.
-                for &win in &windows {
-                    if win != 0 {
-                        assert!(win > levels.0 && win - 1 + 7 <= levels.1, "w {w}");
-                    }
-                }
-            }
-            if w >= 100 {
-                assert!(used > 0, "w {w}: no window used");
             }
         }
     }
@@ -1554,7 +1372,7 @@ mod tests {
     /// Every row's output and the levels of a frame through a stage.
     fn run_stage(
         stage: &mut EdgeStage<5760>,
-        skip: bool,
+        word_scan: bool,
         (w, h, px): &(usize, usize, Vec<u8>),
         axes: [bool; 2],
     ) -> Vec<RowOut> {
@@ -1567,7 +1385,7 @@ mod tests {
             edge_threshold: 10,
         };
         assert!(stage.begin(*w, (3, 5), params) || *w < 11);
-        stage.set_skip_flat_blocks(skip);
+        stage.set_word_scan(word_scan);
         let mut out = vec![];
         for row in px.chunks(*w).take(*h) {
             let mut counters = VisionCounters::default();
@@ -1580,7 +1398,7 @@ mod tests {
     }
 
     #[test]
-    fn flat_block_skip_changes_no_output() {
+    fn word_scan_changes_no_output() {
         let mut a: Box<EdgeStage<5760>> = Box::default();
         let mut b: Box<EdgeStage<5760>> = Box::default();
         let mut points = 0usize;
@@ -1628,7 +1446,7 @@ mod tests {
                     .collect();
                 let (mut a, mut b) = (vec![0u8; w], vec![0u8; w]);
                 smooth_row(&rows[0], &rows[1], &rows[2], w, &mut a);
-                smooth_row_swar(&rows[0], &rows[1], &rows[2], w, &mut b, None);
+                smooth_row_swar(&rows[0], &rows[1], &rows[2], w, &mut b);
                 assert_eq!(a, b, "w {w}");
             }
         }

@@ -378,14 +378,14 @@ mod tests {
     }
 
     /// The pipeline's output on a frame (with `roi` and `axis`), through the
-    /// flat-block skip (`skip`) or not, and the edge stage's points and levels per
+    /// MCU's word scan (`word`) or not, and the edge stage's points and levels per
     /// row, all as `Debug` text.
     fn output(
         p: &mut Pipeline<1040>,
         (w, h, px): (usize, usize, &[u8]),
         roi: Roi,
         axis: AxisMode,
-        skip: bool,
+        word: bool,
     ) -> std::string::String {
         use core::fmt::Write;
         let config = Config {
@@ -395,7 +395,7 @@ mod tests {
         let mut text = std::string::String::new();
         let started = p.begin(&config, roi).is_ok();
         if started {
-            p.edges.set_skip_flat_blocks(skip);
+            p.edges.set_word_scan(word);
         }
         for y in 0..h {
             p.push_row(y as u16, &px[y * w..(y + 1) * w]);
@@ -405,7 +405,7 @@ mod tests {
         let _ = write!(text, "{started} {v:?}");
         // The edge points themselves, row by row.
         if p.begin(&config, roi).is_ok() {
-            p.edges.set_skip_flat_blocks(skip);
+            p.edges.set_word_scan(word);
             let mut counters = threadcam_protocol::VisionCounters::default();
             let (x0, x1) = (
                 usize::from(roi.x),
@@ -439,7 +439,7 @@ mod tests {
     /// lines, teeth, counters) over rendered thread scenes and 72 pathological
     /// frames in every axis mode, some through an offset ROI: the hash was recorded
     /// before the MCU optimisations of issue 6 and must not change. Both edge-stage
-    /// paths (the flat-block skip of the MCU, and the plain one) are run and must
+    /// paths (the word scan of the MCU, and the plain one) are run and must
     /// agree.
     #[test]
     fn pipeline_output_hash_is_unchanged() {
