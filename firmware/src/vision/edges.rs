@@ -658,66 +658,113 @@ fn window<const W: usize>(
     Some(out)
 }
 
-/// Cells of a DEDO kernel.
-const KERNEL_CELLS: usize = DEDO_SIZE * DEDO_SIZE;
-
-/// A DEDO kernel as its non-zero cells: the band of the seed's Eq. (8) holds about a
-/// third of the 7x7 square, so a response costs a third of the multiplications.
+/// A DEDO kernel packed for the Cortex-M4's dual 16-bit multiply-accumulate
+/// (`SMLAD`, see [`smlad`]): per row, the weights of columns `(0, 2)`, `(1, 3)`,
+/// `(4, 6)` and `(5, -)` as pairs of 16-bit lanes, in the order in which eight
+/// pixels of a row come out of two words split into even and odd bytes
+/// (`v & 0x00ff00ff`, `(v >> 8) & 0x00ff00ff`). A row then costs two loads, four
+/// splits and four `SMLAD`s, two cells each; the sums are those of
+/// [`Kernel::apply`] (integers: exact).
 #[derive(Clone, Copy)]
-struct SparseKernel {
-    /// `(row, column, weight)` of the non-zero cells, row by row (kernel coordinates,
-    /// 0..7); the first `len` are used.
-    taps: [(u8, u8, i8); KERNEL_CELLS],
-    len: u8,
+struct PackedKernel {
+    rows: [[u32; 4]; DEDO_SIZE],
+    /// The plain weights, for a window too close to the row's end for eight-pixel
+    /// loads (not reached from `find_edges`, whose columns keep 5 px from it).
+    weights: [[i8; DEDO_SIZE]; DEDO_SIZE],
 }
 
-impl SparseKernel {
-    const EMPTY: SparseKernel = SparseKernel {
-        taps: [(0, 0, 0); KERNEL_CELLS],
-        len: 0,
+impl PackedKernel {
+    const EMPTY: PackedKernel = PackedKernel {
+        rows: [[0; 4]; DEDO_SIZE],
+        weights: [[0; DEDO_SIZE]; DEDO_SIZE],
     };
 
-    fn new(k: &Kernel<DEDO_SIZE>) -> SparseKernel {
-        let mut out = SparseKernel::EMPTY;
-        let mut n = 0usize;
-        for (r, row) in (0u8..).zip(k.weights.iter()) {
-            for (c, &w) in (0u8..).zip(row.iter()) {
-                if w != 0
-                    && let Some(t) = out.taps.get_mut(n)
-                {
-                    *t = (r, c, w);
-                    n += 1;
-                }
+    fn new(k: &Kernel<DEDO_SIZE>) -> PackedKernel {
+        let mut out = PackedKernel::EMPTY;
+        out.weights = k.weights;
+        let lane = |row: &[i8; DEDO_SIZE], c: usize| {
+            u32::from(row.get(c).map_or(0, |&w| i16::from(w) as u16))
+        };
+        for (packed, row) in out.rows.iter_mut().zip(k.weights.iter()) {
+            for (j, p) in packed.iter_mut().enumerate() {
+                // Lanes of pair j: columns (0, 2), (1, 3), (4, 6), (5, 7).
+                let c = (j / 2) * 4 + j % 2;
+                *p = lane(row, c) | (lane(row, c + 2) << 16);
             }
         }
-        out.len = n as u8;
         out
     }
 
-    /// The response at column `x` of the window, equal to [`Kernel::apply`]'s
-    /// (the zero cells add nothing): `None` where the 7x7 square does not fit.
+    /// The response at column `x` of the window, equal to [`Kernel::apply`]'s:
+    /// `None` where the 7x7 square does not fit.
     fn apply<const W: usize>(&self, win: &[&[u8; W]; RING_ROWS], x: usize) -> Option<i32> {
+        const M: u32 = 0x00ff_00ff;
         let x0 = x.checked_sub(DEDO_SIZE / 2)?;
         if x0.checked_add(DEDO_SIZE)? > W {
             return None;
         }
         let mut acc = 0i32;
-        for &(r, c, w) in self.taps.get(..usize::from(self.len)).unwrap_or(&[]) {
-            let p = win
-                .get(usize::from(r))
-                .and_then(|row| row.get(x0 + usize::from(c)))
-                .copied()
-                .unwrap_or(0);
-            acc += i32::from(p) * i32::from(w);
+        if x0 + 8 > W {
+            for (row, weights) in win.iter().zip(self.weights.iter()) {
+                let px = row.get(x0..).unwrap_or(&[]);
+                for (&p, &w) in px.iter().zip(weights) {
+                    acc += i32::from(p) * i32::from(w);
+                }
+            }
+            return Some(acc);
+        }
+        for (row, w) in win.iter().zip(self.rows.iter()) {
+            let Some(px) = row.get(x0..x0 + 8) else {
+                continue;
+            };
+            let (lo, hi) = px.split_at(4);
+            let (lo, hi) = (word(lo), word(hi));
+            acc = smlad(lo & M, w[0], acc);
+            acc = smlad((lo >> 8) & M, w[1], acc);
+            acc = smlad(hi & M, w[2], acc);
+            acc = smlad((hi >> 8) & M, w[3], acc);
         }
         Some(acc)
+    }
+}
+
+/// `acc` plus the products of the low and of the high signed 16-bit lanes of `a`
+/// and `b`: the Cortex-M4's `SMLAD` (DSP extension) on `arm`, the same in plain
+/// Rust elsewhere. The DEDO sums stay far below overflow (49 cells of at most
+/// 255 x 128).
+#[inline(always)]
+fn smlad(a: u32, b: u32, acc: i32) -> i32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: i32;
+        // SAFETY: SMLAD reads three registers and writes one; it touches no memory
+        // and no stack (on overflow it would set the sticky Q flag, which nothing
+        // here reads; flags are declared clobbered). thumbv7em has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "smlad {out}, {a}, {b}, {acc}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                acc = in(reg) acc,
+                options(pure, nomem, nostack)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let lo = i32::from(a as u16 as i16) * i32::from(b as u16 as i16);
+        let hi = i32::from((a >> 16) as u16 as i16) * i32::from((b >> 16) as u16 as i16);
+        acc.wrapping_add(lo).wrapping_add(hi)
     }
 }
 
 /// The DEDO kernels of one axis direction, ready to apply.
 #[derive(Clone, Copy)]
 struct AxisKernels {
-    kernels: [SparseKernel; 4],
+    kernels: [PackedKernel; 4],
     /// `Some(j)` when kernel `k` is exactly kernel `j < k` negated (for the seed's
     /// antisymmetric kernels: lower-right = -upper-left, lower-left = -upper-right):
     /// its response is then `-response[j]`, not computed again.
@@ -726,7 +773,7 @@ struct AxisKernels {
 
 impl AxisKernels {
     const EMPTY: AxisKernels = AxisKernels {
-        kernels: [SparseKernel::EMPTY; 4],
+        kernels: [PackedKernel::EMPTY; 4],
         negation_of: [None; 4],
     };
 
@@ -734,7 +781,7 @@ impl AxisKernels {
         let mut out = AxisKernels::EMPTY;
         for (k, kernel) in bank.kernels.iter().enumerate() {
             if let Some(s) = out.kernels.get_mut(k) {
-                *s = SparseKernel::new(kernel);
+                *s = PackedKernel::new(kernel);
             }
             let negation = bank.kernels.iter().take(k).position(|other| {
                 kernel
@@ -895,6 +942,9 @@ fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
 /// `|l - r| | |u - d|` (per byte, from [`uqsub8`]) reaches [`MIN_GRADIENT`] (8)
 /// exactly when one of its bits 3..7 is set; a word without any costs one test.
 /// The last one to three columns go column by column.
+// Not inlined: on its own the loop keeps its state in registers (inlined into
+// `find_edges` it spilled; measured on the MCU).
+#[inline(never)]
 fn collect_hits_words(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     const HIGH: u32 = 0xf8f8_f8f8;
     const _: () = assert!(MIN_GRADIENT == 8, "the mask HIGH tests bytes >= 8");
@@ -917,13 +967,12 @@ fn collect_hits_words(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
             n_hits += 1;
         }
     };
-    let words = left
-        .chunks_exact(4)
-        .zip(right.chunks_exact(4))
-        .zip(up.chunks_exact(4).zip(down.chunks_exact(4)));
+    let words = (left.as_chunks::<4>().0.iter())
+        .zip(right.as_chunks::<4>().0)
+        .zip(up.as_chunks::<4>().0.iter().zip(down.as_chunks::<4>().0));
     let mut base = 0usize;
     for ((l, r), (u, d)) in words {
-        let (l, r, u, d) = (word(l), word(r), word(u), word(d));
+        let [l, r, u, d] = [l, r, u, d].map(|c| u32::from_le_bytes(*c));
         let mut m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
         while m != 0 {
             let byte = m.trailing_zeros() / 8;
@@ -1082,6 +1131,8 @@ fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
 /// no carry crosses a lane), the neighbours across lanes come by 16-bit shifts, and
 /// the rounded results pack back into bytes. The last one to seven pixels (and
 /// rows narrower than 8) go through [`smooth_row`]'s scalar rule.
+// Not inlined, for the same reason as `collect_hits_words`.
+#[inline(never)]
 fn smooth_row_swar(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
     const M: u32 = 0x00ff_00ff;
     const HALF: u32 = 0x0008_0008;
@@ -1225,6 +1276,50 @@ mod tests {
                 assert_eq!(*g, x.saturating_sub(y));
             }
         }
+    }
+
+    #[test]
+    fn packed_dedo_kernels_equal_the_plain_ones() {
+        let mut seed = 0x7f4a_7c15_9e37_79b9u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        const W: usize = 24;
+        let rows: Vec<[u8; W]> = (0..RING_ROWS)
+            .map(|_| core::array::from_fn(|_| next() as u8))
+            .collect();
+        let win: [&[u8; W]; RING_ROWS] = core::array::from_fn(|r| &rows[r]);
+        let plain: [&[u8]; RING_ROWS] = core::array::from_fn(|r| &rows[r][..]);
+        for axis in [0, 90_000] {
+            for (t1, t2) in [(256, 512), (128, 768), (0, 256)] {
+                let Ok(bank) = DedoBank::new(DedoParams {
+                    included_angle_mdeg: 60_000,
+                    axis_angle_mdeg: axis,
+                    thred1_q8: t1,
+                    thred2_q8: t2,
+                }) else {
+                    continue;
+                };
+                for k in &bank.kernels {
+                    let packed = PackedKernel::new(k);
+                    for x in 0..W + 2 {
+                        assert_eq!(packed.apply(&win, x), k.apply(&plain, x), "x {x}");
+                    }
+                }
+            }
+        }
+        // Extreme lanes: full-scale pixels and weights.
+        let mut k = Kernel::<DEDO_SIZE> {
+            weights: [[-128; DEDO_SIZE]; DEDO_SIZE],
+        };
+        k.weights[3] = [127; DEDO_SIZE];
+        let full = [[255u8; W]; RING_ROWS];
+        let win: [&[u8; W]; RING_ROWS] = core::array::from_fn(|r| &full[r]);
+        let plain: [&[u8]; RING_ROWS] = core::array::from_fn(|r| &full[r][..]);
+        assert_eq!(PackedKernel::new(&k).apply(&win, 10), k.apply(&plain, 10));
     }
 
     #[test]
