@@ -447,6 +447,8 @@ impl<const W: usize> EdgeStage<W> {
         let mut start = x_lo;
         let mut hits: [u16; SCAN_CHUNK] = [0; SCAN_CHUNK];
         let word_scan = self.word_scan();
+        // Scratch of the word scan: the words with hits, index and mask.
+        let (mut marked_at, mut marked) = ([0u8; SCAN_CHUNK / 4], [0u32; SCAN_CHUNK / 4]);
         while start < x_hi {
             let end = start.saturating_add(SCAN_CHUNK).min(x_hi);
             let (Some(left), Some(right), Some(up), Some(down)) = (
@@ -459,14 +461,20 @@ impl<const W: usize> EdgeStage<W> {
             };
             let rows = [left, right, up, down];
             let n_hits = if word_scan {
-                collect_hits_words(rows, &mut hits)
+                let column = [sm2, sm1, s0, sp1, sp2].map(|r| r.as_slice());
+                collect_maxima_words(
+                    rows,
+                    (column, start),
+                    &mut hits,
+                    (&mut marked_at, &mut marked),
+                )
             } else {
                 collect_hits(rows, &mut hits)
             };
             let chunk_start = start;
             start = end;
-            for &i in hits.get(..n_hits).unwrap_or(&[]) {
-                let i = usize::from(i);
+            for &hit in hits.get(..n_hits).unwrap_or(&[]) {
+                let i = usize::from(hit & 0xff);
                 let x = chunk_start + i;
                 // Columns x-3..=x+3 of the centre row (x lies in 5..w-5: all within
                 // the row; one check a row, not a pixel).
@@ -480,14 +488,21 @@ impl<const W: usize> EdgeStage<W> {
                 let (a2, a1, b1, b2) = (at(sm2, x), at(sm1, x), at(sp1, x), at(sp2, x));
                 let gx = m[4] - m[2];
                 let gy = b1 - a1;
-                // The local-maximum tests along the row and the column; which one
+                // The local-maximum tests along the row and the column (the word
+                // scan made them already: bits 8 and 9 of the hit); which one
                 // applies (the Sobel direction) is asked only if one passes.
-                let row_max = gx.abs() >= MIN_GRADIENT
-                    && gx.abs() > (m[3] - m[1]).abs()
-                    && gx.abs() >= (m[5] - m[3]).abs();
-                let col_max = gy.abs() >= MIN_GRADIENT
-                    && gy.abs() > (m[3] - a2).abs()
-                    && gy.abs() >= (b2 - m[3]).abs();
+                let (row_max, col_max) = if word_scan {
+                    (hit & ROW_MAX != 0, hit & COL_MAX != 0)
+                } else {
+                    (
+                        gx.abs() >= MIN_GRADIENT
+                            && gx.abs() > (m[3] - m[1]).abs()
+                            && gx.abs() >= (m[5] - m[3]).abs(),
+                        gy.abs() >= MIN_GRADIENT
+                            && gy.abs() > (m[3] - a2).abs()
+                            && gy.abs() >= (b2 - m[3]).abs(),
+                    )
+                };
                 if !row_max && !col_max {
                     continue;
                 }
@@ -904,7 +919,7 @@ impl Classifier {
 /// how many (the slices are at most [`SCAN_CHUNK`] long).
 ///
 /// A flag pass that vectorises, then the set flags collected eight at a time
-/// (almost all zero): the desktop's. The MCU's is [`collect_hits_words`].
+/// (almost all zero): the desktop's. The MCU's is [`collect_maxima_words`].
 fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     let [left, right, up, down] = rows;
     let min = MIN_GRADIENT as u8;
@@ -937,17 +952,41 @@ fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     n_hits
 }
 
-/// [`collect_hits`] four columns at a time (module docs, "The gradient
-/// pre-scan"): the same hits in the same order. A byte of
-/// `|l - r| | |u - d|` (per byte, from [`uqsub8`]) reaches [`MIN_GRADIENT`] (8)
-/// exactly when one of its bits 3..7 is set; a word without any costs one test.
-/// The last one to three columns go column by column.
+/// Bit of a word-scan hit: the column is a local maximum of `|gx|` along the row.
+const ROW_MAX: u16 = 1 << 8;
+
+/// Bit of a word-scan hit: the column is a local maximum of `|gy|` along the column.
+const COL_MAX: u16 = 1 << 9;
+
+/// [`collect_hits`] four columns at a time, and the local-maximum tests of
+/// `find_edges` with it (module docs, "The gradient pre-scan"): the hits in the
+/// same order, each with [`ROW_MAX`] and [`COL_MAX`] set as `find_edges` would set
+/// them, and only those with one of them (the others `find_edges` drops).
+///
+/// `rows` are the pre-scan's slices (as for [`collect_hits`]); `column` the
+/// smoothed rows `-2..=2` around the centre row and the chunk's first column.
+/// A byte of `|l - r| | |u - d|` (per byte, from [`uqsub8`]) reaches
+/// [`MIN_GRADIENT`] (8) exactly when one of its bits 3..7 is set: a word without
+/// any costs one test. The words with one are then tested whole: per byte
+/// `|gx|` at the column and its two neighbours along the row, `|gy|` at the
+/// column and the rows above and below, compared by saturating subtractions,
+/// each verdict in bit 7 of its byte (`uqadd8` of `0x7f` or `0x78`: bit 7 set
+/// exactly when the byte is non-zero, or at least 8). The last one to three
+/// columns go column by column.
 // Not inlined: on its own the loop keeps its state in registers (inlined into
 // `find_edges` it spilled; measured on the MCU).
 #[inline(never)]
-fn collect_hits_words(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
+fn collect_maxima_words(
+    rows: [&[u8]; 4],
+    (column, first): ([&[u8]; 5], usize),
+    hits: &mut [u16; SCAN_CHUNK],
+    marks: (&mut [u8; SCAN_CHUNK / 4], &mut [u32; SCAN_CHUNK / 4]),
+) -> usize {
     const HIGH: u32 = 0xf8f8_f8f8;
-    const _: () = assert!(MIN_GRADIENT == 8, "the mask HIGH tests bytes >= 8");
+    const BIT7: u32 = 0x8080_8080;
+    const NONZERO: u32 = 0x7f7f_7f7f;
+    const AT_LEAST_8: u32 = 0x7878_7878;
+    const _: () = assert!(MIN_GRADIENT == 8, "the masks test bytes >= 8");
     let [left, right, up, down] = rows;
     let n = left
         .len()
@@ -960,29 +999,72 @@ fn collect_hits_words(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     else {
         return 0;
     };
-    let mut n_hits = 0usize;
-    let mut push = |i: usize| {
-        if let Some(h) = hits.get_mut(n_hits) {
-            *h = i as u16;
-            n_hits += 1;
-        }
-    };
     let words = (left.as_chunks::<4>().0.iter())
         .zip(right.as_chunks::<4>().0)
         .zip(up.as_chunks::<4>().0.iter().zip(down.as_chunks::<4>().0));
-    let mut base = 0usize;
-    for ((l, r), (u, d)) in words {
+    // First the words with a hit, as word index and mask (in `marks`): a tight
+    // loop (few live values: no spills), then their columns.
+    let (marked_at, marked) = marks;
+    let mut n_marked = 0usize;
+    for (i, ((l, r), (u, d))) in words.enumerate() {
         let [l, r, u, d] = [l, r, u, d].map(|c| u32::from_le_bytes(*c));
-        let mut m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
-        while m != 0 {
-            let byte = m.trailing_zeros() / 8;
-            push(base + byte as usize);
-            m &= !(0xff << (8 * byte));
+        let m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
+        if m != 0
+            && let (Some(at), Some(slot)) = (marked_at.get_mut(n_marked), marked.get_mut(n_marked))
+        {
+            *at = i as u8;
+            *slot = m;
+            n_marked += 1;
         }
-        base += 4;
+    }
+    let mut n_hits = 0usize;
+    let mut push = |hit: u16| {
+        if let Some(h) = hits.get_mut(n_hits) {
+            *h = hit;
+            n_hits += 1;
+        }
+    };
+    let [sm2, sm1, s0, sp1, sp2] = column;
+    let absd = |a: u32, b: u32| uqsub8(a, b) | uqsub8(b, a);
+    for &i in marked_at.iter().take(n_marked) {
+        let base = 4 * usize::from(i);
+        let x0 = first + base;
+        // Centre row columns x0-2 .. x0+6, the rows above and below at x0 .. x0+4.
+        let (Some(c), Some(a2), Some(a1), Some(b1), Some(b2)) = (
+            x0.checked_sub(2).and_then(|x| s0.get(x..x + 8)),
+            sm2.get(x0..x0 + 4),
+            sm1.get(x0..x0 + 4),
+            sp1.get(x0..x0 + 4),
+            sp2.get(x0..x0 + 4),
+        ) else {
+            continue;
+        };
+        let at = |o: usize| c.get(o..o + 4).map_or(0, word);
+        let (m2, m1, c0, p1, p2) = (at(0), at(1), at(2), at(3), at(4));
+        // |gx| at x, x - 1, x + 1; |gy| at x and one row up and down.
+        let (gx, gx_left, gx_right) = (absd(m1, p1), absd(m2, c0), absd(c0, p2));
+        let (a2, a1, b1, b2) = (word(a2), word(a1), word(b1), word(b2));
+        let (gy, gy_up, gy_down) = (absd(a1, b1), absd(c0, a2), absd(b2, c0));
+        // max: at least 8, above the one before, not below the one after.
+        let is_max = |g: u32, before: u32, after: u32| {
+            uqadd8(g, AT_LEAST_8)
+                & uqadd8(uqsub8(g, before), NONZERO)
+                & !uqadd8(uqsub8(after, g), NONZERO)
+                & BIT7
+        };
+        let row = is_max(gx, gx_left, gx_right);
+        let col = is_max(gy, gy_up, gy_down);
+        let mut any = row | col;
+        while any != 0 {
+            let bit = any.trailing_zeros();
+            let flags = ROW_MAX * ((row >> bit) & 1) as u16 + COL_MAX * ((col >> bit) & 1) as u16;
+            push((base + (bit / 8) as usize) as u16 | flags);
+            any &= any - 1;
+        }
     }
     let min = MIN_GRADIENT as u8;
     let tail = n - n % 4;
+    let px = |r: &[u8], x: usize| i32::from(r.get(x).copied().unwrap_or(0));
     for (i, ((&l, &r), (&u, &d))) in left
         .iter()
         .zip(right)
@@ -990,8 +1072,18 @@ fn collect_hits_words(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
         .enumerate()
         .skip(tail)
     {
-        if l.abs_diff(r) >= min || u.abs_diff(d) >= min {
-            push(i);
+        if l.abs_diff(r) < min && u.abs_diff(d) < min {
+            continue;
+        }
+        let x = first + i;
+        let at = |o: usize| px(s0, (x + o).saturating_sub(2));
+        let (gx, gy) = ((at(3) - at(1)).abs(), (px(sp1, x) - px(sm1, x)).abs());
+        let row = gx >= MIN_GRADIENT && gx > (at(2) - at(0)).abs() && gx >= (at(4) - at(2)).abs();
+        let col = gy >= MIN_GRADIENT
+            && gy > (at(2) - px(sm2, x)).abs()
+            && gy >= (px(sp2, x) - at(2)).abs();
+        if row || col {
+            push(i as u16 | (ROW_MAX * u16::from(row)) | (COL_MAX * u16::from(col)));
         }
     }
     n_hits
@@ -1034,6 +1126,38 @@ fn uqsub8(a: u32, b: u32) -> u32 {
             a[1].saturating_sub(b[1]),
             a[2].saturating_sub(b[2]),
             a[3].saturating_sub(b[3]),
+        ])
+    }
+}
+
+/// Per-byte saturating addition `a + b` of four bytes: `UQADD8` on `arm`, the same
+/// in plain Rust elsewhere (see [`uqsub8`]).
+#[inline(always)]
+fn uqadd8(a: u32, b: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: as for `uqsub8`: registers only, no memory, stack or flags.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "uqadd8 {out}, {a}, {b}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        u32::from_le_bytes([
+            a[0].saturating_add(b[0]),
+            a[1].saturating_add(b[1]),
+            a[2].saturating_add(b[2]),
+            a[3].saturating_add(b[3]),
         ])
     }
 }
@@ -1131,7 +1255,7 @@ fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
 /// no carry crosses a lane), the neighbours across lanes come by 16-bit shifts, and
 /// the rounded results pack back into bytes. The last one to seven pixels (and
 /// rows narrower than 8) go through [`smooth_row`]'s scalar rule.
-// Not inlined, for the same reason as `collect_hits_words`.
+// Not inlined, for the same reason as `collect_maxima_words`.
 #[inline(never)]
 fn smooth_row_swar(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
     const M: u32 = 0x00ff_00ff;
@@ -1230,7 +1354,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn both_hit_collections_agree() {
+    fn word_scan_finds_the_hits_and_maxima_of_the_plain_tests() {
         let mut seed = 0x1357_9bdf_2468_ace0u64;
         let mut next = move || {
             seed ^= seed << 13;
@@ -1239,14 +1363,45 @@ mod tests {
             seed
         };
         for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 100, 255, 256] {
-            for spread in [3u64, 9, 12, 256] {
-                let rows: Vec<Vec<u8>> = (0..4)
-                    .map(|_| (0..n).map(|_| (100 + next() % spread) as u8).collect())
+            for spread in [3u64, 9, 12, 40, 256] {
+                // Rows -2..=2 around the centre row, columns 0..n+10; the chunk
+                // starts at column 5.
+                let rows: Vec<Vec<u8>> = (0..5)
+                    .map(|_| (0..n + 10).map(|_| (100 + next() % spread) as u8).collect())
                     .collect();
-                let r = [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]];
+                let [sm2, sm1, s0, sp1, sp2] = [0, 1, 2, 3, 4].map(|k| &rows[k][..]);
+                let (start, end) = (5, 5 + n);
+                let r = [
+                    &s0[start - 1..end - 1],
+                    &s0[start + 1..end + 1],
+                    &sm1[start..end],
+                    &sp1[start..end],
+                ];
                 let (mut a, mut b) = ([0u16; SCAN_CHUNK], [0u16; SCAN_CHUNK]);
-                let (na, nb) = (collect_hits_words(r, &mut a), collect_hits(r, &mut b));
-                assert_eq!(a[..na], b[..nb], "n {n} spread {spread}");
+                let mut marks = ([0u8; SCAN_CHUNK / 4], [0u32; SCAN_CHUNK / 4]);
+                let column = [sm2, sm1, s0, sp1, sp2];
+                let na =
+                    collect_maxima_words(r, (column, start), &mut a, (&mut marks.0, &mut marks.1));
+                let nb = collect_hits(r, &mut b);
+                // The plain tests of `find_edges` on the plain hits.
+                let v = |r: &[u8], x: usize| i32::from(r[x]);
+                let want: Vec<u16> = b[..nb]
+                    .iter()
+                    .filter_map(|&i| {
+                        let x = start + usize::from(i);
+                        let gx = (v(s0, x + 1) - v(s0, x - 1)).abs();
+                        let gy = (v(sp1, x) - v(sm1, x)).abs();
+                        let row = gx >= MIN_GRADIENT
+                            && gx > (v(s0, x) - v(s0, x - 2)).abs()
+                            && gx >= (v(s0, x + 2) - v(s0, x)).abs();
+                        let col = gy >= MIN_GRADIENT
+                            && gy > (v(s0, x) - v(sm2, x)).abs()
+                            && gy >= (v(sp2, x) - v(s0, x)).abs();
+                        (row || col)
+                            .then_some(i | (ROW_MAX * u16::from(row)) | (COL_MAX * u16::from(col)))
+                    })
+                    .collect();
+                assert_eq!(a[..na], want[..], "n {n} spread {spread}");
             }
         }
     }
