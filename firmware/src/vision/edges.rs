@@ -548,9 +548,7 @@ impl<const W: usize> EdgeStage<W> {
                 // (768): every product below fits u32, and the division is the
                 // core's (no 64-bit helper on the MCU).
                 let along = if along_row { sx } else { sy }.unsigned_abs();
-                let g = (sx.unsigned_abs().pow(2) + sy.unsigned_abs().pow(2))
-                    .isqrt()
-                    .max(1);
+                let g = isqrt_newton(sx.unsigned_abs().pow(2) + sy.unsigned_abs().pow(2)).max(1);
                 let width_q8 = match (q1, q3) {
                     (Some(a), Some(b)) => (a - b).unsigned_abs() * along / g,
                     // A quartile outside the window: wider than 3 px either way.
@@ -1183,6 +1181,29 @@ fn levels_words(px: &[u8], (dark, bright): (u8, u8)) -> (u8, u8) {
     (dark, bright)
 }
 
+/// `u32::isqrt` by Newton's iteration from a power of two above the root: each
+/// step one division (the core's), about five steps for the Sobel magnitudes
+/// (below 2^21), against the bit-by-bit loop's 16 (measured on the MCU: about
+/// 140 instructions a call). Exact: from any start at or above `isqrt(n)` the
+/// iterates `(x + n / x) / 2` decrease strictly until the first one that does
+/// not, which is `isqrt(n)` (Hacker's Delight, 11-1); a unit test compares it
+/// with `isqrt` over the whole range it is used on.
+fn isqrt_newton(n: u32) -> u32 {
+    if n < 2 {
+        return n;
+    }
+    // 2^ceil(bits / 2) > sqrt(n).
+    let bits = 32 - n.leading_zeros();
+    let mut x = 1u32 << bits.div_ceil(2);
+    loop {
+        let y = (x + n / x) / 2;
+        if y >= x {
+            return x;
+        }
+        x = y;
+    }
+}
+
 /// A Q30 value rounded to Q14.
 fn round_q30_to_q14(v: i64) -> i64 {
     (v + (1 << 15)) >> 16
@@ -1475,6 +1496,20 @@ mod tests {
         let win: [&[u8; W]; RING_ROWS] = core::array::from_fn(|r| &full[r]);
         let plain: [&[u8]; RING_ROWS] = core::array::from_fn(|r| &full[r][..]);
         assert_eq!(PackedKernel::new(&k).apply(&win, 10), k.apply(&plain, 10));
+    }
+
+    #[test]
+    fn newton_square_root_is_isqrt() {
+        // Every Sobel magnitude (|sx|, |sy| <= 4 * 255), then spot checks to u32::MAX.
+        for n in 0..=2 * 1020u32 * 1020 + 1 {
+            assert_eq!(isqrt_newton(n), n.isqrt(), "{n}");
+        }
+        for k in [65_535u32, 46_341, 1 << 15, 1 << 11] {
+            for n in [k * k - 1, k * k, k.saturating_mul(k).saturating_add(1)] {
+                assert_eq!(isqrt_newton(n), n.isqrt(), "{n}");
+            }
+        }
+        assert_eq!(isqrt_newton(u32::MAX), u32::MAX.isqrt());
     }
 
     #[test]
