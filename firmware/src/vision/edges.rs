@@ -447,8 +447,8 @@ impl<const W: usize> EdgeStage<W> {
         let mut start = x_lo;
         let mut hits: [u16; SCAN_CHUNK] = [0; SCAN_CHUNK];
         let word_scan = self.word_scan();
-        // Scratch of the word scan: the words with hits, index and mask.
-        let (mut marked_at, mut marked) = ([0u8; SCAN_CHUNK / 4], [0u32; SCAN_CHUNK / 4]);
+        // Scratch of the word scan: the words with hits.
+        let mut marked = [0u8; SCAN_CHUNK / 4];
         while start < x_hi {
             let end = start.saturating_add(SCAN_CHUNK).min(x_hi);
             let (Some(left), Some(right), Some(up), Some(down)) = (
@@ -462,12 +462,7 @@ impl<const W: usize> EdgeStage<W> {
             let rows = [left, right, up, down];
             let n_hits = if word_scan {
                 let column = [sm2, sm1, s0, sp1, sp2].map(|r| r.as_slice());
-                collect_maxima_words(
-                    rows,
-                    (column, start),
-                    &mut hits,
-                    (&mut marked_at, &mut marked),
-                )
+                collect_maxima_words(rows, (column, start), &mut hits, &mut marked)
             } else {
                 collect_hits(rows, &mut hits)
             };
@@ -978,13 +973,8 @@ fn collect_maxima_words(
     rows: [&[u8]; 4],
     (column, first): ([&[u8]; 5], usize),
     hits: &mut [u16; SCAN_CHUNK],
-    marks: (&mut [u8; SCAN_CHUNK / 4], &mut [u32; SCAN_CHUNK / 4]),
+    marks: &mut [u8; SCAN_CHUNK / 4],
 ) -> usize {
-    const HIGH: u32 = 0xf8f8_f8f8;
-    const BIT7: u32 = 0x8080_8080;
-    const NONZERO: u32 = 0x7f7f_7f7f;
-    const AT_LEAST_8: u32 = 0x7878_7878;
-    const _: () = assert!(MIN_GRADIENT == 8, "the masks test bytes >= 8");
     let [left, right, up, down] = rows;
     let n = left
         .len()
@@ -997,24 +987,8 @@ fn collect_maxima_words(
     else {
         return 0;
     };
-    let words = (left.as_chunks::<4>().0.iter())
-        .zip(right.as_chunks::<4>().0)
-        .zip(up.as_chunks::<4>().0.iter().zip(down.as_chunks::<4>().0));
-    // First the words with a hit, as word index and mask (in `marks`): a tight
-    // loop (few live values: no spills), then their columns.
-    let (marked_at, marked) = marks;
-    let mut n_marked = 0usize;
-    for (i, ((l, r), (u, d))) in words.enumerate() {
-        let [l, r, u, d] = [l, r, u, d].map(|c| u32::from_le_bytes(*c));
-        let m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
-        if m != 0
-            && let (Some(at), Some(slot)) = (marked_at.get_mut(n_marked), marked.get_mut(n_marked))
-        {
-            *at = i as u8;
-            *slot = m;
-            n_marked += 1;
-        }
-    }
+    // First the words with a hit (their indices into `marks`), then their columns.
+    let n_marked = mark_words([left, right, up, down], marks);
     let mut n_hits = 0usize;
     let mut push = |hit: u16| {
         if let Some(h) = hits.get_mut(n_hits) {
@@ -1023,35 +997,34 @@ fn collect_maxima_words(
         }
     };
     let [sm2, sm1, s0, sp1, sp2] = column;
-    let absd = |a: u32, b: u32| uqsub8(a, b) | uqsub8(b, a);
-    for &i in marked_at.iter().take(n_marked) {
-        let base = 4 * usize::from(i);
-        let x0 = first + base;
+    // The chunk's columns of the five rows (the centre row two more each side), as
+    // words of the rows above and below: one check each per word below.
+    let words = n / 4;
+    let [a2w, a1w, b1w, b2w] = [sm2, sm1, sp1, sp2].map(|r| {
+        r.get(first..first + 4 * words)
+            .map_or(&[][..], |r| r.as_chunks::<4>().0)
+    });
+    let centre = first
+        .checked_sub(2)
+        .and_then(|x| s0.get(x..first + 4 * words + 4))
+        .unwrap_or(&[]);
+    for &i in marks.iter().take(n_marked) {
+        let i = usize::from(i);
+        let base = 4 * i;
         // Centre row columns x0-2 .. x0+6, the rows above and below at x0 .. x0+4.
         let (Some(c), Some(a2), Some(a1), Some(b1), Some(b2)) = (
-            x0.checked_sub(2).and_then(|x| s0.get(x..x + 8)),
-            sm2.get(x0..x0 + 4),
-            sm1.get(x0..x0 + 4),
-            sp1.get(x0..x0 + 4),
-            sp2.get(x0..x0 + 4),
+            centre.get(base..base + 8),
+            a2w.get(i),
+            a1w.get(i),
+            b1w.get(i),
+            b2w.get(i),
         ) else {
             continue;
         };
-        let at = |o: usize| c.get(o..o + 4).map_or(0, word);
-        let (m2, m1, c0, p1, p2) = (at(0), at(1), at(2), at(3), at(4));
-        // |gx| at x, x - 1, x + 1; |gy| at x and one row up and down.
-        let (gx, gx_left, gx_right) = (absd(m1, p1), absd(m2, c0), absd(c0, p2));
-        let (a2, a1, b1, b2) = (word(a2), word(a1), word(b1), word(b2));
-        let (gy, gy_up, gy_down) = (absd(a1, b1), absd(c0, a2), absd(b2, c0));
-        // max: at least 8, above the one before, not below the one after.
-        let is_max = |g: u32, before: u32, after: u32| {
-            uqadd8(g, AT_LEAST_8)
-                & uqadd8(uqsub8(g, before), NONZERO)
-                & !uqadd8(uqsub8(after, g), NONZERO)
-                & BIT7
+        let Ok(c) = <[u8; 8]>::try_from(c) else {
+            continue;
         };
-        let row = is_max(gx, gx_left, gx_right);
-        let col = is_max(gy, gy_up, gy_down);
+        let (row, col) = word_maxima(c, [a2, a1, b1, b2].map(|c| u32::from_le_bytes(*c)));
         let mut any = row | col;
         while any != 0 {
             let bit = any.trailing_zeros();
@@ -1085,6 +1058,63 @@ fn collect_maxima_words(
         }
     }
     n_hits
+}
+
+/// The local-maximum tests of four columns (the second pass of
+/// [`collect_maxima_words`]): `c` the centre row's columns `x0 - 2 .. x0 + 6`,
+/// `rows` the words at `x0` of the rows -2, -1, +1, +2. Returns the masks (bit 7
+/// of byte `j` for column `x0 + j`) of the maxima along the row and along the
+/// column. On its own (not inlined): inlined, its nine words and their
+/// differences spilled.
+#[inline(never)]
+fn word_maxima(c: [u8; 8], rows: [u32; 4]) -> (u32, u32) {
+    const BIT7: u32 = 0x8080_8080;
+    const NONZERO: u32 = 0x7f7f_7f7f;
+    const AT_LEAST_8: u32 = 0x7878_7878;
+    const _: () = assert!(MIN_GRADIENT == 8, "the masks test bytes >= 8");
+    let absd = |a: u32, b: u32| uqsub8(a, b) | uqsub8(b, a);
+    // max: at least 8, above the one before, not below the one after.
+    let is_max = |g: u32, before: u32, after: u32| {
+        uqadd8(g, AT_LEAST_8)
+            & uqadd8(uqsub8(g, before), NONZERO)
+            & !uqadd8(uqsub8(after, g), NONZERO)
+            & BIT7
+    };
+    let v = u64::from_le_bytes(c);
+    let at = |o: u32| (v >> (8 * o)) as u32;
+    let (m2, m1, c0, p1, p2) = (at(0), at(1), at(2), at(3), at(4));
+    // |gx| at x, x - 1, x + 1; |gy| at x and one row up and down.
+    let row = is_max(absd(m1, p1), absd(m2, c0), absd(c0, p2));
+    let [a2, a1, b1, b2] = rows;
+    let col = is_max(absd(a1, b1), absd(c0, a2), absd(b2, c0));
+    (row, col)
+}
+
+/// The first pass of [`collect_maxima_words`]: the indices (into `marks`, in
+/// order; returns how many) of the words of four columns where
+/// `|left - right|` or `|up - down|` reaches [`MIN_GRADIENT`] in a byte: one
+/// `UQSUB8` pair per row pair, a mask of bits 3..7, one test a word. On its own
+/// (not inlined) so that its few live values stay in registers.
+#[inline(never)]
+fn mark_words(rows: [&[u8]; 4], marks: &mut [u8; SCAN_CHUNK / 4]) -> usize {
+    const HIGH: u32 = 0xf8f8_f8f8;
+    const _: () = assert!(MIN_GRADIENT == 8, "the mask HIGH tests bytes >= 8");
+    let [left, right, up, down] = rows;
+    let words = (left.as_chunks::<4>().0.iter())
+        .zip(right.as_chunks::<4>().0)
+        .zip(up.as_chunks::<4>().0.iter().zip(down.as_chunks::<4>().0));
+    let mut n = 0usize;
+    for (i, ((l, r), (u, d))) in words.enumerate() {
+        let [l, r, u, d] = [l, r, u, d].map(|c| u32::from_le_bytes(*c));
+        let m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
+        if m != 0
+            && let Some(slot) = marks.get_mut(n)
+        {
+            *slot = i as u8;
+            n += 1;
+        }
+    }
+    n
 }
 
 /// Four bytes as a little-endian word (0 if `c` is not four long).
@@ -1399,10 +1429,9 @@ mod tests {
                     &sp1[start..end],
                 ];
                 let (mut a, mut b) = ([0u16; SCAN_CHUNK], [0u16; SCAN_CHUNK]);
-                let mut marks = ([0u8; SCAN_CHUNK / 4], [0u32; SCAN_CHUNK / 4]);
+                let mut marks = [0u8; SCAN_CHUNK / 4];
                 let column = [sm2, sm1, s0, sp1, sp2];
-                let na =
-                    collect_maxima_words(r, (column, start), &mut a, (&mut marks.0, &mut marks.1));
+                let na = collect_maxima_words(r, (column, start), &mut a, &mut marks);
                 let nb = collect_hits(r, &mut b);
                 // The plain tests of `find_edges` on the plain hits.
                 let v = |r: &[u8], x: usize| i32::from(r[x]);
