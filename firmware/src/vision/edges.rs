@@ -1198,10 +1198,18 @@ fn levels_words(px: &[u8], (dark, bright): (u8, u8)) -> (u8, u8) {
         u32::from_ne_bytes([dark; 4]),
         u32::from_ne_bytes([bright; 4]),
     );
-    let words = px.chunks_exact(4);
-    let rest = words.remainder();
+    // Sixteen bytes a step (the loop's overhead a quarter), then words.
+    let (blocks, rest) = px.as_chunks::<16>();
+    let (words, rest) = rest.as_chunks::<4>();
+    for block in blocks {
+        for c in block.as_chunks::<4>().0 {
+            let v = u32::from_le_bytes(*c);
+            hi += uqsub8(v, hi);
+            lo -= uqsub8(lo, v);
+        }
+    }
     for c in words {
-        let v = word(c);
+        let v = u32::from_le_bytes(*c);
         hi += uqsub8(v, hi);
         lo -= uqsub8(lo, v);
     }
@@ -1380,10 +1388,13 @@ fn crossing_q8(p: &[i32; 7], level4: i32, near_q8: i32) -> Option<i32> {
     // below stays far inside i32 (|a| * 512 < 2^21), and the division is the
     // core's 32-bit one (no 64-bit helper on the MCU).
     let mut best: Option<i32> = None;
-    let mut prev: Option<i32> = None;
-    for (i, &v) in (0i32..).zip(p.iter()) {
+    let [first, rest @ ..] = *p;
+    let mut a = 4 * first - level4;
+    for (i, v) in (1i32..).zip(rest) {
         let b = 4 * v - level4;
-        if let Some(a) = prev {
+        // Most intervals lie on one side of the level: `a b > 0` (|a|, |b| <
+        // 2^11: the product fits) rules them out with one multiplication.
+        if a * b <= 0 {
             let crosses = (a <= 0 && b > 0) || (a >= 0 && b < 0);
             if crosses && a != b {
                 // Zero of the line through (0, a) and (1, b): t = a / (a - b), in
@@ -1395,7 +1406,7 @@ fn crossing_q8(p: &[i32; 7], level4: i32, near_q8: i32) -> Option<i32> {
                 }
             }
         }
-        prev = Some(b);
+        a = b;
     }
     best
 }
