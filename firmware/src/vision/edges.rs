@@ -855,23 +855,22 @@ impl Classifier {
         x: usize,
     ) -> Option<Option<u8>> {
         let (gx, gy) = g;
+        // The first largest dot product over the enabled axes.
         let mut best: Option<(i32, u8, u8)> = None;
-        for (axis, units) in (0u8..).zip(self.units.iter()) {
-            if !self
-                .params
-                .axes
-                .get(usize::from(axis))
-                .copied()
-                .unwrap_or(false)
-            {
+        for (axis, (units, &on)) in (0u8..).zip(self.units.iter().zip(self.params.axes.iter())) {
+            if !on {
                 continue;
             }
-            for (kind, &(ux, uy)) in (0u8..).zip(units.iter()) {
-                // |u| <= 2^14 and |g| <= 4 * 255 per component (Sobel): < 2^26.
-                let dot = ux * gx + uy * gy; // Q14
-                if best.is_none_or(|(bd, _, _)| dot > bd) {
-                    best = Some((dot, axis, kind));
+            // |u| <= 2^14 and |g| <= 4 * 255 per component (Sobel): < 2^26.
+            let dots = units.map(|(ux, uy)| ux * gx + uy * gy); // Q14
+            let (mut d, mut k) = (dots[0], 0u8);
+            for (kind, &dot) in (1u8..).zip(dots.iter().skip(1)) {
+                if dot > d {
+                    (d, k) = (dot, kind);
                 }
+            }
+            if best.is_none_or(|(bd, _, _)| d > bd) {
+                best = Some((d, axis, k));
             }
         }
         let (dot, axis, kind) = best?;
