@@ -736,6 +736,37 @@ impl PackedKernel {
     }
 }
 
+impl PackedKernel {
+    /// [`PackedKernel::apply`] of two kernels in one pass: each row's pixels
+    /// loaded and split once for both.
+    fn apply_pair<const W: usize>(
+        a: &PackedKernel,
+        b: &PackedKernel,
+        win: &[&[u8; W]; RING_ROWS],
+        x: usize,
+    ) -> Option<(i32, i32)> {
+        const M: u32 = 0x00ff_00ff;
+        let x0 = x.checked_sub(DEDO_SIZE / 2)?;
+        if x0.checked_add(8)? > W {
+            return Some((a.apply(win, x)?, b.apply(win, x)?));
+        }
+        let (mut acc_a, mut acc_b) = (0i32, 0i32);
+        for ((row, wa), wb) in win.iter().zip(a.rows.iter()).zip(b.rows.iter()) {
+            let Some(px) = row.get(x0..x0 + 8) else {
+                continue;
+            };
+            let (lo, hi) = px.split_at(4);
+            let (lo, hi) = (word(lo), word(hi));
+            let lanes = [lo & M, (lo >> 8) & M, hi & M, (hi >> 8) & M];
+            for ((&l, &wa), &wb) in lanes.iter().zip(wa).zip(wb) {
+                acc_a = smlad(l, wa, acc_a);
+                acc_b = smlad(l, wb, acc_b);
+            }
+        }
+        Some((acc_a, acc_b))
+    }
+}
+
 /// `acc` plus the products of the low and of the high signed 16-bit lanes of `a`
 /// and `b`: the Cortex-M4's `SMLAD` (DSP extension) on `arm`, the same in plain
 /// Rust elsewhere. The DEDO sums stay far below overflow (49 cells of at most
@@ -777,12 +808,16 @@ struct AxisKernels {
     /// antisymmetric kernels: lower-right = -upper-left, lower-left = -upper-right):
     /// its response is then `-response[j]`, not computed again.
     negation_of: [Option<u8>; 4],
+    /// `negation_of` is `[None, None, Some(0), Some(1)]` (the seed's kernels): the
+    /// two computed kernels then share one pass over the window.
+    pair: bool,
 }
 
 impl AxisKernels {
     const EMPTY: AxisKernels = AxisKernels {
         kernels: [PackedKernel::EMPTY; 4],
         negation_of: [None; 4],
+        pair: false,
     };
 
     fn new(bank: &DedoBank) -> AxisKernels {
@@ -803,11 +838,17 @@ impl AxisKernels {
                 *n = negation.map(|j| j as u8);
             }
         }
+        out.pair = out.negation_of == [None, None, Some(0), Some(1)];
         out
     }
 
     /// The four responses at column `x`, each equal to [`Kernel::apply`]'s.
     fn responses<const W: usize>(&self, win: &[&[u8; W]; RING_ROWS], x: usize) -> Option<[i32; 4]> {
+        if self.pair {
+            let [k0, k1, ..] = &self.kernels;
+            let (r0, r1) = PackedKernel::apply_pair(k0, k1, win, x)?;
+            return Some([r0, r1, r0.wrapping_neg(), r1.wrapping_neg()]);
+        }
         let mut out = [0i32; 4];
         for k in 0..4usize {
             let r = match self.negation_of.get(k).copied().flatten() {
@@ -1523,6 +1564,13 @@ mod tests {
                     for x in 0..W + 2 {
                         assert_eq!(packed.apply(&win, x), k.apply(&plain, x), "x {x}");
                     }
+                }
+                let axis_kernels = AxisKernels::new(&bank);
+                for x in 0..W + 2 {
+                    let want: Option<Vec<i32>> =
+                        bank.kernels.iter().map(|k| k.apply(&plain, x)).collect();
+                    let got = axis_kernels.responses(&win, x).map(|r| r.to_vec());
+                    assert_eq!(got, want, "x {x}");
                 }
             }
         }
