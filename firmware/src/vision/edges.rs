@@ -204,6 +204,11 @@ pub struct EdgeStage<const W: usize> {
     /// [`WORD_SCAN`], set by `begin`: a field so that a host test can run both
     /// paths (`false` until then, to keep the stage all zero bits).
     word_scan: bool,
+    /// Scratch of `find_edges`: a chunk's hits and the words of the word scan
+    /// with one (576 B). In the stage rather than on the stack, where they were
+    /// cleared every row (measured on the MCU: 0.25 insns/px).
+    scan_hits: [u16; SCAN_CHUNK],
+    scan_marks: [u8; SCAN_CHUNK / 4],
 }
 
 /// Histogram of perpendicular 25-75 % edge widths of one frame, 1/16 px bins.
@@ -263,6 +268,8 @@ impl<const W: usize> EdgeStage<W> {
             n_points: 0,
             widths: WidthStats::EMPTY,
             word_scan: false,
+            scan_hits: [0; SCAN_CHUNK],
+            scan_marks: [0; SCAN_CHUNK / 4],
         }
     }
 
@@ -445,10 +452,10 @@ impl<const W: usize> EdgeStage<W> {
         // Fast pass over a chunk: which columns have any gradient at all
         // ([`collect_hits`]); the rest runs only there.
         let mut start = x_lo;
-        let mut hits: [u16; SCAN_CHUNK] = [0; SCAN_CHUNK];
         let word_scan = self.word_scan();
+        let hits = &mut self.scan_hits;
         // Scratch of the word scan: the words with hits.
-        let mut marked = [0u8; SCAN_CHUNK / 4];
+        let marked = &mut self.scan_marks;
         while start < x_hi {
             let end = start.saturating_add(SCAN_CHUNK).min(x_hi);
             let (Some(left), Some(right), Some(up), Some(down)) = (
@@ -462,9 +469,9 @@ impl<const W: usize> EdgeStage<W> {
             let rows = [left, right, up, down];
             let n_hits = if word_scan {
                 let column = [sm2, sm1, s0, sp1, sp2].map(|r| r.as_slice());
-                collect_maxima_words(rows, (column, start), &mut hits, &mut marked)
+                collect_maxima_words(rows, (column, start), hits, marked)
             } else {
-                collect_hits(rows, &mut hits)
+                collect_hits(rows, hits)
             };
             let chunk_start = start;
             start = end;
