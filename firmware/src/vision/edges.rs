@@ -97,8 +97,12 @@ pub const MIN_GRADIENT: i32 = 8;
 /// 5480 px sensor has about 52 x 27 crest points; more are dropped and counted.
 pub const MAX_ROW_POINTS: usize = 1024;
 
-/// Columns scanned per block by the fast gradient pass (a stack buffer of hits).
-pub const SCAN_CHUNK: usize = 256;
+/// Columns scanned per block by the fast gradient pass: its buffer of hits (2 B
+/// each, in the edge stage) and the per-block overhead of the scan (about 0.2
+/// insns/px on the MCU at 256 columns). At most 16 384 (hit indices have 14 bits)
+/// and 1024 (word indices are bytes).
+pub const SCAN_CHUNK: usize = 1024;
+const _: () = assert!(SCAN_CHUNK <= 1024 && SCAN_CHUNK % 4 == 0);
 
 /// Whether the gradient pre-scan and the levels run four columns at a time on
 /// 32-bit words (module docs, "The gradient pre-scan"): on `arm` (the MCU, no
@@ -476,7 +480,7 @@ impl<const W: usize> EdgeStage<W> {
             let chunk_start = start;
             start = end;
             for &hit in hits.get(..n_hits).unwrap_or(&[]) {
-                let i = usize::from(hit & 0xff);
+                let i = usize::from(hit & HIT_INDEX);
                 let x = chunk_start + i;
                 // Columns x-3..=x+3 of the centre row (x lies in 5..w-5: all within
                 // the row; one check a row, not a pixel).
@@ -491,7 +495,7 @@ impl<const W: usize> EdgeStage<W> {
                 let gx = m[4] - m[2];
                 let gy = b1 - a1;
                 // The local-maximum tests along the row and the column (the word
-                // scan made them already: bits 8 and 9 of the hit); which one
+                // scan made them already: bits 15 and 14 of the hit); which one
                 // applies (the Sobel direction) is asked only if one passes.
                 let (row_max, col_max) = if word_scan {
                     (hit & ROW_MAX != 0, hit & COL_MAX != 0)
@@ -993,10 +997,13 @@ fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
 }
 
 /// Bit of a word-scan hit: the column is a local maximum of `|gx|` along the row.
-const ROW_MAX: u16 = 1 << 8;
+const ROW_MAX: u16 = 1 << 15;
 
 /// Bit of a word-scan hit: the column is a local maximum of `|gy|` along the column.
-const COL_MAX: u16 = 1 << 9;
+const COL_MAX: u16 = 1 << 14;
+
+/// The column (index into the chunk) of a word-scan hit.
+const HIT_INDEX: u16 = COL_MAX - 1;
 
 /// [`collect_hits`] four columns at a time, and the local-maximum tests of
 /// `find_edges` with it (module docs, "The gradient pre-scan"): the hits in the
@@ -1471,7 +1478,7 @@ mod tests {
             seed ^= seed << 17;
             seed
         };
-        for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 100, 255, 256] {
+        for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 100, 255, 256, 1023, SCAN_CHUNK] {
             for spread in [3u64, 9, 12, 40, 256] {
                 // Rows -2..=2 around the centre row, columns 0..n+10; the chunk
                 // starts at column 5.
