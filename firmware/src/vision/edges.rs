@@ -102,7 +102,7 @@ pub const MAX_ROW_POINTS: usize = 1024;
 /// insns/px on the MCU at 256 columns). At most 16 384 (hit indices have 14 bits)
 /// and 1024 (word indices are bytes).
 pub const SCAN_CHUNK: usize = 1024;
-const _: () = assert!(SCAN_CHUNK <= 1024 && SCAN_CHUNK % 4 == 0);
+const _: () = assert!(SCAN_CHUNK <= 1024 && SCAN_CHUNK.is_multiple_of(4));
 
 /// Whether the gradient pre-scan and the levels run four columns at a time on
 /// 32-bit words (module docs, "The gradient pre-scan"): on `arm` (the MCU, no
