@@ -819,8 +819,9 @@ struct AxisKernels {
     /// antisymmetric kernels: lower-right = -upper-left, lower-left = -upper-right):
     /// its response is then `-response[j]`, not computed again.
     negation_of: [Option<u8>; 4],
-    /// `negation_of` is `[None, None, Some(0), Some(1)]` (the seed's kernels): the
-    /// two computed kernels then share one pass over the window.
+    /// Kernels 0 and 1 are computed and 2 and 3 are negations of them (the
+    /// seed's kernels: `negation_of` is `[None, None, Some(1), Some(0)]`): the two
+    /// computed kernels then share one pass over the window.
     pair: bool,
 }
 
@@ -849,7 +850,7 @@ impl AxisKernels {
                 *n = negation.map(|j| j as u8);
             }
         }
-        out.pair = out.negation_of == [None, None, Some(0), Some(1)];
+        out.pair = matches!(out.negation_of, [None, None, Some(0 | 1), Some(0 | 1)]);
         out
     }
 
@@ -858,7 +859,11 @@ impl AxisKernels {
         if self.pair {
             let [k0, k1, ..] = &self.kernels;
             let (r0, r1) = PackedKernel::apply_pair(k0, k1, win, x)?;
-            return Some([r0, r1, r0.wrapping_neg(), r1.wrapping_neg()]);
+            let of = |k: usize| match self.negation_of.get(k) {
+                Some(Some(0)) => r0.wrapping_neg(),
+                _ => r1.wrapping_neg(),
+            };
+            return Some([r0, r1, of(2), of(3)]);
         }
         let mut out = [0i32; 4];
         for k in 0..4usize {
