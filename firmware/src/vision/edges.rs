@@ -370,8 +370,10 @@ impl<const W: usize> EdgeStage<W> {
             return None;
         }
         let slot = self.raw_rows % 3;
+        let word_scan = self.word_scan();
         if let Some(dst) = self.raw.get_mut(slot).and_then(|r| r.get_mut(..w)) {
             match row.get(..w) {
+                Some(src) if word_scan => copy_row_words(dst, src),
                 Some(src) => dst.copy_from_slice(src),
                 None => {
                     // A short row: pad with its last pixel.
@@ -1176,6 +1178,52 @@ fn mark_words(rows: [&[u8]; 4], marks: &mut [u8; SCAN_CHUNK / 4]) -> usize {
     n
 }
 
+/// `dst.copy_from_slice(src)` (equal lengths) a word at a time: on the MCU the
+/// row comes from the link's frame buffer at any alignment, and the library's
+/// `memcpy` takes its misaligned path (aligned loads, shifts and merges: about
+/// twice the instructions of an unaligned `LDR`, which the Cortex-M4 has). The
+/// word passes [`opaque`] so that the compiler does not turn the loop back into a
+/// `memcpy` call.
+fn copy_row_words(dst: &mut [u8], src: &[u8]) {
+    // Sixteen bytes a step (the loop's overhead a quarter), then the rest.
+    let (dw, dt) = dst.as_chunks_mut::<16>();
+    let (sw, st) = src.as_chunks::<16>();
+    for (d, s) in dw.iter_mut().zip(sw) {
+        for (d, s) in d
+            .as_chunks_mut::<4>()
+            .0
+            .iter_mut()
+            .zip(s.as_chunks::<4>().0)
+        {
+            *d = opaque(u32::from_le_bytes(*s)).to_le_bytes();
+        }
+    }
+    for (d, s) in dt.iter_mut().zip(st) {
+        *d = *s;
+    }
+}
+
+/// `v`, hidden from the optimiser on `arm` (an empty `asm!`: no instruction), the
+/// identity elsewhere.
+#[inline(always)]
+fn opaque(v: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let mut v = v;
+        // SAFETY: an empty instruction sequence: it reads and writes only `v`'s
+        // register and touches no memory, stack or flags.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!("/* {0} */", inout(reg) v, options(pure, nomem, nostack, preserves_flags));
+        }
+        v
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        v
+    }
+}
+
 /// Four bytes as a little-endian word (0 if `c` is not four long).
 #[inline(always)]
 fn word(c: &[u8]) -> u32 {
@@ -1616,6 +1664,18 @@ mod tests {
             }
         }
         assert_eq!(isqrt_newton(u32::MAX), u32::MAX.isqrt());
+    }
+
+    #[test]
+    fn word_copy_copies_every_length_and_offset() {
+        let src: Vec<u8> = (0..80u8).map(|v| v.wrapping_mul(37)).collect();
+        for start in 0..4 {
+            for n in 0..70 {
+                let mut dst = vec![0u8; n];
+                copy_row_words(&mut dst, &src[start..start + n]);
+                assert_eq!(dst, &src[start..start + n], "start {start} n {n}");
+            }
+        }
     }
 
     #[test]
