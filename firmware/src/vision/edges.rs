@@ -1153,20 +1153,37 @@ fn word_maxima(c: [u8; 8], rows: [u32; 4]) -> (u32, u32) {
 
 /// The first pass of [`collect_maxima_words`]: the indices (into `marks`, in
 /// order; returns how many) of the words of four columns where
-/// `|left - right|` or `|up - down|` reaches [`MIN_GRADIENT`] in a byte: one
-/// `UQSUB8` pair per row pair, a mask of bits 3..7, one test a word. On its own
-/// (not inlined) so that its few live values stay in registers.
+/// `|left - right|` or `|up - down|` reaches [`MIN_GRADIENT`] in a byte. First
+/// the sum of the eight absolute differences (`USAD8`, `USADA8`: two
+/// instructions): below 8, no byte can reach 8, and so it is on about 90 % of
+/// the words of the rod window (the exact test alone passes 8 %); the others get
+/// the exact per-byte test (a `UQSUB8` pair per row pair, a mask of bits 3..7).
+/// On its own (not inlined) so that its few live values stay in registers.
 #[inline(never)]
 fn mark_words(rows: [&[u8]; 4], marks: &mut [u8; SCAN_CHUNK / 4]) -> usize {
     const HIGH: u32 = 0xf8f8_f8f8;
     const _: () = assert!(MIN_GRADIENT == 8, "the mask HIGH tests bytes >= 8");
-    let [left, right, up, down] = rows;
-    let words = (left.as_chunks::<4>().0.iter())
-        .zip(right.as_chunks::<4>().0)
-        .zip(up.as_chunks::<4>().0.iter().zip(down.as_chunks::<4>().0));
+    let [left, right, up, down] = rows.map(|r| r.as_chunks::<4>().0);
+    let words = left.len().min(right.len()).min(up.len()).min(down.len());
+    let (Some(left), Some(right), Some(up), Some(down)) = (
+        left.get(..words),
+        right.get(..words),
+        up.get(..words),
+        down.get(..words),
+    ) else {
+        return 0;
+    };
     let mut n = 0usize;
-    for (i, ((l, r), (u, d))) in words.enumerate() {
+    for i in 0..words {
+        let (Some(l), Some(r), Some(u), Some(d)) =
+            (left.get(i), right.get(i), up.get(i), down.get(i))
+        else {
+            break;
+        };
         let [l, r, u, d] = [l, r, u, d].map(|c| u32::from_le_bytes(*c));
+        if usada8(u, d, usad8(l, r)) < MIN_GRADIENT as u32 {
+            continue;
+        }
         let m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
         if m != 0
             && let Some(slot) = marks.get_mut(n)
@@ -1294,6 +1311,43 @@ fn uqadd8(a: u32, b: u32) -> u32 {
             a[2].saturating_add(b[2]),
             a[3].saturating_add(b[3]),
         ])
+    }
+}
+
+/// The sum of the four bytes' absolute differences `|a - b|`: the Cortex-M4's
+/// `USAD8` (DSP extension) on `arm`, the same in plain Rust elsewhere.
+#[inline(always)]
+fn usad8(a: u32, b: u32) -> u32 {
+    usada8(a, b, 0)
+}
+
+/// `acc` plus [`usad8`]`(a, b)`: `USADA8` on `arm`.
+#[inline(always)]
+fn usada8(a: u32, b: u32, acc: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: USADA8 reads three registers and writes one; no memory, no
+        // stack, no flags. thumbv7em has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "usada8 {out}, {a}, {b}, {acc}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                acc = in(reg) acc,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        a.iter()
+            .zip(b)
+            .fold(acc, |s, (&x, y)| s.wrapping_add(u32::from(x.abs_diff(y))))
     }
 }
 
@@ -1594,6 +1648,13 @@ mod tests {
         }
         for _ in 0..1000 {
             let (a, b) = (next() as u32, (next() >> 32) as u32);
+            let sad: u32 = a
+                .to_le_bytes()
+                .iter()
+                .zip(b.to_le_bytes())
+                .map(|(&x, y)| u32::from(x.abs_diff(y)))
+                .sum();
+            assert_eq!(usada8(a, b, 7), sad + 7);
             let got = uqsub8(a, b).to_le_bytes();
             for ((g, x), y) in got.iter().zip(a.to_le_bytes()).zip(b.to_le_bytes()) {
                 assert_eq!(*g, x.saturating_sub(y));
