@@ -35,8 +35,9 @@
 //! `2^26` points: `n <= 2^26` (u32), `sum_w < 2^42` (u64), `sum_x, sum_y < 2^63`
 //! (u64), `sum_xx, sum_xy, sum_yy < 2^84` (u128). For the 5480 x 3648 sensor with
 //! every pixel set and weight 65 535: `sum_x < 2.0e7 * 65 535 * 1.41e6 = 1.8e18 <
-//! 2^64`. The additions below are nevertheless `saturating`, so even a wrong proof
-//! could not panic.
+//! 2^64`. The additions below are `saturating` (per point, in
+//! [`Moments::add_point`]: `wrapping`, the hot path), so even a wrong proof could
+//! not panic.
 //!
 //! # Capacities
 //!
@@ -130,17 +131,20 @@ impl Moments {
     /// Adds one point (coordinates already validated `< MAX_COORD_Q8`).
     pub fn add_point(&mut self, x_q8: u32, y_q8: u32, weight: u16) {
         let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
-        // Bounds (module docs): wx < 2^37, wxx < 2^58 in u64 for validated inputs;
-        // saturating so that unvalidated inputs cannot panic either.
-        let wx = w.saturating_mul(x);
-        let wy = w.saturating_mul(y);
+        // Bounds (module docs): wx < 2^37, wxx < 2^58 in u64 and the sums far
+        // below their types' limits for validated inputs, so wrapping arithmetic
+        // gives the exact values (and, like saturating, cannot panic on
+        // unvalidated ones). This runs for every edge point: on the MCU the
+        // saturating 64- and 128-bit forms cost about twice the instructions.
+        let wx = w.wrapping_mul(x);
+        let wy = w.wrapping_mul(y);
         self.n = self.n.saturating_add(1);
-        self.sum_w = self.sum_w.saturating_add(w);
-        self.sum_x = self.sum_x.saturating_add(wx);
-        self.sum_y = self.sum_y.saturating_add(wy);
-        self.sum_xx = self.sum_xx.saturating_add(u128::from(wx.saturating_mul(x)));
-        self.sum_xy = self.sum_xy.saturating_add(u128::from(wx.saturating_mul(y)));
-        self.sum_yy = self.sum_yy.saturating_add(u128::from(wy.saturating_mul(y)));
+        self.sum_w = self.sum_w.wrapping_add(w);
+        self.sum_x = self.sum_x.wrapping_add(wx);
+        self.sum_y = self.sum_y.wrapping_add(wy);
+        self.sum_xx = self.sum_xx.wrapping_add(u128::from(wx.wrapping_mul(x)));
+        self.sum_xy = self.sum_xy.wrapping_add(u128::from(wx.wrapping_mul(y)));
+        self.sum_yy = self.sum_yy.wrapping_add(u128::from(wy.wrapping_mul(y)));
     }
 
     /// Adds another set's moments (the union of two disjoint point sets, seed CDU).
