@@ -153,9 +153,12 @@ impl Moments {
         self.sum_w = self.sum_w.saturating_add(o.sum_w);
         self.sum_x = self.sum_x.saturating_add(o.sum_x);
         self.sum_y = self.sum_y.saturating_add(o.sum_y);
-        self.sum_xx = self.sum_xx.saturating_add(o.sum_xx);
-        self.sum_xy = self.sum_xy.saturating_add(o.sum_xy);
-        self.sum_yy = self.sum_yy.saturating_add(o.sum_yy);
+        // The second moments are below 2^84 (module docs): fewer than 2^44 of
+        // them cannot wrap a u128, so wrapping is exact and half the instructions
+        // of saturating on the MCU.
+        self.sum_xx = self.sum_xx.wrapping_add(o.sum_xx);
+        self.sum_xy = self.sum_xy.wrapping_add(o.sum_xy);
+        self.sum_yy = self.sum_yy.wrapping_add(o.sum_yy);
     }
 }
 
