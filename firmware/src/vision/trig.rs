@@ -199,20 +199,38 @@ pub fn atan2_q30(y: i128, x: i128) -> i64 {
     // not four), with the very same results.
     let (mut x, mut y) = (x as i64, y as i64);
     let mut z: i64 = 0;
-    for (i, &a) in CORDIC_ATAN_Q30.iter().enumerate() {
-        let (dx, dy) = (y >> i, x >> i);
-        if y > 0 {
-            x += dx;
-            y -= dy;
-            z += a;
-        } else {
-            x -= dx;
-            y += dy;
-            z -= a;
-        }
+    // The 32 iterations unrolled, each with its shift a constant: a variable
+    // 64-bit shift costs several instructions on the MCU (measured: the loop took
+    // about 1 000 instructions a call), a constant one two or three.
+    macro_rules! iterations {
+        ($($i:literal $a:ident),*) => {
+            let [$($a),*] = CORDIC_ATAN_Q30;
+            $(cordic_step::<$i>(&mut x, &mut y, &mut z, $a);)*
+        };
     }
+    iterations!(
+        0 a0, 1 a1, 2 a2, 3 a3, 4 a4, 5 a5, 6 a6, 7 a7, 8 a8, 9 a9, 10 a10, 11 a11,
+        12 a12, 13 a13, 14 a14, 15 a15, 16 a16, 17 a17, 18 a18, 19 a19, 20 a20, 21 a21,
+        22 a22, 23 a23, 24 a24, 25 a25, 26 a26, 27 a27, 28 a28, 29 a29, 30 a30, 31 a31
+    );
     // base + z is in [-pi, pi] plus a few units: fits i64.
     (base_q30 as i64) + z
+}
+
+/// Iteration `I` of [`atan2_q30`]'s CORDIC: turn `(x, y)` towards the x axis by
+/// `atan(2^-I)` (`a`, Q30), accumulating the angle in `z`.
+#[inline(always)]
+fn cordic_step<const I: u32>(x: &mut i64, y: &mut i64, z: &mut i64, a: i64) {
+    let (dx, dy) = (*y >> I, *x >> I);
+    if *y > 0 {
+        *x += dx;
+        *y -= dy;
+        *z += a;
+    } else {
+        *x -= dx;
+        *y += dy;
+        *z -= a;
+    }
 }
 
 /// Sine and cosine of `theta_q30` radians (Q30), returned as `(sin, cos)` in Q30.
