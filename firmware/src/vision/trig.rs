@@ -64,11 +64,19 @@ fn sin_cos_poly(x: i128) -> (i64, i64) {
 fn sin_cos_poly_i64(x: i64) -> (i64, i64) {
     let one = ONE_Q30;
     let x2 = (x * x + (one >> 1)) >> 30;
+    // `n / d` for the small positive constants `d` below: in i32 (the core's
+    // division, one instruction) when `n` fits, as it does for every `|x| <= pi/4`
+    // (the terms stay below 2^31); the same truncating quotient either way. On
+    // the MCU a 64-bit division is a library call of about 90 instructions.
+    let div = |n: i64, d: i64| match (i32::try_from(n), i32::try_from(d)) {
+        (Ok(n), Ok(d)) => i64::from(n / d),
+        _ => n / d,
+    };
     let mut sin = x;
     let mut term = x;
     let mut k: i64 = 1;
     while k <= 5 {
-        term = -((term * x2) >> 30) / ((2 * k) * (2 * k + 1));
+        term = div(-((term * x2) >> 30), (2 * k) * (2 * k + 1));
         sin += term;
         k += 1;
     }
@@ -76,7 +84,7 @@ fn sin_cos_poly_i64(x: i64) -> (i64, i64) {
     let mut term = one;
     let mut k: i64 = 1;
     while k <= 6 {
-        term = -((term * x2) >> 30) / ((2 * k - 1) * (2 * k));
+        term = div(-((term * x2) >> 30), (2 * k - 1) * (2 * k));
         cos += term;
         k += 1;
     }
