@@ -119,8 +119,13 @@ impl LineFit {
         let round_div = |num: u64| -> u32 {
             // In u64 when the rounded numerator fits (always, for labeller
             // moments): the same quotient without a 128-bit division.
+            // In u32 (the core's division; a 64-bit one is a library call on the
+            // MCU) when both fit: components of up to about 2 000 points.
             let q = match num.checked_add(m.sum_w / 2) {
-                Some(n) => u128::from(n / m.sum_w),
+                Some(n) => match (u32::try_from(n), u32::try_from(m.sum_w)) {
+                    (Ok(n), Ok(d)) => u128::from(n / d),
+                    _ => u128::from(n / m.sum_w),
+                },
                 None => (u128::from(num) + w / 2) / w,
             }; // < MAX_COORD_Q8 for labeller moments
             u32::try_from(q).unwrap_or(u32::MAX)
