@@ -1318,7 +1318,27 @@ fn uqadd8(a: u32, b: u32) -> u32 {
 /// `USAD8` (DSP extension) on `arm`, the same in plain Rust elsewhere.
 #[inline(always)]
 fn usad8(a: u32, b: u32) -> u32 {
-    usada8(a, b, 0)
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: USAD8 reads two registers and writes one; no memory, no stack,
+        // no flags. thumbv7em has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "usad8 {out}, {a}, {b}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        usada8(a, b, 0)
+    }
 }
 
 /// `acc` plus [`usad8`]`(a, b)`: `USADA8` on `arm`.
