@@ -203,14 +203,16 @@ fn isqrt_u128(n: u128) -> u128 {
     let low_bits = 32 - shift / 2;
     // root(n << shift) lies in [r 2^32, (r + 1) 2^32) for r = isqrt(top), so
     // root(n) lies in [r 2^low_bits, (r + 1) 2^low_bits).
-    let mut root = u128::from(top.isqrt()) << low_bits;
+    // The root is below 2^64: the candidates and their squares in 64 x 64 -> 128
+    // bit products (four multiplications on the MCU, not a full 128-bit one).
+    let mut root = top.isqrt() << low_bits;
     for bit in (0..low_bits).rev() {
         let t = root | (1 << bit);
-        if t * t <= n {
+        if u128::from(t) * u128::from(t) <= n {
             root = t;
         }
     }
-    root
+    u128::from(root)
 }
 
 /// Smallest angle between two undirected line inclinations (mdeg, any values,
