@@ -150,9 +150,11 @@ impl Moments {
     /// Adds another set's moments (the union of two disjoint point sets, seed CDU).
     pub fn add(&mut self, o: &Moments) {
         self.n = self.n.saturating_add(o.n);
-        self.sum_w = self.sum_w.saturating_add(o.sum_w);
-        self.sum_x = self.sum_x.saturating_add(o.sum_x);
-        self.sum_y = self.sum_y.saturating_add(o.sum_y);
+        // Disjoint point sets of one frame: their sums are bounded by the frame's
+        // (module docs: sum_w < 2^42, sum_x, sum_y < 2^63), so wrapping is exact.
+        self.sum_w = self.sum_w.wrapping_add(o.sum_w);
+        self.sum_x = self.sum_x.wrapping_add(o.sum_x);
+        self.sum_y = self.sum_y.wrapping_add(o.sum_y);
         // The second moments are below 2^84 (module docs): fewer than 2^44 of
         // them cannot wrap a u128, so wrapping is exact and half the instructions
         // of saturating on the MCU.
