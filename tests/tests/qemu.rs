@@ -975,7 +975,7 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
         static_ram + stack <= RAM_BUDGET,
         "RAM {static_ram} + {stack} B > {RAM_BUDGET} B"
     );
-    // Issue 6's target is not reached (measured 30.35 insns/px on the 1400 x 176 rod
+    // Issue 6's target is not reached (measured 30.25 insns/px on the 1400 x 176 rod
     // window, down from 90.0): reported loudly, not asserted, until
     // the pipeline is made fast enough on the M4 (issue 6 stays open for it).
     // assert!(
