@@ -48,23 +48,20 @@
 //! removes the worst of them (the first 1-2 px); the rest, 0.15-0.25 px out over
 //! the next 2 px, pass it and still bias short flanks slightly.
 //!
-//! # Flat blocks
+//! # The gradient pre-scan, four columns at a time
 //!
-//! Most of a backlit frame is flat background or flat object. With
-//! [`SKIP_FLAT_BLOCKS`] each smoothed row is summarised per [`FLAT_BLOCK`] columns:
-//! the smallest and largest value over the block and one column each side. When the
-//! three rows around the centre row span less than [`MIN_GRADIENT`] in a block, no
-//! column there can pass the gradient pre-scan (its differences are between values
-//! of that span), so the pre-scan skips the block: exact, the edge points are the
-//! same as with the full scan. The summaries also give the frame's levels.
-//!
-//! Exact minima and maxima cost more than the skip saves on an MCU, so most blocks
-//! are only checked against a window of eight levels kept per block, during the
-//! smoothing, on the 16-bit lanes it already has (`summarise` and
-//! `smooth_row_swar`): a block within its window gets the window as its summary (a
-//! superset, so still exact), and since windows are chosen within the frame's levels
-//! it cannot change them. The exact minimum and maximum are taken only for blocks
-//! outside their window (edges, or a first row), which then get a new window.
+//! A column of the centre row is looked at closely only where its central
+//! difference along the row or the column reaches [`MIN_GRADIENT`]: most of a
+//! backlit frame is flat background or flat object, so few are. With
+//! [`WORD_SCAN`] (on `arm`: the Cortex-M4 has no vector unit but has the DSP
+//! extension's byte-lane instructions) the test runs on 32-bit words of four
+//! columns: per-byte absolute differences from two saturating byte subtractions
+//! (`UQSUB8`, see [`uqsub8`]), one mask for the four columns, the columns of a word
+//! with a hit picked out afterwards; the frame's levels come from the same
+//! instructions (per-byte minimum and maximum of four smoothed values). Exact: the
+//! same columns, the same levels as the plain per-column scan the desktop runs
+//! vectorised (unit test `word_scan_changes_no_output` runs both on the host, with
+//! the instructions modelled in plain Rust).
 //!
 //! # Classes
 //!
@@ -100,26 +97,19 @@ pub const MIN_GRADIENT: i32 = 8;
 /// 5480 px sensor has about 52 x 27 crest points; more are dropped and counted.
 pub const MAX_ROW_POINTS: usize = 1024;
 
-/// Columns scanned per block by the fast gradient pass (a stack buffer of flags).
-pub const SCAN_CHUNK: usize = 256;
+/// Columns scanned per block by the fast gradient pass: its buffer of hits (2 B
+/// each, in the edge stage) and the per-block overhead of the scan (about 0.2
+/// insns/px on the MCU at 256 columns). At most 16 384 (hit indices have 14 bits)
+/// and 1024 (word indices are bytes).
+pub const SCAN_CHUNK: usize = 1024;
+const _: () = assert!(SCAN_CHUNK <= 1024 && SCAN_CHUNK.is_multiple_of(4));
 
-/// Whether flat blocks are tracked and skipped (module docs, "Flat blocks"): on
-/// `arm` (the MCU, no vector unit: the summaries cost less than the pre-scan they
-/// save). Elsewhere `false`: the full pre-scan and one min/max over each row, both
-/// vectorised, are faster than per-block summaries there. The skip is exact: both
-/// paths give the same points and levels (unit test
-/// `flat_block_skip_changes_no_output` runs both on the host).
-pub const SKIP_FLAT_BLOCKS: bool = cfg!(target_arch = "arm");
-
-/// Columns per flat block: the unit in which rows without any gradient are skipped
-/// (module docs, "Flat blocks").
-pub const FLAT_BLOCK: usize = 16;
-
-/// Flat blocks tracked per row (RAM 10 B each: three rows of min/max summaries,
-/// three rows of verdicts and a window; 3.4 KB): 352 cover 5632 px. Columns beyond
-/// them are never skipped (always scanned), so a wider row costs time, not
-/// correctness.
-pub const MAX_FLAT_BLOCKS: usize = 352;
+/// Whether the gradient pre-scan and the levels run four columns at a time on
+/// 32-bit words (module docs, "The gradient pre-scan"): on `arm` (the MCU, no
+/// vector unit, the DSP extension's `UQSUB8`). Elsewhere `false`: the plain
+/// per-column loops vectorise. Exact: both paths give the same points and levels
+/// (unit test `word_scan_changes_no_output` runs both on the host).
+pub const WORD_SCAN: bool = cfg!(target_arch = "arm");
 
 /// Fraction of the frame's `bright - dark` contrast an edge must reach, 1/256.
 pub const FULL_EDGE_Q8: i32 = 154; // 0.60
@@ -215,20 +205,14 @@ pub struct EdgeStage<const W: usize> {
     points: [EdgePoint; MAX_ROW_POINTS],
     n_points: usize,
     widths: WidthStats,
-    /// Per smoothed row (ring of 3, by smoothed row index), per flat block: the
-    /// smallest and largest smoothed value over the block's columns and one more
-    /// on each side (within the interior `1..w-1`).
-    summary: [[(u8, u8); MAX_FLAT_BLOCKS]; 3],
-    /// Per centre row (ring of 3, by smoothed row index), per flat block: `true`
-    /// when no column of the block can pass the gradient pre-scan.
-    flat: [[bool; MAX_FLAT_BLOCKS]; 3],
-    /// Per flat block, its window of eight levels `base ..= base + 7` as `base +
-    /// 1`, or 0 for none (module docs, "Flat blocks"); always within the frame's
-    /// levels `dark ..= bright`.
-    windows: [u8; MAX_FLAT_BLOCKS],
-    /// [`SKIP_FLAT_BLOCKS`], set by `begin`: a field so that a host test can run
-    /// both paths (`false` until then, to keep the stage all zero bits).
-    skip_flat: bool,
+    /// [`WORD_SCAN`], set by `begin`: a field so that a host test can run both
+    /// paths (`false` until then, to keep the stage all zero bits).
+    word_scan: bool,
+    /// Scratch of `find_edges`: a chunk's hits and the words of the word scan
+    /// with one (576 B). In the stage rather than on the stack, where they were
+    /// cleared every row (measured on the MCU: 0.25 insns/px).
+    scan_hits: [u16; SCAN_CHUNK],
+    scan_marks: [u8; SCAN_CHUNK / 4],
 }
 
 /// Histogram of perpendicular 25-75 % edge widths of one frame, 1/16 px bins.
@@ -287,30 +271,28 @@ impl<const W: usize> EdgeStage<W> {
             points: [EMPTY_POINT; MAX_ROW_POINTS],
             n_points: 0,
             widths: WidthStats::EMPTY,
-            summary: [[(0, 0); MAX_FLAT_BLOCKS]; 3],
-            flat: [[false; MAX_FLAT_BLOCKS]; 3],
-            windows: [0; MAX_FLAT_BLOCKS],
-            skip_flat: false,
+            word_scan: false,
+            scan_hits: [0; SCAN_CHUNK],
+            scan_marks: [0; SCAN_CHUNK / 4],
         }
     }
 
-    /// Whether this frame skips flat blocks: [`SKIP_FLAT_BLOCKS`], a constant
-    /// outside tests (so the other path is not even compiled in), the field in
-    /// tests.
+    /// Whether this frame scans words: [`WORD_SCAN`], a constant outside tests
+    /// (so the other path is not even compiled in), the field in tests.
     #[inline(always)]
-    fn skip_flat(&self) -> bool {
+    fn word_scan(&self) -> bool {
         if cfg!(test) {
-            self.skip_flat
+            self.word_scan
         } else {
-            SKIP_FLAT_BLOCKS
+            WORD_SCAN
         }
     }
 
-    /// Turns the flat-block skip on or off for the frame begun (tests of its
+    /// Turns the word scan on or off for the frame begun (tests of its
     /// exactness).
     #[cfg(test)]
-    pub(super) fn set_skip_flat_blocks(&mut self, on: bool) {
-        self.skip_flat = on;
+    pub(super) fn set_word_scan(&mut self, on: bool) {
+        self.word_scan = on;
     }
 
     /// Starts a frame of ROI rows `width` pixels wide (at most `W`) whose top-left
@@ -325,8 +307,7 @@ impl<const W: usize> EdgeStage<W> {
         self.bright = 0;
         self.n_points = 0;
         self.widths = WidthStats::EMPTY;
-        self.skip_flat = SKIP_FLAT_BLOCKS;
-        self.windows = [0; MAX_FLAT_BLOCKS];
+        self.word_scan = WORD_SCAN;
         if width > W || width < 2 * (LEVEL_OFFSET + 2) + 1 {
             return false;
         }
@@ -389,8 +370,10 @@ impl<const W: usize> EdgeStage<W> {
             return None;
         }
         let slot = self.raw_rows % 3;
+        let word_scan = self.word_scan();
         if let Some(dst) = self.raw.get_mut(slot).and_then(|r| r.get_mut(..w)) {
             match row.get(..w) {
+                Some(src) if word_scan => copy_row_words(dst, src),
                 Some(src) => dst.copy_from_slice(src),
                 None => {
                     // A short row: pad with its last pixel.
@@ -423,11 +406,10 @@ impl<const W: usize> EdgeStage<W> {
         Some((frame_row, points))
     }
 
-    /// Smooths the three newest raw rows into the ring, updates the levels and the
-    /// flat blocks.
+    /// Smooths the three newest raw rows into the ring and updates the levels.
     fn smooth_newest(&mut self) {
         let w = self.width;
-        let skip_flat = self.skip_flat();
+        let word_scan = self.word_scan();
         let n = self.raw_rows;
         // Oldest, middle, newest raw rows.
         let idx = [n % 3, (n + 1) % 3, (n + 2) % 3];
@@ -441,58 +423,20 @@ impl<const W: usize> EdgeStage<W> {
         let Some(out) = self.smooth.get_mut(self.smooth_rows % RING_ROWS) else {
             return;
         };
-        if !skip_flat {
-            #[cfg(target_arch = "arm")]
-            smooth_row_swar(r0, r1, r2, w, out, None);
-            #[cfg(not(target_arch = "arm"))]
+        // Levels from the interior (edge columns repeat a neighbour).
+        let levels = (self.dark, self.bright);
+        (self.dark, self.bright) = if word_scan {
+            smooth_row_swar(r0, r1, r2, w, out);
+            levels_words(out.get(1..w.saturating_sub(1)).unwrap_or(&[]), levels)
+        } else {
             smooth_row(r0, r1, r2, w, out);
-            // Levels from the interior (edge columns repeat a neighbour).
-            let (mut dark, mut bright) = (self.dark, self.bright);
+            let (mut dark, mut bright) = levels;
             for &v in out.get(1..w.saturating_sub(1)).unwrap_or(&[]) {
                 dark = dark.min(v);
                 bright = bright.max(v);
             }
-            self.dark = dark;
-            self.bright = bright;
-            self.smooth_rows = self.smooth_rows.saturating_add(1);
-            return;
-        }
-        // Block summaries; the levels from the interior (edge columns repeat a
-        // neighbour), which the summaries' windows cover exactly.
-        let row = self.smooth_rows;
-        let mut fits = [0u32; FIT_WORDS];
-        smooth_row_swar(r0, r1, r2, w, out, Some((&self.windows, &mut fits)));
-        if let Some(sum) = self.summary.get_mut(row % 3) {
-            let levels = (self.dark, self.bright);
-            (self.dark, self.bright) = summarise(
-                out.get(..w).unwrap_or(&[]),
-                &fits,
-                &mut self.windows,
-                sum,
-                levels,
-            );
-        }
-        // The centre row one above this one now has its three rows summarised.
-        if let Some(centre) = row.checked_sub(1)
-            && row >= 2
-        {
-            let [a, b, c] = [(row - 2) % 3, centre % 3, row % 3].map(|i| self.summary.get(i));
-            if let (Some(a), Some(b), Some(c), Some(flat)) =
-                (a, b, c, self.flat.get_mut(centre % 3))
-            {
-                let blocks = w.div_ceil(FLAT_BLOCK).min(MAX_FLAT_BLOCKS);
-                for ((f, &(a0, a1)), (&(b0, b1), &(c0, c1))) in flat
-                    .iter_mut()
-                    .zip(a.iter())
-                    .zip(b.iter().zip(c.iter()))
-                    .take(blocks)
-                {
-                    let lo = a0.min(b0).min(c0);
-                    let hi = a1.max(b1).max(c1);
-                    *f = hi.saturating_sub(lo) < MIN_GRADIENT as u8;
-                }
-            }
-        }
+            (dark, bright)
+        };
         self.smooth_rows = self.smooth_rows.saturating_add(1);
     }
 
@@ -514,20 +458,12 @@ impl<const W: usize> EdgeStage<W> {
         // Fast pass over a chunk: which columns have any gradient at all
         // ([`collect_hits`]); the rest runs only there.
         let mut start = x_lo;
-        let mut hits: [u16; SCAN_CHUNK] = [0; SCAN_CHUNK];
-        // The centre row's flat blocks (smoothed row index newest - 3).
-        let flat = match self.skip_flat() {
-            true => self
-                .smooth_rows
-                .checked_sub(RING_ROWS / 2 + 1)
-                .and_then(|m| self.flat.get(m % 3))
-                .map(|f| f.as_slice())
-                .unwrap_or(&[]),
-            false => &[],
-        };
-        while let Some((span_start, span_end)) = next_span(flat, start, x_hi) {
-            start = span_start;
-            let end = start.saturating_add(SCAN_CHUNK).min(span_end);
+        let word_scan = self.word_scan();
+        let hits = &mut self.scan_hits;
+        // Scratch of the word scan: the words with hits.
+        let marked = &mut self.scan_marks;
+        while start < x_hi {
+            let end = start.saturating_add(SCAN_CHUNK).min(x_hi);
             let (Some(left), Some(right), Some(up), Some(down)) = (
                 s0.get(start - 1..end - 1),
                 s0.get(start + 1..end + 1),
@@ -536,12 +472,17 @@ impl<const W: usize> EdgeStage<W> {
             ) else {
                 break;
             };
-            let n_hits =
-                collect_hits::<{ cfg!(target_arch = "arm") }>([left, right, up, down], &mut hits);
+            let rows = [left, right, up, down];
+            let n_hits = if word_scan {
+                let column = [sm2, sm1, s0, sp1, sp2].map(|r| r.as_slice());
+                collect_maxima_words(rows, (column, start), hits, marked)
+            } else {
+                collect_hits(rows, hits)
+            };
             let chunk_start = start;
             start = end;
-            for &i in hits.get(..n_hits).unwrap_or(&[]) {
-                let i = usize::from(i);
+            for &hit in hits.get(..n_hits).unwrap_or(&[]) {
+                let i = usize::from(hit & HIT_INDEX);
                 let x = chunk_start + i;
                 // Columns x-3..=x+3 of the centre row (x lies in 5..w-5: all within
                 // the row; one check a row, not a pixel).
@@ -555,14 +496,21 @@ impl<const W: usize> EdgeStage<W> {
                 let (a2, a1, b1, b2) = (at(sm2, x), at(sm1, x), at(sp1, x), at(sp2, x));
                 let gx = m[4] - m[2];
                 let gy = b1 - a1;
-                // The local-maximum tests along the row and the column; which one
+                // The local-maximum tests along the row and the column (the word
+                // scan made them already: bits 15 and 14 of the hit); which one
                 // applies (the Sobel direction) is asked only if one passes.
-                let row_max = gx.abs() >= MIN_GRADIENT
-                    && gx.abs() > (m[3] - m[1]).abs()
-                    && gx.abs() >= (m[5] - m[3]).abs();
-                let col_max = gy.abs() >= MIN_GRADIENT
-                    && gy.abs() > (m[3] - a2).abs()
-                    && gy.abs() >= (b2 - m[3]).abs();
+                let (row_max, col_max) = if word_scan {
+                    (hit & ROW_MAX != 0, hit & COL_MAX != 0)
+                } else {
+                    (
+                        gx.abs() >= MIN_GRADIENT
+                            && gx.abs() > (m[3] - m[1]).abs()
+                            && gx.abs() >= (m[5] - m[3]).abs(),
+                        gy.abs() >= MIN_GRADIENT
+                            && gy.abs() > (m[3] - a2).abs()
+                            && gy.abs() >= (b2 - m[3]).abs(),
+                    )
+                };
                 if !row_max && !col_max {
                     continue;
                 }
@@ -608,9 +556,7 @@ impl<const W: usize> EdgeStage<W> {
                 // (768): every product below fits u32, and the division is the
                 // core's (no 64-bit helper on the MCU).
                 let along = if along_row { sx } else { sy }.unsigned_abs();
-                let g = (sx.unsigned_abs().pow(2) + sy.unsigned_abs().pow(2))
-                    .isqrt()
-                    .max(1);
+                let g = isqrt_newton(sx.unsigned_abs().pow(2) + sy.unsigned_abs().pow(2)).max(1);
                 let width_q8 = match (q1, q3) {
                     (Some(a), Some(b)) => (a - b).unsigned_abs() * along / g,
                     // A quartile outside the window: wider than 3 px either way.
@@ -733,83 +679,166 @@ fn window<const W: usize>(
     Some(out)
 }
 
-/// Cells of a DEDO kernel.
-const KERNEL_CELLS: usize = DEDO_SIZE * DEDO_SIZE;
-
-/// A DEDO kernel as its non-zero cells: the band of the seed's Eq. (8) holds about a
-/// third of the 7x7 square, so a response costs a third of the multiplications.
+/// A DEDO kernel packed for the Cortex-M4's dual 16-bit multiply-accumulate
+/// (`SMLAD`, see [`smlad`]): per row, the weights of columns `(0, 2)`, `(1, 3)`,
+/// `(4, 6)` and `(5, -)` as pairs of 16-bit lanes, in the order in which eight
+/// pixels of a row come out of two words split into even and odd bytes
+/// (`v & 0x00ff00ff`, `(v >> 8) & 0x00ff00ff`). A row then costs two loads, four
+/// splits and four `SMLAD`s, two cells each; the sums are those of
+/// [`Kernel::apply`] (integers: exact).
 #[derive(Clone, Copy)]
-struct SparseKernel {
-    /// `(row, column, weight)` of the non-zero cells, row by row (kernel coordinates,
-    /// 0..7); the first `len` are used.
-    taps: [(u8, u8, i8); KERNEL_CELLS],
-    len: u8,
+struct PackedKernel {
+    rows: [[u32; 4]; DEDO_SIZE],
+    /// The plain weights, for a window too close to the row's end for eight-pixel
+    /// loads (not reached from `find_edges`, whose columns keep 5 px from it).
+    weights: [[i8; DEDO_SIZE]; DEDO_SIZE],
 }
 
-impl SparseKernel {
-    const EMPTY: SparseKernel = SparseKernel {
-        taps: [(0, 0, 0); KERNEL_CELLS],
-        len: 0,
+impl PackedKernel {
+    const EMPTY: PackedKernel = PackedKernel {
+        rows: [[0; 4]; DEDO_SIZE],
+        weights: [[0; DEDO_SIZE]; DEDO_SIZE],
     };
 
-    fn new(k: &Kernel<DEDO_SIZE>) -> SparseKernel {
-        let mut out = SparseKernel::EMPTY;
-        let mut n = 0usize;
-        for (r, row) in (0u8..).zip(k.weights.iter()) {
-            for (c, &w) in (0u8..).zip(row.iter()) {
-                if w != 0
-                    && let Some(t) = out.taps.get_mut(n)
-                {
-                    *t = (r, c, w);
-                    n += 1;
-                }
+    fn new(k: &Kernel<DEDO_SIZE>) -> PackedKernel {
+        let mut out = PackedKernel::EMPTY;
+        out.weights = k.weights;
+        let lane = |row: &[i8; DEDO_SIZE], c: usize| {
+            u32::from(row.get(c).map_or(0, |&w| i16::from(w) as u16))
+        };
+        for (packed, row) in out.rows.iter_mut().zip(k.weights.iter()) {
+            for (j, p) in packed.iter_mut().enumerate() {
+                // Lanes of pair j: columns (0, 2), (1, 3), (4, 6), (5, 7).
+                let c = (j / 2) * 4 + j % 2;
+                *p = lane(row, c) | (lane(row, c + 2) << 16);
             }
         }
-        out.len = n as u8;
         out
     }
 
-    /// The response at column `x` of the window, equal to [`Kernel::apply`]'s
-    /// (the zero cells add nothing): `None` where the 7x7 square does not fit.
+    /// The response at column `x` of the window, equal to [`Kernel::apply`]'s:
+    /// `None` where the 7x7 square does not fit.
     fn apply<const W: usize>(&self, win: &[&[u8; W]; RING_ROWS], x: usize) -> Option<i32> {
+        const M: u32 = 0x00ff_00ff;
         let x0 = x.checked_sub(DEDO_SIZE / 2)?;
         if x0.checked_add(DEDO_SIZE)? > W {
             return None;
         }
         let mut acc = 0i32;
-        for &(r, c, w) in self.taps.get(..usize::from(self.len)).unwrap_or(&[]) {
-            let p = win
-                .get(usize::from(r))
-                .and_then(|row| row.get(x0 + usize::from(c)))
-                .copied()
-                .unwrap_or(0);
-            acc += i32::from(p) * i32::from(w);
+        if x0 + 8 > W {
+            for (row, weights) in win.iter().zip(self.weights.iter()) {
+                let px = row.get(x0..).unwrap_or(&[]);
+                for (&p, &w) in px.iter().zip(weights) {
+                    acc += i32::from(p) * i32::from(w);
+                }
+            }
+            return Some(acc);
+        }
+        for (row, w) in win.iter().zip(self.rows.iter()) {
+            let Some(px) = row.get(x0..x0 + 8) else {
+                continue;
+            };
+            let (lo, hi) = px.split_at(4);
+            let (lo, hi) = (word(lo), word(hi));
+            acc = smlad(lo & M, w[0], acc);
+            acc = smlad((lo >> 8) & M, w[1], acc);
+            acc = smlad(hi & M, w[2], acc);
+            acc = smlad((hi >> 8) & M, w[3], acc);
         }
         Some(acc)
+    }
+}
+
+impl PackedKernel {
+    /// [`PackedKernel::apply`] of two kernels in one pass: each row's pixels
+    /// loaded and split once for both.
+    fn apply_pair<const W: usize>(
+        a: &PackedKernel,
+        b: &PackedKernel,
+        win: &[&[u8; W]; RING_ROWS],
+        x: usize,
+    ) -> Option<(i32, i32)> {
+        const M: u32 = 0x00ff_00ff;
+        let x0 = x.checked_sub(DEDO_SIZE / 2)?;
+        if x0.checked_add(8)? > W {
+            return Some((a.apply(win, x)?, b.apply(win, x)?));
+        }
+        let (mut acc_a, mut acc_b) = (0i32, 0i32);
+        for ((row, wa), wb) in win.iter().zip(a.rows.iter()).zip(b.rows.iter()) {
+            let Some(px) = row.get(x0..x0 + 8) else {
+                continue;
+            };
+            let (lo, hi) = px.split_at(4);
+            let (lo, hi) = (word(lo), word(hi));
+            let lanes = [lo & M, (lo >> 8) & M, hi & M, (hi >> 8) & M];
+            for ((&l, &wa), &wb) in lanes.iter().zip(wa).zip(wb) {
+                acc_a = smlad(l, wa, acc_a);
+                acc_b = smlad(l, wb, acc_b);
+            }
+        }
+        Some((acc_a, acc_b))
+    }
+}
+
+/// `acc` plus the products of the low and of the high signed 16-bit lanes of `a`
+/// and `b`: the Cortex-M4's `SMLAD` (DSP extension) on `arm`, the same in plain
+/// Rust elsewhere. The DEDO sums stay far below overflow (49 cells of at most
+/// 255 x 128).
+#[inline(always)]
+fn smlad(a: u32, b: u32, acc: i32) -> i32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: i32;
+        // SAFETY: SMLAD reads three registers and writes one; it touches no memory
+        // and no stack (on overflow it would set the sticky Q flag, which nothing
+        // here reads; flags are declared clobbered). thumbv7em has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "smlad {out}, {a}, {b}, {acc}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                acc = in(reg) acc,
+                options(pure, nomem, nostack)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let lo = i32::from(a as u16 as i16) * i32::from(b as u16 as i16);
+        let hi = i32::from((a >> 16) as u16 as i16) * i32::from((b >> 16) as u16 as i16);
+        acc.wrapping_add(lo).wrapping_add(hi)
     }
 }
 
 /// The DEDO kernels of one axis direction, ready to apply.
 #[derive(Clone, Copy)]
 struct AxisKernels {
-    kernels: [SparseKernel; 4],
+    kernels: [PackedKernel; 4],
     /// `Some(j)` when kernel `k` is exactly kernel `j < k` negated (for the seed's
     /// antisymmetric kernels: lower-right = -upper-left, lower-left = -upper-right):
     /// its response is then `-response[j]`, not computed again.
     negation_of: [Option<u8>; 4],
+    /// Kernels 0 and 1 are computed and 2 and 3 are negations of them (the
+    /// seed's kernels: `negation_of` is `[None, None, Some(1), Some(0)]`): the two
+    /// computed kernels then share one pass over the window.
+    pair: bool,
 }
 
 impl AxisKernels {
     const EMPTY: AxisKernels = AxisKernels {
-        kernels: [SparseKernel::EMPTY; 4],
+        kernels: [PackedKernel::EMPTY; 4],
         negation_of: [None; 4],
+        pair: false,
     };
 
     fn new(bank: &DedoBank) -> AxisKernels {
         let mut out = AxisKernels::EMPTY;
         for (k, kernel) in bank.kernels.iter().enumerate() {
             if let Some(s) = out.kernels.get_mut(k) {
-                *s = SparseKernel::new(kernel);
+                *s = PackedKernel::new(kernel);
             }
             let negation = bank.kernels.iter().take(k).position(|other| {
                 kernel
@@ -823,11 +852,21 @@ impl AxisKernels {
                 *n = negation.map(|j| j as u8);
             }
         }
+        out.pair = matches!(out.negation_of, [None, None, Some(0 | 1), Some(0 | 1)]);
         out
     }
 
     /// The four responses at column `x`, each equal to [`Kernel::apply`]'s.
     fn responses<const W: usize>(&self, win: &[&[u8; W]; RING_ROWS], x: usize) -> Option<[i32; 4]> {
+        if self.pair {
+            let [k0, k1, ..] = &self.kernels;
+            let (r0, r1) = PackedKernel::apply_pair(k0, k1, win, x)?;
+            let of = |k: usize| match self.negation_of.get(k) {
+                Some(Some(0)) => r0.wrapping_neg(),
+                _ => r1.wrapping_neg(),
+            };
+            return Some([r0, r1, of(2), of(3)]);
+        }
         let mut out = [0i32; 4];
         for k in 0..4usize {
             let r = match self.negation_of.get(k).copied().flatten() {
@@ -875,23 +914,22 @@ impl Classifier {
         x: usize,
     ) -> Option<Option<u8>> {
         let (gx, gy) = g;
+        // The first largest dot product over the enabled axes.
         let mut best: Option<(i32, u8, u8)> = None;
-        for (axis, units) in (0u8..).zip(self.units.iter()) {
-            if !self
-                .params
-                .axes
-                .get(usize::from(axis))
-                .copied()
-                .unwrap_or(false)
-            {
+        for (axis, (units, &on)) in (0u8..).zip(self.units.iter().zip(self.params.axes.iter())) {
+            if !on {
                 continue;
             }
-            for (kind, &(ux, uy)) in (0u8..).zip(units.iter()) {
-                // |u| <= 2^14 and |g| <= 4 * 255 per component (Sobel): < 2^26.
-                let dot = ux * gx + uy * gy; // Q14
-                if best.is_none_or(|(bd, _, _)| dot > bd) {
-                    best = Some((dot, axis, kind));
+            // |u| <= 2^14 and |g| <= 4 * 255 per component (Sobel): < 2^26.
+            let dots = units.map(|(ux, uy)| ux * gx + uy * gy); // Q14
+            let (mut d, mut k) = (dots[0], 0u8);
+            for (kind, &dot) in (1u8..).zip(dots.iter().skip(1)) {
+                if dot > d {
+                    (d, k) = (dot, kind);
                 }
+            }
+            if best.is_none_or(|(bd, _, _)| d > bd) {
+                best = Some((d, axis, k));
             }
         }
         let (dot, axis, kind) = best?;
@@ -931,25 +969,12 @@ impl Classifier {
 /// `|left[i] - right[i]|` or `|up[i] - down[i]|` reaches [`MIN_GRADIENT`]; returns
 /// how many (the slices are at most [`SCAN_CHUNK`] long).
 ///
-/// With `BRANCH_FREE` (on `arm`: no vector unit) one pass appends branch-free (the slot after the
-/// last hit is overwritten by the next; the count stays below `SCAN_CHUNK` at
-/// each write). Elsewhere a flag pass that vectorises, then the set flags
-/// collected eight at a time (almost all zero).
-fn collect_hits<const BRANCH_FREE: bool>(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
+/// A flag pass that vectorises, then the set flags collected eight at a time
+/// (almost all zero): the desktop's. The MCU's is [`collect_maxima_words`].
+fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     let [left, right, up, down] = rows;
     let min = MIN_GRADIENT as u8;
     let mut n_hits = 0usize;
-    if BRANCH_FREE {
-        for (i, ((&l, &r), (&u, &d))) in left.iter().zip(right).zip(up.iter().zip(down)).enumerate()
-        {
-            let hit = (l.abs_diff(r) >= min) | (u.abs_diff(d) >= min);
-            if let Some(h) = hits.get_mut(n_hits % SCAN_CHUNK) {
-                *h = i as u16;
-            }
-            n_hits += usize::from(hit);
-        }
-        return n_hits.min(SCAN_CHUNK);
-    }
     let mut flags = [0u8; SCAN_CHUNK];
     for (f, ((&l, &r), (&u, &d))) in flags
         .iter_mut()
@@ -978,110 +1003,429 @@ fn collect_hits<const BRANCH_FREE: bool>(rows: [&[u8]; 4], hits: &mut [u16; SCAN
     n_hits
 }
 
+/// Bit of a word-scan hit: the column is a local maximum of `|gx|` along the row.
+const ROW_MAX: u16 = 1 << 15;
+
+/// Bit of a word-scan hit: the column is a local maximum of `|gy|` along the column.
+const COL_MAX: u16 = 1 << 14;
+
+/// The column (index into the chunk) of a word-scan hit.
+const HIT_INDEX: u16 = COL_MAX - 1;
+
+/// [`collect_hits`] four columns at a time, and the local-maximum tests of
+/// `find_edges` with it (module docs, "The gradient pre-scan"): the hits in the
+/// same order, each with [`ROW_MAX`] and [`COL_MAX`] set as `find_edges` would set
+/// them, and only those with one of them (the others `find_edges` drops).
+///
+/// `rows` are the pre-scan's slices (as for [`collect_hits`]); `column` the
+/// smoothed rows `-2..=2` around the centre row and the chunk's first column.
+/// A byte of `|l - r| | |u - d|` (per byte, from [`uqsub8`]) reaches
+/// [`MIN_GRADIENT`] (8) exactly when one of its bits 3..7 is set: a word without
+/// any costs one test. The words with one are then tested whole: per byte
+/// `|gx|` at the column and its two neighbours along the row, `|gy|` at the
+/// column and the rows above and below, compared by saturating subtractions,
+/// each verdict in bit 7 of its byte (`uqadd8` of `0x7f` or `0x78`: bit 7 set
+/// exactly when the byte is non-zero, or at least 8). The last one to three
+/// columns go column by column.
+// Not inlined: on its own the loop keeps its state in registers (inlined into
+// `find_edges` it spilled; measured on the MCU).
+#[inline(never)]
+fn collect_maxima_words(
+    rows: [&[u8]; 4],
+    (column, first): ([&[u8]; 5], usize),
+    hits: &mut [u16; SCAN_CHUNK],
+    marks: &mut [u8; SCAN_CHUNK / 4],
+) -> usize {
+    let [left, right, up, down] = rows;
+    let n = left
+        .len()
+        .min(right.len())
+        .min(up.len())
+        .min(down.len())
+        .min(SCAN_CHUNK);
+    let (Some(left), Some(right), Some(up), Some(down)) =
+        (left.get(..n), right.get(..n), up.get(..n), down.get(..n))
+    else {
+        return 0;
+    };
+    // First the words with a hit (their indices into `marks`), then their columns.
+    let n_marked = mark_words([left, right, up, down], marks);
+    let mut n_hits = 0usize;
+    let mut push = |hit: u16| {
+        if let Some(h) = hits.get_mut(n_hits) {
+            *h = hit;
+            n_hits += 1;
+        }
+    };
+    let [sm2, sm1, s0, sp1, sp2] = column;
+    // The chunk's columns of the five rows (the centre row two more each side), as
+    // words of the rows above and below: one check each per word below.
+    let words = n / 4;
+    let [a2w, a1w, b1w, b2w] = [sm2, sm1, sp1, sp2].map(|r| {
+        r.get(first..first + 4 * words)
+            .map_or(&[][..], |r| r.as_chunks::<4>().0)
+    });
+    let centre = first
+        .checked_sub(2)
+        .and_then(|x| s0.get(x..first + 4 * words + 4))
+        .unwrap_or(&[]);
+    for &i in marks.iter().take(n_marked) {
+        let i = usize::from(i);
+        let base = 4 * i;
+        // Centre row columns x0-2 .. x0+6, the rows above and below at x0 .. x0+4.
+        let (Some(c), Some(a2), Some(a1), Some(b1), Some(b2)) = (
+            centre.get(base..base + 8),
+            a2w.get(i),
+            a1w.get(i),
+            b1w.get(i),
+            b2w.get(i),
+        ) else {
+            continue;
+        };
+        let Ok(c) = <[u8; 8]>::try_from(c) else {
+            continue;
+        };
+        let (row, col) = word_maxima(c, [a2, a1, b1, b2].map(|c| u32::from_le_bytes(*c)));
+        let mut any = row | col;
+        while any != 0 {
+            let bit = any.trailing_zeros();
+            let flags = ROW_MAX * ((row >> bit) & 1) as u16 + COL_MAX * ((col >> bit) & 1) as u16;
+            push((base + (bit / 8) as usize) as u16 | flags);
+            any &= any - 1;
+        }
+    }
+    let min = MIN_GRADIENT as u8;
+    let tail = n - n % 4;
+    let px = |r: &[u8], x: usize| i32::from(r.get(x).copied().unwrap_or(0));
+    for (i, ((&l, &r), (&u, &d))) in left
+        .iter()
+        .zip(right)
+        .zip(up.iter().zip(down))
+        .enumerate()
+        .skip(tail)
+    {
+        if l.abs_diff(r) < min && u.abs_diff(d) < min {
+            continue;
+        }
+        let x = first + i;
+        let at = |o: usize| px(s0, (x + o).saturating_sub(2));
+        let (gx, gy) = ((at(3) - at(1)).abs(), (px(sp1, x) - px(sm1, x)).abs());
+        let row = gx >= MIN_GRADIENT && gx > (at(2) - at(0)).abs() && gx >= (at(4) - at(2)).abs();
+        let col = gy >= MIN_GRADIENT
+            && gy > (at(2) - px(sm2, x)).abs()
+            && gy >= (px(sp2, x) - at(2)).abs();
+        if row || col {
+            push(i as u16 | (ROW_MAX * u16::from(row)) | (COL_MAX * u16::from(col)));
+        }
+    }
+    n_hits
+}
+
+/// The local-maximum tests of four columns (the second pass of
+/// [`collect_maxima_words`]): `c` the centre row's columns `x0 - 2 .. x0 + 6`,
+/// `rows` the words at `x0` of the rows -2, -1, +1, +2. Returns the masks (bit 7
+/// of byte `j` for column `x0 + j`) of the maxima along the row and along the
+/// column. On its own (not inlined): inlined, its nine words and their
+/// differences spilled.
+#[inline(never)]
+fn word_maxima(c: [u8; 8], rows: [u32; 4]) -> (u32, u32) {
+    const BIT7: u32 = 0x8080_8080;
+    const NONZERO: u32 = 0x7f7f_7f7f;
+    const AT_LEAST_8: u32 = 0x7878_7878;
+    const _: () = assert!(MIN_GRADIENT == 8, "the masks test bytes >= 8");
+    let absd = |a: u32, b: u32| uqsub8(a, b) | uqsub8(b, a);
+    // max: at least 8, above the one before, not below the one after.
+    let is_max = |g: u32, before: u32, after: u32| {
+        uqadd8(g, AT_LEAST_8)
+            & uqadd8(uqsub8(g, before), NONZERO)
+            & !uqadd8(uqsub8(after, g), NONZERO)
+            & BIT7
+    };
+    let v = u64::from_le_bytes(c);
+    let at = |o: u32| (v >> (8 * o)) as u32;
+    let (m2, m1, c0, p1, p2) = (at(0), at(1), at(2), at(3), at(4));
+    // |gx| at x, x - 1, x + 1; |gy| at x and one row up and down.
+    let row = is_max(absd(m1, p1), absd(m2, c0), absd(c0, p2));
+    let [a2, a1, b1, b2] = rows;
+    let col = is_max(absd(a1, b1), absd(c0, a2), absd(b2, c0));
+    (row, col)
+}
+
+/// The first pass of [`collect_maxima_words`]: the indices (into `marks`, in
+/// order; returns how many) of the words of four columns where
+/// `|left - right|` or `|up - down|` reaches [`MIN_GRADIENT`] in a byte. First
+/// the sum of the eight absolute differences (`USAD8`, `USADA8`: two
+/// instructions): below 8, no byte can reach 8, and so it is on about 90 % of
+/// the words of the rod window (the exact test alone passes 8 %); the others get
+/// the exact per-byte test (a `UQSUB8` pair per row pair, a mask of bits 3..7).
+/// On its own (not inlined) so that its few live values stay in registers.
+#[inline(never)]
+fn mark_words(rows: [&[u8]; 4], marks: &mut [u8; SCAN_CHUNK / 4]) -> usize {
+    const HIGH: u32 = 0xf8f8_f8f8;
+    const _: () = assert!(MIN_GRADIENT == 8, "the mask HIGH tests bytes >= 8");
+    let [left, right, up, down] = rows.map(|r| r.as_chunks::<4>().0);
+    let words = left.len().min(right.len()).min(up.len()).min(down.len());
+    let (Some(left), Some(right), Some(up), Some(down)) = (
+        left.get(..words),
+        right.get(..words),
+        up.get(..words),
+        down.get(..words),
+    ) else {
+        return 0;
+    };
+    let mut n = 0usize;
+    for i in 0..words {
+        let (Some(l), Some(r), Some(u), Some(d)) =
+            (left.get(i), right.get(i), up.get(i), down.get(i))
+        else {
+            break;
+        };
+        let [l, r, u, d] = [l, r, u, d].map(|c| u32::from_le_bytes(*c));
+        if usada8(u, d, usad8(l, r)) < MIN_GRADIENT as u32 {
+            continue;
+        }
+        let m = (uqsub8(l, r) | uqsub8(r, l) | uqsub8(u, d) | uqsub8(d, u)) & HIGH;
+        if m != 0
+            && let Some(slot) = marks.get_mut(n)
+        {
+            *slot = i as u8;
+            n += 1;
+        }
+    }
+    n
+}
+
+/// `dst.copy_from_slice(src)` (equal lengths) a word at a time: on the MCU the
+/// row comes from the link's frame buffer at any alignment, and the library's
+/// `memcpy` takes its misaligned path (aligned loads, shifts and merges: about
+/// twice the instructions of an unaligned `LDR`, which the Cortex-M4 has). The
+/// word passes [`opaque`] so that the compiler does not turn the loop back into a
+/// `memcpy` call.
+fn copy_row_words(dst: &mut [u8], src: &[u8]) {
+    // Sixteen bytes a step (the loop's overhead a quarter), then the rest.
+    let (dw, dt) = dst.as_chunks_mut::<16>();
+    let (sw, st) = src.as_chunks::<16>();
+    for (d, s) in dw.iter_mut().zip(sw) {
+        for (d, s) in d
+            .as_chunks_mut::<4>()
+            .0
+            .iter_mut()
+            .zip(s.as_chunks::<4>().0)
+        {
+            *d = opaque(u32::from_le_bytes(*s)).to_le_bytes();
+        }
+    }
+    for (d, s) in dt.iter_mut().zip(st) {
+        *d = *s;
+    }
+}
+
+/// `v`, hidden from the optimiser on `arm` (an empty `asm!`: no instruction), the
+/// identity elsewhere.
+#[inline(always)]
+fn opaque(v: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let mut v = v;
+        // SAFETY: an empty instruction sequence: it reads and writes only `v`'s
+        // register and touches no memory, stack or flags.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!("/* {0} */", inout(reg) v, options(pure, nomem, nostack, preserves_flags));
+        }
+        v
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        v
+    }
+}
+
+/// Four bytes as a little-endian word (0 if `c` is not four long).
+#[inline(always)]
+fn word(c: &[u8]) -> u32 {
+    <[u8; 4]>::try_from(c).map(u32::from_le_bytes).unwrap_or(0)
+}
+
+/// Per-byte saturating subtraction `a - b` of four bytes: the Cortex-M4's `UQSUB8`
+/// (DSP extension) on `arm`, the same in plain Rust elsewhere (for the host tests
+/// of the word paths).
+#[inline(always)]
+fn uqsub8(a: u32, b: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: UQSUB8 reads two registers and writes one; it touches no memory,
+        // no stack and no flags (unlike USUB8 it leaves the GE bits alone). The
+        // firmware's only ARM target is thumbv7em (Cortex-M4F), which has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "uqsub8 {out}, {a}, {b}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        u32::from_le_bytes([
+            a[0].saturating_sub(b[0]),
+            a[1].saturating_sub(b[1]),
+            a[2].saturating_sub(b[2]),
+            a[3].saturating_sub(b[3]),
+        ])
+    }
+}
+
+/// Per-byte saturating addition `a + b` of four bytes: `UQADD8` on `arm`, the same
+/// in plain Rust elsewhere (see [`uqsub8`]).
+#[inline(always)]
+fn uqadd8(a: u32, b: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: as for `uqsub8`: registers only, no memory, stack or flags.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "uqadd8 {out}, {a}, {b}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        u32::from_le_bytes([
+            a[0].saturating_add(b[0]),
+            a[1].saturating_add(b[1]),
+            a[2].saturating_add(b[2]),
+            a[3].saturating_add(b[3]),
+        ])
+    }
+}
+
+/// The sum of the four bytes' absolute differences `|a - b|`: the Cortex-M4's
+/// `USAD8` (DSP extension) on `arm`, the same in plain Rust elsewhere.
+#[inline(always)]
+fn usad8(a: u32, b: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: USAD8 reads two registers and writes one; no memory, no stack,
+        // no flags. thumbv7em has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "usad8 {out}, {a}, {b}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        usada8(a, b, 0)
+    }
+}
+
+/// `acc` plus [`usad8`]`(a, b)`: `USADA8` on `arm`.
+#[inline(always)]
+fn usada8(a: u32, b: u32, acc: u32) -> u32 {
+    #[cfg(target_arch = "arm")]
+    {
+        let out: u32;
+        // SAFETY: USADA8 reads three registers and writes one; no memory, no
+        // stack, no flags. thumbv7em has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::asm!(
+                "usada8 {out}, {a}, {b}, {acc}",
+                out = lateout(reg) out,
+                a = in(reg) a,
+                b = in(reg) b,
+                acc = in(reg) acc,
+                options(pure, nomem, nostack, preserves_flags)
+            );
+        }
+        out
+    }
+    #[cfg(not(target_arch = "arm"))]
+    {
+        let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+        a.iter()
+            .zip(b)
+            .fold(acc, |s, (&x, y)| s.wrapping_add(u32::from(x.abs_diff(y))))
+    }
+}
+
+/// The levels `(dark, bright)` widened by the values of `px`, four at a time: per
+/// byte, `max(a, v) = a + sat(v - a)` and `min(a, v) = a - sat(a - v)` (no carry or
+/// borrow crosses a byte), reduced over the four lanes at the end.
+fn levels_words(px: &[u8], (dark, bright): (u8, u8)) -> (u8, u8) {
+    let (mut lo, mut hi) = (
+        u32::from_ne_bytes([dark; 4]),
+        u32::from_ne_bytes([bright; 4]),
+    );
+    // Sixteen bytes a step (the loop's overhead a quarter), then words.
+    let (blocks, rest) = px.as_chunks::<16>();
+    let (words, rest) = rest.as_chunks::<4>();
+    for block in blocks {
+        for c in block.as_chunks::<4>().0 {
+            let v = u32::from_le_bytes(*c);
+            hi += uqsub8(v, hi);
+            lo -= uqsub8(lo, v);
+        }
+    }
+    for c in words {
+        let v = u32::from_le_bytes(*c);
+        hi += uqsub8(v, hi);
+        lo -= uqsub8(lo, v);
+    }
+    let (lo, hi) = (lo.to_le_bytes(), hi.to_le_bytes());
+    let dark = lo.iter().chain(rest).fold(u8::MAX, |a, &v| a.min(v));
+    let bright = hi.iter().chain(rest).fold(0, |a, &v| a.max(v));
+    (dark, bright)
+}
+
+/// `u32::isqrt` by Newton's iteration from a power of two above the root: each
+/// step one division (the core's), about five steps for the Sobel magnitudes
+/// (below 2^21), against the bit-by-bit loop's 16 (measured on the MCU: about
+/// 140 instructions a call). Exact: from any start at or above `isqrt(n)` the
+/// iterates `(x + n / x) / 2` decrease strictly until the first one that does
+/// not, which is `isqrt(n)` (Hacker's Delight, 11-1); a unit test compares it
+/// with `isqrt` over the whole range it is used on.
+fn isqrt_newton(n: u32) -> u32 {
+    if n < 2 {
+        return n;
+    }
+    // 2^ceil(bits / 2) > sqrt(n).
+    let bits = 32 - n.leading_zeros();
+    let mut x = 1u32 << bits.div_ceil(2);
+    loop {
+        let y = (x + n / x) / 2;
+        if y >= x {
+            return x;
+        }
+        x = y;
+    }
+}
+
 /// A Q30 value rounded to Q14.
 fn round_q30_to_q14(v: i64) -> i64 {
     (v + (1 << 15)) >> 16
-}
-
-/// The first run of columns at or after `start` (and before `end`) whose blocks
-/// are not flat: `(first, end of the run)`, the run cut after [`SCAN_CHUNK`]
-/// columns or more (the caller scans a chunk at a time, then asks again: an uncut
-/// walk would cost `O(width^2)` a row without flat blocks); `None` if all are flat.
-fn next_span(flat: &[bool], start: usize, end: usize) -> Option<(usize, usize)> {
-    if flat.is_empty() {
-        return (start < end).then_some((start, end));
-    }
-    let is_flat = |x: usize| flat.get(x / FLAT_BLOCK).copied().unwrap_or(false);
-    let mut s = start;
-    while s < end && is_flat(s) {
-        s = (s / FLAT_BLOCK + 1) * FLAT_BLOCK;
-    }
-    if s >= end {
-        return None;
-    }
-    let mut e = s;
-    let cut = end.min(s.saturating_add(SCAN_CHUNK));
-    while e < cut && !is_flat(e) {
-        e = (e / FLAT_BLOCK + 1) * FLAT_BLOCK;
-    }
-    Some((s, e.min(end)))
-}
-
-/// Words of a bit set with one bit per flat block.
-const FIT_WORDS: usize = MAX_FLAT_BLOCKS.div_ceil(32);
-
-/// No block has a window (smoothing without the block check).
-const NO_WINDOWS: [u8; MAX_FLAT_BLOCKS] = [0; MAX_FLAT_BLOCKS];
-
-/// Flat-block summaries of a smoothed row `row` (the ROI width) and the frame's
-/// levels `(dark, bright)` updated with the row's interior `1..w-1`, returned.
-///
-/// Block `b`'s summary bounds its values over columns
-/// `b * FLAT_BLOCK - 1 ..= (b + 1) * FLAT_BLOCK` within the interior: its window `(base, base + 7)` when the
-/// smoothing found the block's columns within it (bit `b` of `fits`) and the two
-/// columns beside it are too, its exact smallest and largest value otherwise. A
-/// window lies within the levels (it is chosen so, and they only widen), so a
-/// block within its window cannot change them; an exact block updates them, then
-/// gets a new window around its values if they span fewer than eight levels.
-// Not inlined: the summaries in their own function leave `push_row`'s registers
-// to the rest (measured on the MCU: 0.35 insns/px fewer).
-#[inline(never)]
-fn summarise(
-    row: &[u8],
-    fits: &[u32; FIT_WORDS],
-    windows: &mut [u8; MAX_FLAT_BLOCKS],
-    out: &mut [(u8, u8); MAX_FLAT_BLOCKS],
-    levels: (u8, u8),
-) -> (u8, u8) {
-    let w = row.len();
-    let interior = row.get(1..w.saturating_sub(1)).unwrap_or(&[]);
-    let range = |px: &[u8]| {
-        let (mut lo, mut hi) = (u32::from(u8::MAX), 0u32);
-        for &v in px {
-            let v = u32::from(v);
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-        (lo as u8, hi as u8)
-    };
-    // Interior index i is column i + 1: block b's window starts at column
-    // b * FLAT_BLOCK - 1, interior index b * FLAT_BLOCK - 2.
-    let (mut dark, mut bright) = levels;
-    let mut covered = 0usize;
-    for (b, (o, win)) in out.iter_mut().zip(windows.iter_mut()).enumerate() {
-        let start = (b * FLAT_BLOCK).saturating_sub(2);
-        if start >= interior.len() {
-            break;
-        }
-        let end = ((b + 1) * FLAT_BLOCK).min(interior.len());
-        covered = end;
-        let fit = fits.get(b / 32).is_some_and(|f| f >> (b % 32) & 1 != 0);
-        let base = win.wrapping_sub(1);
-        let inside = |i: usize| {
-            interior
-                .get(i)
-                .is_none_or(|&v| v.wrapping_sub(base) < MIN_GRADIENT as u8)
-        };
-        // The columns beside the block: interior indices start and end - 1 (in
-        // the block itself for the first and a cut last one: no harm).
-        if fit && *win != 0 && inside(start) && inside(end - 1) {
-            *o = (base, base.saturating_add(MIN_GRADIENT as u8 - 1));
-            continue;
-        }
-        let (lo, hi) = range(interior.get(start..end).unwrap_or(&[]));
-        *o = (lo, hi);
-        dark = dark.min(lo);
-        bright = bright.max(hi);
-        let span = MIN_GRADIENT as u8 - 1;
-        *win = if hi.saturating_sub(lo) <= span && bright.saturating_sub(dark) >= span {
-            // base <= lo (dark <= lo) and base + 7 = max(hi, dark + 7) <= bright.
-            hi.saturating_sub(span).max(dark).saturating_add(1)
-        } else {
-            0
-        };
-    }
-    let (lo, hi) = range(interior.get(covered..).unwrap_or(&[]));
-    (dark.min(lo), bright.max(hi))
 }
 
 /// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
@@ -1151,22 +1495,9 @@ fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
 /// no carry crosses a lane), the neighbours across lanes come by 16-bit shifts, and
 /// the rounded results pack back into bytes. The last one to seven pixels (and
 /// rows narrower than 8) go through [`smooth_row`]'s scalar rule.
-///
-/// With `blocks = Some((windows, fits))`, bit `b` of `fits` is set when the
-/// [`FLAT_BLOCK`] smoothed pixels of block `b` all lie within its window (see
-/// [`summarise`]), checked on the 16-bit lanes before packing: a lane `v` plus
-/// `0x8000 - base` lies in `0x8000 ..= 0x8007` exactly when `base <= v <= base +
-/// 7`, otherwise it has one of bits 3..15 set (below `0x8000`: bits 8..15); so
-/// one OR over the block's lanes and a mask tell. No window (0): plus `0x4000`,
-/// bit 14, never within.
-fn smooth_row_swar(
-    r0: &[u8],
-    r1: &[u8],
-    r2: &[u8],
-    w: usize,
-    out: &mut [u8],
-    blocks: Option<(&[u8; MAX_FLAT_BLOCKS], &mut [u32; FIT_WORDS])>,
-) {
+// Not inlined, for the same reason as `collect_maxima_words`.
+#[inline(never)]
+fn smooth_row_swar(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
     const M: u32 = 0x00ff_00ff;
     const HALF: u32 = 0x0008_0008;
     let (Some(r0), Some(r1), Some(r2)) = (r0.get(..w), r1.get(..w), r2.get(..w)) else {
@@ -1177,7 +1508,6 @@ fn smooth_row_swar(
         smooth_row(r0, r1, r2, w, out);
         return;
     }
-    let word = |c: &[u8]| <[u8; 4]>::try_from(c).map(u32::from_le_bytes).unwrap_or(0);
     let vertical = |a: u32, b: u32, c: u32| {
         let even = (a & M) + ((b & M) << 1) + (c & M);
         let odd = ((a >> 8) & M) + (((b >> 8) & M) << 1) + ((c >> 8) & M);
@@ -1203,50 +1533,16 @@ fn smooth_row_swar(
         odd = next_odd;
         (((he + HALF) >> 4) & M, ((ho + HALF) >> 4) & M)
     };
-    // Whole blocks first: block b's words come with the word after them (the rows
-    // from column 4 on, in blocks: columns 16 b + 4 .. 16 b + 20).
-    let (windows, mut fits) = match blocks {
-        Some((windows, fits)) => (windows, Some(fits)),
-        None => (&NO_WINDOWS, None),
-    };
     fn from(r: &[u8], x: usize, n: usize) -> core::slice::ChunksExact<'_, u8> {
         r.get(x..).unwrap_or(&[]).chunks_exact(n)
     }
-    let rows = from(r0, 4, FLAT_BLOCK)
-        .zip(from(r1, 4, FLAT_BLOCK))
-        .zip(from(r2, 4, FLAT_BLOCK));
+    // Word by word: output word k (columns 4k..4k+4) with the vertical sums of the
+    // word after it.
     let mut done = 0usize;
-    for ((b, (((a, b_), c), o)), &win) in rows
-        .zip(out.chunks_exact_mut(FLAT_BLOCK))
-        .enumerate()
-        .zip(windows.iter())
-    {
-        let lane = match win {
-            0 => 0x4000,
-            base1 => 0x8001 - u32::from(base1),
-        } * 0x0001_0001;
-        let mut any = 0u32;
-        for ((a, b_), (c, o)) in a
-            .chunks_exact(4)
-            .zip(b_.chunks_exact(4))
-            .zip(c.chunks_exact(4).zip(o.chunks_exact_mut(4)))
-        {
-            let (e, d) = step(vertical(word(a), word(b_), word(c)));
-            any |= (e + lane) | (d + lane);
-            o.copy_from_slice(&(e | (d << 8)).to_le_bytes());
-        }
-        done += FLAT_BLOCK;
-        if any & 0x7ff8_7ff8 == 0
-            && let Some(f) = fits.as_mut().and_then(|f| f.get_mut(b / 32))
-        {
-            *f |= 1 << (b % 32);
-        }
-    }
-    // Then word by word.
-    for (((a, b), c), o) in from(r0, done + 4, 4)
-        .zip(from(r1, done + 4, 4))
-        .zip(from(r2, done + 4, 4))
-        .zip(out.get_mut(done..).unwrap_or(&mut []).chunks_exact_mut(4))
+    for (((a, b), c), o) in from(r0, 4, 4)
+        .zip(from(r1, 4, 4))
+        .zip(from(r2, 4, 4))
+        .zip(out.chunks_exact_mut(4))
     {
         let (e, d) = step(vertical(word(a), word(b), word(c)));
         o.copy_from_slice(&(e | (d << 8)).to_le_bytes());
@@ -1268,15 +1564,20 @@ fn smooth_row_swar(
 /// where the profile crosses the level `level4 / 4`, interpolated linearly between
 /// the two samples around it; of several crossings the one nearest `near_q8` wins.
 /// `None` if the profile does not cross that level.
+// Inlined (three calls a candidate): measured on the MCU, 0.06 insns/px fewer.
+#[inline(always)]
 fn crossing_q8(p: &[i32; 7], level4: i32, near_q8: i32) -> Option<i32> {
     // Samples are grey levels (0..=255) and `level4` at most 4 * 510: every value
     // below stays far inside i32 (|a| * 512 < 2^21), and the division is the
     // core's 32-bit one (no 64-bit helper on the MCU).
     let mut best: Option<i32> = None;
-    let mut prev: Option<i32> = None;
-    for (i, &v) in (0i32..).zip(p.iter()) {
+    let [first, rest @ ..] = *p;
+    let mut a = 4 * first - level4;
+    for (i, v) in (1i32..).zip(rest) {
         let b = 4 * v - level4;
-        if let Some(a) = prev {
+        // Most intervals lie on one side of the level: `a b > 0` (|a|, |b| <
+        // 2^11: the product fits) rules them out with one multiplication.
+        if a * b <= 0 {
             let crosses = (a <= 0 && b > 0) || (a >= 0 && b < 0);
             if crosses && a != b {
                 // Zero of the line through (0, a) and (1, b): t = a / (a - b), in
@@ -1288,7 +1589,7 @@ fn crossing_q8(p: &[i32; 7], level4: i32, near_q8: i32) -> Option<i32> {
                 }
             }
         }
-        prev = Some(b);
+        a = b;
     }
     best
 }
@@ -1298,7 +1599,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn both_hit_collections_agree() {
+    fn word_scan_finds_the_hits_and_maxima_of_the_plain_tests() {
         let mut seed = 0x1357_9bdf_2468_ace0u64;
         let mut next = move || {
             seed ^= seed << 13;
@@ -1306,18 +1607,156 @@ mod tests {
             seed ^= seed << 17;
             seed
         };
-        for n in [0usize, 1, 7, 8, 9, 100, 255, 256] {
-            for spread in [3u64, 12, 256] {
-                let rows: Vec<Vec<u8>> = (0..4)
-                    .map(|_| (0..n).map(|_| (100 + next() % spread) as u8).collect())
+        for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 100, 255, 256, 1023, SCAN_CHUNK] {
+            for spread in [3u64, 9, 12, 40, 256] {
+                // Rows -2..=2 around the centre row, columns 0..n+10; the chunk
+                // starts at column 5.
+                let rows: Vec<Vec<u8>> = (0..5)
+                    .map(|_| (0..n + 10).map(|_| (100 + next() % spread) as u8).collect())
                     .collect();
-                let r = [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]];
+                let [sm2, sm1, s0, sp1, sp2] = [0, 1, 2, 3, 4].map(|k| &rows[k][..]);
+                let (start, end) = (5, 5 + n);
+                let r = [
+                    &s0[start - 1..end - 1],
+                    &s0[start + 1..end + 1],
+                    &sm1[start..end],
+                    &sp1[start..end],
+                ];
                 let (mut a, mut b) = ([0u16; SCAN_CHUNK], [0u16; SCAN_CHUNK]);
-                let (na, nb) = (
-                    collect_hits::<true>(r, &mut a),
-                    collect_hits::<false>(r, &mut b),
-                );
-                assert_eq!(a[..na], b[..nb], "n {n} spread {spread}");
+                let mut marks = [0u8; SCAN_CHUNK / 4];
+                let column = [sm2, sm1, s0, sp1, sp2];
+                let na = collect_maxima_words(r, (column, start), &mut a, &mut marks);
+                let nb = collect_hits(r, &mut b);
+                // The plain tests of `find_edges` on the plain hits.
+                let v = |r: &[u8], x: usize| i32::from(r[x]);
+                let want: Vec<u16> = b[..nb]
+                    .iter()
+                    .filter_map(|&i| {
+                        let x = start + usize::from(i);
+                        let gx = (v(s0, x + 1) - v(s0, x - 1)).abs();
+                        let gy = (v(sp1, x) - v(sm1, x)).abs();
+                        let row = gx >= MIN_GRADIENT
+                            && gx > (v(s0, x) - v(s0, x - 2)).abs()
+                            && gx >= (v(s0, x + 2) - v(s0, x)).abs();
+                        let col = gy >= MIN_GRADIENT
+                            && gy > (v(s0, x) - v(sm2, x)).abs()
+                            && gy >= (v(sp2, x) - v(s0, x)).abs();
+                        (row || col)
+                            .then_some(i | (ROW_MAX * u16::from(row)) | (COL_MAX * u16::from(col)))
+                    })
+                    .collect();
+                assert_eq!(a[..na], want[..], "n {n} spread {spread}");
+            }
+        }
+    }
+
+    #[test]
+    fn word_levels_and_byte_subtraction_are_exact() {
+        let mut seed = 0x0bad_cafe_f00d_1234u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for n in 0usize..40 {
+            let px: Vec<u8> = (0..n).map(|_| next() as u8).collect();
+            for levels in [(u8::MAX, 0u8), (100, 120), (0, 255)] {
+                let want = px
+                    .iter()
+                    .fold(levels, |(lo, hi), &v| (lo.min(v), hi.max(v)));
+                assert_eq!(levels_words(&px, levels), want, "{px:?} {levels:?}");
+            }
+        }
+        for _ in 0..1000 {
+            let (a, b) = (next() as u32, (next() >> 32) as u32);
+            let sad: u32 = a
+                .to_le_bytes()
+                .iter()
+                .zip(b.to_le_bytes())
+                .map(|(&x, y)| u32::from(x.abs_diff(y)))
+                .sum();
+            assert_eq!(usada8(a, b, 7), sad + 7);
+            let got = uqsub8(a, b).to_le_bytes();
+            for ((g, x), y) in got.iter().zip(a.to_le_bytes()).zip(b.to_le_bytes()) {
+                assert_eq!(*g, x.saturating_sub(y));
+            }
+        }
+    }
+
+    #[test]
+    fn packed_dedo_kernels_equal_the_plain_ones() {
+        let mut seed = 0x7f4a_7c15_9e37_79b9u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        const W: usize = 24;
+        let rows: Vec<[u8; W]> = (0..RING_ROWS)
+            .map(|_| core::array::from_fn(|_| next() as u8))
+            .collect();
+        let win: [&[u8; W]; RING_ROWS] = core::array::from_fn(|r| &rows[r]);
+        let plain: [&[u8]; RING_ROWS] = core::array::from_fn(|r| &rows[r][..]);
+        for axis in [0, 90_000] {
+            for (t1, t2) in [(256, 512), (128, 768), (0, 256)] {
+                let Ok(bank) = DedoBank::new(DedoParams {
+                    included_angle_mdeg: 60_000,
+                    axis_angle_mdeg: axis,
+                    thred1_q8: t1,
+                    thred2_q8: t2,
+                }) else {
+                    continue;
+                };
+                for k in &bank.kernels {
+                    let packed = PackedKernel::new(k);
+                    for x in 0..W + 2 {
+                        assert_eq!(packed.apply(&win, x), k.apply(&plain, x), "x {x}");
+                    }
+                }
+                let axis_kernels = AxisKernels::new(&bank);
+                for x in 0..W + 2 {
+                    let want: Option<Vec<i32>> =
+                        bank.kernels.iter().map(|k| k.apply(&plain, x)).collect();
+                    let got = axis_kernels.responses(&win, x).map(|r| r.to_vec());
+                    assert_eq!(got, want, "x {x}");
+                }
+            }
+        }
+        // Extreme lanes: full-scale pixels and weights.
+        let mut k = Kernel::<DEDO_SIZE> {
+            weights: [[-128; DEDO_SIZE]; DEDO_SIZE],
+        };
+        k.weights[3] = [127; DEDO_SIZE];
+        let full = [[255u8; W]; RING_ROWS];
+        let win: [&[u8; W]; RING_ROWS] = core::array::from_fn(|r| &full[r]);
+        let plain: [&[u8]; RING_ROWS] = core::array::from_fn(|r| &full[r][..]);
+        assert_eq!(PackedKernel::new(&k).apply(&win, 10), k.apply(&plain, 10));
+    }
+
+    #[test]
+    fn newton_square_root_is_isqrt() {
+        // Every Sobel magnitude (|sx|, |sy| <= 4 * 255), then spot checks to u32::MAX.
+        for n in 0..=2 * 1020u32 * 1020 + 1 {
+            assert_eq!(isqrt_newton(n), n.isqrt(), "{n}");
+        }
+        for k in [65_535u32, 46_341, 1 << 15, 1 << 11] {
+            for n in [k * k - 1, k * k, k.saturating_mul(k).saturating_add(1)] {
+                assert_eq!(isqrt_newton(n), n.isqrt(), "{n}");
+            }
+        }
+        assert_eq!(isqrt_newton(u32::MAX), u32::MAX.isqrt());
+    }
+
+    #[test]
+    fn word_copy_copies_every_length_and_offset() {
+        let src: Vec<u8> = (0..80u8).map(|v| v.wrapping_mul(37)).collect();
+        for start in 0..4 {
+            for n in 0..70 {
+                let mut dst = vec![0u8; n];
+                copy_row_words(&mut dst, &src[start..start + n]);
+                assert_eq!(dst, &src[start..start + n], "start {start} n {n}");
             }
         }
     }
@@ -1390,93 +1829,6 @@ mod tests {
             for x in 0..w as isize {
                 let want = (col(x - 1) + 2 * col(x) + col(x + 1) + 8) >> 4;
                 assert_eq!(out[x as usize] as u32, want, "w {w} x {x}");
-            }
-        }
-    }
-
-    #[test]
-    fn block_summaries_cover_each_block_and_one_column_each_side() {
-        let mut seed = 0x51_7cc1_b727_220au64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
-        for w in (8usize..70).chain([255, 256, 257, 1000, 5480, 5700]) {
-            // Rows mostly flat (one level per 40 columns, noise 0..2) so that windows
-            // are made and used, with spikes.
-            let levels_of: Vec<u8> = (0..w / 40 + 1).map(|_| next() as u8).collect();
-            let mut windows = [0u8; MAX_FLAT_BLOCKS];
-            let mut levels = (u8::MAX, 0u8);
-            let mut want_levels = (u8::MAX, 0u8);
-            let mut used = 0usize;
-            for r in 0..12 {
-                let rows: Vec<Vec<u8>> = (0..3)
-                    .map(|_| {
-                        (0..w)
-                            .map(|x| {
-                                let n = next();
-                                if n % 211 == 0 {
-                                    (n >> 8) as u8
-                                } else {
-                                    levels_of[x / 40].saturating_add((n % 3) as u8)
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect();
-                let mut row = vec![0u8; w];
-                let mut plain = vec![0u8; w];
-                let mut fits = [0u32; FIT_WORDS];
-                smooth_row_swar(
-                    &rows[0],
-                    &rows[1],
-                    &rows[2],
-                    w,
-                    &mut row,
-                    Some((&windows, &mut fits)),
-                );
-                smooth_row(&rows[0], &rows[1], &rows[2], w, &mut plain);
-                assert_eq!(row, plain, "w {w} row {r}");
-                // The fit bits are right where set.
-                for b in 0..MAX_FLAT_BLOCKS.min(w / FLAT_BLOCK) {
-                    if fits[b / 32] >> (b % 32) & 1 != 0 {
-                        let base = windows[b].wrapping_sub(1);
-                        assert!(windows[b] != 0, "w {w} block {b}");
-                        for &v in &row[b * FLAT_BLOCK..(b + 1) * FLAT_BLOCK] {
-                            assert!(v >= base && v - base < 8, "w {w} block {b}");
-                        }
-                        used += 1;
-                    }
-                }
-                let mut out = [(0u8, 0u8); MAX_FLAT_BLOCKS];
-                levels = summarise(&row, &fits, &mut windows, &mut out, levels);
-                let interior = &row[1..w - 1];
-                want_levels = (
-                    want_levels.0.min(*interior.iter().min().unwrap()),
-                    want_levels.1.max(*interior.iter().max().unwrap()),
-                );
-                assert_eq!(levels, want_levels, "w {w} row {r}");
-                // The blocks the pre-scan can reach (columns 5..w-5).
-                let reach = (w - 5).div_ceil(FLAT_BLOCK).min(MAX_FLAT_BLOCKS);
-                for (b, got) in out.iter().enumerate().take(reach) {
-                    let lo = (b * FLAT_BLOCK).saturating_sub(1).max(1);
-                    let hi = ((b + 1) * FLAT_BLOCK + 1).min(w - 1);
-                    let px = &row[lo..hi];
-                    let (mn, mx) = (*px.iter().min().unwrap(), *px.iter().max().unwrap());
-                    // At least the window (a superset is conservative).
-                    assert!(got.0 <= mn && got.1 >= mx, "w {w} row {r} block {b}");
-                }
-                // Windows within the levels.
-                for &win in &windows {
-                    if win != 0 {
-                        assert!(win > levels.0 && win - 1 + 7 <= levels.1, "w {w}");
-                    }
-                }
-            }
-            if w >= 100 {
-                assert!(used > 0, "w {w}: no window used");
             }
         }
     }
@@ -1554,7 +1906,7 @@ mod tests {
     /// Every row's output and the levels of a frame through a stage.
     fn run_stage(
         stage: &mut EdgeStage<5760>,
-        skip: bool,
+        word_scan: bool,
         (w, h, px): &(usize, usize, Vec<u8>),
         axes: [bool; 2],
     ) -> Vec<RowOut> {
@@ -1567,7 +1919,7 @@ mod tests {
             edge_threshold: 10,
         };
         assert!(stage.begin(*w, (3, 5), params) || *w < 11);
-        stage.set_skip_flat_blocks(skip);
+        stage.set_word_scan(word_scan);
         let mut out = vec![];
         for row in px.chunks(*w).take(*h) {
             let mut counters = VisionCounters::default();
@@ -1580,7 +1932,7 @@ mod tests {
     }
 
     #[test]
-    fn flat_block_skip_changes_no_output() {
+    fn word_scan_changes_no_output() {
         let mut a: Box<EdgeStage<5760>> = Box::default();
         let mut b: Box<EdgeStage<5760>> = Box::default();
         let mut points = 0usize;
@@ -1628,7 +1980,7 @@ mod tests {
                     .collect();
                 let (mut a, mut b) = (vec![0u8; w], vec![0u8; w]);
                 smooth_row(&rows[0], &rows[1], &rows[2], w, &mut a);
-                smooth_row_swar(&rows[0], &rows[1], &rows[2], w, &mut b, None);
+                smooth_row_swar(&rows[0], &rows[1], &rows[2], w, &mut b);
                 assert_eq!(a, b, "w {w}");
             }
         }
