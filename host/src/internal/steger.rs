@@ -581,6 +581,29 @@ fn centre_less(
     (t_sum.abs() <= 1.0).then_some(StripeCentre { x: cx, y: cy, ..*p })
 }
 
+/// The refinement both background modes share: `fit` at each (oriented) centre, the
+/// fits of its neighbours within `radius` px handed to `background`, which returns
+/// the background to take off the profile, then [`centre_less`].
+fn refine<F: Copy, B: Fn(f64) -> f64>(
+    img: &GrayImage,
+    pts: &[StripeCentre],
+    k1: &Kernels,
+    radius: f64,
+    fit: impl Fn(&StripeCentre) -> Option<F>,
+    background: impl Fn(&[F]) -> B,
+) -> Vec<StripeCentre> {
+    let pts = oriented(pts);
+    let fits: Vec<Option<F>> = pts.iter().map(fit).collect();
+    let near = neighbours(&pts, &fits, radius);
+    pts.iter()
+        .zip(&near)
+        .filter_map(|(p, js)| {
+            let found: Vec<F> = js.iter().filter_map(|&j| fits[j]).collect();
+            centre_less(img, p, k1, background(&found))
+        })
+        .collect()
+}
+
 /// [`CentreMode::GaussRamp`]: each centre's profile fitted with a free quadratic
 /// background ([`fit_profile`]); the background's slope and curvature replaced by
 /// their medians over the centres within [`GAUSS_RAMP_NEIGHBOURS_PX`]; then
@@ -592,24 +615,18 @@ fn refine_gauss_ramp(
     sigma: f64,
     k1: &Kernels,
 ) -> Vec<StripeCentre> {
-    let pts = oriented(pts);
-    let fits: Vec<Option<ProfileFit>> = pts
-        .iter()
-        .map(|p| fit_profile(img, (p.x, p.y), p.normal, sigma))
-        .collect();
-    let near = neighbours(&pts, &fits, GAUSS_RAMP_NEIGHBOURS_PX);
-    pts.iter()
-        .zip(&near)
-        .filter_map(|(p, js)| {
-            let (mut b1, mut b2): (Vec<f64>, Vec<f64>) = js
-                .iter()
-                .filter_map(|&j| fits[j])
-                .map(|f| (f.b1, f.b2))
-                .unzip();
+    refine(
+        img,
+        pts,
+        k1,
+        GAUSS_RAMP_NEIGHBOURS_PX,
+        |p| fit_profile(img, (p.x, p.y), p.normal, sigma),
+        |found: &[ProfileFit]| {
+            let (mut b1, mut b2): (Vec<f64>, Vec<f64>) = found.iter().map(|f| (f.b1, f.b2)).unzip();
             let (b1, b2) = (percentile(&mut b1, 0.5), percentile(&mut b2, 0.5));
-            centre_less(img, p, k1, |s| b1 * s + b2 * s * s)
-        })
-        .collect()
+            move |s: f64| b1 * s + b2 * s * s
+        },
+    )
 }
 
 /// Half-width of the [`CentreMode::Ghost`] fit window, in stripe sigmas: the ghost
@@ -757,32 +774,28 @@ fn refine_ghost(
     sigma: f64,
     k1: &Kernels,
 ) -> Vec<StripeCentre> {
-    let pts = oriented(pts);
-    let fits: Vec<Option<GhostFit>> = pts
-        .iter()
-        .map(|p| fit_ghost(img, (p.x, p.y), p.normal, sigma))
-        .collect();
-    let near = neighbours(&pts, &fits, GHOST_NEIGHBOURS_PX);
-    pts.iter()
-        .zip(&near)
-        .filter_map(|(p, js)| {
-            let found: Vec<GhostFit> = js.iter().filter_map(|&j| fits[j]).collect();
+    refine(
+        img,
+        pts,
+        k1,
+        GHOST_NEIGHBOURS_PX,
+        |p| fit_ghost(img, (p.x, p.y), p.normal, sigma),
+        |found: &[GhostFit]| {
             let mut a: Vec<f64> = found.iter().map(|f| f.a).collect();
-            let present: Vec<&GhostFit> = found.iter().filter(|f| f.a > 0.0).collect();
-            let mut c: Vec<f64> = present.iter().map(|f| f.c).collect();
-            let mut w: Vec<f64> = present.iter().map(|f| f.w).collect();
+            let present = found.iter().filter(|f| f.a > 0.0);
+            let (mut c, mut w): (Vec<f64>, Vec<f64>) = present.map(|f| (f.c, f.w)).unzip();
             let ga = percentile(&mut a, 0.5);
-            if ga > 0.0 && !c.is_empty() {
-                let (gc, gw) = (percentile(&mut c, 0.5), percentile(&mut w, 0.5));
-                centre_less(img, p, k1, |s| {
-                    let d = s - gc;
-                    ga * (-d * d / (2.0 * gw * gw)).exp()
-                })
+            let (ga, gc, gw) = if ga > 0.0 && !c.is_empty() {
+                (ga, percentile(&mut c, 0.5), percentile(&mut w, 0.5))
             } else {
-                centre_less(img, p, k1, |_| 0.0)
+                (0.0, 0.0, 1.0)
+            };
+            move |s: f64| {
+                let d = s - gc;
+                ga * (-d * d / (2.0 * gw * gw)).exp()
             }
-        })
-        .collect()
+        },
+    )
 }
 
 /// The stripe's Gaussian sigma (px) from the candidates: at the brightest pixel of
