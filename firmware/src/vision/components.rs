@@ -43,7 +43,8 @@
 //!
 //! * `MAX_OPEN` (const generic): components open at once, including ones merged
 //!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (about 112 B each on
-//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list. Overflow: a run that
+//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list + a 64 B bitmap of the
+//!   slots in use (so `MAX_OPEN <= 512`). Overflow: a run that
 //!   needs a new component when none is free is dropped with its points
 //!   ([`Stats::slot_overflows`], [`Stats::points_dropped`]); components later joined
 //!   to it are flagged [`Component::incomplete`].
@@ -316,9 +317,16 @@ impl Slot {
     };
 }
 
+/// Words of [`Table::live`]: `MAX_OPEN <= 32 * LIVE_WORDS` (`Labeller::VALID`).
+const LIVE_WORDS: usize = 16;
+
 /// The component table: slots, union-find and the free list.
 struct Table<const MAX_OPEN: usize> {
     slots: [Slot; MAX_OPEN],
+    /// Bit `i % 32` of word `i / 32`: slot `i` is not free (a root or an alias).
+    /// The end of a row visits only these, in slot order (most handed-out slots
+    /// are free again at any time).
+    live: [u32; LIVE_WORDS],
     /// Stack of released slots (`free[..free_len]`).
     free: [u16; MAX_OPEN],
     free_len: usize,
@@ -333,6 +341,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     const fn new() -> Self {
         Table {
             slots: [Slot::EMPTY; MAX_OPEN],
+            live: [0; LIVE_WORDS],
             free: [0u16; MAX_OPEN],
             free_len: 0,
             never_used: 0,
@@ -395,17 +404,31 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
 
     /// A free slot: the most recently released one, else the lowest never used.
     fn alloc(&mut self) -> Option<u16> {
-        if let Some(n) = self.free_len.checked_sub(1) {
+        let i = if let Some(n) = self.free_len.checked_sub(1) {
             let i = *self.free.get(n)?;
             self.free_len = n;
-            return Some(i);
-        }
-        if self.never_used < MAX_OPEN {
+            i
+        } else if self.never_used < MAX_OPEN {
             let i = self.never_used as u16; // < MAX_OPEN < u16::MAX
             self.never_used = self.never_used.saturating_add(1);
-            return Some(i);
+            i
+        } else {
+            return None;
+        };
+        self.set_live(i, true);
+        Some(i)
+    }
+
+    /// Marks slot `i` in use or free in [`Table::live`].
+    fn set_live(&mut self, i: u16, live: bool) {
+        if let Some(w) = self.live.get_mut(usize::from(i / 32)) {
+            let bit = 1u32 << (i % 32);
+            if live {
+                *w |= bit;
+            } else {
+                *w &= !bit;
+            }
         }
-        None
     }
 
     /// Slots in use (roots and this row's aliases).
@@ -417,6 +440,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
         if let Some(s) = self.slot_mut(i) {
             s.state = State::Free;
         }
+        self.set_live(i, false);
         if let Some(f) = self.free.get_mut(self.free_len) {
             *f = i;
             self.free_len = self.free_len.saturating_add(1);
@@ -500,37 +524,61 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// End of row `y` (or of the frame when `all`): frees aliases, emits roots not
     /// continued in row `y` (every root when `all`), flags the survivors and the
     /// emitted ones `incomplete` when `taint`.
+    #[inline(always)]
     fn close(&mut self, y: u16, all: bool, taint: bool, sink: &mut impl FnMut(Component)) {
         let chunk = self.chunk_points;
-        for i in 0..self.never_used {
-            let idx = i as u16; // never_used <= MAX_OPEN < u16::MAX (Labeller::VALID)
-            let Some(s) = self.slot_mut(idx) else { break };
-            match s.state {
-                State::Free => {}
-                State::Alias => self.release(idx),
-                State::Root => {
-                    s.comp.incomplete |= taint;
-                    if all || s.last_row != y {
-                        let c = s.comp;
-                        self.release(idx);
-                        // A piece cut at the end of the previous row may have
-                        // received nothing since.
-                        if c.moments.n > 0 {
-                            self.stats.closed = self.stats.closed.saturating_add(1);
-                            sink(c);
-                        }
-                    } else if chunk > 0 && s.comp.moments.n >= chunk {
-                        // Emit the piece so far; the slot goes on with an empty one.
-                        let mut piece = s.comp;
-                        piece.split = true;
-                        s.comp = Component {
-                            class: piece.class,
-                            split: true,
-                            ..Component::EMPTY
-                        };
+        // The slots in use in slot order (free ones need nothing); a word's bits
+        // are read before its slots are released.
+        let words = self.never_used.div_ceil(32).min(LIVE_WORDS);
+        for w in 0..words {
+            let mut bits = self.live.get(w).copied().unwrap_or(0);
+            while bits != 0 {
+                let b = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                // < never_used <= MAX_OPEN <= 32 * LIVE_WORDS (Labeller::VALID)
+                let idx = (w * 32 + b) as u16;
+                self.close_slot(idx, y, all, taint, chunk, sink);
+            }
+        }
+    }
+
+    /// [`Table::close`] for slot `idx`.
+    #[inline(always)]
+    fn close_slot(
+        &mut self,
+        idx: u16,
+        y: u16,
+        all: bool,
+        taint: bool,
+        chunk: u32,
+        sink: &mut impl FnMut(Component),
+    ) {
+        let Some(s) = self.slot_mut(idx) else { return };
+        match s.state {
+            State::Free => {}
+            State::Alias => self.release(idx),
+            State::Root => {
+                s.comp.incomplete |= taint;
+                if all || s.last_row != y {
+                    let c = s.comp;
+                    self.release(idx);
+                    // A piece cut at the end of the previous row may have
+                    // received nothing since.
+                    if c.moments.n > 0 {
                         self.stats.closed = self.stats.closed.saturating_add(1);
-                        sink(piece);
+                        sink(c);
                     }
+                } else if chunk > 0 && s.comp.moments.n >= chunk {
+                    // Emit the piece so far; the slot goes on with an empty one.
+                    let mut piece = s.comp;
+                    piece.split = true;
+                    s.comp = Component {
+                        class: piece.class,
+                        split: true,
+                        ..Component::EMPTY
+                    };
+                    self.stats.closed = self.stats.closed.saturating_add(1);
+                    sink(piece);
                 }
             }
         }
@@ -539,7 +587,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
 
 /// Streaming 8-connected labeller; see the module docs for the capacities.
 ///
-/// `MAX_OPEN`: component slots, `1..u16::MAX`. `MAX_RUNS`: runs per row, `>= 1`.
+/// `MAX_OPEN`: component slots, `1..=512`. `MAX_RUNS`: runs per row, `>= 1`.
 pub struct Labeller<const MAX_OPEN: usize, const MAX_RUNS: usize> {
     table: Table<MAX_OPEN>,
     runs: [[Run; MAX_RUNS]; 2],
@@ -559,8 +607,8 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Default for Labeller<MAX_OPEN
 
 impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> {
     const VALID: () = assert!(
-        MAX_OPEN >= 1 && MAX_OPEN < u16::MAX as usize && MAX_RUNS >= 1,
-        "MAX_OPEN must be in 1..65535 and MAX_RUNS >= 1"
+        MAX_OPEN >= 1 && MAX_OPEN <= 32 * LIVE_WORDS && MAX_RUNS >= 1,
+        "MAX_OPEN must be in 1..=512 and MAX_RUNS >= 1"
     );
 
     /// Static RAM of one labeller, bytes (this target's layout).
