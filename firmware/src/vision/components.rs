@@ -261,6 +261,16 @@ impl Stats {
     }
 }
 
+/// The run being collected in the current row: columns `start..=end` of one class
+/// and their moments (the row is the labeller's; smaller than a [`Component`]).
+#[derive(Clone, Copy, Debug)]
+struct OpenRun {
+    start: u16,
+    end: u16,
+    class: u8,
+    moments: Moments,
+}
+
 /// A run of adjacent columns of one row, labelled with its component slot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Run {
@@ -451,13 +461,13 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// `prev` is the previous row's runs, `j` the sweep position in it.
     fn label_run(
         &mut self,
-        run: &Component,
+        run: &OpenRun,
         prev: &[Run],
         j: &mut usize,
         y: u16,
         taint: bool,
     ) -> u16 {
-        let (s, e) = (u32::from(run.min_col), u32::from(run.max_col));
+        let (s, e) = (u32::from(run.start), u32::from(run.end));
         // Skip previous-row runs that end left of s - 1: they touch no later run.
         while let Some(pr) = prev.get(*j) {
             if u32::from(pr.end) + 1 < s {
@@ -514,7 +524,14 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             },
         };
         if let Some(slot) = self.slot_mut(label) {
-            slot.comp.absorb(run);
+            // `Component::absorb` of the run's component (rows `y..=y`, columns
+            // `start..=end`, neither incomplete nor split).
+            let c = &mut slot.comp;
+            c.min_row = c.min_row.min(y);
+            c.min_col = c.min_col.min(run.start);
+            c.max_row = c.max_row.max(y);
+            c.max_col = c.max_col.max(run.end);
+            c.moments.add(&run.moments);
             slot.comp.incomplete |= incomplete;
             slot.last_row = y;
         }
@@ -678,7 +695,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
         let mut run_overflow = false;
         let table = &mut self.table;
 
-        let mut finish_run = |run: &Component, cur_len: &mut usize, run_overflow: &mut bool| {
+        let mut finish_run = |run: &OpenRun, cur_len: &mut usize, run_overflow: &mut bool| {
             if *cur_len >= MAX_RUNS {
                 // No room to remember this run for the next row: drop it.
                 *run_overflow = true;
@@ -690,8 +707,8 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             let label = table.label_run(run, prev_runs, &mut j, y, taint);
             if let Some(slot) = cur_buf.get_mut(*cur_len) {
                 *slot = Run {
-                    start: run.min_col,
-                    end: run.max_col,
+                    start: run.start,
+                    end: run.end,
                     label,
                     class: run.class,
                 };
@@ -699,7 +716,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             }
         };
 
-        let mut run: Option<Component> = None;
+        let mut run: Option<OpenRun> = None;
         let mut last_col: Option<u16> = None;
         let mut accepted = 0u32;
         let mut rejected = 0u32;
@@ -720,17 +737,15 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 if let Some(r) = run.take() {
                     finish_run(&r, &mut cur_len, &mut run_overflow);
                 }
-                run = Some(Component {
-                    min_row: y,
-                    max_row: y,
-                    min_col: p.col,
-                    max_col: p.col,
+                run = Some(OpenRun {
+                    start: p.col,
+                    end: p.col,
                     class: p.class,
-                    ..Component::EMPTY
+                    moments: Moments::ZERO,
                 });
             }
             if let Some(r) = run.as_mut() {
-                r.max_col = p.col;
+                r.end = p.col;
                 r.moments.add_point(p.x_q8, p.y_q8, p.weight);
             }
         }
