@@ -129,6 +129,24 @@ impl Moments {
         sum_yy: 0,
     };
 
+    /// The moments of one point: those of [`Moments::add_point`] on
+    /// [`Moments::ZERO`].
+    pub fn of_point(x_q8: u32, y_q8: u32, weight: u16) -> Self {
+        let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
+        // The same wrapping products as `add_point` (exact for validated inputs).
+        let wx = w.wrapping_mul(x);
+        let wy = w.wrapping_mul(y);
+        Moments {
+            n: 1,
+            sum_w: w,
+            sum_x: wx,
+            sum_y: wy,
+            sum_xx: u128::from(wx.wrapping_mul(x)),
+            sum_xy: u128::from(wx.wrapping_mul(y)),
+            sum_yy: u128::from(wy.wrapping_mul(y)),
+        }
+    }
+
     /// Adds one point (coordinates already validated `< MAX_COORD_Q8`).
     pub fn add_point(&mut self, x_q8: u32, y_q8: u32, weight: u16) {
         let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
@@ -737,14 +755,14 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 if let Some(r) = run.take() {
                     finish_run(&r, &mut cur_len, &mut run_overflow);
                 }
+                // Most runs are one point: its moments set, not added to zero.
                 run = Some(OpenRun {
                     start: p.col,
                     end: p.col,
                     class: p.class,
-                    moments: Moments::ZERO,
+                    moments: Moments::of_point(p.x_q8, p.y_q8, p.weight),
                 });
-            }
-            if let Some(r) = run.as_mut() {
+            } else if let Some(r) = run.as_mut() {
                 r.end = p.col;
                 r.moments.add_point(p.x_q8, p.y_q8, p.weight);
             }
