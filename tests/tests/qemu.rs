@@ -975,19 +975,13 @@ fn budgets_flash_ram_and_instructions_per_pixel() {
         static_ram + stack <= RAM_BUDGET,
         "RAM {static_ram} + {stack} B > {RAM_BUDGET} B"
     );
-    // Issue 6's target is not reached (measured 30.25 insns/px on the 1400 x 176 rod
-    // window, down from 90.0): reported loudly, not asserted, until
-    // the pipeline is made fast enough on the M4 (issue 6 stays open for it).
-    // assert!(
-    //     pipeline_insns_per_px <= INSNS_PER_PIXEL_BUDGET,
-    //     "the vision pipeline takes {pipeline_insns_per_px:.2} insns/px > {INSNS_PER_PIXEL_BUDGET}"
-    // );
-    if pipeline_insns_per_px > INSNS_PER_PIXEL_BUDGET {
-        println!(
-            "#### INSTRUCTIONS PER PIXEL BUDGET BROKEN: the vision pipeline takes \
-             {pipeline_insns_per_px:.2} insns/px > {INSNS_PER_PIXEL_BUDGET}"
-        );
-    }
+    // Issue 6's target: 29.76 insns/px measured on the 1400 x 176 rod window (down
+    // from 90.0; the figure jitters by about 0.03 between builds).
+    assert!(
+        pipeline_insns_per_px <= INSNS_PER_PIXEL_BUDGET,
+        "#### INSTRUCTIONS PER PIXEL BUDGET BROKEN: the vision pipeline takes \
+         {pipeline_insns_per_px:.2} insns/px > {INSNS_PER_PIXEL_BUDGET}"
+    );
     // Not a budget of the issue but a guard: the whole answer to a row, link
     // decoding included.
     assert!(

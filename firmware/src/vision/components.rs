@@ -1260,6 +1260,22 @@ mod tests {
     }
 
     #[test]
+    fn of_point_is_add_point_on_zero() {
+        let mut rng = Rng(0x0f_9017);
+        for _ in 0..2000 {
+            let x = rng.below(u64::from(MAX_COORD_Q8)) as u32;
+            let y = rng.below(u64::from(MAX_COORD_Q8)) as u32;
+            let w = rng.below(1 << 16) as u16;
+            let mut m = Moments::ZERO;
+            m.add_point(x, y, w);
+            assert_eq!(Moments::of_point(x, y, w), m);
+        }
+        let mut m = Moments::ZERO;
+        m.add_point(u32::MAX, u32::MAX, u16::MAX);
+        assert_eq!(Moments::of_point(u32::MAX, u32::MAX, u16::MAX), m);
+    }
+
+    #[test]
     fn ram_cost() {
         // Printed for the capacity table (x86-64 layout; thumbv7em aligns u128 to 8).
         println!(
