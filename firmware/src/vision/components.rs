@@ -43,7 +43,8 @@
 //!
 //! * `MAX_OPEN` (const generic): components open at once, including ones merged
 //!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (about 112 B each on
-//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list. Overflow: a run that
+//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list + a 64 B bitmap of the
+//!   slots in use (so `MAX_OPEN <= 512`). Overflow: a run that
 //!   needs a new component when none is free is dropped with its points
 //!   ([`Stats::slot_overflows`], [`Stats::points_dropped`]); components later joined
 //!   to it are flagged [`Component::incomplete`].
@@ -127,6 +128,24 @@ impl Moments {
         sum_xy: 0,
         sum_yy: 0,
     };
+
+    /// The moments of one point: those of [`Moments::add_point`] on
+    /// [`Moments::ZERO`].
+    pub fn of_point(x_q8: u32, y_q8: u32, weight: u16) -> Self {
+        let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
+        // The same wrapping products as `add_point` (exact for validated inputs).
+        let wx = w.wrapping_mul(x);
+        let wy = w.wrapping_mul(y);
+        Moments {
+            n: 1,
+            sum_w: w,
+            sum_x: wx,
+            sum_y: wy,
+            sum_xx: u128::from(wx.wrapping_mul(x)),
+            sum_xy: u128::from(wx.wrapping_mul(y)),
+            sum_yy: u128::from(wy.wrapping_mul(y)),
+        }
+    }
 
     /// Adds one point (coordinates already validated `< MAX_COORD_Q8`).
     pub fn add_point(&mut self, x_q8: u32, y_q8: u32, weight: u16) {
@@ -260,6 +279,16 @@ impl Stats {
     }
 }
 
+/// The run being collected in the current row: columns `start..=end` of one class
+/// and their moments (the row is the labeller's; smaller than a [`Component`]).
+#[derive(Clone, Copy, Debug)]
+struct OpenRun {
+    start: u16,
+    end: u16,
+    class: u8,
+    moments: Moments,
+}
+
 /// A run of adjacent columns of one row, labelled with its component slot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Run {
@@ -316,9 +345,16 @@ impl Slot {
     };
 }
 
+/// Words of [`Table::live`]: `MAX_OPEN <= 32 * LIVE_WORDS` (`Labeller::VALID`).
+const LIVE_WORDS: usize = 16;
+
 /// The component table: slots, union-find and the free list.
 struct Table<const MAX_OPEN: usize> {
     slots: [Slot; MAX_OPEN],
+    /// Bit `i % 32` of word `i / 32`: slot `i` is not free (a root or an alias).
+    /// The end of a row visits only these, in slot order (most handed-out slots
+    /// are free again at any time).
+    live: [u32; LIVE_WORDS],
     /// Stack of released slots (`free[..free_len]`).
     free: [u16; MAX_OPEN],
     free_len: usize,
@@ -333,6 +369,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     const fn new() -> Self {
         Table {
             slots: [Slot::EMPTY; MAX_OPEN],
+            live: [0; LIVE_WORDS],
             free: [0u16; MAX_OPEN],
             free_len: 0,
             never_used: 0,
@@ -395,17 +432,31 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
 
     /// A free slot: the most recently released one, else the lowest never used.
     fn alloc(&mut self) -> Option<u16> {
-        if let Some(n) = self.free_len.checked_sub(1) {
+        let i = if let Some(n) = self.free_len.checked_sub(1) {
             let i = *self.free.get(n)?;
             self.free_len = n;
-            return Some(i);
-        }
-        if self.never_used < MAX_OPEN {
+            i
+        } else if self.never_used < MAX_OPEN {
             let i = self.never_used as u16; // < MAX_OPEN < u16::MAX
             self.never_used = self.never_used.saturating_add(1);
-            return Some(i);
+            i
+        } else {
+            return None;
+        };
+        self.set_live(i, true);
+        Some(i)
+    }
+
+    /// Marks slot `i` in use or free in [`Table::live`].
+    fn set_live(&mut self, i: u16, live: bool) {
+        if let Some(w) = self.live.get_mut(usize::from(i / 32)) {
+            let bit = 1u32 << (i % 32);
+            if live {
+                *w |= bit;
+            } else {
+                *w &= !bit;
+            }
         }
-        None
     }
 
     /// Slots in use (roots and this row's aliases).
@@ -417,6 +468,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
         if let Some(s) = self.slot_mut(i) {
             s.state = State::Free;
         }
+        self.set_live(i, false);
         if let Some(f) = self.free.get_mut(self.free_len) {
             *f = i;
             self.free_len = self.free_len.saturating_add(1);
@@ -427,13 +479,13 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// `prev` is the previous row's runs, `j` the sweep position in it.
     fn label_run(
         &mut self,
-        run: &Component,
+        run: &OpenRun,
         prev: &[Run],
         j: &mut usize,
         y: u16,
         taint: bool,
     ) -> u16 {
-        let (s, e) = (u32::from(run.min_col), u32::from(run.max_col));
+        let (s, e) = (u32::from(run.start), u32::from(run.end));
         // Skip previous-row runs that end left of s - 1: they touch no later run.
         while let Some(pr) = prev.get(*j) {
             if u32::from(pr.end) + 1 < s {
@@ -490,7 +542,14 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             },
         };
         if let Some(slot) = self.slot_mut(label) {
-            slot.comp.absorb(run);
+            // `Component::absorb` of the run's component (rows `y..=y`, columns
+            // `start..=end`, neither incomplete nor split).
+            let c = &mut slot.comp;
+            c.min_row = c.min_row.min(y);
+            c.min_col = c.min_col.min(run.start);
+            c.max_row = c.max_row.max(y);
+            c.max_col = c.max_col.max(run.end);
+            c.moments.add(&run.moments);
             slot.comp.incomplete |= incomplete;
             slot.last_row = y;
         }
@@ -500,37 +559,61 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// End of row `y` (or of the frame when `all`): frees aliases, emits roots not
     /// continued in row `y` (every root when `all`), flags the survivors and the
     /// emitted ones `incomplete` when `taint`.
+    #[inline(always)]
     fn close(&mut self, y: u16, all: bool, taint: bool, sink: &mut impl FnMut(Component)) {
         let chunk = self.chunk_points;
-        for i in 0..self.never_used {
-            let idx = i as u16; // never_used <= MAX_OPEN < u16::MAX (Labeller::VALID)
-            let Some(s) = self.slot_mut(idx) else { break };
-            match s.state {
-                State::Free => {}
-                State::Alias => self.release(idx),
-                State::Root => {
-                    s.comp.incomplete |= taint;
-                    if all || s.last_row != y {
-                        let c = s.comp;
-                        self.release(idx);
-                        // A piece cut at the end of the previous row may have
-                        // received nothing since.
-                        if c.moments.n > 0 {
-                            self.stats.closed = self.stats.closed.saturating_add(1);
-                            sink(c);
-                        }
-                    } else if chunk > 0 && s.comp.moments.n >= chunk {
-                        // Emit the piece so far; the slot goes on with an empty one.
-                        let mut piece = s.comp;
-                        piece.split = true;
-                        s.comp = Component {
-                            class: piece.class,
-                            split: true,
-                            ..Component::EMPTY
-                        };
+        // The slots in use in slot order (free ones need nothing); a word's bits
+        // are read before its slots are released.
+        let words = self.never_used.div_ceil(32).min(LIVE_WORDS);
+        for w in 0..words {
+            let mut bits = self.live.get(w).copied().unwrap_or(0);
+            while bits != 0 {
+                let b = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                // < never_used <= MAX_OPEN <= 32 * LIVE_WORDS (Labeller::VALID)
+                let idx = (w * 32 + b) as u16;
+                self.close_slot(idx, y, all, taint, chunk, sink);
+            }
+        }
+    }
+
+    /// [`Table::close`] for slot `idx`.
+    #[inline(always)]
+    fn close_slot(
+        &mut self,
+        idx: u16,
+        y: u16,
+        all: bool,
+        taint: bool,
+        chunk: u32,
+        sink: &mut impl FnMut(Component),
+    ) {
+        let Some(s) = self.slot_mut(idx) else { return };
+        match s.state {
+            State::Free => {}
+            State::Alias => self.release(idx),
+            State::Root => {
+                s.comp.incomplete |= taint;
+                if all || s.last_row != y {
+                    let c = s.comp;
+                    self.release(idx);
+                    // A piece cut at the end of the previous row may have
+                    // received nothing since.
+                    if c.moments.n > 0 {
                         self.stats.closed = self.stats.closed.saturating_add(1);
-                        sink(piece);
+                        sink(c);
                     }
+                } else if chunk > 0 && s.comp.moments.n >= chunk {
+                    // Emit the piece so far; the slot goes on with an empty one.
+                    let mut piece = s.comp;
+                    piece.split = true;
+                    s.comp = Component {
+                        class: piece.class,
+                        split: true,
+                        ..Component::EMPTY
+                    };
+                    self.stats.closed = self.stats.closed.saturating_add(1);
+                    sink(piece);
                 }
             }
         }
@@ -539,7 +622,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
 
 /// Streaming 8-connected labeller; see the module docs for the capacities.
 ///
-/// `MAX_OPEN`: component slots, `1..u16::MAX`. `MAX_RUNS`: runs per row, `>= 1`.
+/// `MAX_OPEN`: component slots, `1..=512`. `MAX_RUNS`: runs per row, `>= 1`.
 pub struct Labeller<const MAX_OPEN: usize, const MAX_RUNS: usize> {
     table: Table<MAX_OPEN>,
     runs: [[Run; MAX_RUNS]; 2],
@@ -559,8 +642,8 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Default for Labeller<MAX_OPEN
 
 impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> {
     const VALID: () = assert!(
-        MAX_OPEN >= 1 && MAX_OPEN < u16::MAX as usize && MAX_RUNS >= 1,
-        "MAX_OPEN must be in 1..65535 and MAX_RUNS >= 1"
+        MAX_OPEN >= 1 && MAX_OPEN <= 32 * LIVE_WORDS && MAX_RUNS >= 1,
+        "MAX_OPEN must be in 1..=512 and MAX_RUNS >= 1"
     );
 
     /// Static RAM of one labeller, bytes (this target's layout).
@@ -630,7 +713,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
         let mut run_overflow = false;
         let table = &mut self.table;
 
-        let mut finish_run = |run: &Component, cur_len: &mut usize, run_overflow: &mut bool| {
+        let mut finish_run = |run: &OpenRun, cur_len: &mut usize, run_overflow: &mut bool| {
             if *cur_len >= MAX_RUNS {
                 // No room to remember this run for the next row: drop it.
                 *run_overflow = true;
@@ -642,8 +725,8 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             let label = table.label_run(run, prev_runs, &mut j, y, taint);
             if let Some(slot) = cur_buf.get_mut(*cur_len) {
                 *slot = Run {
-                    start: run.min_col,
-                    end: run.max_col,
+                    start: run.start,
+                    end: run.end,
                     label,
                     class: run.class,
                 };
@@ -651,7 +734,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             }
         };
 
-        let mut run: Option<Component> = None;
+        let mut run: Option<OpenRun> = None;
         let mut last_col: Option<u16> = None;
         let mut accepted = 0u32;
         let mut rejected = 0u32;
@@ -672,17 +755,15 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 if let Some(r) = run.take() {
                     finish_run(&r, &mut cur_len, &mut run_overflow);
                 }
-                run = Some(Component {
-                    min_row: y,
-                    max_row: y,
-                    min_col: p.col,
-                    max_col: p.col,
+                // Most runs are one point: its moments set, not added to zero.
+                run = Some(OpenRun {
+                    start: p.col,
+                    end: p.col,
                     class: p.class,
-                    ..Component::EMPTY
+                    moments: Moments::of_point(p.x_q8, p.y_q8, p.weight),
                 });
-            }
-            if let Some(r) = run.as_mut() {
-                r.max_col = p.col;
+            } else if let Some(r) = run.as_mut() {
+                r.end = p.col;
                 r.moments.add_point(p.x_q8, p.y_q8, p.weight);
             }
         }
@@ -1176,6 +1257,22 @@ mod tests {
             total_overflows > 1000,
             "overflow path exercised: {total_overflows}"
         );
+    }
+
+    #[test]
+    fn of_point_is_add_point_on_zero() {
+        let mut rng = Rng(0x0f_9017);
+        for _ in 0..2000 {
+            let x = rng.below(u64::from(MAX_COORD_Q8)) as u32;
+            let y = rng.below(u64::from(MAX_COORD_Q8)) as u32;
+            let w = rng.below(1 << 16) as u16;
+            let mut m = Moments::ZERO;
+            m.add_point(x, y, w);
+            assert_eq!(Moments::of_point(x, y, w), m);
+        }
+        let mut m = Moments::ZERO;
+        m.add_point(u32::MAX, u32::MAX, u16::MAX);
+        assert_eq!(Moments::of_point(u32::MAX, u32::MAX, u16::MAX), m);
     }
 
     #[test]
