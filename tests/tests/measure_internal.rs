@@ -234,6 +234,27 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
     let p2 = v2["pitch_mm"].as_f64().unwrap();
     assert!((p1 - p2).abs() < 1e-9, "{p1} vs {p2}");
 
+    // The reference extractor with each centre mode: named in the JSON as the flag
+    // spells it, and each measures the frame.
+    for mode in ["ghost", "gauss-ramp", "normal", "hessian"] {
+        let (code, out3, err) = threadcam(&[
+            "measure-internal",
+            png.to_str().unwrap(),
+            "--truth-rig",
+            tj.to_str().unwrap(),
+            "--extractor",
+            "steger",
+            "--centre-mode",
+            mode,
+            "--json",
+        ]);
+        assert_eq!(code, Some(0), "{mode}: {err}");
+        let v3: Value = serde_json::from_str(&out3).unwrap();
+        assert_eq!(v3["extractor"]["centre_mode"], mode, "{v3}");
+        let h = v3["tooth_height_mm"].as_f64().unwrap();
+        assert!((h - truth.tooth_height_mm).abs() < 0.05, "{mode}: {h}");
+    }
+
     // Bad input: exit 2, one line.
     let missing = dir.join("nope.png");
     for args in [

@@ -77,6 +77,61 @@ pub fn device_params(
     Ok(p)
 }
 
+/// The options `measure-internal` and `measure-step` share: where the rig comes from
+/// and which stripe extractor runs.
+#[derive(clap::Args)]
+pub struct RigArgs {
+    /// Rig calibration (JSON: `camera_matrix`, `distortion`, `laser_plane`, `mirrors`,
+    /// as `threadcam calibrate-internal` writes).
+    #[arg(
+        long,
+        value_name = "FILE",
+        conflicts_with = "truth_rig",
+        required_unless_present = "truth_rig"
+    )]
+    calib: Option<PathBuf>,
+    /// Take the rig from a simulator truth file (`threadcam-sim render-internal` or
+    /// `render-internal-step` writes it beside the image): the exact rig, for
+    /// simulator frames.
+    #[arg(long, value_name = "TRUTH.json")]
+    truth_rig: Option<PathBuf>,
+    /// Stripe-centre extractor.
+    #[arg(long, value_enum, default_value = "device")]
+    pub extractor: ExtractorArg,
+    /// With `--extractor steger`: Gaussian sigma (px). Default: 1.2 x the stripe's
+    /// estimated sigma.
+    #[arg(long, value_name = "PX")]
+    stripe_sigma: Option<f64>,
+    /// With `--extractor steger`: where the sub-pixel centre comes from.
+    #[arg(long, value_enum, default_value = "ghost")]
+    pub centre_mode: CentreModeArg,
+    /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
+    /// Default: 20 % of the image's bright-to-median range. With `device`: the
+    /// device's stripe threshold (grey level, default 40).
+    #[arg(long, value_name = "LEVELS")]
+    threshold: Option<f64>,
+}
+
+impl RigArgs {
+    /// The rig, ready to reconstruct ([`load_rig`]).
+    pub fn rig(&self) -> Result<Reconstructor, BadInput> {
+        load_rig(self.calib.as_deref(), self.truth_rig.as_deref())
+    }
+
+    /// The extractor the options name.
+    pub fn extractor(&self) -> Result<Extractor, BadInput> {
+        Ok(match self.extractor {
+            ExtractorArg::Steger => Extractor::Steger(StegerOptions {
+                sigma_px: self.stripe_sigma,
+                threshold: self.threshold,
+                mode: self.centre_mode.mode(),
+                ..StegerOptions::default()
+            }),
+            ExtractorArg::Device => Extractor::Device(device_params(self.threshold)?),
+        })
+    }
+}
+
 /// Arguments of `threadcam measure-internal`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -105,34 +160,8 @@ pub struct Args {
     /// With --port: resends after the first attempt.
     #[arg(long, default_value_t = 4, requires = "port")]
     retries: u32,
-    /// Rig calibration (JSON: `camera_matrix`, `distortion`, `laser_plane`, `mirrors`,
-    /// as `threadcam calibrate-internal` writes).
-    #[arg(
-        long,
-        value_name = "FILE",
-        conflicts_with = "truth_rig",
-        required_unless_present = "truth_rig"
-    )]
-    calib: Option<PathBuf>,
-    /// Take the rig from a simulator truth file (`threadcam-sim render-internal`
-    /// writes it beside the image): the exact rig, for simulator frames.
-    #[arg(long, value_name = "TRUTH.json")]
-    truth_rig: Option<PathBuf>,
-    /// Stripe-centre extractor.
-    #[arg(long, value_enum, default_value = "device")]
-    extractor: ExtractorArg,
-    /// With `--extractor steger`: Gaussian sigma (px). Default: 1.2 x the stripe's
-    /// estimated sigma.
-    #[arg(long, value_name = "PX")]
-    stripe_sigma: Option<f64>,
-    /// With `--extractor steger`: where the sub-pixel centre comes from.
-    #[arg(long, value_enum, default_value = "ghost")]
-    centre_mode: CentreModeArg,
-    /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
-    /// Default: 20 % of the image's bright-to-median range. With `device`: the
-    /// device's stripe threshold (grey level, default 40).
-    #[arg(long, value_name = "LEVELS")]
-    threshold: Option<f64>,
+    #[command(flatten)]
+    rig: RigArgs,
     /// Threads of the "pitch over N threads" figure (the seed, after API: 10).
     #[arg(long, value_name = "N", default_value_t = 10)]
     threads: u32,
@@ -167,10 +196,6 @@ pub fn load_rig(calib: Option<&Path>, truth_rig: Option<&Path>) -> Result<Recons
     }
     .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
     Reconstructor::new(&rig).map_err(|e| BadInput(format!("{}: {e}", path.display())))
-}
-
-fn rig_of(args: &Args) -> Result<Reconstructor, BadInput> {
-    load_rig(args.calib.as_deref(), args.truth_rig.as_deref())
 }
 
 fn limits_of(args: &Args) -> Result<InternalLimits, BadInput> {
@@ -326,21 +351,12 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
 
 /// Runs `threadcam measure-internal`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let rec = rig_of(args)?;
+    let rec = args.rig.rig()?;
     let limits = limits_of(args)?;
     if args.threads == 0 {
         return Err(BadInput("--threads must be >= 1".into()).into());
     }
-    let steger = StegerOptions {
-        sigma_px: args.stripe_sigma,
-        threshold: args.threshold,
-        mode: args.centre_mode.mode(),
-        ..StegerOptions::default()
-    };
-    let extractor = match args.extractor {
-        ExtractorArg::Steger => Extractor::Steger(steger),
-        ExtractorArg::Device => Extractor::Device(device_params(args.threshold)?),
-    };
+    let extractor = args.rig.extractor()?;
     let opt = ProfileOptions {
         lead_threads: args.threads,
         ..ProfileOptions::default()

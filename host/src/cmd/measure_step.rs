@@ -8,12 +8,11 @@
 //! calibration, bad option: one line on stderr); 3 nothing measurable (fewer than two
 //! steps in the frame; the line says what was found).
 
-use super::measure_internal::{CentreModeArg, ExtractorArg};
+use super::measure_internal::{ExtractorArg, RigArgs};
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::PathBuf;
 use threadcam_host::internal::step::{StepOptions, StepRun, measure_step};
-use threadcam_host::internal::{Extractor, Reconstructor, StegerOptions};
 use threadcam_host::measure::load_grey;
 
 /// Arguments of `threadcam measure-step`.
@@ -23,29 +22,8 @@ pub struct Args {
     /// JPEG; grey).
     #[arg(value_name = "IMAGE")]
     image: PathBuf,
-    /// Rig calibration (JSON: `camera_matrix`, `distortion`, `laser_plane`, `mirrors`,
-    /// as `threadcam calibrate-internal` writes).
-    #[arg(
-        long,
-        value_name = "FILE",
-        conflicts_with = "truth_rig",
-        required_unless_present = "truth_rig"
-    )]
-    calib: Option<PathBuf>,
-    /// Take the rig from a simulator truth file (`threadcam-sim render-internal-step`
-    /// or `render-internal` writes it beside the image): the exact rig.
-    #[arg(long, value_name = "TRUTH.json")]
-    truth_rig: Option<PathBuf>,
-    /// Stripe-centre extractor.
-    #[arg(long, value_enum, default_value = "device")]
-    extractor: ExtractorArg,
-    /// With `--extractor steger`: where the sub-pixel centre comes from.
-    #[arg(long, value_enum, default_value = "ghost")]
-    centre_mode: CentreModeArg,
-    /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
-    /// With `device`: the device's stripe threshold (grey level, default 40).
-    #[arg(long, value_name = "LEVELS")]
-    threshold: Option<f64>,
+    #[command(flatten)]
+    rig: RigArgs,
     /// Nominal middle-lower height for the per-point errors (mm).
     #[arg(
         long,
@@ -63,10 +41,6 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     json: bool,
-}
-
-fn rig_of(args: &Args) -> Result<Reconstructor, BadInput> {
-    super::measure_internal::load_rig(args.calib.as_deref(), args.truth_rig.as_deref())
 }
 
 /// The JSON object of a measured frame (keys: README "threadcam measure-step").
@@ -134,17 +108,8 @@ fn text(name: &str, run: &StepRun) -> String {
 
 /// Runs `threadcam measure-step`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let rec = rig_of(args)?;
-    let extractor = match args.extractor {
-        ExtractorArg::Steger => Extractor::Steger(StegerOptions {
-            threshold: args.threshold,
-            mode: args.centre_mode.mode(),
-            ..StegerOptions::default()
-        }),
-        ExtractorArg::Device => {
-            Extractor::Device(super::measure_internal::device_params(args.threshold)?)
-        }
-    };
+    let rec = args.rig.rig()?;
+    let extractor = args.rig.extractor()?;
     let opt = StepOptions {
         nominal_mm: args.nominal_mm,
         trim_mm: args.trim_mm,
@@ -161,15 +126,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     })?;
     if args.json {
-        let ex = match args.extractor {
+        let ex = match args.rig.extractor {
             ExtractorArg::Device => "device",
             ExtractorArg::Steger => "steger",
         };
         let mut o = json(&name, &run, ex);
-        if let (ExtractorArg::Steger, Some(obj)) = (args.extractor, o.as_object_mut()) {
+        if let (ExtractorArg::Steger, Some(obj)) = (args.rig.extractor, o.as_object_mut()) {
             obj.insert(
                 "centre_mode".into(),
-                serde_json::json!(args.centre_mode.mode()),
+                serde_json::json!(args.rig.centre_mode.mode()),
             );
         }
         print_json(&o)?;
