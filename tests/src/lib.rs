@@ -3,6 +3,7 @@
 
 pub mod calib_internal;
 pub mod internal_sweep;
+pub mod revolution_sweep;
 pub mod stats;
 pub mod step_sweep;
 pub mod sweep;

@@ -16,6 +16,9 @@
 //! [`step`] is the seed's accuracy check (sec. 5.2, Fig. 11): the height of a step
 //! block's middle step above its lower one (`threadcam measure-step`).
 //!
+//! [`revolution`] combines the frames of one coupling at several rotations
+//! (`measure-internal --combine`).
+//!
 //! [`calib`] produces the rig (seed 4.2 b-c, `threadcam calibrate-internal`).
 
 pub mod calib;
@@ -25,6 +28,7 @@ pub mod overlay;
 pub mod pipeline;
 pub mod profile;
 pub mod reconstruct;
+pub mod revolution;
 pub mod rig;
 pub mod steger;
 pub mod step;
@@ -33,7 +37,8 @@ pub mod tolerance;
 pub use pipeline::{
     Extractor, InternalMeasureError, InternalRun, device_points, measure_grey, measure_points,
 };
-pub use profile::{InternalMeasurement, ProfileError, ProfileOptions, measure};
+pub use profile::{InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure};
+pub use revolution::{CombineError, Combined, combine};
 pub use reconstruct::{Face, PixelError, RealPoint, ReconstructError, Reconstructor};
 pub use rig::{InternalRig, Plane, RigError};
 pub use steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre};

@@ -257,6 +257,47 @@ pub struct InternalMeasurement {
     pub iterations: usize,
 }
 
+/// The judged figures of a measurement, one frame's or several frames' combined
+/// ([`super::revolution`]): what the verdict ([`super::tolerance`]) reads.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Parameters {
+    /// Pitch (mm).
+    pub pitch_mm: f64,
+    /// Its standard error (mm).
+    pub pitch_se_mm: f64,
+    /// Threads of the lead figure.
+    pub lead_threads: u32,
+    /// Pitch over `lead_threads` threads (mm).
+    pub lead_mm: f64,
+    /// Its standard error (mm).
+    pub lead_se_mm: f64,
+    /// Taper (mm/m).
+    pub taper_mm_per_m: f64,
+    /// Its standard error (mm/m).
+    pub taper_se_mm_per_m: f64,
+    /// Tooth height (mm).
+    pub tooth_height_mm: f64,
+    /// Its standard error (mm).
+    pub tooth_height_se_mm: f64,
+}
+
+impl InternalMeasurement {
+    /// The judged figures.
+    pub fn parameters(&self) -> Parameters {
+        Parameters {
+            pitch_mm: self.pitch_mm,
+            pitch_se_mm: self.pitch_se_mm,
+            lead_threads: self.lead_threads,
+            lead_mm: self.lead_mm,
+            lead_se_mm: self.lead_se_mm,
+            taper_mm_per_m: self.taper_mm_per_m,
+            taper_se_mm_per_m: self.taper_se_mm_per_m,
+            tooth_height_mm: self.tooth_height_mm,
+            tooth_height_se_mm: self.tooth_height_se_mm,
+        }
+    }
+}
+
 /// Least squares `y ≈ A x`: solution, covariance `s^2 (A^T A)^-1`, residual RMS.
 fn lsq(a: &DMatrix<f64>, y: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>, f64)> {
     let (n, p) = a.shape();

@@ -16,7 +16,7 @@
 //! | taper on diameter | 0.0625 in/in | +0.0030 / -0.0015 in/in | 61.0 .. 65.5 mm/m |
 //! | thread height | 0.07125 in | +0.002 / -0.004 in | 1.70815 .. 1.86055 mm |
 
-use super::profile::InternalMeasurement;
+use super::profile::{InternalMeasurement, Parameters};
 use crate::tolerance::{Limits, Measured, ParamVerdict, Status, Verdict, decide};
 use serde::Deserialize;
 
@@ -110,6 +110,11 @@ impl InternalLimits {
 
     /// The verdict on a measurement (`U = 2 se` on each parameter).
     pub fn verdict(&self, m: &InternalMeasurement) -> Verdict {
+        self.verdict_of(&m.parameters())
+    }
+
+    /// The verdict on a frame's or a combination's figures (`U = 2 se`).
+    pub fn verdict_of(&self, m: &Parameters) -> Verdict {
         let nominal_pitch = self.pitch_mm.nominal.unwrap_or(m.pitch_mm);
         let lead_dev = m.lead_mm - f64::from(m.lead_threads) * nominal_pitch;
         let rows: [(&'static str, &Limits, f64, f64); 4] = [

@@ -1,0 +1,299 @@
+//! One coupling measured over several frames at different rotations: the frames of a
+//! revolution on the lathe (`threadcam measure-internal --combine`).
+//!
+//! ```text
+//!  frame 1 ─► measure (profile.rs) ─► Parameters ─┐
+//!  frame 2 ─► measure ─────────────► Parameters ──┼─► reject outlying frames
+//!   ...                                            │   (median ± 5 robust sigmas)
+//!  frame N ─► measure ─────────────► Parameters ──┘─► means, se = sd / sqrt(n)
+//! ```
+//!
+//! # Why several frames
+//!
+//! Within one frame the tooth height and taper are limited by the laser speckle, not
+//! by the method: the stripe centre of a speckled stripe moves by a fraction of a
+//! pixel, the same way wherever it is measured (Dorsch, Häusler and Herrmann's
+//! speckle limit of laser triangulation), and neighbouring points share a speckle
+//! grain. On the sweep's frames one frame gives about 8 um of tooth-height and
+//! 0.45 mm/m of taper scatter (k = 1; BENCHMARKS.md), which is also what seed 001 sec.
+//! 5.3 reports from real couplings (5.6 um and 0.43 mm/m mean errors). A rotation
+//! of the coupling moves a new patch of surface under the laser (1 deg is 0.6 mm of
+//! arc at a 2-7/8 in coupling's radius, hundreds of speckle grains), so the speckle of
+//! two rotations is independent, while pitch, tooth height and taper do not change:
+//! the thread is a helix, and a rotation only shifts its profile along the axis in
+//! the laser plane by `P theta / 360 deg`. Averaging `n` rotations divides the random
+//! error by `sqrt(n)`; what repeats from frame to frame (the rig's calibration, the
+//! extractor's bias) stays.
+//!
+//! # Combination
+//!
+//! The plain mean of each parameter over the frames used. With the per-frame
+//! parameters estimated independently (each frame has its own profile phase and axis)
+//! the mean is as informative as one joint fit of all frames and needs no model of
+//! how the frames relate. A frame is rejected (and reported) when a parameter lies
+//! more than [`REJECT_SIGMAS`] robust sigmas from the frames' median: the robust sigma
+//! is `1.4826 MAD`, but at least the frames' median standard error, so that frames
+//! agreeing better than their own noise are never rejected.
+//!
+//! # Uncertainty
+//!
+//! Type A: the standard error of the mean from the frames' scatter, `sd / sqrt(n)`
+//! (k = 1). It covers everything that varies between frames (speckle, noise, the
+//! thread's own variation around its circumference); not what repeats (calibration,
+//! extractor bias, temperature). The mean of the frames' own standard errors divided
+//! by `sqrt(n)` is reported beside it as `predicted_se`: the two agree when the
+//! frames' fits judge their own noise right.
+
+use super::profile::{InternalMeasurement, Parameters};
+use serde::Serialize;
+
+/// Fewest frames a combination needs (one frame has no scatter to judge it by).
+pub const MIN_FRAMES: usize = 2;
+
+/// A frame is rejected beyond this many robust sigmas from the median (module doc).
+pub const REJECT_SIGMAS: f64 = 5.0;
+
+/// Why frames give no combined measurement.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CombineError {
+    /// Too few frames (measured, or left after rejection).
+    #[error("{got} frames usable, a combination needs at least {need}")]
+    TooFewFrames {
+        /// Frames usable.
+        got: usize,
+        /// Needed.
+        need: usize,
+    },
+    /// The frames were measured with different lead settings.
+    #[error("frames disagree on the lead's thread count ({0} and {1})")]
+    MixedLead(u32, u32),
+}
+
+/// A rejected frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Rejected {
+    /// Index in the frames given.
+    pub frame: usize,
+    /// The parameter that was out, and by how many robust sigmas.
+    pub parameter: &'static str,
+    /// Its distance from the median in robust sigmas.
+    pub sigmas: f64,
+}
+
+/// The combined measurement.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Combined {
+    /// The means, with the Type A standard errors of the means.
+    pub parameters: Parameters,
+    /// Frames given.
+    pub frames: usize,
+    /// Indices of the frames used.
+    pub used: Vec<usize>,
+    /// Frames rejected, with why.
+    pub rejected: Vec<Rejected>,
+    /// The frames' own standard errors, averaged and divided by `sqrt(n)` (pitch mm,
+    /// tooth height mm, taper mm/m).
+    pub predicted_se: PredictedSe,
+    /// Standard deviation over the frames used, one frame (pitch mm, tooth height mm,
+    /// taper mm/m).
+    pub frame_sd: PredictedSe,
+}
+
+/// Pitch, tooth height and taper figures of the same kind (module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PredictedSe {
+    /// Pitch (mm).
+    pub pitch_mm: f64,
+    /// Tooth height (mm).
+    pub tooth_height_mm: f64,
+    /// Taper (mm/m).
+    pub taper_mm_per_m: f64,
+}
+
+/// The judged parameters of one frame: (name, value, its se).
+fn judged(p: &Parameters) -> [(&'static str, f64, f64); 3] {
+    [
+        ("pitch_mm", p.pitch_mm, p.pitch_se_mm),
+        ("tooth_height_mm", p.tooth_height_mm, p.tooth_height_se_mm),
+        ("taper_mm_per_m", p.taper_mm_per_m, p.taper_se_mm_per_m),
+    ]
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// Mean and sample standard deviation.
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (mean, var.sqrt())
+}
+
+/// Combines the frames of one coupling (module doc).
+pub fn combine(frames: &[&InternalMeasurement]) -> Result<Combined, CombineError> {
+    let params: Vec<Parameters> = frames.iter().map(|m| m.parameters()).collect();
+    combine_parameters(&params)
+}
+
+/// [`combine`] on the frames' parameters.
+pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineError> {
+    if params.len() < MIN_FRAMES {
+        return Err(CombineError::TooFewFrames {
+            got: params.len(),
+            need: MIN_FRAMES,
+        });
+    }
+    let lead_threads = params[0].lead_threads;
+    if let Some(p) = params.iter().find(|p| p.lead_threads != lead_threads) {
+        return Err(CombineError::MixedLead(lead_threads, p.lead_threads));
+    }
+    let mut rejected: Vec<Rejected> = vec![];
+    for k in 0..3 {
+        let vals: Vec<f64> = params.iter().map(|p| judged(p)[k].1).collect();
+        let med = median(vals.clone());
+        let mad = median(vals.iter().map(|v| (v - med).abs()).collect());
+        let se = median(params.iter().map(|p| judged(p)[k].2).collect());
+        let sigma = (1.4826 * mad).max(se);
+        if !(sigma > 0.0) {
+            continue;
+        }
+        for (i, v) in vals.iter().enumerate() {
+            let z = (v - med).abs() / sigma;
+            if z > REJECT_SIGMAS && !rejected.iter().any(|r| r.frame == i) {
+                rejected.push(Rejected {
+                    frame: i,
+                    parameter: judged(&params[i])[k].0,
+                    sigmas: z,
+                });
+            }
+        }
+    }
+    rejected.sort_by_key(|r| r.frame);
+    let used: Vec<usize> = (0..params.len())
+        .filter(|i| !rejected.iter().any(|r| r.frame == *i))
+        .collect();
+    if used.len() < MIN_FRAMES {
+        return Err(CombineError::TooFewFrames {
+            got: used.len(),
+            need: MIN_FRAMES,
+        });
+    }
+    let n = used.len() as f64;
+    let of = |f: &dyn Fn(&Parameters) -> f64| -> (f64, f64, f64) {
+        let v: Vec<f64> = used.iter().map(|&i| f(&params[i])).collect();
+        let (m, sd) = mean_sd(&v);
+        (m, sd, sd / n.sqrt())
+    };
+    let mean_se = |f: &dyn Fn(&Parameters) -> f64| -> f64 {
+        used.iter().map(|&i| f(&params[i])).sum::<f64>() / n / n.sqrt()
+    };
+    let pitch = of(&|p| p.pitch_mm);
+    let lead = of(&|p| p.lead_mm);
+    let taper = of(&|p| p.taper_mm_per_m);
+    let height = of(&|p| p.tooth_height_mm);
+    let predicted_se = PredictedSe {
+        pitch_mm: mean_se(&|p| p.pitch_se_mm),
+        tooth_height_mm: mean_se(&|p| p.tooth_height_se_mm),
+        taper_mm_per_m: mean_se(&|p| p.taper_se_mm_per_m),
+    };
+    Ok(Combined {
+        parameters: Parameters {
+            pitch_mm: pitch.0,
+            pitch_se_mm: pitch.2,
+            lead_threads,
+            lead_mm: lead.0,
+            lead_se_mm: lead.2,
+            taper_mm_per_m: taper.0,
+            taper_se_mm_per_m: taper.2,
+            tooth_height_mm: height.0,
+            tooth_height_se_mm: height.2,
+        },
+        frames: params.len(),
+        used,
+        rejected,
+        predicted_se,
+        frame_sd: PredictedSe {
+            pitch_mm: pitch.1,
+            tooth_height_mm: height.1,
+            taper_mm_per_m: taper.1,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(pitch: f64, h: f64, taper: f64) -> Parameters {
+        Parameters {
+            pitch_mm: pitch,
+            pitch_se_mm: 0.0005,
+            lead_threads: 10,
+            lead_mm: 10.0 * pitch,
+            lead_se_mm: 0.005,
+            taper_mm_per_m: taper,
+            taper_se_mm_per_m: 0.4,
+            tooth_height_mm: h,
+            tooth_height_se_mm: 0.008,
+        }
+    }
+
+    #[test]
+    fn the_mean_and_its_scatter_error_come_from_the_frames_used() {
+        let frames = [
+            p(3.175, 1.800, 62.0),
+            p(3.176, 1.810, 63.0),
+            p(3.174, 1.805, 62.5),
+            p(3.175, 1.795, 62.5),
+        ];
+        let c = combine_parameters(&frames).unwrap();
+        assert_eq!(c.used, vec![0, 1, 2, 3]);
+        assert!((c.parameters.tooth_height_mm - 1.8025).abs() < 1e-12);
+        assert!((c.parameters.taper_mm_per_m - 62.5).abs() < 1e-12);
+        // sd of (-2.5, 7.5, 2.5, -7.5) um = 6.455 um; / 2.
+        assert!((c.frame_sd.tooth_height_mm - 0.0064550).abs() < 1e-6);
+        assert!((c.parameters.tooth_height_se_mm - 0.0032275).abs() < 1e-6);
+        assert!((c.predicted_se.tooth_height_mm - 0.004).abs() < 1e-12);
+        assert!((c.parameters.lead_mm - 31.75).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_outlying_frame_is_rejected_and_named_but_noise_level_scatter_is_kept() {
+        let mut frames: Vec<Parameters> = (0..9)
+            .map(|i| p(3.175, 1.80 + 0.004 * f64::from(i % 3), 62.5))
+            .collect();
+        frames.push(p(3.175, 1.95, 62.5)); // 150 um off: a wrong tooth matched
+        let c = combine_parameters(&frames).unwrap();
+        assert_eq!(c.rejected.len(), 1);
+        assert_eq!(c.rejected[0].frame, 9);
+        assert_eq!(c.rejected[0].parameter, "tooth_height_mm");
+        assert_eq!(c.used.len(), 9);
+        assert!((c.parameters.tooth_height_mm - 1.804).abs() < 1e-12);
+        // Frames within their own se of each other: MAD is 0 for the taper, and the
+        // se floor keeps all of them.
+        let same: Vec<Parameters> = (0..5).map(|_| p(3.175, 1.8, 62.5)).collect();
+        assert!(combine_parameters(&same).unwrap().rejected.is_empty());
+    }
+
+    #[test]
+    fn too_few_frames_or_mixed_leads_are_refused() {
+        assert_eq!(
+            combine_parameters(&[p(3.175, 1.8, 62.5)]),
+            Err(CombineError::TooFewFrames { got: 1, need: 2 })
+        );
+        let mut b = p(3.175, 1.8, 62.5);
+        b.lead_threads = 5;
+        assert_eq!(
+            combine_parameters(&[p(3.175, 1.8, 62.5), b]),
+            Err(CombineError::MixedLead(10, 5))
+        );
+    }
+}

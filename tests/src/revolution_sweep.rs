@@ -1,0 +1,160 @@
+//! Issue 7's targets over revolutions: each of the sweep's varied couplings
+//! ([`crate::internal_sweep`]'s frame `i`: coupling, pose, thread, noise levels) is
+//! measured over `n` rotations and the frames are combined
+//! ([`threadcam_host::internal::revolution`]); the errors of the combined figures are
+//! what the targets are checked on.
+//!
+//! ```text
+//! frame_scene(i) ─► rotation k of n: phase + k P / n, own speckle and noise seed
+//!   ─► render_internal ─► measure_grey ─┐  (k = 0 .. n-1, on every core)
+//!                                       └► combine ─► RevolutionErrors (um, mm/m)
+//! ```
+//!
+//! A rotation by `theta` of a helical thread is its profile shifted along the axis by
+//! `P theta / 360 deg` in the laser plane (both sides alike), so rotation `k` is the
+//! base scene with `phase_mm` advanced by `k P / n`; it lights a different patch of
+//! surface, hence a new speckle pattern and new sensor noise (a new seed). Everything
+//! else (pose, stripe width, noise levels, the thread) is that of the base scene.
+
+use crate::internal_sweep::{FrameErrors, frame_scene, truth_rig};
+use crate::stats::Mix;
+use serde::Serialize;
+use threadcam_hil_sim::internal::{InternalScene, MM_PER_INCH, render_internal};
+use threadcam_host::internal::{
+    Combined, Extractor, ProfileOptions, Reconstructor, combine, measure_grey,
+};
+
+/// Rotation `k` of `n` of sweep coupling `i` (module doc).
+pub fn rotation_scene(i: u32, k: u32, n: u32) -> InternalScene {
+    let mut s = frame_scene(i);
+    let pitch = MM_PER_INCH / s.tpi;
+    s.phase_mm = (s.phase_mm + pitch * f64::from(k) / f64::from(n.max(1))).rem_euclid(pitch);
+    if k > 0 {
+        let mut r = Mix(s.seed ^ (u64::from(k) << 40) ^ 0x7265_766f);
+        s.seed = (r.unit() * (1u64 << 52) as f64) as u64;
+    }
+    s
+}
+
+/// The combined errors of one coupling's revolution.
+#[derive(Clone, Debug, Serialize)]
+pub struct RevolutionErrors {
+    /// Sweep coupling index.
+    pub coupling_index: u32,
+    /// Frames rendered.
+    pub frames: u32,
+    /// Frames measured (the rest failed: no thread found).
+    pub measured: usize,
+    /// Frames the combination used.
+    pub used: usize,
+    /// The combined figures' errors, in [`FrameErrors`]'s units (frame = coupling
+    /// index): pitch um, tooth height um, taper mm/m, and the combined se.
+    pub errors: FrameErrors,
+    /// The frames' own scatter, k = 1 (pitch um, tooth height um, taper mm/m).
+    pub frame_sd: (f64, f64, f64),
+}
+
+/// Measures coupling `i` over `n` rotations with `extractor` and combines the frames.
+pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors {
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let ks: Vec<u32> = (0..n).collect();
+    let chunk = ks.len().div_ceil(threads).max(1);
+    let mut results: Vec<(u32, Option<threadcam_host::internal::InternalMeasurement>)> =
+        std::thread::scope(|sc| {
+            let handles: Vec<_> = ks
+                .chunks(chunk)
+                .map(|part| {
+                    sc.spawn(move || {
+                        part.iter()
+                            .map(|&k| {
+                                let scene = rotation_scene(i, k, n);
+                                let (img, truth) =
+                                    render_internal(&scene).expect("sweep scenes are valid");
+                                let rec = Reconstructor::new(&truth_rig(&truth))
+                                    .expect("truth rig reconstructs");
+                                let m = measure_grey(&img, &rec, extractor, &ProfileOptions::default())
+                                    .ok()
+                                    .map(|r| r.measurement);
+                                (k, m)
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().expect("a revolution frame panicked"))
+                .collect()
+        });
+    results.sort_by_key(|r| r.0);
+    let measured: Vec<&threadcam_host::internal::InternalMeasurement> =
+        results.iter().filter_map(|r| r.1.as_ref()).collect();
+    let (_, truth) = render_internal(&rotation_scene(i, 0, n)).expect("sweep scenes are valid");
+    let scene = frame_scene(i);
+    let mut errors = FrameErrors {
+        frame: i,
+        coupling: scene.coupling.name(),
+        points: (0, 0),
+        apexes: (0, 0),
+        elapsed_ms: f64::NAN,
+        pitch_um: None,
+        tooth_height_um: None,
+        taper_mm_per_m: None,
+        se: None,
+        failure: None,
+    };
+    let mut frame_sd = (f64::NAN, f64::NAN, f64::NAN);
+    let mut used = 0;
+    match combine(&measured) {
+        Ok(Combined {
+            parameters: p,
+            used: u,
+            frame_sd: sd,
+            ..
+        }) => {
+            used = u.len();
+            errors.pitch_um = Some((p.pitch_mm - truth.pitch_mm) * 1e3);
+            errors.tooth_height_um = Some((p.tooth_height_mm - truth.tooth_height_mm) * 1e3);
+            errors.taper_mm_per_m = Some(p.taper_mm_per_m - truth.taper_mm_per_m);
+            errors.se = Some((
+                p.pitch_se_mm * 1e3,
+                p.tooth_height_se_mm * 1e3,
+                p.taper_se_mm_per_m,
+            ));
+            frame_sd = (
+                sd.pitch_mm * 1e3,
+                sd.tooth_height_mm * 1e3,
+                sd.taper_mm_per_m,
+            );
+        }
+        Err(e) => errors.failure = Some(e.to_string()),
+    }
+    RevolutionErrors {
+        coupling_index: i,
+        frames: n,
+        measured: measured.len(),
+        used,
+        errors,
+        frame_sd,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotations_shift_the_phase_and_reseed_but_keep_the_coupling() {
+        let base = frame_scene(3);
+        let a = rotation_scene(3, 0, 4);
+        let b = rotation_scene(3, 1, 4);
+        let c = rotation_scene(3, 2, 4);
+        assert_eq!(a.seed, base.seed);
+        assert_eq!(a.phase_mm, base.phase_mm);
+        assert!(b.seed != a.seed && c.seed != b.seed);
+        let p = MM_PER_INCH / base.tpi;
+        let d = (b.phase_mm - a.phase_mm).rem_euclid(p);
+        assert!((d - p / 4.0).abs() < 1e-12);
+        assert_eq!((b.dz_mm, b.h_mm, b.speckle), (a.dz_mm, a.h_mm, a.speckle));
+    }
+}
