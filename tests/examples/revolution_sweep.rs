@@ -55,7 +55,10 @@ fn main() {
     let errors: Vec<_> = revs.iter().map(|r| r.errors.clone()).collect();
     let s = summarise(&errors);
     if json {
-        println!("{}", serde_json::json!({ "frames_per_revolution": n, "summary": s, "revolutions": revs }));
+        println!(
+            "{}",
+            serde_json::json!({ "frames_per_revolution": n, "summary": s, "revolutions": revs })
+        );
     } else {
         println!(
             "{m} revolutions of {n} frames ({:.0} s)\n",

@@ -72,9 +72,10 @@ pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors
                                     render_internal(&scene).expect("sweep scenes are valid");
                                 let rec = Reconstructor::new(&truth_rig(&truth))
                                     .expect("truth rig reconstructs");
-                                let m = measure_grey(&img, &rec, extractor, &ProfileOptions::default())
-                                    .ok()
-                                    .map(|r| r.measurement);
+                                let m =
+                                    measure_grey(&img, &rec, extractor, &ProfileOptions::default())
+                                        .ok()
+                                        .map(|r| r.measurement);
                                 (k, m)
                             })
                             .collect::<Vec<_>>()

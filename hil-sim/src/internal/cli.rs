@@ -49,6 +49,13 @@ pub struct RenderInternalArgs {
     /// Axial position of a crest bisector at theta = 0 (mm). Default 0.
     #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     pub phase_mm: Option<f64>,
+    /// The coupling turned by DEG about its axis (right-handed about +Z), after
+    /// `--phase-mm`: the helix's profile in the laser plane moves by `-P DEG / 360`
+    /// along the axis. Frames of a revolution (`threadcam measure-internal
+    /// --combine`) are renders at several rotations, each with its own `--seed` (a new
+    /// patch of surface: new speckle). Default 0.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub rotation_deg: Option<f64>,
     /// Camera height h (mm). Default 50.
     #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     pub h_mm: Option<f64>,
@@ -170,6 +177,15 @@ impl RenderInternalArgs {
         }
         if self.prism_radius_mm.is_some() {
             s.prism_radius_mm = self.prism_radius_mm;
+        }
+        if let Some(a) = self.rotation_deg {
+            if !a.is_finite() || s.tpi <= 0.0 {
+                return Err(InternalError::Thread(
+                    "--rotation-deg needs a finite angle and tpi > 0".into(),
+                )
+                .into());
+            }
+            s.phase_mm -= super::MM_PER_INCH / s.tpi * a / 360.0;
         }
         if let Some(v) = self.taper_mm_per_m {
             s.taper = v / 1000.0;

@@ -302,3 +302,35 @@ fn stripe_is_seen_in_both_image_halves_and_bad_scenes_are_typed() {
         Err(InternalError::NothingVisible(_))
     ));
 }
+
+#[test]
+fn a_rotation_shifts_the_profile_along_the_axis_and_a_full_turn_changes_nothing() {
+    use clap::Parser;
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: cli::RenderInternalArgs,
+    }
+    let args = |extra: &[&str]| {
+        let mut v = vec!["t", "--out", "x.png"];
+        v.extend_from_slice(extra);
+        Cli::try_parse_from(v).unwrap().a.apply(small_scene())
+    };
+    let p = MM_PER_INCH / 8.0;
+    let quarter = args(&["--phase-mm", "0.5", "--rotation-deg", "90"]).unwrap();
+    assert!((quarter.phase_mm - (0.5 - p / 4.0)).abs() < 1e-12);
+    let thread = quarter.thread().unwrap();
+    // The surface of the turned coupling at angle theta is the unturned one's at
+    // theta - 90 deg.
+    let base = args(&["--phase-mm", "0.5"]).unwrap().thread().unwrap();
+    for (z, th) in [(3.0, 0.3), (11.0, -1.2), (20.0, 2.0)] {
+        let a = thread.form_coordinate(z, th);
+        let b = base.form_coordinate(z, th - std::f64::consts::FRAC_PI_2);
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+    let turned = args(&["--rotation-deg", "360"]).unwrap();
+    let (img_a, _) = render(&small_scene());
+    let (img_b, _) = render(&turned);
+    assert_eq!(img_a.as_raw(), img_b.as_raw());
+    assert!(args(&["--rotation-deg", "inf"]).is_err());
+}

@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
 use threadcam_host::internal::{
-    CentreMode, Extractor, InternalMeasureError, InternalRig, InternalRun, ProfileOptions,
-    Reconstructor, StegerOptions, measure_grey,
+    CentreMode, Extractor, InternalMeasureError, InternalMeasurement, InternalRig, InternalRun,
+    ProfileOptions, Reconstructor, StegerOptions, combine, measure_grey,
 };
 use threadcam_host::measure::load_grey;
 use threadcam_host::tolerance::Verdict;
@@ -177,6 +177,145 @@ pub struct Args {
     /// several images: OUT-STEM-IMAGESTEM.png beside OUT.
     #[arg(long, value_name = "OUT.png")]
     overlay: Option<PathBuf>,
+    /// The frames (images, or `--port --count N` captures) are one coupling at
+    /// several rotations (a revolution on the lathe): report one measurement, the
+    /// means over the frames with the standard error of their scatter, and its
+    /// verdict (host/src/internal/revolution.rs). Frames without a thread are left
+    /// out and named; an outlying frame is rejected and named. Needs 2 frames or more.
+    #[arg(long)]
+    combine: bool,
+}
+
+/// The measured frames of a `--combine` run, and those that gave no thread.
+#[derive(Default)]
+struct Frames {
+    measured: Vec<(String, InternalMeasurement)>,
+    failed: Vec<(String, String)>,
+}
+
+impl Frames {
+    /// Combines and reports (`--combine`); exit 3 when too few frames are usable.
+    fn report(&self, args: &Args, limits: &InternalLimits) -> anyhow::Result<()> {
+        for (name, e) in &self.failed {
+            eprintln!("threadcam: {name}: left out of the combination: {e}");
+        }
+        let ms: Vec<&InternalMeasurement> = self.measured.iter().map(|(_, m)| m).collect();
+        let c = combine(&ms).map_err(|e| NotMeasured(format!("--combine: {e}")))?;
+        let p = &c.parameters;
+        let verdict = limits.verdict_of(p);
+        let name_of = |i: usize| self.measured[i].0.as_str();
+        if args.json {
+            let frames: Vec<serde_json::Value> = self
+                .measured
+                .iter()
+                .enumerate()
+                .map(|(i, (name, m))| {
+                    serde_json::json!({
+                        "image": name,
+                        "used": c.used.contains(&i),
+                        "pitch_mm": m.pitch_mm,
+                        "taper_mm_per_m": m.taper_mm_per_m,
+                        "tooth_height_mm": m.tooth_height_mm,
+                        "lead_mm": m.lead_mm,
+                        "uncertainty": {
+                            "k": 1,
+                            "pitch_mm": m.pitch_se_mm,
+                            "taper_mm_per_m": m.taper_se_mm_per_m,
+                            "tooth_height_mm": m.tooth_height_se_mm,
+                            "lead_mm": m.lead_se_mm,
+                        },
+                    })
+                })
+                .collect();
+            let rejected: Vec<serde_json::Value> = c
+                .rejected
+                .iter()
+                .map(|r| {
+                    serde_json::json!({
+                        "image": name_of(r.frame),
+                        "parameter": r.parameter,
+                        "robust_sigmas": r.sigmas,
+                    })
+                })
+                .collect();
+            let failed: Vec<serde_json::Value> = self
+                .failed
+                .iter()
+                .map(|(n, e)| serde_json::json!({"image": n, "error": e}))
+                .collect();
+            print_json(&serde_json::json!({
+                "combined": true,
+                "pitch_mm": p.pitch_mm,
+                "taper_mm_per_m": p.taper_mm_per_m,
+                "tooth_height_mm": p.tooth_height_mm,
+                "uncertainty": {
+                    "k": 1,
+                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats",
+                    "pitch_mm": p.pitch_se_mm,
+                    "taper_mm_per_m": p.taper_se_mm_per_m,
+                    "tooth_height_mm": p.tooth_height_se_mm,
+                    "lead_mm": p.lead_se_mm,
+                    "predicted_from_fits": c.predicted_se,
+                },
+                "verdict": verdict,
+                "lead": {"threads": p.lead_threads, "mm": p.lead_mm},
+                "frame_sd": c.frame_sd,
+                "frames": {
+                    "given": self.measured.len() + self.failed.len(),
+                    "measured": self.measured.len(),
+                    "used": c.used.len(),
+                    "rejected": rejected,
+                    "failed": failed,
+                    "each": frames,
+                },
+            }))?;
+        } else {
+            let st = |key: &str| {
+                verdict
+                    .parameters
+                    .iter()
+                    .find(|v| v.parameter == key)
+                    .map_or("", |v| v.status.name())
+            };
+            let mut t = format!(
+                "combined over {} frames ({} measured, {} used)",
+                self.measured.len() + self.failed.len(),
+                self.measured.len(),
+                c.used.len()
+            );
+            for r in &c.rejected {
+                t.push_str(&format!(
+                    "\n  rejected: {} ({} {:.1} robust sigmas from the median)",
+                    name_of(r.frame),
+                    r.parameter,
+                    r.sigmas
+                ));
+            }
+            t.push_str(&format!(
+                "\n  pitch         {:.4} mm ± {:.4} (k=1, the frames' scatter)  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
+                p.pitch_mm,
+                p.pitch_se_mm,
+                st("pitch_mm"),
+                p.lead_threads,
+                p.lead_mm,
+                p.lead_se_mm,
+                st("lead_deviation_mm"),
+                p.tooth_height_mm,
+                p.tooth_height_se_mm,
+                st("tooth_height_mm"),
+                p.taper_mm_per_m,
+                p.taper_se_mm_per_m,
+                st("taper_mm_per_m"),
+                c.frame_sd.pitch_mm * 1e3,
+                c.frame_sd.tooth_height_mm * 1e3,
+                c.frame_sd.taper_mm_per_m,
+                verdict.standard,
+                verdict.overall.name()
+            ));
+            out!("{t}");
+        }
+        Ok(())
+    }
 }
 
 /// The rig of `--calib FILE` (a calibration file) or `--truth-rig FILE` (a
@@ -373,6 +512,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let count = args.images.len();
     let mut objects = vec![];
     let mut last_err: Option<anyhow::Error> = None;
+    let mut frames = Frames::default();
     for path in &args.images {
         let name = path.display().to_string();
         let result = load_grey(path)
@@ -397,7 +537,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     threadcam_host::overlay::save(&pic, &p).map_err(BadInput)?;
                     overlay_path = Some(p);
                 }
-                if args.json {
+                if args.combine {
+                    frames.measured.push((name, run.measurement));
+                } else if args.json {
                     objects.push(json(&name, &run, &verdict, overlay_path.as_deref()));
                 } else {
                     let mut t = text(&name, &run, &verdict);
@@ -406,6 +548,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     }
                     out!("{t}");
                 }
+            }
+            Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
+                frames.failed.push((name, format!("{e:#}")));
             }
             Err(e) => {
                 if args.json && count > 1 {
@@ -417,6 +562,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 last_err = Some(e);
             }
         }
+    }
+    if args.combine {
+        // Bad input (an unreadable image) is not combined around: exit 2.
+        if let Some(e) = last_err {
+            return Err(e);
+        }
+        return frames.report(args, &limits);
     }
     if args.json {
         if count == 1 {
@@ -475,6 +627,7 @@ fn from_device(
     client.set_config(stripe)?;
     let result = (|| -> anyhow::Result<()> {
         let mut objects = vec![];
+        let mut frames = Frames::default();
         for i in 0..args.count {
             let f = match (&inject, dims) {
                 (Some(g), Some((w, h))) => client.inject(w, h, PixelFormat::Grey8, g.as_raw())?,
@@ -491,8 +644,18 @@ fn from_device(
             };
             let t0 = std::time::Instant::now();
             let (real, dropped, measurement) =
-                threadcam_host::internal::measure_points(&px, rec, opt)
-                    .map_err(|e| NotMeasured(format!("{name}: no thread measured: {e}")))?;
+                match threadcam_host::internal::measure_points(&px, rec, opt) {
+                    Ok(r) => r,
+                    Err(e) if args.combine => {
+                        frames
+                            .failed
+                            .push((name, format!("no thread measured: {e}")));
+                        continue;
+                    }
+                    Err(e) => {
+                        return Err(NotMeasured(format!("{name}: no thread measured: {e}")).into());
+                    }
+                };
             let run = InternalRun {
                 extraction: None,
                 points_px: px,
@@ -513,7 +676,9 @@ fn from_device(
                 threadcam_host::overlay::save(&pic, &p).map_err(BadInput)?;
                 overlay_path = Some(p);
             }
-            if args.json {
+            if args.combine {
+                frames.measured.push((name, run.measurement));
+            } else if args.json {
                 let mut o = json(&name, &run, &verdict, overlay_path.as_deref());
                 if let Some(obj) = o.as_object_mut() {
                     obj.insert("device_stripe".into(), serde_json::json!(f.stripe));
@@ -526,6 +691,9 @@ fn from_device(
                 }
                 out!("{t}");
             }
+        }
+        if args.combine {
+            return frames.report(args, limits);
         }
         if args.json {
             if let [o] = &objects[..] {

@@ -38,7 +38,7 @@ pub use pipeline::{
     Extractor, InternalMeasureError, InternalRun, device_points, measure_grey, measure_points,
 };
 pub use profile::{InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure};
-pub use revolution::{CombineError, Combined, combine};
 pub use reconstruct::{Face, PixelError, RealPoint, ReconstructError, Reconstructor};
+pub use revolution::{CombineError, Combined, combine};
 pub use rig::{InternalRig, Plane, RigError};
 pub use steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre};

@@ -1,0 +1,108 @@
+//! Bias probe: the mean error over many rotations of one sweep coupling, per side,
+//! with scene overrides, to find what biases the combined figures.
+//!
+//! ```sh
+//! cargo run --release -p threadcam-tests --example revolution_probe -- 0 64
+//! STRAY=0 SPECKLE=0.2 MODE=normal cargo run --release -p threadcam-tests --example revolution_probe -- 0 64
+//! ```
+//!
+//! Environment: `SPECKLE`, `STRAY`, `NOISE` override the scene; `MODE=normal|gaussramp`
+//! picks Steger's centre mode (default: the ghost model); `DEVICE=1` the device's
+//! extractor.
+use threadcam_hil_sim::internal::render_internal;
+use threadcam_host::internal::{
+    CentreMode, Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_grey,
+};
+use threadcam_tests::internal_sweep::truth_rig;
+use threadcam_tests::revolution_sweep::rotation_scene;
+
+fn env(k: &str) -> Option<f64> {
+    std::env::var(k).ok().and_then(|v| v.parse().ok())
+}
+
+fn main() {
+    let a: Vec<u32> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let (i, n) = (
+        a.first().copied().unwrap_or(0),
+        a.get(1).copied().unwrap_or(64),
+    );
+    let extractor = if std::env::var("DEVICE").is_ok() {
+        Extractor::Device(threadcam_protocol::config::StripeParams::default())
+    } else {
+        let mode = match std::env::var("MODE").as_deref() {
+            Ok("normal") => CentreMode::Normal,
+            Ok("gaussramp") => CentreMode::GaussRamp,
+            _ => CentreMode::Ghost,
+        };
+        Extractor::Steger(StegerOptions {
+            mode,
+            ..StegerOptions::default()
+        })
+    };
+    let ks: Vec<u32> = (0..n).collect();
+    let rows: Vec<[f64; 6]> = std::thread::scope(|sc| {
+        let hs: Vec<_> = ks
+            .chunks(n.div_ceil(2).max(1) as usize)
+            .map(|part| {
+                let extractor = &extractor;
+                sc.spawn(move || {
+                    part.iter()
+                        .filter_map(|&k| {
+                            let mut s = rotation_scene(i, k, n);
+                            if let Some(v) = env("SPECKLE") {
+                                s.speckle = v;
+                            }
+                            if let Some(v) = env("STRAY") {
+                                s.stray = v;
+                            }
+                            if let Some(v) = env("NOISE") {
+                                s.noise = v;
+                            }
+                            let (img, t) = render_internal(&s).ok()?;
+                            let rec = Reconstructor::new(&truth_rig(&t)).ok()?;
+                            let m = measure_grey(&img, &rec, extractor, &ProfileOptions::default())
+                                .ok()?
+                                .measurement;
+                            let side = |k: usize| {
+                                let l = &m.sides[k].lines;
+                                ((l.tooth_height_mm - t.tooth_height_mm) * 1e3, l.slope * 2e3)
+                            };
+                            let (h1, s1) = side(0);
+                            let (h2, s2) = side(1);
+                            Some([
+                                (m.tooth_height_mm - t.tooth_height_mm) * 1e3,
+                                m.taper_mm_per_m - t.taper_mm_per_m,
+                                h1,
+                                h2,
+                                s1 - t.taper_mm_per_m,
+                                s2 - t.taper_mm_per_m,
+                            ])
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    let names = [
+        "tooth height (um)",
+        "taper (mm/m)",
+        "I1 tooth height (um)",
+        "I2 tooth height (um)",
+        "I1 2*slope - taper (mm/m)",
+        "I2 2*slope - taper (mm/m)",
+    ];
+    println!("coupling {i}: {} of {n} frames measured", rows.len());
+    for (c, name) in names.iter().enumerate() {
+        let v: Vec<f64> = rows.iter().map(|r| r[c]).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt();
+        println!(
+            "  {name:28} mean {m:+.4} +- {:.4} (se), one frame sd {sd:.4}",
+            sd / (v.len() as f64).sqrt()
+        );
+    }
+}

@@ -1,0 +1,193 @@
+//! Issue 7's targets over revolutions: one coupling measured at several rotations
+//! and the frames combined (`threadcam_host::internal::revolution`,
+//! `threadcam measure-internal --combine`, `threadcam-sim render-internal
+//! --rotation-deg`).
+//!
+//! - the CLI: frames rendered by the simulator's CLI at several rotations, combined;
+//!   the JSON keys; a frame without a thread left out and named; exit codes;
+//! - on real frames of the sweep: the combined figures' errors stay within their
+//!   Type A standard errors, which shrink as `1/sqrt(n)` from one frame's scatter;
+//! - the targets on 20 couplings x 90 rotations (`#[ignore]`: 25 min on 2 cores, more
+//!   than CI's budget; run by `cargo test --release -p threadcam-tests --test
+//!   measure_revolution -- --ignored`, or the `revolution_sweep` example, figures in
+//!   BENCHMARKS.md).
+
+mod common;
+
+use common::{bin, threadcam, tmpdir};
+use serde_json::Value;
+use std::process::Command;
+use threadcam_host::internal::{Extractor, StegerOptions};
+use threadcam_tests::internal_sweep::{summarise, targets};
+use threadcam_tests::revolution_sweep::run_revolution;
+
+#[test]
+fn measure_internal_combine_over_rendered_rotations() {
+    let dir = tmpdir("mrev", "cli");
+    let mut pngs = vec![];
+    for (k, deg) in [0.0, 60.0, 120.0, 180.0, 240.0, 300.0].iter().enumerate() {
+        let png = dir.join(format!("r{k}.png"));
+        let st = Command::new(bin("threadcam-sim"))
+            .args(["render-internal", "--out", png.to_str().unwrap()])
+            .args([
+                "--rotation-deg",
+                &deg.to_string(),
+                "--seed",
+                &(100 + k).to_string(),
+            ])
+            .args(["--truth", dir.join(format!("r{k}.json")).to_str().unwrap()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        pngs.push(png.to_str().unwrap().to_string());
+    }
+    let black = dir.join("black.png");
+    image::GrayImage::new(640, 480).save(&black).unwrap();
+    let truth = dir.join("r0.json");
+    let tj: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let rig = truth.to_str().unwrap();
+
+    // Each frame alone, then combined: the combined figures are the frames' means.
+    let mut args: Vec<&str> = vec!["measure-internal"];
+    args.extend(pngs.iter().map(String::as_str));
+    args.extend(["--truth-rig", rig, "--json"]);
+    let (code, out, err) = threadcam(&args);
+    assert_eq!(code, Some(0), "{err}");
+    let each: Vec<Value> = serde_json::from_str(&out).unwrap();
+    let mean = |key: &str| each.iter().map(|v| v[key].as_f64().unwrap()).sum::<f64>() / 6.0;
+    let phases: Vec<f64> = each
+        .iter()
+        .map(|v| v["tooth_height_mm"].as_f64().unwrap())
+        .collect();
+    assert!(
+        phases.windows(2).any(|w| w[0] != w[1]),
+        "rotations give different frames"
+    );
+
+    let mut cargs = args.clone();
+    cargs.push("--combine");
+    cargs.insert(1, black.to_str().unwrap());
+    let (code, out, err) = threadcam(&cargs);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("black.png") && err.contains("left out"),
+        "{err}"
+    );
+    let v: Value = serde_json::from_str(&out).unwrap();
+    for key in [
+        "pitch_mm",
+        "taper_mm_per_m",
+        "tooth_height_mm",
+        "uncertainty",
+        "verdict",
+        "frames",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    assert_eq!(v["combined"], true);
+    assert_eq!(v["frames"]["given"], 7);
+    assert_eq!(v["frames"]["measured"], 6);
+    assert_eq!(v["frames"]["used"], 6);
+    assert_eq!(v["frames"]["failed"].as_array().unwrap().len(), 1);
+    assert_eq!(v["frames"]["each"].as_array().unwrap().len(), 6);
+    for key in ["pitch_mm", "taper_mm_per_m", "tooth_height_mm"] {
+        let c = v[key].as_f64().unwrap();
+        assert!((c - mean(key)).abs() < 1e-12, "{key}: {c} vs {}", mean(key));
+        assert!(v["uncertainty"][key].as_f64().unwrap() > 0.0);
+    }
+    let th = tj["tooth_height_mm"].as_f64().unwrap();
+    assert!((v["tooth_height_mm"].as_f64().unwrap() - th).abs() < 0.02);
+    assert_eq!(v["verdict"]["standard"], "api-5b-8rd");
+
+    // Text output names the combination.
+    cargs.retain(|a| *a != "--json");
+    let (code, out, _) = threadcam(&cargs);
+    assert_eq!(code, Some(0));
+    assert!(
+        out.starts_with("combined over 7 frames (6 measured, 6 used)"),
+        "{out}"
+    );
+
+    // One frame is not a combination (exit 3); an unreadable image is bad input (2).
+    let (code, _, err) = threadcam(&[
+        "measure-internal",
+        &pngs[0],
+        "--truth-rig",
+        rig,
+        "--combine",
+    ]);
+    assert_eq!(code, Some(3), "{err}");
+    assert!(err.contains("at least 2"), "{err}");
+    let missing = dir.join("nope.png");
+    let (code, _, err) = threadcam(&[
+        "measure-internal",
+        &pngs[0],
+        missing.to_str().unwrap(),
+        "--truth-rig",
+        rig,
+        "--combine",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    // A rotation the simulator cannot use.
+    let st = Command::new(bin("threadcam-sim"))
+        .args([
+            "render-internal",
+            "--out",
+            dir.join("x.png").to_str().unwrap(),
+        ])
+        .args(["--rotation-deg", "nan"])
+        .status()
+        .unwrap();
+    assert_eq!(st.code(), Some(2));
+}
+
+/// On two sweep couplings (the default scene and a 3-1/2 in one with other noise
+/// levels) over 24 rotations: the combined errors are within 3.5 of their standard
+/// errors, and those are one frame's scatter over sqrt(n).
+#[test]
+fn combined_errors_stay_within_their_standard_errors() {
+    let ex = Extractor::Steger(StegerOptions::default());
+    for i in [0, 3] {
+        let r = run_revolution(i, 24, &ex);
+        eprintln!("{r:?}");
+        assert!(r.measured >= 22, "{r:?}");
+        let e = &r.errors;
+        let (sp, sh, st) = e.se.expect("combined");
+        let n = (r.used as f64).sqrt();
+        assert!((sh - r.frame_sd.1 / n).abs() < 1e-9);
+        // Several times better than one frame (one frame's scatter: 5-8 um, 0.3-0.5
+        // mm/m).
+        assert!(sh < 2.0 && st < 0.12, "{sh} um, {st} mm/m");
+        assert!(e.pitch_um.unwrap().abs() < 3.5 * sp, "{r:?}");
+        assert!(e.tooth_height_um.unwrap().abs() < 3.5 * sh, "{r:?}");
+        assert!(e.taper_mm_per_m.unwrap().abs() < 3.5 * st, "{r:?}");
+    }
+}
+
+/// The issue's targets on revolutions: 20 couplings, 90 rotations each (4 deg steps).
+#[test]
+#[ignore = "25 min on 2 cores: run with --ignored, or the revolution_sweep example"]
+fn revolutions_meet_the_issue_targets() {
+    let ex = Extractor::Steger(StegerOptions::default());
+    let errors: Vec<_> = (0..20)
+        .map(|i| {
+            let r = run_revolution(i, 90, &ex);
+            eprintln!("{r:?}");
+            r.errors
+        })
+        .collect();
+    let s = summarise(&errors);
+    eprint!("{}", s.table());
+    assert_eq!(s.failed, 0);
+    assert!(s.pitch_um.p95 <= targets::PITCH_UM, "{}", s.pitch_um.p95);
+    assert!(
+        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM,
+        "{}",
+        s.tooth_height_um.p95
+    );
+    assert!(
+        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
+        "{}",
+        s.taper_mm_per_m.p95
+    );
+}
