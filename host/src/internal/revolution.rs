@@ -162,7 +162,7 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
         let mad = median(vals.iter().map(|v| (v - med).abs()).collect());
         let se = median(params.iter().map(|p| judged(p)[k].2).collect());
         let sigma = (1.4826 * mad).max(se);
-        if !(sigma > 0.0) {
+        if sigma.is_nan() || sigma <= 0.0 {
             continue;
         }
         for (i, v) in vals.iter().enumerate() {
