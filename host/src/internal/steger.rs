@@ -30,7 +30,8 @@
 //! 0.05 mm/px axially), so a crest arc of 0.5 mm becomes a 37 px curve and the shift,
 //! 0.03 px, is 6 um radially: twice that off the tooth height. [`CentreMode::Normal`]
 //! (the default) therefore evaluates Steger's first and second derivative along the
-//! normal only, on the profile sampled along `n` (bilinear, 0.25 px steps) and smoothed
+//! normal only, on the profile sampled along `n` (Keys' cubic interpolation, not
+//! bilinear: [`interpolate`]; 0.25 px steps) and smoothed
 //! in 1-D: the same sub-pixel rule, no smoothing along the curve, no curvature term.
 //! [`CentreMode::Hessian`] is the textbook 2-D form, kept for comparison (tests).
 //!
@@ -42,7 +43,7 @@
 //! background moves a derivative-based centre towards it: on the renderer's frame 0
 //! with a ghost of 8 % and no other noise, Steger's centres gave the tooth height
 //! 15 um short. Two refinements remove it; both fit the profile along the normal at
-//! each centre (raw samples, bilinear, 0.25 px), take the fitted background's
+//! each centre (raw samples, cubic interpolation, 0.25 px), take the fitted background's
 //! parameters as medians over the centres within 5 px (the ghost changes slowly along
 //! the stripe, speckle does not), and apply Steger's 1-D rule to the profile less that
 //! background, so the smoothing's noise averaging is kept.
@@ -213,16 +214,44 @@ fn at(img: &GrayImage, x: i64, y: i64) -> f64 {
     f64::from(img.get_pixel(xc, yc).0[0])
 }
 
-/// Bilinear read at a sub-pixel position (clamped at the border).
-fn bilinear(img: &GrayImage, x: f64, y: f64) -> f64 {
+/// Keys' cubic convolution weights (`a = -1/2`) of the four pixels around a
+/// fractional offset `f` in `[0, 1)`: pixels at `-1, 0, 1, 2`.
+fn keys_weights(f: f64) -> [f64; 4] {
+    let w = |t: f64| {
+        let t = t.abs();
+        if t < 1.0 {
+            (1.5 * t - 2.5) * t * t + 1.0
+        } else if t < 2.0 {
+            ((-0.5 * t + 2.5) * t - 4.0) * t + 2.0
+        } else {
+            0.0
+        }
+    };
+    [w(1.0 + f), w(f), w(1.0 - f), w(2.0 - f)]
+}
+
+/// Sub-pixel read by Keys' cubic convolution (clamped at the border).
+///
+/// Not bilinear: bilinear interpolation averages over about a pixel (variance 1/6
+/// px^2 on average) and, read along a curved stripe, moves its centre towards the
+/// centre of curvature by about `0.1 / R` px (measured on a rendered ring: `-0.095 /
+/// R`; 1 um radially at this rig's crests and roots, twice that off the tooth
+/// height). Keys' kernel reproduces quadratics, so that term vanishes (the same ring:
+/// module tests).
+fn interpolate(img: &GrayImage, x: f64, y: f64) -> f64 {
     let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
+    let (wx, wy) = (keys_weights(x - x0), keys_weights(y - y0));
     let (xi, yi) = (x0 as i64, y0 as i64);
-    let a = at(img, xi, yi);
-    let b = at(img, xi + 1, yi);
-    let c = at(img, xi, yi + 1);
-    let d = at(img, xi + 1, yi + 1);
-    (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
+    let mut v = 0.0;
+    for (j, wyj) in wy.iter().enumerate() {
+        let row: f64 = wx
+            .iter()
+            .enumerate()
+            .map(|(i, wxi)| wxi * at(img, xi + i as i64 - 1, yi + j as i64 - 1))
+            .sum();
+        v += wyj * row;
+    }
+    v
 }
 
 /// Gradient and Hessian `[r_x, r_y, r_xx, r_xy, r_yy]` at pixel `(x, y)`.
@@ -384,7 +413,7 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
                 let (mut r1, mut r2) = (0.0, 0.0);
                 for (i, kk) in (-k1.r..=k1.r).enumerate() {
                     let s = kk as f64 * STEP;
-                    let v = bilinear(img, x as f64 + s * n[0], y as f64 + s * n[1]);
+                    let v = interpolate(img, x as f64 + s * n[0], y as f64 + s * n[1]);
                     r1 += v * k1.g1[i];
                     r2 += v * k1.g2[i];
                 }
@@ -433,13 +462,13 @@ pub const GAUSS_RAMP_WINDOW_SIGMAS: f64 = 2.5;
 pub const GAUSS_RAMP_NEIGHBOURS_PX: f64 = 5.0;
 
 /// The profile along `n` through `(x, y)`: `(s, grey)` every [`STEP`] px
-/// for `|s| <= half` (bilinear).
+/// for `|s| <= half` ([`interpolate`]).
 fn profile_samples(img: &GrayImage, (x, y): (f64, f64), n: [f64; 2], half: f64) -> Vec<(f64, f64)> {
     let m = (half / STEP).ceil() as i64;
     (-m..=m)
         .map(|k| {
             let s = k as f64 * STEP;
-            (s, bilinear(img, x + s * n[0], y + s * n[1]))
+            (s, interpolate(img, x + s * n[0], y + s * n[1]))
         })
         .collect()
 }
@@ -453,7 +482,7 @@ struct ProfileFit {
 }
 
 /// Gauss-Newton on `v(s) = b0 + b1 s + b2 s^2 + a exp(-(s - c)^2 / (2 w^2))` over the
-/// bilinear profile along `n` at `|s| <= GAUSS_RAMP_WINDOW_SIGMAS sigma` from
+/// interpolated profile along `n` at `|s| <= GAUSS_RAMP_WINDOW_SIGMAS sigma` from
 /// `(x, y)`. `None` when the fit does not converge in 15 steps, the peak is not
 /// positive, the width leaves `sigma / 2 .. 2 sigma` or the centre moves by more than
 /// a pixel.
@@ -565,7 +594,7 @@ fn centre_less(
         let (mut r1, mut r2) = (0.0, 0.0);
         for (i, kk) in (-k1.r..=k1.r).enumerate() {
             let s = kk as f64 * STEP;
-            let v = bilinear(img, cx + s * p.normal[0], cy + s * p.normal[1]);
+            let v = interpolate(img, cx + s * p.normal[0], cy + s * p.normal[1]);
             let v = v - background(s + t_sum);
             r1 += v * k1.g1[i];
             r2 += v * k1.g2[i];
@@ -950,6 +979,45 @@ mod tests {
             // The ghost model is this ghost: nothing left.
             assert!(ghost.abs() < 0.05 * normal, "a {a}: Ghost {ghost} px");
         }
+    }
+
+    /// A ring of radius `r` (Gaussian of the distance to it, as the simulator
+    /// renders stripes): the mean radial offset of the centres found (px).
+    fn ring_offset(r: f64, mode: CentreMode) -> f64 {
+        let (cx, cy, sigma) = (100.3, 100.7, 1.44);
+        let img = GrayImage::from_fn(200, 200, |x, y| {
+            let d = (f64::from(x) - cx).hypot(f64::from(y) - cy) - r;
+            let v = 6.0 + 200.0 * (-d * d / (2.0 * sigma * sigma)).exp();
+            image::Luma([v.round() as u8])
+        });
+        let opt = StegerOptions {
+            mode,
+            ..StegerOptions::default()
+        };
+        let e = extract(&img, &opt).unwrap();
+        assert!(e.points.len() as f64 > 5.0 * r, "{} points", e.points.len());
+        let off: Vec<f64> = e
+            .points
+            .iter()
+            .map(|p| (p.x - cx).hypot(p.y - cy) - r)
+            .collect();
+        off.iter().sum::<f64>() / off.len() as f64
+    }
+
+    #[test]
+    fn curved_stripes_keep_their_centre_along_the_normal_but_not_in_2d() {
+        // Along the normal with cubic interpolation: no shift to the centre of
+        // curvature (bilinear reads gave -0.095 / R px: -0.0077 px at R 12).
+        for r in [12.0, 40.0] {
+            for mode in [CentreMode::Normal, CentreMode::Ghost] {
+                let o = ring_offset(r, mode);
+                assert!(o.abs() < 0.0025, "{mode:?} R {r}: {o} px");
+            }
+        }
+        // The 2-D Hessian moves it by kappa sigma_k^2 / 2 (module doc), sigma_k 1.2
+        // x 1.44 px: 0.124 px at R 12.
+        let o = ring_offset(12.0, CentreMode::Hessian);
+        assert!((o + 0.124).abs() < 0.01, "{o} px");
     }
 
     #[test]
