@@ -118,8 +118,8 @@ fn main() {
         scene.blur_px = b;
     }
     println!(
-        "stripe {} px, blur {} px, speckle {}, noise {}",
-        scene.stripe_width_px, scene.blur_px, scene.speckle, scene.noise
+        "stripe {} px, blur {} px, speckle {}, noise {}, ghost {}",
+        scene.stripe_width_px, scene.blur_px, scene.speckle, scene.noise, scene.stray
     );
     let (img, truth) = render_internal(&scene).expect("valid scene");
     if let Ok(path) = std::env::var("IMG") {

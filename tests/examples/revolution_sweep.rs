@@ -32,7 +32,7 @@ fn main() {
         let e = &r.errors;
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(
-            "coupling {i:2} ({}): {}/{} frames measured, {} used; pitch {} um, tooth height {} um, taper {} mm/m; se {}; one frame's sd {:.3} um, {:.3} um, {:.3} mm/m{}",
+            "coupling {i:2} ({}): {}/{} frames measured, {} used; pitch {} um, tooth height {} um, taper {} mm/m; se {}; one frame's sd {:.3} um, {:.3} um, {:.3} mm/m (its fits say {:.3}, {:.3}, {:.3}){}",
             e.coupling,
             r.measured,
             r.frames,
@@ -45,6 +45,9 @@ fn main() {
             r.frame_sd.0,
             r.frame_sd.1,
             r.frame_sd.2,
+            r.frame_fit_se.0,
+            r.frame_fit_se.1,
+            r.frame_fit_se.2,
             e.failure
                 .as_deref()
                 .map(|f| format!("; FAILED: {f}"))

@@ -52,6 +52,9 @@ pub struct RevolutionErrors {
     pub errors: FrameErrors,
     /// The frames' own scatter, k = 1 (pitch um, tooth height um, taper mm/m).
     pub frame_sd: (f64, f64, f64),
+    /// The frames' fits' mean standard errors, one frame (pitch um, tooth height um,
+    /// taper mm/m): what `frame_sd` should be if the fits judge their noise right.
+    pub frame_fit_se: (f64, f64, f64),
 }
 
 /// Measures coupling `i` over `n` rotations with `extractor` and combines the frames.
@@ -105,15 +108,23 @@ pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors
         failure: None,
     };
     let mut frame_sd = (f64::NAN, f64::NAN, f64::NAN);
+    let mut frame_fit_se = (f64::NAN, f64::NAN, f64::NAN);
     let mut used = 0;
     match combine(&measured) {
         Ok(Combined {
             parameters: p,
             used: u,
             frame_sd: sd,
+            predicted_se: pse,
             ..
         }) => {
             used = u.len();
+            let root_n = (used as f64).sqrt();
+            frame_fit_se = (
+                pse.pitch_mm * root_n * 1e3,
+                pse.tooth_height_mm * root_n * 1e3,
+                pse.taper_mm_per_m * root_n,
+            );
             errors.pitch_um = Some((p.pitch_mm - truth.pitch_mm) * 1e3);
             errors.tooth_height_um = Some((p.tooth_height_mm - truth.tooth_height_mm) * 1e3);
             errors.taper_mm_per_m = Some(p.taper_mm_per_m - truth.taper_mm_per_m);
@@ -137,6 +148,7 @@ pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors
         used,
         errors,
         frame_sd,
+        frame_fit_se,
     }
 }
 

@@ -142,21 +142,30 @@ fn measure_internal_combine_over_rendered_rotations() {
 }
 
 /// On two sweep couplings (the default scene and a 3-1/2 in one with other noise
-/// levels) over 24 rotations: the combined errors are within 3.5 of their standard
-/// errors, and those are one frame's scatter over sqrt(n).
+/// levels) over 24 rotations: every frame measures; the frames' scatter is what their
+/// own fits' standard errors predict (within a factor 2: the per-frame uncertainty is
+/// honest); the combination is several times better than one frame, and its errors are
+/// within 3.5 of its standard errors here. Not on every coupling: what repeats from
+/// frame to frame (the ghost model's remainder, the form fit's own bias under noise,
+/// BENCHMARKS.md "Revolutions") does not average out, and on some couplings it is
+/// several se.
 #[test]
 fn combined_errors_stay_within_their_standard_errors() {
     let ex = Extractor::Steger(StegerOptions::default());
     for i in [0, 3] {
         let r = run_revolution(i, 24, &ex);
         eprintln!("{r:?}");
-        assert!(r.measured >= 22, "{r:?}");
+        assert!(r.measured >= 23, "{r:?}");
         let e = &r.errors;
         let (sp, sh, st) = e.se.expect("combined");
-        let n = (r.used as f64).sqrt();
-        assert!((sh - r.frame_sd.1 / n).abs() < 1e-9);
-        // Several times better than one frame (one frame's scatter: 5-8 um, 0.3-0.5
-        // mm/m).
+        let ratio = [
+            r.frame_sd.0 / r.frame_fit_se.0,
+            r.frame_sd.1 / r.frame_fit_se.1,
+            r.frame_sd.2 / r.frame_fit_se.2,
+        ];
+        assert!(ratio.iter().all(|q| (0.5..2.0).contains(q)), "{ratio:?}");
+        // One frame's scatter: 5-8 um and 0.3-0.5 mm/m; 24 frames: under 2 um, 0.12
+        // mm/m.
         assert!(sh < 2.0 && st < 0.12, "{sh} um, {st} mm/m");
         assert!(e.pitch_um.unwrap().abs() < 3.5 * sp, "{r:?}");
         assert!(e.tooth_height_um.unwrap().abs() < 3.5 * sh, "{r:?}");

@@ -1,0 +1,84 @@
+//! The profile fit's own bias under noise: sweep frame `i`'s exact points (from the
+//! renderer's truth) with synthetic radial noise added (AR(1) along each side), many
+//! trials: the mean tooth-height and taper errors, which the images' speckle cannot
+//! separate from the extraction's.
+//!
+//! ```sh
+//! cargo run --release -p threadcam-tests --example fit_bias -- 0 200   # SIGMA_UM=50 RHO=0.88
+//! ```
+use nalgebra::{Matrix3, Vector3};
+use threadcam_hil_sim::internal::render_internal;
+use threadcam_host::internal::{Face, ProfileOptions, RealPoint, measure};
+use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
+use threadcam_tests::stats::Mix;
+
+fn main() {
+    let a: Vec<u32> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let (i, n) = (
+        a.first().copied().unwrap_or(0),
+        a.get(1).copied().unwrap_or(200),
+    );
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let (sigma, rho) = (env("SIGMA_UM", 50.0) * 1e-3, env("RHO", 0.88));
+    // The noise's direction: radial, tilted towards the axis by TILT_DEG (the same
+    // sense on both sides; MIRROR=1: opposite senses).
+    let tilt = env("TILT_DEG", 0.0).to_radians();
+    let mirror = std::env::var_os("MIRROR").is_some();
+    let mut scene = frame_scene(i);
+    scene.speckle = 0.0;
+    let (_, truth) = render_internal(&scene).unwrap();
+    let rig = truth_rig(&truth);
+    let r = Matrix3::from_row_slice(&truth.rig.camera_r.concat());
+    let t = Vector3::from(truth.rig.camera_t);
+    let mut mix = Mix(0xb1a5 ^ u64::from(i));
+    let mut gauss = || {
+        let (u1, u2) = (mix.unit().max(1e-300), mix.unit());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    };
+    let (mut hs, mut ts) = (vec![], vec![]);
+    for _ in 0..n {
+        let mut pts = vec![];
+        for (k, s) in truth.sides.iter().enumerate() {
+            let mut e = 0.0;
+            for p in s.points.iter().filter(|p| p.lit && p.visible) {
+                e = rho * e + (1.0 - rho * rho).sqrt() * gauss();
+                let w = Vector3::from(p.real_mm);
+                let radial = Vector3::new(w.x, w.y, 0.0).normalize();
+                let sense = if mirror && k == 1 { -1.0 } else { 1.0 };
+                let dir = radial * tilt.cos() + Vector3::z() * (sense * tilt.sin());
+                let w2 = w + dir * (sigma * e);
+                let real = r * w2 + t;
+                pts.push(RealPoint {
+                    px: p.px,
+                    face: if k == 0 { Face::I1 } else { Face::I2 },
+                    virtual_mm: real,
+                    real_mm: real,
+                });
+            }
+        }
+        if let Ok(m) = measure(&pts, &rig.laser_plane, &ProfileOptions::default()) {
+            hs.push((m.tooth_height_mm - truth.tooth_height_mm) * 1e3);
+            ts.push(m.taper_mm_per_m - truth.taper_mm_per_m);
+        }
+    }
+    let ms = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt();
+        (m, sd / (v.len() as f64).sqrt(), sd)
+    };
+    let (hm, hse, hsd) = ms(&hs);
+    let (tm, tse, tsd) = ms(&ts);
+    println!(
+        "frame {i}, radial noise {:.0} um, rho {rho}: {} of {n} measured; tooth height mean {hm:+.3} +- {hse:.3} um (sd {hsd:.2}); taper mean {tm:+.4} +- {tse:.4} mm/m (sd {tsd:.3})",
+        sigma * 1e3,
+        hs.len()
+    );
+}
