@@ -338,6 +338,32 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
         assert_eq!(l[key], r[key], "{key}");
     }
     assert!(r["device_stripe"]["points"].as_u64().unwrap() > 1000);
+    // Several captures combined: the same injected frame twice gives the same
+    // figures, and frames that do not scatter are not independent views, so one
+    // frame's uncertainty is kept (and said).
+    let (code, comb, err) = threadcam(&[
+        "measure-internal",
+        "--port",
+        &port,
+        "--inject",
+        png.to_str().unwrap(),
+        "--count",
+        "2",
+        "--combine",
+        "--truth-rig",
+        tj.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let c: Value = serde_json::from_str(&comb).unwrap();
+    assert_eq!(c["frames"]["measured"], 2);
+    for key in ["pitch_mm", "taper_mm_per_m", "tooth_height_mm"] {
+        let (a, b) = (c[key].as_f64().unwrap(), l[key].as_f64().unwrap());
+        assert!((a - b).abs() < 1e-12, "{key}: {a} vs {b}");
+        assert_eq!(c["uncertainty"][key], l["uncertainty"][key], "{key}");
+    }
+    assert_eq!(c["frames"]["independent"], false);
+    assert!(err.contains("did the coupling turn"), "{err}");
     // The device is back in silhouette mode.
     let mut client = common::connect(&dev);
     assert_eq!(

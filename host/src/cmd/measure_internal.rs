@@ -203,6 +203,11 @@ impl Frames {
         let c = combine(&ms).map_err(|e| NotMeasured(format!("--combine: {e}")))?;
         let p = &c.parameters;
         let verdict = limits.verdict_of(p);
+        if !c.independent {
+            eprintln!(
+                "threadcam: --combine: the frames scatter far less than one frame's own uncertainty (the same speckle: did the coupling turn between them?); one frame's standard error is kept"
+            );
+        }
         let name_of = |i: usize| self.measured[i].0.as_str();
         if args.json {
             let frames: Vec<serde_json::Value> = self
@@ -250,7 +255,7 @@ impl Frames {
                 "tooth_height_mm": p.tooth_height_mm,
                 "uncertainty": {
                     "k": 1,
-                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats",
+                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
                     "pitch_mm": p.pitch_se_mm,
                     "taper_mm_per_m": p.taper_se_mm_per_m,
                     "tooth_height_mm": p.tooth_height_se_mm,
@@ -264,6 +269,7 @@ impl Frames {
                     "given": self.measured.len() + self.failed.len(),
                     "measured": self.measured.len(),
                     "used": c.used.len(),
+                    "independent": c.independent,
                     "rejected": rejected,
                     "failed": failed,
                     "each": frames,

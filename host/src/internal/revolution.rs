@@ -42,7 +42,11 @@
 //! thread's own variation around its circumference); not what repeats (calibration,
 //! extractor bias, temperature). The mean of the frames' own standard errors divided
 //! by `sqrt(n)` is reported beside it as `predicted_se`: the two agree when the
-//! frames' fits judge their own noise right.
+//! frames' fits judge their own noise right. When the frames scatter far less than
+//! their fits say ([`INDEPENDENCE_RATIO`]), they are not independent views (the same
+//! speckle: the part did not turn) and averaging them gains nothing: that parameter's
+//! standard error is then one frame's (the mean of the frames'), and `independent`
+//! says so.
 
 use super::profile::{InternalMeasurement, Parameters};
 use serde::Serialize;
@@ -52,6 +56,12 @@ pub const MIN_FRAMES: usize = 2;
 
 /// A frame is rejected beyond this many robust sigmas from the median (module doc).
 pub const REJECT_SIGMAS: f64 = 5.0;
+
+/// Frames whose scatter is below this fraction of their own fits' standard error are
+/// not independent views (the coupling did not turn, or one image was given twice):
+/// the combination then keeps one frame's standard error (module doc). By chance
+/// independent frames fall below it with probability 16 % for 2 frames, 0.3 % for 5.
+pub const INDEPENDENCE_RATIO: f64 = 0.2;
 
 /// Why frames give no combined measurement.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -97,6 +107,9 @@ pub struct Combined {
     /// Standard deviation over the frames used, one frame (pitch mm, tooth height mm,
     /// taper mm/m).
     pub frame_sd: PredictedSe,
+    /// Whether the frames scattered as independent views should, for every parameter
+    /// ([`INDEPENDENCE_RATIO`]); when not, the standard errors are one frame's.
+    pub independent: bool,
 }
 
 /// Pitch, tooth height and taper figures of the same kind (module doc).
@@ -187,18 +200,27 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
         });
     }
     let n = used.len() as f64;
-    let of = |f: &dyn Fn(&Parameters) -> f64| -> (f64, f64, f64) {
+    let mean_of = |f: &dyn Fn(&Parameters) -> f64| -> f64 {
+        used.iter().map(|&i| f(&params[i])).sum::<f64>() / n
+    };
+    let mut independent = true;
+    // (mean, sd, se) of a parameter given its value and its se.
+    let mut of = |f: &dyn Fn(&Parameters) -> f64, g: &dyn Fn(&Parameters) -> f64| {
         let v: Vec<f64> = used.iter().map(|&i| f(&params[i])).collect();
         let (m, sd) = mean_sd(&v);
-        (m, sd, sd / n.sqrt())
+        let one = mean_of(g);
+        if sd < INDEPENDENCE_RATIO * one {
+            independent = false;
+            (m, sd, one)
+        } else {
+            (m, sd, sd / n.sqrt())
+        }
     };
-    let mean_se = |f: &dyn Fn(&Parameters) -> f64| -> f64 {
-        used.iter().map(|&i| f(&params[i])).sum::<f64>() / n / n.sqrt()
-    };
-    let pitch = of(&|p| p.pitch_mm);
-    let lead = of(&|p| p.lead_mm);
-    let taper = of(&|p| p.taper_mm_per_m);
-    let height = of(&|p| p.tooth_height_mm);
+    let mean_se = |f: &dyn Fn(&Parameters) -> f64| -> f64 { mean_of(f) / n.sqrt() };
+    let pitch = of(&|p| p.pitch_mm, &|p| p.pitch_se_mm);
+    let lead = of(&|p| p.lead_mm, &|p| p.lead_se_mm);
+    let taper = of(&|p| p.taper_mm_per_m, &|p| p.taper_se_mm_per_m);
+    let height = of(&|p| p.tooth_height_mm, &|p| p.tooth_height_se_mm);
     let predicted_se = PredictedSe {
         pitch_mm: mean_se(&|p| p.pitch_se_mm),
         tooth_height_mm: mean_se(&|p| p.tooth_height_se_mm),
@@ -225,6 +247,7 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
             tooth_height_mm: height.1,
             taper_mm_per_m: taper.1,
         },
+        independent,
     })
 }
 
@@ -280,7 +303,12 @@ mod tests {
         // Frames within their own se of each other: MAD is 0 for the taper, and the
         // se floor keeps all of them.
         let same: Vec<Parameters> = (0..5).map(|_| p(3.175, 1.8, 62.5)).collect();
-        assert!(combine_parameters(&same).unwrap().rejected.is_empty());
+        let c = combine_parameters(&same).unwrap();
+        assert!(c.rejected.is_empty());
+        // ... and identical frames are not independent views: one frame's se.
+        assert!(!c.independent);
+        assert_eq!(c.parameters.tooth_height_se_mm, 0.008);
+        assert_eq!(c.parameters.taper_se_mm_per_m, 0.4);
     }
 
     #[test]
