@@ -5,14 +5,15 @@
 //! what the targets are checked on.
 //!
 //! ```text
-//! frame_scene(i) ─► rotation k of n: phase + k P / n, own speckle and noise seed
+//! frame_scene(i) ─► rotation k of n: turned -k 360/n deg, own speckle and noise seed
 //!   ─► render_internal ─► measure_grey ─┐  (k = 0 .. n-1, on every core)
 //!                                       └► combine ─► RevolutionErrors (um, mm/m)
 //! ```
 //!
 //! A rotation by `theta` of a helical thread is its profile shifted along the axis by
-//! `P theta / 360 deg` in the laser plane (both sides alike), so rotation `k` is the
-//! base scene with `phase_mm` advanced by `k P / n`; it lights a different patch of
+//! `-P theta / 360 deg` in the laser plane (both sides alike), so rotation `k` is the
+//! base scene turned by `-k 360 / n` deg (`InternalScene::rotated`: the profile moves
+//! by `+k P / n`); it lights a different patch of
 //! surface, hence a new speckle pattern and new sensor noise (a new seed). Everything
 //! else (pose, stripe width, noise levels, the thread) is that of the base scene.
 
@@ -26,9 +27,12 @@ use threadcam_host::internal::{
 
 /// Rotation `k` of `n` of sweep coupling `i` (module doc).
 pub fn rotation_scene(i: u32, k: u32, n: u32) -> InternalScene {
-    let mut s = frame_scene(i);
+    let base = frame_scene(i);
+    let mut s = base
+        .rotated(-360.0 * f64::from(k) / f64::from(n.max(1)))
+        .expect("sweep scenes have a finite tpi");
     let pitch = MM_PER_INCH / s.tpi;
-    s.phase_mm = (s.phase_mm + pitch * f64::from(k) / f64::from(n.max(1))).rem_euclid(pitch);
+    s.phase_mm = s.phase_mm.rem_euclid(pitch);
     if k > 0 {
         let mut r = Mix(s.seed ^ (u64::from(k) << 40) ^ 0x7265_766f);
         s.seed = (r.unit() * (1u64 << 52) as f64) as u64;
@@ -167,7 +171,7 @@ mod tests {
         assert!(b.seed != a.seed && c.seed != b.seed);
         let p = MM_PER_INCH / base.tpi;
         let d = (b.phase_mm - a.phase_mm).rem_euclid(p);
-        assert!((d - p / 4.0).abs() < 1e-12);
+        assert!((d - p / 4.0).abs() < 1e-12, "{d}");
         assert_eq!((b.dz_mm, b.h_mm, b.speckle), (a.dz_mm, a.h_mm, a.speckle));
     }
 }

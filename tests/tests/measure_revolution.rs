@@ -55,14 +55,16 @@ fn measure_internal_combine_over_rendered_rotations() {
     assert_eq!(code, Some(0), "{err}");
     let each: Vec<Value> = serde_json::from_str(&out).unwrap();
     let mean = |key: &str| each.iter().map(|v| v[key].as_f64().unwrap()).sum::<f64>() / 6.0;
-    let phases: Vec<f64> = each
-        .iter()
-        .map(|v| v["tooth_height_mm"].as_f64().unwrap())
-        .collect();
-    assert!(
-        phases.windows(2).any(|w| w[0] != w[1]),
-        "rotations give different frames"
-    );
+    // --rotation-deg turned the coupling: the profile moved by -P deg / 360.
+    let pitch: f64 = 25.4 / 8.0;
+    for (k, deg) in [0.0, 60.0, 120.0, 180.0, 240.0, 300.0].iter().enumerate() {
+        let text = std::fs::read_to_string(dir.join(format!("r{k}.json"))).unwrap();
+        let t: Value = serde_json::from_str(&text).unwrap();
+        let phase = t["scene"]["phase_mm"].as_f64().unwrap();
+        let want = (-pitch * deg / 360.0).rem_euclid(pitch);
+        let got = phase.rem_euclid(pitch);
+        assert!((got - want).abs() < 1e-9, "rotation {deg}: phase {phase}");
+    }
 
     let mut cargs = args.clone();
     cargs.push("--combine");
@@ -70,7 +72,7 @@ fn measure_internal_combine_over_rendered_rotations() {
     let (code, out, err) = threadcam(&cargs);
     assert_eq!(code, Some(0), "{err}");
     assert!(
-        err.contains("black.png") && err.contains("left out"),
+        err.contains("black.png: left out of the combination: no thread"),
         "{err}"
     );
     let v: Value = serde_json::from_str(&out).unwrap();
@@ -108,7 +110,8 @@ fn measure_internal_combine_over_rendered_rotations() {
         "{out}"
     );
 
-    // One frame is not a combination (exit 3); an unreadable image is bad input (2).
+    // One frame is not a combination (a bad option: exit 2), nor is one frame with a
+    // thread (exit 3); an unreadable image is bad input (2).
     let (code, _, err) = threadcam(&[
         "measure-internal",
         &pngs[0],
@@ -116,8 +119,18 @@ fn measure_internal_combine_over_rendered_rotations() {
         rig,
         "--combine",
     ]);
-    assert_eq!(code, Some(3), "{err}");
+    assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("at least 2"), "{err}");
+    let (code, _, err) = threadcam(&[
+        "measure-internal",
+        &pngs[0],
+        black.to_str().unwrap(),
+        "--truth-rig",
+        rig,
+        "--combine",
+    ]);
+    assert_eq!(code, Some(3), "{err}");
+    assert!(err.contains("black.png: left out"), "{err}");
     let missing = dir.join("nope.png");
     let (code, _, err) = threadcam(&[
         "measure-internal",

@@ -179,13 +179,7 @@ impl RenderInternalArgs {
             s.prism_radius_mm = self.prism_radius_mm;
         }
         if let Some(a) = self.rotation_deg {
-            if !a.is_finite() || s.tpi <= 0.0 {
-                return Err(InternalError::Thread(
-                    "--rotation-deg needs a finite angle and tpi > 0".into(),
-                )
-                .into());
-            }
-            s.phase_mm -= super::MM_PER_INCH / s.tpi * a / 360.0;
+            s = s.rotated(a)?;
         }
         if let Some(v) = self.taper_mm_per_m {
             s.taper = v / 1000.0;

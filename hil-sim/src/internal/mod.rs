@@ -255,6 +255,22 @@ impl Default for InternalScene {
 }
 
 impl InternalScene {
+    /// The scene with the coupling turned by `deg` about its axis (right-handed about
+    /// +Z): the surface at angle `theta` is the unturned one's at `theta - deg`, which
+    /// for the helix (thread.rs `form_coordinate`) is its profile moved by
+    /// `-P deg / 360` along the axis. Everything else (rig, noise seed) is kept.
+    pub fn rotated(&self, deg: f64) -> Result<InternalScene, InternalError> {
+        if !deg.is_finite() || !(self.tpi.is_finite() && self.tpi > 0.0) {
+            return Err(InternalError::Thread(
+                "a rotation needs a finite angle and tpi > 0".into(),
+            ));
+        }
+        Ok(InternalScene {
+            phase_mm: self.phase_mm - MM_PER_INCH / self.tpi * deg / 360.0,
+            ..self.clone()
+        })
+    }
+
     /// The seed's r: the pitch radius at `z = 0`.
     pub fn r(&self) -> f64 {
         self.r_mm.unwrap_or_else(|| self.coupling.pitch_radius_mm())

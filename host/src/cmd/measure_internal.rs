@@ -7,6 +7,9 @@
 //! one line on stderr); 3 an image holds no measurable thread (the line says which
 //! side and why). With several images every image is tried; the exit code is that of
 //! the last failure, and the JSON array holds `{"image", "error"}` for failed ones.
+//! With `--combine`: 0 when the combination is made (frames without a thread are
+//! left out and named, on stderr and in the JSON); 2 bad input as above, or fewer
+//! than 2 frames given; 3 fewer than 2 frames measured.
 
 use super::print_json;
 use crate::{BadInput, NotMeasured};
@@ -15,7 +18,7 @@ use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
 use threadcam_host::internal::{
     CentreMode, Extractor, InternalMeasureError, InternalMeasurement, InternalRig, InternalRun,
-    ProfileOptions, Reconstructor, StegerOptions, combine, measure_grey,
+    ProfileOptions, Reconstructor, StegerOptions, combine, measure_grey, revolution,
 };
 use threadcam_host::measure::load_grey;
 use threadcam_host::tolerance::Verdict;
@@ -170,7 +173,8 @@ pub struct Args {
     /// table (see `host/src/internal/tolerance.rs` for its sources).
     #[arg(long, value_name = "FILE")]
     limits: Option<PathBuf>,
-    /// Print JSON: one object per image, an array for several.
+    /// Print JSON: one object per image, an array for several (with `--combine`: one
+    /// object, the combination, with each frame's figures in `frames.each`).
     #[arg(long)]
     json: bool,
     /// Draw the stripe, apexes, crest/root lines and the profile plot; PNG. With
@@ -189,17 +193,24 @@ pub struct Args {
 /// The measured frames of a `--combine` run, and those that gave no thread.
 #[derive(Default)]
 struct Frames {
-    measured: Vec<(String, InternalMeasurement)>,
+    /// Name, measurement, overlay written.
+    measured: Vec<(String, InternalMeasurement, Option<PathBuf>)>,
+    /// Name, why it has no thread (without the name).
     failed: Vec<(String, String)>,
 }
 
 impl Frames {
-    /// Combines and reports (`--combine`); exit 3 when too few frames are usable.
-    fn report(&self, args: &Args, limits: &InternalLimits) -> anyhow::Result<()> {
+    /// The frames left out, on stderr.
+    fn say_failed(&self) {
         for (name, e) in &self.failed {
             eprintln!("threadcam: {name}: left out of the combination: {e}");
         }
-        let ms: Vec<&InternalMeasurement> = self.measured.iter().map(|(_, m)| m).collect();
+    }
+
+    /// Combines and reports (`--combine`); exit 3 when too few frames are usable.
+    fn report(&self, args: &Args, limits: &InternalLimits) -> anyhow::Result<()> {
+        self.say_failed();
+        let ms: Vec<&InternalMeasurement> = self.measured.iter().map(|(_, m, _)| m).collect();
         let c = combine(&ms).map_err(|e| NotMeasured(format!("--combine: {e}")))?;
         let p = &c.parameters;
         let verdict = limits.verdict_of(p);
@@ -214,9 +225,10 @@ impl Frames {
                 .measured
                 .iter()
                 .enumerate()
-                .map(|(i, (name, m))| {
+                .map(|(i, (name, m, overlay))| {
                     serde_json::json!({
                         "image": name,
+                        "overlay": overlay.as_ref().map(|p| p.display().to_string()),
                         "used": c.used.contains(&i),
                         "pitch_mm": m.pitch_mm,
                         "taper_mm_per_m": m.taper_mm_per_m,
@@ -298,9 +310,14 @@ impl Frames {
                 ));
             }
             t.push_str(&format!(
-                "\n  pitch         {:.4} mm ± {:.4} (k=1, the frames' scatter)  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
+                "\n  pitch         {:.5} mm ± {:.2} um (k=1, {})  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
                 p.pitch_mm,
-                p.pitch_se_mm,
+                p.pitch_se_mm * 1e3,
+                if c.independent {
+                    "the frames' scatter"
+                } else {
+                    "one frame's: the frames are not independent views"
+                },
                 st("pitch_mm"),
                 p.lead_threads,
                 p.lead_mm,
@@ -502,6 +519,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         return Err(BadInput("--threads must be >= 1".into()).into());
     }
     let extractor = args.rig.extractor()?;
+    let given = if args.port.is_some() {
+        args.count as usize
+    } else {
+        args.images.len()
+    };
+    if args.combine && given < revolution::MIN_FRAMES {
+        return Err(BadInput(format!(
+            "--combine needs at least {} frames (images, or --count with --port)",
+            revolution::MIN_FRAMES
+        ))
+        .into());
+    }
     let opt = ProfileOptions {
         lead_threads: args.threads,
         ..ProfileOptions::default()
@@ -544,7 +573,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                     overlay_path = Some(p);
                 }
                 if args.combine {
-                    frames.measured.push((name, run.measurement));
+                    frames.measured.push((name, run.measurement, overlay_path));
                 } else if args.json {
                     objects.push(json(&name, &run, &verdict, overlay_path.as_deref()));
                 } else {
@@ -556,7 +585,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
             }
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
-                frames.failed.push((name, format!("{e:#}")));
+                let why = format!("{e:#}");
+                let why = why
+                    .strip_prefix(&format!("{name}: "))
+                    .unwrap_or(&why)
+                    .to_string();
+                frames.failed.push((name, why));
             }
             Err(e) => {
                 if args.json && count > 1 {
@@ -572,6 +606,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.combine {
         // Bad input (an unreadable image) is not combined around: exit 2.
         if let Some(e) = last_err {
+            frames.say_failed();
             return Err(e);
         }
         return frames.report(args, &limits);
@@ -683,7 +718,7 @@ fn from_device(
                 overlay_path = Some(p);
             }
             if args.combine {
-                frames.measured.push((name, run.measurement));
+                frames.measured.push((name, run.measurement, overlay_path));
             } else if args.json {
                 let mut o = json(&name, &run, &verdict, overlay_path.as_deref());
                 if let Some(obj) = o.as_object_mut() {

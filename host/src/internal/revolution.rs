@@ -5,7 +5,7 @@
 //!  frame 1 ─► measure (profile.rs) ─► Parameters ─┐
 //!  frame 2 ─► measure ─────────────► Parameters ──┼─► reject outlying frames
 //!   ...                                            │   (median ± 5 robust sigmas)
-//!  frame N ─► measure ─────────────► Parameters ──┘─► means, se = sd / sqrt(n)
+//!  frame N ─► measure ─────────────► Parameters ──┘─► means, Type A se (below)
 //! ```
 //!
 //! # Why several frames
@@ -14,14 +14,16 @@
 //! by the method: the stripe centre of a speckled stripe moves by a fraction of a
 //! pixel, the same way wherever it is measured (Dorsch, Häusler and Herrmann's
 //! speckle limit of laser triangulation), and neighbouring points share a speckle
-//! grain. On the sweep's frames one frame gives about 8 um of tooth-height and
-//! 0.45 mm/m of taper scatter (k = 1; BENCHMARKS.md), which is also what seed 001 sec.
-//! 5.3 reports from real couplings (5.6 um and 0.43 mm/m mean errors). A rotation
+//! grain. On the sweep's frames one frame scatters by 3-14 um in tooth height and
+//! 0.2-0.7 mm/m in taper (k = 1, with the speckle contrast; BENCHMARKS.md); seed 001
+//! sec. 5.3's mean errors on real couplings, 5.6 um and 0.43 mm/m, are of the same
+//! order. A rotation
 //! of the coupling moves a new patch of surface under the laser (1 deg is 0.6 mm of
 //! arc at a 2-7/8 in coupling's radius, hundreds of speckle grains), so the speckle of
 //! two rotations is independent, while pitch, tooth height and taper do not change:
 //! the thread is a helix, and a rotation only shifts its profile along the axis in
-//! the laser plane by `P theta / 360 deg`. Averaging `n` rotations divides the random
+//! the laser plane by `-P theta / 360 deg` (turned right-handed about the axis;
+//! hil-sim `InternalScene::rotated`). Averaging `n` rotations divides the random
 //! error by `sqrt(n)`; what repeats from frame to frame (the rig's calibration, the
 //! extractor's bias) stays.
 //!
@@ -38,15 +40,15 @@
 //! # Uncertainty
 //!
 //! Type A: the standard error of the mean from the frames' scatter, `sd / sqrt(n)`
-//! (k = 1). It covers everything that varies between frames (speckle, noise, the
-//! thread's own variation around its circumference); not what repeats (calibration,
-//! extractor bias, temperature). The mean of the frames' own standard errors divided
-//! by `sqrt(n)` is reported beside it as `predicted_se`: the two agree when the
-//! frames' fits judge their own noise right. When the frames scatter far less than
+//! (k = 1), but never below what the frames' own fits predict for the mean,
+//! `sqrt(mean(se^2) / n)` (`predicted_se`): with few frames the scatter is itself a
+//! rough estimate (one degree of freedom for two frames) and could claim a precision
+//! the frames do not have. It covers everything that varies between frames (speckle,
+//! noise, the thread's own variation around its circumference); not what repeats
+//! (calibration, extractor bias, temperature). When the frames scatter far less than
 //! their fits say ([`INDEPENDENCE_RATIO`]), they are not independent views (the same
-//! speckle: the part did not turn) and averaging them gains nothing: that parameter's
-//! standard error is then one frame's (the mean of the frames'), and `independent`
-//! says so.
+//! speckle: the part did not turn) and averaging them gains nothing: the standard
+//! errors are then one frame's, `sqrt(mean(se^2))`, and `independent` says so.
 
 use super::profile::{InternalMeasurement, Parameters};
 use serde::Serialize;
@@ -57,10 +59,12 @@ pub const MIN_FRAMES: usize = 2;
 /// A frame is rejected beyond this many robust sigmas from the median (module doc).
 pub const REJECT_SIGMAS: f64 = 5.0;
 
-/// Frames whose scatter is below this fraction of their own fits' standard error are
-/// not independent views (the coupling did not turn, or one image was given twice):
-/// the combination then keeps one frame's standard error (module doc). By chance
-/// independent frames fall below it with probability 16 % for 2 frames, 0.3 % for 5.
+/// Frames are not independent views (the coupling did not turn, or one image was
+/// given twice) when their scatter, pooled over pitch, tooth height and taper as the
+/// mean of `sd^2 / se^2`, is below this square of a fraction of their own fits'
+/// standard errors: `0.2^2`. By chance independent frames fall below it with
+/// probability about 1 % for 2 frames (a chi-square of 3 degrees of freedom below
+/// 0.12) and far less for more.
 pub const INDEPENDENCE_RATIO: f64 = 0.2;
 
 /// Why frames give no combined measurement.
@@ -101,13 +105,13 @@ pub struct Combined {
     pub used: Vec<usize>,
     /// Frames rejected, with why.
     pub rejected: Vec<Rejected>,
-    /// The frames' own standard errors, averaged and divided by `sqrt(n)` (pitch mm,
-    /// tooth height mm, taper mm/m).
+    /// The frames' own standard errors for the mean, `sqrt(mean(se^2) / n)` (pitch
+    /// mm, tooth height mm, taper mm/m).
     pub predicted_se: PredictedSe,
     /// Standard deviation over the frames used, one frame (pitch mm, tooth height mm,
     /// taper mm/m).
     pub frame_sd: PredictedSe,
-    /// Whether the frames scattered as independent views should, for every parameter
+    /// Whether the frames scattered as independent views do
     /// ([`INDEPENDENCE_RATIO`]); when not, the standard errors are one frame's.
     pub independent: bool,
 }
@@ -200,43 +204,51 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
         });
     }
     let n = used.len() as f64;
-    let mean_of = |f: &dyn Fn(&Parameters) -> f64| -> f64 {
-        used.iter().map(|&i| f(&params[i])).sum::<f64>() / n
+    let col = |f: &dyn Fn(&Parameters) -> f64| -> Vec<f64> {
+        used.iter().map(|&i| f(&params[i])).collect()
     };
-    let mut independent = true;
-    // (mean, sd, se) of a parameter given its value and its se.
-    let mut of = |f: &dyn Fn(&Parameters) -> f64, g: &dyn Fn(&Parameters) -> f64| {
-        let v: Vec<f64> = used.iter().map(|&i| f(&params[i])).collect();
-        let (m, sd) = mean_sd(&v);
-        let one = mean_of(g);
-        if sd < INDEPENDENCE_RATIO * one {
-            independent = false;
-            (m, sd, one)
+    // One frame's standard error of a parameter: the root mean square of the frames'.
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    // (mean, sd, one frame's se) of each parameter.
+    let stats = |f: &dyn Fn(&Parameters) -> f64, g: &dyn Fn(&Parameters) -> f64| {
+        let (m, sd) = mean_sd(&col(f));
+        (m, sd, rms(&col(g)))
+    };
+    let pitch = stats(&|p| p.pitch_mm, &|p| p.pitch_se_mm);
+    let lead = stats(&|p| p.lead_mm, &|p| p.lead_se_mm);
+    let taper = stats(&|p| p.taper_mm_per_m, &|p| p.taper_se_mm_per_m);
+    let height = stats(&|p| p.tooth_height_mm, &|p| p.tooth_height_se_mm);
+    let judged_stats = [pitch, height, taper];
+    let pooled = judged_stats
+        .iter()
+        .filter(|s| s.2 > 0.0)
+        .map(|s| (s.1 / s.2).powi(2))
+        .collect::<Vec<f64>>();
+    let independent = pooled.is_empty()
+        || pooled.iter().sum::<f64>() / pooled.len() as f64 >= INDEPENDENCE_RATIO.powi(2);
+    let se = |s: (f64, f64, f64)| {
+        if independent {
+            (s.1 / n.sqrt()).max(s.2 / n.sqrt())
         } else {
-            (m, sd, sd / n.sqrt())
+            s.2
         }
     };
-    let mean_se = |f: &dyn Fn(&Parameters) -> f64| -> f64 { mean_of(f) / n.sqrt() };
-    let pitch = of(&|p| p.pitch_mm, &|p| p.pitch_se_mm);
-    let lead = of(&|p| p.lead_mm, &|p| p.lead_se_mm);
-    let taper = of(&|p| p.taper_mm_per_m, &|p| p.taper_se_mm_per_m);
-    let height = of(&|p| p.tooth_height_mm, &|p| p.tooth_height_se_mm);
     let predicted_se = PredictedSe {
-        pitch_mm: mean_se(&|p| p.pitch_se_mm),
-        tooth_height_mm: mean_se(&|p| p.tooth_height_se_mm),
-        taper_mm_per_m: mean_se(&|p| p.taper_se_mm_per_m),
+        pitch_mm: pitch.2 / n.sqrt(),
+        tooth_height_mm: height.2 / n.sqrt(),
+        taper_mm_per_m: taper.2 / n.sqrt(),
     };
     Ok(Combined {
         parameters: Parameters {
             pitch_mm: pitch.0,
-            pitch_se_mm: pitch.2,
+            pitch_se_mm: se(pitch),
             lead_threads,
             lead_mm: lead.0,
-            lead_se_mm: lead.2,
+            lead_se_mm: se(lead),
             taper_mm_per_m: taper.0,
-            taper_se_mm_per_m: taper.2,
+            taper_se_mm_per_m: se(taper),
             tooth_height_mm: height.0,
-            tooth_height_se_mm: height.2,
+            tooth_height_se_mm: se(height),
         },
         frames: params.len(),
         used,
@@ -281,10 +293,16 @@ mod tests {
         assert_eq!(c.used, vec![0, 1, 2, 3]);
         assert!((c.parameters.tooth_height_mm - 1.8025).abs() < 1e-12);
         assert!((c.parameters.taper_mm_per_m - 62.5).abs() < 1e-12);
-        // sd of (-2.5, 7.5, 2.5, -7.5) um = 6.455 um; / 2.
+        // sd of (-2.5, 7.5, 2.5, -7.5) um = 6.455 um; / 2 is below the fits' 8 um /
+        // 2: the floor holds.
         assert!((c.frame_sd.tooth_height_mm - 0.0064550).abs() < 1e-6);
-        assert!((c.parameters.tooth_height_se_mm - 0.0032275).abs() < 1e-6);
         assert!((c.predicted_se.tooth_height_mm - 0.004).abs() < 1e-12);
+        assert!((c.parameters.tooth_height_se_mm - 0.004).abs() < 1e-12);
+        // The taper scatters more than its fits say (sd 0.408 against 0.4 mm/m), so
+        // the scatter rules: 0.408 / 2.
+        assert!((c.parameters.taper_mm_per_m - 62.5).abs() < 1e-12);
+        assert!((c.parameters.taper_se_mm_per_m - c.frame_sd.taper_mm_per_m / 2.0).abs() < 1e-12);
+        assert!(c.independent);
         assert!((c.parameters.lead_mm - 31.75).abs() < 1e-9);
     }
 

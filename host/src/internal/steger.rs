@@ -1007,11 +1007,12 @@ mod tests {
     #[test]
     fn curved_stripes_keep_their_centre_along_the_normal_but_not_in_2d() {
         // Along the normal with cubic interpolation: no shift to the centre of
-        // curvature (bilinear reads gave -0.095 / R px: -0.0077 px at R 12).
-        for r in [12.0, 40.0] {
+        // curvature (bilinear reads gave about -0.095 / R px: -0.0117 px at R 8,
+        // -0.0077 px at R 12; cubic reads -0.0032 and -0.0012 px).
+        for r in [8.0, 12.0] {
             for mode in [CentreMode::Normal, CentreMode::Ghost] {
                 let o = ring_offset(r, mode);
-                assert!(o.abs() < 0.0025, "{mode:?} R {r}: {o} px");
+                assert!(o.abs() < 0.004, "{mode:?} R {r}: {o} px");
             }
         }
         // The 2-D Hessian moves it by kappa sigma_k^2 / 2 (module doc), sigma_k 1.2
