@@ -260,7 +260,7 @@ impl InternalScene {
     /// for the helix (thread.rs `form_coordinate`) is its profile moved by
     /// `-P deg / 360` along the axis. Everything else (rig, noise seed) is kept.
     pub fn rotated(&self, deg: f64) -> Result<InternalScene, InternalError> {
-        if !deg.is_finite() || !(self.tpi.is_finite() && self.tpi > 0.0) {
+        if !(deg.is_finite() && self.tpi.is_finite() && self.tpi > 0.0) {
             return Err(InternalError::Thread(
                 "a rotation needs a finite angle and tpi > 0".into(),
             ));
