@@ -162,18 +162,7 @@ pub fn run_frame_scaled(
         (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
     }
     let rec = Reconstructor::new(&truth_rig(&truth)).expect("truth rig reconstructs");
-    let mut f = FrameErrors {
-        frame: i,
-        coupling: scene.coupling.name(),
-        points: (0, 0),
-        apexes: (0, 0),
-        elapsed_ms: f64::NAN,
-        pitch_um: None,
-        tooth_height_um: None,
-        taper_mm_per_m: None,
-        se: None,
-        failure: None,
-    };
+    let mut f = FrameErrors::unmeasured(i, scene.coupling.name());
     match measure_grey(&img, &rec, extractor, &ProfileOptions::default()) {
         Ok(run) => {
             let m = &run.measurement;
@@ -211,6 +200,24 @@ pub struct Summary {
     pub tooth_height_um: Stat,
     /// Taper, mm/m.
     pub taper_mm_per_m: Stat,
+}
+
+impl FrameErrors {
+    /// Frame `i` of `coupling` before it is measured: no figures.
+    pub fn unmeasured(i: u32, coupling: &'static str) -> FrameErrors {
+        FrameErrors {
+            frame: i,
+            coupling,
+            points: (0, 0),
+            apexes: (0, 0),
+            elapsed_ms: f64::NAN,
+            pitch_um: None,
+            tooth_height_um: None,
+            taper_mm_per_m: None,
+            se: None,
+            failure: None,
+        }
+    }
 }
 
 /// Summarises frames.

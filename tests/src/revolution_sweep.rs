@@ -98,19 +98,7 @@ pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors
     let measured: Vec<&threadcam_host::internal::InternalMeasurement> =
         results.iter().filter_map(|r| r.1.as_ref()).collect();
     let (_, truth) = render_internal(&rotation_scene(i, 0, n)).expect("sweep scenes are valid");
-    let scene = frame_scene(i);
-    let mut errors = FrameErrors {
-        frame: i,
-        coupling: scene.coupling.name(),
-        points: (0, 0),
-        apexes: (0, 0),
-        elapsed_ms: f64::NAN,
-        pitch_um: None,
-        tooth_height_um: None,
-        taper_mm_per_m: None,
-        se: None,
-        failure: None,
-    };
+    let mut errors = FrameErrors::unmeasured(i, frame_scene(i).coupling.name());
     let mut frame_sd = (f64::NAN, f64::NAN, f64::NAN);
     let mut frame_fit_se = (f64::NAN, f64::NAN, f64::NAN);
     let mut used = 0;

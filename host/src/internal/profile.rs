@@ -314,7 +314,8 @@ fn lsq(a: &DMatrix<f64>, y: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>
     Some((x, inv * s2, (rss / n as f64).sqrt()))
 }
 
-fn median(v: &mut [f64]) -> f64 {
+/// The median (sorts `v`); 0 for no values. Shared by the internal-thread modules.
+pub(super) fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }

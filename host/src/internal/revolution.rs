@@ -137,13 +137,7 @@ fn judged(p: &Parameters) -> [(&'static str, f64, f64); 3] {
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
+    super::profile::median(&mut v)
 }
 
 /// Mean and sample standard deviation.

@@ -48,6 +48,7 @@
 
 use super::correlated::variance_factor;
 use super::pipeline::{Extractor, device_points};
+use super::profile::median;
 use super::reconstruct::{Face, RealPoint, Reconstructor};
 use super::rig::Plane;
 use super::steger::{StegerError, extract};
@@ -284,19 +285,6 @@ fn dist(l: &Line, q: &P2) -> f64 {
 
 fn along(l: &Line, q: &P2) -> f64 {
     (q.x - l.c.0) * l.dir.0 + (q.y - l.c.1) * l.dir.1
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
 }
 
 /// The variance factor of a line's residuals taken along it
