@@ -267,7 +267,7 @@ impl Frames {
                 "tooth_height_mm": p.tooth_height_mm,
                 "uncertainty": {
                     "k": 1,
-                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
+                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)), never below what the frames' own fits predict for the mean (uncertainty.predicted_from_fits); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
                     "pitch_mm": p.pitch_se_mm,
                     "taper_mm_per_m": p.taper_se_mm_per_m,
                     "tooth_height_mm": p.tooth_height_se_mm,
