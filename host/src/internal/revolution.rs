@@ -167,17 +167,37 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
         return Err(CombineError::MixedLead(lead_threads, p.lead_threads));
     }
     let mut rejected: Vec<Rejected> = vec![];
+    // A frame without finite figures is not a measurement to average.
+    for (i, p) in params.iter().enumerate() {
+        if let Some(bad) = judged(p)
+            .iter()
+            .find(|(_, v, se)| !v.is_finite() || !se.is_finite())
+        {
+            rejected.push(Rejected {
+                frame: i,
+                parameter: bad.0,
+                sigmas: f64::INFINITY,
+            });
+        }
+    }
+    // Each parameter's median and MAD over the finite frames.
+    let ok: Vec<usize> = (0..params.len())
+        .filter(|i| !rejected.iter().any(|r| r.frame == *i))
+        .collect();
     for k in 0..3 {
+        if ok.is_empty() {
+            break;
+        }
         let vals: Vec<f64> = params.iter().map(|p| judged(p)[k].1).collect();
-        let med = median(vals.clone());
-        let mad = median(vals.iter().map(|v| (v - med).abs()).collect());
-        let se = median(params.iter().map(|p| judged(p)[k].2).collect());
+        let med = median(ok.iter().map(|&i| vals[i]).collect());
+        let mad = median(ok.iter().map(|&i| (vals[i] - med).abs()).collect());
+        let se = median(ok.iter().map(|&i| judged(&params[i])[k].2).collect());
         let sigma = (1.4826 * mad).max(se);
         if sigma.is_nan() || sigma <= 0.0 {
             continue;
         }
-        for (i, v) in vals.iter().enumerate() {
-            let z = (v - med).abs() / sigma;
+        for &i in &ok {
+            let z = (vals[i] - med).abs() / sigma;
             if z > REJECT_SIGMAS && !rejected.iter().any(|r| r.frame == i) {
                 rejected.push(Rejected {
                     frame: i,
@@ -321,6 +341,17 @@ mod tests {
         assert!(!c.independent);
         assert_eq!(c.parameters.tooth_height_se_mm, 0.008);
         assert_eq!(c.parameters.taper_se_mm_per_m, 0.4);
+    }
+
+    #[test]
+    fn a_frame_without_finite_figures_is_rejected() {
+        let mut bad = p(3.175, 1.8, 62.5);
+        bad.taper_se_mm_per_m = f64::NAN;
+        let frames = [p(3.175, 1.80, 62.0), bad, p(3.175, 1.81, 63.0)];
+        let c = combine_parameters(&frames).unwrap();
+        assert_eq!(c.used, vec![0, 2]);
+        assert_eq!(c.rejected[0].parameter, "taper_mm_per_m");
+        assert!(c.parameters.taper_se_mm_per_m.is_finite());
     }
 
     #[test]
