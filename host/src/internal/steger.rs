@@ -51,8 +51,8 @@
 //! - [`CentreMode::Ghost`] (the default) models the ghost as what it is, a second,
 //!   wider Gaussian beside the stripe: peak, offset and width (held within 1.5-3
 //!   stripe sigmas, which keeps speckle bumps, about one sigma wide, from passing for
-//!   it) over `±7` stripe sigmas. Frame 0 with the ghost alone: 2.0 um short (1.0 um
-//!   without the ghost: the extraction's own curvature bias).
+//!   it) over `±7` stripe sigmas. Frame 0 with the 8 % ghost alone: 0.9 um short (with
+//!   bilinear reads 2.0 um; without the ghost 0.04 um: the extraction is exact).
 //! - [`CentreMode::GaussRamp`] takes the background for a parabola over `±2.5` stripe
 //!   sigmas: it absorbs the ghost's slope and curvature, not its shape beyond (the
 //!   same frame: 4.4 um short).
