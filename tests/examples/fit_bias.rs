@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
 use threadcam_host::internal::{Face, ProfileOptions, RealPoint, measure};
 use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
-use threadcam_tests::stats::Mix;
+use threadcam_tests::stats::{Mix, mean_se_sd};
 
 fn main() {
     let a: Vec<u32> = std::env::args()
@@ -69,13 +69,8 @@ fn main() {
             ts.push(m.taper_mm_per_m - truth.taper_mm_per_m);
         }
     }
-    let ms = |v: &[f64]| {
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt();
-        (m, sd / (v.len() as f64).sqrt(), sd)
-    };
-    let (hm, hse, hsd) = ms(&hs);
-    let (tm, tse, tsd) = ms(&ts);
+    let (hm, hse, hsd) = mean_se_sd(&hs);
+    let (tm, tse, tsd) = mean_se_sd(&ts);
     println!(
         "frame {i}, radial noise {:.0} um, rho {rho}: {} of {n} measured; tooth height mean {hm:+.3} +- {hse:.3} um (sd {hsd:.2}); taper mean {tm:+.4} +- {tse:.4} mm/m (sd {tsd:.3})",
         sigma * 1e3,

@@ -15,6 +15,7 @@ use threadcam_host::internal::{
 };
 use threadcam_tests::internal_sweep::truth_rig;
 use threadcam_tests::revolution_sweep::rotation_scene;
+use threadcam_tests::stats::mean_se_sd;
 
 fn env(k: &str) -> Option<f64> {
     std::env::var(k).ok().and_then(|v| v.parse().ok())
@@ -66,9 +67,15 @@ fn main() {
                             let m = measure_grey(&img, &rec, extractor, &ProfileOptions::default())
                                 .ok()?
                                 .measurement;
+                            // Each side's own slope is its form fit's (the sides'
+                            // crest and root lines share one).
                             let side = |k: usize| {
-                                let l = &m.sides[k].lines;
-                                ((l.tooth_height_mm - t.tooth_height_mm) * 1e3, l.slope * 2e3)
+                                let s = &m.sides[k];
+                                let slope = s.form.as_ref().map_or(s.lines.slope, |f| f.form.slope);
+                                (
+                                    (s.lines.tooth_height_mm - t.tooth_height_mm) * 1e3,
+                                    slope * 2e3,
+                                )
                             };
                             let (h1, s1) = side(0);
                             let (h2, s2) = side(1);
@@ -98,11 +105,7 @@ fn main() {
     println!("coupling {i}: {} of {n} frames measured", rows.len());
     for (c, name) in names.iter().enumerate() {
         let v: Vec<f64> = rows.iter().map(|r| r[c]).collect();
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)).sqrt();
-        println!(
-            "  {name:28} mean {m:+.4} +- {:.4} (se), one frame sd {sd:.4}",
-            sd / (v.len() as f64).sqrt()
-        );
+        let (m, se, sd) = mean_se_sd(&v);
+        println!("  {name:28} mean {m:+.4} +- {se:.4} (se), one frame sd {sd:.4}");
     }
 }

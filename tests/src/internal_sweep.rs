@@ -20,7 +20,8 @@ use crate::stats::{Mix, Stat, stat};
 use serde::Serialize;
 use threadcam_hil_sim::internal::{Coupling, InternalScene, InternalTruth, render_internal};
 use threadcam_host::internal::{
-    Extractor, InternalRig, InternalRun, ProfileOptions, Reconstructor, StegerOptions, measure_grey,
+    Extractor, InternalRig, InternalRun, Parameters, ProfileOptions, Reconstructor, StegerOptions,
+    measure_grey,
 };
 
 /// The targets: 95th percentile |error| over >= 20 frames.
@@ -170,14 +171,7 @@ pub fn run_frame_scaled(
             let n = |k: usize| m.sides[k].crests.len() + m.sides[k].roots.len();
             f.apexes = (n(0), n(1));
             f.elapsed_ms = run.elapsed_ms;
-            f.pitch_um = Some((m.pitch_mm - truth.pitch_mm) * 1e3);
-            f.tooth_height_um = Some((m.tooth_height_mm - truth.tooth_height_mm) * 1e3);
-            f.taper_mm_per_m = Some(m.taper_mm_per_m - truth.taper_mm_per_m);
-            f.se = Some((
-                m.pitch_se_mm * 1e3,
-                m.tooth_height_se_mm * 1e3,
-                m.taper_se_mm_per_m,
-            ));
+            f.record(&m.parameters(), &truth);
             (f, Some(run))
         }
         Err(e) => {
@@ -217,6 +211,19 @@ impl FrameErrors {
             se: None,
             failure: None,
         }
+    }
+
+    /// Records measured figures `p` against `truth`: the errors (um, mm/m) and the
+    /// standard errors.
+    pub fn record(&mut self, p: &Parameters, truth: &InternalTruth) {
+        self.pitch_um = Some((p.pitch_mm - truth.pitch_mm) * 1e3);
+        self.tooth_height_um = Some((p.tooth_height_mm - truth.tooth_height_mm) * 1e3);
+        self.taper_mm_per_m = Some(p.taper_mm_per_m - truth.taper_mm_per_m);
+        self.se = Some((
+            p.pitch_se_mm * 1e3,
+            p.tooth_height_se_mm * 1e3,
+            p.taper_se_mm_per_m,
+        ));
     }
 }
 

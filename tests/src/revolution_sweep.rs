@@ -117,14 +117,7 @@ pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors
                 pse.tooth_height_mm * root_n * 1e3,
                 pse.taper_mm_per_m * root_n,
             );
-            errors.pitch_um = Some((p.pitch_mm - truth.pitch_mm) * 1e3);
-            errors.tooth_height_um = Some((p.tooth_height_mm - truth.tooth_height_mm) * 1e3);
-            errors.taper_mm_per_m = Some(p.taper_mm_per_m - truth.taper_mm_per_m);
-            errors.se = Some((
-                p.pitch_se_mm * 1e3,
-                p.tooth_height_se_mm * 1e3,
-                p.taper_se_mm_per_m,
-            ));
+            errors.record(&p, &truth);
             frame_sd = (
                 sd.pitch_mm * 1e3,
                 sd.tooth_height_mm * 1e3,

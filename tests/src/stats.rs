@@ -54,6 +54,15 @@ pub fn stat(values: impl Iterator<Item = Option<f64>>) -> Stat {
     }
 }
 
+/// Mean, its standard error and the sample standard deviation of `v` (at least 2
+/// values; the probes' repeated trials).
+pub fn mean_se_sd(v: &[f64]) -> (f64, f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    (m, sd / n.sqrt(), sd)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -188,15 +188,16 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
     ]);
     assert_eq!(code, Some(0), "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
-    for key in [
-        "pitch_mm",
-        "taper_mm_per_m",
-        "tooth_height_mm",
-        "uncertainty",
-        "verdict",
-    ] {
-        assert!(v.get(key).is_some(), "missing {key}: {v}");
-    }
+    common::assert_keys(
+        &v,
+        &[
+            "pitch_mm",
+            "taper_mm_per_m",
+            "tooth_height_mm",
+            "uncertainty",
+            "verdict",
+        ],
+    );
     let u = &v["uncertainty"];
     for key in ["pitch_mm", "taper_mm_per_m", "tooth_height_mm"] {
         assert!(u[key].as_f64().unwrap() > 0.0, "uncertainty {key}");

@@ -76,16 +76,17 @@ fn measure_internal_combine_over_rendered_rotations() {
         "{err}"
     );
     let v: Value = serde_json::from_str(&out).unwrap();
-    for key in [
-        "pitch_mm",
-        "taper_mm_per_m",
-        "tooth_height_mm",
-        "uncertainty",
-        "verdict",
-        "frames",
-    ] {
-        assert!(v.get(key).is_some(), "missing {key}: {v}");
-    }
+    common::assert_keys(
+        &v,
+        &[
+            "pitch_mm",
+            "taper_mm_per_m",
+            "tooth_height_mm",
+            "uncertainty",
+            "verdict",
+            "frames",
+        ],
+    );
     assert_eq!(v["combined"], true);
     assert_eq!(v["frames"]["given"], 7);
     assert_eq!(v["frames"]["measured"], 6);

@@ -123,6 +123,13 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// Asserts that the JSON object `v` has every key of `keys`.
+pub fn assert_keys(v: &serde_json::Value, keys: &[&str]) {
+    for key in keys {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+}
+
 /// Runs the `threadcam` binary: exit code, stdout, stderr.
 pub fn threadcam(args: &[&str]) -> (Option<i32>, String, String) {
     let out = std::process::Command::new(bin("threadcam"))
