@@ -26,6 +26,11 @@ fn main() {
             mode: CentreMode::GaussRamp,
             ..StegerOptions::default()
         })
+    } else if args.iter().any(|a| a == "rigghost") {
+        Extractor::Steger(StegerOptions {
+            mode: CentreMode::RigGhost,
+            ..StegerOptions::default()
+        })
     } else if args.iter().any(|a| a == "normal") {
         Extractor::Steger(StegerOptions {
             mode: CentreMode::Normal,

@@ -48,6 +48,9 @@ pub enum CentreModeArg {
     Normal,
     /// Steger's 2-D Hessian as published (curvature bias at the crests).
     Hessian,
+    /// Derivatives along the normal on the image less the mirror's ghost as the rig
+    /// predicts it (one offset of the ghost's plane, one peak and width per frame).
+    RigGhost,
 }
 
 impl CentreModeArg {
@@ -58,6 +61,7 @@ impl CentreModeArg {
             CentreModeArg::Ghost => CentreMode::Ghost,
             CentreModeArg::Normal => CentreMode::Normal,
             CentreModeArg::Hessian => CentreMode::Hessian,
+            CentreModeArg::RigGhost => CentreMode::RigGhost,
         }
     }
 }
@@ -699,6 +703,7 @@ fn from_device(
                 };
             let run = InternalRun {
                 extraction: None,
+                ghost: None,
                 points_px: px,
                 real,
                 dropped,

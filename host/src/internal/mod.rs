@@ -24,6 +24,7 @@
 pub mod calib;
 pub mod correlated;
 pub mod form_fit;
+pub mod ghost;
 pub mod overlay;
 pub mod pipeline;
 pub mod profile;

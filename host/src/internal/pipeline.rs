@@ -11,7 +11,8 @@
 
 use super::profile::{InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
-use super::steger::{Extraction, StegerError, StegerOptions, extract};
+use super::ghost::{GhostEstimate, remove_ghost};
+use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, extract};
 use std::time::Instant;
 
 /// The stripe-centre extractor of [`measure_grey`].
@@ -78,6 +79,9 @@ pub enum InternalMeasureError {
 pub struct InternalRun {
     /// The extraction (points, sigma, threshold), when the reference extractor ran.
     pub extraction: Option<Extraction>,
+    /// The ghost taken off the image first ([`CentreMode::RigGhost`], when one stood
+    /// out).
+    pub ghost: Option<GhostEstimate>,
     /// The stripe centres measured (px).
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
@@ -109,7 +113,19 @@ pub fn measure_grey(
     opt: &ProfileOptions,
 ) -> Result<InternalRun, InternalMeasureError> {
     let t0 = Instant::now();
+    let mut ghost = None;
     let (extraction, points_px) = match extractor {
+        Extractor::Steger(steger) if steger.mode == CentreMode::RigGhost => {
+            let mut e = extract(img, steger)?;
+            if let Some((clean, estimate)) =
+                remove_ghost(img, rec, &e.points, e.stripe_sigma_px)
+            {
+                e = extract(&clean, steger)?;
+                ghost = Some(estimate);
+            }
+            let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
+            (Some(e), px)
+        }
         Extractor::Steger(steger) => {
             let e = extract(img, steger)?;
             let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
@@ -120,6 +136,7 @@ pub fn measure_grey(
     let (real, dropped, measurement) = measure_points(&points_px, rec, opt)?;
     Ok(InternalRun {
         extraction,
+        ghost,
         points_px,
         real,
         dropped,

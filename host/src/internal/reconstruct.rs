@@ -210,7 +210,12 @@ impl Reconstructor {
     /// The pixel of a real point seen through `face` (the forward model, seed Eq. 9):
     /// mirror it, project, distort. `None` behind the camera.
     pub fn project(&self, real_mm: &Vector3<f64>, face: Face) -> Option<[f64; 2]> {
-        let p = self.rig.mirrors[face.index()].reflect_point(real_mm);
+        self.project_virtual(&self.rig.mirrors[face.index()].reflect_point(real_mm))
+    }
+
+    /// The pixel of a point in the camera frame (mm, a virtual point behind a mirror):
+    /// project, distort. `None` behind the camera.
+    pub fn project_virtual(&self, p: &Vector3<f64>) -> Option<[f64; 2]> {
         if p.z.is_nan() || p.z <= 1e-9 {
             return None;
         }

@@ -95,6 +95,10 @@ pub enum CentreMode {
     /// Gaussian fitted beside the stripe, its parameters the median over neighbours,
     /// subtracted before Steger's 1-D rule (module doc; the default).
     Ghost,
+    /// [`CentreMode::Normal`] on the image less the ghost predicted through the rig
+    /// ([`super::ghost`]). It needs the rig: [`super::pipeline::measure_grey`] does it;
+    /// [`extract`] alone gives the Normal-mode centres.
+    RigGhost,
 }
 
 /// Extraction settings.
@@ -146,6 +150,8 @@ pub struct Extraction {
     pub points: Vec<StripeCentre>,
     /// Sigma used (px).
     pub sigma_px: f64,
+    /// The stripe's own Gaussian sigma as estimated (px).
+    pub stripe_sigma_px: f64,
     /// Local threshold used (grey levels).
     pub threshold: f64,
     /// Pixels that passed the local threshold.
@@ -408,7 +414,7 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
                 let den = d[2] * n[0] * n[0] + 2.0 * d[3] * n[0] * n[1] + d[4] * n[1] * n[1];
                 (-(d[0] * n[0] + d[1] * n[1]) / den, -lambda)
             }
-            CentreMode::Normal | CentreMode::GaussRamp | CentreMode::Ghost => {
+            CentreMode::Normal | CentreMode::GaussRamp | CentreMode::Ghost | CentreMode::RigGhost => {
                 // The profile along n, smoothed and differentiated in 1-D at s = 0.
                 let (mut r1, mut r2) = (0.0, 0.0);
                 for (i, kk) in (-k1.r..=k1.r).enumerate() {
@@ -445,6 +451,7 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
     Ok(Extraction {
         points,
         sigma_px: sigma,
+        stripe_sigma_px: stripe_sigma,
         threshold,
         candidates: cand.len(),
         mode: opt.mode,
