@@ -44,8 +44,39 @@ fn main() {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     };
     let (mut hs, mut ts) = (vec![], vec![]);
+    // SIGMA_PX: the noise is along each point's image normal instead (pixels), as
+    // Steger's; the points are reconstructed from the moved pixels; METRIC=1 gives the
+    // fit the image metric.
+    let sigma_px = std::env::var("SIGMA_PX").ok().and_then(|v| v.parse::<f64>().ok());
+    let rec = threadcam_host::internal::Reconstructor::new(&rig).unwrap();
     for _ in 0..n {
         let mut pts = vec![];
+        if let Some(sp) = sigma_px {
+            for (k, s) in truth.sides.iter().enumerate() {
+                let vis: Vec<[f64; 2]> = s.points.iter().filter(|p| p.lit && p.visible).map(|p| p.px).collect();
+                let mut e = 0.0;
+                for j in 0..vis.len() {
+                    let (a, b) = (vis[j.saturating_sub(1)], vis[(j + 1).min(vis.len() - 1)]);
+                    let (tx, ty) = (b[0] - a[0], b[1] - a[1]);
+                    let l = tx.hypot(ty);
+                    if l == 0.0 {
+                        continue;
+                    }
+                    e = rho * e + (1.0 - rho * rho).sqrt() * gauss();
+                    let (u, v) = (vis[j][0] - ty / l * sp * e, vis[j][1] + tx / l * sp * e);
+                    let face = if k == 0 { Face::I1 } else { Face::I2 };
+                    let dir = rec.ray(u, v).unwrap();
+                    if let Ok(q) = rec.point_via(u, v, &dir, face) {
+                        pts.push(if std::env::var_os("METRIC").is_some() { rec.with_jacobian(q) } else { q });
+                    }
+                }
+            }
+            if let Ok(m) = measure(&pts, &rig.laser_plane, &ProfileOptions::default()) {
+                hs.push((m.tooth_height_mm - truth.tooth_height_mm) * 1e3);
+                ts.push(m.taper_mm_per_m - truth.taper_mm_per_m);
+            }
+            continue;
+        }
         for (k, s) in truth.sides.iter().enumerate() {
             let mut e = 0.0;
             for p in s.points.iter().filter(|p| p.lit && p.visible) {
@@ -61,6 +92,7 @@ fn main() {
                     face: if k == 0 { Face::I1 } else { Face::I2 },
                     virtual_mm: real,
                     real_mm: real,
+                    px_per_mm: None,
                 });
             }
         }

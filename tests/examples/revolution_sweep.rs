@@ -22,6 +22,11 @@ fn main() {
     let n = nums.get(1).copied().unwrap_or(90);
     let extractor = if args.iter().any(|a| a == "device") {
         Extractor::Device(threadcam_protocol::config::StripeParams::default())
+    } else if args.iter().any(|a| a == "rigghost") {
+        Extractor::Steger(StegerOptions {
+            mode: threadcam_host::internal::CentreMode::RigGhost,
+            ..StegerOptions::default()
+        })
     } else {
         Extractor::Steger(StegerOptions::default())
     };

@@ -133,7 +133,14 @@ pub fn measure_grey(
         }
         Extractor::Device(params) => (None, device_points(img, params)?),
     };
-    let (real, dropped, measurement) = measure_points(&points_px, rec, opt)?;
+    let (real, dropped, measurement) = if matches!(extractor, Extractor::Steger(_)) && std::env::var_os("METRIC").is_some() {
+        let (real, dropped) = rec.points(&points_px);
+        let real: Vec<RealPoint> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
+        let m = measure(&real, &rec.rig().laser_plane, opt)?;
+        (real, dropped, m)
+    } else {
+        measure_points(&points_px, rec, opt)?
+    };
     Ok(InternalRun {
         extraction,
         ghost,
