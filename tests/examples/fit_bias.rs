@@ -45,8 +45,7 @@ fn main() {
     };
     let (mut hs, mut ts) = (vec![], vec![]);
     // SIGMA_PX: the noise is along each point's image normal instead (pixels), as
-    // Steger's; the points are reconstructed from the moved pixels; METRIC=1 gives the
-    // fit the image metric.
+    // Steger's, and the points are reconstructed from the moved pixels.
     let sigma_px = std::env::var("SIGMA_PX").ok().and_then(|v| v.parse::<f64>().ok());
     let rec = threadcam_host::internal::Reconstructor::new(&rig).unwrap();
     for _ in 0..n {
@@ -67,7 +66,7 @@ fn main() {
                     let face = if k == 0 { Face::I1 } else { Face::I2 };
                     let dir = rec.ray(u, v).unwrap();
                     if let Ok(q) = rec.point_via(u, v, &dir, face) {
-                        pts.push(if std::env::var_os("METRIC").is_some() { rec.with_jacobian(q) } else { q });
+                        pts.push(q);
                     }
                 }
             }
@@ -92,7 +91,6 @@ fn main() {
                     face: if k == 0 { Face::I1 } else { Face::I2 },
                     virtual_mm: real,
                     real_mm: real,
-                    px_per_mm: None,
                 });
             }
         }

@@ -110,7 +110,7 @@ pub struct RigArgs {
     #[arg(long, value_name = "PX")]
     stripe_sigma: Option<f64>,
     /// With `--extractor steger`: where the sub-pixel centre comes from.
-    #[arg(long, value_enum, default_value = "ghost")]
+    #[arg(long, value_enum, default_value = "rig-ghost")]
     pub centre_mode: CentreModeArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// Default: 20 % of the image's bright-to-median range. With `device`: the

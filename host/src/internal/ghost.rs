@@ -53,6 +53,23 @@ pub const GHOST_MIN_PEAK: f64 = 2.0;
 /// stripe for an offset to be scored.
 const MIN_CLEAR_FRACTION: f64 = 0.2;
 
+/// Radius (ghost sigmas) of the pixels that confirm a ghost point ([`confirmed`]) ...
+const CONFIRM_SIGMAS: f64 = 1.5;
+
+/// ... and the fewest that can.
+const CONFIRM_MIN_PIXELS: usize = 12;
+
+/// Centres within this many px (in x and y) of the prism's ridge in the image do not
+/// predict the ghost.
+const RIDGE_CLEARANCE_PX: f64 = 4.0;
+
+/// Fewest pixels the ghost's peak and width are fitted to.
+const MIN_FIT_PIXELS: usize = 100;
+
+/// Golden-section steps refining the offset over two scan steps (0.618^16 of 0.04 mm:
+/// 2 nm).
+const GOLDEN_STEPS: usize = 16;
+
 /// The ghost as estimated on one frame.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct GhostEstimate {
@@ -199,14 +216,14 @@ fn score(
     clear2: f32,
     offset: f64,
 ) -> Option<f64> {
-    let w = img.width() as usize;
     let mut v: Vec<f64> = seen
         .iter()
         .filter_map(|s| {
             let g = ghost_pixel(rec, &s.point, offset)?;
-            let i = g[1].round() as i64 as usize * w + g[0].round() as i64 as usize;
-            let clear = g[0] >= 0.0 && g[1] >= 0.0 && stripe_d2.get(i).is_none_or(|&d| d >= clear2);
-            clear.then(|| grey(img, g[0], g[1])).flatten()
+            let level = grey(img, g[0], g[1])?;
+            // In the image (grey said so): the nearest pixel's distance to the stripe.
+            let i = g[1].round() as usize * img.width() as usize + g[0].round() as usize;
+            (stripe_d2[i] >= clear2).then_some(level)
         })
         .collect();
     if (v.len() as f64) < MIN_CLEAR_FRACTION * seen.len() as f64 {
@@ -240,6 +257,64 @@ fn fit_profile(samples: &[(f64, f64)], start: [f64; 3], lo: f64, hi: f64) -> Opt
     (p[1] > 0.0 && (lo..hi).contains(&p[2])).then_some([p[0], p[1], p[2]])
 }
 
+/// The ghost's points the image confirms: around each, the pixels within
+/// [`CONFIRM_SIGMAS`] of the ghost's sigma and clear of the stripe hold at least half
+/// the modelled ghost above the background. A point with too few such pixels (the ghost
+/// on the stripe: nothing to see it by) is kept; one the image contradicts (the ghost of
+/// a spurious centre, e.g. at the stripe's end) is dropped.
+fn confirmed(
+    img: &GrayImage,
+    curve: Vec<CurvePoint>,
+    stripe_d2: &[f32],
+    clear2: f32,
+    [background, peak, sigma]: [f64; 3],
+) -> Vec<CurvePoint> {
+    let (w, h) = img.dimensions();
+    let reach = CONFIRM_SIGMAS * sigma;
+    let r = reach.ceil() as i64;
+    curve
+        .into_iter()
+        .filter(|c| {
+            let (cx, cy) = (c.at[0].round() as i64, c.at[1].round() as i64);
+            let (mut seen, mut model, mut n) = (0.0, 0.0, 0usize);
+            for y in (cy - r).max(0)..=(cy + r).min(h as i64 - 1) {
+                for x in (cx - r).max(0)..=(cx + r).min(w as i64 - 1) {
+                    let i = y as usize * w as usize + x as usize;
+                    let d2 = (x as f64 - c.at[0]).powi(2) + (y as f64 - c.at[1]).powi(2);
+                    if d2 > reach * reach || stripe_d2[i] < clear2 {
+                        continue;
+                    }
+                    seen += f64::from(img.as_raw()[i]) - background;
+                    model += peak * (-d2 / (2.0 * sigma * sigma)).exp();
+                    n += 1;
+                }
+            }
+            n < CONFIRM_MIN_PIXELS || seen >= 0.5 * model
+        })
+        .collect()
+}
+
+/// The minimum of a unimodal `f` on `lo..hi` by golden section ([`GOLDEN_STEPS`]).
+fn golden_section(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut fa, mut fb) = (f(a), f(b));
+    for _ in 0..GOLDEN_STEPS {
+        if fa <= fb {
+            hi = b;
+            (b, fb) = (a, fa);
+            a = hi - g * (hi - lo);
+            fa = f(a);
+        } else {
+            lo = a;
+            (a, fa) = (b, fb);
+            b = lo + g * (hi - lo);
+            fb = f(b);
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// The ghost of `centres` (frame pixels, with their normals) estimated through the
 /// rig, and the image with it taken off; `None` when no ghost stands out (or too few
 /// centres reconstruct): then there is nothing to remove. `stripe_sigma` is the
@@ -255,6 +330,17 @@ pub fn remove_ghost(
         .iter()
         .filter_map(|c| {
             let point = rec.point(c.x, c.y).ok()?;
+            // Near the prism's ridge the stripe straddles both faces and a centre may
+            // be reconstructed through the wrong one: its ghost would be wrong.
+            let r = RIDGE_CLEARANCE_PX;
+            let same = [(-r, -r), (r, -r), (-r, r), (r, r)].iter().all(|(dx, dy)| {
+                rec.ray(c.x + dx, c.y + dy)
+                    .and_then(|d| rec.face_of(&d))
+                    .is_ok_and(|f| f == point.face)
+            });
+            if !same {
+                return None;
+            }
             Some(Seen {
                 point,
                 tangent: [-c.normal[1], c.normal[0]],
@@ -285,41 +371,46 @@ pub fn remove_ghost(
     if top - floor < GHOST_MIN_PEAK || k == 0 || k + 1 == scan.len() {
         return None;
     }
-    let (l, r) = (scan[k - 1], scan[k + 1]);
-    let offset = if (r.0 - l.0 - 2.0 * GHOST_SCAN_STEP_MM).abs() < 1e-9 {
-        let den = l.1 - 2.0 * top + r.1;
-        if den < 0.0 {
-            off + 0.5 * GHOST_SCAN_STEP_MM * (l.1 - r.1) / den
-        } else {
-            off
-        }
-    } else {
-        off
-    };
 
-    // Peak, width and background on the pixels along the ghost, clear of the stripe.
-    let curve = ghost_curve(rec, &seen, offset);
-    // Reach for a ghost up to three stripe sigmas wide (the fit's upper bound is
-    // wider, a subtraction cut there leaves under 0.05 % of the peak).
-    let reach = 4.0 * 3.0 * stripe_sigma;
-    let ghost_d2 = distance_field(w, h, &curve, reach + 1.0);
-    let fit_reach2 = (3.0 * 2.0 * stripe_sigma).powi(2) as f32;
-    let samples: Vec<(f64, f64)> = ghost_d2
-        .iter()
-        .zip(&stripe_d2)
-        .zip(img.as_raw())
-        .filter(|((g, s), _)| **g <= fit_reach2 && **s >= clear2)
-        .map(|((g, _), v)| (f64::from(*g), f64::from(*v)))
+    // Peak, width and background on the pixels along the ghost at the scan's best
+    // offset and clear of the stripe (a fixed set), by Gauss-Newton; the offset
+    // refined by golden section on that fit's residual sum of squares.
+    let fit_reach = 3.0 * 2.0 * stripe_sigma;
+    let near = distance_field(w, h, &ghost_curve(rec, &seen, off), fit_reach + 1.0);
+    let pixels: Vec<usize> = (0..near.len())
+        .filter(|&i| near[i] <= (fit_reach * fit_reach) as f32 && stripe_d2[i] >= clear2)
         .collect();
-    if samples.len() < 100 {
+    if pixels.len() < MIN_FIT_PIXELS {
         return None;
     }
-    let [background, peak, sigma_px] = fit_profile(
-        &samples,
-        [floor, top - floor, 2.0 * stripe_sigma],
-        0.5 * stripe_sigma,
-        6.0 * stripe_sigma,
-    )?;
+    let raw = img.as_raw();
+    let start = [floor, top - floor, 2.0 * stripe_sigma];
+    let fit_at = |offset: f64| -> Option<([f64; 3], f64)> {
+        // Out to where a ghost of twice the start's width is 1 % of its peak.
+        let d2 = distance_field(w, h, &ghost_curve(rec, &seen, offset), 3.0 * fit_reach + 1.0);
+        let samples: Vec<(f64, f64)> = pixels
+            .iter()
+            .map(|&i| (f64::from(d2[i]), f64::from(raw[i])))
+            .collect();
+        let p = fit_profile(&samples, start, 0.5 * stripe_sigma, 6.0 * stripe_sigma)?;
+        let rss = samples
+            .iter()
+            .map(|&(d2, v)| (v - p[0] - p[1] * (-d2 / (2.0 * p[2] * p[2])).exp()).powi(2))
+            .sum();
+        Some((p, rss))
+    };
+    let cost = |o: f64| fit_at(o).map_or(f64::INFINITY, |f| f.1);
+    let offset = golden_section(cost, off - 5.0 * GHOST_SCAN_STEP_MM, off + 5.0 * GHOST_SCAN_STEP_MM);
+    let ([background, peak, sigma_px], _) = fit_at(offset)?;
+    let curve = confirmed(
+        img,
+        ghost_curve(rec, &seen, offset),
+        &stripe_d2,
+        clear2,
+        [background, peak, sigma_px],
+    );
+    // Reach for the subtraction: four of the ghost's sigmas.
+    let ghost_d2 = distance_field(w, h, &curve, 4.0 * sigma_px + 1.0);
     let reach2 = (4.0 * sigma_px).powi(2);
     let mut clean = img.clone();
     for (px, &d2) in clean.pixels_mut().zip(&ghost_d2) {
@@ -336,7 +427,7 @@ pub fn remove_ghost(
             peak,
             sigma_px,
             background,
-            pixels: samples.len(),
+            pixels: pixels.len(),
         },
     ))
 }

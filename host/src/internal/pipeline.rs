@@ -105,6 +105,24 @@ pub fn measure_points(
     Ok((real, dropped, m))
 }
 
+/// Steger's centres of a grey frame; with [`CentreMode::RigGhost`], on the frame less
+/// the ghost the rig predicts ([`remove_ghost`]; the frame as it is when no ghost
+/// stands out), with the ghost's estimate.
+pub fn steger_centres(
+    img: &image::GrayImage,
+    rec: &Reconstructor,
+    opt: &StegerOptions,
+) -> Result<(Extraction, Option<GhostEstimate>), StegerError> {
+    let e = extract(img, opt)?;
+    if opt.mode != CentreMode::RigGhost {
+        return Ok((e, None));
+    }
+    match remove_ghost(img, rec, &e.points, e.stripe_sigma_px) {
+        Some((clean, ghost)) => Ok((extract(&clean, opt)?, Some(ghost))),
+        None => Ok((e, None)),
+    }
+}
+
 /// The pipeline on a grey frame: stripe centres, reconstruction, parameters.
 pub fn measure_grey(
     img: &image::GrayImage,
@@ -113,34 +131,15 @@ pub fn measure_grey(
     opt: &ProfileOptions,
 ) -> Result<InternalRun, InternalMeasureError> {
     let t0 = Instant::now();
-    let mut ghost = None;
-    let (extraction, points_px) = match extractor {
-        Extractor::Steger(steger) if steger.mode == CentreMode::RigGhost => {
-            let mut e = extract(img, steger)?;
-            if let Some((clean, estimate)) =
-                remove_ghost(img, rec, &e.points, e.stripe_sigma_px)
-            {
-                e = extract(&clean, steger)?;
-                ghost = Some(estimate);
-            }
-            let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
-            (Some(e), px)
-        }
+    let (extraction, ghost, points_px) = match extractor {
         Extractor::Steger(steger) => {
-            let e = extract(img, steger)?;
+            let (e, ghost) = steger_centres(img, rec, steger)?;
             let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
-            (Some(e), px)
+            (Some(e), ghost, px)
         }
-        Extractor::Device(params) => (None, device_points(img, params)?),
+        Extractor::Device(params) => (None, None, device_points(img, params)?),
     };
-    let (real, dropped, measurement) = if matches!(extractor, Extractor::Steger(_)) && std::env::var_os("METRIC").is_some() {
-        let (real, dropped) = rec.points(&points_px);
-        let real: Vec<RealPoint> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
-        let m = measure(&real, &rec.rig().laser_plane, opt)?;
-        (real, dropped, m)
-    } else {
-        measure_points(&points_px, rec, opt)?
-    };
+    let (real, dropped, measurement) = measure_points(&points_px, rec, opt)?;
     Ok(InternalRun {
         extraction,
         ghost,

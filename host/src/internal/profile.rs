@@ -49,10 +49,10 @@
 //! of the stripe extractor that repeat from tooth to tooth, deviations of the real
 //! thread form from its arcs, and temperature. Verdicts use `U = 2 se`.
 
-use super::form_fit::{Form, FormFit, Metric, fit_form};
+use super::form_fit::{Form, FormFit, fit_form};
 use super::reconstruct::{Face, RealPoint};
 use super::rig::Plane;
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use serde::Serialize;
 
 /// Fewest reconstructed points a side needs to be analysed.
@@ -393,7 +393,7 @@ enum Kind {
 }
 
 /// Removes outliers: points off the running median of their neighbours' radii.
-fn clean(pts: &[[f64; 2]], opt: &ProfileOptions) -> Vec<bool> {
+fn clean(pts: &mut Vec<[f64; 2]>, opt: &ProfileOptions) -> usize {
     const HALF: usize = 4;
     let n = pts.len();
     let dev: Vec<f64> = (0..n)
@@ -407,7 +407,14 @@ fn clean(pts: &[[f64; 2]], opt: &ProfileOptions) -> Vec<bool> {
     let mut abs: Vec<f64> = dev.iter().map(|d| d.abs()).collect();
     let mad = median(&mut abs);
     let limit = opt.outlier_mm.max(5.0 * 1.4826 * mad);
-    dev.iter().map(|d| d.abs() <= limit).collect()
+    let before = pts.len();
+    let mut i = 0;
+    pts.retain(|_| {
+        let keep = dev[i].abs() <= limit;
+        i += 1;
+        keep
+    });
+    before - pts.len()
 }
 
 /// Apexes of one kind on a side profile (module doc). `slope`: the cone slope removed
@@ -620,28 +627,14 @@ fn side_lines(
     None
 }
 
-/// One side's analysis from its points `(u, r)` and, when the extractor's errors are
-/// along the stripe's image normal, each point's image metric ([`Metric`]).
 fn analyse_side(
     face: Face,
-    pts: Vec<[f64; 2]>,
-    metric: Option<Vec<Metric>>,
+    mut pts: Vec<[f64; 2]>,
     slope: Option<f64>,
     opt: &ProfileOptions,
 ) -> Result<SideProfile, ProfileError> {
-    let mut order: Vec<usize> = (0..pts.len()).collect();
-    order.sort_by(|&i, &j| pts[i][0].total_cmp(&pts[j][0]));
-    let sorted: Vec<[f64; 2]> = order.iter().map(|&i| pts[i]).collect();
-    let keep = clean(&sorted, opt);
-    let outliers = keep.iter().filter(|k| !**k).count();
-    let kept = |i: &usize| keep[*i];
-    let pts: Vec<[f64; 2]> = (0..sorted.len()).filter(kept).map(|i| sorted[i]).collect();
-    let metric: Option<Vec<Metric>> = metric.map(|m| {
-        (0..order.len())
-            .filter(kept)
-            .map(|i| m[order[i]])
-            .collect()
-    });
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let outliers = clean(&mut pts, opt);
     if pts.len() < MIN_SIDE_POINTS {
         return Err(ProfileError::TooFewPoints {
             side: face.side(),
@@ -680,7 +673,7 @@ fn analyse_side(
         tooth_height_se_mm: h_se,
         rms_mm: rms,
     };
-    let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&pts, metric.as_deref(), start));
+    let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&pts, start));
     let lines = form.as_ref().map_or(apex_lines, |f| SideLines {
         slope: f.form.slope,
         slope_se: f.slope_se(),
@@ -898,22 +891,6 @@ pub fn measure(
             .map(|p| to2(&p.real_mm))
             .collect()
     });
-    // Each point's image Jacobian in the plane's basis (px per mm along e1, e2), when
-    // every point of the side has one.
-    let side_jac: [Option<Vec<Matrix2<f64>>>; 2] = Face::BOTH.map(|f| {
-        points
-            .iter()
-            .filter(|p| p.face == f)
-            .map(|p| {
-                p.px_per_mm.map(|j| {
-                    let j3 = Matrix2x3::from_row_slice(&[
-                        j[0][0], j[0][1], j[0][2], j[1][0], j[1][1], j[1][2],
-                    ]);
-                    Matrix2::from_columns(&[j3 * e1, j3 * e2])
-                })
-            })
-            .collect()
-    });
     for (f, s) in Face::BOTH.iter().zip(&side_pts) {
         if s.len() < MIN_SIDE_POINTS {
             return Err(ProfileError::TooFewPoints {
@@ -943,17 +920,7 @@ pub fn measure(
         let mean_w = uw.iter().map(|p| p[1]).sum::<f64>() / uw.len() as f64;
         let sign = if mean_w < 0.0 { -1.0 } else { 1.0 };
         let ur: Vec<[f64; 2]> = uw.iter().map(|p| [p[0], sign * p[1]]).collect();
-        // d pixel / d(u, r) = J [a, sign m]; the metric is its Gram matrix.
-        let metric = side_jac[k].as_ref().map(|js| {
-            js.iter()
-                .map(|j| {
-                    let g = Matrix2::from_columns(&[j * a, j * (m * sign)]);
-                    let g = g.transpose() * g;
-                    [g[(0, 0)], g[(0, 1)], g[(1, 1)]]
-                })
-                .collect()
-        });
-        analyse_side(Face::BOTH[k], ur, metric, slope, opt).map(|mut s| {
+        analyse_side(Face::BOTH[k], ur, slope, opt).map(|mut s| {
             s.w_sign = sign;
             s
         })

@@ -29,7 +29,7 @@
 //! radial direction is foreshortened about four times in the image (0.19 mm/px radially,
 //! 0.05 mm/px axially), so a crest arc of 0.5 mm becomes a 37 px curve and the shift,
 //! 0.03 px, is 6 um radially: twice that off the tooth height. [`CentreMode::Normal`]
-//! (the default) therefore evaluates Steger's first and second derivative along the
+//! (under every ghost mode) therefore evaluates Steger's first and second derivative along the
 //! normal only, on the profile sampled along `n` (Keys' cubic interpolation, not
 //! bilinear: [`interpolate`]; 0.25 px steps) and smoothed
 //! in 1-D: the same sub-pixel rule, no smoothing along the curve, no curvature term.
@@ -48,7 +48,7 @@
 //! the stripe, speckle does not), and apply Steger's 1-D rule to the profile less that
 //! background, so the smoothing's noise averaging is kept.
 //!
-//! - [`CentreMode::Ghost`] (the default) models the ghost as what it is, a second,
+//! - [`CentreMode::Ghost`] models the ghost as what it is, a second,
 //!   wider Gaussian beside the stripe: peak, offset and width (held within 1.5-3
 //!   stripe sigmas, which keeps speckle bumps, about one sigma wide, from passing for
 //!   it) over `±7` stripe sigmas. Frame 0 with the 8 % ghost alone: 0.9 um short (with
@@ -59,6 +59,14 @@
 //!
 //! On the internal sweep (BENCHMARKS.md) the ghost model gives the lower tooth height
 //! and taper errors of the two, with speckle and without.
+//!
+//! Both are image-only, and both fail where it matters most: at the crests the ghost
+//! lies on the stripe (about 1 px off on the sweep's rig: two Gaussians there cannot be
+//! told apart), at the roots beyond the window, and under speckle most per-centre fits
+//! fail (on sweep frame 7, 61 % without speckle, 76 % with). [`CentreMode::RigGhost`]
+//! predicts the ghost through the calibrated rig instead ([`super::ghost`]: one offset,
+//! peak and width a frame) and removes it from the image before the Normal-mode
+//! centres; it needs the rig, so [`super::pipeline::measure_grey`] runs it.
 
 use image::GrayImage;
 
@@ -93,11 +101,12 @@ pub enum CentreMode {
     GaussRamp,
     /// [`CentreMode::Normal`]'s centre with the ghost modelled: a second, wider
     /// Gaussian fitted beside the stripe, its parameters the median over neighbours,
-    /// subtracted before Steger's 1-D rule (module doc; the default).
+    /// subtracted before Steger's 1-D rule (module doc).
     Ghost,
     /// [`CentreMode::Normal`] on the image less the ghost predicted through the rig
-    /// ([`super::ghost`]). It needs the rig: [`super::pipeline::measure_grey`] does it;
-    /// [`extract`] alone gives the Normal-mode centres.
+    /// ([`super::ghost`]; the default). It needs the rig:
+    /// [`super::pipeline::steger_centres`] does it; [`extract`] alone gives the
+    /// Normal-mode centres.
     RigGhost,
 }
 
@@ -125,7 +134,7 @@ impl Default for StegerOptions {
             sigma_px: None,
             threshold: None,
             min_strength_fraction: 0.25,
-            mode: CentreMode::Ghost,
+            mode: CentreMode::RigGhost,
         }
     }
 }

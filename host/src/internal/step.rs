@@ -47,11 +47,11 @@
 //! RMS, and the standard deviation.
 
 use super::correlated::variance_factor;
-use super::pipeline::{Extractor, device_points};
+use super::pipeline::{Extractor, device_points, steger_centres};
 use super::profile::median;
 use super::reconstruct::{Face, RealPoint, Reconstructor};
 use super::rig::Plane;
-use super::steger::{StegerError, extract};
+use super::steger::StegerError;
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::time::Instant;
@@ -644,7 +644,12 @@ pub fn measure_step(
 ) -> Result<StepRun, StepError> {
     let t0 = Instant::now();
     let points_px = match extractor {
-        Extractor::Steger(o) => extract(img, o)?.points.iter().map(|p| (p.x, p.y)).collect(),
+        Extractor::Steger(o) => steger_centres(img, rec, o)?
+            .0
+            .points
+            .iter()
+            .map(|p| (p.x, p.y))
+            .collect(),
         Extractor::Device(p) => device_points(img, p)?,
     };
     let (real, dropped) = rec.points(&points_px);
