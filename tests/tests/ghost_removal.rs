@@ -63,14 +63,16 @@ fn the_predicted_ghost_is_the_rendered_one() {
         // Away from the prism's ridge and the image's border.
         let w = img.width();
         let face = |x: f64, y: f64| rec.ray(x, y).and_then(|d| rec.face_of(&d)).ok();
-        let (mut worst, mut before, mut at_ridge) = (0i32, 0i32, 0i32);
+        let (mut worst, mut before, mut at_ridge, mut at_edge) = (0i32, 0i32, 0i32, 0i32);
         for (k, ((a, b), c)) in clean.pixels().zip(bare.pixels()).zip(img.pixels()).enumerate() {
             let (x, y) = (f64::from(k as u32 % w), f64::from(k as u32 / w));
             let left = (i32::from(a.0[0]) - i32::from(b.0[0])).abs();
             let ridge = face(x - RIDGE_MARGIN_PX, y) != face(x + RIDGE_MARGIN_PX, y);
             let m = EDGE_MARGIN_PX;
             let edge = x < m || y < m || x >= f64::from(w) - m || y >= f64::from(img.height()) - m;
-            if ridge || edge {
+            if edge {
+                at_edge = at_edge.max(left);
+            } else if ridge {
                 at_ridge = at_ridge.max(left);
             } else {
                 worst = worst.max(left);
@@ -79,7 +81,7 @@ fn the_predicted_ghost_is_the_rendered_one() {
         }
         eprintln!(
             "frame {i}: largest grey-level difference {before} with the ghost, {worst} without \
-             ({at_ridge} near the ridge or the border)"
+             ({at_ridge} near the ridge, {at_edge} near the border)"
         );
         assert!(before as f64 > 0.9 * peak, "frame {i}: the ghost was {before}");
         assert!(worst <= 2, "frame {i}: {worst} grey levels left");

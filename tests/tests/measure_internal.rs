@@ -92,9 +92,9 @@ fn sweep(n: u32, extractor: &Extractor, speckle_scale: f64) -> (Vec<FrameErrors>
 }
 
 /// The issue's accuracy targets on 20 sweep frames. Measured (BENCHMARKS.md, the same
-/// 20 frames, Steger with the ghost model and cubic profile reads, the form fit):
-/// pitch p95 1.43 um, met; tooth height p95 19.0 um and taper p95 1.19 mm/m, both
-/// MISSED on one frame: the renderer's speckle (0.1-0.3 at 1 px grain) scatters each
+/// 20 frames, Steger on the frame less the ghost the rig predicts, cubic profile reads,
+/// the form fit): pitch p95 1.68 um, met; tooth height p95 17.0 um and taper p95
+/// 0.77 mm/m, both MISSED on one frame: the renderer's speckle (0.1-0.3 at 1 px grain) scatters each
 /// stripe centre by about 0.16 px, 30 um radially on this rig's foreshortened 0.19
 /// mm/px radial scale, and neighbouring centres share it; the fits' standard errors
 /// (which the test checks against the errors) are 5-12 um and 0.3-0.9 mm/m a frame.
@@ -140,10 +140,8 @@ fn accuracy_sweep_against_the_issue_targets() {
 
 /// The same pipeline on speckle-free frames (the sweep's 20 with the speckle off,
 /// every other effect kept: noise, blur, the ghost): all three targets are met
-/// (BENCHMARKS.md: pitch p95 0.11 um, tooth height 2.90 um, taper 0.086 mm/m), which
-/// places the single-frame misses above on the speckle. The tooth height's margin is
-/// small: what is left (mean -1.4 um) is the ghost model's remainder, about -3 um at a
-/// 10 % ghost.
+/// (BENCHMARKS.md: pitch p95 0.13 um, tooth height 0.79 um, taper 0.047 mm/m), which
+/// places the single-frame misses above on the speckle.
 #[test]
 fn speckle_free_frames_meet_the_targets() {
     let (_, s) = sweep(20, &Extractor::Steger(StegerOptions::default()), 0.0);
@@ -165,8 +163,8 @@ fn speckle_free_frames_meet_the_targets() {
 }
 
 /// Regression guards of the missed targets (tooth height um, taper mm/m): the
-/// measured p95 of the 20 frames (19.0 um, 1.19 mm/m) plus 25 %.
-const GUARD: (f64, f64) = (23.8, 1.49);
+/// measured p95 of the 20 frames (17.0 um, 0.766 mm/m) plus 25 %.
+const GUARD: (f64, f64) = (21.3, 0.96);
 
 #[test]
 fn measure_internal_cli_json_overlay_and_exit_codes() {
@@ -234,7 +232,8 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
 
     // The reference extractor with each centre mode: named in the JSON as the flag
     // spells it, and each measures the frame.
-    for mode in ["ghost", "gauss-ramp", "normal", "hessian"] {
+    let scene_stray_offset_mm = threadcam_tests::internal_sweep::frame_scene(0).stray_offset_mm;
+    for mode in ["rig-ghost", "ghost", "gauss-ramp", "normal", "hessian"] {
         let (code, out3, err) = threadcam(&[
             "measure-internal",
             png.to_str().unwrap(),
@@ -249,6 +248,15 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
         assert_eq!(code, Some(0), "{mode}: {err}");
         let v3: Value = serde_json::from_str(&out3).unwrap();
         assert_eq!(v3["extractor"]["centre_mode"], mode, "{v3}");
+        // Only rig-ghost takes the ghost off, and reports it (frame 0 has one).
+        let g = &v3["extractor"]["ghost"];
+        if mode == "rig-ghost" {
+            let off = g["offset_mm"].as_f64().unwrap().abs();
+            assert!((off - scene_stray_offset_mm).abs() < 0.05, "{g}");
+            assert!(g["peak"].as_f64().unwrap() > 0.0, "{g}");
+        } else {
+            assert!(g.is_null(), "{mode}: {g}");
+        }
         let h = v3["tooth_height_mm"].as_f64().unwrap();
         assert!((h - truth.tooth_height_mm).abs() < 0.05, "{mode}: {h}");
     }

@@ -447,6 +447,8 @@ pub fn json(
             "sigma_px": ex.map(|e| e.sigma_px),
             "threshold": ex.map(|e| e.threshold),
             "centre_mode": ex.map(|e| e.mode),
+            // The ghost taken off the frame (rig-ghost; null when none stood out).
+            "ghost": run.ghost,
         },
         "elapsed_ms": run.elapsed_ms,
     });

@@ -59,9 +59,12 @@ const CONFIRM_SIGMAS: f64 = 1.5;
 /// ... and the fewest that can.
 const CONFIRM_MIN_PIXELS: usize = 12;
 
-/// Centres within this many px (in x and y) of the prism's ridge in the image do not
-/// predict the ghost.
+/// Centres within this many px (in x and y) of the prism's ridge in the image take
+/// their face from their neighbours ([`faced`]) ...
 const RIDGE_CLEARANCE_PX: f64 = 4.0;
+
+/// ... the nearest centre clear of the ridge, if it is this near (px).
+const RIDGE_NEIGHBOUR_PX: f64 = 8.0;
 
 /// Fewest pixels the ghost's peak and width are fitted to.
 const MIN_FIT_PIXELS: usize = 100;
@@ -294,6 +297,52 @@ fn confirmed(
         .collect()
 }
 
+/// The centres with their real points. Near the prism's ridge the stripe straddles
+/// both faces, and the face a pixel's ray enters by may not be the one its light came
+/// through (the stripe's blur crosses the ridge's image): there a centre takes the face
+/// of the nearest centre clear of the ridge (within [`RIDGE_NEIGHBOUR_PX`]), the stripe
+/// it continues, and is left out without one.
+fn faced(rec: &Reconstructor, centres: &[StripeCentre]) -> Vec<Seen> {
+    let r = RIDGE_CLEARANCE_PX;
+    let face_at = |x: f64, y: f64| rec.ray(x, y).and_then(|d| rec.face_of(&d)).ok();
+    let first: Vec<Option<(RealPoint, bool)>> = centres
+        .iter()
+        .map(|c| {
+            let point = rec.point(c.x, c.y).ok()?;
+            let clear = [(-r, -r), (r, -r), (-r, r), (r, r)]
+                .iter()
+                .all(|(dx, dy)| face_at(c.x + dx, c.y + dy) == Some(point.face));
+            Some((point, clear))
+        })
+        .collect();
+    let clear: Vec<usize> = (0..centres.len())
+        .filter(|&i| first[i].as_ref().is_some_and(|f| f.1))
+        .collect();
+    centres
+        .iter()
+        .zip(&first)
+        .filter_map(|(c, f)| {
+            let (point, is_clear) = f.as_ref()?;
+            let point = if *is_clear {
+                *point
+            } else {
+                let d2 = |j: &usize| (centres[*j].x - c.x).powi(2) + (centres[*j].y - c.y).powi(2);
+                let j = clear.iter().min_by(|a, b| d2(a).total_cmp(&d2(b)))?;
+                if d2(j) > RIDGE_NEIGHBOUR_PX * RIDGE_NEIGHBOUR_PX {
+                    return None;
+                }
+                let face = first[*j].as_ref()?.0.face;
+                let dir = rec.ray(c.x, c.y).ok()?;
+                rec.point_via(c.x, c.y, &dir, face).ok()?
+            };
+            Some(Seen {
+                point,
+                tangent: [-c.normal[1], c.normal[0]],
+            })
+        })
+        .collect()
+}
+
 /// The minimum of a unimodal `f` on `lo..hi` by golden section ([`GOLDEN_STEPS`]).
 fn golden_section(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
     let g = 0.5 * (5f64.sqrt() - 1.0);
@@ -326,27 +375,7 @@ pub fn remove_ghost(
     stripe_sigma: f64,
 ) -> Option<(GrayImage, GhostEstimate)> {
     let (w, h) = img.dimensions();
-    let seen: Vec<Seen> = centres
-        .iter()
-        .filter_map(|c| {
-            let point = rec.point(c.x, c.y).ok()?;
-            // Near the prism's ridge the stripe straddles both faces and a centre may
-            // be reconstructed through the wrong one: its ghost would be wrong.
-            let r = RIDGE_CLEARANCE_PX;
-            let same = [(-r, -r), (r, -r), (-r, r), (r, r)].iter().all(|(dx, dy)| {
-                rec.ray(c.x + dx, c.y + dy)
-                    .and_then(|d| rec.face_of(&d))
-                    .is_ok_and(|f| f == point.face)
-            });
-            if !same {
-                return None;
-            }
-            Some(Seen {
-                point,
-                tangent: [-c.normal[1], c.normal[0]],
-            })
-        })
-        .collect();
+    let seen = faced(rec, centres);
     if seen.len() < 50 {
         return None;
     }
