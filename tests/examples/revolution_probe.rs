@@ -6,7 +6,8 @@
 //! STRAY=0 SPECKLE=0.2 MODE=normal cargo run --release -p threadcam-tests --example revolution_probe -- 0 64
 //! ```
 //!
-//! Environment: `SPECKLE`, `STRAY`, `NOISE` override the scene; `MODE=normal|gaussramp`
+//! Environment: `SPECKLE`, `STRAY`, `NOISE` override the scene, `OUTLIER_MM` the
+//! profile's outlier limit; `MODE=normal|gaussramp`
 //! picks Steger's centre mode (default: the ghost model); `DEVICE=1` the device's
 //! extractor.
 use threadcam_hil_sim::internal::render_internal;
@@ -19,6 +20,15 @@ use threadcam_tests::stats::mean_se_sd;
 
 fn env(k: &str) -> Option<f64> {
     std::env::var(k).ok().and_then(|v| v.parse().ok())
+}
+
+/// `OUTLIER_MM` overrides the profile's running-median outlier limit.
+fn profile_options() -> ProfileOptions {
+    let mut o = ProfileOptions::default();
+    if let Some(v) = env("OUTLIER_MM") {
+        o.outlier_mm = v;
+    }
+    o
 }
 
 fn main() {
@@ -65,7 +75,7 @@ fn main() {
                             }
                             let (img, t) = render_internal(&s).ok()?;
                             let rec = Reconstructor::new(&truth_rig(&t)).ok()?;
-                            let m = measure_grey(&img, &rec, extractor, &ProfileOptions::default())
+                            let m = measure_grey(&img, &rec, extractor, &profile_options())
                                 .ok()?
                                 .measurement;
                             // Each side's own slope is its form fit's (the sides'

@@ -110,7 +110,8 @@ struct CurvePoint {
 fn distance_field(w: u32, h: u32, curve: &[CurvePoint], reach: f64) -> Vec<f32> {
     let mut field = vec![f32::INFINITY; w as usize * h as usize];
     let r = reach.ceil() as i64;
-    for c in curve {
+    let near = |v: f64, n: u32| v.is_finite() && v > -reach - 1.0 && v < f64::from(n) + reach;
+    for c in curve.iter().filter(|c| near(c.at[0], w) && near(c.at[1], h)) {
         let (cx, cy) = (c.at[0].round() as i64, c.at[1].round() as i64);
         for y in (cy - r).max(0)..=(cy + r).min(h as i64 - 1) {
             for x in (cx - r).max(0)..=(cx + r).min(w as i64 - 1) {
@@ -275,9 +276,14 @@ fn confirmed(
     let (w, h) = img.dimensions();
     let reach = CONFIRM_SIGMAS * sigma;
     let r = reach.ceil() as i64;
+    // Points far outside the frame do not matter (and would overflow the loops).
+    let near = |v: f64, n: u32| v.is_finite() && v > -64.0 && v < f64::from(n) + 64.0;
     curve
         .into_iter()
         .filter(|c| {
+            if !(near(c.at[0], w) && near(c.at[1], h)) {
+                return false;
+            }
             let (cx, cy) = (c.at[0].round() as i64, c.at[1].round() as i64);
             let (mut seen, mut model, mut n) = (0.0, 0.0, 0usize);
             for y in (cy - r).max(0)..=(cy + r).min(h as i64 - 1) {
@@ -375,6 +381,9 @@ pub fn remove_ghost(
     stripe_sigma: f64,
 ) -> Option<(GrayImage, GhostEstimate)> {
     let (w, h) = img.dimensions();
+    if w < 2 || h < 2 {
+        return None;
+    }
     let seen = faced(rec, centres);
     if seen.len() < 50 {
         return None;
@@ -415,8 +424,10 @@ pub fn remove_ghost(
     let raw = img.as_raw();
     let start = [floor, top - floor, 2.0 * stripe_sigma];
     let fit_at = |offset: f64| -> Option<([f64; 3], f64)> {
-        // Out to where a ghost of twice the start's width is 1 % of its peak.
-        let d2 = distance_field(w, h, &ghost_curve(rec, &seen, offset), 3.0 * fit_reach + 1.0);
+        // The fit's pixels lie within `fit_reach` of the best step's curve, which moves
+        // by under 2 px over the bracket (beyond, a ghost of the start's width is below
+        // 1e-4 of its peak).
+        let d2 = distance_field(w, h, &ghost_curve(rec, &seen, offset), fit_reach + 4.0);
         let samples: Vec<(f64, f64)> = pixels
             .iter()
             .map(|&i| (f64::from(d2[i]), f64::from(raw[i])))
