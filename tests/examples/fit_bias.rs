@@ -66,7 +66,7 @@ fn main() {
                     let face = if k == 0 { Face::I1 } else { Face::I2 };
                     let dir = rec.ray(u, v).unwrap();
                     if let Ok(q) = rec.point_via(u, v, &dir, face) {
-                        pts.push(q);
+                        pts.push(if std::env::var_os("METRIC").is_some() { rec.with_jacobian(q) } else { q });
                     }
                 }
             }
@@ -91,6 +91,7 @@ fn main() {
                     face: if k == 0 { Face::I1 } else { Face::I2 },
                     virtual_mm: real,
                     real_mm: real,
+                    px_per_mm: None,
                 });
             }
         }

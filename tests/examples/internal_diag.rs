@@ -207,6 +207,7 @@ fn main() {
                 face: if k == 0 { Face::I1 } else { Face::I2 },
                 virtual_mm: r * Vector3::from(p.virtual_mm) + t,
                 real_mm: r * Vector3::from(p.real_mm) + t,
+                px_per_mm: None,
             });
         }
     }

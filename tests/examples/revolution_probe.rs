@@ -6,10 +6,9 @@
 //! STRAY=0 SPECKLE=0.2 MODE=normal cargo run --release -p threadcam-tests --example revolution_probe -- 0 64
 //! ```
 //!
-//! Environment: `SPECKLE`, `STRAY`, `NOISE` override the scene, `OUTLIER_MM` the
-//! profile's outlier limit; `MODE=normal|gaussramp`
-//! picks Steger's centre mode (default: the ghost model); `DEVICE=1` the device's
-//! extractor.
+//! Environment: `SPECKLE`, `STRAY`, `NOISE` override the scene, `OUTLIER_MM` the form
+//! fit's outlier limit; `MODE=normal|gaussramp|ghost` picks Steger's centre mode
+//! (default: the rig's ghost); `DEVICE=1` the device's extractor.
 use threadcam_hil_sim::internal::render_internal;
 use threadcam_host::internal::{
     CentreMode, Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_grey,
@@ -22,11 +21,11 @@ fn env(k: &str) -> Option<f64> {
     std::env::var(k).ok().and_then(|v| v.parse().ok())
 }
 
-/// `OUTLIER_MM` overrides the profile's running-median outlier limit.
+/// `OUTLIER_MM` overrides the form fit's outlier limit (`ProfileOptions::form_outlier_mm`).
 fn profile_options() -> ProfileOptions {
     let mut o = ProfileOptions::default();
     if let Some(v) = env("OUTLIER_MM") {
-        o.outlier_mm = v;
+        o.form_outlier_mm = v;
     }
     o
 }
@@ -47,7 +46,8 @@ fn main() {
             Ok("normal") => CentreMode::Normal,
             Ok("gaussramp") => CentreMode::GaussRamp,
             Ok("rigghost") => CentreMode::RigGhost,
-            _ => CentreMode::Ghost,
+            Ok("ghost") => CentreMode::Ghost,
+            _ => CentreMode::RigGhost,
         };
         Extractor::Steger(StegerOptions {
             mode,

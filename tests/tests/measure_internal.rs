@@ -93,7 +93,7 @@ fn sweep(n: u32, extractor: &Extractor, speckle_scale: f64) -> (Vec<FrameErrors>
 
 /// The issue's accuracy targets on 20 sweep frames. Measured (BENCHMARKS.md, the same
 /// 20 frames, Steger on the frame less the ghost the rig predicts, cubic profile reads,
-/// the form fit): pitch p95 1.68 um, met; tooth height p95 17.0 um and taper p95
+/// the form fit): pitch p95 1.79 um, met; tooth height p95 17.0 um and taper p95
 /// 0.77 mm/m, both MISSED on one frame: the renderer's speckle (0.1-0.3 at 1 px grain) scatters each
 /// stripe centre by about 0.16 px, 30 um radially on this rig's foreshortened 0.19
 /// mm/px radial scale, and neighbouring centres share it; the fits' standard errors
@@ -140,7 +140,7 @@ fn accuracy_sweep_against_the_issue_targets() {
 
 /// The same pipeline on speckle-free frames (the sweep's 20 with the speckle off,
 /// every other effect kept: noise, blur, the ghost): all three targets are met
-/// (BENCHMARKS.md: pitch p95 0.13 um, tooth height 0.79 um, taper 0.047 mm/m), which
+/// (BENCHMARKS.md: pitch p95 0.08 um, tooth height 0.84 um, taper 0.033 mm/m), which
 /// places the single-frame misses above on the speckle.
 #[test]
 fn speckle_free_frames_meet_the_targets() {
@@ -163,8 +163,8 @@ fn speckle_free_frames_meet_the_targets() {
 }
 
 /// Regression guards of the missed targets (tooth height um, taper mm/m): the
-/// measured p95 of the 20 frames (17.0 um, 0.766 mm/m) plus 25 %.
-const GUARD: (f64, f64) = (21.3, 0.96);
+/// measured p95 of the 20 frames (17.0 um, 0.762 mm/m) plus 25 %.
+const GUARD: (f64, f64) = (21.3, 0.95);
 
 #[test]
 fn measure_internal_cli_json_overlay_and_exit_codes() {

@@ -57,6 +57,17 @@ use super::correlated::variance_factor;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
+/// A point's image metric in the side's `(u, r)` (px² per mm²: `g11, g12, g22`, the
+/// Gram matrix of `d pixel / d(u, r)`).
+pub type Metric = [f64; 3];
+
+/// Gauss-Newton steps for a point's foot on the curve in the image metric ...
+const MAX_FOOT_ITERATIONS: usize = 12;
+
+/// ... each at most this far along the axis (mm), so that the foot stays on the
+/// point's own flank or arc.
+const MAX_FOOT_STEP_MM: f64 = 0.05;
+
 /// Points farther than this many robust sigmas from the first fit are dropped.
 pub const REJECT_SIGMAS: f64 = 4.5;
 
@@ -178,6 +189,57 @@ impl Form {
         self.curve().map(|c| self.distance_on(&c, u, r))
     }
 
+    /// The form's radius and its slope `dr/du` at axial `v`.
+    fn radius_and_slope(&self, c: &Curve, v: f64) -> (f64, f64) {
+        let p = self.pitch_mm;
+        let t = (v - self.u0_mm) / p;
+        let xs = (t - t.round()) * p;
+        let x = xs.abs();
+        let slope = if x <= c.xc {
+            x / (c.rho_c * c.rho_c - x * x).max(1e-18).sqrt()
+        } else if x >= c.xr {
+            let d = c.half - x;
+            d / (c.rho_r * c.rho_r - d * d).max(1e-18).sqrt()
+        } else {
+            c.k
+        };
+        (
+            self.crest_intercept_mm + self.slope * v + c.depth(x),
+            self.slope + slope.copysign(xs),
+        )
+    }
+
+    /// Signed distance of `(u, r)` from the curve in the image's metric `g` at the
+    /// point (module doc, "Residuals"), px: Gauss-Newton on the foot point from the
+    /// radial foot, signed as [`Form::distance`].
+    fn metric_distance_on(&self, c: &Curve, u: f64, r: f64, g: &Metric) -> f64 {
+        // G = LᵀL, L upper triangular: |L (du, dr)| is the image distance.
+        let l11 = g[0].max(1e-300).sqrt();
+        let l12 = g[1] / l11;
+        let l22 = (g[2] - l12 * l12).max(0.0).sqrt();
+        let image = |du: f64, dr: f64| (l11 * du + l12 * dr, l22 * dr);
+        let mut v = u;
+        for _ in 0..MAX_FOOT_ITERATIONS {
+            let (rv, dv) = self.radius_and_slope(c, v);
+            let (p1, p2) = image(u - v, r - rv);
+            let (j1, j2) = image(-1.0, -dv);
+            let den = j1 * j1 + j2 * j2;
+            if !(den > 0.0) {
+                break;
+            }
+            let step = (-(j1 * p1 + j2 * p2) / den).clamp(-MAX_FOOT_STEP_MM, MAX_FOOT_STEP_MM);
+            v += step;
+            if step.abs() < 1e-12 {
+                break;
+            }
+        }
+        let (rv, _) = self.radius_and_slope(c, v);
+        let (p1, p2) = image(u - v, r - rv);
+        let d = p1.hypot(p2);
+        let (r_at_u, _) = self.radius_and_slope(c, u);
+        if r >= r_at_u { d } else { -d }
+    }
+
     fn distance_on(&self, c: &Curve, u: f64, r: f64) -> f64 {
         let p = self.pitch_mm;
         let t = (u - self.u0_mm) / p;
@@ -286,29 +348,40 @@ impl FormFit {
     }
 }
 
-fn residuals(pts: &[[f64; 2]], p: &DVector<f64>) -> Option<DVector<f64>> {
+/// Each point's residual: its distance from the curve in mm, or with `metric` in the
+/// image's metric, in px times `scale` (mm per px: module doc, "Residuals").
+fn residuals(pts: &[[f64; 2]], metric: Option<(&[Metric], f64)>, p: &DVector<f64>) -> Option<DVector<f64>> {
     let f = Form::from_vec(p);
     let c = f.curve()?;
-    Some(DVector::from_iterator(
-        pts.len(),
-        pts.iter().map(|q| f.distance_on(&c, q[0], q[1])),
-    ))
+    Some(match metric {
+        Some((g, scale)) => DVector::from_iterator(
+            pts.len(),
+            pts.iter()
+                .zip(g)
+                .map(|(q, g)| scale * f.metric_distance_on(&c, q[0], q[1], g)),
+        ),
+        None => DVector::from_iterator(
+            pts.len(),
+            pts.iter().map(|q| f.distance_on(&c, q[0], q[1])),
+        ),
+    })
 }
 
 /// Central-difference Jacobian with fixed steps; one-sided where a step would leave
 /// the form's domain (a truncation at 0, no flank left), so that a fit near the edge
 /// of the domain still gets its derivatives.
-fn jacobian(pts: &[[f64; 2]], p: &DVector<f64>) -> Option<DMatrix<f64>> {
+fn jacobian(pts: &[[f64; 2]], metric: Option<(&[Metric], f64)>, p: &DVector<f64>) -> Option<DMatrix<f64>> {
     // Steps (mm or mm/mm): small against the form's sizes, large against rounding.
     const STEP: [f64; ix::N] = [1e-6, 1e-7, 1e-6, 1e-8, 1e-6, 1e-6, 1e-6];
-    let r0 = residuals(pts, p)?;
+    let residuals = |p: &DVector<f64>| residuals(pts, metric, p);
+    let r0 = residuals(p)?;
     let mut j = DMatrix::zeros(pts.len(), ix::N);
     for (col, h) in STEP.iter().enumerate() {
         let mut hi = p.clone();
         hi[col] += h;
         let mut lo = p.clone();
         lo[col] -= h;
-        let d = match (residuals(pts, &hi), residuals(pts, &lo)) {
+        let d = match (residuals(&hi), residuals(&lo)) {
             (Some(rh), Some(rl)) => (rh - rl) / (2.0 * h),
             (Some(rh), None) => (rh - &r0) / *h,
             (None, Some(rl)) => (&r0 - rl) / *h,
@@ -327,34 +400,39 @@ fn median(v: &mut [f64]) -> f64 {
 /// Fits the form to a side's profile `(u, r)` (sorted by `u`) from `start`. `None`
 /// when the fit leaves the form's domain or does not converge, or the data do not
 /// determine the parameters.
-pub fn fit_form(pts: &[[f64; 2]], start: Form) -> Option<FormFit> {
-    if pts.len() < 4 * ix::N {
+pub fn fit_form(pts: &[[f64; 2]], metric: Option<&[Metric]>, start: Form) -> Option<FormFit> {
+    if pts.len() < 4 * ix::N || metric.is_some_and(|m| m.len() != pts.len()) {
         return None;
     }
+    // The metric's residuals in px, scaled by the median radial mm per px so that the
+    // thresholds and the RMS stay in (radial) mm.
+    let scale = metric.map(|m| {
+        let mut s: Vec<f64> = m.iter().map(|g| 1.0 / g[2].max(1e-300).sqrt()).collect();
+        median(&mut s)
+    });
     let opts = LmOptions {
         max_iterations: 200,
         ftol: 1e-12,
         xtol: 1e-12,
         gtol: 1e-14,
     };
-    let run = |pts: &[[f64; 2]], p0: DVector<f64>| {
-        levenberg_marquardt(|p| residuals(pts, p), |p| jacobian(pts, p), p0, &opts)
+    let run = |pts: &[[f64; 2]], g: Option<&[Metric]>, p0: DVector<f64>| {
+        let m = g.zip(scale);
+        levenberg_marquardt(|p| residuals(pts, m, p), |p| jacobian(pts, m, p), p0, &opts)
             .filter(|r| r.stop.converged())
     };
-    let first = run(pts, start.to_vec())?;
+    let first = run(pts, metric, start.to_vec())?;
     let mut abs: Vec<f64> = first.residuals.iter().map(|r| r.abs()).collect();
     let limit = (REJECT_SIGMAS * 1.4826 * median(&mut abs)).max(REJECT_MIN_MM);
-    let kept: Vec<[f64; 2]> = pts
-        .iter()
-        .zip(first.residuals.iter())
-        .filter(|(_, r)| r.abs() <= limit)
-        .map(|(p, _)| *p)
-        .collect();
+    let keep: Vec<bool> = first.residuals.iter().map(|r| r.abs() <= limit).collect();
+    let kept: Vec<[f64; 2]> = pts.iter().zip(&keep).filter(|k| *k.1).map(|(p, _)| *p).collect();
+    let kept_metric: Option<Vec<Metric>> =
+        metric.map(|m| m.iter().zip(&keep).filter(|k| *k.1).map(|(g, _)| *g).collect());
     let rejected = pts.len() - kept.len();
     let (fit, kept) = if rejected == 0 {
         (first.clone(), pts.to_vec())
     } else {
-        (run(&kept, first.params.clone())?, kept)
+        (run(&kept, kept_metric.as_deref(), first.params.clone())?, kept)
     };
     let r = &fit.residuals;
     let m = r.len();
@@ -472,7 +550,7 @@ mod tests {
         start.tooth_height_mm -= 0.04;
         start.crest_trunc_mm *= 0.8;
         start.flank_slope *= 1.03;
-        let fit = fit_form(&pts, start).expect("fit converges");
+        let fit = fit_form(&pts, None, start).expect("fit converges");
         let f = fit.form;
         assert!(
             (f.tooth_height_mm - truth.tooth_height_mm).abs() < 2e-4,
@@ -491,7 +569,7 @@ mod tests {
         let truth = form();
         let mut pts = sample(&truth, 0.001);
         pts[300][1] -= 0.2;
-        let fit = fit_form(&pts, truth).expect("fit converges");
+        let fit = fit_form(&pts, None, truth).expect("fit converges");
         assert_eq!(fit.rejected, 1);
         assert!((fit.form.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-4);
     }
@@ -500,7 +578,7 @@ mod tests {
     fn a_start_outside_the_domain_gives_none() {
         let mut f = form();
         f.crest_trunc_mm = -0.1;
-        assert!(fit_form(&sample(&form(), 0.0), f).is_none());
+        assert!(fit_form(&sample(&form(), 0.0), None, f).is_none());
         assert!(f.distance(0.0, 36.0).is_none());
     }
 }

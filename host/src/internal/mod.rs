@@ -5,6 +5,7 @@
 //!
 //! ```text
 //!  grey frame ─► steger (f64 reference: local threshold + Hessian) ─► stripe points (px)
+//!     (ghost: the mirror's ghost predicted through the rig and taken off the frame first)
 //!     ─► reconstruct: undistort ─► camera ray ─► which mirror (prism faces)
 //!        ─► ray ∩ laser plane (the fan plane, where the virtual points lie) ─► P_virtual
 //!        ─► un-mirror (seed Eq. 8)

@@ -7,7 +7,14 @@
 //! The extractor is a seam: [`measure_points`] takes frame-pixel stripe centres from any
 //! extractor; [`measure_grey`] runs one on an image: the device's streaming fixed-point
 //! extractor (`threadcam_firmware::stripe`, the very code the device runs, column
-//! centroids in 1/256 px) or the f64 Steger reference ([`super::steger`]).
+//! centroids in 1/256 px) or the f64 Steger reference ([`super::steger`]); with the
+//! reference's default [`CentreMode::RigGhost`], [`steger_centres`] first takes the
+//! mirror's ghost off the frame through the rig ([`super::ghost`]):
+//!
+//! ```text
+//! grey frame ─► Steger (Normal) ─► Reconstructor ─► ghost predicted, fitted, removed
+//!            ─► Steger (Normal) on the cleaned frame ─► Reconstructor ─► profile
+//! ```
 
 use super::profile::{InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
@@ -139,7 +146,18 @@ pub fn measure_grey(
         }
         Extractor::Device(params) => (None, None, device_points(img, params)?),
     };
-    let (real, dropped, measurement) = measure_points(&points_px, rec, opt)?;
+    let (real, dropped, measurement) = match extractor {
+        // Steger's centres err along the stripe's image normal: the form fit measures
+        // their residuals in the image's metric (`form_fit`, "Residuals").
+        Extractor::Steger(_) => {
+            let (real, dropped) = rec.points(&points_px);
+            let real: Vec<RealPoint> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
+            let m = measure(&real, &rec.rig().laser_plane, opt)?;
+            (real, dropped, m)
+        }
+        // The device's column centroids err along the columns: distances in mm.
+        Extractor::Device(_) => measure_points(&points_px, rec, opt)?,
+    };
     Ok(InternalRun {
         extraction,
         ghost,

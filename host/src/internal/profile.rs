@@ -49,10 +49,10 @@
 //! of the stripe extractor that repeat from tooth to tooth, deviations of the real
 //! thread form from its arcs, and temperature. Verdicts use `U = 2 se`.
 
-use super::form_fit::{Form, FormFit, fit_form};
+use super::form_fit::{Form, FormFit, Metric, fit_form};
 use super::reconstruct::{Face, RealPoint};
 use super::rig::Plane;
-use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Vector2, Vector3};
 use serde::Serialize;
 
 /// Fewest reconstructed points a side needs to be analysed.
@@ -75,9 +75,20 @@ pub struct ProfileOptions {
     /// of the arc's extreme (0.09: 0.16 mm on an 8-round thread, inside the crest arc's
     /// 0.25 mm and the root arc's 0.22 mm depth).
     pub arc_band: f64,
-    /// A point is an outlier when it is this far (mm) from the running median of its
-    /// neighbours' radii, or 5 robust sigmas, whichever is larger.
+    /// A point is an outlier of the apex analysis (apexes, pitch) when it is this far
+    /// (mm) from the running median of its neighbours' radii, or 5 robust sigmas,
+    /// whichever is larger.
     pub outlier_mm: f64,
+    /// The same limit for the form fit's points: only gross outliers (stray
+    /// reflections, a wrong face). At the crests and roots the running median is pulled
+    /// towards the flanks, so a tight limit cuts the points beyond an apex more than
+    /// those inside and shortens the fitted tooth height under speckle (0.08 mm: -9.6
+    /// and -17 um on sweep couplings 11 and 5 over 48 rotations; 0.3 mm: +0.8 and +1.7
+    /// um, se 1.5-1.8). The form fit's own rejection, around the fitted form, is
+    /// unbiased. The apexes keep the tight limit: their pitch does not see the bias
+    /// and a loose one lets stray points into the apex search (single-frame pitch p95
+    /// 1.79 -> 2.05 um).
+    pub form_outlier_mm: f64,
 }
 
 impl Default for ProfileOptions {
@@ -86,6 +97,7 @@ impl Default for ProfileOptions {
             lead_threads: 10,
             arc_band: 0.09,
             outlier_mm: 0.08,
+            form_outlier_mm: 0.3,
         }
     }
 }
@@ -392,8 +404,9 @@ enum Kind {
     Root,
 }
 
-/// Removes outliers: points off the running median of their neighbours' radii.
-fn clean(pts: &mut Vec<[f64; 2]>, opt: &ProfileOptions) -> usize {
+/// The points to keep: those within `outlier_mm` (or 5 robust sigmas) of the running
+/// median of their neighbours' radii.
+fn clean(pts: &[[f64; 2]], outlier_mm: f64) -> Vec<bool> {
     const HALF: usize = 4;
     let n = pts.len();
     let dev: Vec<f64> = (0..n)
@@ -406,15 +419,8 @@ fn clean(pts: &mut Vec<[f64; 2]>, opt: &ProfileOptions) -> usize {
         .collect();
     let mut abs: Vec<f64> = dev.iter().map(|d| d.abs()).collect();
     let mad = median(&mut abs);
-    let limit = opt.outlier_mm.max(5.0 * 1.4826 * mad);
-    let before = pts.len();
-    let mut i = 0;
-    pts.retain(|_| {
-        let keep = dev[i].abs() <= limit;
-        i += 1;
-        keep
-    });
-    before - pts.len()
+    let limit = outlier_mm.max(5.0 * 1.4826 * mad);
+    dev.iter().map(|d| d.abs() <= limit).collect()
 }
 
 /// Apexes of one kind on a side profile (module doc). `slope`: the cone slope removed
@@ -627,14 +633,31 @@ fn side_lines(
     None
 }
 
+/// One side's analysis from its points `(u, r)` and, when the extractor's errors are
+/// along the stripe's image normal, each point's image metric ([`Metric`]).
 fn analyse_side(
     face: Face,
-    mut pts: Vec<[f64; 2]>,
+    pts: Vec<[f64; 2]>,
+    metric: Option<Vec<Metric>>,
     slope: Option<f64>,
     opt: &ProfileOptions,
 ) -> Result<SideProfile, ProfileError> {
-    pts.sort_by(|a, b| a[0].total_cmp(&b[0]));
-    let outliers = clean(&mut pts, opt);
+    let mut order: Vec<usize> = (0..pts.len()).collect();
+    order.sort_by(|&i, &j| pts[i][0].total_cmp(&pts[j][0]));
+    let sorted: Vec<[f64; 2]> = order.iter().map(|&i| pts[i]).collect();
+    let keep = clean(&sorted, opt.outlier_mm);
+    let outliers = keep.iter().filter(|k| !**k).count();
+    let pts: Vec<[f64; 2]> = (0..sorted.len()).filter(|&i| keep[i]).map(|i| sorted[i]).collect();
+    // The form fit's points: only the gross outliers left out (ProfileOptions).
+    let keep_form = clean(&sorted, opt.form_outlier_mm);
+    let form_pts: Vec<[f64; 2]> =
+        (0..sorted.len()).filter(|&i| keep_form[i]).map(|i| sorted[i]).collect();
+    let form_metric: Option<Vec<Metric>> = metric.map(|m| {
+        (0..order.len())
+            .filter(|&i| keep_form[i])
+            .map(|i| m[order[i]])
+            .collect()
+    });
     if pts.len() < MIN_SIDE_POINTS {
         return Err(ProfileError::TooFewPoints {
             side: face.side(),
@@ -673,7 +696,7 @@ fn analyse_side(
         tooth_height_se_mm: h_se,
         rms_mm: rms,
     };
-    let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&pts, start));
+    let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&form_pts, form_metric.as_deref(), start));
     let lines = form.as_ref().map_or(apex_lines, |f| SideLines {
         slope: f.form.slope,
         slope_se: f.slope_se(),
@@ -891,6 +914,22 @@ pub fn measure(
             .map(|p| to2(&p.real_mm))
             .collect()
     });
+    // Each point's image Jacobian in the plane's basis (px per mm along e1, e2), when
+    // every point of the side has one.
+    let side_jac: [Option<Vec<Matrix2<f64>>>; 2] = Face::BOTH.map(|f| {
+        points
+            .iter()
+            .filter(|p| p.face == f)
+            .map(|p| {
+                p.px_per_mm.map(|j| {
+                    let j3 = Matrix2x3::from_row_slice(&[
+                        j[0][0], j[0][1], j[0][2], j[1][0], j[1][1], j[1][2],
+                    ]);
+                    Matrix2::from_columns(&[j3 * e1, j3 * e2])
+                })
+            })
+            .collect()
+    });
     for (f, s) in Face::BOTH.iter().zip(&side_pts) {
         if s.len() < MIN_SIDE_POINTS {
             return Err(ProfileError::TooFewPoints {
@@ -920,7 +959,17 @@ pub fn measure(
         let mean_w = uw.iter().map(|p| p[1]).sum::<f64>() / uw.len() as f64;
         let sign = if mean_w < 0.0 { -1.0 } else { 1.0 };
         let ur: Vec<[f64; 2]> = uw.iter().map(|p| [p[0], sign * p[1]]).collect();
-        analyse_side(Face::BOTH[k], ur, slope, opt).map(|mut s| {
+        // d pixel / d(u, r) = J [a, sign m]; the metric is its Gram matrix.
+        let metric = side_jac[k].as_ref().map(|js| {
+            js.iter()
+                .map(|j| {
+                    let g = Matrix2::from_columns(&[j * a, j * (m * sign)]);
+                    let g = g.transpose() * g;
+                    [g[(0, 0)], g[(0, 1)], g[(1, 1)]]
+                })
+                .collect()
+        });
+        analyse_side(Face::BOTH[k], ur, metric, slope, opt).map(|mut s| {
             s.w_sign = sign;
             s
         })

@@ -83,6 +83,11 @@ pub struct RealPoint {
     pub virtual_mm: Vector3<f64>,
     /// The real point on the thread, in the laser plane (camera frame, mm).
     pub real_mm: Vector3<f64>,
+    /// The image's Jacobian at the real point, `d pixel / d real_mm` (px per mm, rows
+    /// u and v), when the extractor's errors are along the stripe's image normal and
+    /// the profile fit is to weigh them so ([`Reconstructor::with_jacobian`]); `None`:
+    /// distances in mm.
+    pub px_per_mm: Option<[[f64; 3]; 2]>,
 }
 
 /// Why a pixel has no 3D point.
@@ -204,7 +209,32 @@ impl Reconstructor {
             face,
             virtual_mm,
             real_mm,
+            px_per_mm: None,
         })
+    }
+
+    /// `p` with [`RealPoint::px_per_mm`] filled in (central differences of
+    /// [`Reconstructor::project`] over 1 um); unchanged where a step leaves the image
+    /// model.
+    pub fn with_jacobian(&self, p: RealPoint) -> RealPoint {
+        const H_MM: f64 = 1e-3;
+        let mut j = [[0.0; 3]; 2];
+        for k in 0..3 {
+            let mut e = Vector3::zeros();
+            e[k] = H_MM;
+            let (Some(a), Some(b)) = (
+                self.project(&(p.real_mm + e), p.face),
+                self.project(&(p.real_mm - e), p.face),
+            ) else {
+                return p;
+            };
+            j[0][k] = (a[0] - b[0]) / (2.0 * H_MM);
+            j[1][k] = (a[1] - b[1]) / (2.0 * H_MM);
+        }
+        RealPoint {
+            px_per_mm: Some(j),
+            ..p
+        }
     }
 
     /// The pixel of a real point seen through `face` (the forward model, seed Eq. 9):
