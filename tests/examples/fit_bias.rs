@@ -46,13 +46,20 @@ fn main() {
     let (mut hs, mut ts) = (vec![], vec![]);
     // SIGMA_PX: the noise is along each point's image normal instead (pixels), as
     // Steger's, and the points are reconstructed from the moved pixels.
-    let sigma_px = std::env::var("SIGMA_PX").ok().and_then(|v| v.parse::<f64>().ok());
+    let sigma_px = std::env::var("SIGMA_PX")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok());
     let rec = threadcam_host::internal::Reconstructor::new(&rig).unwrap();
     for _ in 0..n {
         let mut pts = vec![];
         if let Some(sp) = sigma_px {
             for (k, s) in truth.sides.iter().enumerate() {
-                let vis: Vec<[f64; 2]> = s.points.iter().filter(|p| p.lit && p.visible).map(|p| p.px).collect();
+                let vis: Vec<[f64; 2]> = s
+                    .points
+                    .iter()
+                    .filter(|p| p.lit && p.visible)
+                    .map(|p| p.px)
+                    .collect();
                 let mut e = 0.0;
                 for j in 0..vis.len() {
                     let (a, b) = (vis[j.saturating_sub(1)], vis[(j + 1).min(vis.len() - 1)]);
@@ -66,7 +73,11 @@ fn main() {
                     let face = if k == 0 { Face::I1 } else { Face::I2 };
                     let dir = rec.ray(u, v).unwrap();
                     if let Ok(q) = rec.point_via(u, v, &dir, face) {
-                        pts.push(if std::env::var_os("METRIC").is_some() { rec.with_jacobian(q) } else { q });
+                        pts.push(if std::env::var_os("METRIC").is_some() {
+                            rec.with_jacobian(q)
+                        } else {
+                            q
+                        });
                     }
                 }
             }

@@ -141,7 +141,7 @@ fn main() {
     let mode = match std::env::var("MODE").as_deref() {
         Ok("normal") => CentreMode::Normal,
         Ok("gaussramp") => CentreMode::GaussRamp,
-            Ok("rigghost") => CentreMode::RigGhost,
+        Ok("rigghost") => CentreMode::RigGhost,
         _ => CentreMode::Ghost,
     };
     let steger = Extractor::Steger(StegerOptions {

@@ -64,7 +64,12 @@ fn the_predicted_ghost_is_the_rendered_one() {
         let w = img.width();
         let face = |x: f64, y: f64| rec.ray(x, y).and_then(|d| rec.face_of(&d)).ok();
         let (mut worst, mut before, mut at_ridge, mut at_edge) = (0i32, 0i32, 0i32, 0i32);
-        for (k, ((a, b), c)) in clean.pixels().zip(bare.pixels()).zip(img.pixels()).enumerate() {
+        for (k, ((a, b), c)) in clean
+            .pixels()
+            .zip(bare.pixels())
+            .zip(img.pixels())
+            .enumerate()
+        {
             let (x, y) = (f64::from(k as u32 % w), f64::from(k as u32 / w));
             let left = (i32::from(a.0[0]) - i32::from(b.0[0])).abs();
             let ridge = face(x - RIDGE_MARGIN_PX, y) != face(x + RIDGE_MARGIN_PX, y);
@@ -83,7 +88,10 @@ fn the_predicted_ghost_is_the_rendered_one() {
             "frame {i}: largest grey-level difference {before} with the ghost, {worst} without \
              ({at_ridge} near the ridge, {at_edge} near the border)"
         );
-        assert!(before as f64 > 0.9 * peak, "frame {i}: the ghost was {before}");
+        assert!(
+            before as f64 > 0.9 * peak,
+            "frame {i}: the ghost was {before}"
+        );
         assert!(worst <= 2, "frame {i}: {worst} grey levels left");
     }
 }

@@ -48,7 +48,24 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
         }
         assert!(px.len() > 2000, "frame {i}: {} visible points", px.len());
         assert!(worst < 1e-6, "frame {i}: worst 3D error {worst:e} mm");
-        let (_, _, m) = measure_points(&px, &rec, &ProfileOptions::default()).unwrap();
+        let (real, _, m) = measure_points(&px, &rec, &ProfileOptions::default()).unwrap();
+        // The same points with their image Jacobians: the form fit in the image's
+        // metric (Steger's pipeline) is exact too.
+        let real: Vec<_> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
+        assert!(real.iter().all(|p| p.px_per_mm.is_some()));
+        let mm = threadcam_host::internal::measure(
+            &real,
+            &rec.rig().laser_plane,
+            &ProfileOptions::default(),
+        )
+        .unwrap();
+        assert!(
+            (mm.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-5
+                && (mm.taper_mm_per_m - truth.taper_mm_per_m).abs() < 1e-3,
+            "frame {i}: in the image metric {} mm, {} mm/m",
+            mm.tooth_height_mm,
+            mm.taper_mm_per_m
+        );
         assert!(
             (m.pitch_mm - truth.pitch_mm).abs() < 1e-5,
             "frame {i}: pitch {}",
@@ -93,8 +110,8 @@ fn sweep(n: u32, extractor: &Extractor, speckle_scale: f64) -> (Vec<FrameErrors>
 
 /// The issue's accuracy targets on 20 sweep frames. Measured (BENCHMARKS.md, the same
 /// 20 frames, Steger on the frame less the ghost the rig predicts, cubic profile reads,
-/// the form fit): pitch p95 1.79 um, met; tooth height p95 17.0 um and taper p95
-/// 0.77 mm/m, both MISSED on one frame: the renderer's speckle (0.1-0.3 at 1 px grain) scatters each
+/// the form fit in the image's metric): pitch p95 1.79 um, met; tooth height p95
+/// 16.5 um and taper p95 0.54 mm/m, both MISSED on one frame: the renderer's speckle (0.1-0.3 at 1 px grain) scatters each
 /// stripe centre by about 0.16 px, 30 um radially on this rig's foreshortened 0.19
 /// mm/px radial scale, and neighbouring centres share it; the fits' standard errors
 /// (which the test checks against the errors) are 5-12 um and 0.3-0.9 mm/m a frame.
@@ -140,7 +157,7 @@ fn accuracy_sweep_against_the_issue_targets() {
 
 /// The same pipeline on speckle-free frames (the sweep's 20 with the speckle off,
 /// every other effect kept: noise, blur, the ghost): all three targets are met
-/// (BENCHMARKS.md: pitch p95 0.08 um, tooth height 0.84 um, taper 0.033 mm/m), which
+/// (BENCHMARKS.md: pitch p95 0.08 um, tooth height 0.82 um, taper 0.036 mm/m), which
 /// places the single-frame misses above on the speckle.
 #[test]
 fn speckle_free_frames_meet_the_targets() {
@@ -163,8 +180,8 @@ fn speckle_free_frames_meet_the_targets() {
 }
 
 /// Regression guards of the missed targets (tooth height um, taper mm/m): the
-/// measured p95 of the 20 frames (17.0 um, 0.762 mm/m) plus 25 %.
-const GUARD: (f64, f64) = (21.3, 0.95);
+/// measured p95 of the 20 frames (16.5 um, 0.538 mm/m) plus 25 %.
+const GUARD: (f64, f64) = (20.6, 0.67);
 
 #[test]
 fn measure_internal_cli_json_overlay_and_exit_codes() {

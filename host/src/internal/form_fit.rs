@@ -224,7 +224,7 @@ impl Form {
             let (p1, p2) = image(u - v, r - rv);
             let (j1, j2) = image(-1.0, -dv);
             let den = j1 * j1 + j2 * j2;
-            if !(den > 0.0) {
+            if den.is_nan() || den <= 0.0 {
                 break;
             }
             let step = (-(j1 * p1 + j2 * p2) / den).clamp(-MAX_FOOT_STEP_MM, MAX_FOOT_STEP_MM);
@@ -350,7 +350,11 @@ impl FormFit {
 
 /// Each point's residual: its distance from the curve in mm, or with `metric` in the
 /// image's metric, in px times `scale` (mm per px: module doc, "Residuals").
-fn residuals(pts: &[[f64; 2]], metric: Option<(&[Metric], f64)>, p: &DVector<f64>) -> Option<DVector<f64>> {
+fn residuals(
+    pts: &[[f64; 2]],
+    metric: Option<(&[Metric], f64)>,
+    p: &DVector<f64>,
+) -> Option<DVector<f64>> {
     let f = Form::from_vec(p);
     let c = f.curve()?;
     Some(match metric {
@@ -360,17 +364,20 @@ fn residuals(pts: &[[f64; 2]], metric: Option<(&[Metric], f64)>, p: &DVector<f64
                 .zip(g)
                 .map(|(q, g)| scale * f.metric_distance_on(&c, q[0], q[1], g)),
         ),
-        None => DVector::from_iterator(
-            pts.len(),
-            pts.iter().map(|q| f.distance_on(&c, q[0], q[1])),
-        ),
+        None => {
+            DVector::from_iterator(pts.len(), pts.iter().map(|q| f.distance_on(&c, q[0], q[1])))
+        }
     })
 }
 
 /// Central-difference Jacobian with fixed steps; one-sided where a step would leave
 /// the form's domain (a truncation at 0, no flank left), so that a fit near the edge
 /// of the domain still gets its derivatives.
-fn jacobian(pts: &[[f64; 2]], metric: Option<(&[Metric], f64)>, p: &DVector<f64>) -> Option<DMatrix<f64>> {
+fn jacobian(
+    pts: &[[f64; 2]],
+    metric: Option<(&[Metric], f64)>,
+    p: &DVector<f64>,
+) -> Option<DMatrix<f64>> {
     // Steps (mm or mm/mm): small against the form's sizes, large against rounding.
     const STEP: [f64; ix::N] = [1e-6, 1e-7, 1e-6, 1e-8, 1e-6, 1e-6, 1e-6];
     let residuals = |p: &DVector<f64>| residuals(pts, metric, p);
@@ -425,14 +432,27 @@ pub fn fit_form(pts: &[[f64; 2]], metric: Option<&[Metric]>, start: Form) -> Opt
     let mut abs: Vec<f64> = first.residuals.iter().map(|r| r.abs()).collect();
     let limit = (REJECT_SIGMAS * 1.4826 * median(&mut abs)).max(REJECT_MIN_MM);
     let keep: Vec<bool> = first.residuals.iter().map(|r| r.abs() <= limit).collect();
-    let kept: Vec<[f64; 2]> = pts.iter().zip(&keep).filter(|k| *k.1).map(|(p, _)| *p).collect();
-    let kept_metric: Option<Vec<Metric>> =
-        metric.map(|m| m.iter().zip(&keep).filter(|k| *k.1).map(|(g, _)| *g).collect());
+    let kept: Vec<[f64; 2]> = pts
+        .iter()
+        .zip(&keep)
+        .filter(|k| *k.1)
+        .map(|(p, _)| *p)
+        .collect();
+    let kept_metric: Option<Vec<Metric>> = metric.map(|m| {
+        m.iter()
+            .zip(&keep)
+            .filter(|k| *k.1)
+            .map(|(g, _)| *g)
+            .collect()
+    });
     let rejected = pts.len() - kept.len();
     let (fit, kept) = if rejected == 0 {
         (first.clone(), pts.to_vec())
     } else {
-        (run(&kept, kept_metric.as_deref(), first.params.clone())?, kept)
+        (
+            run(&kept, kept_metric.as_deref(), first.params.clone())?,
+            kept,
+        )
     };
     let r = &fit.residuals;
     let m = r.len();

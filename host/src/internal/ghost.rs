@@ -111,7 +111,10 @@ fn distance_field(w: u32, h: u32, curve: &[CurvePoint], reach: f64) -> Vec<f32> 
     let mut field = vec![f32::INFINITY; w as usize * h as usize];
     let r = reach.ceil() as i64;
     let near = |v: f64, n: u32| v.is_finite() && v > -reach - 1.0 && v < f64::from(n) + reach;
-    for c in curve.iter().filter(|c| near(c.at[0], w) && near(c.at[1], h)) {
+    for c in curve
+        .iter()
+        .filter(|c| near(c.at[0], w) && near(c.at[1], h))
+    {
         let (cx, cy) = (c.at[0].round() as i64, c.at[1].round() as i64);
         for y in (cy - r).max(0)..=(cy + r).min(h as i64 - 1) {
             for x in (cx - r).max(0)..=(cx + r).min(w as i64 - 1) {
@@ -440,7 +443,11 @@ pub fn remove_ghost(
         Some((p, rss))
     };
     let cost = |o: f64| fit_at(o).map_or(f64::INFINITY, |f| f.1);
-    let offset = golden_section(cost, off - 5.0 * GHOST_SCAN_STEP_MM, off + 5.0 * GHOST_SCAN_STEP_MM);
+    let offset = golden_section(
+        cost,
+        off - 5.0 * GHOST_SCAN_STEP_MM,
+        off + 5.0 * GHOST_SCAN_STEP_MM,
+    );
     let ([background, peak, sigma_px], _) = fit_at(offset)?;
     let curve = confirmed(
         img,

@@ -16,9 +16,9 @@
 //!            ─► Steger (Normal) on the cleaned frame ─► Reconstructor ─► profile
 //! ```
 
+use super::ghost::{GhostEstimate, remove_ghost};
 use super::profile::{InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
-use super::ghost::{GhostEstimate, remove_ghost};
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, extract};
 use std::time::Instant;
 

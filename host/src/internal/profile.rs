@@ -647,11 +647,16 @@ fn analyse_side(
     let sorted: Vec<[f64; 2]> = order.iter().map(|&i| pts[i]).collect();
     let keep = clean(&sorted, opt.outlier_mm);
     let outliers = keep.iter().filter(|k| !**k).count();
-    let pts: Vec<[f64; 2]> = (0..sorted.len()).filter(|&i| keep[i]).map(|i| sorted[i]).collect();
+    let pts: Vec<[f64; 2]> = (0..sorted.len())
+        .filter(|&i| keep[i])
+        .map(|i| sorted[i])
+        .collect();
     // The form fit's points: only the gross outliers left out (ProfileOptions).
     let keep_form = clean(&sorted, opt.form_outlier_mm);
-    let form_pts: Vec<[f64; 2]> =
-        (0..sorted.len()).filter(|&i| keep_form[i]).map(|i| sorted[i]).collect();
+    let form_pts: Vec<[f64; 2]> = (0..sorted.len())
+        .filter(|&i| keep_form[i])
+        .map(|i| sorted[i])
+        .collect();
     let form_metric: Option<Vec<Metric>> = metric.map(|m| {
         (0..order.len())
             .filter(|&i| keep_form[i])
@@ -696,7 +701,8 @@ fn analyse_side(
         tooth_height_se_mm: h_se,
         rms_mm: rms,
     };
-    let form = form_start(&crests, &apex_lines).and_then(|start| fit_form(&form_pts, form_metric.as_deref(), start));
+    let form = form_start(&crests, &apex_lines)
+        .and_then(|start| fit_form(&form_pts, form_metric.as_deref(), start));
     let lines = form.as_ref().map_or(apex_lines, |f| SideLines {
         slope: f.form.slope,
         slope_se: f.slope_se(),

@@ -423,7 +423,10 @@ pub fn extract(img: &GrayImage, opt: &StegerOptions) -> Result<Extraction, Stege
                 let den = d[2] * n[0] * n[0] + 2.0 * d[3] * n[0] * n[1] + d[4] * n[1] * n[1];
                 (-(d[0] * n[0] + d[1] * n[1]) / den, -lambda)
             }
-            CentreMode::Normal | CentreMode::GaussRamp | CentreMode::Ghost | CentreMode::RigGhost => {
+            CentreMode::Normal
+            | CentreMode::GaussRamp
+            | CentreMode::Ghost
+            | CentreMode::RigGhost => {
                 // The profile along n, smoothed and differentiated in 1-D at s = 0.
                 let (mut r1, mut r2) = (0.0, 0.0);
                 for (i, kk) in (-k1.r..=k1.r).enumerate() {
