@@ -1,7 +1,8 @@
 //! The mirror ghost predicted through the rig (`host/src/internal/ghost.rs`) against
 //! the renderer's own ghost: on noise- and speckle-free sweep frames the estimated
 //! offset, peak and width are the scene's, and the image less the modelled ghost is
-//! the image rendered without one, to the grey level.
+//! the image rendered without one within 2 grey levels (away from the prism's ridge
+//! and the frame's border, which are reported).
 
 use threadcam_hil_sim::internal::render_internal;
 use threadcam_host::internal::ghost::remove_ghost;
@@ -38,8 +39,9 @@ fn the_predicted_ghost_is_the_rendered_one() {
             .unwrap_or_else(|| panic!("frame {i}: no ghost found"));
         eprintln!("frame {i}: {g:?}");
         let sigma = scene.stripe_width_px.hypot(scene.blur_px);
+        // The ghost's plane (a back-silvered face's front glass) is nearer the camera.
         assert!(
-            (g.offset_mm.abs() - scene.stray_offset_mm).abs() < 0.01,
+            (g.offset_mm - scene.stray_offset_mm).abs() < 0.01,
             "frame {i}: offset {} mm, scene {}",
             g.offset_mm,
             scene.stray_offset_mm

@@ -1,5 +1,6 @@
 //! The whole-profile fit of one side: the API 5B round-thread form, as a curve, fitted
-//! to every point of the side's profile by orthogonal distance (Levenberg-Marquardt).
+//! to every point of the side's profile by orthogonal distance, or by distance in the
+//! image (Levenberg-Marquardt).
 //!
 //! The apex analysis ([`super::profile`]) uses only the points near each crest and
 //! root apex, about a fifth of the profile, and fits a free circle to each: with the
@@ -26,11 +27,37 @@
 //! `r = a + b u`), `h` (the tooth height: root apex line minus crest apex line,
 //! radially), `S_c` (the crest truncation: it sets `rho_c`; `S_r` follows from `H`),
 //! and `k` (the flank slope `ds/d|x|`: the flank angle is fitted, not assumed). The
-//! residual of a point is its signed distance from the curve in the `(x, s)` plane.
+//! residual of a point is its signed distance from the curve in the `(x, s)` plane
+//! (or in the image: "Residuals" below).
 //! That plane is `(u, r)` sheared by the slope `b`, so a flank point's distance there
 //! differs from its distance in `(u, r)` by about `± k b / (1 + k²)` (1.4 % at 1:16,
 //! opposite on the two flanks): a weighting of the points, not a bias (the model is
 //! exact in `(x, s)`).
+//!
+//! # Residuals
+//!
+//! Without an image metric the residual is the orthogonal distance in mm. Steger's
+//! centres err along the stripe's *image* normal, which the rig's 4x radial
+//! foreshortening turns into a direction that is not the curve's normal in mm: the
+//! error's part along the curve then adds `kappa e_t² / 2` to the distance at the
+//! arcs (errors-in-variables), always outwards. On the renderer's exact points moved
+//! along their image normals (`fit_bias` with `SIGMA_PX`, frame 11, 100 trials, rho
+//! 0.7) the tooth height comes out +3.8 +- 0.5 um long at 0.15 px and +12.4 +- 1.0 um
+//! at 0.3 px.
+//!
+//! With each point's image metric `G = JᵀJ` (`J = d pixel / d(u, r)`,
+//! [`super::reconstruct::RealPoint::px_per_mm`], which the pipeline fills for Steger's
+//! centres) the residual is the distance in the image instead: the foot point
+//! minimises `(p - c)ᵀ G (p - c)` (Gauss-Newton from the radial foot), which for an
+//! error along the image normal is the error itself, with no curvature term. The same
+//! trials: +0.3 +- 0.4 um and -0.8 +- 1.0 um, with a smaller scatter (tooth height sd
+//! 4.44 against 4.60 um, taper 0.25 against 0.28 mm/m). On the images the orthogonal
+//! fit's bias had been offset by the profile's tight outlier cut, which shortens the
+//! tooth height ([`super::profile::ProfileOptions::form_outlier_mm`]); the two are
+//! changed together. The residuals are in px, scaled by the side's median radial mm per
+//! px so that the rejection limits and the RMS keep their meaning in mm. The device's
+//! column centroids err along the image columns, not the normal: their points carry no
+//! metric and keep the orthogonal distance.
 //!
 //! # The form's shear: a departure from API 5B to note
 //!
@@ -404,9 +431,10 @@ fn median(v: &mut [f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
-/// Fits the form to a side's profile `(u, r)` (sorted by `u`) from `start`. `None`
-/// when the fit leaves the form's domain or does not converge, or the data do not
-/// determine the parameters.
+/// Fits the form to a side's profile `(u, r)` (sorted by `u`) from `start`, with each
+/// point's image `metric` when given (module doc, "Residuals"). `None` when the fit
+/// leaves the form's domain or does not converge, the data do not determine the
+/// parameters, or `metric` does not have one entry per point.
 pub fn fit_form(pts: &[[f64; 2]], metric: Option<&[Metric]>, start: Form) -> Option<FormFit> {
     if pts.len() < 4 * ix::N || metric.is_some_and(|m| m.len() != pts.len()) {
         return None;

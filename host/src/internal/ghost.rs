@@ -26,17 +26,17 @@
 //! cross-profile is modelled as a Gaussian of the distance to its centre line, as the
 //! stripe's own; its peak and width are taken as constant over the frame.
 
+use super::profile::median;
 use super::reconstruct::{RealPoint, Reconstructor};
 use super::rig::Plane;
 use super::steger::StripeCentre;
 use image::GrayImage;
-use nalgebra::Vector3;
 
 /// Half-range (mm) of the scan for the ghost plane's offset from the face: a prism's
 /// glass is thinner than this.
 pub const GHOST_SCAN_MM: f64 = 4.0;
 
-/// Step (mm) of the offset scan; the best step is refined by a parabola.
+/// Step (mm) of the offset scan; the best step is refined by golden section.
 pub const GHOST_SCAN_STEP_MM: f64 = 0.02;
 
 /// A predicted ghost pixel nearer than this many stripe sigmas to the stripe does not
@@ -66,11 +66,22 @@ const RIDGE_CLEARANCE_PX: f64 = 4.0;
 /// ... the nearest centre clear of the ridge, if it is this near (px).
 const RIDGE_NEIGHBOUR_PX: f64 = 8.0;
 
+/// Gauss-Newton iterations of the ghost's profile fit; one that has not converged by
+/// then is no fit.
+const FIT_ITERATIONS: usize = 40;
+
+/// Fewest centres that can predict a ghost.
+const MIN_CENTRES: usize = 50;
+
 /// Fewest pixels the ghost's peak and width are fitted to.
 const MIN_FIT_PIXELS: usize = 100;
 
-/// Golden-section steps refining the offset over two scan steps (0.618^16 of 0.04 mm:
-/// 2 nm).
+/// The offset is refined over this many scan steps either side of the scan's best (a
+/// narrower bracket missed the renderer's offset by 0.04 mm on frame 7: the scan's
+/// median level peaks off it) ...
+const GOLDEN_BRACKET_STEPS: f64 = 5.0;
+
+/// ... in this many golden-section steps (0.618^16 of 0.2 mm: 90 nm).
 const GOLDEN_STEPS: usize = 16;
 
 /// The ghost as estimated on one frame.
@@ -151,19 +162,6 @@ fn grey(img: &GrayImage, x: f64, y: f64) -> Option<f64> {
     )
 }
 
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
-}
-
-/// The pixel of a virtual point (camera frame, mm): project, distort.
-fn pixel(rec: &Reconstructor, v: &Vector3<f64>) -> Option<[f64; 2]> {
-    rec.project_virtual(v)
-}
-
 /// The ghost pixel of a real point seen through `face`, the ghost plane `offset` mm
 /// from the face.
 fn ghost_pixel(rec: &Reconstructor, p: &RealPoint, offset: f64) -> Option<[f64; 2]> {
@@ -172,7 +170,7 @@ fn ghost_pixel(rec: &Reconstructor, p: &RealPoint, offset: f64) -> Option<[f64; 
         n: m.n,
         d: m.d + offset,
     };
-    pixel(rec, &shifted.reflect_point(&p.real_mm))
+    rec.project_virtual(&shifted.reflect_point(&p.real_mm))
 }
 
 /// The ghost's centre line at `offset`: each centre's ghost pixel, its tangent (the
@@ -236,7 +234,7 @@ fn score(
     if (v.len() as f64) < MIN_CLEAR_FRACTION * seen.len() as f64 {
         return None;
     }
-    median(&mut v)
+    Some(median(&mut v))
 }
 
 /// Gauss-Newton on `b + a exp(-d² / (2 w²))` over `(d², grey)` samples, from
@@ -244,11 +242,17 @@ fn score(
 fn fit_profile(samples: &[(f64, f64)], start: [f64; 3], lo: f64, hi: f64) -> Option<[f64; 3]> {
     use nalgebra::{Matrix3, Vector3 as V3};
     let mut p = V3::from(start);
-    for _ in 0..30 {
+    for _ in 0..FIT_ITERATIONS {
         let (mut jtj, mut jtr) = (Matrix3::<f64>::zeros(), V3::<f64>::zeros());
         for &(d2, v) in samples {
-            let e = (-d2 / (2.0 * p[2] * p[2])).exp();
-            let j = V3::new(1.0, e, p[1] * e * d2 / (p[2] * p[2] * p[2]));
+            // A pixel beyond the distance field's reach sees background only.
+            let (e, de) = if d2.is_finite() {
+                let e = (-d2 / (2.0 * p[2] * p[2])).exp();
+                (e, p[1] * e * d2 / (p[2] * p[2] * p[2]))
+            } else {
+                (0.0, 0.0)
+            };
+            let j = V3::new(1.0, e, de);
             jtj += j * j.transpose();
             jtr += j * (v - p[0] - p[1] * e);
         }
@@ -257,11 +261,12 @@ fn fit_profile(samples: &[(f64, f64)], start: [f64; 3], lo: f64, hi: f64) -> Opt
         if !p.iter().all(|v| v.is_finite()) || p[2] <= 0.0 {
             return None;
         }
-        if step[2].abs() < 1e-7 && step[1].abs() < 1e-6 {
-            break;
+        if step[0].abs() < 1e-6 && step[1].abs() < 1e-6 && step[2].abs() < 1e-7 {
+            return (p[1] >= GHOST_MIN_PEAK && (lo..hi).contains(&p[2]))
+                .then_some([p[0], p[1], p[2]]);
         }
     }
-    (p[1] > 0.0 && (lo..hi).contains(&p[2])).then_some([p[0], p[1], p[2]])
+    None
 }
 
 /// The ghost's points the image confirms: around each, the pixels within
@@ -388,7 +393,7 @@ pub fn remove_ghost(
         return None;
     }
     let seen = faced(rec, centres);
-    if seen.len() < 50 {
+    if seen.len() < MIN_CENTRES {
         return None;
     }
     let clear = GHOST_CLEAR_SIGMAS * stripe_sigma;
@@ -397,19 +402,27 @@ pub fn remove_ghost(
 
     // The offset: where the grey level at the predicted ghost peaks.
     let n = (GHOST_SCAN_MM / GHOST_SCAN_STEP_MM).round() as i64;
-    let scan: Vec<(f64, f64)> = (-n..=n)
-        .filter_map(|k| {
+    // Every step, scored or not: a best step beside an unscored one is at an edge.
+    let scan: Vec<(f64, Option<f64>)> = (-n..=n)
+        .map(|k| {
             let off = k as f64 * GHOST_SCAN_STEP_MM;
-            score(img, rec, &seen, &stripe_d2, clear2, off).map(|s| (off, s))
+            (off, score(img, rec, &seen, &stripe_d2, clear2, off))
         })
         .collect();
-    let mut levels: Vec<f64> = scan.iter().map(|s| s.1).collect();
-    let floor = median(&mut levels)?;
-    let (k, &(off, top)) = scan
+    let mut levels: Vec<f64> = scan.iter().filter_map(|s| s.1).collect();
+    if levels.is_empty() {
+        return None;
+    }
+    let floor = median(&mut levels);
+    let (k, off, top) = scan
         .iter()
         .enumerate()
-        .max_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
-    if top - floor < GHOST_MIN_PEAK || k == 0 || k + 1 == scan.len() {
+        .filter_map(|(k, &(off, s))| s.map(|s| (k, off, s)))
+        .max_by(|a, b| a.2.total_cmp(&b.2))?;
+    let inner = k > 0
+        && scan.get(k - 1).is_some_and(|s| s.1.is_some())
+        && scan.get(k + 1).is_some_and(|s| s.1.is_some());
+    if top - floor < GHOST_MIN_PEAK || !inner {
         return None;
     }
 
@@ -427,9 +440,9 @@ pub fn remove_ghost(
     let raw = img.as_raw();
     let start = [floor, top - floor, 2.0 * stripe_sigma];
     let fit_at = |offset: f64| -> Option<([f64; 3], f64)> {
-        // The fit's pixels lie within `fit_reach` of the best step's curve, which moves
-        // by under 2 px over the bracket (beyond, a ghost of the start's width is below
-        // 1e-4 of its peak).
+        // The fit's pixels lie within `fit_reach` of the best step's curve; the field
+        // reaches 4 px further (on the sweep's rig the curve moves by about 1.2 px
+        // over the bracket). A pixel beyond it counts as background only.
         let d2 = distance_field(w, h, &ghost_curve(rec, &seen, offset), fit_reach + 4.0);
         let samples: Vec<(f64, f64)> = pixels
             .iter()
@@ -438,16 +451,30 @@ pub fn remove_ghost(
         let p = fit_profile(&samples, start, 0.5 * stripe_sigma, 6.0 * stripe_sigma)?;
         let rss = samples
             .iter()
-            .map(|&(d2, v)| (v - p[0] - p[1] * (-d2 / (2.0 * p[2] * p[2])).exp()).powi(2))
+            .map(|&(d2, v)| {
+                let e = if d2.is_finite() {
+                    (-d2 / (2.0 * p[2] * p[2])).exp()
+                } else {
+                    0.0
+                };
+                (v - p[0] - p[1] * e).powi(2)
+            })
             .sum();
         Some((p, rss))
     };
     let cost = |o: f64| fit_at(o).map_or(f64::INFINITY, |f| f.1);
-    let offset = golden_section(
+    let refined = golden_section(
         cost,
-        off - 5.0 * GHOST_SCAN_STEP_MM,
-        off + 5.0 * GHOST_SCAN_STEP_MM,
+        off - GOLDEN_BRACKET_STEPS * GHOST_SCAN_STEP_MM,
+        off + GOLDEN_BRACKET_STEPS * GHOST_SCAN_STEP_MM,
     );
+    // The scan's best step, unless the refinement fits better (the cost need not be
+    // unimodal over the bracket).
+    let offset = if cost(refined) <= cost(off) {
+        refined
+    } else {
+        off
+    };
     let ([background, peak, sigma_px], _) = fit_at(offset)?;
     let curve = confirmed(
         img,

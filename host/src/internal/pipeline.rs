@@ -151,7 +151,12 @@ pub fn measure_grey(
         // their residuals in the image's metric (`form_fit`, "Residuals").
         Extractor::Steger(_) => {
             let (real, dropped) = rec.points(&points_px);
-            let real: Vec<RealPoint> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
+            // A point without a Jacobian (a step off the image model) is dropped: a
+            // side's fit must not fall back to mm distances for one point.
+            let with: Vec<RealPoint> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
+            let n = with.len();
+            let real: Vec<RealPoint> = with.into_iter().filter(|p| p.px_per_mm.is_some()).collect();
+            let dropped = dropped + (n - real.len());
             let m = measure(&real, &rec.rig().laser_plane, opt)?;
             (real, dropped, m)
         }
