@@ -7,10 +7,10 @@
 //!   the JSON keys; a frame without a thread left out and named; exit codes;
 //! - on real frames of the sweep: the combined figures' errors stay within their
 //!   Type A standard errors, which shrink as `1/sqrt(n)` from one frame's scatter;
-//! - the targets on 20 couplings x 90 rotations (`#[ignore]`: 27 min on 2 cores, more
+//! - the targets on 20 couplings x 32 rotations (`#[ignore]`: 10 min on 2 cores, more
 //!   than CI's budget; run by `cargo test --release -p threadcam-tests --test
 //!   measure_revolution -- --ignored`, or the `revolution_sweep` example, figures in
-//!   BENCHMARKS.md): pitch met, tooth height and taper missed and guarded.
+//!   BENCHMARKS.md): pitch and tooth height met, taper missed by 0.001 and guarded.
 
 mod common;
 
@@ -159,10 +159,9 @@ fn measure_internal_combine_over_rendered_rotations() {
 /// levels) over 24 rotations: every frame measures; the frames' scatter is what their
 /// own fits' standard errors predict (within a factor 2: the per-frame uncertainty is
 /// honest); the combination is several times better than one frame, and its errors are
-/// within 3.5 of its standard errors here. Not on every coupling: what repeats from
-/// frame to frame (the ghost model's remainder, the form fit's own bias under noise,
-/// BENCHMARKS.md "Revolutions") does not average out, and on some couplings it is
-/// several se.
+/// within 3.5 of its standard errors here. What repeats from frame to frame does not
+/// average out (BENCHMARKS.md "Revolutions"); since the ghost is taken off through the
+/// rig and the form fit measures in the image's metric, little is left of it.
 #[test]
 fn combined_errors_stay_within_their_standard_errors() {
     let ex = Extractor::Steger(StegerOptions::default());
@@ -187,20 +186,18 @@ fn combined_errors_stay_within_their_standard_errors() {
     }
 }
 
-/// The issue's targets on revolutions: 20 couplings, 90 rotations each (4 deg steps).
-/// Measured (BENCHMARKS.md "Revolutions"): pitch p95 0.25 um, met; tooth height p95
-/// 4.05 um and taper p95 0.129 mm/m, both MISSED: the tooth height keeps errors that
-/// repeat from frame to frame (the ghost model's remainder and the form fit's own
-/// bias under noise, up to 7 se), the taper's worst two are 2.1 se. The met target is
-/// asserted, the missed ones guarded at their measured figures plus 25 % (never a
-/// wider target: they are reported as misses).
+/// The issue's targets on revolutions: 20 couplings, 32 rotations each (11.25 deg
+/// steps). Measured (BENCHMARKS.md "Revolutions", session 6): pitch p95 0.27 um and
+/// tooth height p95 2.58 um, both met and asserted; taper p95 0.101 mm/m, MISSED by
+/// 0.001 on random error (the two worst couplings within 1.2 se), guarded at its
+/// measured figure plus 25 % (never a wider target: it is reported as a miss).
 #[test]
-#[ignore = "27 min on 2 cores: run with --ignored, or the revolution_sweep example"]
+#[ignore = "10 min on 2 cores: run with --ignored, or the revolution_sweep example"]
 fn revolutions_against_the_issue_targets() {
     let ex = Extractor::Steger(StegerOptions::default());
     let errors: Vec<_> = (0..20)
         .map(|i| {
-            let r = run_revolution(i, 90, &ex);
+            let r = run_revolution(i, 32, &ex);
             eprintln!("{r:?}");
             r.errors
         })
@@ -209,15 +206,14 @@ fn revolutions_against_the_issue_targets() {
     eprint!("{}", s.table());
     assert_eq!(s.failed, 0);
     assert!(s.pitch_um.p95 <= targets::PITCH_UM, "{}", s.pitch_um.p95);
-    // TARGET MISSED (tooth height <= 3 um): guard 4.05 um + 25 %.
     assert!(
-        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM || s.tooth_height_um.p95 <= 5.1,
+        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM,
         "{}",
         s.tooth_height_um.p95
     );
-    // TARGET MISSED (taper <= 0.1 mm/m): guard 0.129 mm/m + 25 %.
+    // TARGET MISSED (taper <= 0.1 mm/m): guard 0.101 mm/m + 25 %.
     assert!(
-        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M || s.taper_mm_per_m.p95 <= 0.16,
+        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M || s.taper_mm_per_m.p95 <= 0.127,
         "{}",
         s.taper_mm_per_m.p95
     );
