@@ -2,9 +2,12 @@
 //! stripe centres are found ([`super::steger::CentreMode::RigGhost`]).
 //!
 //! ```text
-//! Normal-mode centres ─► real points P (Reconstructor) ─► ghost pixels g(P, delta)
-//!   ─► delta: scan of the grey level at g, clear of the stripe ─► peak, width:
-//!   Gauss-Newton on the pixels along g ─► image less the modelled ghost ─► Steger
+//! Normal-mode centres ─► real points P (Reconstructor; near the prism's ridge the
+//!   neighbours' face) ─► ghost pixels g(P, delta)
+//!   ─► delta: scan of the grey level at g clear of the stripe, then golden section on
+//!      the residual of the peak / width / background fit (Gauss-Newton) along g
+//!   ─► ghost points the image contradicts dropped ─► image less the modelled ghost
+//!   ─► Steger (Normal) again
 //! ```
 //!
 //! A back-silvered prism face also reflects at its front glass surface: a fainter,
