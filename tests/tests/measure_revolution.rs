@@ -7,10 +7,10 @@
 //!   the JSON keys; a frame without a thread left out and named; exit codes;
 //! - on real frames of the sweep: the combined figures' errors stay within their
 //!   Type A standard errors, which shrink as `1/sqrt(n)` from one frame's scatter;
-//! - the targets on 20 couplings x 32 rotations (`#[ignore]`: 10 min on 2 cores, more
+//! - the targets on 20 couplings x 64 rotations (`#[ignore]`: 22 min on 2 cores, more
 //!   than CI's budget; run by `cargo test --release -p threadcam-tests --test
 //!   measure_revolution -- --ignored`, or the `revolution_sweep` example, figures in
-//!   BENCHMARKS.md): pitch and tooth height met, taper missed by 0.001 and guarded.
+//!   BENCHMARKS.md): pitch, tooth height and taper met.
 
 mod common;
 
@@ -186,18 +186,18 @@ fn combined_errors_stay_within_their_standard_errors() {
     }
 }
 
-/// The issue's targets on revolutions: 20 couplings, 32 rotations each (11.25 deg
-/// steps). Measured (BENCHMARKS.md "Revolutions", session 6): pitch p95 0.27 um and
-/// tooth height p95 2.58 um, both met and asserted; taper p95 0.101 mm/m, MISSED by
-/// 0.001 on random error (the two worst couplings within 1.2 se), guarded at its
-/// measured figure plus 25 % (never a wider target: it is reported as a miss).
+/// The issue's targets on revolutions: 20 couplings, 64 rotations each (5.6 deg
+/// steps). Measured (BENCHMARKS.md "Revolutions", session 6): pitch p95 0.25 um, tooth
+/// height p95 2.91 um, taper p95 0.080 mm/m: all three met and asserted (at 32
+/// rotations the taper missed by 0.001 mm/m on random error). The runs are seeded: the
+/// same code gives the same figures.
 #[test]
-#[ignore = "10 min on 2 cores: run with --ignored, or the revolution_sweep example"]
+#[ignore = "22 min on 2 cores: run with --ignored, or the revolution_sweep example"]
 fn revolutions_against_the_issue_targets() {
     let ex = Extractor::Steger(StegerOptions::default());
     let errors: Vec<_> = (0..20)
         .map(|i| {
-            let r = run_revolution(i, 32, &ex);
+            let r = run_revolution(i, 64, &ex);
             eprintln!("{r:?}");
             r.errors
         })
@@ -211,9 +211,8 @@ fn revolutions_against_the_issue_targets() {
         "{}",
         s.tooth_height_um.p95
     );
-    // TARGET MISSED (taper <= 0.1 mm/m): guard 0.101 mm/m + 25 %.
     assert!(
-        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M || s.taper_mm_per_m.p95 <= 0.127,
+        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
         "{}",
         s.taper_mm_per_m.p95
     );
