@@ -107,7 +107,30 @@ pub fn measure_points(
     rec: &Reconstructor,
     opt: &ProfileOptions,
 ) -> Result<(Vec<RealPoint>, usize, InternalMeasurement), ProfileError> {
-    let (real, dropped) = rec.points(px);
+    measure_points_as(px, rec, opt, false)
+}
+
+/// [`measure_points`], with `along_normals`: the points' errors lie along the stripe's
+/// image normal (Steger's), so each carries its image Jacobian and the form fit
+/// measures in the image's metric (`form_fit`, "Residuals"). A point without a Jacobian
+/// (a step off the image model) is dropped: a side's fit must not fall back to mm
+/// distances for one point.
+fn measure_points_as(
+    px: &[(f64, f64)],
+    rec: &Reconstructor,
+    opt: &ProfileOptions,
+    along_normals: bool,
+) -> Result<(Vec<RealPoint>, usize, InternalMeasurement), ProfileError> {
+    let (mut real, mut dropped) = rec.points(px);
+    if along_normals {
+        let n = real.len();
+        real = real
+            .into_iter()
+            .map(|p| rec.with_jacobian(p))
+            .filter(|p| p.px_per_mm.is_some())
+            .collect();
+        dropped += n - real.len();
+    }
     let m = measure(&real, &rec.rig().laser_plane, opt)?;
     Ok((real, dropped, m))
 }
@@ -146,23 +169,10 @@ pub fn measure_grey(
         }
         Extractor::Device(params) => (None, None, device_points(img, params)?),
     };
-    let (real, dropped, measurement) = match extractor {
-        // Steger's centres err along the stripe's image normal: the form fit measures
-        // their residuals in the image's metric (`form_fit`, "Residuals").
-        Extractor::Steger(_) => {
-            let (real, dropped) = rec.points(&points_px);
-            // A point without a Jacobian (a step off the image model) is dropped: a
-            // side's fit must not fall back to mm distances for one point.
-            let with: Vec<RealPoint> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
-            let n = with.len();
-            let real: Vec<RealPoint> = with.into_iter().filter(|p| p.px_per_mm.is_some()).collect();
-            let dropped = dropped + (n - real.len());
-            let m = measure(&real, &rec.rig().laser_plane, opt)?;
-            (real, dropped, m)
-        }
-        // The device's column centroids err along the columns: distances in mm.
-        Extractor::Device(_) => measure_points(&points_px, rec, opt)?,
-    };
+    // Steger's centres err along the stripe's image normal, the device's column
+    // centroids along the columns (distances in mm).
+    let along_normals = matches!(extractor, Extractor::Steger(_));
+    let (real, dropped, measurement) = measure_points_as(&points_px, rec, opt, along_normals)?;
     Ok(InternalRun {
         extraction,
         ghost,
