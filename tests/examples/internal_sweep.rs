@@ -7,13 +7,14 @@
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 device  # the device's extractor
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 gaussramp  # or normal: other centre modes
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 nospeckle  # or speckle=0.5: scaled
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 device ghost=0  # the mirror ghost scaled
 //! ```
 //!
 //! Prints one line per frame and the summary table (the one in BENCHMARKS.md); exits
 //! 1 when a target is missed.
 
 use threadcam_host::internal::{CentreMode, Extractor, StegerOptions};
-use threadcam_tests::internal_sweep::{run_frame_scaled, summarise};
+use threadcam_tests::internal_sweep::{run_frame_scaled_ghost, summarise};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -46,9 +47,13 @@ fn main() {
             .find_map(|a| a.strip_prefix("speckle=").and_then(|v| v.parse().ok()))
             .unwrap_or(1.0)
     };
+    let ghost_scale = args
+        .iter()
+        .find_map(|a| a.strip_prefix("ghost=").and_then(|v| v.parse().ok()))
+        .unwrap_or(1.0);
     let mut frames = vec![];
     for i in 0..n {
-        let (f, _) = run_frame_scaled(i, &extractor, speckle_scale);
+        let (f, _) = run_frame_scaled_ghost(i, &extractor, speckle_scale, ghost_scale);
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(
             "frame {i:2}: {} coupling, {}/{} points, apexes L/R {}/{}, {:.0} ms; pitch {} um, tooth height {} um, taper {} mm/m; se {}{}",

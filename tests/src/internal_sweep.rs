@@ -157,9 +157,21 @@ pub fn run_frame_scaled(
     extractor: &Extractor,
     speckle_scale: f64,
 ) -> (FrameErrors, Option<InternalRun>) {
+    run_frame_scaled_ghost(i, extractor, speckle_scale, 1.0)
+}
+
+/// [`run_frame_scaled`] with the mirror ghost's strength multiplied by `ghost_scale`
+/// too (0: none): what the ghost alone does to an extractor.
+pub fn run_frame_scaled_ghost(
+    i: u32,
+    extractor: &Extractor,
+    speckle_scale: f64,
+    ghost_scale: f64,
+) -> (FrameErrors, Option<InternalRun>) {
     let (mut scene, mut img, mut truth) = frame(i);
-    if speckle_scale != 1.0 {
+    if speckle_scale != 1.0 || ghost_scale != 1.0 {
         scene.speckle *= speckle_scale;
+        scene.stray *= ghost_scale;
         (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
     }
     let rec = Reconstructor::new(&truth_rig(&truth)).expect("truth rig reconstructs");

@@ -154,5 +154,6 @@ pub fn calibrated_rig(seed: u64) -> InternalRig {
         image_size: Some((truth.image_width, truth.image_height)),
         laser_plane: rep.laser.plane,
         mirrors: [rep.mirrors[0].plane, rep.mirrors[1].plane],
+        ghost: None,
     }
 }

@@ -449,6 +449,9 @@ pub fn json(
             "centre_mode": ex.map(|e| e.mode),
             // The ghost taken off the frame (rig-ghost; null when none stood out).
             "ghost": run.ghost,
+            // The ghost taken off the device's centroids (the rig's model; null
+            // without one).
+            "ghost_correction": run.ghost_correction,
         },
         "elapsed_ms": run.elapsed_ms,
     });
@@ -668,6 +671,11 @@ fn from_device(
         ..before
     };
     let info = client.info();
+    // The frame the points are in: the injected image's, else the sensor's.
+    let size = dims.map_or(
+        (u32::from(info.sensor_width), u32::from(info.sensor_height)),
+        |(w, h)| (u32::from(w), u32::from(h)),
+    );
     stripe
         .validate(info.sensor_width, info.sensor_height)
         .map_err(|e| BadInput(format!("stripe configuration rejected: {e}")))?;
@@ -681,10 +689,8 @@ fn from_device(
                 _ => client.capture()?,
             };
             let points = client.stripe_points(&f)?;
-            let px: Vec<(f64, f64)> = points
-                .iter()
-                .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
-                .collect();
+            let (px, ghost_correction) =
+                threadcam_host::internal::device_centres(&points, rec, params, size);
             let name = match &args.inject {
                 Some(p) => format!("{} (frame {} of the device)", p.display(), f.frame_id),
                 None => format!("{} frame {}", port.display(), f.frame_id),
@@ -706,6 +712,7 @@ fn from_device(
             let run = InternalRun {
                 extraction: None,
                 ghost: None,
+                ghost_correction,
                 points_px: px,
                 real,
                 dropped,

@@ -103,25 +103,86 @@ pub struct GhostEstimate {
     pub pixels: usize,
 }
 
+/// The ghost as a property of the rig (the prism's front surface), stored with the
+/// calibration (`"ghost"` in the rig file) so that points without an image, the
+/// device's column centroids, can be corrected for it ([`super::device_ghost`]). Grey
+/// levels are those of the frames it was estimated on: the same exposure and laser
+/// power.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GhostModel {
+    /// Offset of the ghost's plane from the prism face along its normal (towards the
+    /// camera positive), mm.
+    pub offset_mm: f64,
+    /// The ghost's peak above the background, grey levels.
+    pub peak: f64,
+    /// The ghost's Gaussian sigma across its centre line, px.
+    pub sigma_px: f64,
+    /// The background grey level.
+    pub background: f64,
+    /// The stripe's own Gaussian sigma across its centre line, px.
+    pub stripe_sigma_px: f64,
+}
+
+impl GhostModel {
+    /// The model of a frame's estimate, with the stripe's sigma of that frame.
+    pub fn from_estimate(e: &GhostEstimate, stripe_sigma_px: f64) -> GhostModel {
+        GhostModel {
+            offset_mm: e.offset_mm,
+            peak: e.peak,
+            sigma_px: e.sigma_px,
+            background: e.background,
+            stripe_sigma_px,
+        }
+    }
+
+    /// `None` when every value is usable: finite, the offset within
+    /// [`GHOST_SCAN_MM`], the peak and background within 0-255 grey levels, the
+    /// sigmas within 0.1-20 px; else what is wrong.
+    pub fn problem(&self) -> Option<&'static str> {
+        let finite = [
+            self.offset_mm,
+            self.peak,
+            self.sigma_px,
+            self.background,
+            self.stripe_sigma_px,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
+        if !finite {
+            Some("every value must be a finite number")
+        } else if self.offset_mm.abs() > GHOST_SCAN_MM {
+            Some("offset_mm must be within +-4 mm")
+        } else if !(0.0..=255.0).contains(&self.peak) || !(0.0..=255.0).contains(&self.background) {
+            Some("peak and background must be grey levels, 0-255")
+        } else if !(0.1..=20.0).contains(&self.sigma_px)
+            || !(0.1..=20.0).contains(&self.stripe_sigma_px)
+        {
+            Some("sigma_px and stripe_sigma_px must be within 0.1-20 px")
+        } else {
+            None
+        }
+    }
+}
+
 /// One stripe centre with what the ghost needs: its real point, the face that shows
 /// it, and the image tangent.
-struct Seen {
-    point: RealPoint,
-    tangent: [f64; 2],
+pub(super) struct Seen {
+    pub(super) point: RealPoint,
+    pub(super) tangent: [f64; 2],
 }
 
 /// A point of a curve with its unit tangent and the half-length of curve it stands
 /// for (px).
 #[derive(Clone, Copy)]
-struct CurvePoint {
-    at: [f64; 2],
-    tangent: [f64; 2],
-    half: f64,
+pub(super) struct CurvePoint {
+    pub(super) at: [f64; 2],
+    pub(super) tangent: [f64; 2],
+    pub(super) half: f64,
 }
 
 /// Squared distance (px²) from every pixel within `reach` px of the curve to the curve
 /// (each point a segment along its tangent); `INFINITY` beyond.
-fn distance_field(w: u32, h: u32, curve: &[CurvePoint], reach: f64) -> Vec<f32> {
+pub(super) fn distance_field(w: u32, h: u32, curve: &[CurvePoint], reach: f64) -> Vec<f32> {
     let mut field = vec![f32::INFINITY; w as usize * h as usize];
     let r = reach.ceil() as i64;
     let near = |v: f64, n: u32| v.is_finite() && v > -reach - 1.0 && v < f64::from(n) + reach;
@@ -178,7 +239,7 @@ fn ghost_pixel(rec: &Reconstructor, p: &RealPoint, offset: f64) -> Option<[f64; 
 
 /// The ghost's centre line at `offset`: each centre's ghost pixel, its tangent (the
 /// image of the stripe's tangent) and the length it stands for.
-fn ghost_curve(rec: &Reconstructor, seen: &[Seen], offset: f64) -> Vec<CurvePoint> {
+pub(super) fn ghost_curve(rec: &Reconstructor, seen: &[Seen], offset: f64) -> Vec<CurvePoint> {
     seen.iter()
         .filter_map(|s| {
             let g = ghost_pixel(rec, &s.point, offset)?;
@@ -319,7 +380,7 @@ fn confirmed(
 /// through (the stripe's blur crosses the ridge's image): there a centre takes the face
 /// of the nearest centre clear of the ridge (within [`RIDGE_NEIGHBOUR_PX`]), the stripe
 /// it continues, and is left out without one.
-fn faced(rec: &Reconstructor, centres: &[StripeCentre]) -> Vec<Seen> {
+pub(super) fn faced(rec: &Reconstructor, centres: &[StripeCentre]) -> Vec<Seen> {
     let r = RIDGE_CLEARANCE_PX;
     let face_at = |x: f64, y: f64| rec.ray(x, y).and_then(|d| rec.face_of(&d)).ok();
     let first: Vec<Option<(RealPoint, bool)>> = centres

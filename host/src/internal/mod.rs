@@ -5,7 +5,8 @@
 //!
 //! ```text
 //!  grey frame ─► steger (f64 reference: local threshold + Hessian) ─► stripe points (px)
-//!     (ghost: the mirror's ghost predicted through the rig and taken off the frame first)
+//!     (ghost: the mirror's ghost predicted through the rig and taken off the frame first;
+//!      device_ghost: taken off the device's column centroids by the rig's ghost model)
 //!     ─► reconstruct: undistort ─► camera ray ─► which mirror (prism faces)
 //!        ─► ray ∩ laser plane (the fan plane, where the virtual points lie) ─► P_virtual
 //!        ─► un-mirror (seed Eq. 8)
@@ -24,6 +25,7 @@
 
 pub mod calib;
 pub mod correlated;
+pub mod device_ghost;
 pub mod form_fit;
 pub mod ghost;
 pub mod overlay;
@@ -37,7 +39,8 @@ pub mod step;
 pub mod tolerance;
 
 pub use pipeline::{
-    Extractor, InternalMeasureError, InternalRun, device_points, measure_grey, measure_points,
+    Extractor, InternalMeasureError, InternalRun, device_centres, device_points,
+    device_stripe_points, measure_grey, measure_points,
 };
 pub use profile::{InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure};
 pub use reconstruct::{Face, PixelError, RealPoint, ReconstructError, Reconstructor};

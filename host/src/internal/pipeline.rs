@@ -9,13 +9,15 @@
 //! extractor (`threadcam_firmware::stripe`, the very code the device runs, column
 //! centroids in 1/256 px) or the f64 Steger reference ([`super::steger`]); with the
 //! reference's default [`CentreMode::RigGhost`], [`steger_centres`] first takes the
-//! mirror's ghost off the frame through the rig ([`super::ghost`]):
+//! mirror's ghost off the frame through the rig ([`super::ghost`]); the device's
+//! centroids are corrected for it by the rig's ghost model ([`device_centres`]):
 //!
 //! ```text
 //! grey frame ─► Steger (Normal) ─► Reconstructor ─► ghost predicted, fitted, removed
 //!            ─► Steger (Normal) on the cleaned frame ─► Reconstructor ─► profile
 //! ```
 
+use super::device_ghost::{GhostCorrection, correct_centroids};
 use super::ghost::{GhostEstimate, remove_ghost};
 use super::profile::{InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
@@ -34,11 +36,23 @@ pub enum Extractor {
 /// Widest frame the in-process device extractor takes (px): the device's row capacity.
 pub const DEVICE_MAX_WIDTH: usize = 5480;
 
-/// The device's stripe centres of a grey frame, in frame pixels.
+/// The device's stripe centres of a grey frame, in frame pixels (as it computes them:
+/// no ghost correction).
 pub fn device_points(
     img: &image::GrayImage,
     params: &threadcam_protocol::config::StripeParams,
 ) -> Result<Vec<(f64, f64)>, StegerError> {
+    Ok(device_stripe_points(img, params)?
+        .iter()
+        .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
+        .collect())
+}
+
+/// The device's stripe points of a grey frame, as it sends them.
+pub fn device_stripe_points(
+    img: &image::GrayImage,
+    params: &threadcam_protocol::config::StripeParams,
+) -> Result<Vec<threadcam_protocol::StripePoint>, StegerError> {
     let (w, h) = img.dimensions();
     let (Ok(wu), Ok(hu)) = (u16::try_from(w), u16::try_from(h)) else {
         return Err(StegerError::BadOption(
@@ -63,11 +77,31 @@ pub fn device_points(
         st.push_row(y as u16, row);
     }
     st.finish();
-    Ok(st
-        .points()
-        .iter()
-        .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
-        .collect())
+    Ok(st.points().to_vec())
+}
+
+/// The device's points as centres (px): corrected for the mirror's ghost when the rig
+/// has a model of it ([`correct_centroids`]; `size` the frame's), as they are
+/// otherwise.
+pub fn device_centres(
+    points: &[threadcam_protocol::StripePoint],
+    rec: &Reconstructor,
+    params: &threadcam_protocol::config::StripeParams,
+    size: (u32, u32),
+) -> (Vec<(f64, f64)>, Option<GhostCorrection>) {
+    match &rec.rig().ghost {
+        Some(model) => {
+            let (px, c) = correct_centroids(points, rec, params, model, size);
+            (px, Some(c))
+        }
+        None => (
+            points
+                .iter()
+                .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
+                .collect(),
+            None,
+        ),
+    }
 }
 
 /// Why a frame gave no parameters.
@@ -89,6 +123,8 @@ pub struct InternalRun {
     /// The ghost taken off the image first ([`CentreMode::RigGhost`], when one stood
     /// out).
     pub ghost: Option<GhostEstimate>,
+    /// The ghost taken off the device's centroids (the rig's model, when it has one).
+    pub ghost_correction: Option<GhostCorrection>,
     /// The stripe centres measured (px).
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
@@ -161,13 +197,17 @@ pub fn measure_grey(
     opt: &ProfileOptions,
 ) -> Result<InternalRun, InternalMeasureError> {
     let t0 = Instant::now();
-    let (extraction, ghost, points_px) = match extractor {
+    let (extraction, ghost, ghost_correction, points_px) = match extractor {
         Extractor::Steger(steger) => {
             let (e, ghost) = steger_centres(img, rec, steger)?;
             let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
-            (Some(e), ghost, px)
+            (Some(e), ghost, None, px)
         }
-        Extractor::Device(params) => (None, None, device_points(img, params)?),
+        Extractor::Device(params) => {
+            let points = device_stripe_points(img, params)?;
+            let (px, corr) = device_centres(&points, rec, params, img.dimensions());
+            (None, None, corr, px)
+        }
     };
     // Steger's centres err along the stripe's image normal, the device's column
     // centroids along the columns (distances in mm).
@@ -176,6 +216,7 @@ pub fn measure_grey(
     Ok(InternalRun {
         extraction,
         ghost,
+        ghost_correction,
         points_px,
         real,
         dropped,

@@ -294,6 +294,7 @@ mod tests {
                 Plane::through(Vector3::new(0.0, 1.0, -1.0), ridge).unwrap(),
                 Plane::through(Vector3::new(0.0, -1.0, -1.0), ridge).unwrap(),
             ],
+            ghost: None,
         }
     }
 

@@ -13,10 +13,13 @@
 //! {
 //!   "camera_matrix": [9 numbers], "distortion": [k1, k2, p1, p2, k3],
 //!   "laser_plane": {"n": [3 numbers], "d": mm},
-//!   "mirrors": [{"name": "I1", "n": [..3], "d": mm}, {"name": "I2", "n": [..3], "d": mm}]
+//!   "mirrors": [{"name": "I1", "n": [..3], "d": mm}, {"name": "I2", "n": [..3], "d": mm}],
+//!   "ghost": {"offset_mm": mm, "peak": grey, "sigma_px": px, "background": grey,
+//!             "stripe_sigma_px": px}            (optional: calibrate-internal --ghost)
 //! }
 //! ```
 
+use super::ghost::GhostModel;
 use crate::calib::camera::Intrinsics;
 use crate::calib::distortion::Distortion;
 use crate::calib::io::intrinsics_from_matrix;
@@ -119,6 +122,9 @@ pub struct InternalRig {
     pub laser_plane: Plane,
     /// Mirrors I1 and I2, camera frame.
     pub mirrors: [Plane; 2],
+    /// The mirror's ghost (the prism's front surface), when estimated
+    /// (`calibrate-internal --ghost`): the device's centroids are corrected for it.
+    pub ghost: Option<GhostModel>,
 }
 
 /// Why a rig calibration file was rejected (bad input: exit code 2).
@@ -136,6 +142,11 @@ pub enum RigError {
     /// A plane is not a unit normal plus a finite distance.
     #[error("rig calibration: `{0}` must be {{\"n\": [3 numbers, unit length], \"d\": number}}")]
     BadPlane(&'static str),
+    /// The ghost model is malformed or out of range.
+    #[error(
+        "rig calibration: `ghost` must be {{\"offset_mm\", \"peak\", \"sigma_px\", \"background\", \"stripe_sigma_px\"}}: {0}"
+    )]
+    BadGhost(&'static str),
 }
 
 #[derive(Serialize, Deserialize)]
@@ -197,12 +208,24 @@ impl InternalRig {
         for m in &mirrors {
             m.check("mirrors")?;
         }
+        let ghost = match obj.get("ghost").filter(|g| !g.is_null()) {
+            None => None,
+            Some(g) => {
+                let g: GhostModel = serde_json::from_value(g.clone())
+                    .map_err(|_| RigError::BadGhost("five numbers"))?;
+                if let Some(why) = g.problem() {
+                    return Err(RigError::BadGhost(why));
+                }
+                Some(g)
+            }
+        };
         Ok(InternalRig {
             camera,
             distortion,
             image_size,
             laser_plane,
             mirrors,
+            ghost,
         })
     }
 
@@ -213,6 +236,9 @@ impl InternalRig {
     /// `image_height`, and `camera_distortion` (`[k1, k2, p1, p2, k3]`; absent or
     /// null: none). The planes are moved to the camera frame with
     /// [`Plane::to_camera`]. `render-internal-step` truth files have the same keys.
+    /// The ghost is the renderer's (`scene`: `stray` x `laser_level` above
+    /// `background`, offset `stray_offset_mm`, twice the stripe's sigma
+    /// `hypot(stripe_width_px, blur_px)`) when the scene has one at the top level.
     pub fn from_truth_json_str(text: &str) -> Result<Self, RigError> {
         #[derive(Deserialize)]
         struct TruthMirror {
@@ -236,6 +262,7 @@ impl InternalRig {
                 return Err(RigError::MissingKey(key));
             }
         }
+        let ghost = truth_ghost(&v)?;
         let t: TruthRig = serde_json::from_value(v).map_err(RigError::Json)?;
         let k: Vec<f64> = t.camera_k.iter().flatten().copied().collect();
         let camera = intrinsics_from_matrix(&k)?;
@@ -260,6 +287,7 @@ impl InternalRig {
             image_size,
             laser_plane,
             mirrors,
+            ghost,
         })
     }
 
@@ -287,6 +315,45 @@ impl InternalRig {
             })
             .collect();
         obj.insert("mirrors".into(), serde_json::json!(mirrors));
+        // A ghost estimated with other mirrors would be stale.
+        match &self.ghost {
+            Some(g) => obj.insert("ghost".into(), serde_json::json!(g)),
+            None => obj.remove("ghost"),
+        };
+    }
+}
+
+/// The renderer's ghost of a truth file's `scene` (see
+/// [`InternalRig::from_truth_json_str`]); `None` without one.
+fn truth_ghost(v: &Value) -> Result<Option<GhostModel>, RigError> {
+    let Some(scene) = v.get("scene") else {
+        return Ok(None);
+    };
+    let num = |k: &str| scene.get(k).and_then(Value::as_f64);
+    let (Some(stray), Some(offset), Some(level), Some(background), Some(width), Some(blur)) = (
+        num("stray"),
+        num("stray_offset_mm"),
+        num("laser_level"),
+        num("background"),
+        num("stripe_width_px"),
+        num("blur_px"),
+    ) else {
+        return Ok(None);
+    };
+    if stray <= 0.0 {
+        return Ok(None);
+    }
+    let stripe_sigma_px = width.hypot(blur);
+    let g = GhostModel {
+        offset_mm: offset,
+        peak: stray * level,
+        sigma_px: 2.0 * stripe_sigma_px,
+        background,
+        stripe_sigma_px,
+    };
+    match g.problem() {
+        Some(why) => Err(RigError::BadGhost(why)),
+        None => Ok(Some(g)),
     }
 }
 
@@ -327,6 +394,13 @@ mod tests {
                 Plane::through(Vector3::new(0.0, -1.0, 1.0), Vector3::new(0.0, 0.0, 100.0))
                     .unwrap(),
             ],
+            ghost: Some(GhostModel {
+                offset_mm: 1.25,
+                peak: 16.0,
+                sigma_px: 3.1,
+                background: 6.5,
+                stripe_sigma_px: 1.5,
+            }),
         };
         let mut obj = serde_json::Map::new();
         obj.insert(
@@ -348,7 +422,31 @@ mod tests {
             (back.camera, back.distortion, back.image_size),
             (rig.camera, rig.distortion, rig.image_size)
         );
+        assert_eq!(back.ghost, rig.ghost);
         assert!(text.contains("homography"));
+        // A ghost out of range or malformed is refused; a rig without one drops a
+        // stale key.
+        for bad in [
+            serde_json::json!({"offset_mm": 9.0, "peak": 16.0, "sigma_px": 3.0, "background": 6.0, "stripe_sigma_px": 1.5}),
+            serde_json::json!({"offset_mm": 1.0, "peak": -1.0, "sigma_px": 3.0, "background": 6.0, "stripe_sigma_px": 1.5}),
+            serde_json::json!({"offset_mm": 1.0, "peak": 16.0, "sigma_px": 0.0, "background": 6.0, "stripe_sigma_px": 1.5}),
+            serde_json::json!({"offset_mm": 1.0, "peak": 16.0}),
+        ] {
+            let mut o = obj.clone();
+            o.insert("ghost".into(), bad);
+            let t = serde_json::to_string(&o).unwrap();
+            assert!(matches!(
+                InternalRig::from_json_str(&t),
+                Err(RigError::BadGhost(_))
+            ));
+        }
+        let mut o = obj.clone();
+        InternalRig {
+            ghost: None,
+            ..rig.clone()
+        }
+        .merge_into(&mut o);
+        assert!(!o.contains_key("ghost"));
         let bad = text.replace("\"laser_plane\"", "\"laser_plane_x\"");
         assert!(matches!(
             InternalRig::from_json_str(&bad),

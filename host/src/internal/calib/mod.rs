@@ -302,6 +302,7 @@ impl InternalCalibReport {
             image_size: cam.image_size,
             laser_plane: self.laser.plane,
             mirrors: [self.mirrors[0].plane, self.mirrors[1].plane],
+            ghost: None,
         }
     }
 }
