@@ -5,10 +5,12 @@
 //!
 //! ```sh
 //! cargo run --release -p threadcam-tests --example fit_bias -- 0 200   # SIGMA_UM=50 RHO=0.88
+//! SIGMA_PX=0.3 RHO=0.7 METRIC=1 cargo run --release -p threadcam-tests --example fit_bias -- 11 100
+//! COLUMN=1 SIGMA_PX=0.3 RHO=0.7 METRIC=1 cargo run ... -- 11 100   # the device's column errors
 //! ```
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{Face, ProfileOptions, RealPoint, measure};
+use threadcam_host::internal::{Face, ImageErrors, ProfileOptions, RealPoint, measure};
 use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
 use threadcam_tests::stats::{Mix, mean_se_sd};
 
@@ -50,6 +52,7 @@ fn main() {
         .ok()
         .and_then(|v| v.parse::<f64>().ok());
     let rec = threadcam_host::internal::Reconstructor::new(&rig).unwrap();
+    let column = std::env::var_os("COLUMN").is_some();
     for _ in 0..n {
         let mut pts = vec![];
         if let Some(sp) = sigma_px {
@@ -69,7 +72,12 @@ fn main() {
                         continue;
                     }
                     e = rho * e + (1.0 - rho * rho).sqrt() * gauss();
-                    let (u, v) = (vis[j][0] - ty / l * sp * e, vis[j][1] + tx / l * sp * e);
+                    // COLUMN=1: along the image column, as the device's centroids err.
+                    let (u, v) = if column {
+                        (vis[j][0], vis[j][1] + sp * e)
+                    } else {
+                        (vis[j][0] - ty / l * sp * e, vis[j][1] + tx / l * sp * e)
+                    };
                     let face = if k == 0 { Face::I1 } else { Face::I2 };
                     let dir = rec.ray(u, v).unwrap();
                     if let Ok(q) = rec.point_via(u, v, &dir, face) {
@@ -81,7 +89,17 @@ fn main() {
                     }
                 }
             }
-            if let Ok(m) = measure(&pts, &rig.laser_plane, &ProfileOptions::default()) {
+            // With METRIC, COLUMN=1 measures in the device's column metric, unless
+            // PLAIN=1 (the image's own metric).
+            let opt = ProfileOptions {
+                image_errors: if column && std::env::var_os("PLAIN").is_none() {
+                    ImageErrors::Columns
+                } else {
+                    ImageErrors::Normal
+                },
+                ..ProfileOptions::default()
+            };
+            if let Ok(m) = measure(&pts, &rig.laser_plane, &opt) {
                 hs.push((m.tooth_height_mm - truth.tooth_height_mm) * 1e3);
                 ts.push(m.taper_mm_per_m - truth.taper_mm_per_m);
             }

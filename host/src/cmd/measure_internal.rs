@@ -696,19 +696,23 @@ fn from_device(
                 None => format!("{} frame {}", port.display(), f.frame_id),
             };
             let t0 = std::time::Instant::now();
-            let (real, dropped, measurement) =
-                match threadcam_host::internal::measure_points(&px, rec, opt) {
-                    Ok(r) => r,
-                    Err(e) if args.combine => {
-                        frames
-                            .failed
-                            .push((name, format!("no thread measured: {e}")));
-                        continue;
-                    }
-                    Err(e) => {
-                        return Err(NotMeasured(format!("{name}: no thread measured: {e}")).into());
-                    }
-                };
+            let (real, dropped, measurement) = match threadcam_host::internal::measure_points_as(
+                &px,
+                rec,
+                opt,
+                Some(threadcam_host::internal::ImageErrors::Columns),
+            ) {
+                Ok(r) => r,
+                Err(e) if args.combine => {
+                    frames
+                        .failed
+                        .push((name, format!("no thread measured: {e}")));
+                    continue;
+                }
+                Err(e) => {
+                    return Err(NotMeasured(format!("{name}: no thread measured: {e}")).into());
+                }
+            };
             let run = InternalRun {
                 extraction: None,
                 ghost: None,

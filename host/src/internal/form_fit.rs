@@ -431,20 +431,32 @@ fn median(v: &mut [f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
+/// The median radial mm per px of points' image metrics `G = JᵀJ`: the scale that
+/// keeps residuals in px meaning (radial) mm in [`fit_form`].
+pub fn radial_mm_per_px(metric: &[Metric]) -> f64 {
+    let mut s: Vec<f64> = metric
+        .iter()
+        .map(|g| 1.0 / g[2].max(1e-300).sqrt())
+        .collect();
+    median(&mut s)
+}
+
 /// Fits the form to a side's profile `(u, r)` (sorted by `u`) from `start`, with each
-/// point's image `metric` when given (module doc, "Residuals"). `None` when the fit
-/// leaves the form's domain or does not converge, the data do not determine the
-/// parameters, or `metric` does not have one entry per point.
-pub fn fit_form(pts: &[[f64; 2]], metric: Option<&[Metric]>, start: Form) -> Option<FormFit> {
-    if pts.len() < 4 * ix::N || metric.is_some_and(|m| m.len() != pts.len()) {
+/// point's image `metric` when given (module doc, "Residuals") and the mm per px its
+/// residuals are scaled by (so that the thresholds and the RMS stay in radial mm:
+/// [`radial_mm_per_px`] of the unweighted metric). `None` when the fit leaves the
+/// form's domain or does not converge, the data do not determine the parameters, or
+/// `metric` does not have one entry per point.
+pub fn fit_form(
+    pts: &[[f64; 2]],
+    metric: Option<(&[Metric], f64)>,
+    start: Form,
+) -> Option<FormFit> {
+    if pts.len() < 4 * ix::N || metric.is_some_and(|m| m.0.len() != pts.len()) {
         return None;
     }
-    // The metric's residuals in px, scaled by the median radial mm per px so that the
-    // thresholds and the RMS stay in (radial) mm.
-    let scale = metric.map(|m| {
-        let mut s: Vec<f64> = m.iter().map(|g| 1.0 / g[2].max(1e-300).sqrt()).collect();
-        median(&mut s)
-    });
+    let scale = metric.map(|m| m.1);
+    let metric = metric.map(|m| m.0);
     let opts = LmOptions {
         max_iterations: 200,
         ftol: 1e-12,

@@ -40,9 +40,11 @@ pub mod tolerance;
 
 pub use pipeline::{
     Extractor, InternalMeasureError, InternalRun, device_centres, device_points,
-    device_stripe_points, measure_grey, measure_points,
+    device_stripe_points, measure_grey, measure_points, measure_points_as,
 };
-pub use profile::{InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure};
+pub use profile::{
+    ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure,
+};
 pub use reconstruct::{Face, PixelError, RealPoint, ReconstructError, Reconstructor};
 pub use revolution::{CombineError, Combined, combine};
 pub use rig::{InternalRig, Plane, RigError};

@@ -19,7 +19,7 @@
 
 use super::device_ghost::{GhostCorrection, correct_centroids};
 use super::ghost::{GhostEstimate, remove_ghost};
-use super::profile::{InternalMeasurement, ProfileError, ProfileOptions, measure};
+use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, extract};
 use std::time::Instant;
@@ -143,22 +143,25 @@ pub fn measure_points(
     rec: &Reconstructor,
     opt: &ProfileOptions,
 ) -> Result<(Vec<RealPoint>, usize, InternalMeasurement), ProfileError> {
-    measure_points_as(px, rec, opt, false)
+    measure_points_as(px, rec, opt, None)
 }
 
-/// [`measure_points`], with `along_normals`: the points' errors lie along the stripe's
-/// image normal (Steger's), so each carries its image Jacobian and the form fit
-/// measures in the image's metric (`form_fit`, "Residuals"). A point without a Jacobian
-/// (a step off the image model) is dropped: a side's fit must not fall back to mm
-/// distances for one point.
-fn measure_points_as(
+/// [`measure_points`] for centres whose errors have a direction in the image,
+/// `errors` (Steger's along the stripe's normal, the device's along the columns): each
+/// point carries its image Jacobian and the form fit measures in the image's metric
+/// for that direction (`form_fit`, "Residuals"; `opt.image_errors` is replaced). A
+/// point without a Jacobian (a step off the image model) is dropped: a side's fit
+/// must not fall back to mm distances for one point. `None`: distances in mm.
+pub fn measure_points_as(
     px: &[(f64, f64)],
     rec: &Reconstructor,
     opt: &ProfileOptions,
-    along_normals: bool,
+    errors: Option<ImageErrors>,
 ) -> Result<(Vec<RealPoint>, usize, InternalMeasurement), ProfileError> {
     let (mut real, mut dropped) = rec.points(px);
-    if along_normals {
+    let mut opt = *opt;
+    if let Some(errors) = errors {
+        opt.image_errors = errors;
         let n = real.len();
         real = real
             .into_iter()
@@ -167,7 +170,7 @@ fn measure_points_as(
             .collect();
         dropped += n - real.len();
     }
-    let m = measure(&real, &rec.rig().laser_plane, opt)?;
+    let m = measure(&real, &rec.rig().laser_plane, &opt)?;
     Ok((real, dropped, m))
 }
 
@@ -210,9 +213,12 @@ pub fn measure_grey(
         }
     };
     // Steger's centres err along the stripe's image normal, the device's column
-    // centroids along the columns (distances in mm).
-    let along_normals = matches!(extractor, Extractor::Steger(_));
-    let (real, dropped, measurement) = measure_points_as(&points_px, rec, opt, along_normals)?;
+    // centroids along the columns.
+    let errors = match extractor {
+        Extractor::Steger(_) => ImageErrors::Normal,
+        Extractor::Device(_) => ImageErrors::Columns,
+    };
+    let (real, dropped, measurement) = measure_points_as(&points_px, rec, opt, Some(errors))?;
     Ok(InternalRun {
         extraction,
         ghost,

@@ -49,7 +49,7 @@
 //! of the stripe extractor that repeat from tooth to tooth, deviations of the real
 //! thread form from its arcs, and temperature. Verdicts use `U = 2 se`.
 
-use super::form_fit::{Form, FormFit, Metric, fit_form};
+use super::form_fit::{Form, FormFit, Metric, fit_form, radial_mm_per_px};
 use super::reconstruct::{Face, RealPoint};
 use super::rig::Plane;
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Vector2, Vector3};
@@ -89,6 +89,9 @@ pub struct ProfileOptions {
     /// and a loose one lets stray points into the apex search (single-frame pitch p95
     /// 1.79 -> 2.05 um).
     pub form_outlier_mm: f64,
+    /// Which way the stripe centres' errors lie in the image, for the form fit's
+    /// image metric (points with a Jacobian only: `form_fit`, "Residuals").
+    pub image_errors: ImageErrors,
 }
 
 impl Default for ProfileOptions {
@@ -98,9 +101,31 @@ impl Default for ProfileOptions {
             arc_band: 0.09,
             outlier_mm: 0.08,
             form_outlier_mm: 0.3,
+            image_errors: ImageErrors::Normal,
         }
     }
 }
+
+/// The direction of the stripe centres' errors in the image, which the form fit's
+/// residual must follow so that the part of an error along the curve does not lengthen
+/// the tooth height at the arcs (errors-in-variables: `form_fit`, "Residuals").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum ImageErrors {
+    /// Along the stripe's image normal (Steger's centres): the image's own metric
+    /// `G = JᵀJ`.
+    Normal,
+    /// Along the image columns (the device's column centroids): the row direction
+    /// weighted [`COLUMN_METRIC_WEIGHT`] times, so that a point's foot on the curve
+    /// stays on its column.
+    Columns,
+}
+
+/// Weight of the image's row direction (x) against the column (y) in the metric of
+/// [`ImageErrors::Columns`]: `G = Jᵀ diag(w, 1) J`. On exact points moved along their
+/// columns by 0.3 px (`fit_bias -- 11 100`, `COLUMN=1 SIGMA_PX=0.3 RHO=0.7`) the
+/// tooth height is +15.9 um long with mm distances, +1.8 um with the image's metric
+/// (w = 1), +0.18 / +0.12 / +0.11 um with w = 25 / 100 / 400 (se 0.83, paired trials).
+pub const COLUMN_METRIC_WEIGHT: f64 = 100.0;
 
 /// Why the profiles give no parameters (exit 3 in the CLI: nothing measured).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -633,12 +658,13 @@ fn side_lines(
     None
 }
 
-/// One side's analysis from its points `(u, r)` and, when the extractor's errors are
-/// along the stripe's image normal, each point's image metric ([`Metric`]).
+/// One side's analysis from its points `(u, r)` and, when the extractor's errors have
+/// a direction in the image, each point's image metric ([`Metric`]) with the mm per px
+/// of its residuals.
 fn analyse_side(
     face: Face,
     pts: Vec<[f64; 2]>,
-    metric: Option<Vec<Metric>>,
+    metric: Option<(Vec<Metric>, f64)>,
     slope: Option<f64>,
     opt: &ProfileOptions,
 ) -> Result<SideProfile, ProfileError> {
@@ -657,11 +683,14 @@ fn analyse_side(
         .filter(|&i| keep_form[i])
         .map(|i| sorted[i])
         .collect();
-    let form_metric: Option<Vec<Metric>> = metric.map(|m| {
-        (0..order.len())
-            .filter(|&i| keep_form[i])
-            .map(|i| m[order[i]])
-            .collect()
+    let form_metric: Option<(Vec<Metric>, f64)> = metric.map(|(m, scale)| {
+        (
+            (0..order.len())
+                .filter(|&i| keep_form[i])
+                .map(|i| m[order[i]])
+                .collect(),
+            scale,
+        )
     });
     if pts.len() < MIN_SIDE_POINTS {
         return Err(ProfileError::TooFewPoints {
@@ -701,8 +730,10 @@ fn analyse_side(
         tooth_height_se_mm: h_se,
         rms_mm: rms,
     };
-    let form = form_start(&crests, &apex_lines)
-        .and_then(|start| fit_form(&form_pts, form_metric.as_deref(), start));
+    let form = form_start(&crests, &apex_lines).and_then(|start| {
+        let metric = form_metric.as_ref().map(|(m, s)| (m.as_slice(), *s));
+        fit_form(&form_pts, metric, start)
+    });
     let lines = form.as_ref().map_or(apex_lines, |f| SideLines {
         slope: f.form.slope,
         slope_se: f.slope_se(),
@@ -965,15 +996,31 @@ pub fn measure(
         let mean_w = uw.iter().map(|p| p[1]).sum::<f64>() / uw.len() as f64;
         let sign = if mean_w < 0.0 { -1.0 } else { 1.0 };
         let ur: Vec<[f64; 2]> = uw.iter().map(|p| [p[0], sign * p[1]]).collect();
-        // d pixel / d(u, r) = J [a, sign m]; the metric is its Gram matrix.
+        // d pixel / d(u, r) = J [a, sign m]; the metric is its Gram matrix, the row
+        // direction weighted for column errors; the residuals' px -> mm scale is the
+        // unweighted metric's.
+        let row_weight = match opt.image_errors {
+            ImageErrors::Normal => 1.0,
+            ImageErrors::Columns => COLUMN_METRIC_WEIGHT,
+        };
         let metric = side_jac[k].as_ref().map(|js| {
-            js.iter()
+            let grams: Vec<(Metric, Metric)> = js
+                .iter()
                 .map(|j| {
                     let g = Matrix2::from_columns(&[j * a, j * (m * sign)]);
-                    let g = g.transpose() * g;
-                    [g[(0, 0)], g[(0, 1)], g[(1, 1)]]
+                    let gram = |w: f64| {
+                        let (x, y) = (g.row(0), g.row(1));
+                        let e = |p: usize, q: usize| w * x[p] * x[q] + y[p] * y[q];
+                        [e(0, 0), e(0, 1), e(1, 1)]
+                    };
+                    (gram(row_weight), gram(1.0))
                 })
-                .collect()
+                .collect();
+            let plain: Vec<Metric> = grams.iter().map(|g| g.1).collect();
+            (
+                grams.iter().map(|g| g.0).collect::<Vec<Metric>>(),
+                radial_mm_per_px(&plain),
+            )
         });
         analyse_side(Face::BOTH[k], ur, metric, slope, opt).map(|mut s| {
             s.w_sign = sign;
