@@ -1,0 +1,135 @@
+//! The mirror's ghost taken off the device's column centroids by the rig's ghost model
+//! (`host/src/internal/device_ghost.rs`): against the renderer's exact centre line,
+//! and on the sweep's speckle-free frames against the issue's targets.
+
+use threadcam_hil_sim::internal::{Feature, InternalScene, render_internal};
+use threadcam_host::internal::{
+    Extractor, InternalRig, Reconstructor, device_centres, device_stripe_points,
+};
+use threadcam_protocol::config::StripeParams;
+use threadcam_tests::internal_sweep::{run_frame_scaled, summarise, truth_rig};
+
+mod targets {
+    pub const PITCH_UM: f64 = 2.0;
+    pub const TOOTH_HEIGHT_UM: f64 = 3.0;
+    pub const TAPER_MM_PER_M: f64 = 0.1;
+}
+
+/// Mean signed error (px, +y down) of centres against the renderer's centre line at
+/// their columns, per feature (crest, flank, root), with the points matched.
+fn signed_errors(
+    px: &[(f64, f64)],
+    truth: &threadcam_hil_sim::internal::InternalTruth,
+) -> [(f64, usize); 3] {
+    let mut segs: Vec<([f64; 2], [f64; 2], Feature)> = vec![];
+    for side in &truth.sides {
+        for pair in side.points.windows(2) {
+            if pair[0].visible && pair[1].visible && pair[0].px[0] != pair[1].px[0] {
+                segs.push((pair[0].px, pair[1].px, pair[0].feature));
+            }
+        }
+    }
+    let mut out = [(0.0, 0usize); 3];
+    for &(x, y) in px {
+        let best = segs
+            .iter()
+            .filter(|(a, b, _)| (a[0] - x) * (b[0] - x) <= 0.0)
+            .map(|(a, b, f)| {
+                let t = (x - a[0]) / (b[0] - a[0]);
+                (y - (a[1] + t * (b[1] - a[1])), *f)
+            })
+            .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+        if let Some((d, f)) = best.filter(|b| b.0.abs() < 3.0) {
+            out[f as usize].0 += d;
+            out[f as usize].1 += 1;
+        }
+    }
+    out.map(|(s, n)| (s / n.max(1) as f64, n))
+}
+
+/// Noise- and speckle-free frames with the default ghost (8 %, 1 mm): the device's
+/// centroids are pulled by up to 0.034 px on the crests (BENCHMARKS.md, "Device
+/// stripe extractor"); corrected by the truth rig's ghost model they are within the
+/// method's own bias of the frames rendered without a ghost (0.005 px).
+#[test]
+fn corrected_centroids_lie_on_the_centre_line() {
+    for seed in [0u64, 3] {
+        let scene = InternalScene {
+            seed,
+            phase_mm: 0.37 * seed as f64,
+            truth_step_mm: 0.005,
+            speckle: 0.0,
+            noise: 0.0,
+            ..InternalScene::default()
+        };
+        assert!(scene.stray > 0.0);
+        let (img, truth) = render_internal(&scene).unwrap();
+        let rig = truth_rig(&truth);
+        assert!(rig.ghost.is_some(), "the truth rig carries the ghost");
+        let rec = Reconstructor::new(&rig).unwrap();
+        let params = StripeParams::default();
+        let points = device_stripe_points(&img, &params).unwrap();
+        let (fixed, corr) = device_centres(&points, &rec, &params, img.dimensions());
+        let corr = corr.expect("a ghost model: a correction");
+        let plain = Reconstructor::new(&InternalRig {
+            ghost: None,
+            ..rig.clone()
+        })
+        .unwrap();
+        let (raw, none) = device_centres(&points, &plain, &params, img.dimensions());
+        assert!(none.is_none());
+        let (before, after) = (signed_errors(&raw, &truth), signed_errors(&fixed, &truth));
+        eprintln!("seed {seed}: {corr:?}\n  before {before:?}\n  after  {after:?}");
+        // Most points are moved, none by more than the ghost can pull.
+        assert!(corr.corrected * 2 > points.len(), "{corr:?}");
+        assert!(corr.max_shift_px < 0.3, "{corr:?}");
+        for (k, name) in ["crest", "flank", "root"].iter().enumerate() {
+            assert!(after[k].1 > 100, "{name}: {after:?}");
+            assert!(
+                after[k].0.abs() <= 0.008,
+                "{name}: mean error {:+.4} px after (before {:+.4})",
+                after[k].0,
+                before[k].0
+            );
+        }
+        // The crests were pulled the most: the correction removes most of it.
+        assert!(
+            before[0].0.abs() > 3.0 * after[0].0.abs(),
+            "{before:?} {after:?}"
+        );
+    }
+}
+
+/// The sweep's 20 frames without speckle (noise, blur and the ghost kept), measured
+/// with the device's extractor: all three targets are met (BENCHMARKS.md: tooth height
+/// p95 0.90 um; without the correction it was 11.0 um, 6.5 um short on average).
+#[test]
+fn speckle_free_frames_meet_the_targets_with_the_device() {
+    let frames: Vec<_> = (0..20)
+        .map(|i| {
+            let (f, _) = run_frame_scaled(i, &Extractor::Device(StripeParams::default()), 0.0);
+            eprintln!("{f:?}");
+            f
+        })
+        .collect();
+    let s = summarise(&frames);
+    eprint!("{}", s.table());
+    assert_eq!(s.failed, 0);
+    assert!(s.pitch_um.p95 <= targets::PITCH_UM, "{}", s.pitch_um.p95);
+    assert!(
+        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM,
+        "{}",
+        s.tooth_height_um.p95
+    );
+    assert!(
+        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
+        "{}",
+        s.taper_mm_per_m.p95
+    );
+    // The ghost's pull is gone: no remaining shortening on average.
+    assert!(
+        s.tooth_height_um.mean.abs() < 1.5,
+        "{}",
+        s.tooth_height_um.mean
+    );
+}
