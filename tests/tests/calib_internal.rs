@@ -242,3 +242,116 @@ fn bad_input_is_refused_with_exit_code_2() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The whole command on the default images (steps b-c) with the ghost step: the rig
+/// file gets `laser_plane`, `mirrors` and a `ghost` near the renderer's (8 % of 200
+/// grey levels = 16, offset 1 mm, sigma 2.88 px), and `measure-internal`
+/// with that file corrects the device's centroids for it.
+#[test]
+fn the_cli_writes_the_rig_with_its_ghost() {
+    let dir = scratch("cli-ghost");
+    // Half-size images (the same optics on 720 x 540 px) keep the debug CLI quick.
+    let scene = threadcam_hil_sim::internal::InternalScene {
+        width: 720,
+        height: 540,
+        ..Default::default()
+    };
+    let t = render(
+        &CalibScene {
+            rig: scene.clone(),
+            ..CalibScene::default()
+        },
+        Steps {
+            camera: false,
+            laser: true,
+            mirror: true,
+        },
+        &dir,
+    );
+    let k = t.camera_k;
+    let cam = serde_json::json!({
+        "homography": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        "camera_matrix": [k[0][0], 0.0, k[0][2], 0.0, k[1][1], k[1][2], 0.0, 0.0, 1.0],
+    });
+    std::fs::write(dir.join("cam.json"), cam.to_string()).unwrap();
+    // Two frames of a coupling on the same rig, laser on.
+    assert_eq!(scene.stray, 0.08);
+    for (name, seed, phase) in [("c0.png", 0, 0.0), ("c1.png", 5, 0.0)] {
+        let (img, _) = threadcam_hil_sim::internal::render_internal(
+            &threadcam_hil_sim::internal::InternalScene {
+                seed,
+                phase_mm: phase,
+                ..scene.clone()
+            },
+        )
+        .unwrap();
+        img.save(dir.join(name)).unwrap();
+    }
+    let mut args: Vec<String> = vec!["--camera".into(), "cam.json".into(), "--laser".into()];
+    args.extend(t.laser_views.iter().map(|v| v.stripe_image.clone()));
+    args.push("--laser-board".into());
+    args.extend(t.laser_views.iter().map(|v| v.board_image.clone()));
+    args.push("--mirror".into());
+    args.extend(t.mirror_views.iter().map(|v| v.image.clone()));
+    args.extend(["--ghost", "c0.png", "c1.png", "--out", "rig.json", "--json"].map(String::from));
+    let out = Command::new(bin("threadcam"))
+        .arg("calibrate-internal")
+        .args(&args)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let rep: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("{}", rep["ghost"]);
+    let g = &rep["ghost"];
+    let num = |k: &str| g[k].as_f64().unwrap_or(f64::NAN);
+    // Half size: pixels twice as large in mm (measured 0.976 mm; the full-size
+    // estimate's accuracy, 0.02 mm, is asserted in tests/device_ghost.rs).
+    assert!((num("offset_mm") - 1.0).abs() < 0.04, "{g}");
+    assert!((num("peak") - 16.0).abs() < 1.6, "{g}");
+    assert!((num("sigma_px") - 2.884).abs() < 0.29, "{g}");
+    assert_eq!(rep["ghost_frames"].as_array().map(Vec::len), Some(2));
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("rig.json")).unwrap()).unwrap();
+    assert_eq!(file["ghost"], rep["ghost"]);
+    assert!(file["mirrors"].is_array() && file["laser_plane"].is_object());
+    // The device's extractor (the default) with the file: the ghost is taken off.
+    let out = Command::new(bin("threadcam"))
+        .args([
+            "measure-internal",
+            "c1.png",
+            "--calib",
+            "rig.json",
+            "--json",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let c = &m["extractor"]["ghost_correction"];
+    let extracted = m["points"]["extracted"].as_u64().unwrap();
+    assert!(extracted > 500, "{}", m["points"]);
+    assert!(c["corrected"].as_u64().unwrap() * 2 > extracted, "{c}");
+    assert_eq!(c["model"], rep["ghost"]);
+    // A ghost image that cannot be read is bad input, and nothing is written.
+    std::fs::remove_file(dir.join("rig.json")).unwrap();
+    std::fs::write(dir.join("junk.png"), b"not an image").unwrap();
+    let bad: Vec<String> = args
+        .iter()
+        .map(|a| {
+            if a == "c1.png" {
+                "junk.png".into()
+            } else {
+                a.clone()
+            }
+        })
+        .collect();
+    let (code, err) = threadcam(&bad.iter().map(String::as_str).collect::<Vec<_>>(), &dir);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("junk.png"), "{err}");
+    assert!(!dir.join("rig.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -133,3 +133,70 @@ fn speckle_free_frames_meet_the_targets_with_the_device() {
         s.tooth_height_um.mean
     );
 }
+
+/// The ghost model as `calibrate-internal --ghost` estimates it, from one speckled
+/// frame of the default rig (`ghost_model`: Steger's centres, the ghost through the
+/// rig): near the renderer's, and as good for the device's points of another frame
+/// of the rig (another phase, speckle and noise) as the renderer's own.
+#[test]
+fn an_estimated_ghost_model_corrects_as_well_as_the_true_one() {
+    let (img, truth) = render_internal(&InternalScene::default()).unwrap();
+    let exact = truth_rig(&truth);
+    let true_ghost = exact.ghost.unwrap();
+    let blind = InternalRig {
+        ghost: None,
+        ..exact.clone()
+    };
+    let rec = Reconstructor::new(&blind).unwrap();
+    let est = threadcam_host::internal::ghost_model(&img, &rec)
+        .unwrap()
+        .expect("the default scene's ghost stands out");
+    eprintln!("estimated {est:?}\ntrue      {true_ghost:?}");
+    assert!(
+        (est.offset_mm - true_ghost.offset_mm).abs() < 0.02,
+        "{est:?}"
+    );
+    for (e, t) in [
+        (est.peak, true_ghost.peak),
+        (est.sigma_px, true_ghost.sigma_px),
+        (est.stripe_sigma_px, true_ghost.stripe_sigma_px),
+    ] {
+        assert!((e - t).abs() < 0.1 * t, "{e} vs {t}: {est:?}");
+    }
+    // Another frame of the rig, measured with each model and with none.
+    let other = InternalScene {
+        seed: 7,
+        phase_mm: 1.3,
+        ..InternalScene::default()
+    };
+    let (img2, truth2) = render_internal(&other).unwrap();
+    let params = StripeParams::default();
+    let points = device_stripe_points(&img2, &params).unwrap();
+    let height = |ghost| {
+        let rec = Reconstructor::new(&InternalRig {
+            ghost,
+            ..exact.clone()
+        })
+        .unwrap();
+        let (px, _) = device_centres(&points, &rec, &params, img2.dimensions());
+        let (_, _, m) = threadcam_host::internal::measure_points_as(
+            &px,
+            &rec,
+            &threadcam_host::internal::ProfileOptions::default(),
+            Some(threadcam_host::internal::ImageErrors::Columns),
+        )
+        .unwrap();
+        (m.tooth_height_mm - truth2.tooth_height_mm) * 1e3
+    };
+    let (with_est, with_true, without) =
+        (height(Some(est)), height(Some(true_ghost)), height(None));
+    eprintln!(
+        "tooth height error: estimated model {with_est:+.3} um, true model {with_true:+.3} um, none {without:+.3} um"
+    );
+    // The speckle is the same for all three: the models' difference is what shows.
+    assert!(
+        (with_est - with_true).abs() < 0.5,
+        "{with_est} vs {with_true}"
+    );
+    assert!((with_true - without) > 2.0, "{with_true} vs {without}");
+}

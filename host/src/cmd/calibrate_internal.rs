@@ -1,7 +1,8 @@
 //! `threadcam calibrate-internal`: steps (b) and (c) of seed 001 sec. 4.2 on top of
 //! a camera calibration (step a, `threadcam calibrate`): the laser plane and the two
 //! mirror planes, added to the calibration JSON as `laser_plane` and `mirrors`
-//! (issue 7 item 3; [`threadcam_host::internal::calib`]).
+//! (issue 7 item 3; [`threadcam_host::internal::calib`]); with `--ghost`, the mirror's
+//! ghost estimated on stripe frames through the new rig, as `ghost`.
 
 use super::print_json;
 use crate::BadInput;
@@ -39,7 +40,15 @@ pub struct Args {
     /// reprojection of both views).
     #[arg(long)]
     no_refine: bool,
-    /// Rig calibration file to write (the camera file plus `laser_plane`, `mirrors`).
+    /// Ghost step (optional): stripe images through the prism (a coupling, or any
+    /// surface the fan lights), laser on as in measurement, same exposure. The
+    /// mirror's ghost (the prism's front surface) is estimated on each through the
+    /// new rig and the median stored as `ghost`: the device's column centroids are
+    /// then corrected for it (`measure-internal`, extractor device).
+    #[arg(long, num_args = 1.., value_name = "IMG")]
+    ghost: Vec<PathBuf>,
+    /// Rig calibration file to write (the camera file plus `laser_plane`, `mirrors`,
+    /// and `ghost` with --ghost).
     #[arg(long, value_name = "RIG.json")]
     out: PathBuf,
     /// Print the report as JSON instead of a table.
@@ -80,7 +89,9 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         refine: !a.no_refine,
     };
     let rep = calibrate_internal(&cam.camera, &inputs).map_err(bad)?;
-    let rig = rep.rig(&cam);
+    let mut rig = rep.rig(&cam);
+    let (ghost, ghost_frames) = ghost_step(&a.ghost, &rig)?;
+    rig.ghost = ghost;
     let mut obj = cam.json.clone();
     rig.merge_into(&mut obj);
     let text = serde_json::to_string_pretty(&obj)? + "\n";
@@ -91,6 +102,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             "out": a.out.display().to_string(),
             "laser_plane": rep.laser.plane,
             "mirrors": rep.mirrors.iter().map(|m| serde_json::json!({"name": m.name, "n": m.plane.n, "d": m.plane.d})).collect::<Vec<_>>(),
+            "ghost": rig.ghost,
+            "ghost_frames": ghost_frames,
             "report": rep,
         }));
     }
@@ -114,6 +127,53 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             ))
         );
     }
+    if !a.ghost.is_empty() {
+        match &rig.ghost {
+            Some(g) => out!(
+                "ghost        offset {:+.4} mm, peak {:.2} grey levels, sigma {:.3} px (stripe {:.3} px), background {:.2}; median of {} of {} images",
+                g.offset_mm,
+                g.peak,
+                g.sigma_px,
+                g.stripe_sigma_px,
+                g.background,
+                ghost_frames.iter().filter(|f| f.is_some()).count(),
+                a.ghost.len()
+            ),
+            None => out!(
+                "ghost        none stands out in the {} images: not stored",
+                a.ghost.len()
+            ),
+        }
+    }
     out!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// The ghost step: each image's estimate through `rig` (`None` where no ghost
+/// stands out) and their median; an unreadable image or one the extractor refuses is
+/// bad input.
+fn ghost_step(
+    images: &[PathBuf],
+    rig: &threadcam_host::internal::InternalRig,
+) -> anyhow::Result<(
+    Option<threadcam_host::internal::ghost::GhostModel>,
+    Vec<Option<threadcam_host::internal::ghost::GhostModel>>,
+)> {
+    if images.is_empty() {
+        return Ok((None, vec![]));
+    }
+    let rec = threadcam_host::internal::Reconstructor::new(rig)
+        .map_err(|e| BadInput(format!("the calibrated rig does not reconstruct: {e}")))?;
+    let mut each = vec![];
+    for p in images {
+        let img = threadcam_host::measure::load_grey(p).map_err(|e| BadInput(e.to_string()))?;
+        let g = threadcam_host::internal::ghost_model(&img, &rec)
+            .map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
+        each.push(g);
+    }
+    let found: Vec<_> = each.iter().flatten().copied().collect();
+    Ok((
+        threadcam_host::internal::ghost::GhostModel::median_of(&found),
+        each,
+    ))
 }

@@ -135,6 +135,25 @@ impl GhostModel {
         }
     }
 
+    /// The per-value median of several estimates (each frame's speckle and noise
+    /// differ; one odd frame does not move it); `None` for none.
+    pub fn median_of(models: &[GhostModel]) -> Option<GhostModel> {
+        if models.is_empty() {
+            return None;
+        }
+        let m = |f: fn(&GhostModel) -> f64| {
+            let mut v: Vec<f64> = models.iter().map(f).collect();
+            median(&mut v)
+        };
+        Some(GhostModel {
+            offset_mm: m(|g| g.offset_mm),
+            peak: m(|g| g.peak),
+            sigma_px: m(|g| g.sigma_px),
+            background: m(|g| g.background),
+            stripe_sigma_px: m(|g| g.stripe_sigma_px),
+        })
+    }
+
     /// `None` when every value is usable: finite, the offset within
     /// [`GHOST_SCAN_MM`], the peak and background within 0-255 grey levels, the
     /// sigmas within 0.1-20 px; else what is wrong.

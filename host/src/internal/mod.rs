@@ -40,7 +40,7 @@ pub mod tolerance;
 
 pub use pipeline::{
     Extractor, InternalMeasureError, InternalRun, device_centres, device_points,
-    device_stripe_points, measure_grey, measure_points, measure_points_as,
+    device_stripe_points, ghost_model, measure_grey, measure_points, measure_points_as,
 };
 pub use profile::{
     ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure,

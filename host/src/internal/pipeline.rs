@@ -18,7 +18,7 @@
 //! ```
 
 use super::device_ghost::{GhostCorrection, correct_centroids};
-use super::ghost::{GhostEstimate, remove_ghost};
+use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, extract};
@@ -190,6 +190,21 @@ pub fn steger_centres(
         Some((clean, ghost)) => Ok((extract(&clean, opt)?, Some(ghost))),
         None => Ok((e, None)),
     }
+}
+
+/// The rig's ghost model from one stripe frame through the prism (a thread, or any
+/// surface the fan lights): Steger's centres, the ghost estimated through the rig
+/// ([`remove_ghost`]) with the stripe's sigma; `None` when no ghost stands out.
+pub fn ghost_model(
+    img: &image::GrayImage,
+    rec: &Reconstructor,
+) -> Result<Option<GhostModel>, StegerError> {
+    let opt = StegerOptions {
+        mode: CentreMode::RigGhost,
+        ..StegerOptions::default()
+    };
+    let (e, ghost) = steger_centres(img, rec, &opt)?;
+    Ok(ghost.map(|g| GhostModel::from_estimate(&g, e.stripe_sigma_px)))
 }
 
 /// The pipeline on a grey frame: stripe centres, reconstruction, parameters.
