@@ -364,6 +364,11 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
         assert_eq!(l[key], r[key], "{key}");
     }
     assert!(r["device_stripe"]["points"].as_u64().unwrap() > 1000);
+    // The truth rig carries the renderer's ghost: both runs took it off the centroids
+    // alike.
+    let corr = &r["extractor"]["ghost_correction"];
+    assert!(corr["corrected"].as_u64().unwrap() > 1000, "{corr}");
+    assert_eq!(corr, &l["extractor"]["ghost_correction"]);
     // Several captures combined: the same injected frame twice gives the same
     // figures, and frames that do not scatter are not independent views, so one
     // frame's uncertainty is kept (and said).

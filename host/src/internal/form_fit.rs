@@ -55,9 +55,15 @@
 //! fit's bias had been offset by the profile's tight outlier cut, which shortens the
 //! tooth height ([`super::profile::ProfileOptions::form_outlier_mm`]); the two are
 //! changed together. The residuals are in px, scaled by the side's median radial mm per
-//! px so that the rejection limits and the RMS keep their meaning in mm. The device's
-//! column centroids err along the image columns, not the normal: their points carry no
-//! metric and keep the orthogonal distance.
+//! px so that the rejection limits and the RMS keep their meaning in mm (the caller
+//! gives that scale, [`radial_mm_per_px`]). (Rerun on the code of 2026-12-14, the
+//! 0.3 px trials give +1.25 +- 0.98 um in the image metric.)
+//!
+//! The device's column centroids err along the image columns instead. Their metric
+//! weighs the image's row direction 100 times (`profile::ImageErrors::Columns`), so
+//! a point's foot stays on its column and the residual is the column distance. Exact
+//! points moved along their columns by 0.3 px (`fit_bias` with `COLUMN=1`): +15.9 um in
+//! mm, +1.8 um in the image's own metric, +0.12 um in the column metric.
 //!
 //! # The form's shear: a departure from API 5B to note
 //!
