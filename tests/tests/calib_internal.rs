@@ -276,7 +276,7 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     std::fs::write(dir.join("cam.json"), cam.to_string()).unwrap();
     // Two frames of a coupling on the same rig, laser on.
     assert_eq!(scene.stray, 0.08);
-    for (name, seed, phase) in [("c0.png", 0, 0.0), ("c1.png", 5, 0.0)] {
+    for (name, seed, phase) in [("c0.png", 0, 0.0), ("c1.png", 5, 0.0), ("c2.png", 9, 0.0)] {
         let (img, _) = threadcam_hil_sim::internal::render_internal(
             &threadcam_hil_sim::internal::InternalScene {
                 seed,
@@ -293,7 +293,7 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     args.extend(t.laser_views.iter().map(|v| v.board_image.clone()));
     args.push("--mirror".into());
     args.extend(t.mirror_views.iter().map(|v| v.image.clone()));
-    args.extend(["--ghost", "c0.png", "c1.png", "--out", "rig.json", "--json"].map(String::from));
+    args.extend(["--ghost", "c0.png", "c2.png", "--out", "rig.json", "--json"].map(String::from));
     let out = Command::new(bin("threadcam"))
         .arg("calibrate-internal")
         .args(&args)
@@ -316,7 +316,10 @@ fn the_cli_writes_the_rig_with_its_ghost() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("rig.json")).unwrap()).unwrap();
     assert_eq!(file["ghost"], rep["ghost"]);
     assert!(file["mirrors"].is_array() && file["laser_plane"].is_object());
-    // The device's extractor (the default) with the file: the ghost is taken off.
+    // The device's extractor (the default) with the file on a frame the ghost step did
+    // not see: the ghost is taken off its centroids. (Half-size frames are too coarse
+    // to measure this thread well: what the correction does to the figures is
+    // asserted at full size in tests/device_ghost.rs.)
     let out = Command::new(bin("threadcam"))
         .args([
             "measure-internal",
@@ -331,6 +334,14 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{err}");
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        m["extractor"]["ghost_correction"]["mean_shift_px"]
+            .as_f64()
+            .unwrap()
+            > 0.01,
+        "{}",
+        m["extractor"]
+    );
     let c = &m["extractor"]["ghost_correction"];
     let extracted = m["points"]["extracted"].as_u64().unwrap();
     assert!(extracted > 500, "{}", m["points"]);
@@ -342,7 +353,7 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     let bad: Vec<String> = args
         .iter()
         .map(|a| {
-            if a == "c1.png" {
+            if a == "c2.png" {
                 "junk.png".into()
             } else {
                 a.clone()

@@ -7,13 +7,7 @@ use threadcam_host::internal::{
     Extractor, InternalRig, Reconstructor, device_centres, device_stripe_points,
 };
 use threadcam_protocol::config::StripeParams;
-use threadcam_tests::internal_sweep::{run_frame_scaled, summarise, truth_rig};
-
-mod targets {
-    pub const PITCH_UM: f64 = 2.0;
-    pub const TOOTH_HEIGHT_UM: f64 = 3.0;
-    pub const TAPER_MM_PER_M: f64 = 0.1;
-}
+use threadcam_tests::internal_sweep::{run_frame_scaled, summarise, targets, truth_rig};
 
 /// Mean signed error (px, +y down) of centres against the renderer's centre line at
 /// their columns, per feature (crest, flank, root), with the points matched.
@@ -48,9 +42,10 @@ fn signed_errors(
 }
 
 /// Noise- and speckle-free frames with the default ghost (8 %, 1 mm): the device's
-/// centroids are pulled by up to 0.034 px on the crests (BENCHMARKS.md, "Device
-/// stripe extractor"); corrected by the truth rig's ghost model they are within the
-/// method's own bias of the frames rendered without a ghost (0.005 px).
+/// centroids are pulled by 0.034 px on the crests on average (BENCHMARKS.md, "Device
+/// stripe extractor"); corrected by the truth rig's ghost model the mean errors are
+/// those of frames rendered without a ghost, the method's own bias (measured -0.004,
+/// -0.000, +0.005 px on crests, flanks, roots), asserted within 0.008 px.
 #[test]
 fn corrected_centroids_lie_on_the_centre_line() {
     for seed in [0u64, 3] {
@@ -101,8 +96,9 @@ fn corrected_centroids_lie_on_the_centre_line() {
 }
 
 /// The sweep's 20 frames without speckle (noise, blur and the ghost kept), measured
-/// with the device's extractor: all three targets are met (BENCHMARKS.md: tooth height
-/// p95 0.90 um; without the correction it was 11.0 um, 6.5 um short on average).
+/// with the device's extractor: all three targets are met (BENCHMARKS.md, "Internal-
+/// thread accuracy sweep": tooth height p95 0.90 um, mean -0.59 um; without the
+/// correction 11.0 um, 6.5 um short on average).
 #[test]
 fn speckle_free_frames_meet_the_targets_with_the_device() {
     let frames: Vec<_> = (0..20)

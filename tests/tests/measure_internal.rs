@@ -66,6 +66,23 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
             mm.tooth_height_mm,
             mm.taper_mm_per_m
         );
+        // And in the device's column metric.
+        let col = threadcam_host::internal::measure(
+            &real,
+            &rec.rig().laser_plane,
+            &ProfileOptions {
+                image_errors: threadcam_host::internal::ImageErrors::Columns,
+                ..ProfileOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(
+            (col.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-5
+                && (col.taper_mm_per_m - truth.taper_mm_per_m).abs() < 1e-3,
+            "frame {i}: in the column metric {} mm, {} mm/m",
+            col.tooth_height_mm,
+            col.taper_mm_per_m
+        );
         assert!(
             (m.pitch_mm - truth.pitch_mm).abs() < 1e-5,
             "frame {i}: pitch {}",

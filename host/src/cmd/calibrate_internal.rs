@@ -150,8 +150,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
 }
 
 /// The ghost step: each image's estimate through `rig` (`None` where no ghost
-/// stands out) and their median; an unreadable image or one the extractor refuses is
-/// bad input.
+/// stands out, or where it falls outside the ranges a rig file may hold) and their
+/// median; an unreadable image or one the extractor refuses is bad input.
 fn ghost_step(
     images: &[PathBuf],
     rig: &threadcam_host::internal::InternalRig,
@@ -169,9 +169,10 @@ fn ghost_step(
         let img = threadcam_host::measure::load_grey(p).map_err(|e| BadInput(e.to_string()))?;
         let g = threadcam_host::internal::ghost_model(&img, &rec)
             .map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
-        each.push(g);
+        each.push(g.filter(|g| g.problem().is_none()));
     }
     let found: Vec<_> = each.iter().flatten().copied().collect();
+    // Each value's median lies within the range of the values, so it passes too.
     Ok((
         threadcam_host::internal::ghost::GhostModel::median_of(&found),
         each,

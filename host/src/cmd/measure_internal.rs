@@ -671,15 +671,12 @@ fn from_device(
         ..before
     };
     let info = client.info();
-    // The frame the points are in: the injected image's, else the sensor's.
-    let size = dims.map_or(
-        (u32::from(info.sensor_width), u32::from(info.sensor_height)),
-        |(w, h)| (u32::from(w), u32::from(h)),
-    );
     stripe
         .validate(info.sensor_width, info.sensor_height)
         .map_err(|e| BadInput(format!("stripe configuration rejected: {e}")))?;
-    client.set_config(stripe)?;
+    // The correction follows the threshold the device applies.
+    let params = client.set_config(stripe)?.stripe;
+    let params = &params;
     let result = (|| -> anyhow::Result<()> {
         let mut objects = vec![];
         let mut frames = Frames::default();
@@ -689,6 +686,8 @@ fn from_device(
                 _ => client.capture()?,
             };
             let points = client.stripe_points(&f)?;
+            // The points are in the frame's pixels.
+            let size = (u32::from(f.width), u32::from(f.height));
             let (px, ghost_correction) =
                 threadcam_host::internal::device_centres(&points, rec, params, size);
             let name = match &args.inject {

@@ -19,13 +19,17 @@
 //! straight line along a column), `A` its peak (from the point's brightest pixel, less
 //! the ghost there), and `q(j) = exp(-d(x, j)² / (2 sg²))` the ghost with `d` the
 //! pixel's distance to the ghost's centre line and `a`, `sg` the model's peak and sigma.
-//! `T` is the device's threshold. The firmware's own centroid of the stripe alone is
-//! within 0.006 px of `y0` (`threadcam_firmware::stripe`), so solving through the same
-//! rule removes the ghost's pull and that sampling bias together.
+//! `A` is set so that the modelled column's brightest pixel reads the point's `peak`.
+//! `T` is the device's threshold. Solving through the firmware's rule takes off the
+//! ghost's pull; what the rule does to the stripe alone (at most 0.006 px on
+//! pixel-integrated stripes, `threadcam_firmware::stripe`) is left, as is a saturated
+//! point's (peak 255: its profile is flat-topped and `A` unknown), and a point whose
+//! window the ghost does not reach.
 //!
 //! On the sweep's speckle-free frames the device's tooth height was 6.5 um short on
-//! average (BENCHMARKS.md, "Internal-thread accuracy sweep"), all of it the ghost: the
-//! same frames rendered without one are within 0.4 um.
+//! average, all of it the ghost: the same frames rendered without one gave 0.36 um
+//! p95, -0.10 um mean; corrected, 0.39 um p95 and -0.14 um mean with distances in mm
+//! (BENCHMARKS.md, "Internal-thread accuracy sweep").
 
 use super::ghost::{GhostModel, distance_field, faced, ghost_curve};
 use super::reconstruct::Reconstructor;
@@ -33,6 +37,11 @@ use super::steger::StripeCentre;
 use std::collections::HashMap;
 use threadcam_protocol::StripePoint;
 use threadcam_protocol::config::StripeParams;
+
+/// A device point as a frame pixel `(column, row)`: the row from 1/256 px.
+pub fn stripe_pixel(p: &StripePoint) -> (f64, f64) {
+    (f64::from(p.x), f64::from(p.y_q8) / 256.0)
+}
 
 /// A point's neighbour in the next column counts for its tangent if its row is this
 /// near (px): the stripe's slope on this rig stays within a few px per column where
@@ -44,6 +53,10 @@ pub const NEIGHBOUR_ROWS_PX: f64 = 3.0;
 /// peak), plus [`WINDOW_MARGIN_PX`].
 const WINDOW_SIGMAS: f64 = 4.0;
 
+/// The ghost's distance field reaches this many of its sigmas (beyond, its level is
+/// below 0.04 % of its peak).
+const GHOST_REACH_SIGMAS: f64 = 4.0;
+
 /// ... plus this many px.
 const WINDOW_MARGIN_PX: f64 = 2.0;
 
@@ -52,8 +65,19 @@ const WINDOW_MARGIN_PX: f64 = 2.0;
 const MIN_GHOST_LEVEL: f64 = 0.05;
 
 /// Fixed-point iterations on `y0`; each divides the error by about 20 (the centroid
-/// moves with `y0` at a slope near 1).
+/// moves with `y0` at a slope near 1) ...
 const ITERATIONS: usize = 8;
+
+/// ... and the last step must be below this (px), else the point is left as it is
+/// (the modelled run changed under the iteration).
+const CONVERGED_PX: f64 = 1e-4;
+
+/// Largest frame (px) the correction takes: the device's widest row (5480 px) by as
+/// many rows; its distance field is 4 bytes a pixel.
+pub const MAX_FRAME_PIXELS: usize = 5480 * 5480;
+
+/// A point whose brightest pixel reads this is saturated: its amplitude is unknown.
+const SATURATED: u8 = 255;
 
 /// What the correction did to one frame's points.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -79,10 +103,7 @@ pub fn correct_centroids(
     model: &GhostModel,
     size: (u32, u32),
 ) -> (Vec<(f64, f64)>, GhostCorrection) {
-    let mut px: Vec<(f64, f64)> = points
-        .iter()
-        .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
-        .collect();
+    let mut px: Vec<(f64, f64)> = points.iter().map(stripe_pixel).collect();
     let mut summary = GhostCorrection {
         model: *model,
         corrected: 0,
@@ -90,7 +111,9 @@ pub fn correct_centroids(
         max_shift_px: 0.0,
     };
     let (w, h) = size;
-    if w == 0 || h == 0 || points.is_empty() {
+    // A frame size from the wire beyond any sensor's would make the field's allocation
+    // absurd: nothing is corrected then.
+    if w == 0 || h == 0 || points.is_empty() || w as usize * h as usize > MAX_FRAME_PIXELS {
         return (px, summary);
     }
     let slopes = slopes(&px);
@@ -110,12 +133,15 @@ pub fn correct_centroids(
         })
         .collect();
     let seen = faced(rec, &centres);
-    let reach = WINDOW_SIGMAS * model.sigma_px + 1.0;
+    let reach = GHOST_REACH_SIGMAS * model.sigma_px + 1.0;
     let field = distance_field(w, h, &ghost_curve(rec, &seen, model.offset_mm), reach);
     let threshold = f64::from(params.threshold);
     let mut total = 0.0;
     for ((p, xy), slope) in points.iter().zip(px.iter_mut()).zip(&slopes) {
         let Some(s) = *slope else { continue };
+        if p.peak == SATURATED {
+            continue;
+        }
         let column = Column::new(&field, (w, h), xy.0, xy.1, s, model);
         let Some(y0) = column.solve(xy.1, f64::from(p.peak), threshold) else {
             continue;
@@ -218,12 +244,12 @@ impl Column {
             let c = self.centroid(y0, peak, threshold)?;
             let step = y - c;
             y0 += step;
-            if step.abs() < 1e-5 {
-                break;
+            if step.abs() < CONVERGED_PX {
+                // The solution stays within the run it was measured in.
+                return ((y0 - y).abs() < self.sigma).then_some(y0);
             }
         }
-        // The solution stays within the run it was measured in.
-        ((y0 - y).abs() < self.sigma).then_some(y0)
+        None
     }
 
     /// The firmware's centroid of the modelled column for a stripe centred at `y0`
@@ -236,9 +262,15 @@ impl Column {
             let d = (self.j0 + j) as f64 - y0;
             (-d * d / (2.0 * self.sigma * self.sigma)).exp()
         };
-        let amplitude = (peak - self.background - self.ghost[k as usize]) / m(k);
+        // The amplitude that makes the brightest of the rows next to y0 read `peak`
+        // (the ghost can move the brightest pixel to a neighbour).
+        let amplitude = (k - 1..=k + 1)
+            .filter(|j| (0..n).contains(j))
+            .map(|j| (peak - self.background - self.ghost[j as usize]) / m(j))
+            .fold(f64::INFINITY, f64::min);
         let grey = |j: i64| self.background + amplitude * m(j) + self.ghost[j as usize];
-        if !(grey(k) > threshold) {
+        // (Not `<=`: a NaN level must refuse too.)
+        if grey(k).partial_cmp(&threshold) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let (mut lo, mut hi) = (k, k);
@@ -334,6 +366,72 @@ mod tests {
                 );
                 assert!((y - y0).abs() > 5.0 * (fixed - y0).abs() || (y - y0).abs() < 2e-3);
             }
+        }
+    }
+
+    /// The firmware's own extractor on a rendered frame (point-sampled Gaussians of
+    /// the distance to each line, as the simulator draws them, rounded to grey
+    /// levels): an inclined stripe and its ghost `offset` px below it. The corrected
+    /// rows are on the stripe's line; the device's are pulled.
+    #[test]
+    fn the_firmware_s_centroids_are_corrected_onto_the_line() {
+        let g = model(16.0);
+        let (w, h) = (64u32, 60u32);
+        let slope: f64 = 0.12;
+        let cos = 1.0 / slope.hypot(1.0);
+        for offset in [0.8, 1.5, 3.0, -2.0] {
+            let line = |x: f64| 28.3 + slope * x;
+            let ghost_line = |x: f64| 28.3 + offset + slope * x;
+            let mut field = vec![f32::INFINITY; (w * h) as usize];
+            let mut img = vec![0u8; (w * h) as usize];
+            for j in 0..h {
+                for x in 0..w {
+                    let (xf, jf) = (f64::from(x), f64::from(j));
+                    let d = (jf - line(xf)) * cos;
+                    let dg = (jf - ghost_line(xf)) * cos;
+                    let i = (j * w + x) as usize;
+                    field[i] = (dg * dg) as f32;
+                    let v = g.background
+                        + 200.0 * (-d * d / (2.0 * g.stripe_sigma_px.powi(2))).exp()
+                        + g.peak * (-dg * dg / (2.0 * g.sigma_px.powi(2))).exp();
+                    img[i] = v.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+            let params = StripeParams::default();
+            let mut st: Box<threadcam_firmware::stripe::StripeStage<64>> = Box::default();
+            let roi = threadcam_protocol::Roi {
+                x: 0,
+                y: 0,
+                width: w as u16,
+                height: h as u16,
+            };
+            st.begin(&params, roi).unwrap();
+            for (y, row) in img.chunks(w as usize).enumerate() {
+                st.push_row(y as u16, row);
+            }
+            st.finish();
+            let (mut before, mut after, mut n) = (0.0f64, 0.0f64, 0);
+            for p in st.points() {
+                let (x, y) = stripe_pixel(p);
+                let col = Column::new(&field, (w, h), x, y, slope, &g);
+                let fixed = col
+                    .solve(y, f64::from(p.peak), f64::from(params.threshold))
+                    .expect("a ghost in reach: corrected");
+                before = before.max((y - line(x)).abs());
+                after = after.max((fixed - line(x)).abs());
+                n += 1;
+            }
+            eprintln!("offset {offset} px: worst {before:.4} -> {after:.4} px over {n} columns");
+            assert!(n > 60, "{n} points");
+            // Grey-level rounding leaves a few thousandths of a px.
+            assert!(
+                after < 0.01,
+                "offset {offset}: {before:.4} -> {after:.4} px"
+            );
+            assert!(
+                before > 4.0 * after,
+                "offset {offset}: {before:.4} -> {after:.4} px"
+            );
         }
     }
 

@@ -17,7 +17,7 @@
 //!            ─► Steger (Normal) on the cleaned frame ─► Reconstructor ─► profile
 //! ```
 
-use super::device_ghost::{GhostCorrection, correct_centroids};
+use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{RealPoint, Reconstructor};
@@ -44,7 +44,7 @@ pub fn device_points(
 ) -> Result<Vec<(f64, f64)>, StegerError> {
     Ok(device_stripe_points(img, params)?
         .iter()
-        .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
+        .map(stripe_pixel)
         .collect())
 }
 
@@ -94,13 +94,7 @@ pub fn device_centres(
             let (px, c) = correct_centroids(points, rec, params, model, size);
             (px, Some(c))
         }
-        None => (
-            points
-                .iter()
-                .map(|p| (f64::from(p.x), f64::from(p.y_q8) / 256.0))
-                .collect(),
-            None,
-        ),
+        None => (points.iter().map(stripe_pixel).collect(), None),
     }
 }
 

@@ -124,7 +124,9 @@ pub enum ImageErrors {
 /// [`ImageErrors::Columns`]: `G = Jᵀ diag(w, 1) J`. On exact points moved along their
 /// columns by 0.3 px (`fit_bias -- 11 100`, `COLUMN=1 SIGMA_PX=0.3 RHO=0.7`) the
 /// tooth height is +15.9 um long with mm distances, +1.8 um with the image's metric
-/// (w = 1), +0.18 / +0.12 / +0.11 um with w = 25 / 100 / 400 (se 0.83, paired trials).
+/// (w = 1), +0.18 / +0.12 / +0.11 um with w = 25 / 100 / 400 (se 0.83; the trials are
+/// paired, so the step from w = 1 is real, but the larger weights do not differ:
+/// 100 is a choice near the column-distance limit, not a measured optimum).
 pub const COLUMN_METRIC_WEIGHT: f64 = 100.0;
 
 /// Why the profiles give no parameters (exit 3 in the CLI: nothing measured).

@@ -262,7 +262,7 @@ impl InternalRig {
                 return Err(RigError::MissingKey(key));
             }
         }
-        let ghost = truth_ghost(&v)?;
+        let ghost = truth_ghost(&v);
         let t: TruthRig = serde_json::from_value(v).map_err(RigError::Json)?;
         let k: Vec<f64> = t.camera_k.iter().flatten().copied().collect();
         let camera = intrinsics_from_matrix(&k)?;
@@ -324,11 +324,10 @@ impl InternalRig {
 }
 
 /// The renderer's ghost of a truth file's `scene` (see
-/// [`InternalRig::from_truth_json_str`]); `None` without one.
-fn truth_ghost(v: &Value) -> Result<Option<GhostModel>, RigError> {
-    let Some(scene) = v.get("scene") else {
-        return Ok(None);
-    };
+/// [`InternalRig::from_truth_json_str`]); `None` without one, or outside the model's
+/// ranges ([`GhostModel::problem`]).
+fn truth_ghost(v: &Value) -> Option<GhostModel> {
+    let scene = v.get("scene")?;
     let num = |k: &str| scene.get(k).and_then(Value::as_f64);
     let (Some(stray), Some(offset), Some(level), Some(background), Some(width), Some(blur)) = (
         num("stray"),
@@ -338,10 +337,10 @@ fn truth_ghost(v: &Value) -> Result<Option<GhostModel>, RigError> {
         num("stripe_width_px"),
         num("blur_px"),
     ) else {
-        return Ok(None);
+        return None;
     };
     if stray <= 0.0 {
-        return Ok(None);
+        return None;
     }
     let stripe_sigma_px = width.hypot(blur);
     let g = GhostModel {
@@ -351,10 +350,9 @@ fn truth_ghost(v: &Value) -> Result<Option<GhostModel>, RigError> {
         background,
         stripe_sigma_px,
     };
-    match g.problem() {
-        Some(why) => Err(RigError::BadGhost(why)),
-        None => Ok(Some(g)),
-    }
+    // A scene the simulator renders but the model's ranges do not cover (a ghost
+    // brighter than 255 levels, an offset beyond the scan): no model, not an error.
+    g.problem().is_none().then_some(g)
 }
 
 #[cfg(test)]
