@@ -19,12 +19,14 @@
 //! straight line along a column), `A` its peak (from the point's brightest pixel, less
 //! the ghost there), and `q(j) = exp(-d(x, j)² / (2 sg²))` the ghost with `d` the
 //! pixel's distance to the ghost's centre line and `a`, `sg` the model's peak and sigma.
-//! `A` is set so that the modelled column's brightest pixel reads the point's `peak`.
-//! `T` is the device's threshold. Solving through the firmware's rule takes off the
-//! ghost's pull; what the rule does to the stripe alone (at most 0.006 px on
-//! pixel-integrated stripes, `threadcam_firmware::stripe`) is left, as is a saturated
-//! point's (peak 255: its profile is flat-topped and `A` unknown), and a point whose
-//! window the ghost does not reach.
+//! `A` is set so that the modelled column's brightest pixel reads the point's `peak`;
+//! the modelled levels are clipped at 255 as the pixels are. For a saturated point
+//! (peak 255, on a bright speckle) that `A` is a lower bound, so its correction can
+//! overshoot by the ratio of the true amplitude to it. `T` is the device's threshold.
+//! Solving through the firmware's rule takes off the ghost's pull; what the rule does
+//! to the stripe alone is left (at most 0.006 px on pixel-integrated stripes,
+//! `threadcam_firmware::stripe`), as is the pull at a point whose window the ghost
+//! does not reach.
 //!
 //! On the sweep's speckle-free frames the device's tooth height was 6.5 um short on
 //! average, all of it the ghost: the same frames rendered without one gave 0.36 um
@@ -76,8 +78,9 @@ const CONVERGED_PX: f64 = 1e-4;
 /// many rows; its distance field is 4 bytes a pixel.
 pub const MAX_FRAME_PIXELS: usize = 5480 * 5480;
 
-/// A point whose brightest pixel reads this is saturated: its amplitude is unknown.
-const SATURATED: u8 = 255;
+/// The sensor's brightest level: the modelled profile is clipped there, as the
+/// pixels are.
+const FULL_SCALE: f64 = 255.0;
 
 /// What the correction did to one frame's points.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -139,9 +142,6 @@ pub fn correct_centroids(
     let mut total = 0.0;
     for ((p, xy), slope) in points.iter().zip(px.iter_mut()).zip(&slopes) {
         let Some(s) = *slope else { continue };
-        if p.peak == SATURATED {
-            continue;
-        }
         let column = Column::new(&field, (w, h), xy.0, xy.1, s, model);
         let Some(y0) = column.solve(xy.1, f64::from(p.peak), threshold) else {
             continue;
@@ -268,7 +268,8 @@ impl Column {
             .filter(|j| (0..n).contains(j))
             .map(|j| (peak - self.background - self.ghost[j as usize]) / m(j))
             .fold(f64::INFINITY, f64::min);
-        let grey = |j: i64| self.background + amplitude * m(j) + self.ghost[j as usize];
+        let grey =
+            |j: i64| (self.background + amplitude * m(j) + self.ghost[j as usize]).min(FULL_SCALE);
         // (Not `<=`: a NaN level must refuse too.)
         if grey(k).partial_cmp(&threshold) != Some(std::cmp::Ordering::Greater) {
             return None;
