@@ -7,10 +7,11 @@
 //!   the JSON keys; a frame without a thread left out and named; exit codes;
 //! - on real frames of the sweep: the combined figures' errors stay within their
 //!   Type A standard errors, which shrink as `1/sqrt(n)` from one frame's scatter;
-//! - the targets on 20 couplings x 64 rotations (`#[ignore]`: 22 min on 2 cores, more
-//!   than CI's budget; run by `cargo test --release -p threadcam-tests --test
-//!   measure_revolution -- --ignored`, or the `revolution_sweep` example, figures in
-//!   BENCHMARKS.md): pitch, tooth height and taper met.
+//! - the targets on 20 couplings x 64 rotations, with Steger's centres and with the
+//!   device's (`#[ignore]`: 22 and 12 min on 2 cores, more than CI's budget; run by
+//!   `cargo test --release -p threadcam-tests --test measure_revolution -- --ignored`,
+//!   or the `revolution_sweep` example, figures in BENCHMARKS.md): pitch, tooth
+//!   height and taper met.
 
 mod common;
 
@@ -187,17 +188,11 @@ fn combined_errors_stay_within_their_standard_errors() {
 }
 
 /// The issue's targets on revolutions: 20 couplings, 64 rotations each (5.6 deg
-/// steps). Measured (BENCHMARKS.md "Revolutions", session 6): pitch p95 0.25 um, tooth
-/// height p95 2.91 um, taper p95 0.080 mm/m: all three met and asserted (at 32
-/// rotations the taper missed by 0.001 mm/m on random error). The runs are seeded: the
-/// same code gives the same figures.
-#[test]
-#[ignore = "22 min on 2 cores: run with --ignored, or the revolution_sweep example"]
-fn revolutions_against_the_issue_targets() {
-    let ex = Extractor::Steger(StegerOptions::default());
+/// steps), every frame measured with `ex`, asserted.
+fn targets_over_revolutions(ex: &Extractor) {
     let errors: Vec<_> = (0..20)
         .map(|i| {
-            let r = run_revolution(i, 64, &ex);
+            let r = run_revolution(i, 64, ex);
             eprintln!("{r:?}");
             r.errors
         })
@@ -216,4 +211,26 @@ fn revolutions_against_the_issue_targets() {
         "{}",
         s.taper_mm_per_m.p95
     );
+}
+
+/// Steger's centres (the rig's ghost taken off the frame). Measured (BENCHMARKS.md
+/// "Revolutions", session 6): pitch p95 0.25 um, tooth height p95 2.91 um, taper p95
+/// 0.080 mm/m: all three met and asserted (at 32 rotations the taper missed by 0.001
+/// mm/m on random error). The runs are seeded: the same code gives the same figures.
+#[test]
+#[ignore = "22 min on 2 cores: run with --ignored, or the revolution_sweep example"]
+fn revolutions_against_the_issue_targets() {
+    targets_over_revolutions(&Extractor::Steger(StegerOptions::default()));
+}
+
+/// The device's column centroids, corrected for the ghost by the rig's model (the
+/// truth's), in the column metric. Measured (BENCHMARKS.md "Revolutions", session 7):
+/// pitch p95 0.28 um, tooth height p95 2.28 um, taper p95 0.065 mm/m: all three met
+/// (12 min of the sweep; the test renders the same frames).
+#[test]
+#[ignore = "12 min on 2 cores: run with --ignored, or the revolution_sweep example"]
+fn revolutions_with_the_device_against_the_issue_targets() {
+    targets_over_revolutions(&Extractor::Device(
+        threadcam_protocol::config::StripeParams::default(),
+    ));
 }
