@@ -165,9 +165,29 @@ fn measure_internal_combine_over_rendered_rotations() {
 /// rig and the form fit measures in the image's metric, little is left of it.
 #[test]
 fn combined_errors_stay_within_their_standard_errors() {
-    let ex = Extractor::Steger(StegerOptions::default());
+    // One frame's scatter: 5-8 um and 0.3-0.5 mm/m; 24 frames: under 2 um, 0.12 mm/m.
+    combined_within_se(&Extractor::Steger(StegerOptions::default()), (2.0, 0.12));
+}
+
+/// The same with the device's centroids (the ghost taken off by the truth rig's model,
+/// the column metric): what was its ghost's repeating pull (-3 to -17 um per coupling)
+/// is gone, so the combined errors are within their standard errors too.
+#[test]
+fn combined_device_errors_stay_within_their_standard_errors() {
+    // 24 frames: 1.54 / 2.00 um and 0.090 / 0.108 mm/m measured on the two couplings
+    // (one frame scatters a little more than Steger's); guarded at +25 %.
+    combined_within_se(
+        &Extractor::Device(threadcam_protocol::config::StripeParams::default()),
+        (2.5, 0.135),
+    );
+}
+
+/// Couplings 0 and 3 over 24 rotations with `ex`: the frames' scatter is what their
+/// fits predict, the combined standard errors are below `(tooth height um, taper
+/// mm/m)`, and the errors within 3.5 of them.
+fn combined_within_se(ex: &Extractor, (max_sh, max_st): (f64, f64)) {
     for i in [0, 3] {
-        let r = run_revolution(i, 24, &ex);
+        let r = run_revolution(i, 24, ex);
         eprintln!("{r:?}");
         assert!(r.measured >= 23, "{r:?}");
         let e = &r.errors;
@@ -178,9 +198,7 @@ fn combined_errors_stay_within_their_standard_errors() {
             r.frame_sd.2 / r.frame_fit_se.2,
         ];
         assert!(ratio.iter().all(|q| (0.5..2.0).contains(q)), "{ratio:?}");
-        // One frame's scatter: 5-8 um and 0.3-0.5 mm/m; 24 frames: under 2 um, 0.12
-        // mm/m.
-        assert!(sh < 2.0 && st < 0.12, "{sh} um, {st} mm/m");
+        assert!(sh < max_sh && st < max_st, "{sh} um, {st} mm/m");
         assert!(e.pitch_um.unwrap().abs() < 3.5 * sp, "{r:?}");
         assert!(e.tooth_height_um.unwrap().abs() < 3.5 * sh, "{r:?}");
         assert!(e.taper_mm_per_m.unwrap().abs() < 3.5 * st, "{r:?}");
