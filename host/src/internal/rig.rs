@@ -236,9 +236,9 @@ impl InternalRig {
     /// `image_height`, and `camera_distortion` (`[k1, k2, p1, p2, k3]`; absent or
     /// null: none). The planes are moved to the camera frame with
     /// [`Plane::to_camera`]. `render-internal-step` truth files have the same keys.
-    /// The ghost is the renderer's (`scene`: `stray` x `laser_level` above
-    /// `background`, offset `stray_offset_mm`, twice the stripe's sigma
-    /// `hypot(stripe_width_px, blur_px)`) when the scene has one at the top level.
+    /// The ghost is the renderer's (`scene`, or a step scene's `scene.rig`: `stray` x
+    /// `laser_level` above `background`, offset `stray_offset_mm`, twice the stripe's
+    /// sigma `hypot(stripe_width_px, blur_px)`) when the frame was drawn with one.
     pub fn from_truth_json_str(text: &str) -> Result<Self, RigError> {
         #[derive(Deserialize)]
         struct TruthMirror {
@@ -327,7 +327,14 @@ impl InternalRig {
 /// [`InternalRig::from_truth_json_str`]); `None` without one, or outside the model's
 /// ranges ([`GhostModel::problem`]).
 fn truth_ghost(v: &Value) -> Option<GhostModel> {
+    // render-internal's scene has the keys at its top, render-internal-step's in
+    // its `rig`.
     let scene = v.get("scene")?;
+    let scene = if scene.get("stray").is_some() {
+        scene
+    } else {
+        scene.get("rig")?
+    };
     let num = |k: &str| scene.get(k).and_then(Value::as_f64);
     let (Some(stray), Some(offset), Some(level), Some(background), Some(width), Some(blur)) = (
         num("stray"),

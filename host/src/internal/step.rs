@@ -47,7 +47,7 @@
 //! RMS, and the standard deviation.
 
 use super::correlated::variance_factor;
-use super::pipeline::{Extractor, device_points, steger_centres};
+use super::pipeline::{Extractor, device_centres, device_stripe_points, steger_centres};
 use super::profile::median;
 use super::reconstruct::{Face, RealPoint, Reconstructor};
 use super::rig::Plane;
@@ -650,7 +650,9 @@ pub fn measure_step(
             .iter()
             .map(|p| (p.x, p.y))
             .collect(),
-        Extractor::Device(p) => device_points(img, p)?,
+        Extractor::Device(p) => {
+            device_centres(&device_stripe_points(img, p)?, rec, p, img.dimensions()).0
+        }
     };
     let (real, dropped) = rec.points(&points_px);
     let measurement = measure_points(&real, rec, opt)?;
