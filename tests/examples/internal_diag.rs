@@ -138,12 +138,10 @@ fn main() {
         scene.crest_trunc_mm, truth.crest_radius_mm, truth.root_radius_mm
     );
     let opt = ProfileOptions::default();
-    let mode = match std::env::var("MODE").as_deref() {
-        Ok("normal") => CentreMode::Normal,
-        Ok("gaussramp") => CentreMode::GaussRamp,
-        Ok("rigghost") => CentreMode::RigGhost,
-        _ => CentreMode::Ghost,
-    };
+    let mode = std::env::var("MODE")
+        .ok()
+        .and_then(|m| threadcam_tests::extractors::centre_mode(&m))
+        .unwrap_or(CentreMode::Ghost);
     let steger = Extractor::Steger(StegerOptions {
         mode,
         ..StegerOptions::default()

@@ -13,33 +13,13 @@
 //! Prints one line per frame and the summary table (the one in BENCHMARKS.md); exits
 //! 1 when a target is missed.
 
-use threadcam_host::internal::{CentreMode, Extractor, StegerOptions};
 use threadcam_tests::internal_sweep::{run_frame_scaled_ghost, summarise};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let json = args.iter().any(|a| a == "--json");
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(30);
-    let extractor = if args.iter().any(|a| a == "device") {
-        Extractor::Device(threadcam_protocol::config::StripeParams::default())
-    } else if args.iter().any(|a| a == "gaussramp") {
-        Extractor::Steger(StegerOptions {
-            mode: CentreMode::GaussRamp,
-            ..StegerOptions::default()
-        })
-    } else if args.iter().any(|a| a == "rigghost") {
-        Extractor::Steger(StegerOptions {
-            mode: CentreMode::RigGhost,
-            ..StegerOptions::default()
-        })
-    } else if args.iter().any(|a| a == "normal") {
-        Extractor::Steger(StegerOptions {
-            mode: CentreMode::Normal,
-            ..StegerOptions::default()
-        })
-    } else {
-        Extractor::Steger(StegerOptions::default())
-    };
+    let extractor = threadcam_tests::extractors::extractor_in(&args);
     let speckle_scale = if args.iter().any(|a| a == "nospeckle") {
         0.0
     } else {

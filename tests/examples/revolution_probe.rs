@@ -42,13 +42,10 @@ fn main() {
     let extractor = if std::env::var("DEVICE").is_ok() {
         Extractor::Device(threadcam_protocol::config::StripeParams::default())
     } else {
-        let mode = match std::env::var("MODE").as_deref() {
-            Ok("normal") => CentreMode::Normal,
-            Ok("gaussramp") => CentreMode::GaussRamp,
-            Ok("rigghost") => CentreMode::RigGhost,
-            Ok("ghost") => CentreMode::Ghost,
-            _ => CentreMode::RigGhost,
-        };
+        let mode = std::env::var("MODE")
+            .ok()
+            .and_then(|m| threadcam_tests::extractors::centre_mode(&m))
+            .unwrap_or(CentreMode::RigGhost);
         Extractor::Steger(StegerOptions {
             mode,
             ..StegerOptions::default()

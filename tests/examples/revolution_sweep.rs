@@ -10,7 +10,6 @@
 //! Prints one line per coupling and the summary table (BENCHMARKS.md "Revolutions");
 //! exits 1 when a target is missed.
 
-use threadcam_host::internal::{Extractor, StegerOptions};
 use threadcam_tests::internal_sweep::summarise;
 use threadcam_tests::revolution_sweep::run_revolution;
 
@@ -20,16 +19,7 @@ fn main() {
     let nums: Vec<u32> = args.iter().filter_map(|a| a.parse().ok()).collect();
     let m = nums.first().copied().unwrap_or(20);
     let n = nums.get(1).copied().unwrap_or(90);
-    let extractor = if args.iter().any(|a| a == "device") {
-        Extractor::Device(threadcam_protocol::config::StripeParams::default())
-    } else if args.iter().any(|a| a == "rigghost") {
-        Extractor::Steger(StegerOptions {
-            mode: threadcam_host::internal::CentreMode::RigGhost,
-            ..StegerOptions::default()
-        })
-    } else {
-        Extractor::Steger(StegerOptions::default())
-    };
+    let extractor = threadcam_tests::extractors::extractor_in(&args);
     let t0 = std::time::Instant::now();
     let mut revs = vec![];
     for i in 0..m {

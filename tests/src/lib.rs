@@ -2,6 +2,7 @@
 //! in `tests/`; the full accuracy sweep is `examples/measure_sweep.rs`.
 
 pub mod calib_internal;
+pub mod extractors;
 pub mod internal_sweep;
 pub mod revolution_sweep;
 pub mod stats;
