@@ -87,8 +87,8 @@ const FULL_SCALE: f64 = 255.0;
 pub struct GhostCorrection {
     /// The model used (the rig's).
     pub model: GhostModel,
-    /// Points moved (the rest had no ghost near, no neighbour for a tangent, or no
-    /// real point).
+    /// Points moved (the rest: no ghost within their window, no neighbour for a
+    /// tangent, or no converged solve).
     pub corrected: usize,
     /// Mean absolute move, px.
     pub mean_shift_px: f64,
