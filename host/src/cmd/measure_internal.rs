@@ -512,6 +512,18 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
             None => t.push_str("; form fit failed: apex lines used"),
         }
     }
+    if let Some(g) = &run.ghost {
+        t.push_str(&format!(
+            "\n  ghost taken off the frame: offset {:+.3} mm, peak {:.1} grey levels, sigma {:.2} px",
+            g.offset_mm, g.peak, g.sigma_px
+        ));
+    }
+    if let Some(c) = &run.ghost_correction {
+        t.push_str(&format!(
+            "\n  ghost taken off the centroids (the rig's model, offset {:+.3} mm): {} points moved, by {:.3} px on average, {:.3} px at most",
+            c.model.offset_mm, c.corrected, c.mean_shift_px, c.max_shift_px
+        ));
+    }
     t.push_str(&format!(
         "\n  verdict ({}): {}",
         v.standard,
