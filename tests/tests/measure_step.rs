@@ -133,6 +133,14 @@ fn measure_step_cli_json_and_exit_codes() {
         }
         assert_eq!(v["face"], "I1");
         assert_eq!(v["extractor"], ex);
+        // Frame 0 has the default ghost: the device's centroids are corrected for it
+        // by the truth rig's model.
+        assert!(v.get("ghost").is_some() && v.get("ghost_correction").is_some());
+        if ex == "device" {
+            assert!(scene.rig.stray > 0.0);
+            let c = &v["ghost_correction"];
+            assert!(c["corrected"].as_u64().unwrap() > 100, "{c}");
+        }
     }
     // Bad input: exit 2, one line.
     let missing = dir.join("nope.png");

@@ -72,6 +72,10 @@ pub fn json(name: &str, run: &StepRun, extractor: &str) -> serde_json::Value {
             "on_no_step": m.unassigned,
         },
         "extractor": extractor,
+        // The ghost taken off the frame (Steger's rig-ghost) or off the device's
+        // centroids (the rig's model); null when not.
+        "ghost": run.ghost,
+        "ghost_correction": run.ghost_correction,
         "elapsed_ms": run.elapsed_ms,
     })
 }

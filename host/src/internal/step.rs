@@ -216,6 +216,10 @@ pub struct StepRun {
     pub dropped: usize,
     /// The measurement.
     pub measurement: StepMeasurement,
+    /// The ghost taken off the frame (Steger, rig-ghost) ...
+    pub ghost: Option<super::ghost::GhostEstimate>,
+    /// ... or off the device's centroids (the rig's model).
+    pub ghost_correction: Option<super::device_ghost::GhostCorrection>,
     /// Wall time (ms).
     pub elapsed_ms: f64,
 }
@@ -643,15 +647,14 @@ pub fn measure_step(
     opt: &StepOptions,
 ) -> Result<StepRun, StepError> {
     let t0 = Instant::now();
-    let points_px = match extractor {
-        Extractor::Steger(o) => steger_centres(img, rec, o)?
-            .0
-            .points
-            .iter()
-            .map(|p| (p.x, p.y))
-            .collect(),
+    let (points_px, ghost, ghost_correction) = match extractor {
+        Extractor::Steger(o) => {
+            let (e, ghost) = steger_centres(img, rec, o)?;
+            (e.points.iter().map(|p| (p.x, p.y)).collect(), ghost, None)
+        }
         Extractor::Device(p) => {
-            device_centres(&device_stripe_points(img, p)?, rec, p, img.dimensions()).0
+            let (px, c) = device_centres(&device_stripe_points(img, p)?, rec, p, img.dimensions());
+            (px, None, c)
         }
     };
     let (real, dropped) = rec.points(&points_px);
@@ -661,6 +664,8 @@ pub fn measure_step(
         real,
         dropped,
         measurement,
+        ghost,
+        ghost_correction,
         elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
     })
 }
