@@ -15,7 +15,7 @@ mod common;
 use common::bin;
 use std::path::Path;
 use std::process::Command;
-use threadcam_hil_sim::internal::calib::{CalibScene, Steps};
+use threadcam_hil_sim::internal::calib::{CalibScene, CalibTruth, Steps};
 use threadcam_tests::calib_internal::{line, render, run_seed, scratch};
 
 #[test]
@@ -45,41 +45,49 @@ fn calibrates_laser_plane_and_mirrors_from_simulator_images() {
     assert!(refined < closed, "{refined} {closed}");
 }
 
-fn threadcam(args: &[&str], dir: &Path) -> (Option<i32>, String) {
+/// `threadcam <args>` in `dir`: exit code, stdout, stderr.
+fn run_in(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
     let out = Command::new(bin("threadcam"))
-        .arg("calibrate-internal")
         .args(args)
         .current_dir(dir)
         .output()
         .unwrap();
     (
         out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
 
-#[test]
-fn bad_input_is_refused_with_exit_code_2() {
-    let dir = scratch("bad");
-    // Half-size images (the same optics on 720 x 540 px) keep the debug CLI quick.
-    let scene = CalibScene {
-        rig: threadcam_hil_sim::internal::InternalScene {
-            width: 720,
-            height: 540,
-            ..Default::default()
-        },
-        mirror_targets: CalibScene::default().mirror_targets[..1].to_vec(),
-        laser_boards: CalibScene::default().laser_boards[..2].to_vec(),
-        ..CalibScene::default()
+/// `threadcam calibrate-internal <args>` in `dir`: exit code, stderr.
+fn threadcam(args: &[&str], dir: &Path) -> (Option<i32>, String) {
+    let (code, _, err) = run_in(dir, &[&["calibrate-internal"], args].concat());
+    (code, err)
+}
+
+/// The laser and mirror images of `scene` on half-size frames (the same optics on 720
+/// x 540 px, which keeps the debug CLI quick) rendered into `dir`, with the exact
+/// camera as `cam.json`; the rig's scene (half size) and the truth.
+fn half_size_images(
+    scene: CalibScene,
+    dir: &Path,
+) -> (threadcam_hil_sim::internal::InternalScene, CalibTruth) {
+    let rig = threadcam_hil_sim::internal::InternalScene {
+        width: 720,
+        height: 540,
+        ..scene.rig.clone()
     };
     let t = render(
-        &scene,
+        &CalibScene {
+            rig: rig.clone(),
+            ..scene
+        },
         Steps {
             camera: false,
             laser: true,
             mirror: true,
         },
-        &dir,
+        dir,
     );
     let k = t.camera_k;
     let cam = serde_json::json!({
@@ -87,6 +95,18 @@ fn bad_input_is_refused_with_exit_code_2() {
         "camera_matrix": [k[0][0], 0.0, k[0][2], 0.0, k[1][1], k[1][2], 0.0, 0.0, 1.0],
     });
     std::fs::write(dir.join("cam.json"), cam.to_string()).unwrap();
+    (rig, t)
+}
+
+#[test]
+fn bad_input_is_refused_with_exit_code_2() {
+    let dir = scratch("bad");
+    let scene = CalibScene {
+        mirror_targets: CalibScene::default().mirror_targets[..1].to_vec(),
+        laser_boards: CalibScene::default().laser_boards[..2].to_vec(),
+        ..CalibScene::default()
+    };
+    let (_, t) = half_size_images(scene, &dir);
     std::fs::write(
         dir.join("nocam.json"),
         r#"{"homography": [1, 0, 0, 0, 1, 0, 0, 0, 1]}"#,
@@ -243,44 +263,21 @@ fn bad_input_is_refused_with_exit_code_2() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The whole command on the default images (steps b-c) with the ghost step: the rig
-/// file gets `laser_plane`, `mirrors` and a `ghost` near the renderer's (8 % of 200
-/// grey levels = 16, offset 1 mm, sigma 2.88 px), and `measure-internal`
-/// with that file corrects the device's centroids for it.
+/// The whole command on the default (half-size) images, steps b-c with the ghost
+/// step: the rig file gets `laser_plane`, `mirrors` and a `ghost` near the
+/// renderer's (8 % of 200 grey levels = 16, offset 1 mm, sigma 2.88 px), and
+/// `measure-internal` with that file corrects the device's centroids for it.
 #[test]
 fn the_cli_writes_the_rig_with_its_ghost() {
     let dir = scratch("cli-ghost");
-    // Half-size images (the same optics on 720 x 540 px) keep the debug CLI quick.
-    let scene = threadcam_hil_sim::internal::InternalScene {
-        width: 720,
-        height: 540,
-        ..Default::default()
-    };
-    let t = render(
-        &CalibScene {
-            rig: scene.clone(),
-            ..CalibScene::default()
-        },
-        Steps {
-            camera: false,
-            laser: true,
-            mirror: true,
-        },
-        &dir,
-    );
-    let k = t.camera_k;
-    let cam = serde_json::json!({
-        "homography": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        "camera_matrix": [k[0][0], 0.0, k[0][2], 0.0, k[1][1], k[1][2], 0.0, 0.0, 1.0],
-    });
-    std::fs::write(dir.join("cam.json"), cam.to_string()).unwrap();
-    // Two frames of a coupling on the same rig, laser on.
+    let (scene, t) = half_size_images(CalibScene::default(), &dir);
+    // Three frames of a coupling on the same rig, laser on: two for the ghost step,
+    // one to measure.
     assert_eq!(scene.stray, 0.08);
-    for (name, seed, phase) in [("c0.png", 0, 0.0), ("c1.png", 5, 0.0), ("c2.png", 9, 0.0)] {
+    for (name, seed) in [("c0.png", 0), ("c1.png", 5), ("c2.png", 9)] {
         let (img, _) = threadcam_hil_sim::internal::render_internal(
             &threadcam_hil_sim::internal::InternalScene {
                 seed,
-                phase_mm: phase,
                 ..scene.clone()
             },
         )
@@ -294,15 +291,10 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     args.push("--mirror".into());
     args.extend(t.mirror_views.iter().map(|v| v.image.clone()));
     args.extend(["--ghost", "c0.png", "c2.png", "--out", "rig.json", "--json"].map(String::from));
-    let out = Command::new(bin("threadcam"))
-        .arg("calibrate-internal")
-        .args(&args)
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{err}");
-    let rep: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let arg_strs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (code, out, err) = run_in(&dir, &[&["calibrate-internal"], &arg_strs[..]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    let rep: serde_json::Value = serde_json::from_str(&out).unwrap();
     eprintln!("{}", rep["ghost"]);
     let g = &rep["ghost"];
     let num = |k: &str| g[k].as_f64().unwrap_or(f64::NAN);
@@ -320,20 +312,18 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     // not see: the ghost is taken off its centroids. (Half-size frames are too coarse
     // to measure this thread well: what the correction does to the figures is
     // asserted at full size in tests/device_ghost.rs.)
-    let out = Command::new(bin("threadcam"))
-        .args([
+    let (code, out, err) = run_in(
+        &dir,
+        &[
             "measure-internal",
             "c1.png",
             "--calib",
             "rig.json",
             "--json",
-        ])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{err}");
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        ],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let m: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(
         m["extractor"]["ghost_correction"]["mean_shift_px"]
             .as_f64()
@@ -350,17 +340,11 @@ fn the_cli_writes_the_rig_with_its_ghost() {
     // A ghost image that cannot be read is bad input, and nothing is written.
     std::fs::remove_file(dir.join("rig.json")).unwrap();
     std::fs::write(dir.join("junk.png"), b"not an image").unwrap();
-    let bad: Vec<String> = args
+    let bad: Vec<&str> = arg_strs
         .iter()
-        .map(|a| {
-            if a == "c2.png" {
-                "junk.png".into()
-            } else {
-                a.clone()
-            }
-        })
+        .map(|&a| if a == "c2.png" { "junk.png" } else { a })
         .collect();
-    let (code, err) = threadcam(&bad.iter().map(String::as_str).collect::<Vec<_>>(), &dir);
+    let (code, err) = threadcam(&bad, &dir);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("junk.png"), "{err}");
     assert!(!dir.join("rig.json").exists());

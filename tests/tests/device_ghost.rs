@@ -1,13 +1,12 @@
 //! The mirror's ghost taken off the device's column centroids by the rig's ghost model
 //! (`host/src/internal/device_ghost.rs`): against the renderer's exact centre line,
-//! and on the sweep's speckle-free frames against the issue's targets.
+//! and with a model estimated as `calibrate-internal --ghost` does. (The sweep's
+//! speckle-free frames against the issue's targets: tests/measure_internal.rs.)
 
 use threadcam_hil_sim::internal::{Feature, InternalScene, render_internal};
-use threadcam_host::internal::{
-    Extractor, InternalRig, Reconstructor, device_centres, device_stripe_points,
-};
+use threadcam_host::internal::{InternalRig, Reconstructor, device_centres, device_stripe_points};
 use threadcam_protocol::config::StripeParams;
-use threadcam_tests::internal_sweep::{run_frame_scaled, summarise, targets, truth_rig};
+use threadcam_tests::internal_sweep::truth_rig;
 
 /// Mean signed error (px, +y down) of centres against the renderer's centre line at
 /// their columns, per feature (crest, flank, root), with the points matched.
@@ -93,41 +92,6 @@ fn corrected_centroids_lie_on_the_centre_line() {
             "{before:?} {after:?}"
         );
     }
-}
-
-/// The sweep's 20 frames without speckle (noise, blur and the ghost kept), measured
-/// with the device's extractor: all three targets are met (BENCHMARKS.md, "Internal-
-/// thread accuracy sweep": tooth height p95 0.90 um, mean -0.59 um; without the
-/// correction 11.0 um, 6.5 um short on average).
-#[test]
-fn speckle_free_frames_meet_the_targets_with_the_device() {
-    let frames: Vec<_> = (0..20)
-        .map(|i| {
-            let (f, _) = run_frame_scaled(i, &Extractor::Device(StripeParams::default()), 0.0);
-            eprintln!("{f:?}");
-            f
-        })
-        .collect();
-    let s = summarise(&frames);
-    eprint!("{}", s.table());
-    assert_eq!(s.failed, 0);
-    assert!(s.pitch_um.p95 <= targets::PITCH_UM, "{}", s.pitch_um.p95);
-    assert!(
-        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM,
-        "{}",
-        s.tooth_height_um.p95
-    );
-    assert!(
-        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
-        "{}",
-        s.taper_mm_per_m.p95
-    );
-    // The ghost's pull is gone: no remaining shortening on average.
-    assert!(
-        s.tooth_height_um.mean.abs() < 1.5,
-        "{}",
-        s.tooth_height_um.mean
-    );
 }
 
 /// The ghost model as `calibrate-internal --ghost` estimates it, from one speckled

@@ -14,8 +14,9 @@ mod common;
 use common::{threadcam, tmpdir};
 use serde_json::Value;
 use threadcam_host::internal::{
-    Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_points,
+    Extractor, ImageErrors, ProfileOptions, Reconstructor, StegerOptions, measure_points,
 };
+use threadcam_protocol::config::StripeParams;
 use threadcam_tests::internal_sweep::{
     FrameErrors, Summary, frame, run_frame_scaled, summarise, targets, truth_rig,
 };
@@ -50,39 +51,24 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
         assert!(worst < 1e-6, "frame {i}: worst 3D error {worst:e} mm");
         let (real, _, m) = measure_points(&px, &rec, &ProfileOptions::default()).unwrap();
         // The same points with their image Jacobians: the form fit in the image's
-        // metric (Steger's pipeline) is exact too.
+        // metric (Steger's pipeline) and in the column metric (the device's) is exact
+        // too.
         let real: Vec<_> = real.into_iter().map(|p| rec.with_jacobian(p)).collect();
         assert!(real.iter().all(|p| p.px_per_mm.is_some()));
-        let mm = threadcam_host::internal::measure(
-            &real,
-            &rec.rig().laser_plane,
-            &ProfileOptions::default(),
-        )
-        .unwrap();
-        assert!(
-            (mm.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-5
-                && (mm.taper_mm_per_m - truth.taper_mm_per_m).abs() < 1e-3,
-            "frame {i}: in the image metric {} mm, {} mm/m",
-            mm.tooth_height_mm,
-            mm.taper_mm_per_m
-        );
-        // And in the device's column metric.
-        let col = threadcam_host::internal::measure(
-            &real,
-            &rec.rig().laser_plane,
-            &ProfileOptions {
-                image_errors: threadcam_host::internal::ImageErrors::Columns,
+        for errors in [ImageErrors::Normal, ImageErrors::Columns] {
+            let opt = ProfileOptions {
+                image_errors: errors,
                 ..ProfileOptions::default()
-            },
-        )
-        .unwrap();
-        assert!(
-            (col.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-5
-                && (col.taper_mm_per_m - truth.taper_mm_per_m).abs() < 1e-3,
-            "frame {i}: in the column metric {} mm, {} mm/m",
-            col.tooth_height_mm,
-            col.taper_mm_per_m
-        );
+            };
+            let g = threadcam_host::internal::measure(&real, &rec.rig().laser_plane, &opt).unwrap();
+            assert!(
+                (g.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-5
+                    && (g.taper_mm_per_m - truth.taper_mm_per_m).abs() < 1e-3,
+                "frame {i}, {errors:?} metric: {} mm, {} mm/m",
+                g.tooth_height_mm,
+                g.taper_mm_per_m
+            );
+        }
         assert!(
             (m.pitch_mm - truth.pitch_mm).abs() < 1e-5,
             "frame {i}: pitch {}",
@@ -179,20 +165,23 @@ fn accuracy_sweep_against_the_issue_targets() {
 #[test]
 fn speckle_free_frames_meet_the_targets() {
     let (_, s) = sweep(20, &Extractor::Steger(StegerOptions::default()), 0.0);
+    assert!(s.missed().is_empty(), "{:?}", s.missed());
+}
+
+/// The sweep's 20 frames without speckle, measured with the device's extractor (the
+/// ghost taken off its centroids by the truth rig's model, the column metric): all
+/// three targets are met (BENCHMARKS.md, "Internal-thread accuracy sweep": tooth
+/// height p95 0.89 um, mean -0.59 um; without the correction 11.0 um, 6.5 um short on
+/// average).
+#[test]
+fn speckle_free_frames_meet_the_targets_with_the_device() {
+    let (_, s) = sweep(20, &Extractor::Device(StripeParams::default()), 0.0);
+    assert!(s.missed().is_empty(), "{:?}", s.missed());
+    // The ghost's pull is gone: no remaining shortening on average.
     assert!(
-        s.pitch_um.p95 <= targets::PITCH_UM,
-        "pitch p95 {} um",
-        s.pitch_um.p95
-    );
-    assert!(
-        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
-        "taper p95 {} mm/m",
-        s.taper_mm_per_m.p95
-    );
-    assert!(
-        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM,
-        "tooth height p95 {} um",
-        s.tooth_height_um.p95
+        s.tooth_height_um.mean.abs() < 1.5,
+        "{}",
+        s.tooth_height_um.mean
     );
 }
 

@@ -19,7 +19,7 @@ use common::{bin, threadcam, tmpdir};
 use serde_json::Value;
 use std::process::Command;
 use threadcam_host::internal::{Extractor, StegerOptions};
-use threadcam_tests::internal_sweep::{summarise, targets};
+use threadcam_tests::internal_sweep::summarise;
 use threadcam_tests::revolution_sweep::run_revolution;
 
 #[test]
@@ -217,18 +217,7 @@ fn targets_over_revolutions(ex: &Extractor) {
         .collect();
     let s = summarise(&errors);
     eprint!("{}", s.table());
-    assert_eq!(s.failed, 0);
-    assert!(s.pitch_um.p95 <= targets::PITCH_UM, "{}", s.pitch_um.p95);
-    assert!(
-        s.tooth_height_um.p95 <= targets::TOOTH_HEIGHT_UM,
-        "{}",
-        s.tooth_height_um.p95
-    );
-    assert!(
-        s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M,
-        "{}",
-        s.taper_mm_per_m.p95
-    );
+    assert!(s.missed().is_empty(), "{:?}", s.missed());
 }
 
 /// Steger's centres (the rig's ghost taken off the frame). Measured (BENCHMARKS.md

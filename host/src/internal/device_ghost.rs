@@ -33,9 +33,8 @@
 //! p95, -0.10 um mean; corrected, 0.39 um p95 and -0.14 um mean with distances in mm
 //! (BENCHMARKS.md, "Internal-thread accuracy sweep").
 
-use super::ghost::{GhostModel, distance_field, faced, ghost_curve};
+use super::ghost::{Centre, GhostModel, distance_field, faced, ghost_curve};
 use super::reconstruct::Reconstructor;
-use super::steger::StripeCentre;
 use std::collections::HashMap;
 use threadcam_protocol::StripePoint;
 use threadcam_protocol::config::StripeParams;
@@ -120,18 +119,15 @@ pub fn correct_centroids(
         return (px, summary);
     }
     let slopes = slopes(&px);
-    let centres: Vec<StripeCentre> = px
+    let centres: Vec<Centre> = px
         .iter()
         .zip(&slopes)
         .filter_map(|(&(x, y), s)| {
             let s = (*s)?;
             let n = s.hypot(1.0);
-            // Normal (t_y, -t_x): the ghost module takes the tangent as (-n_y, n_x).
-            Some(StripeCentre {
-                x,
-                y,
-                normal: [s / n, -1.0 / n],
-                strength: 0.0,
+            Some(Centre {
+                at: [x, y],
+                tangent: [1.0 / n, s / n],
             })
         })
         .collect();

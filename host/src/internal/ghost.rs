@@ -394,21 +394,39 @@ fn confirmed(
         .collect()
 }
 
+/// A stripe centre as the ghost needs it: its pixel and the stripe's unit image
+/// tangent there.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Centre {
+    pub(super) at: [f64; 2],
+    pub(super) tangent: [f64; 2],
+}
+
+impl From<&StripeCentre> for Centre {
+    fn from(c: &StripeCentre) -> Centre {
+        Centre {
+            at: [c.x, c.y],
+            tangent: [-c.normal[1], c.normal[0]],
+        }
+    }
+}
+
 /// The centres with their real points. Near the prism's ridge the stripe straddles
 /// both faces, and the face a pixel's ray enters by may not be the one its light came
 /// through (the stripe's blur crosses the ridge's image): there a centre takes the face
 /// of the nearest centre clear of the ridge (within [`RIDGE_NEIGHBOUR_PX`]), the stripe
 /// it continues, and is left out without one.
-pub(super) fn faced(rec: &Reconstructor, centres: &[StripeCentre]) -> Vec<Seen> {
+pub(super) fn faced(rec: &Reconstructor, centres: &[Centre]) -> Vec<Seen> {
     let r = RIDGE_CLEARANCE_PX;
     let face_at = |x: f64, y: f64| rec.ray(x, y).and_then(|d| rec.face_of(&d)).ok();
     let first: Vec<Option<(RealPoint, bool)>> = centres
         .iter()
         .map(|c| {
-            let point = rec.point(c.x, c.y).ok()?;
+            let [x, y] = c.at;
+            let point = rec.point(x, y).ok()?;
             let clear = [(-r, -r), (r, -r), (-r, r), (r, r)]
                 .iter()
-                .all(|(dx, dy)| face_at(c.x + dx, c.y + dy) == Some(point.face));
+                .all(|(dx, dy)| face_at(x + dx, y + dy) == Some(point.face));
             Some((point, clear))
         })
         .collect();
@@ -423,18 +441,20 @@ pub(super) fn faced(rec: &Reconstructor, centres: &[StripeCentre]) -> Vec<Seen> 
             let point = if *is_clear {
                 *point
             } else {
-                let d2 = |j: &usize| (centres[*j].x - c.x).powi(2) + (centres[*j].y - c.y).powi(2);
+                let d2 = |j: &usize| {
+                    (centres[*j].at[0] - c.at[0]).powi(2) + (centres[*j].at[1] - c.at[1]).powi(2)
+                };
                 let j = clear.iter().min_by(|a, b| d2(a).total_cmp(&d2(b)))?;
                 if d2(j) > RIDGE_NEIGHBOUR_PX * RIDGE_NEIGHBOUR_PX {
                     return None;
                 }
                 let face = first[*j].as_ref()?.0.face;
-                let dir = rec.ray(c.x, c.y).ok()?;
-                rec.point_via(c.x, c.y, &dir, face).ok()?
+                let dir = rec.ray(c.at[0], c.at[1]).ok()?;
+                rec.point_via(c.at[0], c.at[1], &dir, face).ok()?
             };
             Some(Seen {
                 point,
-                tangent: [-c.normal[1], c.normal[0]],
+                tangent: c.tangent,
             })
         })
         .collect()
@@ -475,7 +495,8 @@ pub fn remove_ghost(
     if w < 2 || h < 2 {
         return None;
     }
-    let seen = faced(rec, centres);
+    let centres: Vec<Centre> = centres.iter().map(Centre::from).collect();
+    let seen = faced(rec, &centres);
     if seen.len() < MIN_CENTRES {
         return None;
     }
