@@ -87,6 +87,7 @@
 
 use super::super::calib::refine::{LmOptions, levenberg_marquardt};
 use super::correlated::variance_factor;
+use super::profile::kept;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -478,19 +479,8 @@ pub fn fit_form(
     let mut abs: Vec<f64> = first.residuals.iter().map(|r| r.abs()).collect();
     let limit = (REJECT_SIGMAS * 1.4826 * median(&mut abs)).max(REJECT_MIN_MM);
     let keep: Vec<bool> = first.residuals.iter().map(|r| r.abs() <= limit).collect();
-    let kept: Vec<[f64; 2]> = pts
-        .iter()
-        .zip(&keep)
-        .filter(|k| *k.1)
-        .map(|(p, _)| *p)
-        .collect();
-    let kept_metric: Option<Vec<Metric>> = metric.map(|m| {
-        m.iter()
-            .zip(&keep)
-            .filter(|k| *k.1)
-            .map(|(g, _)| *g)
-            .collect()
-    });
+    let kept_metric: Option<Vec<Metric>> = metric.map(|m| kept(m, &keep));
+    let kept = kept(pts, &keep);
     let rejected = pts.len() - kept.len();
     let (fit, kept) = if rejected == 0 {
         (first.clone(), pts.to_vec())

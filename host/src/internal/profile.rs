@@ -354,6 +354,11 @@ fn lsq(a: &DMatrix<f64>, y: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>
 }
 
 /// The median (sorts `v`); 0 for no values. Shared by the internal-thread modules.
+/// The items of `v` whose `keep` is true, in order (`keep` has one entry per item).
+pub(super) fn kept<T: Copy>(v: &[T], keep: &[bool]) -> Vec<T> {
+    v.iter().zip(keep).filter(|k| *k.1).map(|k| *k.0).collect()
+}
+
 pub(super) fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
@@ -675,24 +680,13 @@ fn analyse_side(
     let sorted: Vec<[f64; 2]> = order.iter().map(|&i| pts[i]).collect();
     let keep = clean(&sorted, opt.outlier_mm);
     let outliers = keep.iter().filter(|k| !**k).count();
-    let pts: Vec<[f64; 2]> = (0..sorted.len())
-        .filter(|&i| keep[i])
-        .map(|i| sorted[i])
-        .collect();
+    let pts = kept(&sorted, &keep);
     // The form fit's points: only the gross outliers left out (ProfileOptions).
     let keep_form = clean(&sorted, opt.form_outlier_mm);
-    let form_pts: Vec<[f64; 2]> = (0..sorted.len())
-        .filter(|&i| keep_form[i])
-        .map(|i| sorted[i])
-        .collect();
+    let form_pts = kept(&sorted, &keep_form);
     let form_metric: Option<(Vec<Metric>, f64)> = metric.map(|(m, scale)| {
-        (
-            (0..order.len())
-                .filter(|&i| keep_form[i])
-                .map(|i| m[order[i]])
-                .collect(),
-            scale,
-        )
+        let sorted: Vec<Metric> = order.iter().map(|&i| m[i]).collect();
+        (kept(&sorted, &keep_form), scale)
     });
     if pts.len() < MIN_SIDE_POINTS {
         return Err(ProfileError::TooFewPoints {
