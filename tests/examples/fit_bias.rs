@@ -53,6 +53,7 @@ fn main() {
         .and_then(|v| v.parse::<f64>().ok());
     let rec = threadcam_host::internal::Reconstructor::new(&rig).unwrap();
     let column = std::env::var_os("COLUMN").is_some();
+    let metric = std::env::var_os("METRIC").is_some();
     for _ in 0..n {
         let mut pts = vec![];
         if let Some(sp) = sigma_px {
@@ -81,11 +82,7 @@ fn main() {
                     let face = if k == 0 { Face::I1 } else { Face::I2 };
                     let dir = rec.ray(u, v).unwrap();
                     if let Ok(q) = rec.point_via(u, v, &dir, face) {
-                        pts.push(if std::env::var_os("METRIC").is_some() {
-                            rec.with_jacobian(q)
-                        } else {
-                            q
-                        });
+                        pts.push(if metric { rec.with_jacobian(q) } else { q });
                     }
                 }
             }

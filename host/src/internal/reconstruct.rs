@@ -84,9 +84,9 @@ pub struct RealPoint {
     /// The real point on the thread, in the laser plane (camera frame, mm).
     pub real_mm: Vector3<f64>,
     /// The image's Jacobian at the real point, `d pixel / d real_mm` (px per mm, rows
-    /// u and v), when the extractor's errors are along the stripe's image normal and
-    /// the profile fit is to weigh them so ([`Reconstructor::with_jacobian`]); `None`:
-    /// distances in mm.
+    /// u and v), when the extractor's errors have a direction in the image and the
+    /// profile fit is to measure along it (`profile::ImageErrors`,
+    /// [`Reconstructor::with_jacobian`]); `None`: distances in mm.
     pub px_per_mm: Option<[[f64; 3]; 2]>,
 }
 
