@@ -40,7 +40,7 @@
 //! - the firmware's `StripeStage` (default `StripeParams`: threshold 40, weights
 //!   `(g - threshold)²`), on the same patches, bit for bit what the device reports;
 //! - a per-column log-parabola fit (`ln(g - b)` is a parabola in `j` for a Gaussian
-//!   stripe, so its vertex is exact without noise) at two thresholds: an idea for the
+//!   stripe, so its vertex is exact without noise) at three thresholds: an idea for the
 //!   device's rule, not used by the pipeline.
 //!
 //! The tooth height and taper of a frame are linear in the points' errors (the form
@@ -277,6 +277,7 @@ fn main() {
         "device (threshold 40, (g - T)^2)",
         "log-parabola, threshold 40",
         "log-parabola, threshold 30",
+        "log-parabola, threshold 20",
     ];
     let mut sc: Vec<Scatter> = names
         .iter()
@@ -292,6 +293,7 @@ fn main() {
         sc[0].add(&device_rows(&img, k), y0);
         sc[1].add(&log_parabola_rows(&img, k, 40), y0);
         sc[2].add(&log_parabola_rows(&img, k, 30), y0);
+        sc[3].add(&log_parabola_rows(&img, k, 20), y0);
     }
     println!(
         "| estimator | one column sd (px) | mean of {k} columns: sd / robust sd (px) | bound / sd | trials |"
