@@ -3,12 +3,88 @@
 //!
 //! ```sh
 //! cargo run --release -p threadcam-tests --example step_sweep -- [N] [steger] [nospeckle] [calib] [--json]
+//! cargo run --release -p threadcam-tests --example step_sweep -- [N] combine=F [steger] [nospeckle] [--json]
 //! ```
+//!
+//! `combine=F`: N blocks, each over F frames slid along the face, combined as
+//! `threadcam measure-step --combine` does (`threadcam_tests::step_sweep::run_block`;
+//! the truth's rig).
 //!
 //! `calib`: the rig from `calibrate-internal` on the `render-internal-calib` images of
 //! seed 0 (exact camera), instead of the truth's.
 
-use threadcam_tests::step_sweep::run_frame;
+use threadcam_tests::step_sweep::{BlockResult, run_block, run_frame};
+
+/// The blocks' combined errors: per block, and a summary.
+fn blocks(n: u32, frames: u32, nospeckle: bool, steger: bool, json: bool) {
+    let mut rows: Vec<BlockResult> = Vec::new();
+    for i in 0..n {
+        let r = run_block(i, frames, nospeckle, steger);
+        if !json {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.2}"));
+            println!(
+                "block {:>2}: {} of {} frames used; seed fig {} (se {}), parallel fit {} (se {}); one frame's sd {:.1} / {:.1} um",
+                r.block,
+                r.used,
+                r.frames,
+                f(r.step_height_um),
+                f(r.step_height_se_um),
+                f(r.plane_distance_um),
+                f(r.plane_distance_se_um),
+                r.frame_sd_um.0,
+                r.frame_sd_um.1
+            );
+        }
+        rows.push(r);
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).unwrap_or_default()
+        );
+        return;
+    }
+    println!(
+        "\n| estimate, {frames} frames a block | n | p95 abs (um) | max abs (um) | mean (um) | rms (um) | within 2 um | worst |err| / se |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    type Get = fn(&BlockResult) -> (Option<f64>, Option<f64>);
+    let figures: [(&str, Get); 2] = [
+        ("step_height_mm (seed)", |r| {
+            (r.step_height_um, r.step_height_se_um)
+        }),
+        ("plane_distance_mm (parallel fit)", |r| {
+            (r.plane_distance_um, r.plane_distance_se_um)
+        }),
+    ];
+    for (name, get) in figures {
+        let v: Vec<(f64, f64)> = rows
+            .iter()
+            .filter_map(|r| match get(r) {
+                (Some(e), Some(se)) => Some((e, se)),
+                _ => None,
+            })
+            .collect();
+        let mut abs: Vec<f64> = v.iter().map(|e| e.0.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let k = v.len().max(1) as f64;
+        // Nearest rank, as the other sweeps.
+        let p95 = abs
+            .get(((0.95 * k).ceil() as usize).max(1) - 1)
+            .copied()
+            .unwrap_or(f64::NAN);
+        let max = abs.last().copied().unwrap_or(f64::NAN);
+        let mean = v.iter().map(|e| e.0).sum::<f64>() / k;
+        let rms = (v.iter().map(|e| e.0 * e.0).sum::<f64>() / k).sqrt();
+        let within = abs.iter().filter(|e| **e <= 2.0).count();
+        let z = v.iter().map(|e| (e.0 / e.1).abs()).fold(0.0f64, f64::max);
+        println!(
+            "| {name} | {} | {p95:.2} | {max:.2} | {mean:+.2} | {rms:.2} | {within}/{} | {z:.2} |",
+            v.len(),
+            v.len()
+        );
+    }
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -16,6 +92,13 @@ fn main() {
     let steger = args.iter().any(|a| a == "steger");
     let json = args.iter().any(|a| a == "--json");
     let nospeckle = args.iter().any(|a| a == "nospeckle");
+    if let Some(frames) = args
+        .iter()
+        .find_map(|a| a.strip_prefix("combine=").and_then(|v| v.parse().ok()))
+    {
+        blocks(n, frames, nospeckle, steger, json);
+        return;
+    }
     let rig = args
         .iter()
         .any(|a| a == "calib")

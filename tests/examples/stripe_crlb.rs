@@ -99,9 +99,7 @@ fn crlb_px(c: f64, sigma: f64, k: usize, y0: f64) -> f64 {
         DMatrix::from_fn(n, n, |i, j| {
             c2 * (dg[i] * g[j] + g[i] * dg[j]) * corr[(i, j)]
         }),
-        DMatrix::from_fn(n, n, |i, j| {
-            2.0 * c * c * PEAK * g[i] * g[j] * corr[(i, j)]
-        }),
+        DMatrix::from_fn(n, n, |i, j| 2.0 * c * c * PEAK * g[i] * g[j] * corr[(i, j)]),
     ];
     let chol = Cholesky::new(cov).expect("a covariance with white noise is positive definite");
     let ci_mu: Vec<DVector<f64>> = mu.iter().map(|m| chol.solve(m)).collect();
@@ -231,7 +229,8 @@ impl Scatter {
             return;
         };
         self.one.push(rows[0] - y0);
-        self.mean.push(rows.iter().sum::<f64>() / rows.len() as f64 - y0);
+        self.mean
+            .push(rows.iter().sum::<f64>() / rows.len() as f64 - y0);
     }
     fn sd(v: &[f64]) -> f64 {
         let n = v.len().max(1) as f64;

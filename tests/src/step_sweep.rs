@@ -14,12 +14,19 @@
 //! plane), yaw -10..10 deg; every fourth frame in front of face I2. Frame 0 is the
 //! default scene. The truth of the in-plane measure is the truth's `line_distance_mm`
 //! (= 10 mm without roll).
+//!
+//! A block over several frames ([`run_block`], `measure-step --combine`): block `i`'s
+//! scene with the block slid along the face between frames (±2 mm about its place, so
+//! new surface and new speckle under the laser: a new noise seed per frame), its pose
+//! and the image conditions otherwise those of frame `i`.
 
 use crate::stats::Mix;
 use serde::Serialize;
 use threadcam_hil_sim::internal::calib::MirrorName;
 use threadcam_hil_sim::internal::step_block::{StepScene, StepTruth, render_step};
-use threadcam_host::internal::step::{StepOptions, StepRun, measure_step};
+use threadcam_host::internal::step::{
+    StepCombined, StepMeasurement, StepOptions, StepRun, combine_steps, measure_step,
+};
 use threadcam_host::internal::{Extractor, InternalRig, Reconstructor, StegerOptions};
 
 /// The scene of frame `i` (module doc).
@@ -156,4 +163,121 @@ pub fn calibrated_rig(seed: u64) -> InternalRig {
         mirrors: [rep.mirrors[0].plane, rep.mirrors[1].plane],
         ghost: None,
     }
+}
+
+/// Frame `k` of `n` of block `i` slid along the face (module doc), without speckle if
+/// `speckle_off`.
+pub fn block_scene(i: u32, k: u32, n: u32, speckle_off: bool) -> StepScene {
+    let mut s = frame_scene(i);
+    s.rig.seed = (u64::from(i) << 20) + u64::from(k) + 50_000;
+    let t = if n > 1 {
+        f64::from(k) / f64::from(n - 1)
+    } else {
+        0.5
+    };
+    s.placement.along_mm += 4.0 * t - 2.0;
+    if speckle_off {
+        s.rig.speckle = 0.0;
+    }
+    s
+}
+
+/// One block's combination: errors of the combined figures against the truth (um).
+#[derive(Clone, Debug, Serialize)]
+pub struct BlockResult {
+    /// Block index.
+    pub block: u32,
+    /// Frames rendered.
+    pub frames: u32,
+    /// Frames measured.
+    pub measured: usize,
+    /// Frames the combination used.
+    pub used: usize,
+    /// The seed's figure, combined.
+    pub step_height_um: Option<f64>,
+    /// Its standard error (um).
+    pub step_height_se_um: Option<f64>,
+    /// The parallel fit, combined.
+    pub plane_distance_um: Option<f64>,
+    /// Its standard error (um).
+    pub plane_distance_se_um: Option<f64>,
+    /// One frame's sd of the two figures (um).
+    pub frame_sd_um: (f64, f64),
+}
+
+/// Renders `n` frames of block `i` slid along the face, measures each with the truth's
+/// rig and the device extractor (or Steger), and combines them as `measure-step
+/// --combine` does.
+pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult {
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let ks: Vec<u32> = (0..n).collect();
+    let chunk = ks.len().div_ceil(threads).max(1);
+    let ex = extractor(steger);
+    let mut results: Vec<(u32, Option<StepMeasurement>, f64)> = std::thread::scope(|sc| {
+        let handles: Vec<_> = ks
+            .chunks(chunk)
+            .map(|part| {
+                let ex = &ex;
+                sc.spawn(move || {
+                    part.iter()
+                        .map(|&k| {
+                            let (img, truth) = render_step(&block_scene(i, k, n, speckle_off))
+                                .expect("sweep frames render");
+                            let rec = Reconstructor::new(&truth_rig(&truth)).expect("rig");
+                            let m = measure_step(&img, &rec, ex, &StepOptions::default())
+                                .ok()
+                                .map(|r| r.measurement);
+                            (k, m, truth.line_distance_mm)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a block frame panicked"))
+            .collect()
+    });
+    results.sort_by_key(|r| r.0);
+    // Sliding along the face leaves the block's pose, so every frame's truth is the
+    // same; the first frame's is the block's.
+    let want = results.first().map_or(f64::NAN, |r| r.2);
+    assert!(
+        results.iter().all(|r| (r.2 - want).abs() < 1e-9),
+        "block {i}: sliding changed the truth"
+    );
+    let measured: Vec<&StepMeasurement> = results.iter().filter_map(|r| r.1.as_ref()).collect();
+    let um = |v: f64| Some(v * 1e3);
+    let mut out = BlockResult {
+        block: i,
+        frames: n,
+        measured: measured.len(),
+        used: 0,
+        step_height_um: None,
+        step_height_se_um: None,
+        plane_distance_um: None,
+        plane_distance_se_um: None,
+        frame_sd_um: (f64::NAN, f64::NAN),
+    };
+    if let Ok(StepCombined {
+        step_height_mm,
+        step_height_se_mm,
+        plane_distance_mm,
+        plane_distance_se_mm,
+        frame_sd,
+        used,
+        ..
+    }) = combine_steps(&measured)
+    {
+        out.used = used.len();
+        out.step_height_um = um(step_height_mm - want);
+        out.step_height_se_um = um(step_height_se_mm);
+        out.plane_distance_um = um(plane_distance_mm - want);
+        out.plane_distance_se_um = um(plane_distance_se_mm);
+        out.frame_sd_um = (
+            frame_sd.step_height_mm * 1e3,
+            frame_sd.plane_distance_mm * 1e3,
+        );
+    }
+    out
 }

@@ -4,24 +4,33 @@
 //! the lower one (`step_height_mm`, the seed's 10 mm standard) with its uncertainty
 //! and the per-point errors of Fig. 11 (d).
 //!
+//! With several frames each is measured and reported; with `--combine` they are one
+//! block slid along the face between them, reported as one measurement: the means
+//! with the standard errors of their scatter (`internal::step::combine_steps`).
+//!
 //! Exit codes (as `measure-internal`): 0 measured; 2 bad input (unreadable image, bad
 //! calibration, bad option: one line on stderr); 3 nothing measurable (fewer than two
-//! steps in the frame; the line says what was found).
+//! steps in the frame; the line says what was found). With several images every image
+//! is tried and the exit code is that of the last failure; with `--combine`, frames
+//! without two steps are left out and named, and 3 means fewer than 2 frames measured.
 
 use super::measure_internal::{ExtractorArg, RigArgs};
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::PathBuf;
-use threadcam_host::internal::step::{StepOptions, StepRun, measure_step};
+use threadcam_host::internal::revolution::MIN_FRAMES;
+use threadcam_host::internal::step::{
+    StepCombined, StepMeasurement, StepOptions, StepRun, combine_steps, measure_step,
+};
 use threadcam_host::measure::load_grey;
 
 /// Arguments of `threadcam measure-step`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Frame of the laser stripe on the step block through the prism (PNG, TIFF, BMP,
+    /// Frames of the laser stripe on the step block through the prism (PNG, TIFF, BMP,
     /// JPEG; grey).
-    #[arg(value_name = "IMAGE")]
-    image: PathBuf,
+    #[arg(value_name = "IMAGE", required = true, num_args = 1..)]
+    images: Vec<PathBuf>,
     #[command(flatten)]
     rig: RigArgs,
     /// Nominal middle-lower height for the per-point errors (mm).
@@ -38,9 +47,18 @@ pub struct Args {
     /// Half-width of a step's band about its line (mm).
     #[arg(long, value_name = "MM", default_value_t = StepOptions::default().band_mm, allow_hyphen_values = true)]
     band_mm: f64,
-    /// Print JSON.
+    /// Print JSON: one object per image, an array for several (with `--combine`: one
+    /// object, the combination, with each frame's figures in `frames.each`).
     #[arg(long)]
     json: bool,
+    /// The frames are one block slid along the prism face between them (new speckle in
+    /// each, the same step): report one measurement, the means over the frames with the
+    /// standard error of their scatter. Frames without two steps are left out and
+    /// named; an outlying frame is rejected and named. Needs 2 frames or more. One
+    /// frame is speckle-limited (about 13 um rms on the simulator's frames); the 2 um
+    /// of the seed's check takes a few hundred (BENCHMARKS.md "Step block").
+    #[arg(long)]
+    combine: bool,
 }
 
 /// The JSON object of a measured frame (keys: README "threadcam measure-step").
@@ -110,8 +128,107 @@ fn text(name: &str, run: &StepRun) -> String {
     t
 }
 
+/// The JSON of a `--combine` run.
+fn combined_json(
+    c: &StepCombined,
+    measured: &[(String, StepMeasurement)],
+    failed: &[(String, String)],
+    extractor: &str,
+) -> serde_json::Value {
+    let name_of = |i: usize| measured[i].0.as_str();
+    let each: Vec<serde_json::Value> = measured
+        .iter()
+        .enumerate()
+        .map(|(i, (name, m))| {
+            serde_json::json!({
+                "image": name,
+                "used": c.used.contains(&i),
+                "face": m.face.name(),
+                "step_height_mm": m.step_height_mm,
+                "plane_distance_mm": m.plane_distance_mm,
+                "uncertainty": {
+                    "k": 1,
+                    "step_height_mm": m.step_height_se_mm,
+                    "plane_distance_mm": m.plane_distance_se_mm,
+                },
+            })
+        })
+        .collect();
+    let rejected: Vec<serde_json::Value> = c
+        .rejected
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "image": name_of(r.frame),
+                "parameter": r.parameter,
+                "robust_sigmas": r.sigmas,
+            })
+        })
+        .collect();
+    let failed: Vec<serde_json::Value> = failed
+        .iter()
+        .map(|(n, e)| serde_json::json!({"image": n, "error": e}))
+        .collect();
+    serde_json::json!({
+        "combined": true,
+        "step_height_mm": c.step_height_mm,
+        "plane_distance_mm": c.plane_distance_mm,
+        "uncertainty": {
+            "k": 1,
+            "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)), never below what the frames' own fits predict for the mean (uncertainty.predicted_from_fits); covers what varies between frames (speckle, noise), not calibration or extractor bias that repeats; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
+            "step_height_mm": c.step_height_se_mm,
+            "plane_distance_mm": c.plane_distance_se_mm,
+            "predicted_from_fits": c.predicted_se,
+        },
+        "nominal_mm": measured.first().map(|(_, m)| m.nominal_mm),
+        "frame_sd": c.frame_sd,
+        "frames": {
+            "given": measured.len() + failed.len(),
+            "measured": measured.len(),
+            "used": c.used.len(),
+            "independent": c.independent,
+            "rejected": rejected,
+            "failed": failed,
+            "each": each,
+        },
+        "extractor": extractor,
+    })
+}
+
+fn combined_text(c: &StepCombined, measured: &[(String, StepMeasurement)], given: usize) -> String {
+    let mut t = format!(
+        "combined over {given} frames ({} measured, {} used)",
+        measured.len(),
+        c.used.len()
+    );
+    for r in &c.rejected {
+        t.push_str(&format!(
+            "\n  rejected: {} ({} {:.1} robust sigmas from the median)",
+            measured[r.frame].0, r.parameter, r.sigmas
+        ));
+    }
+    t.push_str(&format!(
+        "\n  step height (middle - lower)  {:.4} mm ± {:.4} (k=1, {})\n  plane distance (parallel fit) {:.4} mm ± {:.4}\n  one frame's sd: step height {:.1} um, plane distance {:.1} um",
+        c.step_height_mm,
+        c.step_height_se_mm,
+        if c.independent {
+            "the frames' scatter"
+        } else {
+            "one frame's: the frames are not independent views"
+        },
+        c.plane_distance_mm,
+        c.plane_distance_se_mm,
+        c.frame_sd.step_height_mm * 1e3,
+        c.frame_sd.plane_distance_mm * 1e3,
+    ));
+    t
+}
+
 /// Runs `threadcam measure-step`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if args.combine && args.images.len() < MIN_FRAMES {
+        return Err(BadInput(format!("--combine needs at least {MIN_FRAMES} frames")).into());
+    }
     let rec = args.rig.rig()?;
     let extractor = args.rig.extractor()?;
     let opt = StepOptions {
@@ -120,30 +237,90 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         band_mm: args.band_mm,
         ..StepOptions::default()
     };
-    let name = args.image.display().to_string();
-    let img = load_grey(&args.image).map_err(|e| BadInput(e.to_string()))?;
-    let run = measure_step(&img, &rec, &extractor, &opt).map_err(|e| {
-        if e.is_bad_input() {
-            anyhow::Error::from(BadInput(format!("{name}: {e}")))
-        } else {
-            NotMeasured(format!("{name}: no step height measured: {e}")).into()
+    let ex = match args.rig.extractor {
+        ExtractorArg::Device => "device",
+        ExtractorArg::Steger => "steger",
+    };
+    let count = args.images.len();
+    let mut objects = vec![];
+    let mut last_err: Option<anyhow::Error> = None;
+    let mut measured: Vec<(String, StepMeasurement)> = vec![];
+    let mut failed: Vec<(String, String)> = vec![];
+    for path in &args.images {
+        let name = path.display().to_string();
+        let result = load_grey(path)
+            .map_err(|e| anyhow::Error::from(BadInput(e.to_string())))
+            .and_then(|img| {
+                measure_step(&img, &rec, &extractor, &opt).map_err(|e| {
+                    if e.is_bad_input() {
+                        anyhow::Error::from(BadInput(format!("{name}: {e}")))
+                    } else {
+                        NotMeasured(format!("{name}: no step height measured: {e}")).into()
+                    }
+                })
+            });
+        match result {
+            Ok(run) if args.combine => measured.push((name, run.measurement)),
+            Ok(run) if args.json => {
+                let mut o = json(&name, &run, ex);
+                if let (ExtractorArg::Steger, Some(obj)) = (args.rig.extractor, o.as_object_mut()) {
+                    obj.insert(
+                        "centre_mode".into(),
+                        serde_json::json!(args.rig.centre_mode.mode()),
+                    );
+                }
+                objects.push(o);
+            }
+            Ok(run) => out!("{}", text(&name, &run)),
+            Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
+                let why = format!("{e:#}");
+                let why = why
+                    .strip_prefix(&format!("{name}: "))
+                    .unwrap_or(&why)
+                    .to_string();
+                failed.push((name, why));
+            }
+            Err(e) => {
+                if args.json && count > 1 {
+                    objects.push(serde_json::json!({"image": name, "error": format!("{e:#}")}));
+                }
+                if let Some(prev) = last_err.take() {
+                    eprintln!("threadcam: {prev:#}");
+                }
+                last_err = Some(e);
+            }
         }
-    })?;
-    if args.json {
-        let ex = match args.rig.extractor {
-            ExtractorArg::Device => "device",
-            ExtractorArg::Steger => "steger",
-        };
-        let mut o = json(&name, &run, ex);
-        if let (ExtractorArg::Steger, Some(obj)) = (args.rig.extractor, o.as_object_mut()) {
-            obj.insert(
-                "centre_mode".into(),
-                serde_json::json!(args.rig.centre_mode.mode()),
+    }
+    if args.combine {
+        for (name, e) in &failed {
+            eprintln!("threadcam: {name}: left out of the combination: {e}");
+        }
+        // Bad input (an unreadable image) is not combined around: exit 2.
+        if let Some(e) = last_err {
+            return Err(e);
+        }
+        let refs: Vec<&StepMeasurement> = measured.iter().map(|(_, m)| m).collect();
+        let c = combine_steps(&refs).map_err(|e| NotMeasured(format!("--combine: {e}")))?;
+        if !c.independent {
+            eprintln!(
+                "threadcam: --combine: the frames scatter far less than one frame's own uncertainty (the same speckle: was the block moved between them?); one frame's standard error is kept"
             );
         }
-        print_json(&o)?;
-    } else {
-        out!("{}", text(&name, &run));
+        if args.json {
+            print_json(&combined_json(&c, &measured, &failed, ex))?;
+        } else {
+            out!("{}", combined_text(&c, &measured, count));
+        }
+        return Ok(());
     }
-    Ok(())
+    if args.json {
+        if count == 1 {
+            if let Some(o) = objects.first() {
+                print_json(o)?;
+            }
+        } else {
+            print_json(&serde_json::Value::Array(objects))?;
+        }
+    }
+    last_err.map_or(Ok(()), Err)
 }

@@ -127,17 +127,29 @@ pub struct PredictedSe {
     pub taper_mm_per_m: f64,
 }
 
-/// The judged parameters of one frame: (name, value, its se).
-fn judged(p: &Parameters) -> [(&'static str, f64, f64); 3] {
-    [
-        ("pitch_mm", p.pitch_mm, p.pitch_se_mm),
-        ("tooth_height_mm", p.tooth_height_mm, p.tooth_height_se_mm),
-        ("taper_mm_per_m", p.taper_mm_per_m, p.taper_se_mm_per_m),
-    ]
-}
+/// One frame's figure to combine: (name, value, its standard error).
+pub type Figure = (&'static str, f64, f64);
 
-fn median(mut v: Vec<f64>) -> f64 {
-    super::profile::median(&mut v)
+/// `N` figures combined over frames (module doc): the core of [`combine_parameters`]
+/// and of the step block's [`super::step::combine_steps`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CombinedFigures<const N: usize> {
+    /// Means over the frames used.
+    pub mean: [f64; N],
+    /// Type A standard errors of the means (module doc, "Uncertainty").
+    pub se: [f64; N],
+    /// The frames' own standard errors for the mean, `sqrt(mean(se^2) / n)`.
+    pub predicted_se: [f64; N],
+    /// Standard deviation over the frames used (one frame).
+    pub frame_sd: [f64; N],
+    /// Frames given.
+    pub frames: usize,
+    /// Indices of the frames used.
+    pub used: Vec<usize>,
+    /// Frames rejected, with why.
+    pub rejected: Vec<Rejected>,
+    /// Whether the frames scattered as independent views do ([`INDEPENDENCE_RATIO`]).
+    pub independent: bool,
 }
 
 /// Mean and sample standard deviation.
@@ -148,28 +160,24 @@ fn mean_sd(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Combines the frames of one coupling (module doc).
-pub fn combine(frames: &[&InternalMeasurement]) -> Result<Combined, CombineError> {
-    let params: Vec<Parameters> = frames.iter().map(|m| m.parameters()).collect();
-    combine_parameters(&params)
-}
-
-/// [`combine`] on the frames' parameters.
-pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineError> {
-    if params.len() < MIN_FRAMES {
+/// Combines each frame's `N` figures (module doc). The first `judged` figures decide
+/// which frames are rejected and whether they are independent views; the rest are
+/// averaged along (a lead beside the pitch it is made of).
+pub fn combine_figures<const N: usize>(
+    frames: &[[Figure; N]],
+    judged: usize,
+) -> Result<CombinedFigures<N>, CombineError> {
+    let judged = judged.min(N);
+    if frames.len() < MIN_FRAMES {
         return Err(CombineError::TooFewFrames {
-            got: params.len(),
+            got: frames.len(),
             need: MIN_FRAMES,
         });
     }
-    let lead_threads = params[0].lead_threads;
-    if let Some(p) = params.iter().find(|p| p.lead_threads != lead_threads) {
-        return Err(CombineError::MixedLead(lead_threads, p.lead_threads));
-    }
     let mut rejected: Vec<Rejected> = vec![];
     // A frame without finite figures is not a measurement to average.
-    for (i, p) in params.iter().enumerate() {
-        if let Some(bad) = judged(p)
+    for (i, f) in frames.iter().enumerate() {
+        if let Some(bad) = f
             .iter()
             .find(|(_, v, se)| !v.is_finite() || !se.is_finite())
         {
@@ -180,35 +188,34 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
             });
         }
     }
-    // Each parameter's median and MAD over the finite frames.
-    let ok: Vec<usize> = (0..params.len())
+    // Each judged figure's median and MAD over the finite frames.
+    let ok: Vec<usize> = (0..frames.len())
         .filter(|i| !rejected.iter().any(|r| r.frame == *i))
         .collect();
-    for k in 0..3 {
+    for k in 0..judged {
         if ok.is_empty() {
             break;
         }
-        let vals: Vec<f64> = params.iter().map(|p| judged(p)[k].1).collect();
-        let med = median(ok.iter().map(|&i| vals[i]).collect());
-        let mad = median(ok.iter().map(|&i| (vals[i] - med).abs()).collect());
-        let se = median(ok.iter().map(|&i| judged(&params[i])[k].2).collect());
+        let med = median(ok.iter().map(|&i| frames[i][k].1).collect());
+        let mad = median(ok.iter().map(|&i| (frames[i][k].1 - med).abs()).collect());
+        let se = median(ok.iter().map(|&i| frames[i][k].2).collect());
         let sigma = (1.4826 * mad).max(se);
         if sigma.is_nan() || sigma <= 0.0 {
             continue;
         }
         for &i in &ok {
-            let z = (vals[i] - med).abs() / sigma;
+            let z = (frames[i][k].1 - med).abs() / sigma;
             if z > REJECT_SIGMAS && !rejected.iter().any(|r| r.frame == i) {
                 rejected.push(Rejected {
                     frame: i,
-                    parameter: judged(&params[i])[k].0,
+                    parameter: frames[i][k].0,
                     sigmas: z,
                 });
             }
         }
     }
     rejected.sort_by_key(|r| r.frame);
-    let used: Vec<usize> = (0..params.len())
+    let used: Vec<usize> = (0..frames.len())
         .filter(|i| !rejected.iter().any(|r| r.frame == *i))
         .collect();
     if used.len() < MIN_FRAMES {
@@ -218,62 +225,90 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
         });
     }
     let n = used.len() as f64;
-    let col = |f: &dyn Fn(&Parameters) -> f64| -> Vec<f64> {
-        used.iter().map(|&i| f(&params[i])).collect()
-    };
-    // One frame's standard error of a parameter: the root mean square of the frames'.
-    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
-    // (mean, sd, one frame's se) of each parameter.
-    let stats = |f: &dyn Fn(&Parameters) -> f64, g: &dyn Fn(&Parameters) -> f64| {
-        let (m, sd) = mean_sd(&col(f));
-        (m, sd, rms(&col(g)))
-    };
-    let pitch = stats(&|p| p.pitch_mm, &|p| p.pitch_se_mm);
-    let lead = stats(&|p| p.lead_mm, &|p| p.lead_se_mm);
-    let taper = stats(&|p| p.taper_mm_per_m, &|p| p.taper_se_mm_per_m);
-    let height = stats(&|p| p.tooth_height_mm, &|p| p.tooth_height_se_mm);
-    let judged_stats = [pitch, height, taper];
-    let pooled = judged_stats
+    // (mean, sd, one frame's se: the root mean square of the frames') of figure k.
+    let stats: [(f64, f64, f64); N] = core::array::from_fn(|k| {
+        let (m, sd) = mean_sd(&used.iter().map(|&i| frames[i][k].1).collect::<Vec<_>>());
+        let ms = used.iter().map(|&i| frames[i][k].2.powi(2)).sum::<f64>() / n;
+        (m, sd, ms.sqrt())
+    });
+    let pooled = stats[..judged]
         .iter()
         .filter(|s| s.2 > 0.0)
         .map(|s| (s.1 / s.2).powi(2))
         .collect::<Vec<f64>>();
     let independent = pooled.is_empty()
         || pooled.iter().sum::<f64>() / pooled.len() as f64 >= INDEPENDENCE_RATIO.powi(2);
-    let se = |s: (f64, f64, f64)| {
-        if independent {
-            (s.1 / n.sqrt()).max(s.2 / n.sqrt())
-        } else {
-            s.2
-        }
-    };
-    let predicted_se = PredictedSe {
-        pitch_mm: pitch.2 / n.sqrt(),
-        tooth_height_mm: height.2 / n.sqrt(),
-        taper_mm_per_m: taper.2 / n.sqrt(),
+    Ok(CombinedFigures {
+        mean: stats.map(|s| s.0),
+        se: stats.map(|s| {
+            if independent {
+                (s.1 / n.sqrt()).max(s.2 / n.sqrt())
+            } else {
+                s.2
+            }
+        }),
+        predicted_se: stats.map(|s| s.2 / n.sqrt()),
+        frame_sd: stats.map(|s| s.1),
+        frames: frames.len(),
+        used,
+        rejected,
+        independent,
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    super::profile::median(&mut v)
+}
+
+/// Combines the frames of one coupling (module doc).
+pub fn combine(frames: &[&InternalMeasurement]) -> Result<Combined, CombineError> {
+    let params: Vec<Parameters> = frames.iter().map(|m| m.parameters()).collect();
+    combine_parameters(&params)
+}
+
+/// [`combine`] on the frames' parameters: pitch, tooth height and taper judged, the
+/// lead averaged along.
+pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineError> {
+    if let Some(first) = params.first()
+        && let Some(p) = params.iter().find(|p| p.lead_threads != first.lead_threads)
+    {
+        return Err(CombineError::MixedLead(first.lead_threads, p.lead_threads));
+    }
+    let figures: Vec<[Figure; 4]> = params
+        .iter()
+        .map(|p| {
+            [
+                ("pitch_mm", p.pitch_mm, p.pitch_se_mm),
+                ("tooth_height_mm", p.tooth_height_mm, p.tooth_height_se_mm),
+                ("taper_mm_per_m", p.taper_mm_per_m, p.taper_se_mm_per_m),
+                ("lead_mm", p.lead_mm, p.lead_se_mm),
+            ]
+        })
+        .collect();
+    let c = combine_figures(&figures, 3)?;
+    let three = |v: [f64; 4]| PredictedSe {
+        pitch_mm: v[0],
+        tooth_height_mm: v[1],
+        taper_mm_per_m: v[2],
     };
     Ok(Combined {
         parameters: Parameters {
-            pitch_mm: pitch.0,
-            pitch_se_mm: se(pitch),
-            lead_threads,
-            lead_mm: lead.0,
-            lead_se_mm: se(lead),
-            taper_mm_per_m: taper.0,
-            taper_se_mm_per_m: se(taper),
-            tooth_height_mm: height.0,
-            tooth_height_se_mm: se(height),
+            pitch_mm: c.mean[0],
+            pitch_se_mm: c.se[0],
+            lead_threads: params[0].lead_threads,
+            lead_mm: c.mean[3],
+            lead_se_mm: c.se[3],
+            taper_mm_per_m: c.mean[2],
+            taper_se_mm_per_m: c.se[2],
+            tooth_height_mm: c.mean[1],
+            tooth_height_se_mm: c.se[1],
         },
-        frames: params.len(),
-        used,
-        rejected,
-        predicted_se,
-        frame_sd: PredictedSe {
-            pitch_mm: pitch.1,
-            tooth_height_mm: height.1,
-            taper_mm_per_m: taper.1,
-        },
-        independent,
+        frames: c.frames,
+        used: c.used,
+        rejected: c.rejected,
+        predicted_se: three(c.predicted_se),
+        frame_sd: three(c.frame_sd),
+        independent: c.independent,
     })
 }
 

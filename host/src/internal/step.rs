@@ -670,6 +670,85 @@ pub fn measure_step(
     })
 }
 
+/// The step height and plane distance of one block over several frames, the block
+/// slid along the face between them (`threadcam measure-step --combine`).
+///
+/// One frame is speckle-limited: about 13 um rms on the sweep's frames, and no
+/// extractor could do better than about 5 um (BENCHMARKS.md "The speckle limit").
+/// Sliding the block puts a new patch of its surface under the laser, so each frame
+/// brings new speckle while the step stays; the frames are combined as a revolution's
+/// are ([`super::revolution`], module doc: rejection beyond 5 robust sigmas, the Type A
+/// standard error never below the fits', one frame's when the frames are not
+/// independent views).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepCombined {
+    /// Mean of the frames' seed figures (mm).
+    pub step_height_mm: f64,
+    /// Its standard error (k = 1, mm).
+    pub step_height_se_mm: f64,
+    /// Mean of the frames' parallel-fit distances (mm).
+    pub plane_distance_mm: f64,
+    /// Its standard error (k = 1, mm).
+    pub plane_distance_se_mm: f64,
+    /// The frames' own standard errors for the means (mm).
+    pub predicted_se: StepFigures,
+    /// Standard deviations over the frames used, one frame (mm).
+    pub frame_sd: StepFigures,
+    /// Frames given.
+    pub frames: usize,
+    /// Indices of the frames used.
+    pub used: Vec<usize>,
+    /// Frames rejected, with why.
+    pub rejected: Vec<super::revolution::Rejected>,
+    /// Whether the frames scattered as independent views do.
+    pub independent: bool,
+}
+
+/// The two heights of a step measurement, as one kind of figure (mm).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct StepFigures {
+    /// The seed's figure.
+    pub step_height_mm: f64,
+    /// The parallel fit.
+    pub plane_distance_mm: f64,
+}
+
+/// Combines one block's frames ([`StepCombined`]).
+pub fn combine_steps(
+    frames: &[&StepMeasurement],
+) -> Result<StepCombined, super::revolution::CombineError> {
+    let figures: Vec<[super::revolution::Figure; 2]> = frames
+        .iter()
+        .map(|m| {
+            [
+                ("step_height_mm", m.step_height_mm, m.step_height_se_mm),
+                (
+                    "plane_distance_mm",
+                    m.plane_distance_mm,
+                    m.plane_distance_se_mm,
+                ),
+            ]
+        })
+        .collect();
+    let c = super::revolution::combine_figures(&figures, 2)?;
+    let two = |v: [f64; 2]| StepFigures {
+        step_height_mm: v[0],
+        plane_distance_mm: v[1],
+    };
+    Ok(StepCombined {
+        step_height_mm: c.mean[0],
+        step_height_se_mm: c.se[0],
+        plane_distance_mm: c.mean[1],
+        plane_distance_se_mm: c.se[1],
+        predicted_se: two(c.predicted_se),
+        frame_sd: two(c.frame_sd),
+        frames: c.frames,
+        used: c.used,
+        rejected: c.rejected,
+        independent: c.independent,
+    })
+}
+
 /// The lit plane of `face` (the fan mirrored in the face), camera frame.
 pub fn lit_plane(rec: &Reconstructor, face: Face) -> Plane {
     let rig = rec.rig();
