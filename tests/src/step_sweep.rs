@@ -203,6 +203,9 @@ pub struct BlockResult {
     pub plane_distance_se_um: Option<f64>,
     /// One frame's sd of the two figures (um).
     pub frame_sd_um: (f64, f64),
+    /// The frames' fits' root-mean-square standard errors, one frame (um): what
+    /// `frame_sd_um` should be if the fits judge their noise right.
+    pub frame_fit_se_um: (f64, f64),
 }
 
 /// Renders `n` frames of block `i` slid along the face, measures each with the truth's
@@ -258,6 +261,7 @@ pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult
         plane_distance_um: None,
         plane_distance_se_um: None,
         frame_sd_um: (f64::NAN, f64::NAN),
+        frame_fit_se_um: (f64::NAN, f64::NAN),
     };
     if let Ok(StepCombined {
         step_height_mm,
@@ -265,10 +269,12 @@ pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult
         plane_distance_mm,
         plane_distance_se_mm,
         frame_sd,
+        predicted_se,
         used,
         ..
     }) = combine_steps(&measured)
     {
+        let root_n = (used.len() as f64).sqrt();
         out.used = used.len();
         out.step_height_um = um(step_height_mm - want);
         out.step_height_se_um = um(step_height_se_mm);
@@ -277,6 +283,10 @@ pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult
         out.frame_sd_um = (
             frame_sd.step_height_mm * 1e3,
             frame_sd.plane_distance_mm * 1e3,
+        );
+        out.frame_fit_se_um = (
+            predicted_se.step_height_mm * root_n * 1e3,
+            predicted_se.plane_distance_mm * root_n * 1e3,
         );
     }
     out

@@ -183,3 +183,139 @@ fn measure_step_cli_json_and_exit_codes() {
     assert!(err.contains("no step height measured"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--combine` (one block slid along the face): the block's frames scatter as their
+/// own fits say (within a factor 2: one frame's uncertainty is honest, so the
+/// combination's is), the combination is several times better than one frame, and its
+/// errors are within 3.5 of its standard errors. Blocks 0 (face I1) and 3 (face I2),
+/// 24 frames each, with the sweep's speckle.
+#[test]
+fn combined_blocks_stay_within_their_standard_errors() {
+    use threadcam_tests::step_sweep::run_block;
+    for i in [0, 3] {
+        let r = run_block(i, 24, false, false);
+        eprintln!("{r:?}");
+        assert_eq!(r.used, 24, "block {i}: every frame measures and is used");
+        for (e, se, sd, fit) in [
+            (
+                r.step_height_um,
+                r.step_height_se_um,
+                r.frame_sd_um.0,
+                r.frame_fit_se_um.0,
+            ),
+            (
+                r.plane_distance_um,
+                r.plane_distance_se_um,
+                r.frame_sd_um.1,
+                r.frame_fit_se_um.1,
+            ),
+        ] {
+            let (e, se) = (e.expect("combined"), se.expect("combined"));
+            assert!(
+                sd <= 2.0 * fit && sd >= fit / 2.0,
+                "block {i}: one frame's sd {sd:.2} um against the fits' {fit:.2}"
+            );
+            // Several times better than one frame (24 frames: 4.9 times).
+            assert!(se <= sd.max(fit) / 4.0, "block {i}: se {se:.2}, sd {sd:.2}");
+            assert!(e.abs() <= 3.5 * se, "block {i}: {e:+.2} um, se {se:.2}");
+        }
+    }
+}
+
+#[test]
+fn measure_step_combine_cli() {
+    use threadcam_tests::step_sweep::block_scene;
+    let dir = std::env::temp_dir().join(format!("threadcam-mstepc-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut pngs = vec![];
+    let mut want = f64::NAN;
+    let tj = dir.join("s.json");
+    for k in 0..4 {
+        let (img, truth) = render_step(&block_scene(0, k, 4, false)).unwrap();
+        let p = dir.join(format!("s{k}.png"));
+        img.save(&p).unwrap();
+        pngs.push(p.to_str().unwrap().to_string());
+        want = truth.line_distance_mm;
+        std::fs::write(&tj, truth.to_json().unwrap()).unwrap();
+    }
+    let black = dir.join("black.png");
+    image::GrayImage::new(640, 480).save(&black).unwrap();
+    let rig = ["--truth-rig", tj.to_str().unwrap()];
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut a = vec!["measure-step".to_string()];
+        a.extend(rig.iter().map(|s| s.to_string()));
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |a: Vec<String>| {
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        threadcam(&refs)
+    };
+    // Four frames and one without a block: combined, the black one left out and named.
+    let mut extra: Vec<&str> = pngs.iter().map(String::as_str).collect();
+    extra.push(black.to_str().unwrap());
+    extra.extend(["--combine", "--json"]);
+    let (code, out, err) = run(args(&extra));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("left out of the combination"), "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["combined"], true);
+    assert_eq!(v["frames"]["given"], 5);
+    assert_eq!(v["frames"]["measured"], 4);
+    assert_eq!(v["frames"]["failed"].as_array().unwrap().len(), 1);
+    let each = v["frames"]["each"].as_array().unwrap();
+    assert_eq!(each.len(), 4);
+    for key in ["step_height_mm", "plane_distance_mm"] {
+        let used: Vec<f64> = each
+            .iter()
+            .filter(|f| f["used"] == true)
+            .map(|f| f[key].as_f64().unwrap())
+            .collect();
+        let n = used.len() as f64;
+        assert_eq!(v["frames"]["used"].as_u64().unwrap() as usize, used.len());
+        let mean = used.iter().sum::<f64>() / n;
+        let sd = (used.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let c = v[key].as_f64().unwrap();
+        let se = v["uncertainty"][key].as_f64().unwrap();
+        let predicted = v["uncertainty"]["predicted_from_fits"][key]
+            .as_f64()
+            .unwrap();
+        assert!((c - mean).abs() < 1e-12, "{key}: {c} against {mean}");
+        assert!((v["frame_sd"][key].as_f64().unwrap() - sd).abs() < 1e-12);
+        assert!((se - (sd / n.sqrt()).max(predicted)).abs() < 1e-12, "{key}");
+        assert!((c - want).abs() <= 4.0 * se, "{key}: {c} mm, se {se}");
+    }
+    // The same frame twice: not independent views, one frame's uncertainty, a warning.
+    let (code, out, err) = run(args(&[&pngs[0], &pngs[0], "--combine", "--json"]));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("not independent") || err.contains("same speckle"),
+        "{err}"
+    );
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["frames"]["independent"], false);
+    let one = v["frames"]["each"][0]["uncertainty"]["step_height_mm"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(v["uncertainty"]["step_height_mm"].as_f64().unwrap(), one);
+    // Several frames without --combine: a JSON array, one object a frame.
+    let (code, out, err) = run(args(&[&pngs[0], &pngs[1], "--json"]));
+    assert_eq!(code, Some(0), "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    // Bad input: one frame to combine, or an unreadable one among them: exit 2.
+    let missing = dir.join("nope.png");
+    for extra in [
+        vec![pngs[0].as_str(), "--combine"],
+        vec![pngs[0].as_str(), missing.to_str().unwrap(), "--combine"],
+    ] {
+        let (code, _, err) = run(args(&extra));
+        assert_eq!(code, Some(2), "{extra:?}: {err}");
+    }
+    // Only frames without a block: nothing to combine, exit 3.
+    let b = black.to_str().unwrap();
+    let (code, _, err) = run(args(&[b, b, "--combine"]));
+    assert_eq!(code, Some(3), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
