@@ -62,13 +62,6 @@ const CONFIRM_SIGMAS: f64 = 1.5;
 /// ... and the fewest that can.
 const CONFIRM_MIN_PIXELS: usize = 12;
 
-/// Centres within this many px (in x and y) of the prism's ridge in the image take
-/// their face from their neighbours ([`faced`]) ...
-const RIDGE_CLEARANCE_PX: f64 = 4.0;
-
-/// ... the nearest centre clear of the ridge, if it is this near (px).
-const RIDGE_NEIGHBOUR_PX: f64 = 8.0;
-
 /// Gauss-Newton iterations of the ghost's profile fit; one that has not converged by
 /// then is no fit.
 const FIT_ITERATIONS: usize = 40;
@@ -411,49 +404,16 @@ impl From<&StripeCentre> for Centre {
     }
 }
 
-/// The centres with their real points. Near the prism's ridge the stripe straddles
-/// both faces, and the face a pixel's ray enters by may not be the one its light came
-/// through (the stripe's blur crosses the ridge's image): there a centre takes the face
-/// of the nearest centre clear of the ridge (within [`RIDGE_NEIGHBOUR_PX`]), the stripe
-/// it continues, and is left out without one.
+/// The centres with their real points, each through the face its light came by
+/// ([`Reconstructor::faced_points`]); a centre without one is left out.
 pub(super) fn faced(rec: &Reconstructor, centres: &[Centre]) -> Vec<Seen> {
-    let r = RIDGE_CLEARANCE_PX;
-    let face_at = |x: f64, y: f64| rec.ray(x, y).and_then(|d| rec.face_of(&d)).ok();
-    let first: Vec<Option<(RealPoint, bool)>> = centres
-        .iter()
-        .map(|c| {
-            let [x, y] = c.at;
-            let point = rec.point(x, y).ok()?;
-            let clear = [(-r, -r), (r, -r), (-r, r), (r, r)]
-                .iter()
-                .all(|(dx, dy)| face_at(x + dx, y + dy) == Some(point.face));
-            Some((point, clear))
-        })
-        .collect();
-    let clear: Vec<usize> = (0..centres.len())
-        .filter(|&i| first[i].as_ref().is_some_and(|f| f.1))
-        .collect();
+    let at: Vec<[f64; 2]> = centres.iter().map(|c| c.at).collect();
     centres
         .iter()
-        .zip(&first)
-        .filter_map(|(c, f)| {
-            let (point, is_clear) = f.as_ref()?;
-            let point = if *is_clear {
-                *point
-            } else {
-                let d2 = |j: &usize| {
-                    (centres[*j].at[0] - c.at[0]).powi(2) + (centres[*j].at[1] - c.at[1]).powi(2)
-                };
-                let j = clear.iter().min_by(|a, b| d2(a).total_cmp(&d2(b)))?;
-                if d2(j) > RIDGE_NEIGHBOUR_PX * RIDGE_NEIGHBOUR_PX {
-                    return None;
-                }
-                let face = first[*j].as_ref()?.0.face;
-                let dir = rec.ray(c.at[0], c.at[1]).ok()?;
-                rec.point_via(c.at[0], c.at[1], &dir, face).ok()?
-            };
+        .zip(rec.faced_points(&at))
+        .filter_map(|(c, point)| {
             Some(Seen {
-                point,
+                point: point?,
                 tangent: c.tangent,
             })
         })

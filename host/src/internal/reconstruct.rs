@@ -29,6 +29,10 @@
 //! intersection line of the two mirrors), so the ridge's image splits the image into
 //! the I1 half (the left side of the longitudinal section) and the I2 half. A ray that
 //! approaches only one plane never enters the wedge: it misses the prism.
+//!
+//! A stripe centre is not an exact pixel: within a few px of the ridge's image its
+//! ray's face may not be the one its light came through, so the measurement takes a
+//! centre's face from the stripe it continues ([`Reconstructor::faced_points`]).
 
 use super::rig::{InternalRig, Plane};
 use nalgebra::Vector3;
@@ -114,6 +118,13 @@ pub enum ReconstructError {
     #[error("rig: the two mirror planes are parallel")]
     ParallelMirrors,
 }
+
+/// Centres within this many px (in x and y) of the prism's ridge in the image take
+/// their face from their neighbours ([`Reconstructor::faced_points`]) ...
+pub const RIDGE_CLEARANCE_PX: f64 = 4.0;
+
+/// ... the nearest centre clear of the ridge, if it is this near (px).
+pub const RIDGE_NEIGHBOUR_PX: f64 = 8.0;
 
 /// The reconstruction of one rig (mirror normals oriented towards the camera).
 #[derive(Clone, Debug)]
@@ -254,18 +265,63 @@ impl Reconstructor {
         (u.is_finite() && v.is_finite()).then_some([u, v])
     }
 
-    /// Reconstructs every pixel point; the ones without a 3D point are counted, not
-    /// returned.
+    /// The real points of a stripe's centres, each through the face its light came by.
+    ///
+    /// Near the prism's ridge the stripe straddles both faces, and the face a pixel's
+    /// ray enters by may not be the one its light came through (the stripe's blur, and
+    /// the centre's error, cross the ridge's image): a ray-faced point there is
+    /// reconstructed through the wrong mirror, millimetres off. A centre whose four
+    /// corners at [`RIDGE_CLEARANCE_PX`] do not all enter by its ray's face takes the
+    /// face of the nearest centre that is clear of the ridge (within
+    /// [`RIDGE_NEIGHBOUR_PX`]), the stripe it continues; without one it is `None`. So
+    /// is a centre without a 3D point. One entry per centre, in order.
+    pub fn faced_points(&self, centres: &[[f64; 2]]) -> Vec<Option<RealPoint>> {
+        let r = RIDGE_CLEARANCE_PX;
+        let face_at = |x: f64, y: f64| self.ray(x, y).and_then(|d| self.face_of(&d)).ok();
+        let first: Vec<Option<(RealPoint, bool)>> = centres
+            .iter()
+            .map(|&[x, y]| {
+                let point = self.point(x, y).ok()?;
+                let clear = [(-r, -r), (r, -r), (-r, r), (r, r)]
+                    .iter()
+                    .all(|(dx, dy)| face_at(x + dx, y + dy) == Some(point.face));
+                Some((point, clear))
+            })
+            .collect();
+        let clear: Vec<usize> = (0..centres.len())
+            .filter(|&i| first[i].as_ref().is_some_and(|f| f.1))
+            .collect();
+        centres
+            .iter()
+            .zip(&first)
+            .map(|(c, f)| {
+                let (point, is_clear) = f.as_ref()?;
+                if *is_clear {
+                    return Some(*point);
+                }
+                let d2 =
+                    |j: &usize| (centres[*j][0] - c[0]).powi(2) + (centres[*j][1] - c[1]).powi(2);
+                let j = clear.iter().min_by(|a, b| d2(a).total_cmp(&d2(b)))?;
+                if d2(j) > RIDGE_NEIGHBOUR_PX * RIDGE_NEIGHBOUR_PX {
+                    return None;
+                }
+                let face = first[*j].as_ref()?.0.face;
+                if face == point.face {
+                    return Some(*point);
+                }
+                let dir = self.ray(c[0], c[1]).ok()?;
+                self.point_via(c[0], c[1], &dir, face).ok()
+            })
+            .collect()
+    }
+
+    /// Reconstructs every pixel point ([`Self::faced_points`]); the ones without a 3D
+    /// point are counted, not returned.
     pub fn points(&self, px: &[(f64, f64)]) -> (Vec<RealPoint>, usize) {
-        let mut out = Vec::with_capacity(px.len());
-        let mut dropped = 0;
-        for &(u, v) in px {
-            match self.point(u, v) {
-                Ok(p) => out.push(p),
-                Err(_) => dropped += 1,
-            }
-        }
-        (out, dropped)
+        let at: Vec<[f64; 2]> = px.iter().map(|&(u, v)| [u, v]).collect();
+        let faced = self.faced_points(&at);
+        let dropped = faced.iter().filter(|p| p.is_none()).count();
+        (faced.into_iter().flatten().collect(), dropped)
     }
 }
 
@@ -296,6 +352,51 @@ mod tests {
             ],
             ghost: None,
         }
+    }
+
+    #[test]
+    fn a_centre_beside_the_ridge_takes_the_face_of_the_stripe_it_continues() {
+        let r = Reconstructor::new(&tilted_rig()).unwrap();
+        // The ridge's image is the row v0 = 480 (the ridge is the line y = 0, z = 100).
+        // A stripe down column 700 from row 460 that ends 1.5 px past the ridge.
+        let centres: Vec<[f64; 2]> = (0..=43)
+            .map(|k| [700.0, 460.0 + 0.5 * f64::from(k)])
+            .collect();
+        let ray_faced: Vec<RealPoint> = centres
+            .iter()
+            .map(|c| r.point(c[0], c[1]).unwrap())
+            .collect();
+        let faced = r.faced_points(&centres);
+        let stripe_face = ray_faced[0].face;
+        let last = centres.len() - 1;
+        assert_ne!(
+            ray_faced[last].face, stripe_face,
+            "the last centre's ray crosses"
+        );
+        for (k, p) in faced.iter().enumerate() {
+            let p = p.expect("every centre has a clear neighbour within 8 px");
+            assert_eq!(p.face, stripe_face, "centre {k}");
+            if centres[k][1] < 480.0 - RIDGE_CLEARANCE_PX {
+                // Clear of the ridge: the ray's own point.
+                assert_eq!(p.real_mm, ray_faced[k].real_mm);
+            }
+        }
+        let dir = r.ray(centres[last][0], centres[last][1]).unwrap();
+        let via = r
+            .point_via(centres[last][0], centres[last][1], &dir, stripe_face)
+            .unwrap();
+        assert_eq!(faced[last].unwrap().real_mm, via.real_mm);
+        assert!(
+            (via.real_mm - ray_faced[last].real_mm).norm() > 1.0,
+            "mm off"
+        );
+        // A lone centre on the ridge has no stripe to take a face from.
+        assert_eq!(r.faced_points(&[[700.0, 480.5]]), vec![None]);
+        // points() is faced_points() less the Nones.
+        let px: Vec<(f64, f64)> = centres.iter().map(|c| (c[0], c[1])).collect();
+        let (pts, dropped) = r.points(&px);
+        assert_eq!((pts.len(), dropped), (centres.len(), 0));
+        assert_eq!(pts[last].real_mm, via.real_mm);
     }
 
     #[test]
