@@ -196,19 +196,20 @@ pub fn combine_figures<const N: usize>(
         if ok.is_empty() {
             break;
         }
-        let med = median(ok.iter().map(|&i| frames[i][k].1).collect());
-        let mad = median(ok.iter().map(|&i| (frames[i][k].1 - med).abs()).collect());
-        let se = median(ok.iter().map(|&i| frames[i][k].2).collect());
+        let figure: Vec<Figure> = frames.iter().map(|f| f[k]).collect();
+        let med = median(ok.iter().map(|&i| figure[i].1).collect());
+        let mad = median(ok.iter().map(|&i| (figure[i].1 - med).abs()).collect());
+        let se = median(ok.iter().map(|&i| figure[i].2).collect());
         let sigma = (1.4826 * mad).max(se);
         if sigma.is_nan() || sigma <= 0.0 {
             continue;
         }
         for &i in &ok {
-            let z = (frames[i][k].1 - med).abs() / sigma;
+            let z = (figure[i].1 - med).abs() / sigma;
             if z > REJECT_SIGMAS && !rejected.iter().any(|r| r.frame == i) {
                 rejected.push(Rejected {
                     frame: i,
-                    parameter: frames[i][k].0,
+                    parameter: figure[i].0,
                     sigmas: z,
                 });
             }
