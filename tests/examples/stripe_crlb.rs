@@ -203,9 +203,9 @@ fn log_parabola_rows(img: &[u8], k: usize, threshold: u8) -> Vec<Option<f64>> {
             }
             let mut a = nalgebra::Matrix3::<f64>::zeros();
             let mut r = nalgebra::Vector3::<f64>::zeros();
-            for j in lo..=hi {
-                let t = (j - lo) as f64;
-                let v = (f64::from(col[j]) - BACKGROUND).max(1.0).ln();
+            for (t, &g) in col[lo..=hi].iter().enumerate() {
+                let t = t as f64;
+                let v = (f64::from(g) - BACKGROUND).max(1.0).ln();
                 let row = nalgebra::Vector3::new(1.0, t, t * t);
                 a += row * row.transpose();
                 r += row * v;
