@@ -1,5 +1,5 @@
 //! Streaming sub-pixel laser-stripe centres (issue 7 item 2; seed 001 sec. 5: "local
-//! threshold extraction [30] and Steger algorithm [31]"), fixed point, one row at a
+//! threshold extraction \[30\] and Steger algorithm \[31\]"), fixed point, one row at a
 //! time, no frame buffer.
 //!
 //! ```text

@@ -12,7 +12,7 @@
 //! * [`link`]: the pty as an `embedded_io` link.
 //! * [`fault`]: seeded byte drops and bit flips.
 //! * [`sensor`]: the simulated sensor.
-//! * [`bench`]: the device pipeline timed on a rendered frame (`threadcam-sim bench`).
+//! * [`bench`](mod@bench): the device pipeline timed on a rendered frame (`threadcam-sim bench`).
 //! * [`render`]: the synthetic camera: backlit thread silhouettes with exact ground
 //!   truth (`threadcam-sim render` / `batch`).
 //! * [`internal`]: the internal-thread rig: laser stripes on a coupling's thread seen

@@ -70,7 +70,7 @@ pub enum RequestBody<'a> {
     /// A page of the stripe points of frame `frame_id` (stripe mode) from point
     /// `first`; answered by [`ResponseBody::StripePoints`]. Only the last processed
     /// frame's points are kept: another frame is refused with
-    /// [`DeviceError::NoStripePoints`](crate::DeviceError::NoStripePoints).
+    /// [`DeviceError::NoStripePoints`].
     GetStripePoints {
         /// The frame (its `Features::frame_id`).
         frame_id: u32,

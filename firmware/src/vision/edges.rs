@@ -56,7 +56,7 @@
 //! [`WORD_SCAN`] (on `arm`: the Cortex-M4 has no vector unit but has the DSP
 //! extension's byte-lane instructions) the test runs on 32-bit words of four
 //! columns: per-byte absolute differences from two saturating byte subtractions
-//! (`UQSUB8`, see [`uqsub8`]), one mask for the four columns, the columns of a word
+//! (`UQSUB8`, see `uqsub8`), one mask for the four columns, the columns of a word
 //! with a hit picked out afterwards; the frame's levels come from the same
 //! instructions (per-byte minimum and maximum of four smoothed values). Exact: the
 //! same columns, the same levels as the plain per-column scan the desktop runs

@@ -798,7 +798,7 @@ pub const FLAT_BAND_Q8: i64 = 128;
 /// line of the flank-line intersections, tapered or not), in the image on that line
 /// as the lens bends it (barrel or pincushion distortion: a low-order bow across the
 /// frame) and as perspective or tilt slant it. A tooth whose apex is farther than
-/// this from the robust curve through all of them ([`drop_irregular`]) is dropped,
+/// this from the robust curve through all of them (`drop_irregular`) is dropped,
 /// 1/256 px (0.5 px, measured across the axis).
 pub const APEX_TOLERANCE_Q8: i128 = 128;
 

@@ -91,6 +91,8 @@ pub struct RenderTargetArgs {
     pub out_dir: PathBuf,
     /// chessboard:COLSxROWS:SQUARE_MM (inner corners) or
     /// dots:COLSxROWS:PITCH_MM[:DIAMETER_MM].
+    // The help text's brackets are the syntax, not links.
+    #[allow(rustdoc::broken_intra_doc_links)]
     #[arg(long, default_value = "chessboard:9x6:20", value_parser = TargetPattern::parse)]
     pub target: TargetPattern,
     /// Image size WxH, px.

@@ -81,7 +81,7 @@ impl Pose {
     }
 
     /// The plane-to-image homography K [r1 r2 t] of this pose (seed 000 Eq. 1), scaled
-    /// so H[2][2] = 1 when that entry is not zero.
+    /// so `H[2][2] = 1` when that entry is not zero.
     pub fn homography(&self, k: &Intrinsics) -> Matrix3<f64> {
         let r = self.rotation();
         let mut m = Matrix3::zeros();

@@ -87,7 +87,7 @@ pub fn normalising_transform(points: &[(f64, f64)]) -> Option<Matrix3<f64>> {
 /// Estimates H with `image ~ H * [world; 1]` from at least four correspondences by the
 /// normalised DLT (Hartley & Zisserman, Alg. 4.2): both point sets are conditioned by
 /// [`normalising_transform`], the 2n x 9 system is solved by SVD, and the result is
-/// de-normalised and scaled so that H[2][2] = 1 when it is not near zero (else to unit
+/// de-normalised and scaled so that `H[2][2] = 1` when it is not near zero (else to unit
 /// Frobenius norm). `None` for fewer than four points, coincident or collinear
 /// configurations, or a singular result.
 pub fn dlt(world: &[(f64, f64)], image: &[(f64, f64)]) -> Option<Matrix3<f64>> {

@@ -197,7 +197,7 @@ fn matrix3(v: &[f64]) -> Matrix3<f64> {
     Matrix3::from_row_slice(v)
 }
 
-/// Checks a row-major camera matrix and returns its intrinsics. A matrix whose [2][2]
+/// Checks a row-major camera matrix and returns its intrinsics. A matrix whose `[2][2]`
 /// entry is not 1 is divided by it first.
 pub fn intrinsics_from_matrix(m: &[f64]) -> Result<Intrinsics, CalibFileError> {
     if m.len() != 9 {

@@ -30,6 +30,8 @@ pub struct Args {
     /// The target in the images: chessboard:COLSxROWS:SQUARE_MM (inner corners) or
     /// dots:COLSxROWS:PITCH_MM[:DIAMETER_MM] (the diameter enables the perspective
     /// correction of the dot centroids).
+    // The help text's brackets are the syntax, not links.
+    #[allow(rustdoc::broken_intra_doc_links)]
     #[arg(long, value_name = "SPEC")]
     target: Option<TargetSpec>,
     /// Distortion coefficients to estimate: none|k1|k1k2|k1k2k3|full (full = k1, k2,

@@ -27,6 +27,8 @@ pub struct Args {
     laser_board: Vec<PathBuf>,
     /// The laser step's board: chessboard:COLSxROWS:SQUARE_MM or
     /// dots:COLSxROWS:PITCH_MM[:DIAMETER_MM].
+    // The help text's brackets are the syntax, not links.
+    #[allow(rustdoc::broken_intra_doc_links)]
     #[arg(long, value_name = "SPEC", default_value = "chessboard:8x6:4")]
     laser_target: TargetSpec,
     /// Mirror step: images each showing a target and its mirror image in one prism

@@ -11,6 +11,8 @@ use threadcam_host::gauge::verify::{Kind, MpeeBasis, block_stats, mpee, parse_cs
 pub struct Args {
     /// CSV of rows kind,nominal,measured[,position] (kind: length in mm or angle in
     /// degrees; a header line is allowed); `-` reads stdin.
+    // The help text's brackets are the syntax, not links.
+    #[allow(rustdoc::broken_intra_doc_links)]
     #[arg(value_name = "CSV")]
     csv: PathBuf,
     /// What the MPEE statement bounds: mean (each block's mean deviation, as the seed)

@@ -1,5 +1,5 @@
 //! The floating-point reference stripe-centre extractor (seed 001 sec. 5.3: "the local
-//! threshold extraction algorithm [30] and Steger algorithm [31]"): a local threshold
+//! threshold extraction algorithm \[30\] and Steger algorithm \[31\]"): a local threshold
 //! picks the stripe's pixels, Steger's Hessian method puts a sub-pixel centre on each.
 //!
 //! ```text
@@ -31,7 +31,7 @@
 //! 0.03 px, is 6 um radially: twice that off the tooth height. [`CentreMode::Normal`]
 //! (under every ghost mode) therefore evaluates Steger's first and second derivative along the
 //! normal only, on the profile sampled along `n` (Keys' cubic interpolation, not
-//! bilinear: [`interpolate`]; 0.25 px steps) and smoothed
+//! bilinear: `interpolate`; 0.25 px steps) and smoothed
 //! in 1-D: the same sub-pixel rule, no smoothing along the curve, no curvature term.
 //! [`CentreMode::Hessian`] is the textbook 2-D form, kept for comparison (tests).
 //!

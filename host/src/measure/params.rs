@@ -317,7 +317,7 @@ fn slope(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     Some((p, am - p * km, skk))
 }
 
-/// Relative tolerance of [`index_pitch`]: a gap between adjacent apexes is an integer
+/// Relative tolerance of `index_pitch`: a gap between adjacent apexes is an integer
 /// number of pitches within this fraction of a pitch.
 pub const INDEX_TOLERANCE: f64 = 0.15;
 
