@@ -87,7 +87,7 @@
 
 use super::super::calib::refine::{LmOptions, levenberg_marquardt};
 use super::correlated::variance_factor;
-use super::profile::kept;
+use super::profile::{kept, median};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -431,11 +431,6 @@ fn jacobian(
         j.set_column(col, &d);
     }
     Some(j)
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
 /// The median radial mm per px of points' image metrics `G = JᵀJ`: the scale that
