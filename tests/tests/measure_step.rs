@@ -35,13 +35,24 @@ fn truth_pixels_give_the_exact_step_height() {
             .map(|p| (p.px[0], p.px[1]))
             .collect();
         let (real, dropped) = rec.points(&px);
-        assert_eq!(dropped, 0);
-        // Reconstructed = the truth's camera-frame points.
+        // Reconstructed = the truth's camera-frame points, less those beside the
+        // prism's ridge or edges (`Reconstructor::points`: a few).
         let truth_pts: Vec<_> = truth
             .points
             .iter()
             .filter(|p| p.visible && p.surface != Surface::Other)
+            .filter(|p| {
+                rec.point(p.px[0], p.px[1])
+                    .is_ok_and(|q| rec.clear_of_ridge(p.px[0], p.px[1], q.face))
+            })
             .collect();
+        assert_eq!(real.len(), truth_pts.len());
+        assert_eq!(dropped, px.len() - truth_pts.len());
+        assert!(
+            dropped * 20 < px.len(),
+            "frame {i}: {dropped} of {}",
+            px.len()
+        );
         for (r, t) in real.iter().zip(&truth_pts) {
             let e = (r.real_mm - nalgebra::Vector3::from(t.real_camera_mm)).norm();
             assert!(e < 1e-6, "frame {i}: point error {e} mm");

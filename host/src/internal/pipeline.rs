@@ -123,7 +123,8 @@ pub struct InternalRun {
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
     pub real: Vec<RealPoint>,
-    /// Pixels without a 3D point (outside the prism, ...).
+    /// Centres not measured: without a 3D point (outside the prism, ...) or beside the
+    /// ridge ([`Reconstructor::points`]); JSON `points.outside_prism`.
     pub dropped: usize,
     /// The parameters.
     pub measurement: InternalMeasurement,

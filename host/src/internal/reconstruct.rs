@@ -31,8 +31,10 @@
 //! approaches only one plane never enters the wedge: it misses the prism.
 //!
 //! A stripe centre is not an exact pixel: within a few px of the ridge's image its
-//! ray's face may not be the one its light came through, so the measurement takes a
-//! centre's face from the stripe it continues ([`Reconstructor::faced_points`]).
+//! ray's face may not be the one its light came through, and its column may hold the
+//! other side's stripe too. The measurement leaves such centres out
+//! ([`Reconstructor::points`]); the ghost's centre line takes their face from the
+//! stripe they continue ([`Reconstructor::faced_points`]).
 
 use super::rig::{InternalRig, Plane};
 use nalgebra::Vector3;
@@ -265,27 +267,34 @@ impl Reconstructor {
         (u.is_finite() && v.is_finite()).then_some([u, v])
     }
 
-    /// The real points of a stripe's centres, each through the face its light came by.
+    /// Whether the pixels [`RIDGE_CLEARANCE_PX`] diagonally around `(x, y)` all enter
+    /// the prism by `face`: a centre there is clear of the ridge (and of the prism's
+    /// outer edges).
+    pub fn clear_of_ridge(&self, x: f64, y: f64, face: Face) -> bool {
+        let r = RIDGE_CLEARANCE_PX;
+        [(-r, -r), (r, -r), (-r, r), (r, r)].iter().all(|(dx, dy)| {
+            self.ray(x + dx, y + dy)
+                .and_then(|d| self.face_of(&d))
+                .is_ok_and(|f| f == face)
+        })
+    }
+
+    /// The real points of a stripe's centres, each through the face its light came by
+    /// (for the ghost's centre line, which needs the stripe whole).
     ///
     /// Near the prism's ridge the stripe straddles both faces, and the face a pixel's
     /// ray enters by may not be the one its light came through (the stripe's blur, and
     /// the centre's error, cross the ridge's image): a ray-faced point there is
-    /// reconstructed through the wrong mirror, millimetres off. A centre whose four
-    /// corners at [`RIDGE_CLEARANCE_PX`] do not all enter by its ray's face takes the
-    /// face of the nearest centre that is clear of the ridge (within
+    /// reconstructed through the wrong mirror, millimetres off. A centre not
+    /// [`Self::clear_of_ridge`] takes the face of the nearest centre that is (within
     /// [`RIDGE_NEIGHBOUR_PX`]), the stripe it continues; without one it is `None`. So
     /// is a centre without a 3D point. One entry per centre, in order.
     pub fn faced_points(&self, centres: &[[f64; 2]]) -> Vec<Option<RealPoint>> {
-        let r = RIDGE_CLEARANCE_PX;
-        let face_at = |x: f64, y: f64| self.ray(x, y).and_then(|d| self.face_of(&d)).ok();
         let first: Vec<Option<(RealPoint, bool)>> = centres
             .iter()
             .map(|&[x, y]| {
                 let point = self.point(x, y).ok()?;
-                let clear = [(-r, -r), (r, -r), (-r, r), (r, r)]
-                    .iter()
-                    .all(|(dx, dy)| face_at(x + dx, y + dy) == Some(point.face));
-                Some((point, clear))
+                Some((point, self.clear_of_ridge(x, y, point.face)))
             })
             .collect();
         let clear: Vec<usize> = (0..centres.len())
@@ -315,13 +324,23 @@ impl Reconstructor {
             .collect()
     }
 
-    /// Reconstructs every pixel point ([`Self::faced_points`]); the ones without a 3D
-    /// point are counted, not returned.
+    /// Reconstructs the pixel points to measure; the ones left out are counted, not
+    /// returned: those without a 3D point, and those not [`Self::clear_of_ridge`].
+    /// Within a few px of the ridge's image a centre's column may hold the other
+    /// face's stripe as well as its own (the two sides' stripes meet there), so even
+    /// through the right face its point is tens to hundreds of um off (rendered frames:
+    /// 15-300 um on the 8-10 such centres of a frame), too little for the form fit's
+    /// rejection to be sure to catch; through the ray's face, millimetres.
     pub fn points(&self, px: &[(f64, f64)]) -> (Vec<RealPoint>, usize) {
-        let at: Vec<[f64; 2]> = px.iter().map(|&(u, v)| [u, v]).collect();
-        let faced = self.faced_points(&at);
-        let dropped = faced.iter().filter(|p| p.is_none()).count();
-        (faced.into_iter().flatten().collect(), dropped)
+        let mut out = Vec::with_capacity(px.len());
+        let mut dropped = 0;
+        for &(u, v) in px {
+            match self.point(u, v) {
+                Ok(p) if self.clear_of_ridge(u, v, p.face) => out.push(p),
+                _ => dropped += 1,
+            }
+        }
+        (out, dropped)
     }
 }
 
@@ -355,7 +374,7 @@ mod tests {
     }
 
     #[test]
-    fn a_centre_beside_the_ridge_takes_the_face_of_the_stripe_it_continues() {
+    fn a_centre_beside_the_ridge_is_faced_by_its_stripe_and_left_out_of_the_measurement() {
         let r = Reconstructor::new(&tilted_rig()).unwrap();
         // The ridge's image is the row v0 = 480 (the ridge is the line y = 0, z = 100).
         // A stripe down column 700 from row 460 that ends 1.5 px past the ridge.
@@ -392,11 +411,19 @@ mod tests {
         );
         // A lone centre on the ridge has no stripe to take a face from.
         assert_eq!(r.faced_points(&[[700.0, 480.5]]), vec![None]);
-        // points() is faced_points() less the Nones.
+        // points() leaves out what is not clear of the ridge, and keeps the rest as
+        // the ray's own points.
         let px: Vec<(f64, f64)> = centres.iter().map(|c| (c[0], c[1])).collect();
         let (pts, dropped) = r.points(&px);
-        assert_eq!((pts.len(), dropped), (centres.len(), 0));
-        assert_eq!(pts[last].real_mm, via.real_mm);
+        let clear = centres
+            .iter()
+            .filter(|c| r.clear_of_ridge(c[0], c[1], stripe_face))
+            .count();
+        assert!(clear < centres.len() && clear > 20, "{clear}");
+        assert_eq!((pts.len(), dropped), (clear, centres.len() - clear));
+        for (p, q) in pts.iter().zip(&ray_faced) {
+            assert_eq!(p.real_mm, q.real_mm);
+        }
     }
 
     #[test]

@@ -212,7 +212,8 @@ pub struct StepRun {
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
     pub real: Vec<RealPoint>,
-    /// Pixels without a 3D point.
+    /// Centres not measured: without a 3D point (outside the prism, ...) or beside the
+    /// ridge ([`Reconstructor::points`]); JSON `points.outside_prism`.
     pub dropped: usize,
     /// The measurement.
     pub measurement: StepMeasurement,
