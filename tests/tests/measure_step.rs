@@ -330,3 +330,45 @@ fn measure_step_combine_cli() {
     assert_eq!(code, Some(3), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// TARGET: "reconstruction of the seed's 10 mm step block to 2 um" with the sweep's
+/// speckle, each of 20 blocks measured over 256 frames slid along the face and
+/// combined (`measure-step --combine`): p95 (nearest rank) of both figures' errors
+/// within 2 um, and every block within 3.5 of its standard errors. One frame is
+/// speckle-limited (about 13 um rms; BENCHMARKS.md "The speckle limit": no extractor
+/// below about 5 um). Measured: BENCHMARKS.md "Step block" (`step_sweep -- 20
+/// combine=256`, the same frames).
+#[test]
+#[ignore = "12 min in release on 2 cores: cargo test --release -p threadcam-tests --test measure_step -- --ignored"]
+fn combined_blocks_against_the_issue_target() {
+    use threadcam_tests::step_sweep::run_block;
+    let rows: Vec<_> = (0..20).map(|i| run_block(i, 256, false, false)).collect();
+    for (name, get) in [
+        (
+            "step_height_mm",
+            (|r| (r.step_height_um, r.step_height_se_um))
+                as fn(&threadcam_tests::step_sweep::BlockResult) -> (Option<f64>, Option<f64>),
+        ),
+        ("plane_distance_mm", |r| {
+            (r.plane_distance_um, r.plane_distance_se_um)
+        }),
+    ] {
+        let mut abs = vec![];
+        for r in &rows {
+            let (Some(e), Some(se)) = get(r) else {
+                panic!("block {}: not combined", r.block);
+            };
+            eprintln!("block {:>2}: {name} {e:+.2} um (se {se:.2})", r.block);
+            assert!(
+                e.abs() <= 3.5 * se,
+                "block {}: {name} {e:+.2}, se {se:.2}",
+                r.block
+            );
+            abs.push(e.abs());
+        }
+        abs.sort_by(f64::total_cmp);
+        let p95 = abs[(0.95 * abs.len() as f64).ceil() as usize - 1];
+        eprintln!("{name}: p95 {p95:.2} um");
+        assert!(p95 <= TARGET_UM, "{name}: p95 {p95:.2} um");
+    }
+}
