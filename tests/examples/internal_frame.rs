@@ -134,8 +134,9 @@ fn main() {
     match measure_points(&pts, &rec, &opt) {
         Ok((real, dropped, m)) => {
             println!(
-                "from extractor: {} real, {dropped} dropped; pitch {:+.4} um, tooth height {:+.4} um, taper {:+.5} mm/m; se {:.3} um {:.3} um {:.4} mm/m",
+                "from extractor: {} real, {} dropped; pitch {:+.4} um, tooth height {:+.4} um, taper {:+.5} mm/m; se {:.3} um {:.3} um {:.4} mm/m",
                 real.len(),
+                dropped.total(),
                 (m.pitch_mm - truth.pitch_mm) * 1e3,
                 (m.tooth_height_mm - truth.tooth_height_mm) * 1e3,
                 m.taper_mm_per_m - truth.taper_mm_per_m,

@@ -67,7 +67,7 @@ fn blocks(n: u32, frames: u32, nospeckle: bool, steger: bool, json: bool) {
             .collect();
         let mut abs: Vec<f64> = v.iter().map(|e| e.0.abs()).collect();
         abs.sort_by(f64::total_cmp);
-        let k = v.len().max(1) as f64;
+        let k = v.len() as f64; // an empty set prints NaN
         // Nearest rank, as the other sweeps.
         let p95 = abs
             .get(((0.95 * k).ceil() as usize).max(1) - 1)
@@ -92,10 +92,15 @@ fn main() {
     let steger = args.iter().any(|a| a == "steger");
     let json = args.iter().any(|a| a == "--json");
     let nospeckle = args.iter().any(|a| a == "nospeckle");
-    if let Some(frames) = args
-        .iter()
-        .find_map(|a| a.strip_prefix("combine=").and_then(|v| v.parse().ok()))
-    {
+    if let Some(v) = args.iter().find_map(|a| a.strip_prefix("combine=")) {
+        let Ok(frames) = v.parse::<u32>() else {
+            eprintln!("combine={v}: the frames a block, a whole number");
+            std::process::exit(2);
+        };
+        if args.iter().any(|a| a == "calib") {
+            eprintln!("combine= takes the truth's rig: calib is not supported with it");
+            std::process::exit(2);
+        }
         blocks(n, frames, nospeckle, steger, json);
         return;
     }

@@ -17,22 +17,25 @@
 //! G(d) = exp(-d² / 2σ²), σ = hypot(stripe, blur)
 //! s: unit-variance white noise box-filtered over (2 r + 1)² px, r = 1 (the renderer's
 //!    speckle grain), so corr(s) = (3 - |dx|)(3 - |dj|) / 9 within 2 px
-//! n: white, variance noise² + 1/12 (the u8 rounding)
+//! n: white, variance noise²
 //! ```
 //!
 //! The renderer's speckle is Gaussian (clipped at `1 + c s >= 0`, five standard
-//! deviations away at c = 0.2), so `g` is Gaussian with mean `μ(θ)` and covariance
-//! `C(θ) = c² (A G)(A G)ᵀ ∘ Σ_s + σ_n² I`, and the Fisher information of
-//! `θ = (y0, A, b)` is exact:
+//! deviations away at c = 0.2), so before the renderer rounds to u8 and clips at 255,
+//! `g` is Gaussian with mean `μ(θ)` and covariance `C(θ) = c² (A G)(A G)ᵀ ∘ Σ_s +
+//! σ_n² I`, and the Fisher information of `θ = (y0, A, b)` is exactly
 //!
 //! ```text
 //! F_ij = μ_iᵀ C⁻¹ μ_j + ½ tr(C⁻¹ C_i C⁻¹ C_j)
 //! ```
 //!
 //! (the second term: the speckle's variance follows the stripe, so where the noise is
-//! also tells where the stripe is). `sqrt([F⁻¹]_00)` bounds the standard deviation of
-//! any unbiased estimate of `y0` from these pixels, averaged here over sub-pixel
-//! phases. Across the stripe the bound is for one row `y0` common to `K` columns, so
+//! also tells where the stripe is). Rounding and clipping are functions of these
+//! values, so they can only lose information: `sqrt([F⁻¹]_00)` of the unrounded,
+//! unclipped model bounds the standard deviation of any unbiased estimate of `y0`
+//! from the renderer's pixels too (a bound that is not tight where the peak
+//! saturates: at c = 0.2 about a tenth of the core pixels read 255). Averaged here
+//! over sub-pixel phases. Across the stripe the bound is for one row `y0` common to `K` columns, so
 //! it accounts for neighbouring columns sharing a speckle grain.
 //!
 //! # What is compared
@@ -88,7 +91,7 @@ fn crlb_px(c: f64, sigma: f64, k: usize, y0: f64) -> f64 {
         let ((xi, ji), (xj, jj)) = (at(i), at(j));
         box_corr(xi.abs_diff(xj)) * box_corr(ji.abs_diff(jj))
     });
-    let var_n = NOISE * NOISE + 1.0 / 12.0;
+    let var_n = NOISE * NOISE;
     let c2 = c * c * PEAK * PEAK;
     let cov = DMatrix::from_fn(n, n, |i, j| {
         c2 * g[i] * g[j] * corr[(i, j)] + if i == j { var_n } else { 0.0 }
@@ -216,8 +219,9 @@ fn log_parabola_rows(img: &[u8], k: usize, threshold: u8) -> Vec<Option<f64>> {
         .collect()
 }
 
-/// Standard deviations over trials of one column's error and of the mean error over
-/// the columns, and how many trials had a point in every column.
+/// One estimator's errors over the trials that gave a point in every column (the
+/// count is the table's `trials`; leaving the others out flatters an estimator that
+/// fails often): one column's, and the mean over the columns.
 struct Scatter {
     one: Vec<f64>,
     mean: Vec<f64>,

@@ -16,9 +16,10 @@
 //! (= 10 mm without roll).
 //!
 //! A block over several frames ([`run_block`], `measure-step --combine`): block `i`'s
-//! scene with the block slid along the face between frames (±2 mm about its place, so
-//! new surface and new speckle under the laser: a new noise seed per frame), its pose
-//! and the image conditions otherwise those of frame `i`.
+//! scene with the block slid along the face between frames (±2 mm about its place)
+//! and a new noise seed per frame, which gives the new speckle that a new patch of
+//! surface under the laser would (the renderer's speckle is keyed by the seed, not by
+//! the surface); its pose and the image conditions otherwise those of frame `i`.
 
 use crate::stats::Mix;
 use serde::Serialize;
@@ -206,6 +207,8 @@ pub struct BlockResult {
     /// The frames' fits' root-mean-square standard errors, one frame (um): what
     /// `frame_sd_um` should be if the fits judge their noise right.
     pub frame_fit_se_um: (f64, f64),
+    /// Whether the combination took the frames for independent views.
+    pub independent: bool,
 }
 
 /// Renders `n` frames of block `i` slid along the face, measures each with the truth's
@@ -262,6 +265,7 @@ pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult
         plane_distance_se_um: None,
         frame_sd_um: (f64::NAN, f64::NAN),
         frame_fit_se_um: (f64::NAN, f64::NAN),
+        independent: false,
     };
     if let Ok(StepCombined {
         step_height_mm,
@@ -271,9 +275,11 @@ pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult
         frame_sd,
         predicted_se,
         used,
+        independent,
         ..
     }) = combine_steps(&measured)
     {
+        out.independent = independent;
         let root_n = (used.len() as f64).sqrt();
         out.used = used.len();
         out.step_height_um = um(step_height_mm - want);

@@ -35,8 +35,15 @@ fn truth_pixels_give_the_exact_step_height() {
             .map(|p| (p.px[0], p.px[1]))
             .collect();
         let (real, dropped) = rec.points(&px);
-        // Reconstructed = the truth's camera-frame points, less those beside the
-        // prism's ridge or edges (`Reconstructor::points`: a few).
+        // Every truth pixel has its 3D point; a few beside the prism's ridge or edges
+        // are left out (`Reconstructor::points`). The rest are the truth's
+        // camera-frame points (paired by the same rule).
+        assert_eq!(dropped.outside_prism, 0, "frame {i}");
+        assert!(
+            dropped.beside_ridge * 20 < px.len(),
+            "frame {i}: {dropped:?} of {}",
+            px.len()
+        );
         let truth_pts: Vec<_> = truth
             .points
             .iter()
@@ -47,12 +54,6 @@ fn truth_pixels_give_the_exact_step_height() {
             })
             .collect();
         assert_eq!(real.len(), truth_pts.len());
-        assert_eq!(dropped, px.len() - truth_pts.len());
-        assert!(
-            dropped * 20 < px.len(),
-            "frame {i}: {dropped} of {}",
-            px.len()
-        );
         for (r, t) in real.iter().zip(&truth_pts) {
             let e = (r.real_mm - nalgebra::Vector3::from(t.real_camera_mm)).norm();
             assert!(e < 1e-6, "frame {i}: point error {e} mm");
@@ -197,8 +198,8 @@ fn measure_step_cli_json_and_exit_codes() {
 
 /// `--combine` (one block slid along the face): the block's frames scatter as their
 /// own fits say (within a factor 2: one frame's uncertainty is honest, so the
-/// combination's is), the combination is several times better than one frame, and its
-/// errors are within 3.5 of its standard errors. Blocks 0 (face I1) and 3 (face I2),
+/// combination's is), they count as independent views, and the combination's errors
+/// are within 3.5 of its standard errors. Blocks 0 (face I1) and 3 (face I2),
 /// 24 frames each, with the sweep's speckle.
 #[test]
 fn combined_blocks_stay_within_their_standard_errors() {
@@ -207,6 +208,10 @@ fn combined_blocks_stay_within_their_standard_errors() {
         let r = run_block(i, 24, false, false);
         eprintln!("{r:?}");
         assert_eq!(r.used, 24, "block {i}: every frame measures and is used");
+        assert!(
+            r.independent,
+            "block {i}: slid frames are independent views"
+        );
         for (e, se, sd, fit) in [
             (
                 r.step_height_um,
@@ -226,8 +231,6 @@ fn combined_blocks_stay_within_their_standard_errors() {
                 sd <= 2.0 * fit && sd >= fit / 2.0,
                 "block {i}: one frame's sd {sd:.2} um against the fits' {fit:.2}"
             );
-            // Several times better than one frame (24 frames: 4.9 times).
-            assert!(se <= sd.max(fit) / 4.0, "block {i}: se {se:.2}, sd {sd:.2}");
             assert!(e.abs() <= 3.5 * se, "block {i}: {e:+.2} um, se {se:.2}");
         }
     }

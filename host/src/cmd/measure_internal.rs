@@ -440,7 +440,8 @@ pub fn json(
         "points": {
             "extracted": run.points_px.len(),
             "reconstructed": run.real.len(),
-            "outside_prism": run.dropped,
+            "outside_prism": run.dropped.outside_prism,
+            "beside_ridge": run.dropped.beside_ridge,
         },
         "extractor": {
             "name": if ex.is_some() { "steger" } else { "device" },

@@ -11,14 +11,17 @@
 //! Exit codes (as `measure-internal`): 0 measured; 2 bad input (unreadable image, bad
 //! calibration, bad option: one line on stderr); 3 nothing measurable (fewer than two
 //! steps in the frame; the line says what was found). With several images every image
-//! is tried and the exit code is that of the last failure; with `--combine`, frames
-//! without two steps are left out and named, and 3 means fewer than 2 frames measured.
+//! is tried and the exit code is that of the last failure. With `--combine`: 0 when the
+//! combination is made (frames without two steps are left out and named, on stderr
+//! and in the JSON); 2 bad input as above, fewer than 2 frames given, or frames
+//! through different prism faces; 3 fewer than 2 frames usable (measured, and left
+//! after rejection).
 
 use super::measure_internal::{ExtractorArg, RigArgs};
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::PathBuf;
-use threadcam_host::internal::revolution::MIN_FRAMES;
+use threadcam_host::internal::revolution::{CombineError, MIN_FRAMES};
 use threadcam_host::internal::step::{
     StepCombined, StepMeasurement, StepOptions, StepRun, combine_steps, measure_step,
 };
@@ -85,7 +88,8 @@ pub fn json(name: &str, run: &StepRun, extractor: &str) -> serde_json::Value {
         "points": {
             "extracted": run.points_px.len(),
             "reconstructed": run.real.len(),
-            "outside_prism": run.dropped,
+            "outside_prism": run.dropped.outside_prism,
+            "beside_ridge": run.dropped.beside_ridge,
             "through_face": m.face_points,
             "on_no_step": m.unassigned,
         },
@@ -241,6 +245,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         ExtractorArg::Device => "device",
         ExtractorArg::Steger => "steger",
     };
+    // Steger's centre mode beside the extractor's name in every JSON object.
+    let with_centre_mode = |mut o: serde_json::Value| {
+        if let (ExtractorArg::Steger, Some(obj)) = (args.rig.extractor, o.as_object_mut()) {
+            obj.insert(
+                "centre_mode".into(),
+                serde_json::json!(args.rig.centre_mode.mode()),
+            );
+        }
+        o
+    };
     let count = args.images.len();
     let mut objects = vec![];
     let mut last_err: Option<anyhow::Error> = None;
@@ -261,16 +275,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             });
         match result {
             Ok(run) if args.combine => measured.push((name, run.measurement)),
-            Ok(run) if args.json => {
-                let mut o = json(&name, &run, ex);
-                if let (ExtractorArg::Steger, Some(obj)) = (args.rig.extractor, o.as_object_mut()) {
-                    obj.insert(
-                        "centre_mode".into(),
-                        serde_json::json!(args.rig.centre_mode.mode()),
-                    );
-                }
-                objects.push(o);
-            }
+            Ok(run) if args.json => objects.push(with_centre_mode(json(&name, &run, ex))),
             Ok(run) => out!("{}", text(&name, &run)),
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
                 let why = format!("{e:#}");
@@ -300,14 +305,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             return Err(e);
         }
         let refs: Vec<&StepMeasurement> = measured.iter().map(|(_, m)| m).collect();
-        let c = combine_steps(&refs).map_err(|e| NotMeasured(format!("--combine: {e}")))?;
+        let c = combine_steps(&refs).map_err(|e| match e {
+            // Frames the user should not have combined: bad input.
+            CombineError::MixedFace(..) => anyhow::Error::from(BadInput(format!("--combine: {e}"))),
+            _ => NotMeasured(format!("--combine: {e}")).into(),
+        })?;
         if !c.independent {
             eprintln!(
                 "threadcam: --combine: the frames scatter far less than one frame's own uncertainty (the same speckle: was the block moved between them?); one frame's standard error is kept"
             );
         }
         if args.json {
-            print_json(&combined_json(&c, &measured, &failed, ex))?;
+            print_json(&with_centre_mode(combined_json(&c, &measured, &failed, ex)))?;
         } else {
             out!("{}", combined_text(&c, &measured, count));
         }

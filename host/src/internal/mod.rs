@@ -45,7 +45,7 @@ pub use pipeline::{
 pub use profile::{
     ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure,
 };
-pub use reconstruct::{Face, PixelError, RealPoint, ReconstructError, Reconstructor};
+pub use reconstruct::{Dropped, Face, PixelError, RealPoint, ReconstructError, Reconstructor};
 pub use revolution::{CombineError, Combined, combine};
 pub use rig::{InternalRig, Plane, RigError};
 pub use steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre};

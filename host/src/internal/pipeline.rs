@@ -20,7 +20,7 @@
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
-use super::reconstruct::{RealPoint, Reconstructor};
+use super::reconstruct::{Dropped, RealPoint, Reconstructor};
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, extract};
 use std::time::Instant;
 
@@ -123,9 +123,8 @@ pub struct InternalRun {
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
     pub real: Vec<RealPoint>,
-    /// Centres not measured: without a 3D point (outside the prism, ...) or beside the
-    /// ridge ([`Reconstructor::points`]); JSON `points.outside_prism`.
-    pub dropped: usize,
+    /// Centres not measured, by why.
+    pub dropped: Dropped,
     /// The parameters.
     pub measurement: InternalMeasurement,
     /// Wall time of extraction + reconstruction + parameters (ms).
@@ -137,7 +136,7 @@ pub fn measure_points(
     px: &[(f64, f64)],
     rec: &Reconstructor,
     opt: &ProfileOptions,
-) -> Result<(Vec<RealPoint>, usize, InternalMeasurement), ProfileError> {
+) -> Result<(Vec<RealPoint>, Dropped, InternalMeasurement), ProfileError> {
     measure_points_as(px, rec, opt, None)
 }
 
@@ -152,7 +151,7 @@ pub fn measure_points_as(
     rec: &Reconstructor,
     opt: &ProfileOptions,
     errors: Option<ImageErrors>,
-) -> Result<(Vec<RealPoint>, usize, InternalMeasurement), ProfileError> {
+) -> Result<(Vec<RealPoint>, Dropped, InternalMeasurement), ProfileError> {
     let (mut real, mut dropped) = rec.points(px);
     let mut opt = *opt;
     if let Some(errors) = errors {
@@ -163,7 +162,7 @@ pub fn measure_points_as(
             .map(|p| rec.with_jacobian(p))
             .filter(|p| p.px_per_mm.is_some())
             .collect();
-        dropped += n - real.len();
+        dropped.outside_prism += n - real.len();
     }
     let m = measure(&real, &rec.rig().laser_plane, &opt)?;
     Ok((real, dropped, m))

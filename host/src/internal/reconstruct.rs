@@ -121,8 +121,9 @@ pub enum ReconstructError {
     ParallelMirrors,
 }
 
-/// Centres within this many px (in x and y) of the prism's ridge in the image take
-/// their face from their neighbours ([`Reconstructor::faced_points`]) ...
+/// Centres within this many px (in x and y) of the prism's ridge in the image are left
+/// out of the measurement ([`Reconstructor::points`]) and take their face from their
+/// neighbours for the ghost's centre line ([`Reconstructor::faced_points`]) ...
 pub const RIDGE_CLEARANCE_PX: f64 = 4.0;
 
 /// ... the nearest centre clear of the ridge, if it is this near (px).
@@ -331,16 +332,35 @@ impl Reconstructor {
     /// through the right face its point is tens to hundreds of um off (rendered frames:
     /// 15-300 um on the 8-10 such centres of a frame), too little for the form fit's
     /// rejection to be sure to catch; through the ray's face, millimetres.
-    pub fn points(&self, px: &[(f64, f64)]) -> (Vec<RealPoint>, usize) {
+    pub fn points(&self, px: &[(f64, f64)]) -> (Vec<RealPoint>, Dropped) {
         let mut out = Vec::with_capacity(px.len());
-        let mut dropped = 0;
+        let mut dropped = Dropped::default();
         for &(u, v) in px {
             match self.point(u, v) {
                 Ok(p) if self.clear_of_ridge(u, v, p.face) => out.push(p),
-                _ => dropped += 1,
+                Ok(_) => dropped.beside_ridge += 1,
+                Err(_) => dropped.outside_prism += 1,
             }
         }
         (out, dropped)
+    }
+}
+
+/// Centres a measurement leaves out, by why (JSON `points.outside_prism`,
+/// `points.beside_ridge`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Dropped {
+    /// Without a 3D point (outside the prism, off the laser plane), or without the
+    /// image Jacobian the form fit's image metric needs.
+    pub outside_prism: usize,
+    /// Beside the prism's ridge or its edges ([`Reconstructor::points`]).
+    pub beside_ridge: usize,
+}
+
+impl Dropped {
+    /// All centres left out.
+    pub fn total(&self) -> usize {
+        self.outside_prism + self.beside_ridge
     }
 }
 
@@ -377,9 +397,10 @@ mod tests {
     fn a_centre_beside_the_ridge_is_faced_by_its_stripe_and_left_out_of_the_measurement() {
         let r = Reconstructor::new(&tilted_rig()).unwrap();
         // The ridge's image is the row v0 = 480 (the ridge is the line y = 0, z = 100).
-        // A stripe down column 700 from row 460 that ends 1.5 px past the ridge.
+        // A stripe down column 700 from row 460.25 that ends 1.75 px past the ridge
+        // (quarter rows: no probe falls on the ridge itself).
         let centres: Vec<[f64; 2]> = (0..=43)
-            .map(|k| [700.0, 460.0 + 0.5 * f64::from(k)])
+            .map(|k| [700.0, 460.25 + 0.5 * f64::from(k)])
             .collect();
         let ray_faced: Vec<RealPoint> = centres
             .iter()
@@ -409,8 +430,13 @@ mod tests {
             (via.real_mm - ray_faced[last].real_mm).norm() > 1.0,
             "mm off"
         );
-        // A lone centre on the ridge has no stripe to take a face from.
+        // A lone centre on the ridge has no stripe to take a face from, nor one whose
+        // nearest clear centre is 9 px away; at 7 px it takes that centre's face.
         assert_eq!(r.faced_points(&[[700.0, 480.5]]), vec![None]);
+        let far = r.faced_points(&[[700.0, 470.5], [700.0, 479.5]]);
+        assert!(far[0].is_some() && far[1].is_none(), "{far:?}");
+        let near = r.faced_points(&[[700.0, 474.5], [700.0, 481.5]]);
+        assert_eq!(near[1].map(|p| p.face), Some(stripe_face));
         // points() leaves out what is not clear of the ridge, and keeps the rest as
         // the ray's own points.
         let px: Vec<(f64, f64)> = centres.iter().map(|c| (c[0], c[1])).collect();
@@ -419,8 +445,16 @@ mod tests {
             .iter()
             .filter(|c| r.clear_of_ridge(c[0], c[1], stripe_face))
             .count();
-        assert!(clear < centres.len() && clear > 20, "{clear}");
-        assert_eq!((pts.len(), dropped), (clear, centres.len() - clear));
+        // Rows 460.25-475.75: their probes 4 px down stay above the ridge's row 480.
+        assert_eq!(clear, 32);
+        assert_eq!(pts.len(), clear);
+        assert_eq!(
+            dropped,
+            Dropped {
+                outside_prism: 0,
+                beside_ridge: centres.len() - clear
+            }
+        );
         for (p, q) in pts.iter().zip(&ray_faced) {
             assert_eq!(p.real_mm, q.real_mm);
         }

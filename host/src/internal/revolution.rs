@@ -46,7 +46,7 @@
 //! the frames do not have. It covers everything that varies between frames (speckle,
 //! noise, the thread's own variation around its circumference); not what repeats
 //! (calibration, extractor bias, temperature). When the frames scatter far less than
-//! their fits say ([`INDEPENDENCE_RATIO`]), they are not independent views (the same
+//! their fits say ([`independence_ratio`]), they are not independent views (the same
 //! speckle: the part did not turn) and averaging them gains nothing: the standard
 //! errors are then one frame's, `sqrt(mean(se^2))`, and `independent` says so.
 
@@ -60,12 +60,25 @@ pub const MIN_FRAMES: usize = 2;
 pub const REJECT_SIGMAS: f64 = 5.0;
 
 /// Frames are not independent views (the coupling did not turn, or one image was
-/// given twice) when their scatter, pooled over pitch, tooth height and taper as the
-/// mean of `sd^2 / se^2`, is below this square of a fraction of their own fits'
-/// standard errors: `0.2^2`. By chance independent frames fall below it with
-/// probability about 1 % for 2 frames (a chi-square of 3 degrees of freedom below
-/// 0.12) and far less for more.
-pub const INDEPENDENCE_RATIO: f64 = 0.2;
+/// given twice) when their scatter, pooled over the judged figures as the mean of
+/// `sd^2 / se^2`, is below the square of this fraction of their own fits' standard
+/// errors. It is set so that independent frames fall below it by chance with
+/// probability [`INDEPENDENCE_FALSE_ALARM`] for 2 frames (far less for more): for
+/// `figures` independent figures the pooled statistic of 2 frames is a chi-square of
+/// `figures` degrees of freedom over `figures`, so the fraction is the square root of
+/// its 1 % quantile over `figures`. Pitch, tooth height and taper count as three
+/// (0.196); the step block's two heights, measured on the same points, as one
+/// (0.0125: only a frame given twice is caught, not a block left unmoved between
+/// frames whose noise alone changed).
+pub fn independence_ratio(figures: usize) -> f64 {
+    // 1 % quantiles of chi-square with 1, 2, 3 degrees of freedom.
+    const Q01: [f64; 3] = [0.000_157, 0.020_10, 0.114_8];
+    let k = figures.clamp(1, Q01.len());
+    (Q01[k - 1] / k as f64).sqrt()
+}
+
+/// The chance that [`independence_ratio`] calls two independent frames dependent.
+pub const INDEPENDENCE_FALSE_ALARM: f64 = 0.01;
 
 /// Why frames give no combined measurement.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -81,6 +94,10 @@ pub enum CombineError {
     /// The frames were measured with different lead settings.
     #[error("frames disagree on the lead's thread count ({0} and {1})")]
     MixedLead(u32, u32),
+    /// Step-block frames seen through different prism faces: their rigs differ by
+    /// each mirror's calibration, which the scatter does not cover.
+    #[error("frames are through different prism faces ({0} and {1}): combine one face's")]
+    MixedFace(&'static str, &'static str),
 }
 
 /// A rejected frame.
@@ -112,7 +129,7 @@ pub struct Combined {
     /// taper mm/m).
     pub frame_sd: PredictedSe,
     /// Whether the frames scattered as independent views do
-    /// ([`INDEPENDENCE_RATIO`]); when not, the standard errors are one frame's.
+    /// ([`independence_ratio`]); when not, the standard errors are one frame's.
     pub independent: bool,
 }
 
@@ -148,7 +165,7 @@ pub struct CombinedFigures<const N: usize> {
     pub used: Vec<usize>,
     /// Frames rejected, with why.
     pub rejected: Vec<Rejected>,
-    /// Whether the frames scattered as independent views do ([`INDEPENDENCE_RATIO`]).
+    /// Whether the frames scattered as independent views do ([`independence_ratio`]).
     pub independent: bool,
 }
 
@@ -160,13 +177,17 @@ fn mean_sd(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Combines each frame's `N` figures (module doc). The first `judged` figures decide
-/// which frames are rejected and whether they are independent views; the rest are
-/// averaged along (a lead beside the pitch it is made of).
+/// Combines each frame's `N` figures (module doc). A frame with any figure or standard
+/// error not finite is rejected; beyond that the first `judged` figures decide which
+/// frames are rejected (robust sigmas) and whether the frames are independent views,
+/// counted as `independent_figures` ([`independence_ratio`]); the rest are averaged
+/// along (a lead beside the pitch it is made of).
 pub fn combine_figures<const N: usize>(
     frames: &[[Figure; N]],
     judged: usize,
+    independent_figures: usize,
 ) -> Result<CombinedFigures<N>, CombineError> {
+    debug_assert!(judged <= N, "{judged} judged of {N} figures");
     let judged = judged.min(N);
     if frames.len() < MIN_FRAMES {
         return Err(CombineError::TooFewFrames {
@@ -238,7 +259,8 @@ pub fn combine_figures<const N: usize>(
         .map(|s| (s.1 / s.2).powi(2))
         .collect::<Vec<f64>>();
     let independent = pooled.is_empty()
-        || pooled.iter().sum::<f64>() / pooled.len() as f64 >= INDEPENDENCE_RATIO.powi(2);
+        || pooled.iter().sum::<f64>() / pooled.len() as f64
+            >= independence_ratio(independent_figures).powi(2);
     Ok(CombinedFigures {
         mean: stats.map(|s| s.0),
         se: stats.map(|s| {
@@ -286,7 +308,7 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
             ]
         })
         .collect();
-    let c = combine_figures(&figures, 3)?;
+    let c = combine_figures(&figures, 3, 3)?;
     let three = |v: [f64; 4]| PredictedSe {
         pitch_mm: v[0],
         tooth_height_mm: v[1],
@@ -388,6 +410,17 @@ mod tests {
         assert_eq!(c.used, vec![0, 2]);
         assert_eq!(c.rejected[0].parameter, "taper_mm_per_m");
         assert!(c.parameters.taper_se_mm_per_m.is_finite());
+    }
+
+    #[test]
+    fn the_independence_ratio_is_the_chi_square_quantile_of_its_figures() {
+        // 2 frames, k independent figures: P(chi2_k / k < r^2) = 1 %. For k = 1,
+        // chi2_1 < x is |z| < sqrt(x): 2 Phi(sqrt(x)) - 1 = 0.01, sqrt(x) = 0.012533.
+        assert!((independence_ratio(1) - 0.012_533).abs() < 1e-4);
+        // k = 2: P(chi2_2 < x) = 1 - exp(-x / 2).
+        let x = independence_ratio(2).powi(2) * 2.0;
+        assert!((1.0 - (-x / 2.0).exp() - INDEPENDENCE_FALSE_ALARM).abs() < 1e-4);
+        assert!((independence_ratio(3) - 0.1956).abs() < 1e-3);
     }
 
     #[test]

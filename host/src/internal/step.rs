@@ -212,9 +212,8 @@ pub struct StepRun {
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
     pub real: Vec<RealPoint>,
-    /// Centres not measured: without a 3D point (outside the prism, ...) or beside the
-    /// ridge ([`Reconstructor::points`]); JSON `points.outside_prism`.
-    pub dropped: usize,
+    /// Centres not measured, by why.
+    pub dropped: super::reconstruct::Dropped,
     /// The measurement.
     pub measurement: StepMeasurement,
     /// The ghost taken off the frame (Steger, rig-ghost) ...
@@ -695,7 +694,7 @@ pub struct StepCombined {
     pub predicted_se: StepFigures,
     /// Standard deviations over the frames used, one frame (mm).
     pub frame_sd: StepFigures,
-    /// Frames given.
+    /// Frames combined (measured; the CLI's `frames.given` adds those that were not).
     pub frames: usize,
     /// Indices of the frames used.
     pub used: Vec<usize>,
@@ -718,6 +717,14 @@ pub struct StepFigures {
 pub fn combine_steps(
     frames: &[&StepMeasurement],
 ) -> Result<StepCombined, super::revolution::CombineError> {
+    if let Some(first) = frames.first()
+        && let Some(m) = frames.iter().find(|m| m.face != first.face)
+    {
+        return Err(super::revolution::CombineError::MixedFace(
+            first.face.name(),
+            m.face.name(),
+        ));
+    }
     let figures: Vec<[super::revolution::Figure; 2]> = frames
         .iter()
         .map(|m| {
@@ -731,7 +738,8 @@ pub fn combine_steps(
             ]
         })
         .collect();
-    let c = super::revolution::combine_figures(&figures, 2)?;
+    // Both heights come from the same points: one figure for the independence test.
+    let c = super::revolution::combine_figures(&figures, 2, 1)?;
     let two = |v: [f64; 2]| StepFigures {
         step_height_mm: v[0],
         plane_distance_mm: v[1],
