@@ -228,6 +228,18 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
     assert!((v["taper_mm_per_m"].as_f64().unwrap() - 62.5).abs() < 3.0);
     assert_eq!(v["verdict"]["standard"], "api-5b-8rd");
     assert_eq!(v["sides"].as_array().unwrap().len(), 2);
+    // The centres left out, by why: a few beside the ridge (the two stripes meet
+    // there), none outside the prism.
+    let p = &v["points"];
+    let beside = p["beside_ridge"].as_u64().unwrap();
+    assert!(
+        beside > 0 && beside * 50 < p["extracted"].as_u64().unwrap(),
+        "{p}"
+    );
+    assert_eq!(
+        p["reconstructed"].as_u64().unwrap() + beside + p["outside_prism"].as_u64().unwrap(),
+        p["extracted"].as_u64().unwrap()
+    );
     let pic = image::open(&ov).unwrap();
     assert!(
         pic.height() > img.height(),

@@ -140,6 +140,7 @@ fn measure_step_cli_json_and_exit_codes() {
         let h = v["step_height_mm"].as_f64().unwrap();
         assert!((h - 10.0).abs() < 2e-3, "{ex}: {h}");
         assert!(v["uncertainty"]["step_height_mm"].as_f64().unwrap() > 0.0);
+        assert!(v["points"]["beside_ridge"].is_u64(), "{}", v["points"]);
         for key in ["plane_distance_mm", "point_errors_um", "steps", "face"] {
             assert!(v.get(key).is_some(), "missing {key}");
         }
@@ -327,6 +328,13 @@ fn measure_step_combine_cli() {
         let (code, _, err) = run(args(&extra));
         assert_eq!(code, Some(2), "{extra:?}: {err}");
     }
+    // Frames through different faces (block 3 stands before I2): not combined, exit 2.
+    let (img, _) = render_step(&block_scene(3, 0, 4, false)).unwrap();
+    let other = dir.join("i2.png");
+    img.save(&other).unwrap();
+    let (code, _, err) = run(args(&[&pngs[0], other.to_str().unwrap(), "--combine"]));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("different prism faces"), "{err}");
     // Only frames without a block: nothing to combine, exit 3.
     let b = black.to_str().unwrap();
     let (code, _, err) = run(args(&[b, b, "--combine"]));
