@@ -231,9 +231,10 @@ fn revolutions_against_the_issue_targets() {
 }
 
 /// The device's column centroids, corrected for the ghost by the rig's model (the
-/// truth's), in the column metric. Measured (BENCHMARKS.md "Revolutions", session 7):
-/// pitch p95 0.28 um, tooth height p95 2.28 um, taper p95 0.065 mm/m: all three met
-/// (12 min of the sweep; the test renders the same frames).
+/// truth's), in the column metric. Measured (BENCHMARKS.md "Revolutions", session 8,
+/// centres beside the ridge left out): pitch p95 0.26 um, tooth height p95 2.35 um,
+/// taper p95 0.069 mm/m: all three met (12 min of the sweep; the test renders the same
+/// frames; session 7: 0.28, 2.28, 0.065).
 #[test]
 #[ignore = "12 min on 2 cores: run with --ignored, or the revolution_sweep example"]
 fn revolutions_with_the_device_against_the_issue_targets() {
