@@ -1,5 +1,7 @@
 //! One coupling measured over several frames at different rotations: the frames of a
-//! revolution on the lathe (`threadcam measure-internal --combine`).
+//! revolution on the lathe (`threadcam measure-internal --combine`). Its core,
+//! [`combine_figures`], also combines a step block's frames slid along the face
+//! (`threadcam measure-step --combine`, [`super::step::combine_steps`]).
 //!
 //! ```text
 //!  frame 1 ─► measure (profile.rs) ─► Parameters ─┐
