@@ -221,9 +221,10 @@ fn targets_over_revolutions(ex: &Extractor) {
 }
 
 /// Steger's centres (the rig's ghost taken off the frame). Measured (BENCHMARKS.md
-/// "Revolutions", session 6): pitch p95 0.25 um, tooth height p95 2.91 um, taper p95
-/// 0.080 mm/m: all three met and asserted (at 32 rotations the taper missed by 0.001
-/// mm/m on random error). The runs are seeded: the same code gives the same figures.
+/// "Revolutions", session 8, centres beside the ridge left out): pitch p95 0.14 um,
+/// tooth height p95 2.87 um, taper p95 0.075 mm/m: all three met and asserted (session
+/// 6: 0.25, 2.91, 0.080; at 32 rotations the taper missed by 0.001 mm/m on random
+/// error). The runs are seeded: the same code gives the same figures.
 #[test]
 #[ignore = "22 min on 2 cores: run with --ignored, or the revolution_sweep example"]
 fn revolutions_against_the_issue_targets() {
