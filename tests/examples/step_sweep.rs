@@ -3,12 +3,12 @@
 //!
 //! ```sh
 //! cargo run --release -p threadcam-tests --example step_sweep -- [N] [steger] [nospeckle] [calib] [--json]
-//! cargo run --release -p threadcam-tests --example step_sweep -- [N] combine=F [steger] [nospeckle] [--json]
+//! cargo run --release -p threadcam-tests --example step_sweep -- [N] combine=F [steger] [nospeckle] [calib] [--json]
 //! ```
 //!
 //! `combine=F`: N blocks, each over F frames slid along the face, combined as
 //! `threadcam measure-step --combine` does (`threadcam_tests::step_sweep::run_block`;
-//! the truth's rig).
+//! the truth's rig, or with `calib` the calibrated one).
 //!
 //! `calib`: the rig from `calibrate-internal` on the `render-internal-calib` images of
 //! seed 0 (exact camera), instead of the truth's.
@@ -16,10 +16,17 @@
 use threadcam_tests::step_sweep::{BlockResult, run_block, run_frame};
 
 /// The blocks' combined errors: per block, and a summary.
-fn blocks(n: u32, frames: u32, nospeckle: bool, steger: bool, json: bool) {
+fn blocks(
+    n: u32,
+    frames: u32,
+    nospeckle: bool,
+    steger: bool,
+    rig: Option<&threadcam_host::internal::InternalRig>,
+    json: bool,
+) {
     let mut rows: Vec<BlockResult> = Vec::new();
     for i in 0..n {
-        let r = run_block(i, frames, nospeckle, steger);
+        let r = run_block(i, frames, nospeckle, steger, rig);
         if !json {
             let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.2}"));
             println!(
@@ -97,11 +104,11 @@ fn main() {
             eprintln!("combine={v}: the frames a block, a whole number");
             std::process::exit(2);
         };
-        if args.iter().any(|a| a == "calib") {
-            eprintln!("combine= takes the truth's rig: calib is not supported with it");
-            std::process::exit(2);
-        }
-        blocks(n, frames, nospeckle, steger, json);
+        let rig = args
+            .iter()
+            .any(|a| a == "calib")
+            .then(|| threadcam_tests::step_sweep::calibrated_rig(0));
+        blocks(n, frames, nospeckle, steger, rig.as_ref(), json);
         return;
     }
     let rig = args

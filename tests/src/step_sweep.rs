@@ -211,10 +211,16 @@ pub struct BlockResult {
     pub independent: bool,
 }
 
-/// Renders `n` frames of block `i` slid along the face, measures each with the truth's
-/// rig and the device extractor (or Steger), and combines them as `measure-step
-/// --combine` does.
-pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult {
+/// Renders `n` frames of block `i` slid along the face, measures each with `rig` (the
+/// truth's if `None`) and the device extractor (or Steger), and combines them as
+/// `measure-step --combine` does.
+pub fn run_block(
+    i: u32,
+    n: u32,
+    speckle_off: bool,
+    steger: bool,
+    rig: Option<&InternalRig>,
+) -> BlockResult {
     let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
     let ks: Vec<u32> = (0..n).collect();
     let chunk = ks.len().div_ceil(threads).max(1);
@@ -229,7 +235,8 @@ pub fn run_block(i: u32, n: u32, speckle_off: bool, steger: bool) -> BlockResult
                         .map(|&k| {
                             let (img, truth) = render_step(&block_scene(i, k, n, speckle_off))
                                 .expect("sweep frames render");
-                            let rec = Reconstructor::new(&truth_rig(&truth)).expect("rig");
+                            let rig = rig.cloned().unwrap_or_else(|| truth_rig(&truth));
+                            let rec = Reconstructor::new(&rig).expect("rig");
                             let m = measure_step(&img, &rec, ex, &StepOptions::default())
                                 .ok()
                                 .map(|r| r.measurement);

@@ -206,7 +206,7 @@ fn measure_step_cli_json_and_exit_codes() {
 fn combined_blocks_stay_within_their_standard_errors() {
     use threadcam_tests::step_sweep::run_block;
     for i in [0, 3] {
-        let r = run_block(i, 24, false, false);
+        let r = run_block(i, 24, false, false, None);
         eprintln!("{r:?}");
         assert_eq!(r.used, 24, "block {i}: every frame measures and is used");
         assert!(
@@ -353,7 +353,9 @@ fn measure_step_combine_cli() {
 #[ignore = "12 min in release on 2 cores: cargo test --release -p threadcam-tests --test measure_step -- --ignored"]
 fn combined_blocks_against_the_issue_target() {
     use threadcam_tests::step_sweep::run_block;
-    let rows: Vec<_> = (0..20).map(|i| run_block(i, 256, false, false)).collect();
+    let rows: Vec<_> = (0..20)
+        .map(|i| run_block(i, 256, false, false, None))
+        .collect();
     for (name, get) in [
         (
             "step_height_mm",
