@@ -72,23 +72,13 @@ fn blocks(
                 _ => None,
             })
             .collect();
-        let mut abs: Vec<f64> = v.iter().map(|e| e.0.abs()).collect();
-        abs.sort_by(f64::total_cmp);
-        let k = v.len() as f64; // an empty set prints NaN
-        // Nearest rank, as the other sweeps.
-        let p95 = abs
-            .get(((0.95 * k).ceil() as usize).max(1) - 1)
-            .copied()
-            .unwrap_or(f64::NAN);
-        let max = abs.last().copied().unwrap_or(f64::NAN);
-        let mean = v.iter().map(|e| e.0).sum::<f64>() / k;
-        let rms = (v.iter().map(|e| e.0 * e.0).sum::<f64>() / k).sqrt();
-        let within = abs.iter().filter(|e| **e <= 2.0).count();
+        // Nearest-rank p95, as the other sweeps.
+        let s = threadcam_tests::stats::stat(v.iter().map(|e| Some(e.0)));
+        let within = v.iter().filter(|e| e.0.abs() <= 2.0).count();
         let z = v.iter().map(|e| (e.0 / e.1).abs()).fold(0.0f64, f64::max);
         println!(
-            "| {name} | {} | {p95:.2} | {max:.2} | {mean:+.2} | {rms:.2} | {within}/{} | {z:.2} |",
-            v.len(),
-            v.len()
+            "| {name} | {} | {:.2} | {:.2} | {:+.2} | {:.2} | {within}/{} | {z:.2} |",
+            s.n, s.p95, s.max, s.mean, s.rms, s.n
         );
     }
 }

@@ -4,6 +4,7 @@
 pub mod calib_internal;
 pub mod extractors;
 pub mod internal_sweep;
+pub mod parallel;
 pub mod revolution_sweep;
 pub mod stats;
 pub mod step_sweep;

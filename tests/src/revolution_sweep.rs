@@ -63,40 +63,16 @@ pub struct RevolutionErrors {
 
 /// Measures coupling `i` over `n` rotations with `extractor` and combines the frames.
 pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors {
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
-    let ks: Vec<u32> = (0..n).collect();
-    let chunk = ks.len().div_ceil(threads).max(1);
-    let mut results: Vec<(u32, Option<threadcam_host::internal::InternalMeasurement>)> =
-        std::thread::scope(|sc| {
-            let handles: Vec<_> = ks
-                .chunks(chunk)
-                .map(|part| {
-                    sc.spawn(move || {
-                        part.iter()
-                            .map(|&k| {
-                                let scene = rotation_scene(i, k, n);
-                                let (img, truth) =
-                                    render_internal(&scene).expect("sweep scenes are valid");
-                                let rec = Reconstructor::new(&truth_rig(&truth))
-                                    .expect("truth rig reconstructs");
-                                let m =
-                                    measure_grey(&img, &rec, extractor, &ProfileOptions::default())
-                                        .ok()
-                                        .map(|r| r.measurement);
-                                (k, m)
-                            })
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("a revolution frame panicked"))
-                .collect()
-        });
-    results.sort_by_key(|r| r.0);
+    let results = crate::parallel::map_frames(n, |k| {
+        let (img, truth) =
+            render_internal(&rotation_scene(i, k, n)).expect("sweep scenes are valid");
+        let rec = Reconstructor::new(&truth_rig(&truth)).expect("truth rig reconstructs");
+        measure_grey(&img, &rec, extractor, &ProfileOptions::default())
+            .ok()
+            .map(|r| r.measurement)
+    });
     let measured: Vec<&threadcam_host::internal::InternalMeasurement> =
-        results.iter().filter_map(|r| r.1.as_ref()).collect();
+        results.iter().filter_map(|r| r.as_ref()).collect();
     let (_, truth) = render_internal(&rotation_scene(i, 0, n)).expect("sweep scenes are valid");
     let mut errors = FrameErrors::unmeasured(i, frame_scene(i).coupling.name());
     let mut frame_sd = (f64::NAN, f64::NAN, f64::NAN);

@@ -221,45 +221,25 @@ pub fn run_block(
     steger: bool,
     rig: Option<&InternalRig>,
 ) -> BlockResult {
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
-    let ks: Vec<u32> = (0..n).collect();
-    let chunk = ks.len().div_ceil(threads).max(1);
     let ex = extractor(steger);
-    let mut results: Vec<(u32, Option<StepMeasurement>, f64)> = std::thread::scope(|sc| {
-        let handles: Vec<_> = ks
-            .chunks(chunk)
-            .map(|part| {
-                let ex = &ex;
-                sc.spawn(move || {
-                    part.iter()
-                        .map(|&k| {
-                            let (img, truth) = render_step(&block_scene(i, k, n, speckle_off))
-                                .expect("sweep frames render");
-                            let rig = rig.cloned().unwrap_or_else(|| truth_rig(&truth));
-                            let rec = Reconstructor::new(&rig).expect("rig");
-                            let m = measure_step(&img, &rec, ex, &StepOptions::default())
-                                .ok()
-                                .map(|r| r.measurement);
-                            (k, m, truth.line_distance_mm)
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("a block frame panicked"))
-            .collect()
+    let results = crate::parallel::map_frames(n, |k| {
+        let (img, truth) =
+            render_step(&block_scene(i, k, n, speckle_off)).expect("sweep frames render");
+        let rig = rig.cloned().unwrap_or_else(|| truth_rig(&truth));
+        let rec = Reconstructor::new(&rig).expect("rig");
+        let m = measure_step(&img, &rec, &ex, &StepOptions::default())
+            .ok()
+            .map(|r| r.measurement);
+        (m, truth.line_distance_mm)
     });
-    results.sort_by_key(|r| r.0);
     // Sliding along the face leaves the block's pose, so every frame's truth is the
     // same; the first frame's is the block's.
-    let want = results.first().map_or(f64::NAN, |r| r.2);
+    let want = results.first().map_or(f64::NAN, |r| r.1);
     assert!(
-        results.iter().all(|r| (r.2 - want).abs() < 1e-9),
+        results.iter().all(|r| (r.1 - want).abs() < 1e-9),
         "block {i}: sliding changed the truth"
     );
-    let measured: Vec<&StepMeasurement> = results.iter().filter_map(|r| r.1.as_ref()).collect();
+    let measured: Vec<&StepMeasurement> = results.iter().filter_map(|r| r.0.as_ref()).collect();
     let um = |v: f64| Some(v * 1e3);
     let mut out = BlockResult {
         block: i,

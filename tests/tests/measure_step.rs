@@ -366,7 +366,7 @@ fn combined_blocks_against_the_issue_target() {
             (r.plane_distance_um, r.plane_distance_se_um)
         }),
     ] {
-        let mut abs = vec![];
+        let mut errors = vec![];
         for r in &rows {
             let (Some(e), Some(se)) = get(r) else {
                 panic!("block {}: not combined", r.block);
@@ -377,10 +377,9 @@ fn combined_blocks_against_the_issue_target() {
                 "block {}: {name} {e:+.2}, se {se:.2}",
                 r.block
             );
-            abs.push(e.abs());
+            errors.push(Some(e));
         }
-        abs.sort_by(f64::total_cmp);
-        let p95 = abs[(0.95 * abs.len() as f64).ceil() as usize - 1];
+        let p95 = threadcam_tests::stats::stat(errors.into_iter()).p95;
         eprintln!("{name}: p95 {p95:.2} um");
         assert!(p95 <= TARGET_UM, "{name}: p95 {p95:.2} um");
     }

@@ -206,9 +206,7 @@ struct Frames {
 impl Frames {
     /// The frames left out, on stderr.
     fn say_failed(&self) {
-        for (name, e) in &self.failed {
-            eprintln!("threadcam: {name}: left out of the combination: {e}");
-        }
+        super::combined::say_left_out(&self.failed);
     }
 
     /// Combines and reports (`--combine`); exit 3 when too few frames are usable.
@@ -248,22 +246,8 @@ impl Frames {
                     })
                 })
                 .collect();
-            let rejected: Vec<serde_json::Value> = c
-                .rejected
-                .iter()
-                .map(|r| {
-                    serde_json::json!({
-                        "image": name_of(r.frame),
-                        "parameter": r.parameter,
-                        "robust_sigmas": r.sigmas,
-                    })
-                })
-                .collect();
-            let failed: Vec<serde_json::Value> = self
-                .failed
-                .iter()
-                .map(|(n, e)| serde_json::json!({"image": n, "error": e}))
-                .collect();
+            let (rejected, failed) =
+                super::combined::rejected_and_failed_json(&c.rejected, name_of, &self.failed);
             print_json(&serde_json::json!({
                 "combined": true,
                 "pitch_mm": p.pitch_mm,
@@ -305,14 +289,7 @@ impl Frames {
                 self.measured.len(),
                 c.used.len()
             );
-            for r in &c.rejected {
-                t.push_str(&format!(
-                    "\n  rejected: {} ({} {:.1} robust sigmas from the median)",
-                    name_of(r.frame),
-                    r.parameter,
-                    r.sigmas
-                ));
-            }
+            t.push_str(&super::combined::rejected_text(&c.rejected, name_of));
             t.push_str(&format!(
                 "\n  pitch         {:.5} mm ± {:.2} um (k=1, {})  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
                 p.pitch_mm,
@@ -607,11 +584,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
             }
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
-                let why = format!("{e:#}");
-                let why = why
-                    .strip_prefix(&format!("{name}: "))
-                    .unwrap_or(&why)
-                    .to_string();
+                let why = super::combined::left_out_reason(&name, &e);
                 frames.failed.push((name, why));
             }
             Err(e) => {

@@ -158,21 +158,8 @@ fn combined_json(
             })
         })
         .collect();
-    let rejected: Vec<serde_json::Value> = c
-        .rejected
-        .iter()
-        .map(|r| {
-            serde_json::json!({
-                "image": name_of(r.frame),
-                "parameter": r.parameter,
-                "robust_sigmas": r.sigmas,
-            })
-        })
-        .collect();
-    let failed: Vec<serde_json::Value> = failed
-        .iter()
-        .map(|(n, e)| serde_json::json!({"image": n, "error": e}))
-        .collect();
+    let (rejected, failed_json) =
+        super::combined::rejected_and_failed_json(&c.rejected, name_of, failed);
     serde_json::json!({
         "combined": true,
         "step_height_mm": c.step_height_mm,
@@ -192,7 +179,7 @@ fn combined_json(
             "used": c.used.len(),
             "independent": c.independent,
             "rejected": rejected,
-            "failed": failed,
+            "failed": failed_json,
             "each": each,
         },
         "extractor": extractor,
@@ -205,12 +192,9 @@ fn combined_text(c: &StepCombined, measured: &[(String, StepMeasurement)], given
         measured.len(),
         c.used.len()
     );
-    for r in &c.rejected {
-        t.push_str(&format!(
-            "\n  rejected: {} ({} {:.1} robust sigmas from the median)",
-            measured[r.frame].0, r.parameter, r.sigmas
-        ));
-    }
+    t.push_str(&super::combined::rejected_text(&c.rejected, |i| {
+        measured[i].0.as_str()
+    }));
     t.push_str(&format!(
         "\n  step height (middle - lower)  {:.4} mm ± {:.4} (k=1, {})\n  plane distance (parallel fit) {:.4} mm ± {:.4}\n  one frame's sd: step height {:.1} um, plane distance {:.1} um",
         c.step_height_mm,
@@ -278,11 +262,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Ok(run) if args.json => objects.push(with_centre_mode(json(&name, &run, ex))),
             Ok(run) => out!("{}", text(&name, &run)),
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
-                let why = format!("{e:#}");
-                let why = why
-                    .strip_prefix(&format!("{name}: "))
-                    .unwrap_or(&why)
-                    .to_string();
+                let why = super::combined::left_out_reason(&name, &e);
                 failed.push((name, why));
             }
             Err(e) => {
@@ -297,9 +277,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     }
     if args.combine {
-        for (name, e) in &failed {
-            eprintln!("threadcam: {name}: left out of the combination: {e}");
-        }
+        super::combined::say_left_out(&failed);
         // Bad input (an unreadable image) is not combined around: exit 2.
         if let Some(e) = last_err {
             return Err(e);
