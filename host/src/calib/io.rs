@@ -8,8 +8,19 @@
 //!   "image_size": [width_px, height_px],           (optional)
 //!   "rms_px": 0.336,                               (optional)
 //!   "poses": [{"rvec": [..3], "t": [..3], "rms_px": ..}, ..]   (optional, ours)
+//!   "projection": "telecentric" | "perspective",   (optional, issue 17)
+//!   "axis_plane_offset_mm": 0.0                    (optional, perspective only)
 //! }
 //! ```
+//!
+//! `projection` says how the camera sees the thread, which the helix model of
+//! [`crate::measure::outline`] needs: `telecentric` (parallel rays, the seed's lens) or
+//! `perspective` (a pinhole camera, `homography` = K [r1 r2 t] with `camera_matrix` K,
+//! seed 000 Eq. 1). A file without the key is measured as telecentric, and the
+//! measurement says the projection was assumed. For `perspective` the thread axis is
+//! taken to lie in the plate plane, as the seed's calibration puts it (the plate is laid
+//! through the axis); `axis_plane_offset_mm` is the axis's distance from the plate
+//! plane for a plate that sat off the axis, positive towards the camera.
 //!
 //! A file holding only `homography` (e.g. seed 000 Eq. 5) is a complete calibration
 //! without distortion. Unknown keys are ignored. Loading checks everything once
@@ -91,6 +102,25 @@ pub enum CalibFileError {
     /// `rms_px` is negative or not finite.
     #[error("calibration file: `rms_px` must be a finite number >= 0")]
     BadRms,
+    /// `projection` is not one of the two names.
+    #[error("calibration file: `projection` must be \"telecentric\" or \"perspective\", not {got}")]
+    BadProjection {
+        /// What the file holds (JSON text).
+        got: String,
+    },
+    /// A perspective calibration needs the camera matrix to place the camera centre.
+    #[error(
+        "calibration file: `projection` \"perspective\" needs `camera_matrix` (H = K [r1 r2 t] locates the camera)"
+    )]
+    PerspectiveWithoutCameraMatrix,
+    /// `homography` and `camera_matrix` do not describe a camera in front of the plate.
+    #[error("calibration file: `homography` is not K [r1 r2 t] for this `camera_matrix` (no camera pose)")]
+    NoCameraPose,
+    /// `axis_plane_offset_mm` is not a finite number, or given for a telecentric file.
+    #[error(
+        "calibration file: `axis_plane_offset_mm` must be a finite number (mm) and needs `projection` \"perspective\""
+    )]
+    BadAxisPlaneOffset,
     /// A pose entry is malformed.
     #[error(
         "calibration file: `poses[{index}]` must be {{\"rvec\": [3 numbers], \"t\": [3 numbers]}}"
@@ -99,6 +129,26 @@ pub enum CalibFileError {
         /// Index of the pose.
         index: usize,
     },
+}
+
+/// How the camera projects the scene (the file's `projection` key).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Projection {
+    /// Parallel rays perpendicular to the plate (a telecentric lens).
+    Telecentric,
+    /// A pinhole camera at a finite distance (an ordinary, entocentric lens).
+    Perspective,
+}
+
+impl Projection {
+    /// The name used in files and JSON output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Projection::Telecentric => "telecentric",
+            Projection::Perspective => "perspective",
+        }
+    }
 }
 
 /// One view's pose as stored in the file.
@@ -138,6 +188,12 @@ pub struct Calibration {
     pub rms_px: Option<f64>,
     /// Per-view poses, when the calibration came from several views.
     pub poses: Vec<PoseRecord>,
+    /// The file's `projection`; `None` when the key is absent (measured as
+    /// telecentric, and said so).
+    pub projection: Option<Projection>,
+    /// Distance of the thread axis from the plate plane, mm, towards the camera
+    /// (perspective only; 0 when absent).
+    pub axis_plane_offset_mm: f64,
 }
 
 /// The serialised form (what [`Calibration::to_json_string`] writes).
@@ -154,6 +210,10 @@ struct FileOut<'a> {
     rms_px: Option<f64>,
     #[serde(skip_serializing_if = "<[PoseRecord]>::is_empty")]
     poses: &'a [PoseRecord],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    projection: Option<Projection>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    axis_plane_offset_mm: Option<f64>,
 }
 
 fn numbers(
@@ -249,7 +309,69 @@ impl Calibration {
             image_size: None,
             rms_px: None,
             poses: Vec::new(),
+            projection: None,
+            axis_plane_offset_mm: 0.0,
         })
+    }
+
+    /// The projection the measurement uses: the file's, or telecentric when absent
+    /// (the flag says which).
+    pub fn projection_or_assumed(&self) -> (Projection, bool) {
+        match self.projection {
+            Some(p) => (p, false),
+            None => (Projection::Telecentric, true),
+        }
+    }
+
+    /// The camera pose of a perspective calibration, from H ~ K [r1 r2 t] (seed 000
+    /// Eq. 1): rotation R = [r1 r2 r1 x r2] (orthonormalised) and t with the plate in
+    /// front of the camera (t_z > 0). `None` without a camera matrix or when K^-1 H has
+    /// no such form.
+    pub fn camera_pose(&self) -> Option<(Matrix3<f64>, nalgebra::Vector3<f64>)> {
+        let k = self.camera?;
+        let m = k.matrix().try_inverse()? * self.homography;
+        let (c1, c2) = (m.column(0).into_owned(), m.column(1).into_owned());
+        let (n1, n2) = (c1.norm(), c2.norm());
+        if !(n1 > 0.0 && n2 > 0.0 && (n1 / n2 - 1.0).abs() < 0.05) {
+            return None;
+        }
+        let mut lambda = 2.0 / (n1 + n2);
+        let mut t = m.column(2).into_owned() * lambda;
+        if t.z < 0.0 {
+            lambda = -lambda;
+            t = -t;
+        }
+        if t.z <= 0.0 {
+            return None;
+        }
+        let (r1, r2) = (c1 * lambda, c2 * lambda);
+        let mut r = Matrix3::zeros();
+        r.set_column(0, &r1);
+        r.set_column(1, &r2);
+        r.set_column(2, &r1.cross(&r2));
+        // Nearest rotation (SVD): the columns of K^-1 H are orthonormal only up to noise.
+        let svd = r.svd(true, true);
+        let (u, vt) = (svd.u?, svd.v_t?);
+        let rot = u * vt;
+        if rot.determinant() < 0.0
+            || rot.iter().any(|x| !x.is_finite())
+            || t.iter().any(|x| !x.is_finite())
+        {
+            return None;
+        }
+        Some((rot, t))
+    }
+
+    /// The camera centre of a perspective calibration in world (plate) coordinates,
+    /// mm: `C = -R^T t`, the plate frame's z axis being `x × y` of its world axes.
+    /// `None` for a telecentric file or without a pose.
+    pub fn camera_centre_mm(&self) -> Option<[f64; 3]> {
+        if self.projection != Some(Projection::Perspective) {
+            return None;
+        }
+        let (r, t) = self.camera_pose()?;
+        let c = -(r.transpose() * t);
+        Some([c.x, c.y, c.z])
     }
 
     /// Parses and checks a calibration file's text (module doc for the format).
@@ -302,6 +424,29 @@ impl Calibration {
                 cal.poses.push(rec);
             }
         }
+        if let Some(p) = obj.get("projection").filter(|v| !v.is_null()) {
+            cal.projection = Some(match p.as_str() {
+                Some("telecentric") => Projection::Telecentric,
+                Some("perspective") => Projection::Perspective,
+                _ => return Err(CalibFileError::BadProjection { got: p.to_string() }),
+            });
+        }
+        if let Some(o) = obj.get("axis_plane_offset_mm").filter(|v| !v.is_null()) {
+            match o.as_f64() {
+                Some(x) if x.is_finite() && cal.projection == Some(Projection::Perspective) => {
+                    cal.axis_plane_offset_mm = x
+                }
+                _ => return Err(CalibFileError::BadAxisPlaneOffset),
+            }
+        }
+        if cal.projection == Some(Projection::Perspective) {
+            if cal.camera.is_none() {
+                return Err(CalibFileError::PerspectiveWithoutCameraMatrix);
+            }
+            if cal.camera_centre_mm().is_none() {
+                return Err(CalibFileError::NoCameraPose);
+            }
+        }
         Ok(cal)
     }
 
@@ -331,6 +476,9 @@ impl Calibration {
             image_size: self.image_size.map(|(w, h)| [w, h]),
             rms_px: self.rms_px,
             poses: &self.poses,
+            projection: self.projection,
+            axis_plane_offset_mm: (self.axis_plane_offset_mm != 0.0)
+                .then_some(self.axis_plane_offset_mm),
         };
         // Serialising plain numbers and arrays cannot fail (non-finite floats become
         // null, which `from_json_str` then rejects).

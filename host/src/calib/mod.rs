@@ -26,7 +26,7 @@ pub mod zhang;
 
 pub use camera::{Intrinsics, Pose};
 pub use distortion::Distortion;
-pub use io::{CalibFileError, Calibration, PoseRecord};
+pub use io::{CalibFileError, Calibration, PoseRecord, Projection};
 pub use map::{MapError, WorldMap};
 pub use points::PointsError;
 pub use zhang::{CalibrationReport, DistortionModel, ZhangError, ZhangOptions, calibrate};

@@ -292,6 +292,9 @@ impl CalibrationReport {
                     rms_px: Some(v.rms_px),
                 })
                 .collect(),
+            // Zhang's method calibrates a pinhole camera (seed 000 Eq. 1).
+            projection: Some(super::io::Projection::Perspective),
+            axis_plane_offset_mm: 0.0,
         }
     }
 }
