@@ -453,6 +453,9 @@ fn world_map_with_distortion_round_trips() {
             t: pose.t,
             rms_px: None,
         }],
+        projection: None,
+        axis_plane_offset_mm: 0.0,
+        view_direction: None,
     };
     let text = cal.to_json_string();
     let back = Calibration::from_json_str(&text).unwrap();

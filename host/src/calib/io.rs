@@ -9,7 +9,8 @@
 //!   "rms_px": 0.336,                               (optional)
 //!   "poses": [{"rvec": [..3], "t": [..3], "rms_px": ..}, ..]   (optional, ours)
 //!   "projection": "telecentric" | "perspective",   (optional, issue 17)
-//!   "axis_plane_offset_mm": 0.0                    (optional, perspective only)
+//!   "axis_plane_offset_mm": 0.0,                   (optional, perspective only)
+//!   "view_direction": [vx, vy, vz]                 (optional, telecentric only)
 //! }
 //! ```
 //!
@@ -20,7 +21,12 @@
 //! measurement says the projection was assumed. For `perspective` the thread axis is
 //! taken to lie in the plate plane, as the seed's calibration puts it (the plate is laid
 //! through the axis); `axis_plane_offset_mm` is the axis's distance from the plate
-//! plane for a plate that sat off the axis, positive towards the camera.
+//! plane for a plate that sat off the axis, positive towards the camera. A telecentric
+//! lens looks square onto the plate unless `view_direction` (world axes, from the
+//! object towards the camera; normalised on loading) says otherwise: a tilt of the
+//! axis out of the image plane changes the outline of a helix a great deal (about
+//! (1 + (kappa r / lambda)^2) times the square-on correction, kappa the tilt's
+//! tangent), and an affine homography alone cannot tell its sign.
 //!
 //! A file holding only `homography` (e.g. seed 000 Eq. 5) is a complete calibration
 //! without distortion. Unknown keys are ignored. Loading checks everything once
@@ -114,13 +120,21 @@ pub enum CalibFileError {
     )]
     PerspectiveWithoutCameraMatrix,
     /// `homography` and `camera_matrix` do not describe a camera in front of the plate.
-    #[error("calibration file: `homography` is not K [r1 r2 t] for this `camera_matrix` (no camera pose)")]
+    #[error(
+        "calibration file: `homography` is not K [r1 r2 t] for this `camera_matrix` (no camera pose)"
+    )]
     NoCameraPose,
     /// `axis_plane_offset_mm` is not a finite number, or given for a telecentric file.
     #[error(
         "calibration file: `axis_plane_offset_mm` must be a finite number (mm) and needs `projection` \"perspective\""
     )]
     BadAxisPlaneOffset,
+    /// `view_direction` is not three finite numbers with a non-zero z, or given for a
+    /// perspective file.
+    #[error(
+        "calibration file: `view_direction` must be [vx, vy, vz] with vz != 0, for a telecentric file"
+    )]
+    BadViewDirection,
     /// A pose entry is malformed.
     #[error(
         "calibration file: `poses[{index}]` must be {{\"rvec\": [3 numbers], \"t\": [3 numbers]}}"
@@ -194,6 +208,9 @@ pub struct Calibration {
     /// Distance of the thread axis from the plate plane, mm, towards the camera
     /// (perspective only; 0 when absent).
     pub axis_plane_offset_mm: f64,
+    /// Telecentric view direction (unit, world axes, towards the camera); `None`:
+    /// square onto the plate.
+    pub view_direction: Option<[f64; 3]>,
 }
 
 /// The serialised form (what [`Calibration::to_json_string`] writes).
@@ -214,6 +231,8 @@ struct FileOut<'a> {
     projection: Option<Projection>,
     #[serde(skip_serializing_if = "Option::is_none")]
     axis_plane_offset_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    view_direction: Option<[f64; 3]>,
 }
 
 fn numbers(
@@ -311,6 +330,7 @@ impl Calibration {
             poses: Vec::new(),
             projection: None,
             axis_plane_offset_mm: 0.0,
+            view_direction: None,
         })
     }
 
@@ -439,6 +459,13 @@ impl Calibration {
                 _ => return Err(CalibFileError::BadAxisPlaneOffset),
             }
         }
+        if let Some(v) = numbers(obj, "view_direction", 3)? {
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if cal.projection == Some(Projection::Perspective) || v[2] == 0.0 || n == 0.0 {
+                return Err(CalibFileError::BadViewDirection);
+            }
+            cal.view_direction = Some([v[0] / n, v[1] / n, v[2] / n]);
+        }
         if cal.projection == Some(Projection::Perspective) {
             if cal.camera.is_none() {
                 return Err(CalibFileError::PerspectiveWithoutCameraMatrix);
@@ -479,6 +506,7 @@ impl Calibration {
             projection: self.projection,
             axis_plane_offset_mm: (self.axis_plane_offset_mm != 0.0)
                 .then_some(self.axis_plane_offset_mm),
+            view_direction: self.view_direction,
         };
         // Serialising plain numbers and arrays cannot fail (non-finite floats become
         // null, which `from_json_str` then rejects).

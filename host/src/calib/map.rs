@@ -12,7 +12,7 @@
 use super::camera::Intrinsics;
 use super::distortion::Distortion;
 use super::homography::apply;
-use super::io::{CalibFileError, Calibration};
+use super::io::{CalibFileError, Calibration, Projection};
 use nalgebra::Matrix3;
 
 /// Why a point could not be mapped.
@@ -42,6 +42,11 @@ pub struct WorldMap {
     h_inv: Matrix3<f64>,
     camera: Option<Intrinsics>,
     distortion: Distortion,
+    projection: Projection,
+    projection_assumed: bool,
+    /// Perspective: the camera centre (world mm); telecentric: the view direction.
+    eye: [f64; 3],
+    axis_plane_offset_mm: f64,
 }
 
 impl WorldMap {
@@ -54,9 +59,27 @@ impl WorldMap {
         if h_inv.iter().any(|x| !x.is_finite()) {
             return Err(CalibFileError::SingularHomography);
         }
+        let (projection, projection_assumed) = cal.projection_or_assumed();
+        let eye = match projection {
+            Projection::Perspective => {
+                cal.camera_centre_mm().ok_or(CalibFileError::NoCameraPose)?
+            }
+            Projection::Telecentric => cal.view_direction.unwrap_or_else(|| {
+                // Square onto the plate, from the side the camera is on: a plate frame
+                // with the image's orientation (u right, v down, into the scene) has
+                // its z axis away from the camera.
+                let h = &cal.homography;
+                let det = (h[(0, 0)] * h[(1, 1)] - h[(0, 1)] * h[(1, 0)]) * h[(2, 2)].signum();
+                [0.0, 0.0, if det > 0.0 { -1.0 } else { 1.0 }]
+            }),
+        };
         Ok(WorldMap {
             h: cal.homography,
             h_inv,
+            projection,
+            projection_assumed,
+            eye,
+            axis_plane_offset_mm: cal.axis_plane_offset_mm,
             camera: cal.camera,
             distortion: if cal.camera.is_some() {
                 cal.distortion
@@ -64,6 +87,23 @@ impl WorldMap {
                 Distortion::default()
             },
         })
+    }
+
+    /// How the camera sees the plate, and whether that was assumed (a file without
+    /// `projection`).
+    pub fn projection(&self) -> (Projection, bool) {
+        (self.projection, self.projection_assumed)
+    }
+
+    /// Perspective: the camera centre (world mm, z = x × y of the world axes);
+    /// telecentric: the unit view direction towards the camera.
+    pub fn eye(&self) -> [f64; 3] {
+        self.eye
+    }
+
+    /// Distance of the thread axis from the plate plane towards the camera, mm.
+    pub fn axis_plane_offset_mm(&self) -> f64 {
+        self.axis_plane_offset_mm
     }
 
     /// The homography world mm -> undistorted pixel.

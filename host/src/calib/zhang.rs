@@ -295,6 +295,7 @@ impl CalibrationReport {
             // Zhang's method calibrates a pinhole camera (seed 000 Eq. 1).
             projection: Some(super::io::Projection::Perspective),
             axis_plane_offset_mm: 0.0,
+            view_direction: None,
         }
     }
 }

@@ -12,6 +12,7 @@
 //! the mapping in world mm and degrees.
 
 pub mod batch;
+pub mod outline;
 pub mod params;
 pub mod pipeline;
 pub mod report;
@@ -20,7 +21,11 @@ use crate::calib::{MapError, WorldMap};
 use std::time::Instant;
 use threadcam_protocol::{AxisMode, Vision, VisionCounters};
 
-pub use params::{Estimate, ThreadParams, ToothParams, thread_params};
+use crate::calib::Projection;
+pub use outline::{Eye, HelixModel, ThreadHand};
+pub use params::{
+    Estimate, OutlineCorrection, ThreadParams, ToothParams, thread_params, thread_params_helix,
+};
 pub use pipeline::{ImageError, MAX_WIDTH, load_grey};
 
 /// Pixel -> world plane.
@@ -48,6 +53,72 @@ impl Mapping {
     }
 }
 
+impl Mapping {
+    /// The projection the helix model uses, whether it was assumed (no `projection`
+    /// key, or a plain scale), the camera (centre or view direction, world mm) and the
+    /// axis's offset from the plate plane.
+    pub fn optics(&self) -> (Projection, bool, Eye, f64) {
+        match self {
+            // World = pixel x scale keeps the image's orientation: the camera is on the
+            // plate frame's -z side.
+            Mapping::Scale(_) => (
+                Projection::Telecentric,
+                true,
+                Eye::Parallel([0.0, 0.0, -1.0]),
+                0.0,
+            ),
+            Mapping::Calibrated(m) => {
+                let (p, assumed) = m.projection();
+                let eye = match p {
+                    Projection::Telecentric => Eye::Parallel(m.eye()),
+                    Projection::Perspective => Eye::Centre(m.eye()),
+                };
+                (p, assumed, eye, m.axis_plane_offset_mm())
+            }
+        }
+    }
+}
+
+/// How the thread is modelled (`measure --hand --starts --planar`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HelixOptions {
+    /// Hand of the helix.
+    pub hand: ThreadHand,
+    /// Starts (>= 1).
+    pub starts: u32,
+    /// A flat object: no helix model, the outline is the section.
+    pub planar: bool,
+}
+
+impl Default for HelixOptions {
+    fn default() -> Self {
+        HelixOptions {
+            hand: ThreadHand::Right,
+            starts: 1,
+            planar: false,
+        }
+    }
+}
+
+/// The model a measurement used (JSON `model`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ModelInfo {
+    /// `"telecentric"` or `"perspective"`.
+    pub projection: &'static str,
+    /// True when the projection was assumed (no `projection` key in the calibration,
+    /// or a plain `--scale`).
+    pub assumed: bool,
+    /// Perspective: the camera centre's distance from the plate plane, mm.
+    pub camera_distance_mm: Option<f64>,
+    /// `"right"` or `"left"`.
+    pub hand: &'static str,
+    /// Starts.
+    pub starts: u32,
+    /// `"helix"` (the outline corrected) or `"planar"` (`--planar`: taken as the
+    /// section).
+    pub object: &'static str,
+}
+
 /// One measured frame.
 #[derive(Clone, Debug)]
 pub struct Measurement {
@@ -59,6 +130,11 @@ pub struct Measurement {
     pub vision: Vision,
     /// The thread parameters.
     pub params: ThreadParams,
+    /// The model the parameters were measured with.
+    pub model: ModelInfo,
+    /// What the helix model changed (`None` with `--planar`, or when the frame gave no
+    /// model to build on).
+    pub outline_correction: Option<OutlineCorrection>,
     /// Pipeline plus parameters, ms (no image decoding).
     pub elapsed_ms: f64,
 }
@@ -110,15 +186,25 @@ pub fn lost_at(v: &Vision) -> Option<String> {
     })
 }
 
-/// Measures one decoded grey frame.
+/// Measures one decoded grey frame (a right-hand single-start helix).
 pub fn measure_grey(
     img: &image::GrayImage,
     axis: AxisMode,
     map: &Mapping,
 ) -> Result<Measurement, MeasureError> {
+    measure_grey_with(img, axis, map, &HelixOptions::default())
+}
+
+/// Measures one decoded grey frame with the given thread model.
+pub fn measure_grey_with(
+    img: &image::GrayImage,
+    axis: AxisMode,
+    map: &Mapping,
+    opts: &HelixOptions,
+) -> Result<Measurement, MeasureError> {
     let t0 = Instant::now();
     let vision = pipeline::run(img, axis)?;
-    measure_vision(vision, img.width(), img.height(), map, t0)
+    measure_vision_with(vision, img.width(), img.height(), map, t0, opts)
 }
 
 /// The thread parameters from features a pipeline (in-process or on a device) found
@@ -130,10 +216,47 @@ pub fn measure_vision(
     map: &Mapping,
     t0: Instant,
 ) -> Result<Measurement, MeasureError> {
+    measure_vision_with(vision, width, height, map, t0, &HelixOptions::default())
+}
+
+/// [`measure_vision`] with the given thread model.
+pub fn measure_vision_with(
+    vision: Vision,
+    width: u32,
+    height: u32,
+    map: &Mapping,
+    t0: Instant,
+    opts: &HelixOptions,
+) -> Result<Measurement, MeasureError> {
     if let Some(why) = lost_at(&vision) {
         return Err(MeasureError::NoThread(why));
     }
-    let params = thread_params(&vision, map);
+    let (projection, assumed, eye, offset) = map.optics();
+    let model = ModelInfo {
+        projection: projection.name(),
+        assumed,
+        camera_distance_mm: match eye {
+            Eye::Centre(c) => Some(c[2].abs()),
+            Eye::Parallel(_) => None,
+        },
+        hand: opts.hand.name(),
+        starts: opts.starts,
+        object: if opts.planar { "planar" } else { "helix" },
+    };
+    let (params, outline_correction) = if opts.planar {
+        (thread_params(&vision, map), None)
+    } else {
+        thread_params_helix(
+            &vision,
+            map,
+            &HelixModel {
+                eye,
+                axis_plane_offset_mm: offset,
+                hand: opts.hand,
+                starts: opts.starts.max(1),
+            },
+        )
+    };
     let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
     if params.teeth.is_empty() {
         return Err(MeasureError::NoThread(format!(
@@ -146,6 +269,8 @@ pub fn measure_vision(
         height,
         vision,
         params,
+        model,
+        outline_correction,
         elapsed_ms,
     })
 }

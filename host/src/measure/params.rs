@@ -38,6 +38,7 @@
 //! regression slope, `2 s_res / sqrt(sum (k - mean k)^2)`.
 
 use super::Mapping;
+use super::outline::{self, HelixModel};
 use serde::Serialize;
 use threadcam_protocol::{FlankLine, Hand, Side, Vision};
 
@@ -91,7 +92,7 @@ impl V {
 }
 
 /// A line: a point on it and a unit direction.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Line {
     /// A point (the centroid of the points it was fitted to), mm.
     pub p: V,
@@ -454,11 +455,14 @@ pub struct ThreadParams {
 }
 
 /// A tooth in world coordinates, before its parameters.
+#[derive(Clone, Debug)]
 struct WTooth {
     side: Side,
     apex: V,
     left: Line,
     right: Line,
+    /// The ends of the device's fitted flank segments, mapped: `[left, right]`.
+    ends: [(V, V); 2],
     crest: Option<V>,
     root: Option<V>,
     lines: (u8, u8),
@@ -470,7 +474,7 @@ fn q8(v: i32) -> f64 {
 
 /// A device flank line mapped to the world plane: points along its fitted segment
 /// mapped, a TLS line through them.
-fn world_line(l: &FlankLine, map: &Mapping) -> Option<Line> {
+fn world_line(l: &FlankLine, map: &Mapping) -> Option<(Line, V, V)> {
     let (cx, cy) = (q8(l.centroid.x_q8), q8(l.centroid.y_q8));
     let s = 1.0 / 65_536.0;
     let (a, b, c) = (
@@ -488,7 +492,7 @@ fn world_line(l: &FlankLine, map: &Mapping) -> Option<Line> {
         let (x, y) = map.to_world(cx + t * ux, cy + t * uy).ok()?;
         pts.push(V::new(x, y));
     }
-    tls(&pts)
+    Some((tls(&pts)?, pts[0], pts[LINE_SAMPLES - 1]))
 }
 
 fn world_point(p: &threadcam_protocol::Point, map: &Mapping) -> Option<V> {
@@ -497,8 +501,8 @@ fn world_point(p: &threadcam_protocol::Point, map: &Mapping) -> Option<V> {
         .map(|(x, y)| V::new(x, y))
 }
 
-/// Measures the thread parameters from a frame's features.
-pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
+/// The device's teeth in world coordinates, and how many could not be mapped.
+fn world_teeth(vision: &Vision, map: &Mapping) -> (Vec<WTooth>, usize) {
     let mut unmappable = 0;
     let mut teeth: Vec<WTooth> = vec![];
     for t in &vision.teeth {
@@ -510,7 +514,9 @@ pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
             continue;
         };
         debug_assert!(l.hand == Hand::Left && r.hand == Hand::Right);
-        let (Some(left), Some(right)) = (world_line(l, map), world_line(r, map)) else {
+        let (Some((left, l0, l1)), Some((right, r0, r1))) =
+            (world_line(l, map), world_line(r, map))
+        else {
             unmappable += 1;
             continue;
         };
@@ -523,12 +529,203 @@ pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
             apex,
             left,
             right,
+            ends: [(l0, l1), (r0, r1)],
             crest: t.crest.as_ref().and_then(|p| world_point(p, map)),
             root: t.root.as_ref().and_then(|p| world_point(p, map)),
             lines: (t.left, t.right),
         });
     }
+    (teeth, unmappable)
+}
 
+/// Measures the thread parameters from a frame's features as a flat object: the
+/// outline taken for the axial section (`--planar`; the model before issue 17).
+pub fn thread_params(vision: &Vision, map: &Mapping) -> ThreadParams {
+    let (teeth, unmappable) = world_teeth(vision, map);
+    params_of(teeth, unmappable)
+}
+
+/// What the helix model changed, per parameter: corrected minus uncorrected (um, deg).
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
+pub struct OutlineCorrection {
+    /// Pitch, um.
+    pub pitch_um: Option<f64>,
+    /// Major diameter, um.
+    pub major_diameter_um: Option<f64>,
+    /// Minor diameter, um.
+    pub minor_diameter_um: Option<f64>,
+    /// Pitch diameter, um.
+    pub pitch_diameter_um: Option<f64>,
+    /// (major + minor) / 2, um.
+    pub effective_diameter_um: Option<f64>,
+    /// Included angle, deg.
+    pub flank_angle_deg: Option<f64>,
+    /// Left half angle, deg.
+    pub half_angle_left_deg: Option<f64>,
+    /// Right half angle, deg.
+    pub half_angle_right_deg: Option<f64>,
+}
+
+impl OutlineCorrection {
+    fn between(raw: &ThreadParams, cor: &ThreadParams) -> Self {
+        let d = |a: Option<Estimate>, b: Option<Estimate>, k: f64| {
+            a.zip(b).map(|(a, b)| (b.value - a.value) * k)
+        };
+        OutlineCorrection {
+            pitch_um: d(raw.pitch, cor.pitch, 1e3),
+            major_diameter_um: d(raw.major_diameter, cor.major_diameter, 1e3),
+            minor_diameter_um: d(raw.minor_diameter, cor.minor_diameter, 1e3),
+            pitch_diameter_um: d(raw.pitch_diameter, cor.pitch_diameter, 1e3),
+            effective_diameter_um: d(raw.effective_diameter, cor.effective_diameter, 1e3),
+            flank_angle_deg: d(raw.flank_angle, cor.flank_angle, 1.0),
+            half_angle_left_deg: d(raw.half_angle_left, cor.half_angle_left, 1.0),
+            half_angle_right_deg: d(raw.half_angle_right, cor.half_angle_right, 1.0),
+        }
+    }
+}
+
+/// Measures the thread parameters of a helical thread (issue 17): the device's
+/// outline features corrected by the forward outline of each tooth's helicoid under
+/// the calibrated projection ([`super::outline`]), [`outline::PASSES`] times. Also
+/// returns what the correction changed. Falls back to the uncorrected parameters
+/// (correction `None`) when the frame gives no axis or pitch to build the model on.
+pub fn thread_params_helix(
+    vision: &Vision,
+    map: &Mapping,
+    model: &HelixModel,
+) -> (ThreadParams, Option<OutlineCorrection>) {
+    let (teeth, unmappable) = world_teeth(vision, map);
+    let raw = params_of(teeth.clone(), unmappable);
+    let mut cur = raw.clone();
+    let mut corrected = teeth.clone();
+    let mut done = false;
+    for _ in 0..outline::PASSES {
+        let Some(next) = correct_teeth(&teeth, &corrected, &cur, model) else {
+            break;
+        };
+        corrected = next;
+        cur = params_of(corrected.clone(), unmappable);
+        done = true;
+    }
+    if !done {
+        return (raw, None);
+    }
+    let c = OutlineCorrection::between(&raw, &cur);
+    (cur, Some(c))
+}
+
+/// One pass of the correction: every measured tooth (`raw`) corrected with the model
+/// built from the previous pass (`prev` teeth, `cur` parameters).
+fn correct_teeth(
+    raw: &[WTooth],
+    prev: &[WTooth],
+    cur: &ThreadParams,
+    model: &HelixModel,
+) -> Option<Vec<WTooth>> {
+    let d = cur.axis_direction.map(|[x, y]| V::new(x, y))?;
+    let p = cur.pitch?.value;
+    if !(p > 0.0 && p.is_finite()) {
+        return None;
+    }
+    let nrm = d.perp();
+    // The axis: midway between the two profiles' crest points (apexes without them).
+    let side_median = |side: Side| -> Option<f64> {
+        let crest: Vec<f64> = prev
+            .iter()
+            .filter(|t| t.side == side)
+            .filter_map(|t| t.crest.map(|c| c.dot(nrm)))
+            .collect();
+        median(&crest)
+    };
+    let apex_median = |side: Side| -> Option<f64> {
+        let a: Vec<f64> = prev
+            .iter()
+            .filter(|t| t.side == side)
+            .map(|t| t.apex.dot(nrm))
+            .collect();
+        median(&a)
+    };
+    let mid = match (side_median(Side::Upper), side_median(Side::Lower)) {
+        (Some(a), Some(b)) => 0.5 * (a + b),
+        _ => 0.5 * (apex_median(Side::Upper)? + apex_median(Side::Lower)?),
+    };
+    let frame = outline::Frame::new(nrm.scale(mid), d, model, p)?;
+    let half = |e: Option<Estimate>| e.map(|e| 0.5 * e.value);
+    let mut out = Vec::with_capacity(raw.len());
+    for (t, q) in raw.iter().zip(prev) {
+        let (_, ya) = frame.local_of(q.apex);
+        let s = if ya >= 0.0 { 1.0 } else { -1.0 };
+        // The tooth's model: its previous-pass flanks, the frame's radii and pitch.
+        let local = |l: &Line| {
+            let (px, py) = frame.local_of(l.p);
+            let (dx, dy) = frame.local_of(l.p.add(l.d));
+            let (dx, dy) = (dx - px, dy - py);
+            // x = a + b r with r = s y.
+            let b = if dy.abs() > 1e-12 { dx / (s * dy) } else { 0.0 };
+            (px - b * s * py, b)
+        };
+        let ((al, bl), (ar, br)) = (local(&q.left), local(&q.right));
+        if (bl - br).abs() < 1e-9 || bl <= 0.0 || br >= 0.0 {
+            out.push(q.clone());
+            continue;
+        }
+        let ra = (ar - al) / (bl - br);
+        let xa = al + bl * ra;
+        let r_maj = half(cur.major_diameter)
+            .or_else(|| q.crest.map(|c| s * frame.local_of(c).1))
+            .unwrap_or(ra);
+        let r_min = half(cur.minor_diameter)
+            .or_else(|| q.root.map(|c| s * frame.local_of(c).1))
+            .unwrap_or(r_maj - 0.6 * p);
+        if !(r_min > 0.0 && r_min < r_maj && r_maj <= ra + 1e-9) {
+            out.push(q.clone());
+            continue;
+        }
+        let m = outline::ToothModel {
+            xa,
+            ra,
+            tl: bl,
+            tr: -br,
+            r_maj,
+            r_min,
+            p,
+        };
+        let side = outline::Side { f: &frame, m, s };
+        let radius = |v: V| s * frame.local_of(v).1;
+        let left = outline::correct_flank(
+            &side,
+            &t.left,
+            radius(t.ends[0].0),
+            radius(t.ends[0].1),
+            false,
+        );
+        let right = outline::correct_flank(
+            &side,
+            &t.right,
+            radius(t.ends[1].0),
+            radius(t.ends[1].1),
+            true,
+        );
+        let Some(apex) = left.intersect(&right) else {
+            out.push(q.clone());
+            continue;
+        };
+        out.push(WTooth {
+            side: t.side,
+            apex,
+            left,
+            right,
+            ends: t.ends,
+            crest: t.crest.map(|c| outline::correct_point(&side, c)),
+            root: t.root.map(|c| outline::correct_point(&side, c)),
+            lines: t.lines,
+        });
+    }
+    Some(out)
+}
+
+/// The parameters of teeth in world coordinates (module doc).
+fn params_of(mut teeth: Vec<WTooth>, unmappable: usize) -> ThreadParams {
     // Axis direction: the crest lines of both profiles (apex lines where a profile
     // has fewer than two crest points).
     let mut dirs: Vec<V> = vec![];

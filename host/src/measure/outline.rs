@@ -1,0 +1,525 @@
+//! The outline of a helical thread as the camera sees it, and the correction that
+//! recovers the axial section from it (issue 17; DESIGN "The physics the images come
+//! from"; seed 000 cites the effect as its ref. \[21\] and sidesteps it).
+//!
+//! ```text
+//! device features in the plate plane (mm) ─► thread frame (axis from the crest lines)
+//!   per tooth: a local axial model (its flank lines, the crest and root radii, the pitch)
+//!   ─► forward outline of that model's helicoid under the calibrated projection
+//!   ─► correction = model's outline features - model's axial features
+//!   ─► measured features - correction ─► parameters again ─► (3 passes)
+//! ```
+//!
+//! # Why the outline is not the axial section
+//!
+//! A thread is a helicoid: in the thread frame (x along the axis, y and z radial, z
+//! towards the camera, right-handed) a point at cylindrical `(x, rho, theta)` is inside
+//! iff `rho <= R(x - lambda theta)`, where `R` is the axial section at `theta = 0` and
+//! `lambda = hand * L / (2 pi)`, `L = starts * P` the lead. A line of sight that grazes
+//! a flank touches it a few degrees round the circumference from the axial plane, where
+//! the profile is shifted axially by `lambda theta`, so the silhouette is the envelope
+//! of the rotated profiles, not the section.
+//!
+//! # The forward outline, exactly
+//!
+//! Every ray through a plate point `(X, Y)` lies in the plane through the plate line
+//! `{x = X}` that contains the camera centre `C` (or, telecentric, the view direction
+//! `v`). In that plane `x = X + kappa (z - z_p)` with `kappa = (C_x - X) / (C_z - z_p)`
+//! (`v_x / v_z`), and a point `(y, z)` of it projects onto the plate (`z = z_p`) at
+//! `Y' = C_y + (y - C_y) (C_z - z_p) / (C_z - z)` (`y - (v_y / v_z)(z - z_p)`). So the
+//! outline of the side at `theta_s` (0 or pi) is
+//!
+//! ```text
+//! Y(X) = max over phi of  s Y'(rho cos(theta_s + phi), rho sin(theta_s + phi)),
+//!        rho = R_s(X + kappa (rho sin(theta_s + phi) - z_p) - lambda phi)
+//! ```
+//!
+//! (`s = +-1` the side's sign, `R_s` its axial section; `rho` by fixed-point iteration,
+//! a contraction since `|kappa R'| << 1`). `Y'` grows with `rho` for fixed `phi`, so the
+//! extreme over a ray's points lies on the surface. The maximum over `phi` is found by
+//! dense sampling and golden-section refinement: the profile's sharp crest corners are
+//! helical edges that become the outline near the crest, so the function has kinks.
+//!
+//! # The correction
+//!
+//! For each tooth the model is its own (corrected) flank lines, the measured crest and
+//! root radii and the measured pitch, periodic with the pitch and with sharp corners at
+//! crest and root (the straight flank part the device fits grazes only the flanks).
+//! The model's outline flank is sampled at the radii the device's flank segment
+//! covers (4 Gauss-Legendre nodes, the continuous uniform least-squares fit), fitted
+//! as `x = a + b (r - r_c)`, and the difference to the model's axial flank is taken
+//! off the measured line; crest and root points take the radial difference at their
+//! axial position. Three passes converge far below 0.01 um (the correction depends on
+//! the parameters only weakly).
+
+use super::params::{Line, V};
+
+/// Hand of the thread's helix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ThreadHand {
+    /// Right-hand thread (the usual).
+    #[default]
+    Right,
+    /// Left-hand thread.
+    Left,
+}
+
+impl ThreadHand {
+    /// +1 right, -1 left.
+    pub fn sign(self) -> f64 {
+        match self {
+            ThreadHand::Right => 1.0,
+            ThreadHand::Left => -1.0,
+        }
+    }
+    /// The name in JSON and text output.
+    pub fn name(self) -> &'static str {
+        match self {
+            ThreadHand::Right => "right",
+            ThreadHand::Left => "left",
+        }
+    }
+}
+
+/// How the camera sees the plate plane, in world (plate) coordinates: x, y in the plate
+/// (the calibration's world frame), z = x × y.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Eye {
+    /// Parallel rays along this unit vector (pointing from the object towards the
+    /// camera; `[0, 0, +-1]` for a lens square to the plate).
+    Parallel([f64; 3]),
+    /// A pinhole camera with its centre here, mm.
+    Centre([f64; 3]),
+}
+
+/// What the helix model needs to know about the thread and the optics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HelixModel {
+    /// The projection.
+    pub eye: Eye,
+    /// Distance of the thread axis from the plate plane towards the camera, mm.
+    pub axis_plane_offset_mm: f64,
+    /// Hand of the helix.
+    pub hand: ThreadHand,
+    /// Number of starts (>= 1): the lead is `starts * P`.
+    pub starts: u32,
+}
+
+/// Passes of correct-then-remeasure (module doc).
+pub const PASSES: usize = 3;
+/// Gauss-Legendre nodes on [-1, 1] (4 points): the least-squares line of a flank
+/// sampled uniformly in radius, exact for outlines up to degree 7.
+const GL4: [(f64, f64); 4] = [
+    (-0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+    (-0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+    (0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+    (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+];
+
+/// The thread frame: origin on the axis, `ex` along it, `ey = ez × ex` in the plate,
+/// `ez = s ẑ` towards the camera. Plate points in it have z = `zp`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Frame {
+    o: V,
+    ex: V,
+    ey: V,
+    /// The camera, in the thread frame.
+    eye: Eye,
+    zp: f64,
+    lambda: f64,
+}
+
+impl Frame {
+    /// The frame of an axis through `o` along unit `d` (plate coordinates) for `model`
+    /// and pitch `p` (mm).
+    pub(crate) fn new(o: V, d: V, model: &HelixModel, p: f64) -> Option<Frame> {
+        let zc = match model.eye {
+            Eye::Parallel(v) => v[2],
+            Eye::Centre(c) => c[2],
+        };
+        if zc == 0.0 || !zc.is_finite() {
+            return None;
+        }
+        let s = zc.signum();
+        let ex = d;
+        // ez × ex with ez = s ẑ: s (-d.y, d.x).
+        let ey = V {
+            x: -s * d.y,
+            y: s * d.x,
+        };
+        let off = model.axis_plane_offset_mm;
+        let to = |x: f64, y: f64| {
+            let q = V {
+                x: x - o.x,
+                y: y - o.y,
+            };
+            (q.x * ex.x + q.y * ex.y, q.x * ey.x + q.y * ey.y)
+        };
+        let eye = match model.eye {
+            Eye::Parallel(v) => Eye::Parallel([
+                v[0] * ex.x + v[1] * ex.y,
+                v[0] * ey.x + v[1] * ey.y,
+                s * v[2],
+            ]),
+            Eye::Centre(c) => {
+                let (x, y) = to(c[0], c[1]);
+                Eye::Centre([x, y, s * c[2] - off])
+            }
+        };
+        Some(Frame {
+            o,
+            ex,
+            ey,
+            eye,
+            zp: -off,
+            lambda: model.hand.sign() * f64::from(model.starts.max(1)) * p / std::f64::consts::TAU,
+        })
+    }
+
+    /// Plate point -> thread frame (x, y).
+    pub(crate) fn local_of(&self, p: V) -> (f64, f64) {
+        let q = V {
+            x: p.x - self.o.x,
+            y: p.y - self.o.y,
+        };
+        (
+            q.x * self.ex.x + q.y * self.ex.y,
+            q.x * self.ey.x + q.y * self.ey.y,
+        )
+    }
+
+    /// Thread frame (x, y) -> plate point.
+    pub(crate) fn plate_of(&self, x: f64, y: f64) -> V {
+        V {
+            x: self.o.x + x * self.ex.x + y * self.ey.x,
+            y: self.o.y + x * self.ex.y + y * self.ey.y,
+        }
+    }
+
+    /// A direction in the thread frame -> plate.
+    fn dir_to_plate(&self, x: f64, y: f64) -> V {
+        V {
+            x: x * self.ex.x + y * self.ey.x,
+            y: x * self.ex.y + y * self.ey.y,
+        }
+    }
+}
+
+/// The axial section of one tooth, periodic with the pitch (module doc): radii from
+/// the axis, axial positions in the thread frame.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ToothModel {
+    /// Apex axial position and radius.
+    pub xa: f64,
+    pub ra: f64,
+    /// tan of the left / right half angles (axial per radial).
+    pub tl: f64,
+    pub tr: f64,
+    pub r_maj: f64,
+    pub r_min: f64,
+    pub p: f64,
+}
+
+impl ToothModel {
+    /// The section's radius at axial `x`.
+    fn radius(&self, x: f64) -> f64 {
+        let k = ((x - self.xa) / self.p).round();
+        let u = x - self.xa - k * self.p;
+        let depth = (-u / self.tl).max(u / self.tr);
+        (self.ra - depth).clamp(self.r_min, self.r_maj)
+    }
+    /// Axial position of the left (`right == false`) or right flank at radius `r`.
+    fn flank_x(&self, r: f64, right: bool) -> f64 {
+        if right {
+            self.xa + (self.ra - r) * self.tr
+        } else {
+            self.xa - (self.ra - r) * self.tl
+        }
+    }
+}
+
+/// One side's outline under the frame's projection.
+pub(crate) struct Side<'a> {
+    pub f: &'a Frame,
+    pub m: ToothModel,
+    /// +1: the side at theta = 0 (+ey), -1: at theta = pi.
+    pub s: f64,
+}
+
+impl Side<'_> {
+    /// The projected radius `s Y'` of the ray grazing direction `phi` (module doc).
+    fn at(&self, x_plate: f64, phi: f64) -> f64 {
+        let th = if self.s > 0.0 {
+            phi
+        } else {
+            std::f64::consts::PI + phi
+        };
+        let (sn, cs) = th.sin_cos();
+        let zp = self.f.zp;
+        let kappa = match self.f.eye {
+            Eye::Parallel(v) => v[0] / v[2],
+            Eye::Centre(c) => (c[0] - x_plate) / (c[2] - zp),
+        };
+        let u0 = x_plate - kappa * zp - self.f.lambda * phi;
+        let mut rho = self.m.radius(u0);
+        for _ in 0..6 {
+            let next = self.m.radius(u0 + kappa * rho * sn);
+            let done = (next - rho).abs() < 1e-13;
+            rho = next;
+            if done {
+                break;
+            }
+        }
+        let (y, z) = (rho * cs, rho * sn);
+        let seen = match self.f.eye {
+            Eye::Parallel(v) => y - v[1] / v[2] * (z - zp),
+            Eye::Centre(c) => c[1] + (y - c[1]) * (c[2] - zp) / (c[2] - z),
+        };
+        self.s * seen
+    }
+
+    /// The outline's radius at plate axial position `x` (max over phi).
+    pub(crate) fn outline(&self, x: f64) -> f64 {
+        let m = &self.m;
+        let lead = self.f.lambda.abs()
+            + match self.f.eye {
+                Eye::Parallel(v) => (v[0] / v[2]).abs(),
+                Eye::Centre(c) => ((c[0] - x) / (c[2] - self.f.zp)).abs(),
+            } * m.r_maj;
+        // Beyond the profile's own reach, the camera's: a ray from a centre at
+        // distance D grazes a cylinder of radius r at asin(r / D) from the plate;
+        // a tilted parallel view at its tilt in the (y, z) plane.
+        let view = match self.f.eye {
+            Eye::Parallel(v) => (v[1] / v[2]).atan().abs(),
+            Eye::Centre(c) => {
+                let dist = (c[1] * c[1] + (c[2] - self.f.zp).powi(2)).sqrt();
+                (m.r_maj / dist).clamp(-1.0, 1.0).asin() + (c[1] / (c[2] - self.f.zp)).atan().abs()
+            }
+        };
+        let phi_max =
+            ((m.r_min / m.r_maj).clamp(-1.0, 1.0).acos() * 1.3 + 0.02 + view * 1.2).min(1.4);
+        // Sample so that the profile moves at most P/200 between samples.
+        let n = ((2.0 * phi_max * lead * 200.0 / m.p).ceil() as usize).clamp(16, 4000);
+        let step = 2.0 * phi_max / n as f64;
+        let (mut best, mut best_phi) = (f64::NEG_INFINITY, 0.0);
+        for i in 0..=n {
+            let phi = -phi_max + i as f64 * step;
+            let v = self.at(x, phi);
+            if v > best {
+                best = v;
+                best_phi = phi;
+            }
+        }
+        // Golden section on the bracket around the best sample.
+        let (mut a, mut b) = (best_phi - step, best_phi + step);
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+        let (mut fc, mut fd) = (self.at(x, c), self.at(x, d));
+        for _ in 0..48 {
+            if fc > fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - g * (b - a);
+                fc = self.at(x, c);
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + g * (b - a);
+                fd = self.at(x, d);
+            }
+        }
+        best.max(fc).max(fd)
+    }
+
+    /// Plate axial position where the outline's flank reaches radius `r`, starting from
+    /// the axial section's flank (secant iteration on the monotone flank).
+    fn outline_flank_x(&self, r: f64, right: bool) -> f64 {
+        let slope = if right {
+            -1.0 / self.m.tr
+        } else {
+            1.0 / self.m.tl
+        };
+        let mut x0 = self.m.flank_x(r, right);
+        let mut f0 = self.outline(x0) - r;
+        let mut x1 = x0 - f0 / slope;
+        for _ in 0..40 {
+            let f1 = self.outline(x1) - r;
+            if f1.abs() < 1e-12 {
+                break;
+            }
+            let den = f1 - f0;
+            let next = if den.abs() > 1e-18 {
+                x1 - f1 * (x1 - x0) / den
+            } else {
+                x1 - f1 / slope
+            };
+            // Keep within a tenth of a pitch of the section's flank.
+            let lim = 0.1 * self.m.p;
+            let xs = self.m.flank_x(r, right);
+            (x0, f0) = (x1, f1);
+            x1 = next.clamp(xs - lim, xs + lim);
+            if (x1 - x0).abs() < 1e-12 {
+                break;
+            }
+        }
+        x1
+    }
+}
+
+/// Least-squares `x = a + b (r - rc)` through weighted points `(r, x, w)`.
+fn fit(points: &[(f64, f64, f64)], rc: f64) -> (f64, f64) {
+    let sw: f64 = points.iter().map(|p| p.2).sum();
+    let mr = points.iter().map(|p| p.2 * (p.0 - rc)).sum::<f64>() / sw;
+    let mx = points.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
+    let srr: f64 = points.iter().map(|p| p.2 * (p.0 - rc - mr).powi(2)).sum();
+    let srx: f64 = points
+        .iter()
+        .map(|p| p.2 * (p.0 - rc - mr) * (p.1 - mx))
+        .sum();
+    let b = if srr > 0.0 { srx / srr } else { 0.0 };
+    (mx - b * mr, b)
+}
+
+/// The correction of one flank line measured over radii `[r0, r1]`: the measured line
+/// (plate) with the model's outline-minus-section difference taken off.
+pub(crate) fn correct_flank(
+    side: &Side<'_>,
+    measured: &Line,
+    r0: f64,
+    r1: f64,
+    right: bool,
+) -> Line {
+    let (lo, hi) = (r0.min(r1), r0.max(r1));
+    let rc = 0.5 * (lo + hi);
+    let half = 0.5 * (hi - lo);
+    let mut seen = Vec::with_capacity(4);
+    let mut axial = Vec::with_capacity(4);
+    for (t, w) in GL4 {
+        let r = rc + half * t;
+        seen.push((r, side.outline_flank_x(r, right), w));
+        axial.push((r, side.m.flank_x(r, right), w));
+    }
+    let (a_s, b_s) = fit(&seen, rc);
+    let (a_x, b_x) = fit(&axial, rc);
+    // The measured line as x = a + b (r - rc), r = s y.
+    let f = side.f;
+    let (px, py) = f.local_of(measured.p);
+    let d = measured.d;
+    let (dx, dy) = (d.x * f.ex.x + d.y * f.ex.y, d.x * f.ey.x + d.y * f.ey.y);
+    let s = side.s;
+    if dy.abs() < 1e-12 {
+        return *measured;
+    }
+    let b_m = dx / (s * dy);
+    let a_m = px + b_m * (rc - s * py);
+    let (a, b) = (a_m - (a_s - a_x), b_m - (b_s - b_x));
+    let p = f.plate_of(a, s * rc);
+    let dir = f.dir_to_plate(b, s);
+    let n = (dir.x * dir.x + dir.y * dir.y).sqrt();
+    Line {
+        p,
+        d: V {
+            x: dir.x / n,
+            y: dir.y / n,
+        },
+    }
+}
+
+/// A crest or root point with the model's outline-minus-section radius taken off.
+pub(crate) fn correct_point(side: &Side<'_>, q: V) -> V {
+    let f = side.f;
+    let (x, y) = f.local_of(q);
+    let delta = side.outline(x) - side.m.radius(x);
+    f.plate_of(x, y - side.s * delta)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rod(p: f64) -> ToothModel {
+        // The seed's rod: 60 deg, d = 26.9, crest flat P/8.
+        let t = 30f64.to_radians().tan();
+        let r_maj = 13.45;
+        let c = p / 8.0;
+        ToothModel {
+            xa: 0.0,
+            ra: r_maj + 0.5 * c / t,
+            tl: t,
+            tr: t,
+            r_maj,
+            r_min: r_maj - 17.0 / 24.0 * 0.866_025_403_784_438_6 * p,
+            p,
+        }
+    }
+
+    fn frame(eye: Eye, hand: ThreadHand) -> Frame {
+        let model = HelixModel {
+            eye,
+            axis_plane_offset_mm: 0.0,
+            hand,
+            starts: 1,
+        };
+        Frame::new(V { x: 0.0, y: 0.0 }, V { x: 1.0, y: 0.0 }, &model, 2.54).unwrap()
+    }
+
+    #[test]
+    fn a_cylinder_under_a_pinhole_looks_r_d_over_sqrt_d2_minus_r2() {
+        for d in [150.0, 300.0, 800.0] {
+            let f = frame(Eye::Centre([0.0, 0.0, d]), ThreadHand::Right);
+            let m = ToothModel {
+                r_maj: 10.0,
+                r_min: 10.0,
+                ra: 10.0,
+                ..rod(2.54)
+            };
+            let side = Side { f: &f, m, s: 1.0 };
+            let got = side.outline(0.0);
+            let want = 10.0 * d / (d * d - 100.0f64).sqrt();
+            assert!((got - want).abs() < 1e-9, "{d}: {got} vs {want}");
+            let low = Side { f: &f, m, s: -1.0 };
+            assert!((low.outline(0.0) - want).abs() < 1e-9);
+        }
+        // Telecentric: the radius itself.
+        let f = frame(Eye::Parallel([0.0, 0.0, 1.0]), ThreadHand::Right);
+        let m = ToothModel {
+            r_maj: 10.0,
+            r_min: 10.0,
+            ra: 10.0,
+            ..rod(2.54)
+        };
+        assert!((Side { f: &f, m, s: 1.0 }.outline(3.0) - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn telecentric_flank_shift_matches_the_small_angle_closed_form() {
+        // A straight flank r = A + lambda phi / t under cos phi: the outline is
+        // r + lambda^2 / (2 r t^2) to second order; at the pitch radius of the seed's
+        // rod about 19.5 um radially (the issue's +39 um in pitch diameter).
+        let f = frame(Eye::Parallel([0.0, 0.0, 1.0]), ThreadHand::Right);
+        let m = rod(2.54);
+        let side = Side { f: &f, m, s: 1.0 };
+        let r = 12.6;
+        let x = m.flank_x(r, true);
+        let lam = 2.54 / std::f64::consts::TAU;
+        let t = m.tr;
+        let want = lam * lam / (2.0 * r * t * t);
+        let got = side.outline(x) - r;
+        assert!((got - want).abs() < 0.03 * want, "{got} vs {want}");
+        // Independent brute force: the max of R(x - lambda phi) cos phi on a 1e-6 grid.
+        let mut best = f64::NEG_INFINITY;
+        let mut phi = -0.3;
+        while phi < 0.3 {
+            best = best.max(m.radius(x - lam * phi) * phi.cos());
+            phi += 1e-6;
+        }
+        assert!((side.outline(x) - best).abs() < 1e-9);
+        // A left-hand thread looks the same square on.
+        let fl = frame(Eye::Parallel([0.0, 0.0, 1.0]), ThreadHand::Left);
+        let left = Side { f: &fl, m, s: 1.0 };
+        assert!((left.outline(x) - side.outline(x)).abs() < 1e-12);
+    }
+}
