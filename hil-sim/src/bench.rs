@@ -32,6 +32,9 @@ pub struct BenchArgs {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// View and helix of the rendered frame.
+    #[command(flatten)]
+    pub view: crate::render::cli::ViewArgs,
 }
 
 /// The measured figures.
@@ -66,6 +69,7 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     scene.camera.height = args.height;
     scene.camera.blur_px = args.blur_px;
     scene.camera.noise = args.noise;
+    args.view.apply(&mut scene);
     let (img, _truth) = render(&scene)?;
     let (w, h) = img.dimensions();
     let roi = Roi {

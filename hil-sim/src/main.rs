@@ -76,6 +76,9 @@ struct ServeArgs {
     /// such as `threadcam demo`). Without it, run until killed.
     #[arg(long)]
     exit_on_stdin_close: bool,
+    /// View and helix of the synthetic camera's scene (override the --scene file's).
+    #[command(flatten)]
+    view: threadcam_hil_sim::render::cli::ViewArgs,
 }
 
 fn parse_size(s: &str) -> Result<(u16, u16), String> {
@@ -142,9 +145,17 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         let scene: threadcam_hil_sim::render::Scene = serde_json::from_str(&text).map_err(|e| {
             threadcam_hil_sim::render::SceneError::Camera(format!("{}: {e}", path.display()))
         })?;
+        let mut scene = scene;
+        args.view.apply(&mut scene);
         SensorScene::Rendered(Box::new(scene))
     } else {
-        SensorScene::rendered(w, h)
+        match SensorScene::rendered(w, h) {
+            SensorScene::Rendered(mut scene) => {
+                args.view.apply(&mut scene);
+                SensorScene::Rendered(scene)
+            }
+            other => other,
+        }
     };
     let opts = ServeOptions {
         scene,

@@ -38,6 +38,53 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     }
 }
 
+/// How the camera sees the thread, and the helix: shared by `render`, `batch`,
+/// `bench`, `serve` and `render-gauge` (see [`super::view`]). Every flag is optional
+/// and overrides the base scene.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ViewArgs {
+    /// Projection: `flat` (the axial section as a plane object, the old model),
+    /// `telecentric` (the 3-D helix, rays along the view direction) or `pinhole`
+    /// (the 3-D helix through a pinhole camera at --camera-distance). Default
+    /// telecentric.
+    #[arg(long, value_enum, value_name = "VIEW")]
+    pub view: Option<super::View>,
+    /// Pinhole: distance of the camera centre from the axis point at the world
+    /// origin (mm). Default 300.
+    #[arg(long, value_name = "MM")]
+    pub camera_distance: Option<f64>,
+    /// Pinhole: camera tilt AX,AY (deg): centre = Ry(AY) Rx(AX) (0, 0, D). Default 0,0.
+    #[arg(long, value_name = "AX,AY", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub camera_tilt: Option<[f64; 2]>,
+    /// Hand of the helix. Default right.
+    #[arg(long, value_enum, value_name = "HAND")]
+    pub hand: Option<super::Hand>,
+    /// Number of starts (>= 1; the lead is N x pitch). Default 1.
+    #[arg(long, value_name = "N")]
+    pub starts: Option<u32>,
+}
+
+impl ViewArgs {
+    /// Apply the given flags to `s`.
+    pub fn apply(&self, s: &mut Scene) {
+        if let Some(v) = self.view {
+            s.camera.view = v;
+        }
+        if let Some(v) = self.camera_distance {
+            s.camera.camera_distance_mm = v;
+        }
+        if let Some(v) = self.camera_tilt {
+            s.camera.camera_tilt_deg = v;
+        }
+        if let Some(v) = self.hand {
+            s.thread.hand = v;
+        }
+        if let Some(v) = self.starts {
+            s.thread.starts = v;
+        }
+    }
+}
+
 /// Scene parameters shared by `render` and `batch`. Every flag is optional and
 /// overrides the base scene (defaults, or `--scene`).
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -145,6 +192,9 @@ pub struct SceneArgs {
     /// Seed of noise and contamination (in batch mode: of the whole batch). Default 0.
     #[arg(long, value_name = "SEED")]
     pub seed: Option<u64>,
+    /// View and helix.
+    #[command(flatten)]
+    pub view: ViewArgs,
 }
 
 impl SceneArgs {
@@ -245,6 +295,19 @@ impl SceneArgs {
         }
         if let Some(v) = self.seed {
             s.seed = v;
+        }
+        self.view.apply(&mut s);
+        // A pinhole lens from --distortion: its focal length is the pinhole's
+        // D / mm_per_px unless --focal-px says otherwise.
+        if let (Some(d), None, super::View::Pinhole) =
+            (self.distortion, self.focal_px, s.camera.view)
+        {
+            let f = s.camera.camera_distance_mm / s.camera.mm_per_px;
+            let c = s.camera.centre();
+            let mut l = super::Lens::centred(s.camera.width, s.camera.height, f, d);
+            l.cx = c.x;
+            l.cy = c.y;
+            s.camera.lens = Some(l);
         }
         Ok(s)
     }

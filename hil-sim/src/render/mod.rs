@@ -63,20 +63,24 @@
 pub mod cli;
 pub mod contamination;
 pub mod geometry;
+pub(crate) mod helix;
 pub mod lens;
 pub mod profile;
 pub mod target;
 pub mod target_cli;
 pub mod truth;
+pub mod view;
 
 use serde::{Deserialize, Serialize};
 
 pub use contamination::{Contaminant, ContaminantKind, Contamination};
 pub use geometry::{Homography, V2, normal_cdf};
 pub use lens::{CameraMap, Lens};
-pub use profile::ThreadParams;
+pub use profile::{Hand, ThreadParams};
 pub use truth::{ProfileSide, ToothTruth, Truth};
+pub use view::View;
 
+use helix::{Helix, HelixOutline};
 use profile::Profile;
 
 /// Default sensor width (px): the seed's camera, Table 2.
@@ -145,6 +149,15 @@ pub struct CameraParams {
     /// distortion, and the frame is exactly what it was without this field.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lens: Option<Lens>,
+    /// How the camera sees the thread (see [`view`]): `flat` (the axial section as a
+    /// plane object, the old model), `telecentric` (default) or `pinhole`.
+    pub view: View,
+    /// Pinhole view: distance `D` of the camera centre from the world origin (a point
+    /// on the thread axis), mm. Default 300. Ignored by the other views.
+    pub camera_distance_mm: f64,
+    /// Pinhole view: camera tilt `[AX, AY]` (deg): the centre is
+    /// `Ry(AY) Rx(AX) (0, 0, D)`. Default `[0, 0]`. Ignored by the other views.
+    pub camera_tilt_deg: [f64; 2],
 }
 
 impl Default for CameraParams {
@@ -163,6 +176,9 @@ impl Default for CameraParams {
             background: 230.0,
             object: 20.0,
             lens: None,
+            view: View::Telecentric,
+            camera_distance_mm: view::DEFAULT_CAMERA_DISTANCE_MM,
+            camera_tilt_deg: [0.0, 0.0],
         }
     }
 }
@@ -225,7 +241,7 @@ impl CameraParams {
         if let Some(l) = &self.lens {
             l.validate_on(self.width, self.height)?;
         }
-        Ok(())
+        view::validate(self)
     }
 
     /// Pixel position of the world origin.
@@ -245,7 +261,14 @@ impl CameraParams {
     /// `(cos a, -sin a)` and world +y to `(-sin a, -cos a)` (y up on screen), and
     /// `P(g) = [[1,0,0],[0,1,0],[g1,g2,1]]` acts on centred pixel coordinates.
     /// `None` if the parameters are degenerate.
+    ///
+    /// With [`View::Pinhole`]: `H = K [r1 r2 t]` of the pinhole camera (see [`view`]).
     pub fn homography(&self) -> Option<Homography> {
+        if self.view == View::Pinhole {
+            let c = self.camera_centre();
+            let r = view::pinhole_rotation(c, self.axis_angle_deg);
+            return view::pinhole_homography(self.pinhole_camera_matrix(), c, r);
+        }
         let a = self.axis_angle_deg.to_radians();
         let (sa, ca) = a.sin_cos();
         let k = 1.0 / self.mm_per_px;
@@ -266,6 +289,42 @@ impl CameraParams {
             r3,
         ];
         Homography::from_matrix(h)
+    }
+}
+
+impl CameraParams {
+    /// The pinhole camera matrix K, row-major: the lens's when there is one, else
+    /// `f = D / mm_per_px` with the principal point at [`CameraParams::centre`].
+    pub fn pinhole_camera_matrix(&self) -> [f64; 9] {
+        match &self.lens {
+            Some(l) => l.camera_matrix(),
+            None => {
+                let f = self.camera_distance_mm / self.mm_per_px;
+                let c = self.centre();
+                [f, 0.0, c.x, 0.0, f, c.y, 0.0, 0.0, 1.0]
+            }
+        }
+    }
+
+    /// The pinhole camera centre (world mm), `Ry(AY) Rx(AX) (0, 0, D)`.
+    pub fn camera_centre(&self) -> [f64; 3] {
+        view::pinhole_centre(self.camera_distance_mm, self.camera_tilt_deg)
+    }
+
+    /// The telecentric view direction (unit, toward the camera) for `tilt_deg`.
+    pub fn view_direction(&self) -> Option<[f64; 3]> {
+        view::telecentric_direction(self.tilt_deg)
+    }
+
+    /// The projection of the 3-D thread, `None` for the flat view.
+    pub(crate) fn projection(&self) -> Option<view::Proj> {
+        match self.view {
+            View::Flat => None,
+            View::Telecentric => self.view_direction().map(|v| view::Proj::Tele { v }),
+            View::Pinhole => Some(view::Proj::Pin {
+                c: self.camera_centre(),
+            }),
+        }
     }
 }
 
@@ -304,6 +363,8 @@ pub struct RowRenderer {
     h: Homography,
     map: CameraMap,
     profile: Profile,
+    /// The 3-D outline (telecentric and pinhole views); `None`: the flat profile.
+    outline: Option<Box<HelixOutline>>,
     sigma: f64,
     margin_mm: f64,
     max_scale: f64,
@@ -330,6 +391,7 @@ impl RowRenderer {
         // 33 x 33 grid over the sensor, since the distortion's scale need not peak at
         // the corners), for the search margin and the skip distance.
         let mut max_scale: f64 = 0.0;
+        let mut min_scale = f64::INFINITY;
         let corners = [
             (0.0, 0.0),
             (w - 1.0, 0.0),
@@ -348,6 +410,10 @@ impl RowRenderer {
             // Frobenius norm bounds the largest singular value.
             let f = (j[0][0].powi(2) + j[0][1].powi(2) + j[1][0].powi(2) + j[1][1].powi(2)).sqrt();
             max_scale = max_scale.max(f);
+            // Smallest singular value of J.
+            let (a, b, c, d) = (j[0][0], j[0][1], j[1][0], j[1][1]);
+            let det = (a * d - b * c).abs();
+            min_scale = min_scale.min(det / f.max(1e-300));
         }
         let sigma = cam.blur_px;
         let margin_px = BLUR_SUPPORT_SIGMAS * sigma + 1.0;
@@ -357,6 +423,12 @@ impl RowRenderer {
                 "blur too wide for this pitch (6 sigma must be below half a pitch)".into(),
             ));
         }
+        let outline = match cam.projection() {
+            None => None,
+            Some(proj) => Some(Box::new(build_outline(
+                &profile, proj, &map, cam, margin_mm, max_scale, min_scale,
+            )?)),
+        };
         let teeth = truth::teeth(&profile, &map, cam);
         let contaminants = contamination::place(scene, &profile, &map, &teeth)?;
         let placed = contaminants
@@ -396,7 +468,14 @@ impl RowRenderer {
                 }
             })
             .collect();
-        let truth = truth::build(scene, &profile, &map, teeth, contaminants);
+        let truth = truth::build(
+            scene,
+            &profile,
+            &map,
+            outline.as_deref().map(|o| &o.helix),
+            teeth,
+            contaminants,
+        );
         let img_centre = V2::new(0.5 * (w - 1.0), 0.5 * (ht - 1.0));
         let inv_r2 = 1.0 / img_centre.dot(img_centre).max(1e-9);
         Ok(Self {
@@ -404,6 +483,7 @@ impl RowRenderer {
             h,
             map,
             profile,
+            outline,
             sigma,
             margin_mm,
             max_scale: max_scale * 1.05,
@@ -538,6 +618,9 @@ impl RowRenderer {
     /// The rod's blurred transmittance at `p`, and how many following pixels of the
     /// row are certainly beyond the blur support with the same (hard) value.
     fn object_transmittance(&self, w: V2, p: V2) -> (f64, usize) {
+        if let Some(o) = &self.outline {
+            return self.helix_transmittance(o, w, p);
+        }
         let (inside, lb) = self.profile.classify(w);
         let hard = if inside { 0.0 } else { 1.0 };
         if self.sigma <= 0.0 {
@@ -565,6 +648,77 @@ impl RowRenderer {
         (normal_cdf(s / self.sigma), 0)
     }
 
+    /// [`RowRenderer::object_transmittance`] for the 3-D outline.
+    fn helix_transmittance(&self, o: &HelixOutline, w: V2, p: V2) -> (f64, usize) {
+        let (inside, lb) = o.classify(w);
+        let hard = if inside { 0.0 } else { 1.0 };
+        if self.sigma <= 0.0 {
+            return (hard, 0);
+        }
+        if lb > self.margin_mm {
+            let skip = ((lb - self.margin_mm) / self.max_scale).floor();
+            return (
+                hard,
+                if skip >= 1.0 {
+                    skip.min(1e6) as usize
+                } else {
+                    0
+                },
+            );
+        }
+        let (d, n) = self.helix_distance(o, w);
+        let d_px = d / self.map.mm_per_px_along(p, n);
+        let s = if inside { -d_px } else { d_px };
+        (normal_cdf(s / self.sigma), 0)
+    }
+
+    fn helix_distance(&self, o: &HelixOutline, w: V2) -> (f64, V2) {
+        let (d, q) = o.nearest(w);
+        let n = if d > 1e-12 {
+            (w - q) * (1.0 / d)
+        } else {
+            o.fallback_normal(w)
+        };
+        (d, n)
+    }
+
+    /// The signed distance (px, positive outside the rod) from pixel `p` to the
+    /// rod's outline, as the renderer evaluates it for the blur (the 3-D outline for
+    /// the telecentric and pinhole views, the axial profile for the flat view).
+    pub fn signed_distance_px(&self, p: V2) -> f64 {
+        let w = self.map.to_world(p);
+        let (inside, d, n) = match &self.outline {
+            Some(o) => {
+                let inside = o.classify(w).0;
+                let (d, n) = self.helix_distance(o, w);
+                (inside, d, n)
+            }
+            None => {
+                let (inside, _) = self.profile.classify(w);
+                let (d, q) = self.profile.nearest(w);
+                let n = if d > 1e-12 {
+                    (w - q) * (1.0 / d)
+                } else {
+                    self.profile.fallback_normal(w)
+                };
+                (inside, d, n)
+            }
+        };
+        let d_px = d / self.map.mm_per_px_along(p, n);
+        if inside { -d_px } else { d_px }
+    }
+
+    /// The exact outline seen in the plate plane at plate `x` (mm): `[Y_low, Y_up]`,
+    /// `None` for the flat view.
+    pub fn outline_at(&self, x: f64) -> Option<[f64; 2]> {
+        self.outline.as_ref().map(|o| {
+            [
+                o.helix.outline_y(x, helix::Side::Low),
+                o.helix.outline_y(x, helix::Side::Up),
+            ]
+        })
+    }
+
     fn contaminant_transmittance(&self, pl: &Placed, w: V2, p: V2) -> f64 {
         let c = &pl.c;
         let q = geometry::nearest_on_segment(w, c.a(), c.b());
@@ -585,6 +739,59 @@ impl RowRenderer {
         };
         1.0 - c.opacity * cover
     }
+}
+
+/// Build the 3-D outline over the plate X range the sensor sees (plus a margin).
+fn build_outline(
+    profile: &Profile,
+    proj: view::Proj,
+    map: &CameraMap,
+    cam: &CameraParams,
+    margin_mm: f64,
+    max_scale: f64,
+    min_scale: f64,
+) -> Result<HelixOutline, SceneError> {
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    let n = 64;
+    for i in 0..=n {
+        let t = i as f64 / n as f64;
+        for p in [
+            V2::new(-0.5 + t * w, -0.5),
+            V2::new(-0.5 + t * w, h - 0.5),
+            V2::new(-0.5, -0.5 + t * h),
+            V2::new(w - 0.5, -0.5 + t * h),
+        ] {
+            let x = map.to_world(p).x;
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err(SceneError::Camera(
+            "the sensor does not see the plate plane".into(),
+        ));
+    }
+    let m = margin_mm + 64.0 * max_scale;
+    let (lo, hi) = (lo - m, hi + m);
+    let helix = Helix::of_profile(profile, proj);
+    let kmax = proj.kappa(lo).abs().max(proj.kappa(hi).abs());
+    let slope = helix.radial.max_slope();
+    if kmax > 0.0 && kmax * slope >= 0.9 {
+        return Err(SceneError::Camera(format!(
+            "view too oblique for these flanks: |kappa| {kmax:.3} times max |r'| {slope:.3} must be < 0.9"
+        )));
+    }
+    let tol = 0.0004 * min_scale;
+    Ok(HelixOutline::new(
+        helix,
+        lo,
+        hi,
+        profile.start,
+        profile.end,
+        tol,
+    ))
 }
 
 /// Render a full frame and its truth. For large frames prefer [`RowRenderer`] if the
@@ -625,5 +832,7 @@ fn gaussian_pair(key: u64, i2: u32, j: u32) -> [f64; 2] {
     [r * co, r * s]
 }
 
+#[cfg(test)]
+mod helix_tests;
 #[cfg(test)]
 mod tests;

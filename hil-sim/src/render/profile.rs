@@ -65,7 +65,44 @@ pub struct ThreadParams {
     pub start_mm: Option<f64>,
     /// World x where the thread ends (a plane end face); `None`: runs off the image.
     pub end_mm: Option<f64>,
+    /// Hand of the helix (see [`super::helix`]). Default right. The axial section of
+    /// the upper profile does not depend on it; the outline seen does.
+    pub hand: Hand,
+    /// Number of starts N >= 1 (the lead is `N P`). Default 1. With N even the lower
+    /// axial section (theta = pi) is in phase with the upper one (no half-pitch shift).
+    pub starts: u32,
 }
+
+/// Hand of a helical thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Hand {
+    /// Right-handed (the usual thread): `hand = +1` in the helix formula.
+    #[default]
+    Right,
+    /// Left-handed: `hand = -1`.
+    Left,
+}
+
+impl Hand {
+    /// `+1` for right, `-1` for left.
+    pub fn sign(self) -> f64 {
+        match self {
+            Hand::Right => 1.0,
+            Hand::Left => -1.0,
+        }
+    }
+    /// `"right"` or `"left"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Hand::Right => "right",
+            Hand::Left => "left",
+        }
+    }
+}
+
+/// Largest accepted number of starts.
+pub const MAX_STARTS: u32 = 64;
 
 /// Fundamental triangle height of a 60 degree thread, `H = sqrt(3)/2 P`, per mm of pitch.
 pub const UN_H_PER_P: f64 = 0.866_025_403_784_438_6;
@@ -85,6 +122,8 @@ impl Default for ThreadParams {
             phase_mm: 0.0,
             start_mm: None,
             end_mm: None,
+            hand: Hand::Right,
+            starts: 1,
         }
     }
 }
@@ -143,6 +182,11 @@ impl ThreadParams {
         if self.pitch_mm <= 0.0 {
             return bad("pitch must be > 0");
         }
+        if self.starts == 0 || self.starts > MAX_STARTS {
+            return Err(SceneError::Thread(format!(
+                "starts must be within 1..={MAX_STARTS}"
+            )));
+        }
         if self.minor_mm <= 0.0 || self.minor_mm >= self.major_mm {
             return bad("need 0 < minor diameter < major diameter");
         }
@@ -181,6 +225,11 @@ impl ThreadParams {
         Ok(())
     }
 
+    /// The lead `N P` (mm): axial advance of one start per turn.
+    pub fn lead_mm(&self) -> f64 {
+        self.starts as f64 * self.pitch_mm
+    }
+
     /// Ridge width at radius `r` if the flanks were straight down to the minor
     /// diameter: `c + (R - r)(tan aL + tan aR)`.
     fn ridge_width_straight(&self, r: f64) -> f64 {
@@ -200,6 +249,13 @@ pub(crate) struct Profile {
     pub(crate) tr: f64,
     pub(crate) start: f64,
     pub(crate) end: f64,
+    /// Axial shift of the lower profile: it is `y = -r(x - phase + lower_shift)`;
+    /// `P/2` for an odd number of starts, 0 for an even number.
+    pub(crate) lower_shift: f64,
+    /// The lead `N P` (mm).
+    pub(crate) lead: f64,
+    /// `+1` right hand, `-1` left hand.
+    pub(crate) hand: f64,
     /// Fillet at the foot of the right flank: tangent point on the flank, centre,
     /// tangent point on the flat.
     fc: (V2, V2, V2),
@@ -297,6 +353,9 @@ impl Profile {
             tr,
             start: t.start_mm.unwrap_or(f64::NEG_INFINITY),
             end: t.end_mm.unwrap_or(f64::INFINITY),
+            lower_shift: if t.starts % 2 == 1 { 0.5 * p } else { 0.0 },
+            lead: t.lead_mm(),
+            hand: t.hand.sign(),
             fc,
             fd,
             rho,
@@ -327,13 +386,52 @@ impl Profile {
         }
     }
 
+    /// `r(u)` and its slope `r'(u)` (one-sided at the corners: the slope of the
+    /// piece [`Profile::height_local`] evaluates).
+    pub(crate) fn height_slope_local(&self, u: f64) -> (f64, f64) {
+        let k = ((u + 0.5 * self.c) / self.p).floor();
+        let v = u - k * self.p;
+        let (c2, rm, rr) = (0.5 * self.c, self.r_min, self.r_maj);
+        let arc = |cen: V2, x: f64| {
+            let dx = x - cen.x;
+            let s = (self.rho * self.rho - dx * dx).max(0.0).sqrt();
+            (cen.y - s, if s > 0.0 { dx / s } else { 0.0 })
+        };
+        if v <= c2 {
+            (rr, 0.0)
+        } else if v < self.fc.0.x {
+            (rr - (v - c2) / self.tr, -1.0 / self.tr)
+        } else if v < self.fc.2.x {
+            arc(self.fc.1, v)
+        } else if v <= self.fd.0.x {
+            (rm, 0.0)
+        } else if v < self.fd.2.x {
+            arc(self.fd.1, v)
+        } else {
+            (rr - (self.p - c2 - v) / self.tl, 1.0 / self.tl)
+        }
+    }
+
+    /// The largest `|r'(u)|` (cot of the smaller half angle; infinite for a vertical
+    /// flank).
+    pub(crate) fn max_slope(&self) -> f64 {
+        let t = self.tl.min(self.tr);
+        if t > 0.0 { 1.0 / t } else { f64::INFINITY }
+    }
+
+    /// Axial position (local) where the straight right flank meets its root fillet.
+    #[cfg(test)]
+    pub(crate) fn fc_tangent_x(&self) -> f64 {
+        self.fc.0.x
+    }
+
     /// Upper profile height at world x.
     pub(crate) fn upper(&self, x: f64) -> f64 {
         self.height_local(x - self.phase)
     }
     /// Lower profile depth at world x (the lower outline is `y = -lower(x)`).
     pub(crate) fn lower(&self, x: f64) -> f64 {
-        self.height_local(x - self.phase + 0.5 * self.p)
+        self.height_local(x - self.phase + self.lower_shift)
     }
 
     /// Is `w` inside the silhouette (the rod)?
@@ -374,9 +472,9 @@ impl Profile {
         let band = |y: f64| (self.r_min - y).max(y - self.r_maj).max(0.0);
         // Nearer profile first (by the radial band), so the other is usually pruned.
         let order = if w.y >= 0.0 {
-            [(1.0, 0.0), (-1.0, 0.5 * self.p)]
+            [(1.0, 0.0), (-1.0, self.lower_shift)]
         } else {
-            [(-1.0, 0.5 * self.p), (1.0, 0.0)]
+            [(-1.0, self.lower_shift), (1.0, 0.0)]
         };
         for (sign, shift) in order {
             // Local frame of this profile: (x + shift, sign * y) lies on y = r(x - phase).
@@ -537,7 +635,7 @@ impl Profile {
         let crest_point = V2::new(apex.x, rr);
         let map = |v: V2| {
             if lower {
-                V2::new(v.x - 0.5 * self.p, -v.y)
+                V2::new(v.x - self.lower_shift, -v.y)
             } else {
                 v
             }

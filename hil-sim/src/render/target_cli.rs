@@ -262,6 +262,12 @@ pub struct RenderGaugeArgs {
     /// Lighting and sensor.
     #[command(flatten)]
     pub imaging: ImagingArgs,
+    /// Accepted for a uniform command line with `render`; a gauge block is a flat
+    /// object lying in the target plane, seen through the target set's own camera
+    /// (already a physical pinhole or telecentric camera), so the helix flags and
+    /// --view do not change its images.
+    #[command(flatten)]
+    pub view: super::cli::ViewArgs,
 }
 
 /// One rendered gauge image's truth.

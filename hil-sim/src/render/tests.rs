@@ -23,6 +23,7 @@ fn small_scene() -> Scene {
             blur_px: 1.0,
             noise: 0.0,
             vignetting: 0.0,
+            view: View::Flat,
             ..CameraParams::default()
         },
         contamination: Contamination::none(),
@@ -606,4 +607,55 @@ fn full_frame_timing() {
 fn row_renderer_can_be_shared_across_threads() {
     fn send_sync<T: Send + Sync>() {}
     send_sync::<RowRenderer>();
+}
+
+/// FNV-1a 64 of a frame's bytes.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The scenes whose flat-view frames are pinned by [`flat_view_is_bit_identical_to_the_old_renderer`].
+fn pinned_flat_scenes() -> Vec<Scene> {
+    let a = small_scene();
+    let mut b = small_scene();
+    b.camera.tilt_deg = [3.0, -2.0];
+    b.camera.perspective = [2e-5, -1e-5];
+    b.camera.noise = 2.0;
+    b.camera.vignetting = 0.08;
+    b.contamination.dust = 3;
+    b.contamination.oil = 2;
+    b.contamination.particles = 2;
+    b.thread.start_mm = Some(-1.7);
+    b.thread.end_mm = Some(2.2);
+    b.thread.half_angle_left_deg = 27.0;
+    let mut c = small_scene();
+    c.camera.lens = Some(Lens::centred(
+        600,
+        520,
+        3000.0,
+        [-0.05, 0.01, 1e-4, -2e-4, 0.0],
+    ));
+    c.camera.noise = 1.0;
+    vec![a, b, c]
+}
+
+#[test]
+fn flat_view_is_bit_identical_to_the_old_renderer() {
+    // FNV-1a of the frames rendered by the renderer before the 3-D views existed
+    // (commit 9af8d09), for the same scenes.
+    let pinned = [
+        0x925459c4c4c764f1_u64,
+        0x55930d71663d8079,
+        0x3c7087d43eb5c5b3,
+    ];
+    for (i, s) in pinned_flat_scenes().iter().enumerate() {
+        assert_eq!(s.camera.view, View::Flat);
+        let (img, _) = render(s).expect("render");
+        assert_eq!(fnv1a(img.as_raw()), pinned[i], "scene {i}");
+    }
 }

@@ -6,17 +6,46 @@
 //! `[x, y]` arrays; a flank is `[[x, y], [x, y]]` from root end to crest end for the
 //! left flank and from crest end to root end for the right flank (both are the
 //! straight part only: the root fillets are excluded).
+//!
+//! # Axial section and outline seen (format version 2)
+//!
+//! Every field of version 1 keeps its meaning: the **axial section** values the
+//! standards define (pitch, diameters, half angles; per tooth the apex, flanks, crest
+//! and root points of the axial section `z = 0`, upper at `theta = 0`, lower at
+//! `theta = pi`), mapped to pixels by `homography`. Version 2 adds how the camera sees
+//! the 3-D thread ([`super::view`], [`super::helix`]):
+//!
+//! - `projection`: `"flat"` (the axial section drawn as a plane object: the outline
+//!   seen is the axial section), `"telecentric"` or `"pinhole"`.
+//! - `view_direction` (telecentric): the world unit vector toward the camera,
+//!   `(sin t1, sin t0, sqrt(1 - sin^2 t1 - sin^2 t0))` for `tilt_deg = [t0, t1]`.
+//! - `camera_centre_mm`, `camera_distance_mm`, `camera_tilt_deg` (pinhole): the camera
+//!   centre `C = Ry(AY) Rx(AX) (0, 0, D)` in world mm (x axis, y up, z toward the
+//!   camera), `D` and `[AX, AY]` (deg). `camera_matrix` is then the pinhole `K`
+//!   (row-major; the lens's K with a lens) and `homography = K [r1 r2 t]` normalised
+//!   to `H[2][2] = 1`: it maps the plate plane `z = 0` (world mm) to undistorted px.
+//! - `hand` (`"right"` / `"left"`), `starts` (N), `lead_mm` (`N P`).
+//! - Per tooth, the outline **as seen** (in the plate plane `z = 0`, where the ray of a
+//!   pixel meets it; mm, mapped to px by `homography` and the lens):
+//!   `apex_seen_mm` / `apex_seen_px`: the intersection of the total-least-squares
+//!   lines fitted to the seen outline's two flanks, each sampled at 48 points evenly
+//!   in plate X between where the seen outline crosses the radii `|Y|` of the two
+//!   ends of the straight axial flank (`left_flank_mm` / `right_flank_mm`);
+//!   `crest_seen_mm` / `root_seen_mm`: the seen outline at the X of `crest_point_mm` /
+//!   `root_point_mm`. With `projection = "flat"` they equal the axial values.
 
 use serde::{Deserialize, Serialize};
 
 use super::contamination::Contaminant;
 use super::geometry::V2;
+use super::helix::{Helix, Side};
 use super::lens::CameraMap;
+use super::profile::Hand;
 use super::profile::{Profile, ToothGeom};
 use super::{CameraParams, Scene};
 
 /// Version of the truth file format.
-pub const TRUTH_FORMAT_VERSION: u32 = 1;
+pub const TRUTH_FORMAT_VERSION: u32 = 2;
 
 /// The pixel convention, spelled out in every truth file.
 pub const PIXEL_CONVENTION: &str = "pixel centre of column i, row j is (x, y) = (i, j); x right, y down; image spans [-0.5, w-0.5) x [-0.5, h-0.5)";
@@ -37,7 +66,8 @@ pub struct ToothTruth {
     /// Upper or lower profile.
     pub profile: ProfileSide,
     /// Tooth index k: the upper tooth k has its crest centred at world
-    /// `x = phase + k P`, the lower tooth k at `x = phase + k P - P/2`.
+    /// `x = phase + k P`, the lower tooth k at `x = phase + k P - P/2` (an odd
+    /// number of starts) or `x = phase + k P` (an even number).
     pub index: i64,
     /// Both flanks' straight parts lie inside the pixel-centre rectangle
     /// `[0, w-1] x [0, h-1]` and inside the thread's axial extent.
@@ -64,6 +94,19 @@ pub struct ToothTruth {
     pub root_point_px: [f64; 2],
     /// Root point (mm).
     pub root_point_mm: [f64; 2],
+    /// Apex of the outline as seen (plate plane, mm): intersection of the TLS lines
+    /// of the seen flanks over the straight axial flank's radial range (module doc).
+    #[serde(default)]
+    pub apex_seen_mm: [f64; 2],
+    /// `apex_seen_mm` in px.
+    #[serde(default)]
+    pub apex_seen_px: [f64; 2],
+    /// The seen outline at the crest point's X (plate plane, mm).
+    #[serde(default)]
+    pub crest_seen_mm: [f64; 2],
+    /// The seen outline at the root point's X (plate plane, mm).
+    #[serde(default)]
+    pub root_seen_mm: [f64; 2],
 }
 
 /// Ground truth of a frame.
@@ -85,11 +128,35 @@ pub struct Truth {
     pub homography: [f64; 9],
     /// H^-1 (px -> world mm), row-major.
     pub homography_inverse: [f64; 9],
-    /// With a lens ([`super::CameraParams::lens`]): the camera matrix, row-major, in
-    /// the calibration file's form. `homography` then maps world mm to *undistorted*
+    /// With a lens ([`super::CameraParams::lens`]) or the pinhole view: the camera
+    /// matrix, row-major, in the calibration file's form. `homography` then maps world mm to *undistorted*
     /// pixels, and every `_px` field of this file is a sensor (distorted) pixel.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera_matrix: Option<[f64; 9]>,
+    /// `"flat"`, `"telecentric"` or `"pinhole"` (module doc).
+    #[serde(default = "flat_name")]
+    pub projection: String,
+    /// Telecentric: the unit view direction toward the camera (world).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view_direction: Option<[f64; 3]>,
+    /// Pinhole: the camera centre (world mm).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_centre_mm: Option<[f64; 3]>,
+    /// Pinhole: distance of the camera centre from the world origin (mm).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_distance_mm: Option<f64>,
+    /// Pinhole: camera tilt `[AX, AY]` (deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_tilt_deg: Option<[f64; 2]>,
+    /// Hand of the helix.
+    #[serde(default)]
+    pub hand: Hand,
+    /// Number of starts.
+    #[serde(default = "one")]
+    pub starts: u32,
+    /// Lead `starts * pitch` (mm).
+    #[serde(default)]
+    pub lead_mm: f64,
     /// With a lens: `[k1, k2, p1, p2, k3]` (OpenCV's model on normalised coordinates).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distortion: Option<[f64; 5]>,
@@ -127,6 +194,13 @@ pub struct Truth {
     pub contaminants: Vec<Contaminant>,
     /// All render parameters.
     pub scene: Scene,
+}
+
+fn flat_name() -> String {
+    "flat".into()
+}
+fn one() -> u32 {
+    1
 }
 
 impl Truth {
@@ -169,7 +243,7 @@ pub(crate) fn teeth(
         |p: V2, m: f64| p.x >= -m && p.y >= -m && p.x <= wf - 1.0 + m && p.y <= hf - 1.0 + m;
     for side in [ProfileSide::Upper, ProfileSide::Lower] {
         let lower = side == ProfileSide::Lower;
-        let shift = if lower { 0.5 * pr.p } else { 0.0 };
+        let shift = if lower { pr.lower_shift } else { 0.0 };
         let k0 = ((lo + shift - pr.phase) / pr.p).floor() as i64 - 1;
         let k1 = ((hi + shift - pr.phase) / pr.p).ceil() as i64 + 1;
         for k in k0..=k1 {
@@ -190,35 +264,147 @@ pub(crate) fn teeth(
     out
 }
 
+/// Total-least-squares line through `pts`: (centroid, unit direction).
+fn tls_line(pts: &[V2]) -> (V2, V2) {
+    let n = pts.len().max(1) as f64;
+    let c = pts.iter().fold(V2::default(), |a, p| a + *p) * (1.0 / n);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let d = *p - c;
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    let ang = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    (c, V2::new(ang.cos(), ang.sin()))
+}
+
+/// The X near `x0` where `f(X) = level`, by expanding a bracket up to `reach` and the
+/// Illinois method; `x0` if there is no crossing in reach.
+fn crossing(f: &dyn Fn(f64) -> f64, x0: f64, level: f64, reach: f64) -> f64 {
+    let g = |x: f64| f(x) - level;
+    let g0 = g(x0);
+    if g0 == 0.0 {
+        return x0;
+    }
+    let mut d = reach / 64.0;
+    let mut br = None;
+    while d <= reach * 1.0001 {
+        for x in [x0 - d, x0 + d] {
+            let gx = g(x);
+            if gx * g0 <= 0.0 {
+                br = Some(if x < x0 {
+                    (x, x0, gx, g0)
+                } else {
+                    (x0, x, g0, gx)
+                });
+                break;
+            }
+        }
+        if br.is_some() {
+            break;
+        }
+        d *= 2.0;
+    }
+    let Some((mut a, mut b, mut fa, mut fb)) = br else {
+        return x0;
+    };
+    for _ in 0..200 {
+        if (b - a).abs() < 1e-13 || fb == fa {
+            break;
+        }
+        let c = (a * fb - b * fa) / (fb - fa);
+        let fc = g(c);
+        if fc == 0.0 {
+            return c;
+        }
+        if fc * fb < 0.0 {
+            a = b;
+            fa = fb;
+        } else {
+            fa *= 0.5;
+        }
+        b = c;
+        fb = fc;
+    }
+    b
+}
+
+/// The seen apex, crest and root points of tooth `g` (plate mm).
+fn seen_points(pr: &Profile, helix: &Helix, side: ProfileSide, g: &ToothGeom) -> [V2; 3] {
+    let hs = if side == ProfileSide::Upper {
+        Side::Up
+    } else {
+        Side::Low
+    };
+    let s = if side == ProfileSide::Upper {
+        1.0
+    } else {
+        -1.0
+    };
+    let f = |x: f64| s * helix.outline_y(x, hs);
+    let reach = 0.25 * pr.p;
+    let flank = |root: V2, crest: V2| -> (V2, V2) {
+        let x_root = crossing(&f, root.x, s * root.y, reach);
+        let x_crest = crossing(&f, crest.x, s * crest.y, reach);
+        let n = 48;
+        let pts: Vec<V2> = (0..n)
+            .map(|i| {
+                let x = x_root + (x_crest - x_root) * (i as f64 + 0.5) / n as f64;
+                V2::new(x, s * f(x))
+            })
+            .collect();
+        tls_line(&pts)
+    };
+    let (cl, dl) = flank(g.left.0, g.left.1);
+    let (cr, dr) = flank(g.right.1, g.right.0);
+    let apex = super::geometry::line_intersection(cl, dl, cr, dr).unwrap_or(g.apex);
+    let at = |p: V2| V2::new(p.x, s * f(p.x));
+    [apex, at(g.crest_point), at(g.root_point)]
+}
+
 pub(crate) fn build(
     scene: &Scene,
     pr: &Profile,
     h: &CameraMap,
+    helix: Option<&Helix>,
     teeth: Vec<(ProfileSide, i64, ToothGeom, bool)>,
     contaminants: Vec<Contaminant>,
 ) -> Truth {
     let t = &scene.thread;
+    let cam = &scene.camera;
     let px = |p: V2| h.to_pixel(p).arr();
     let (lo, hi) = visible_x_range(h, &scene.camera);
     let teeth = teeth
         .into_iter()
-        .map(|(profile, index, g, complete)| ToothTruth {
-            profile,
-            index,
-            complete,
-            apex_px: px(g.apex),
-            apex_mm: g.apex.arr(),
-            left_flank_px: [px(g.left.0), px(g.left.1)],
-            right_flank_px: [px(g.right.0), px(g.right.1)],
-            left_flank_mm: [g.left.0.arr(), g.left.1.arr()],
-            right_flank_mm: [g.right.0.arr(), g.right.1.arr()],
-            crest_point_px: px(g.crest_point),
-            crest_point_mm: g.crest_point.arr(),
-            root_vertex_px: px(g.root_vertex),
-            root_point_px: px(g.root_point),
-            root_point_mm: g.root_point.arr(),
+        .map(|(profile, index, g, complete)| {
+            let [apex_seen, crest_seen, root_seen] = match helix {
+                Some(hx) => seen_points(pr, hx, profile, &g),
+                None => [g.apex, g.crest_point, g.root_point],
+            };
+            ToothTruth {
+                profile,
+                index,
+                complete,
+                apex_px: px(g.apex),
+                apex_mm: g.apex.arr(),
+                left_flank_px: [px(g.left.0), px(g.left.1)],
+                right_flank_px: [px(g.right.0), px(g.right.1)],
+                left_flank_mm: [g.left.0.arr(), g.left.1.arr()],
+                right_flank_mm: [g.right.0.arr(), g.right.1.arr()],
+                crest_point_px: px(g.crest_point),
+                crest_point_mm: g.crest_point.arr(),
+                root_vertex_px: px(g.root_vertex),
+                root_point_px: px(g.root_point),
+                root_point_mm: g.root_point.arr(),
+                apex_seen_mm: apex_seen.arr(),
+                apex_seen_px: px(apex_seen),
+                crest_seen_mm: crest_seen.arr(),
+                root_seen_mm: root_seen.arr(),
+            }
         })
         .collect();
+    let pinhole = cam.view == super::View::Pinhole;
     Truth {
         format_version: TRUTH_FORMAT_VERSION,
         pixel_convention: PIXEL_CONVENTION.to_string(),
@@ -228,7 +414,21 @@ pub(crate) fn build(
         mm_per_px: scene.camera.mm_per_px,
         homography: h.h.row_major(),
         homography_inverse: h.h.inverse_row_major(),
-        camera_matrix: scene.camera.lens.map(|l| l.camera_matrix()),
+        camera_matrix: if pinhole {
+            Some(cam.pinhole_camera_matrix())
+        } else {
+            cam.lens.map(|l| l.camera_matrix())
+        },
+        projection: cam.view.name().to_string(),
+        view_direction: (cam.view == super::View::Telecentric)
+            .then(|| cam.view_direction())
+            .flatten(),
+        camera_centre_mm: pinhole.then(|| cam.camera_centre()),
+        camera_distance_mm: pinhole.then_some(cam.camera_distance_mm),
+        camera_tilt_deg: pinhole.then_some(cam.camera_tilt_deg),
+        hand: t.hand,
+        starts: t.starts,
+        lead_mm: t.lead_mm(),
         distortion: scene.camera.lens.map(|l| l.distortion()),
         pitch_mm: t.pitch_mm,
         major_diameter_mm: t.major_mm,
