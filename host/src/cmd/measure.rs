@@ -17,7 +17,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use threadcam_host::calib::{Calibration, WorldMap};
 use threadcam_host::measure::batch::{self, csv_header, csv_row, summarise};
-use threadcam_host::measure::{self, Mapping, MeasureError, Measurement, report};
+use threadcam_host::measure::{
+    self, HelixOptions, Mapping, MeasureError, Measurement, ThreadHand, report,
+};
 use threadcam_host::overlay;
 use threadcam_host::tolerance::{self, Measured, Param, Tolerance, Verdict};
 use threadcam_protocol::message::PixelFormat;
@@ -109,6 +111,37 @@ pub struct Args {
     /// With --port: baud rate (ignored by pseudo-terminals and USB links).
     #[arg(long, default_value_t = 921_600, requires = "port")]
     baud: u32,
+    /// Hand of the thread's helix (the outline of a helix depends on it under a
+    /// perspective lens).
+    #[arg(long, value_enum, default_value = "right")]
+    hand: ThreadHand,
+    /// Number of starts (the lead is starts x pitch), at least 1.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    starts: u32,
+    /// A flat object (a profile template, a gauge block): no helix model, the outline
+    /// is taken for the axial section.
+    #[arg(long)]
+    planar: bool,
+}
+
+/// The thread model of the flags (bad input for `--starts 0`).
+fn helix_options(args: &Args) -> Result<HelixOptions, BadInput> {
+    if args.starts == 0 {
+        return Err(BadInput(
+            "--starts 0: a thread has at least one start".into(),
+        ));
+    }
+    if args.starts > 16 {
+        return Err(BadInput(format!(
+            "--starts {}: at most 16 starts are modelled",
+            args.starts
+        )));
+    }
+    Ok(HelixOptions {
+        hand: args.hand,
+        starts: args.starts,
+        planar: args.planar,
+    })
 }
 
 fn mapping(args: &Args) -> Result<Mapping, BadInput> {
@@ -325,6 +358,7 @@ fn progress(n: usize) -> indicatif::ProgressBar {
 /// Runs `threadcam measure`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let map = mapping(args)?;
+    let helix = helix_options(args)?;
     let tol = tolerance_of(args)?;
     let axis = match args.axis {
         AxisArg::Auto => AxisMode::Auto,
@@ -354,14 +388,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     };
     let pb = progress(count);
     if let Some(port) = &args.port {
-        from_device(args, port, axis, &map, &mut o, &pb)?;
+        from_device(args, port, axis, &map, &helix, &mut o, &pb)?;
     } else {
         for path in &images {
             let name = path.display().to_string();
             pb.set_message(name.clone());
             let frame = match measure::load_grey(path) {
                 Ok(img) => {
-                    let result = measure::measure_grey(&img, axis, &map);
+                    let result = measure::measure_grey_with(&img, axis, &map, &helix);
                     Frame {
                         name,
                         image: Some(img),
@@ -388,6 +422,7 @@ fn from_device(
     port: &Path,
     axis: AxisMode,
     map: &Mapping,
+    helix: &HelixOptions,
     o: &mut Outputs<'_>,
     pb: &indicatif::ProgressBar,
 ) -> anyhow::Result<()> {
@@ -432,12 +467,13 @@ fn from_device(
             ),
             None => format!("{} frame {}", port.display(), features.frame_id),
         };
-        let result = measure::measure_vision(
+        let result = measure::measure_vision_with(
             features.vision,
             u32::from(features.width),
             u32::from(features.height),
             map,
             t0,
+            helix,
         );
         // Overlays named after the frame (OUT-frameN.png), not the injected file: one per
         // frame.

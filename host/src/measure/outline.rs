@@ -224,10 +224,26 @@ pub(crate) struct ToothModel {
 impl ToothModel {
     /// The section's radius at axial `x`.
     fn radius(&self, x: f64) -> f64 {
+        self.radius_slope(x).0
+    }
+
+    /// The section's radius at axial `x` and its derivative dr/dx there.
+    fn radius_slope(&self, x: f64) -> (f64, f64) {
         let k = ((x - self.xa) / self.p).round();
         let u = x - self.xa - k * self.p;
-        let depth = (-u / self.tl).max(u / self.tr);
-        (self.ra - depth).clamp(self.r_min, self.r_maj)
+        let (depth, slope) = if -u * self.tr > u * self.tl {
+            (-u / self.tl, 1.0 / self.tl)
+        } else {
+            (u / self.tr, -1.0 / self.tr)
+        };
+        let r = self.ra - depth;
+        if r >= self.r_maj {
+            (self.r_maj, 0.0)
+        } else if r <= self.r_min {
+            (self.r_min, 0.0)
+        } else {
+            (r, slope)
+        }
     }
     /// Axial position of the left (`right == false`) or right flank at radius `r`.
     fn flank_x(&self, r: f64, right: bool) -> f64 {
@@ -262,13 +278,19 @@ impl Side<'_> {
             Eye::Centre(c) => (c[0] - x_plate) / (c[2] - zp),
         };
         let u0 = x_plate - kappa * zp - self.f.lambda * phi;
-        let mut rho = self.m.radius(u0);
-        for _ in 0..6 {
-            let next = self.m.radius(u0 + kappa * rho * sn);
-            let done = (next - rho).abs() < 1e-13;
-            rho = next;
-            if done {
-                break;
+        let (mut rho, _) = self.m.radius_slope(u0);
+        if kappa != 0.0 {
+            // rho = R(u0 + kappa rho sin): Newton on the piecewise-linear section (exact
+            // within a piece; |kappa R' sin| << 1 keeps it a contraction across pieces).
+            let ks = kappa * sn;
+            for _ in 0..8 {
+                let (r, dr) = self.m.radius_slope(u0 + ks * rho);
+                let g = rho - r;
+                if g.abs() < 1e-13 {
+                    break;
+                }
+                let dg = 1.0 - dr * ks;
+                rho -= if dg.abs() > 0.5 { g / dg } else { g };
             }
         }
         let (y, z) = (rho * cs, rho * sn);
@@ -281,6 +303,13 @@ impl Side<'_> {
 
     /// The outline's radius at plate axial position `x` (max over phi).
     pub(crate) fn outline(&self, x: f64) -> f64 {
+        self.outline_near(x, None).0
+    }
+
+    /// The outline's radius at `x` and the grazing direction phi that gives it. With a
+    /// `hint` (the phi of a nearby `x` on the same flank) only a window of samples
+    /// around it is scanned, widened to the full range when the best lies at its edge.
+    fn outline_near(&self, x: f64, hint: Option<f64>) -> (f64, f64) {
         let m = &self.m;
         let lead = self.f.lambda.abs()
             + match self.f.eye {
@@ -299,24 +328,85 @@ impl Side<'_> {
         };
         let phi_max =
             ((m.r_min / m.r_maj).clamp(-1.0, 1.0).acos() * 1.3 + 0.02 + view * 1.2).min(1.4);
-        // Sample so that the profile moves at most P/200 between samples.
-        let n = ((2.0 * phi_max * lead * 200.0 / m.p).ceil() as usize).clamp(16, 4000);
+        // Sample so that the profile moves at most P/60 between samples (its narrowest
+        // feature, the crest flat, is P/8 or more; the refinement does the rest).
+        let n = ((2.0 * phi_max * lead * 60.0 / m.p).ceil() as usize).clamp(16, 4000);
         let step = 2.0 * phi_max / n as f64;
-        let (mut best, mut best_phi) = (f64::NEG_INFINITY, 0.0);
-        for i in 0..=n {
-            let phi = -phi_max + i as f64 * step;
-            let v = self.at(x, phi);
-            if v > best {
-                best = v;
-                best_phi = phi;
+        let scan = |lo: f64, k: usize| {
+            let (mut best, mut best_i) = (f64::NEG_INFINITY, 0);
+            for i in 0..=k {
+                let v = self.at(x, lo + i as f64 * step);
+                if v > best {
+                    best = v;
+                    best_i = i;
+                }
+            }
+            (best, best_i)
+        };
+        const WINDOW: usize = 3;
+        let local = hint.and_then(|h| {
+            let lo = h - WINDOW as f64 * step;
+            let (best, i) = scan(lo, 2 * WINDOW);
+            (i > 0 && i < 2 * WINDOW).then_some((best, lo + i as f64 * step))
+        });
+        let (best, best_phi) = local.unwrap_or_else(|| {
+            let (best, i) = scan(-phi_max, n);
+            (best, -phi_max + i as f64 * step)
+        });
+        self.refine(x, best, best_phi, step)
+    }
+
+    /// The maximum of `at(x, .)` in `[phi0 - step, phi0 + step]` around the best sample
+    /// `(phi0, f0)`: parabolic steps through the three best points (a smooth maximum,
+    /// a flank grazed: a few steps), golden section when they stall (a kink, a crest
+    /// corner's helical edge), to 1e-8 rad, where a kink's value errs by at most
+    /// `|dY/dphi| 1e-8 < 1e-6 um`.
+    fn refine(&self, x: f64, f0: f64, phi0: f64, step: f64) -> (f64, f64) {
+        let (mut a, mut b) = (phi0 - step, phi0 + step);
+        let (fa, fb) = (self.at(x, a), self.at(x, b));
+        // Points (phi, value), the best in the middle.
+        let mut pts = [(a, fa), (phi0, f0), (b, fb)];
+        for _ in 0..12 {
+            let [(x0, y0), (x1, y1), (x2, y2)] = pts;
+            let den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
+            let num = (x1 - x0).powi(2) * (y1 - y2) - (x1 - x2).powi(2) * (y1 - y0);
+            if den.abs() < 1e-300 {
+                break;
+            }
+            let xp = x1 - 0.5 * num / den;
+            if !(xp > a && xp < b) || (xp - x1).abs() < 1e-9 {
+                if (xp - x1).abs() < 1e-9 && (b - a) < 1e-3 {
+                    return (y1, x1);
+                }
+                break;
+            }
+            let yp = self.at(x, xp);
+            // Keep the bracket [a, b] around the best point.
+            if yp > y1 {
+                if xp < x1 {
+                    b = x1;
+                    pts = [(x0, y0), (xp, yp), (x1, y1)];
+                } else {
+                    a = x1;
+                    pts = [(x1, y1), (xp, yp), (x2, y2)];
+                }
+            } else if xp < x1 {
+                a = xp;
+                pts = [(xp, yp), (x1, y1), (x2, y2)];
+            } else {
+                b = xp;
+                pts = [(x0, y0), (x1, y1), (xp, yp)];
+            }
+            if b - a < 1e-8 {
+                return (pts[1].1, pts[1].0);
             }
         }
-        // Golden section on the bracket around the best sample.
-        let (mut a, mut b) = (best_phi - step, best_phi + step);
+        // Golden section on what is left of the bracket.
+        let (best_v, best_phi) = (pts[1].1, pts[1].0);
         let g = 0.5 * (5f64.sqrt() - 1.0);
         let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
         let (mut fc, mut fd) = (self.at(x, c), self.at(x, d));
-        for _ in 0..48 {
+        while b - a > 1e-8 {
             if fc > fd {
                 b = d;
                 d = c;
@@ -331,22 +421,36 @@ impl Side<'_> {
                 fd = self.at(x, d);
             }
         }
-        best.max(fc).max(fd)
+        if best_v >= fc.max(fd) {
+            (best_v, best_phi)
+        } else if fc > fd {
+            (fc, c)
+        } else {
+            (fd, d)
+        }
     }
 
     /// Plate axial position where the outline's flank reaches radius `r`, starting from
     /// the axial section's flank (secant iteration on the monotone flank).
-    fn outline_flank_x(&self, r: f64, right: bool) -> f64 {
+    fn outline_flank_x(&self, r: f64, right: bool, hint: &mut Option<(f64, f64)>) -> f64 {
         let slope = if right {
             -1.0 / self.m.tr
         } else {
             1.0 / self.m.tl
         };
-        let mut x0 = self.m.flank_x(r, right);
-        let mut f0 = self.outline(x0) - r;
-        let mut x1 = x0 - f0 / slope;
+        let xs = self.m.flank_x(r, right);
+        // Keep within a tenth of a pitch of the section's flank.
+        let lim = 0.1 * self.m.p;
+        // Start where the last node's outline sat relative to its section.
+        let mut x0 = xs + hint.map_or(0.0, |h| h.1);
+        let (v0, h0) = self.outline_near(x0, hint.map(|h| h.0));
+        let mut hint_phi = h0;
+        let mut f0 = v0 - r;
+        let mut x1 = (x0 - f0 / slope).clamp(xs - lim, xs + lim);
         for _ in 0..40 {
-            let f1 = self.outline(x1) - r;
+            let (v1, h1) = self.outline_near(x1, Some(hint_phi));
+            hint_phi = h1;
+            let f1 = v1 - r;
             if f1.abs() < 1e-12 {
                 break;
             }
@@ -356,15 +460,13 @@ impl Side<'_> {
             } else {
                 x1 - f1 / slope
             };
-            // Keep within a tenth of a pitch of the section's flank.
-            let lim = 0.1 * self.m.p;
-            let xs = self.m.flank_x(r, right);
             (x0, f0) = (x1, f1);
             x1 = next.clamp(xs - lim, xs + lim);
             if (x1 - x0).abs() < 1e-12 {
                 break;
             }
         }
+        *hint = Some((hint_phi, x1 - xs));
         x1
     }
 }
@@ -397,9 +499,12 @@ pub(crate) fn correct_flank(
     let half = 0.5 * (hi - lo);
     let mut seen = Vec::with_capacity(4);
     let mut axial = Vec::with_capacity(4);
+    // The grazing direction moves smoothly along a flank: each node starts from the
+    // last one's.
+    let mut hint = None;
     for (t, w) in GL4 {
         let r = rc + half * t;
-        seen.push((r, side.outline_flank_x(r, right), w));
+        seen.push((r, side.outline_flank_x(r, right, &mut hint), w));
         axial.push((r, side.m.flank_x(r, right), w));
     }
     let (a_s, b_s) = fit(&seen, rc);

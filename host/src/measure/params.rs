@@ -651,8 +651,7 @@ fn correct_teeth(
     };
     let frame = outline::Frame::new(nrm.scale(mid), d, model, p)?;
     let half = |e: Option<Estimate>| e.map(|e| 0.5 * e.value);
-    let mut out = Vec::with_capacity(raw.len());
-    for (t, q) in raw.iter().zip(prev) {
+    let one = |t: &WTooth, q: &WTooth| -> WTooth {
         let (_, ya) = frame.local_of(q.apex);
         let s = if ya >= 0.0 { 1.0 } else { -1.0 };
         // The tooth's model: its previous-pass flanks, the frame's radii and pitch.
@@ -666,8 +665,7 @@ fn correct_teeth(
         };
         let ((al, bl), (ar, br)) = (local(&q.left), local(&q.right));
         if (bl - br).abs() < 1e-9 || bl <= 0.0 || br >= 0.0 {
-            out.push(q.clone());
-            continue;
+            return q.clone();
         }
         let ra = (ar - al) / (bl - br);
         let xa = al + bl * ra;
@@ -678,8 +676,7 @@ fn correct_teeth(
             .or_else(|| q.root.map(|c| s * frame.local_of(c).1))
             .unwrap_or(r_maj - 0.6 * p);
         if !(r_min > 0.0 && r_min < r_maj && r_maj <= ra + 1e-9) {
-            out.push(q.clone());
-            continue;
+            return q.clone();
         }
         let m = outline::ToothModel {
             xa,
@@ -707,10 +704,9 @@ fn correct_teeth(
             true,
         );
         let Some(apex) = left.intersect(&right) else {
-            out.push(q.clone());
-            continue;
+            return q.clone();
         };
-        out.push(WTooth {
+        WTooth {
             side: t.side,
             apex,
             left,
@@ -719,7 +715,27 @@ fn correct_teeth(
             crest: t.crest.map(|c| outline::correct_point(&side, c)),
             root: t.root.map(|c| outline::correct_point(&side, c)),
             lines: t.lines,
-        });
+        }
+    };
+    // Teeth are independent: split them over the cores.
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 8);
+    let chunk = raw.len().div_ceil(threads).max(1);
+    let out: Vec<WTooth> = std::thread::scope(|sc| {
+        let jobs: Vec<_> = raw
+            .chunks(chunk)
+            .zip(prev.chunks(chunk))
+            .map(|(r, q)| {
+                sc.spawn(move || r.iter().zip(q).map(|(t, q)| one(t, q)).collect::<Vec<_>>())
+            })
+            .collect();
+        jobs.into_iter()
+            .flat_map(|j| j.join().unwrap_or_default())
+            .collect()
+    });
+    if out.len() != raw.len() {
+        return None;
     }
     Some(out)
 }

@@ -6,7 +6,12 @@
 //! `flank_angle_deg`, `half_angles_deg` ([left, right]), `teeth`, `teeth_upper`,
 //! `teeth_lower`, `elapsed_ms`, `uncertainty` (k = 2, per parameter, same keys and
 //! units), `rejected` (teeth rejected as outliers, per parameter), `per_tooth`,
-//! `counters` (the device pipeline's stage counters), and from `threadcam measure`
+//! `counters` (the device pipeline's stage counters), `model` (`projection`,
+//! `assumed`, `camera_distance_mm`, `hand`, `starts`, `object`: how the outline was
+//! read) and `outline_correction` (per parameter, what the helix model changed:
+//! `pitch_um`, `major_diameter_um`, `minor_diameter_um`, `pitch_diameter_um`,
+//! `effective_diameter_um`, `flank_angle_deg`, `half_angle_left_deg`,
+//! `half_angle_right_deg`; `null` with `--planar`), and from `threadcam measure`
 //! `verdict` (with a tolerance) and `overlay` (its path). A value that could not be
 //! measured is `null`. `elapsed_ms`: the pipeline and the parameters, without image
 //! decoding; with `--port`, from the request to the parameters (the frame's transfer
@@ -97,6 +102,8 @@ pub fn json(image: &str, mapping: Value, m: &Measurement) -> Value {
     o.insert("axis_direction".into(), json!(p.axis_direction));
     o.insert("per_tooth".into(), json!(p.teeth));
     o.insert("counters".into(), json!(m.vision.counters));
+    o.insert("model".into(), json!(m.model));
+    o.insert("outline_correction".into(), json!(m.outline_correction));
     Value::Object(o)
 }
 
@@ -143,7 +150,38 @@ pub fn text(image: &str, m: &Measurement) -> String {
     for (k, v) in rows {
         s.push_str(&format!("\n  {k:<17} {v}"));
     }
+    s.push_str(&format!("\n  {:<17} {}", "model", model_text(m)));
     s
+}
+
+/// The model line: projection (assumed or calibrated), hand, starts, and what the
+/// helix model changed in the pitch diameter and the included angle.
+pub fn model_text(m: &Measurement) -> String {
+    let md = &m.model;
+    let proj = format!(
+        "{}{}",
+        md.projection,
+        if md.assumed { " (assumed)" } else { "" }
+    );
+    let dist = md
+        .camera_distance_mm
+        .map_or(String::new(), |d| format!(" at {d:.1} mm"));
+    let corr = match &m.outline_correction {
+        Some(c) => format!(
+            ", outline correction: pitch diameter {} um, angle {} deg",
+            c.pitch_diameter_um
+                .map_or("-".into(), |v| format!("{v:+.2}")),
+            c.flank_angle_deg.map_or("-".into(), |v| format!("{v:+.4}"))
+        ),
+        None => String::new(),
+    };
+    format!(
+        "{proj}{dist}, {}, {}-hand, {} start{}{corr}",
+        md.object,
+        md.hand,
+        md.starts,
+        if md.starts == 1 { "" } else { "s" }
+    )
 }
 
 /// A verdict as text lines: the overall decision, then one line per toleranced

@@ -301,6 +301,28 @@ fn legend(
         format!("{} TEETH, {:.1} MS", m.params.teeth.len(), m.elapsed_ms),
         PLAIN,
     ));
+    // How the outline was read: the projection and the helix (or a flat object).
+    let md = &m.model;
+    lines.push((
+        format!(
+            "{}{}{} {}",
+            md.projection.to_uppercase(),
+            if md.assumed { " (ASSUMED)" } else { "" },
+            md.camera_distance_mm
+                .map_or(String::new(), |d| format!(" AT {d:.0} MM")),
+            if md.object == "planar" {
+                "PLANAR".to_string()
+            } else {
+                format!(
+                    "HELIX {}-HAND {} START{}",
+                    md.hand.to_uppercase(),
+                    md.starts,
+                    if md.starts == 1 { "" } else { "S" }
+                )
+            }
+        ),
+        PLAIN,
+    ));
     for p in Param::ALL {
         let Some(e) = batch::value(m, p) else {
             lines.push((
