@@ -627,4 +627,104 @@ mod tests {
         let left = Side { f: &fl, m, s: 1.0 };
         assert!((left.outline(x) - side.outline(x)).abs() < 1e-12);
     }
+
+    /// An independent ray march: does the 3-D ray through plate point `(x, y)` (thread
+    /// frame) touch the solid of `side`? The plain inside margin of the helicoid,
+    /// `rho - R(x - lambda theta)`, marched in 0.5 um steps of z through the thread,
+    /// its least value refined by golden section (a sharp crest edge is touched over
+    /// less than a step).
+    fn ray_hits(side: &Side<'_>, x: f64, y: f64) -> bool {
+        let f = side.f;
+        let zp = f.zp;
+        let margin = |z: f64| {
+            let (px, py) = match f.eye {
+                Eye::Parallel(v) => (x + v[0] / v[2] * (z - zp), y + v[1] / v[2] * (z - zp)),
+                Eye::Centre(c) => {
+                    let s = (z - zp) / (c[2] - zp);
+                    (x + s * (c[0] - x), y + s * (c[1] - y))
+                }
+            };
+            let rho = (py * py + z * z).sqrt();
+            let mut th = z.atan2(py);
+            if side.s < 0.0 {
+                th -= std::f64::consts::PI * th.signum();
+            }
+            if th.abs() < 1.5 {
+                rho - side.m.radius(px - f.lambda * th)
+            } else {
+                f64::INFINITY
+            }
+        };
+        let r = side.m.r_maj + 0.01;
+        let h = 5e-4;
+        let n = (2.0 * r / h) as usize;
+        let (mut best, mut bz) = (f64::INFINITY, 0.0);
+        for i in 0..=n {
+            let z = -r + i as f64 * h;
+            let g = margin(z);
+            if g <= 0.0 {
+                return true;
+            }
+            if g < best {
+                (best, bz) = (g, z);
+            }
+        }
+        let (mut a, mut b) = (bz - h, bz + h);
+        let k = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..60 {
+            let (c, d) = (b - k * (b - a), a + k * (b - a));
+            if margin(c) < margin(d) {
+                b = d;
+            } else {
+                a = c;
+            }
+        }
+        margin(0.5 * (a + b)) <= 0.0
+    }
+
+    #[test]
+    fn the_outline_agrees_with_a_brute_force_ray_march() {
+        let m = rod(2.54);
+        let cases = [
+            (Eye::Parallel([0.0, 0.0, 1.0]), ThreadHand::Right, 1, 0.0),
+            (Eye::Parallel([0.03, -0.02, 1.0]), ThreadHand::Left, 2, 0.0),
+            (Eye::Centre([0.0, 0.0, 300.0]), ThreadHand::Right, 1, 0.0),
+            (Eye::Centre([-20.0, 4.0, 150.0]), ThreadHand::Right, 1, 0.0),
+            (Eye::Centre([25.0, -3.0, 200.0]), ThreadHand::Left, 1, 0.0),
+            (Eye::Centre([10.0, 0.0, 250.0]), ThreadHand::Right, 3, 0.0),
+            (Eye::Centre([10.0, 0.0, 250.0]), ThreadHand::Right, 1, 0.4),
+        ];
+        for (eye, hand, starts, offset) in cases {
+            let model = HelixModel {
+                eye,
+                axis_plane_offset_mm: offset,
+                hand,
+                starts,
+            };
+            let f = Frame::new(V { x: 0.0, y: 0.0 }, V { x: 1.0, y: 0.0 }, &model, 2.54)
+                .expect("frame");
+            for s in [1.0, -1.0] {
+                let side = Side { f: &f, m, s };
+                for x in [m.flank_x(12.6, true), m.flank_x(12.9, false), 0.0, 1.27] {
+                    let want = {
+                        let (mut lo, mut hi) = (m.r_min - 0.5, m.r_maj + 0.5);
+                        for _ in 0..36 {
+                            let mid = 0.5 * (lo + hi);
+                            if ray_hits(&side, x, s * mid) {
+                                lo = mid;
+                            } else {
+                                hi = mid;
+                            }
+                        }
+                        0.5 * (lo + hi)
+                    };
+                    let got = side.outline(x);
+                    assert!(
+                        (got - want).abs() < 2e-6,
+                        "{eye:?} {hand:?} {starts} side {s} x {x}: {got} vs ray march {want}"
+                    );
+                }
+            }
+        }
+    }
 }
