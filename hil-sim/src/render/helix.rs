@@ -105,9 +105,9 @@ impl Side {
 
 /// Samples per period of axial advance in [`Helix::outline_y`].
 pub(crate) const SAMPLES_PER_PERIOD: f64 = 512.0;
-/// Golden-section iterations per candidate maximum (bracket 2 steps: about 2e-12
-/// rad at the end for the default thread).
-const GOLDEN_ITERATIONS: usize = 48;
+/// Golden-section iterations per candidate interval (one sampling step, 6e-3 rad
+/// for one start: 3e-10 rad at the end).
+const GOLDEN_ITERATIONS: usize = 36;
 
 /// The helical solid and the projection it is seen through.
 #[derive(Debug, Clone)]
@@ -141,9 +141,10 @@ impl Helix {
         self.radial.r_slope(u).0
     }
 
-    /// `rho_b(theta)` in the ray plane of plate line `x`.
-    pub(crate) fn rho_boundary(&self, x: f64, theta: f64) -> f64 {
-        let (st, _) = theta.sin_cos();
+    /// `rho_b(theta)` in the ray plane of plate line `x`, by safeguarded Newton on
+    /// `rho - r(c0 + k rho)`, started from `guess` (a nearby direction's value) if given.
+    fn rho_boundary_near(&self, x: f64, theta: f64, guess: Option<f64>) -> f64 {
+        let st = theta.sin();
         let k = self.proj.kappa(x) * st;
         let c0 = x - self.phase - self.hand * self.lead * theta / std::f64::consts::TAU;
         let (lo0, hi0) = self.radial.bounds();
@@ -151,7 +152,10 @@ impl Helix {
             return self.radial.r_slope(c0).0;
         }
         let (mut lo, mut hi) = (lo0, hi0);
-        let mut rho = self.radial.r_slope(c0 + k * 0.5 * (lo + hi)).0;
+        let mut rho = match guess {
+            Some(g) if g > lo && g < hi => g,
+            _ => self.radial.r_slope(c0 + k * 0.5 * (lo + hi)).0,
+        };
         for _ in 0..100 {
             let (h, s) = self.radial.r_slope(c0 + k * rho);
             let f = rho - h;
@@ -180,9 +184,14 @@ impl Helix {
     /// The plate coordinate `Y'` of the boundary point in direction `theta` of the ray
     /// plane of `x`.
     pub(crate) fn seen(&self, x: f64, theta: f64) -> f64 {
-        let rho = self.rho_boundary(x, theta);
+        self.seen_near(x, theta, None).0
+    }
+
+    /// [`Helix::seen`] and the boundary radius `rho_b`, Newton started from `guess`.
+    fn seen_near(&self, x: f64, theta: f64, guess: Option<f64>) -> (f64, f64) {
+        let rho = self.rho_boundary_near(x, theta, guess);
         let (s, c) = theta.sin_cos();
-        self.proj.project(rho * c, rho * s)
+        (self.proj.project(rho * c, rho * s), rho)
     }
 
     /// The `theta` window that can hold the extremum of `side` at `x` (module doc).
@@ -228,7 +237,12 @@ impl Helix {
     pub(crate) fn outline_y_theta(&self, x: f64, side: Side) -> (f64, f64) {
         let s = side.sign();
         let (lo, hi) = self.window(x, side);
-        let g = |t: f64| s * self.seen(x, t);
+        let last = std::cell::Cell::new(None);
+        let g = |t: f64| {
+            let (y, rho) = self.seen_near(x, t, last.get());
+            last.set(Some(rho));
+            s * y
+        };
         if hi <= lo {
             return (s * g(lo), lo);
         }
@@ -238,36 +252,35 @@ impl Helix {
         let dt = (hi - lo) / n as f64;
         let vals: Vec<f64> = (0..=n).map(|i| g(lo + dt * i as f64)).collect();
         let mut best = (f64::NEG_INFINITY, lo);
-        let mut max_jump: f64 = 0.0;
         for (i, v) in vals.iter().enumerate() {
             if *v > best.0 {
                 best = (*v, lo + dt * i as f64);
             }
-            if i > 0 {
-                max_jump = max_jump.max((v - vals[i - 1]).abs());
-            }
         }
-        let reach = best.0 - 2.0 * max_jump - 1e-12;
+        // Second differences: the curvature at the sampling scale, and kinks.
+        let d2 = |i: usize| -> f64 {
+            if i == 0 || i >= n {
+                0.0
+            } else {
+                (vals[i + 1] - 2.0 * vals[i] + vals[i - 1]).abs()
+            }
+        };
+        // Interval [i, i+1] may hide a maximum above its end values by about
+        // |g''| dt^2 / 8 (a smooth piece) or a kink's rise; bound both, with a
+        // factor 2, by half the largest second difference around it.
         let golden = 0.5 * (5f64.sqrt() - 1.0);
-        for i in 0..=n {
-            let v = vals[i];
-            let left = if i > 0 {
-                vals[i - 1]
-            } else {
-                f64::NEG_INFINITY
-            };
-            let right = if i < n {
-                vals[i + 1]
-            } else {
-                f64::NEG_INFINITY
-            };
-            if v < reach || v < left || v < right {
+        let best0 = best.0;
+        for i in 0..n {
+            let hump = 0.5
+                * d2(i.saturating_sub(1))
+                    .max(d2(i))
+                    .max(d2(i + 1))
+                    .max(d2((i + 2).min(n)))
+                + 1e-13;
+            if vals[i].max(vals[i + 1]) + hump < best0 {
                 continue;
             }
-            let (mut a, mut b) = (
-                lo + dt * i.saturating_sub(1) as f64,
-                lo + dt * (i + 1).min(n) as f64,
-            );
+            let (mut a, mut b) = (lo + dt * i as f64, lo + dt * (i + 1) as f64);
             let mut c = b - golden * (b - a);
             let mut d = a + golden * (b - a);
             let (mut fc, mut fd) = (g(c), g(d));
@@ -476,8 +489,17 @@ impl HelixOutline {
         let empty = a >= b;
         let (a, b) = if empty { (lo, lo + 1e-6) } else { (a, b) };
         let h0 = helix.radial.period() / 64.0;
-        let up = Polyline::build(&|x| helix.outline_y(x, Side::Up), a, b, h0, tol);
-        let low = Polyline::build(&|x| helix.outline_y(x, Side::Low), a, b, h0, tol);
+        // The two outlines on two threads (the precompute dominates a frame's setup).
+        let (up, low) = std::thread::scope(|sc| {
+            let hx = &helix;
+            let low =
+                sc.spawn(move || Polyline::build(&|x| hx.outline_y(x, Side::Low), a, b, h0, tol));
+            let up = Polyline::build(&|x| hx.outline_y(x, Side::Up), a, b, h0, tol);
+            let low = low.join().unwrap_or_else(|_| {
+                Polyline::build(&|x| hx.outline_y(x, Side::Low), a, b, h0, tol)
+            });
+            (up, low)
+        });
         Self {
             helix,
             up,

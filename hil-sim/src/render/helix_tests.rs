@@ -179,6 +179,89 @@ fn telecentric_flank_outline_matches_brute_force_and_the_flank_closed_form() {
     }
 }
 
+#[test]
+fn oblique_outline_matches_dense_theta_brute_force() {
+    // Pinhole (the ray planes sheared by kappa up to 0.1) and tilted telecentric, both
+    // hands, 1 and 3 starts: the theta search against a dense scan of the
+    // same boundary (4e-5 rad), each scan's best refined by golden section.
+    let cases = [
+        (
+            Hand::Right,
+            1,
+            Proj::Pin {
+                c: view::pinhole_centre(150.0, [1.0, -1.5]),
+            },
+        ),
+        (
+            Hand::Right,
+            1,
+            Proj::Pin {
+                c: view::pinhole_centre(300.0, [0.0, 0.0]),
+            },
+        ),
+        (
+            Hand::Left,
+            3,
+            Proj::Pin {
+                c: view::pinhole_centre(300.0, [0.0, 0.0]),
+            },
+        ),
+        (
+            Hand::Right,
+            2,
+            Proj::Tele {
+                v: view::telecentric_direction([2.0, 1.5]).expect("v"),
+            },
+        ),
+    ];
+    for (hand, starts, proj) in cases {
+        let pr = rod_profile(hand, starts);
+        let h = Helix::of_profile(&pr, proj);
+        for k in 0..25 {
+            // (11.263195141: a root where two maxima 0.03 rad apart differ by 4e-5 mm.)
+            let x = if k == 24 {
+                11.263195141
+            } else {
+                (if k % 2 == 0 { 14.0 } else { -11.0 }) + pr.p * k as f64 / 24.0
+            };
+            for side in [Side::Up, Side::Low] {
+                let sg = if side == Side::Up { 1.0 } else { -1.0 };
+                let tc = if side == Side::Up {
+                    0.0
+                } else {
+                    std::f64::consts::PI
+                };
+                let g = |t: f64| sg * h.seen(x, tc + t);
+                let n = 35_000;
+                let (mut bv, mut bt) = (f64::NEG_INFINITY, 0.0);
+                for i in 0..=n {
+                    let t = -0.7 + 1.4 * i as f64 / n as f64;
+                    let v = g(t);
+                    if v > bv {
+                        (bv, bt) = (v, t);
+                    }
+                }
+                let (mut a, mut b) = (bt - 4e-5, bt + 4e-5);
+                for _ in 0..60 {
+                    let c = b - 0.618_033_988_75 * (b - a);
+                    let d = a + 0.618_033_988_75 * (b - a);
+                    if g(c) >= g(d) {
+                        b = d;
+                    } else {
+                        a = c;
+                    }
+                }
+                let brute = sg * bv.max(g(0.5 * (a + b)));
+                let got = h.outline_y(x, side);
+                assert!(
+                    (got - brute).abs() < 1e-9,
+                    "{hand:?} {starts} {proj:?} X {x} {side:?}: {got} vs brute {brute}"
+                );
+            }
+        }
+    }
+}
+
 /// The brute-force ray cast: does the ray of plate point `w` touch the solid? The
 /// ray is marched in depth `z` in 4 um steps over its chord through the major
 /// cylinder, the 3-D inside margin `r(x - phase - hand L theta / 2 pi) - rho` is

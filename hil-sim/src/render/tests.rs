@@ -576,6 +576,22 @@ fn full_size_default_scene_smoke() {
 #[test]
 #[ignore = "timing: cargo test --release -p threadcam-hil-sim -- --ignored --nocapture"]
 fn full_frame_timing() {
+    for view in [View::Flat, View::Telecentric, View::Pinhole] {
+        let mut s = Scene::default();
+        s.camera.view = view;
+        let t0 = std::time::Instant::now();
+        let r = RowRenderer::new(&s).expect("renderer");
+        let t1 = t0.elapsed();
+        let mut row = vec![0u8; 5480];
+        for y in 0..r.height() {
+            r.render_row(y, &mut row);
+        }
+        println!(
+            "{view:?}: setup (outline + truth) {:.0} ms, frame {:.0} ms",
+            t1.as_secs_f64() * 1e3,
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+    }
     let mut s = Scene::default();
     s.contamination.dust = 20;
     s.contamination.oil = 10;
