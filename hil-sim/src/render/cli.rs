@@ -593,6 +593,93 @@ mod tests {
     }
 
     #[test]
+    fn view_flags_reach_the_scene_and_the_truth() {
+        let d = tmp("view");
+        let out = d.join("v.png");
+        let out_s = out.to_str().expect("utf8 path");
+        let base = [
+            "render",
+            "--out",
+            out_s,
+            "--width",
+            "320",
+            "--height",
+            "240",
+            "--mm-per-px",
+            "0.02",
+            "--tpi",
+            "20",
+            "--major-mm",
+            "4",
+            "--minor-mm",
+            "3.2",
+            "--noise",
+            "0",
+        ];
+        let with = |extra: &[&str]| {
+            let mut v: Vec<&str> = base.to_vec();
+            v.extend_from_slice(extra);
+            parse(&v)
+        };
+        let Cmd::Render(args) = with(&[
+            "--view",
+            "pinhole",
+            "--camera-distance",
+            "200",
+            "--camera-tilt",
+            "1,-0.5",
+            "--hand",
+            "left",
+            "--starts",
+            "2",
+        ])
+        .expect("parse") else {
+            panic!("not render")
+        };
+        run_render(&args).expect("render");
+        let truth: super::super::Truth =
+            serde_json::from_str(&std::fs::read_to_string(d.join("v.json")).expect("truth"))
+                .expect("json");
+        assert_eq!(truth.format_version, 2);
+        assert_eq!(truth.projection, "pinhole");
+        assert_eq!(truth.hand, super::super::Hand::Left);
+        assert_eq!(truth.starts, 2);
+        assert!((truth.lead_mm - 2.54).abs() < 1e-12);
+        assert_eq!(truth.camera_distance_mm, Some(200.0));
+        assert_eq!(truth.camera_tilt_deg, Some([1.0, -0.5]));
+        let c = truth.camera_centre_mm.expect("centre");
+        assert!((c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() - 200.0 < 1e-9);
+        let k = truth.camera_matrix.expect("K");
+        assert!((k[0] - 200.0 / 0.02).abs() < 1e-9);
+        // The default view is telecentric; flat is the old renderer.
+        let Cmd::Render(args) = with(&[]).expect("parse") else {
+            panic!("not render")
+        };
+        assert_eq!(
+            args.scene.to_scene().expect("scene").camera.view,
+            super::super::View::Telecentric
+        );
+        // Zero starts and a pinhole with the telecentric tilt are scene errors (exit 2).
+        for extra in [
+            &["--starts", "0"][..],
+            &["--view", "pinhole", "--tilt-deg", "1,0"],
+        ] {
+            let Cmd::Render(args) = with(extra).expect("parse") else {
+                panic!("not render")
+            };
+            let err = run_render(&args).expect_err("rejected");
+            assert!(
+                err.chain().any(|c| c.is::<super::super::SceneError>()),
+                "{err:#}"
+            );
+        }
+        assert!(with(&["--hand", "up"]).is_err());
+        assert!(with(&["--view", "fisheye"]).is_err());
+        assert!(with(&["--starts", "-1"]).is_err());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
     fn bad_input_is_an_error_not_a_panic() {
         let d = tmp("bad");
         let out = d.join("f.png");

@@ -15,7 +15,7 @@
 //! # The outline
 //!
 //! The ray of a plate point `(X, Y)` lies in the ray plane of the plate line `x = X`
-//! (points `(X + kappa z, y, z)`, [`super::view::Proj`]). Along the direction `theta`
+//! (points `(X + kappa z, y, z)`, `view::Proj`). Along the direction `theta`
 //! of that plane the solid occupies `rho in [0, rho_b(theta)]`, where
 //! `rho_b = r(X + kappa rho_b sin theta - hand L theta / 2 pi - phase)` (a contraction
 //! when `|kappa| max|r'| < 1`, which the renderer checks; solved by safeguarded
@@ -23,13 +23,13 @@
 //! `Y_up(X) = max Y'(rho_b cos theta, rho_b sin theta)` over the half circle where `Y'`
 //! grows with `rho` (around `theta = 0`), and `Y_low` the corresponding minimum around
 //! `theta = pi`. The maximum is multimodal, with kinks where a sharp crest corner (a
-//! helical edge) becomes the outline: [`Helix::outline_y`] restricts `theta` to the
+//! helical edge) becomes the outline: `Helix::outline_y` restricts `theta` to the
 //! window where even the major cylinder could beat the value at the axial section,
 //! samples it at `P / 512` of axial advance per step, and refines every sampled local
 //! maximum within reach of the best by golden-section search to about 1e-11 rad.
 //!
 //! For rendering, `Y_up` and `Y_low` are precomputed over the visible X range as
-//! adaptive polylines ([`Polyline`]: a chord is split while its midpoint deviates by
+//! adaptive polylines (`Polyline`: a chord is split while its midpoint deviates by
 //! more than the tolerance, 0.0004 px; kinks are resolved by the same bisection),
 //! indexed by X buckets, and the renderer takes the exact distance (mm) to the
 //! polylines, converted to px with the local Jacobian as for the flat profile.
@@ -103,7 +103,7 @@ impl Side {
     }
 }
 
-/// Samples per period of axial advance in [`Helix::outline_y`].
+/// Samples per period of axial advance in `Helix::outline_y`.
 pub(crate) const SAMPLES_PER_PERIOD: f64 = 512.0;
 /// Golden-section iterations per candidate interval (one sampling step, 6e-3 rad
 /// for one start: 3e-10 rad at the end).

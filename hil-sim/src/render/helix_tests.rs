@@ -383,6 +383,18 @@ fn renderer_signed_distance_agrees_with_a_brute_force_ray_cast() {
     s.camera.camera_tilt_deg = [-2.0, -1.0];
     s.camera.axis_angle_deg = -15.0;
     scenes.push(s);
+    // Pinhole behind a distorting lens (its K is the pinhole's): the ray of a sensor
+    // pixel is the ray of its undistorted pixel.
+    let mut s = helix_scene(View::Pinhole, Hand::Right, 1);
+    s.camera.camera_distance_mm = 200.0;
+    s.camera.camera_tilt_deg = [0.5, 1.0];
+    s.camera.lens = Some(Lens::centred(
+        640,
+        520,
+        200.0 / 0.01,
+        [-60.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    scenes.push(s);
     let mut total = 0;
     let mut worst: f64 = 0.0;
     for s in &scenes {
@@ -404,7 +416,7 @@ fn renderer_signed_distance_agrees_with_a_brute_force_ray_cast() {
                 pts.push(mid(t.left_flank_px, a));
                 pts.push(mid(t.right_flank_px, 1.0 - a));
             }
-            let h = r.homography();
+            let h = r.camera_map();
             pts.push(h.to_pixel(V2::new(t.crest_seen_mm[0], t.crest_seen_mm[1])));
             pts.push(h.to_pixel(V2::new(t.root_seen_mm[0], t.root_seen_mm[1])));
             pts.push(h.to_pixel(V2::new(t.crest_seen_mm[0] + 0.06, t.crest_seen_mm[1])));
@@ -456,7 +468,7 @@ fn renderer_signed_distance_agrees_with_a_brute_force_ray_cast() {
         total += n_ok;
     }
     eprintln!("{total} pixels ray cast, worst |error| {worst:.5} px");
-    assert!(total >= 300, "{total} pixels checked");
+    assert!(total >= 400, "{total} pixels checked");
 }
 
 #[test]
@@ -606,4 +618,52 @@ fn helix_scene_errors() {
     let old: Scene = serde_json::from_str(r#"{"thread": {"pitch_mm": 2.0}}"#).expect("old");
     assert_eq!(old.camera.view, View::Telecentric);
     assert_eq!((old.thread.hand, old.thread.starts), (Hand::Right, 1));
+}
+
+#[test]
+fn helix_views_stream_rows_and_cut_at_the_faces() {
+    // Row streaming in any order equals the full frame (3-D views, contamination).
+    let mut s = helix_scene(View::Pinhole, Hand::Left, 2);
+    s.camera.camera_tilt_deg = [1.0, -1.0];
+    s.camera.noise = 1.5;
+    s.contamination.dust = 3;
+    s.contamination.oil = 1;
+    let (img, truth) = render(&s).expect("render");
+    let r = RowRenderer::new(&s).expect("renderer");
+    assert_eq!(&truth, r.truth());
+    let mut row = vec![0u8; 640];
+    for y in [400u32, 3, 257, 519, 128] {
+        r.render_row(y, &mut row);
+        let want: Vec<u8> = (0..640).map(|x| img.get_pixel(x, y).0[0]).collect();
+        assert_eq!(row, want, "row {y}");
+    }
+    // With a lens the truth's K is the lens's.
+    let mut s = helix_scene(View::Pinhole, Hand::Right, 1);
+    let lens = Lens::centred(640, 520, 25_000.0, [-30.0, 0.0, 0.0, 0.0, 0.0]);
+    s.camera.lens = Some(lens);
+    let r = RowRenderer::new(&s).expect("renderer");
+    assert_eq!(r.truth().camera_matrix, Some(lens.camera_matrix()));
+    assert_eq!(r.truth().distortion, Some(lens.distortion()));
+    // End faces: rod between them, background outside, the face at the 50 % level.
+    let mut s = helix_scene(View::Telecentric, Hand::Right, 1);
+    s.camera.axis_angle_deg = 0.0;
+    s.thread.start_mm = Some(-1.6);
+    s.thread.end_mm = Some(1.3);
+    let r = RowRenderer::new(&s).expect("renderer");
+    let h = *r.homography();
+    let y = h.to_pixel(V2::new(0.0, 0.0)).y.round() as u32;
+    let mut lin = vec![0.0; 640];
+    r.render_row_linear(y, &mut lin);
+    let x_end = h.to_pixel(V2::new(1.3, 0.0)).x;
+    let x_start = h.to_pixel(V2::new(-1.6, 0.0)).x;
+    for (i, v) in lin.iter().enumerate() {
+        let x = i as f64;
+        if x < x_start - 6.0 || x > x_end + 6.0 {
+            assert!((v - 230.0).abs() < 1e-6, "background expected at {i}: {v}");
+        } else if x > x_start + 6.0 && x < x_end - 6.0 {
+            assert!((v - 20.0).abs() < 1e-6, "rod expected at {i}: {v}");
+        }
+    }
+    let mid = r.linear_at_point(V2::new(x_end, y as f64));
+    assert!((mid - 125.0).abs() < 1e-4, "end face level {mid}");
 }

@@ -3,6 +3,7 @@
 //!
 //! ```text
 //!  ThreadParams ──► Profile (world mm, exact outline: segments + root fillet arcs)
+//!      + View ──► HelixOutline (telecentric / pinhole: the helicoid's seen outline)
 //!  CameraParams ──► Homography H (world mm -> px)            ┐
 //!  Contamination + seed ──► dust / filings / oil / particles  ├─► RowRenderer ─► rows (u8)
 //!                                                             ┘        │
@@ -27,6 +28,28 @@
 //! `H = T(centre) · P(g) · R(axis angle) · diag(1/s) · F(tilt)`, see
 //! [`CameraParams::homography`]. With axis angle 0, world +x is image +x and world +y
 //! is image *up* (so the "upper" profile is at the top of the image).
+//!
+//! # The 3-D thread (issue 17)
+//!
+//! [`CameraParams::view`] says how the camera sees the thread (see [`view`] for the
+//! exact definitions, [`helix`] for the outline):
+//!
+//! - `flat`: the world plane holds the axial section as a plane object (the flat
+//!   profile of [`profile`]); this is the renderer as it was, bit for bit.
+//! - `telecentric` (default) and `pinhole`: the thread is the 3-D helicoid
+//!   `rho <= r(x - phase - hand (L / 2 pi) theta)` around the world x axis, with the
+//!   world plane as its axial section `z = 0` (z toward the camera). The world point
+//!   `w = H^-1 p` of a pixel is where the pixel's ray meets that plane (the "plate
+//!   plane"); the pixel is inside the silhouette iff its ray touches the solid, i.e.
+//!   `Y_low(X) <= Y <= Y_up(X)` for the exact outline seen in the plate plane. The
+//!   outline is precomputed over the visible X range as adaptive polylines (error
+//!   below 0.0004 px) and the blur uses the exact distance to them, converted to px
+//!   with the local Jacobian as below. For `pinhole`, `H = K [r1 r2 t]` of the
+//!   physical camera at `camera_distance_mm` and `camera_tilt_deg`
+//!   ([`CameraParams::homography`]); for `telecentric` `H` is the formula below and
+//!   `tilt_deg` also tilts the view direction. End faces are drawn in the plate plane
+//!   (see [`helix`]). Contaminants stay plane objects in the plate plane, placed on the
+//!   axial section's crests and flanks.
 //!
 //! With a lens ([`CameraParams::lens`], see [`lens`]) `H` maps world mm to
 //! *undistorted* pixels: each sensor pixel centre is first undistorted (Newton on the
@@ -63,7 +86,7 @@
 pub mod cli;
 pub mod contamination;
 pub mod geometry;
-pub(crate) mod helix;
+pub mod helix;
 pub mod lens;
 pub mod profile;
 pub mod target;

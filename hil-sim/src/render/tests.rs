@@ -531,11 +531,25 @@ fn truth_json_round_trip_and_keys() {
         "teeth",
         "pixel_convention",
         "scene",
+        "projection",
+        "hand",
+        "starts",
+        "lead_mm",
     ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     assert_eq!(v["homography"].as_array().map(|a| a.len()), Some(9));
     assert!(v["teeth"][0].get("apex_px").is_some());
+    for key in [
+        "apex_seen_px",
+        "apex_seen_mm",
+        "crest_seen_mm",
+        "root_seen_mm",
+    ] {
+        assert!(v["teeth"][0].get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["format_version"], 2);
+    assert_eq!(v["projection"], "flat");
     // A scene parsed back from the truth renders the same frame.
     let scene: Scene = serde_json::from_value(v["scene"].clone()).expect("scene");
     assert_eq!(scene, s);

@@ -40,7 +40,7 @@
 //! points are `(X + kappa z, y, z)` with `kappa = (C_x - X) / C_z` or `v_x / v_z`, and
 //! a point `(y, z)` of that plane projects onto the plate at
 //! `Y' = C_y + (y - C_y) C_z / (C_z - z)` (pinhole) or `Y' = y - (v_y / v_z) z`
-//! (telecentric): [`Proj::kappa`], [`Proj::project`].
+//! (telecentric): `Proj::kappa`, `Proj::project`.
 
 use serde::{Deserialize, Serialize};
 
