@@ -25,11 +25,13 @@
 //! `theta = pi`. The maximum is multimodal, with kinks where a sharp crest corner (a
 //! helical edge) becomes the outline: `Helix::outline_y` restricts `theta` to the
 //! window where even the major cylinder could beat the value at the axial section,
-//! samples it at `P / 512` of axial advance per step, and refines every sampled local
-//! maximum within reach of the best by golden-section search to about 1e-11 rad.
+//! samples it at `P / 512` of axial advance per step, and refines every sampling interval
+//! that may hold a value above the best (its end values plus a curvature and kink
+//! bound from the second differences) by golden-section search to about 1e-11 rad.
 //!
 //! For rendering, `Y_up` and `Y_low` are precomputed over the visible X range as
-//! adaptive polylines (`Polyline`: a chord is split while its midpoint deviates by
+//! adaptive polylines (telecentric: over one pitch, repeated, since the outline then
+//! has the period P exactly) (`Polyline`: a chord is split while its midpoint deviates by
 //! more than the tolerance, 0.0004 px; kinks are resolved by the same bisection),
 //! indexed by X buckets, and the renderer takes the exact distance (mm) to the
 //! polylines, converted to px with the local Jacobian as for the flat profile.
@@ -105,9 +107,10 @@ impl Side {
 
 /// Samples per period of axial advance in `Helix::outline_y`.
 pub(crate) const SAMPLES_PER_PERIOD: f64 = 512.0;
-/// Golden-section iterations per candidate interval (one sampling step, 6e-3 rad
-/// for one start: 3e-10 rad at the end).
-const GOLDEN_ITERATIONS: usize = 36;
+/// Golden-section iterations per candidate interval (one sampling step, 0.012 rad
+/// for one start: 7e-12 rad at the end, i.e. about 1e-11 mm at a kink and far below
+/// at a smooth maximum).
+const GOLDEN_ITERATIONS: usize = 44;
 
 /// The helical solid and the projection it is seen through.
 #[derive(Debug, Clone)]
@@ -143,8 +146,7 @@ impl Helix {
 
     /// `rho_b(theta)` in the ray plane of plate line `x`, by safeguarded Newton on
     /// `rho - r(c0 + k rho)`, started from `guess` (a nearby direction's value) if given.
-    fn rho_boundary_near(&self, x: f64, theta: f64, guess: Option<f64>) -> f64 {
-        let st = theta.sin();
+    fn rho_boundary_near(&self, x: f64, theta: f64, st: f64, guess: Option<f64>) -> f64 {
         let k = self.proj.kappa(x) * st;
         let c0 = x - self.phase - self.hand * self.lead * theta / std::f64::consts::TAU;
         let (lo0, hi0) = self.radial.bounds();
@@ -159,8 +161,12 @@ impl Helix {
         for _ in 0..100 {
             let (h, s) = self.radial.r_slope(c0 + k * rho);
             let f = rho - h;
-            if f.abs() <= 1e-14 {
-                break;
+            let d = 1.0 - k * s;
+            // Close enough for one last Newton step (|d| >= 0.1 by the contraction
+            // check: the root is within 1e-11 of rho, and within about 1e-15 after
+            // the step on a smooth piece).
+            if f.abs() <= 1e-12 {
+                return if d > 0.0 { rho - f / d } else { rho };
             }
             if f < 0.0 {
                 lo = rho;
@@ -170,7 +176,6 @@ impl Helix {
             if hi - lo <= 1e-15 {
                 break;
             }
-            let d = 1.0 - k * s;
             let newton = rho - f / d;
             rho = if d > 0.0 && newton > lo && newton < hi {
                 newton
@@ -189,8 +194,8 @@ impl Helix {
 
     /// [`Helix::seen`] and the boundary radius `rho_b`, Newton started from `guess`.
     fn seen_near(&self, x: f64, theta: f64, guess: Option<f64>) -> (f64, f64) {
-        let rho = self.rho_boundary_near(x, theta, guess);
         let (s, c) = theta.sin_cos();
+        let rho = self.rho_boundary_near(x, theta, s, guess);
         (self.proj.project(rho * c, rho * s), rho)
     }
 
@@ -269,15 +274,23 @@ impl Helix {
         // |g''| dt^2 / 8 (a smooth piece) or a kink's rise; bound both, with a
         // factor 2, by half the largest second difference around it.
         let golden = 0.5 * (5f64.sqrt() - 1.0);
-        let best0 = best.0;
-        for i in 0..n {
-            let hump = 0.5
-                * d2(i.saturating_sub(1))
-                    .max(d2(i))
-                    .max(d2(i + 1))
-                    .max(d2((i + 2).min(n)))
-                + 1e-13;
-            if vals[i].max(vals[i + 1]) + hump < best0 {
+        // Candidate intervals with their upper bounds, the most promising first; an
+        // interval whose bound is below the best value found so far is skipped.
+        let mut cands: Vec<(f64, usize)> = (0..n)
+            .filter_map(|i| {
+                let hump = 0.5
+                    * d2(i.saturating_sub(1))
+                        .max(d2(i))
+                        .max(d2(i + 1))
+                        .max(d2((i + 2).min(n)))
+                    + 1e-13;
+                let bound = vals[i].max(vals[i + 1]) + hump;
+                (bound >= best.0).then_some((bound, i))
+            })
+            .collect();
+        cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for (bound, i) in cands {
+            if bound < best.0 {
                 continue;
             }
             let (mut a, mut b) = (lo + dt * i as f64, lo + dt * (i + 1) as f64);
@@ -350,6 +363,44 @@ impl Polyline {
             pts.push(next);
             prev = next;
         }
+        Self::from_points(pts)
+    }
+
+    /// [`Polyline::build`] for a function of period `period`: one period is sampled
+    /// adaptively and repeated over `[lo, hi]` (the end points are evaluated).
+    pub(crate) fn build_periodic(
+        f: &dyn Fn(f64) -> f64,
+        lo: f64,
+        hi: f64,
+        period: f64,
+        h0: f64,
+        tol: f64,
+    ) -> Self {
+        if hi - lo <= 2.0 * period {
+            return Self::build(f, lo, hi, h0, tol);
+        }
+        let one = Self::build(f, lo, lo + period, h0, tol);
+        let mut pts = Vec::with_capacity(one.pts.len() * ((hi - lo) / period).ceil() as usize);
+        let mut k = 0.0;
+        'outer: loop {
+            for (i, q) in one.pts.iter().enumerate() {
+                if k > 0.0 && i == 0 {
+                    continue; // the previous period's last point
+                }
+                let x = q.x + k * period;
+                if x >= hi {
+                    break 'outer;
+                }
+                pts.push(V2::new(x, q.y));
+            }
+            k += 1.0;
+        }
+        pts.push(V2::new(hi, f(hi)));
+        Self::from_points(pts)
+    }
+
+    fn from_points(pts: Vec<V2>) -> Self {
+        let (lo, hi) = (pts[0].x, pts[pts.len() - 1].x);
         let nb = pts.len().max(1);
         let bw = ((hi - lo) / nb as f64).max(1e-12);
         let inv_bw = 1.0 / bw;
@@ -492,12 +543,22 @@ impl HelixOutline {
         // The two outlines on two threads (the precompute dominates a frame's setup).
         let (up, low) = std::thread::scope(|sc| {
             let hx = &helix;
-            let low =
-                sc.spawn(move || Polyline::build(&|x| hx.outline_y(x, Side::Low), a, b, h0, tol));
-            let up = Polyline::build(&|x| hx.outline_y(x, Side::Up), a, b, h0, tol);
-            let low = low.join().unwrap_or_else(|_| {
-                Polyline::build(&|x| hx.outline_y(x, Side::Low), a, b, h0, tol)
-            });
+            // Telecentric: the outline has the period P exactly (kappa and the
+            // projection do not depend on X).
+            let period = match hx.proj {
+                Proj::Tele { .. } => Some(hx.radial.period()),
+                Proj::Pin { .. } => None,
+            };
+            let build = move |side: Side| {
+                let f = |x: f64| hx.outline_y(x, side);
+                match period {
+                    Some(p) => Polyline::build_periodic(&f, a, b, p, h0, tol),
+                    None => Polyline::build(&f, a, b, h0, tol),
+                }
+            };
+            let low = sc.spawn(move || build(Side::Low));
+            let up = build(Side::Up);
+            let low = low.join().unwrap_or_else(|_| build(Side::Low));
             (up, low)
         });
         Self {

@@ -529,24 +529,33 @@ fn pinhole_homography_is_the_camera_and_matches_telecentric_without_tilt() {
 
 #[test]
 fn polyline_is_within_tolerance_of_the_exact_outline() {
-    let mut s = helix_scene(View::Pinhole, Hand::Right, 1);
-    s.camera.camera_distance_mm = 150.0;
-    s.camera.camera_tilt_deg = [1.0, -1.0];
-    let r = RowRenderer::new(&s).expect("renderer");
-    let o = r.outline.as_ref().expect("outline");
-    let mut worst: f64 = 0.0;
-    for i in 0..4000 {
-        let x = -3.0 + 6.0 * (i as f64 + 0.377) / 4000.0;
-        for (side, pl) in [(Side::Up, &o.up), (Side::Low, &o.low)] {
-            let exact = o.helix.outline_y(x, side);
-            let w = V2::new(x, exact);
-            let mut best = (f64::INFINITY, w);
-            pl.nearest(w, &mut best);
-            worst = worst.max(best.0);
+    let mut pin = helix_scene(View::Pinhole, Hand::Right, 1);
+    pin.camera.camera_distance_mm = 150.0;
+    pin.camera.camera_tilt_deg = [1.0, -1.0];
+    // Telecentric (one period sampled and repeated), tilted, two starts.
+    let mut tele = helix_scene(View::Telecentric, Hand::Left, 2);
+    tele.camera.tilt_deg = [1.0, 2.0];
+    for s in [pin, tele] {
+        let r = RowRenderer::new(&s).expect("renderer");
+        let o = r.outline.as_ref().expect("outline");
+        let mut worst: f64 = 0.0;
+        for i in 0..4000 {
+            let x = -3.0 + 6.0 * (i as f64 + 0.377) / 4000.0;
+            for (side, pl) in [(Side::Up, &o.up), (Side::Low, &o.low)] {
+                let exact = o.helix.outline_y(x, side);
+                let w = V2::new(x, exact);
+                let mut best = (f64::INFINITY, w);
+                pl.nearest(w, &mut best);
+                worst = worst.max(best.0);
+            }
         }
+        // 0.0005 px at 0.01 mm/px.
+        assert!(
+            worst < 0.0005 * 0.01,
+            "{:?}: polyline error {worst} mm",
+            s.camera.view
+        );
     }
-    // 0.0005 px at 0.01 mm/px.
-    assert!(worst < 0.0005 * 0.01, "polyline error {worst} mm");
 }
 
 #[test]

@@ -375,13 +375,28 @@ pub(crate) fn build(
     let cam = &scene.camera;
     let px = |p: V2| h.to_pixel(p).arr();
     let (lo, hi) = visible_x_range(h, &scene.camera);
+    // The seen points of every tooth (two threads: each costs some 150 outline
+    // evaluations).
+    let seen_of = |part: &[(ProfileSide, i64, ToothGeom, bool)]| -> Vec<[V2; 3]> {
+        part.iter()
+            .map(|(profile, _, g, _)| match helix {
+                Some(hx) => seen_points(pr, hx, *profile, g),
+                None => [g.apex, g.crest_point, g.root_point],
+            })
+            .collect()
+    };
+    let (first, second) = teeth.split_at(teeth.len() / 2);
+    let seen: Vec<[V2; 3]> = std::thread::scope(|sc| {
+        let h2 = sc.spawn(|| seen_of(second));
+        let mut a = seen_of(first);
+        a.extend(h2.join().unwrap_or_else(|_| seen_of(second)));
+        a
+    });
     let teeth = teeth
         .into_iter()
-        .map(|(profile, index, g, complete)| {
-            let [apex_seen, crest_seen, root_seen] = match helix {
-                Some(hx) => seen_points(pr, hx, profile, &g),
-                None => [g.apex, g.crest_point, g.root_point],
-            };
+        .zip(seen)
+        .map(|((profile, index, g, complete), seen)| {
+            let [apex_seen, crest_seen, root_seen] = seen;
             ToothTruth {
                 profile,
                 index,
