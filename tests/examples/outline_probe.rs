@@ -3,26 +3,48 @@
 //! truth.
 //!
 //! ```sh
-//! cargo run --release -p threadcam-tests --example outline_probe -- [SCENE.json]
+//! cargo run --release -p threadcam-tests --example outline_probe -- [SCENE.json | sweep I [W H]]
 //! ```
 
+use std::time::Instant;
 use threadcam_hil_sim::render::{Scene, render};
-use threadcam_host::measure::{HelixOptions, measure_grey_with};
+use threadcam_host::measure::{HelixOptions, measure_grey_with, measure_vision_with, pipeline};
 use threadcam_protocol::AxisMode;
 use threadcam_tests::sweep::truth_mapping;
+use threadcam_tests::sweep::{Sensor, frame_scene, truth_helix};
 
 fn main() {
-    let scene: Scene = match std::env::args().nth(1) {
+    // A scene file, or `sweep I [W H]`: frame I of the accuracy sweep.
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let scene: Scene = match args.first().map(String::as_str) {
+        Some("sweep") => {
+            let i = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(0);
+            let w = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(5480);
+            let h = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(3648);
+            frame_scene(
+                i,
+                Sensor {
+                    width: w,
+                    height: h,
+                },
+            )
+        }
         Some(p) => serde_json::from_str(&std::fs::read_to_string(p).expect("scene file"))
             .expect("scene JSON"),
         None => Scene::default(),
     };
+    // `PROBE_FLAT=1`: the same scene as a flat profile (the old model), for comparison.
+    let mut scene = scene;
+    if std::env::var_os("PROBE_FLAT").is_some() {
+        scene.camera.view = threadcam_hil_sim::render::View::Flat;
+        scene.camera.camera_tilt_deg = [0.0, 0.0];
+    }
     let (img, truth) = render(&scene).expect("valid scene");
     let map = truth_mapping(&truth);
     for planar in [true, false] {
         let opts = HelixOptions {
             planar,
-            ..HelixOptions::default()
+            ..truth_helix(&truth)
         };
         let m = measure_grey_with(&img, AxisMode::Auto, &map, &opts).expect("measured");
         let p = &m.params;
@@ -40,6 +62,29 @@ fn main() {
                 .map_or(f64::NAN, |v| v.value - truth.included_angle_deg),
             m.elapsed_ms,
             m.outline_correction
+        );
+    }
+    // The model's own cost: the parameters from the same features, 15 times.
+    let vision = pipeline::run(&img, AxisMode::Auto).expect("pipeline");
+    for planar in [true, false] {
+        let opts = HelixOptions {
+            planar,
+            ..truth_helix(&truth)
+        };
+        let mut t: Vec<f64> = (0..15)
+            .map(|_| {
+                let t0 = Instant::now();
+                let _ =
+                    measure_vision_with(vision.clone(), img.width(), img.height(), &map, t0, &opts);
+                t0.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        println!(
+            "{:7} parameters from the features: best {:.2} ms, median {:.2} ms",
+            if planar { "planar" } else { "helix" },
+            t[0],
+            t[7]
         );
     }
 }

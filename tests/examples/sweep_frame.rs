@@ -6,9 +6,9 @@
 //! ```
 
 use threadcam_hil_sim::render::render;
-use threadcam_host::measure::measure_grey;
+use threadcam_host::measure::measure_grey_with;
 use threadcam_protocol::AxisMode;
-use threadcam_tests::sweep::{Sensor, errors, frame_scene, truth_mapping};
+use threadcam_tests::sweep::{Sensor, errors, frame_scene, truth_helix, truth_mapping};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -18,7 +18,12 @@ fn main() {
     if let Some(p) = args.iter().position(|a| a == "--png") {
         img.save(&args[p + 1]).expect("png written");
     }
-    let m = match measure_grey(&img, AxisMode::Auto, &truth_mapping(&truth)) {
+    let m = match measure_grey_with(
+        &img,
+        AxisMode::Auto,
+        &truth_mapping(&truth),
+        &truth_helix(&truth),
+    ) {
         Ok(m) => m,
         Err(e) => {
             println!("FAILED: {e}");

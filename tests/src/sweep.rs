@@ -7,19 +7,26 @@
 //!   the truth homography) ─► FrameErrors (um, deg) ─► Summary (95th percentile |error|)
 //! ```
 //!
-//! Frame `i` is a pure function of `i` (seeded): axis horizontal for even `i`, vertical
-//! for odd `i` (and for every scale below [`MIN_HORIZONTAL_MM_PER_PX`], where the rod
-//! does not fit the sensor's 3648 px height); the axis turned by up to 3 deg, the object
-//! plane tilted by up to 3 deg about each world axis; scale 0.006-0.03 mm/px
-//! (log-spaced by a golden-ratio sequence, frame 0 is the seed's 0.0119); blur
-//! 0.8-1.5 px, noise 1-4 grey levels; dust and iron filings on the thread, oil films,
-//! background particles; the thread's axial phase random.
+//! Frame `i` is a pure function of `i` (seeded). Every frame is a real, helical thread
+//! (issue 17): the seed's rod (frame 0, every ninth) or ISO M8-M36 ([`ISO_THREADS`]),
+//! seen telecentric (frames 0, 1, 4, 5, ...: the object plane and with it the view
+//! direction tilted by up to 3 deg about each world axis) or through a pinhole camera
+//! (frames 2, 3, 6, 7, ...: 150-800 mm from the axis, tilted up to 2 deg about each
+//! axis), measured through the calibration a perfect calibration would write
+//! ([`truth_calibration`]) against the axial-section truth. Axis horizontal for even
+//! `i`, vertical for odd `i` (and for every scale below [`MIN_HORIZONTAL_MM_PER_PX`],
+//! or where the thread does not fit the sensor's height); the axis turned by up to
+//! 3 deg; scale 0.005-0.03 mm/px (log-spaced by a golden-ratio sequence, frame 0 is the
+//! seed's 0.0119); blur 0.8-1.5 px, noise 1-4 grey levels; dust and iron filings on
+//! the thread, oil films, background particles; the thread's axial phase random.
 
 use crate::stats::{Mix, Stat, stat};
 use serde::Serialize;
-use threadcam_hil_sim::render::{Scene, Truth, render};
+use threadcam_hil_sim::render::{Scene, Truth, View, render};
 use threadcam_host::calib::{Calibration, WorldMap};
-use threadcam_host::measure::{Estimate, Mapping, Measurement, measure_grey};
+use threadcam_host::measure::{
+    Estimate, HelixOptions, Mapping, Measurement, ThreadHand, measure_grey_with,
+};
 use threadcam_protocol::AxisMode;
 
 /// Below this scale (mm/px) a horizontal rod (26.9 mm major diameter plus margin)
@@ -53,27 +60,64 @@ impl Sensor {
     };
 }
 
+/// The threads of the sweep: the seed's sucker rod (frame 0 and every ninth) and ISO
+/// 261 coarse M8-M36 on the ISO 68-1 basic profile (60 deg, crest flat P/8, external
+/// minor diameter d3 = d - 1.22687 P, root radius 0.125 P): `(major, pitch)`, mm.
+pub const ISO_THREADS: [(f64, f64); 8] = [
+    (8.0, 1.25),
+    (10.0, 1.5),
+    (12.0, 1.75),
+    (16.0, 2.0),
+    (20.0, 2.5),
+    (24.0, 3.0),
+    (30.0, 3.5),
+    (36.0, 4.0),
+];
+
 /// The scene of sweep frame `i` (module doc).
 pub fn frame_scene(i: u32, sensor: Sensor) -> Scene {
     let mut r = Mix(0x7468_7265_6164_0000 ^ u64::from(i));
     let mut s = Scene::default();
     s.seed = u64::from(i) + 1000;
-    // Golden-ratio spread of log(scale) over [0.006, 0.03]; frame 0 the seed's.
+    // The thread: the seed's rod, then the ISO sizes in turn.
+    let k = i % 9;
+    if k > 0 {
+        let (d, p) = ISO_THREADS[(k - 1) as usize];
+        s.thread.major_mm = d;
+        s.thread.pitch_mm = p;
+        s.thread.minor_mm = d - 1.226_869 * p;
+        s.thread.crest_flat_mm = p / 8.0;
+        s.thread.root_radius_mm = 0.125 * p;
+    }
+    // Golden-ratio spread of log(scale) over [0.005, 0.03]; frame 0 the seed's.
     let scale = if i == 0 {
         0.0119
     } else {
         let f = (f64::from(i) * 0.618_033_988_75).fract();
-        0.006 * 5f64.powf(f)
+        0.005 * 6f64.powf(f)
     };
-    // The smallest scale that shows both profiles of the rod on this sensor.
-    let fits = |px: u32| 26.9 / f64::from(px) * 1.03;
+    // The smallest scale that shows both profiles of the thread on this sensor.
+    let major = s.thread.major_mm;
+    let fits = |px: u32| major / f64::from(px) * 1.03;
     let scale = scale.max(fits(sensor.width.max(sensor.height)));
     let vertical = i % 2 == 1 || scale < fits(sensor.height).max(MIN_HORIZONTAL_MM_PER_PX);
     s.camera.width = sensor.width;
     s.camera.height = sensor.height;
     s.camera.mm_per_px = scale;
     s.camera.axis_angle_deg = if vertical { 90.0 } else { 0.0 } + r.range(-3.0, 3.0);
-    s.camera.tilt_deg = [r.range(-3.0, 3.0), r.range(-3.0, 3.0)];
+    // The optics: telecentric (its object plane tilted up to 3 deg, the view direction
+    // with it) for frames 0, 1, 4, 5, ...; a pinhole camera 150-800 mm from the axis
+    // (log-spaced), tilted up to 2 deg about each axis, for frames 2, 3, 6, 7, ...
+    let tilt = [r.range(-3.0, 3.0), r.range(-3.0, 3.0)];
+    if (i / 2) % 2 == 1 {
+        s.camera.view = View::Pinhole;
+        let f = (f64::from(i) * 0.754_877_666_246_692_7).fract();
+        s.camera.camera_distance_mm = 150.0 * (800.0f64 / 150.0).powf(f);
+        s.camera.camera_tilt_deg = [tilt[0] * 2.0 / 3.0, tilt[1] * 2.0 / 3.0];
+    } else {
+        s.camera.view = View::Telecentric;
+        s.camera.tilt_deg = tilt;
+    }
     s.camera.blur_px = r.range(0.8, 1.5);
     s.camera.noise = r.range(1.0, 4.0);
     s.thread.phase_mm = r.range(0.0, s.thread.pitch_mm);
@@ -86,14 +130,51 @@ pub fn frame_scene(i: u32, sensor: Sensor) -> Scene {
     s
 }
 
-/// The world mapping of a rendered frame: its exact homography as a calibration file
-/// holding only `homography` (the seed's Eq. 5 case).
+/// The calibration file a perfect calibration of a rendered frame's camera would
+/// write: its exact homography, with the camera matrix and distortion of a lens, and
+/// the projection (issue 17): `perspective` (K and H locate the camera) for a pinhole
+/// view, `telecentric` with the view direction for a telecentric one, no key for a
+/// flat frame (the seed's Eq. 5 case).
+pub fn truth_calibration(t: &Truth) -> serde_json::Value {
+    let mut cal = serde_json::json!({ "homography": t.homography });
+    if let Some(k) = t.camera_matrix {
+        cal["camera_matrix"] = serde_json::json!(k);
+    }
+    if let Some(d) = t.distortion {
+        cal["distortion"] = serde_json::json!(d);
+    }
+    match t.projection.as_str() {
+        "pinhole" => cal["projection"] = serde_json::json!("perspective"),
+        "telecentric" => {
+            cal["projection"] = serde_json::json!("telecentric");
+            if let Some(v) = t.view_direction {
+                cal["view_direction"] = serde_json::json!(v);
+            }
+        }
+        _ => {}
+    }
+    cal
+}
+
+/// The world mapping of a rendered frame, through [`truth_calibration`].
 pub fn truth_mapping(t: &Truth) -> Mapping {
-    let text = serde_json::json!({ "homography": t.homography }).to_string();
-    let cal = Calibration::from_json_str(&text).expect("the truth homography is a valid file");
+    let text = truth_calibration(t).to_string();
+    let cal = Calibration::from_json_str(&text).expect("the truth calibration is a valid file");
     Mapping::Calibrated(Box::new(
         WorldMap::new(&cal).expect("invertible truth homography"),
     ))
+}
+
+/// The thread model of a rendered frame: its hand and starts, planar for a flat one.
+pub fn truth_helix(t: &Truth) -> HelixOptions {
+    HelixOptions {
+        hand: match t.hand {
+            threadcam_hil_sim::render::Hand::Left => ThreadHand::Left,
+            threadcam_hil_sim::render::Hand::Right => ThreadHand::Right,
+        },
+        starts: t.starts,
+        planar: t.projection == "flat",
+    }
 }
 
 /// Signed errors of one frame (measured - truth), um and deg; `None` where the
@@ -147,7 +228,12 @@ pub fn errors(frame: u32, scene: &Scene, m: &Measurement, t: &Truth) -> FrameErr
 pub fn run_frame(i: u32, sensor: Sensor) -> FrameErrors {
     let scene = frame_scene(i, sensor);
     let (img, truth) = render(&scene).expect("sweep scenes are valid");
-    match measure_grey(&img, AxisMode::Auto, &truth_mapping(&truth)) {
+    match measure_grey_with(
+        &img,
+        AxisMode::Auto,
+        &truth_mapping(&truth),
+        &truth_helix(&truth),
+    ) {
         Ok(m) => errors(i, &scene, &m, &truth),
         Err(e) => FrameErrors {
             frame: i,

@@ -150,13 +150,14 @@ fn the_simulated_camera_serves_thread_features_over_the_link() {
     let complete = truth.teeth.iter().filter(|t| t.complete).count();
     assert_eq!(v.teeth.len(), complete, "{:?}", v.counters);
     assert_eq!(v.axis, Some(threadcam_protocol::Axis::Horizontal));
-    // Frame 1 is the truth's seed; its apexes match the truth.
+    // Frame 1 is the truth's seed; its apexes match the truth's apexes as seen (the
+    // outline of the helix, not the axial section).
     for t in &v.teeth {
         let (x, y) = (t.apex.x_q8 as f64 / 256.0, t.apex.y_q8 as f64 / 256.0);
         let best = truth
             .teeth
             .iter()
-            .map(|tt| ((tt.apex_px[0] - x).powi(2) + (tt.apex_px[1] - y).powi(2)).sqrt())
+            .map(|tt| ((tt.apex_seen_px[0] - x).powi(2) + (tt.apex_seen_px[1] - y).powi(2)).sqrt())
             .fold(f64::INFINITY, f64::min);
         assert!(best < 0.1, "apex off by {best} px");
     }

@@ -109,8 +109,10 @@ fn check(name: &str, scene: &Scene, map: impl Fn(&Truth) -> Mapping) {
     }
 }
 
+/// The truth's calibration: its homography, and how the camera sees (a telecentric
+/// view tilted with the object plane: the view direction; issue 17).
 fn calibrated(t: &Truth) -> Mapping {
-    let text = serde_json::json!({ "homography": t.homography }).to_string();
+    let text = threadcam_tests::sweep::truth_calibration(t).to_string();
     let cal = Calibration::from_json_str(&text).unwrap();
     Mapping::Calibrated(Box::new(WorldMap::new(&cal).unwrap()))
 }

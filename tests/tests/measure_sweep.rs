@@ -1,20 +1,21 @@
-//! The issue-4 accuracy sweep, reduced for `cargo test`: eight of the sweep's frames
-//! (`threadcam_tests::sweep`, the same scenes: axis horizontal and vertical, tilts up
-//! to 3 deg, blur 0.8-1.5 px, noise 1-4 grey levels, dust, filings, oil films and
-//! background particles) on a 2740 x 1824 sensor, i.e. a quarter of the seed's frame
-//! area (scales below 0.0101 mm/px do not fit the rod on it and are raised to that).
-//! The frames were picked for the failure modes of the first run: coarse scales with
-//! more teeth than the device's line store (8, 16, 24), the finest scales with few
-//! teeth (5, 13, 26 before the scale clamp), vertical axes (3, 21) and the seed's
-//! frame (0).
+//! The accuracy sweep (issues 4 and 17), reduced for `cargo test`: eight of the sweep's
+//! frames (`threadcam_tests::sweep`, the same scenes: real helical threads, the seed's
+//! rod and ISO M8-M36, telecentric views tilted up to 3 deg and pinhole cameras
+//! 150-800 mm away tilted up to 2 deg, axis horizontal and vertical, blur 0.8-1.5 px,
+//! noise 1-4 grey levels, dust, filings, oil films and background particles) on a
+//! 2740 x 1824 sensor, i.e. a quarter of the seed's frame area (scales too fine to
+//! show the whole thread on it are raised). Frames 2, 3, 6, 7 and 26 are pinhole
+//! views, 0, 13 and 21 telecentric; 21 is the hardest (M12 at 0.029 mm/px, 60 px per
+//! pitch), 7 and 26 have few teeth.
 //!
 //! Asserts the issue's targets on the 95th percentile |error| (nearest rank over the
-//! eight frames, i.e. the largest): pitch <= 0.25 um, major, minor and pitch
-//! diameter <= 2 um, and no frame fails. The included angle misses its 0.03 deg on
-//! this set (0.045 deg) and is guarded at 0.05 deg (see the test). The full sweep
-//! (30 frames at 5480 x 3648) is `cargo run --release -p threadcam-tests --example
-//! measure_sweep`; its figures are in BENCHMARKS.md. Figures are printed
-//! (`cargo test --test measure_sweep -- --nocapture`).
+//! eight frames, i.e. the largest) against the axial-section truth: pitch <= 0.25 um,
+//! major, minor and pitch diameter <= 2 um, every parameter of every frame measured;
+//! the included angle's 0.03 deg on the frames with at least 100 px per pitch (it is
+//! missed below, see the test). The full sweep (36 frames at 5480 x 3648) is `cargo
+//! run --release -p threadcam-tests --example measure_sweep -- 36`; its figures are in
+//! BENCHMARKS.md. Figures are printed (`cargo test --test measure_sweep --
+//! --nocapture`).
 
 use threadcam_tests::sweep::{Sensor, run_frame, summarise, targets};
 
@@ -25,7 +26,10 @@ const REDUCED: Sensor = Sensor {
 };
 
 /// The frames (module doc).
-const FRAMES: [u32; 8] = [0, 3, 5, 8, 13, 16, 21, 26];
+const FRAMES: [u32; 8] = [0, 2, 3, 6, 7, 13, 21, 26];
+
+/// Frames with at least this many pixels per pitch are held to the angle target.
+const ANGLE_MIN_PX_PER_PITCH: f64 = 100.0;
 
 #[test]
 fn reduced_sweep_meets_the_issue_4_targets() {
@@ -57,13 +61,32 @@ fn reduced_sweep_meets_the_issue_4_targets() {
             st.p95
         );
     }
-    // TARGET MISSED on this reduced set: the included angle's p95 (here the largest
-    // of eight) is 0.045 deg against the target's 0.03 deg, by 0.015 deg: frame 21
-    // (0.029 mm/px, vertical axis, 38 teeth on the reduced sensor) reads -0.045 deg,
-    // short flanks (about 60 px) still come out slightly steep. The full 30-frame
-    // sweep meets the target (p95 0.029 deg, BENCHMARKS.md). A regression guard at
-    // the best figure reached, not the target:
-    const ANGLE_GUARD_DEG: f64 = 0.05;
+    // The included angle meets its target where the flanks are long enough...
+    let long: Vec<_> = FRAMES
+        .iter()
+        .zip(&frames)
+        .filter(|(i, _)| {
+            let sc = threadcam_tests::sweep::frame_scene(**i, REDUCED);
+            sc.thread.pitch_mm / sc.camera.mm_per_px >= ANGLE_MIN_PX_PER_PITCH
+        })
+        .map(|(_, f)| f.clone())
+        .collect();
+    assert!(long.len() >= 5, "{} frames with long flanks", long.len());
+    let sl = summarise(&long);
+    assert!(
+        sl.angle_deg.p95 <= targets::ANGLE_DEG,
+        "included angle p95 {} deg over {} frames with >= {ANGLE_MIN_PX_PER_PITCH} px per pitch",
+        sl.angle_deg.p95,
+        long.len()
+    );
+    // ...and misses it on short ones. TARGET MISSED: frame 21 (M12, 1.75 mm pitch at
+    // 0.029 mm/px: 60 px per pitch, flanks' straight parts about 33 px) reads -0.154
+    // deg. Not the helix model: the same frame rendered as a flat profile reads -0.122
+    // deg measured planar (`PROBE_FLAT=1 cargo run --release -p threadcam-tests
+    // --example outline_probe -- sweep 21 2740 1824`); the device's flank fits on so
+    // few pixels come out steep (the old sweep's rod at the same scale: -0.045 deg).
+    // A regression guard at the figure reached, not the target:
+    const ANGLE_GUARD_DEG: f64 = 0.16;
     assert!(
         s.angle_deg.p95 <= ANGLE_GUARD_DEG,
         "included angle p95 {} deg (target {} deg)",

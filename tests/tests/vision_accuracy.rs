@@ -6,9 +6,14 @@
 //! Targets (issue 3): apex RMS <= 0.05 px on clean frames, <= 0.15 px with blur
 //! 1.5 px, noise 4 grey levels, dust and oil; teeth count exact on clean frames.
 //! Figures are printed (`cargo test --test vision_accuracy -- --nocapture`).
+//!
+//! The frames are real (helical) threads under the seed's telecentric lens (issue 17),
+//! so the device is held to the apexes of the outline as seen (`apex_seen_px`), not to
+//! the axial section's, which lie about 1.6 px further out; the flank-line test renders
+//! a flat profile (`View::Flat`), whose outline is the truth's straight flanks.
 
 use threadcam_firmware::vision::pipeline::Pipeline;
-use threadcam_hil_sim::render::{ProfileSide, Scene, Truth, render};
+use threadcam_hil_sim::render::{ProfileSide, Scene, Truth, View, render};
 use threadcam_protocol::{Axis, AxisMode, Config, Roi, Side, Tooth, Vision};
 
 /// Runs the device pipeline over a whole grey image, row by row.
@@ -45,7 +50,7 @@ fn apex_error(t: &Tooth, truth: &Truth) -> f64 {
         .teeth
         .iter()
         .filter(|tt| tt.profile == profile(t.side))
-        .map(|tt| ((tt.apex_px[0] - ax).powi(2) + (tt.apex_px[1] - ay).powi(2)).sqrt())
+        .map(|tt| ((tt.apex_seen_px[0] - ax).powi(2) + (tt.apex_seen_px[1] - ay).powi(2)).sqrt())
         .fold(f64::INFINITY, f64::min)
 }
 
@@ -202,8 +207,11 @@ fn the_full_seed_frame_is_measured_whole() {
 #[test]
 fn flank_lines_match_the_true_flanks() {
     // Each reported flank of a complete tooth against the straight part of the true
-    // flank: direction, and the distance of the true segment's ends from our line.
-    let o = measure(&window(), &Config::default());
+    // flank: direction, and the distance of the true segment's ends from our line. A
+    // flat profile: its outline is the section's straight flanks.
+    let mut flat = window();
+    flat.camera.view = View::Flat;
+    let o = measure(&flat, &Config::default());
     let (mut ang, mut off) = (vec![], vec![]);
     for t in &o.vision.teeth {
         let truth = o

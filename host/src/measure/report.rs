@@ -8,7 +8,8 @@
 //! units), `rejected` (teeth rejected as outliers, per parameter), `per_tooth`,
 //! `counters` (the device pipeline's stage counters), `model` (`projection`,
 //! `assumed`, `camera_distance_mm`, `hand`, `starts`, `object`: how the outline was
-//! read) and `outline_correction` (per parameter, what the helix model changed:
+//! read), `lost` (for each parameter that is `null`, which stage lost it and why) and
+//! `outline_correction` (per parameter, what the helix model changed:
 //! `pitch_um`, `major_diameter_um`, `minor_diameter_um`, `pitch_diameter_um`,
 //! `effective_diameter_um`, `flank_angle_deg`, `half_angle_left_deg`,
 //! `half_angle_right_deg`; `null` with `--planar`), and from `threadcam measure`
@@ -44,6 +45,65 @@ fn estimates(m: &Measurement) -> [Option<Estimate>; 8] {
         p.effective_diameter,
         p.flank_angle,
     ]
+}
+
+/// Why each parameter that was not measured is missing (JSON `lost`: key -> reason;
+/// empty when every parameter was measured), from what the device reported per tooth.
+pub fn lost(m: &Measurement) -> Map<String, Value> {
+    let p = &m.params;
+    let mut out = Map::new();
+    let side = |s: &str| p.teeth.iter().filter(|t| t.side == s).count();
+    let with = |s: &str, f: fn(&super::ToothParams) -> bool| {
+        p.teeth.iter().filter(|t| t.side == s && f(t)).count()
+    };
+    let (nu, nl) = (side("upper"), side("lower"));
+    let profiles = |what: &str, f: fn(&super::ToothParams) -> bool| {
+        let (cu, cl) = (with("upper", f), with("lower", f));
+        format!(
+            "needs {what} on both profiles: the device reported {what} on {cu} of {nu} upper and {cl} of {nl} lower teeth (a {what} needs at least {} flat-class edge points between the flanks: too narrow or too rounded at this scale, or covered by dirt)",
+            threadcam_firmware::vision::teeth::MIN_FLAT_POINTS
+        )
+    };
+    if p.pitch.is_none() {
+        out.insert(
+            "pitch_mm".into(),
+            json!(format!(
+                "needs two teeth on a profile: {nu} upper, {nl} lower teeth measured"
+            )),
+        );
+    }
+    if p.major_diameter.is_none() {
+        out.insert(
+            "major_diameter_mm".into(),
+            json!(profiles("crest points", |t| t.crest_mm.is_some())),
+        );
+    }
+    if p.minor_diameter.is_none() {
+        out.insert(
+            "minor_diameter_mm".into(),
+            json!(profiles("root points", |t| t.root_mm.is_some())),
+        );
+    }
+    if p.pitch_diameter.is_none() {
+        out.insert(
+            "pitch_diameter_mm".into(),
+            json!(if p.pitch.is_none() {
+                "needs the pitch".to_string()
+            } else {
+                format!("needs teeth on both profiles: {nu} upper, {nl} lower")
+            }),
+        );
+    }
+    if p.effective_diameter.is_none() {
+        out.insert(
+            "effective_diameter_mm".into(),
+            json!("needs the major and the minor diameter"),
+        );
+    }
+    if p.flank_angle.is_none() {
+        out.insert("flank_angle_deg".into(), json!("no tooth measured"));
+    }
+    out
 }
 
 fn axis_name(a: Option<Axis>) -> &'static str {
@@ -102,6 +162,7 @@ pub fn json(image: &str, mapping: Value, m: &Measurement) -> Value {
     o.insert("axis_direction".into(), json!(p.axis_direction));
     o.insert("per_tooth".into(), json!(p.teeth));
     o.insert("counters".into(), json!(m.vision.counters));
+    o.insert("lost".into(), Value::Object(lost(m)));
     o.insert("model".into(), json!(m.model));
     o.insert("outline_correction".into(), json!(m.outline_correction));
     Value::Object(o)
@@ -151,6 +212,12 @@ pub fn text(image: &str, m: &Measurement) -> String {
         s.push_str(&format!("\n  {k:<17} {v}"));
     }
     s.push_str(&format!("\n  {:<17} {}", "model", model_text(m)));
+    for (k, why) in lost(m) {
+        s.push_str(&format!(
+            "\n  not measured: {k}: {}",
+            why.as_str().unwrap_or_default()
+        ));
+    }
     s
 }
 
