@@ -327,6 +327,9 @@ impl Helix {
     }
 }
 
+/// Segments per bounding-box block of a [`Polyline`].
+const BLOCK: usize = 16;
+
 /// An adaptive polyline `y = f(x)` over `[x0, x1]`, indexed by x buckets.
 #[derive(Debug, Clone)]
 pub(crate) struct Polyline {
@@ -334,6 +337,8 @@ pub(crate) struct Polyline {
     x0: f64,
     inv_bw: f64,
     first: Vec<u32>,
+    /// Bounding boxes `[x0, x1, y0, y1]` of the segments `BLOCK k .. BLOCK (k + 1)`.
+    blocks: Vec<[f64; 4]>,
     /// Largest |slope| of a segment.
     pub(crate) lip: f64,
     pub(crate) ymin: f64,
@@ -422,11 +427,24 @@ impl Polyline {
         }
         let ymin = pts.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
         let ymax = pts.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+        let nseg = pts.len().saturating_sub(1);
+        let blocks = (0..nseg.div_ceil(BLOCK))
+            .map(|k| {
+                let v = &pts[k * BLOCK..=((k + 1) * BLOCK).min(nseg)];
+                let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+                for q in v {
+                    y0 = y0.min(q.y);
+                    y1 = y1.max(q.y);
+                }
+                [v[0].x, v[v.len() - 1].x, y0, y1]
+            })
+            .collect();
         Self {
             pts,
             x0: lo,
             inv_bw,
             first,
+            blocks,
             lip,
             ymin,
             ymax,
@@ -490,13 +508,36 @@ impl Polyline {
             }
         };
         check(i0, best);
+        // A block of segments whose bounding box is farther than the best so far is
+        // skipped whole.
+        let far = |k: usize, best: &(f64, V2)| {
+            let b = self.blocks[k];
+            let dx = (b[0] - w.x).max(w.x - b[1]).max(0.0);
+            let dy = (b[2] - w.y).max(w.y - b[3]).max(0.0);
+            dx * dx + dy * dy >= best.0 * best.0
+        };
+        let nseg = self.pts.len() - 1;
         let mut j = i0;
-        while j > 0 && self.pts[j].x >= w.x - best.0 {
+        while j > 0 {
             j -= 1;
+            if self.pts[j + 1].x < w.x - best.0 {
+                break;
+            }
+            if j % BLOCK == BLOCK - 1 && far(j / BLOCK, best) {
+                j -= BLOCK - 1;
+                continue;
+            }
             check(j, best);
         }
         let mut j = i0 + 1;
-        while j + 1 < self.pts.len() && self.pts[j].x <= w.x + best.0 {
+        while j < nseg {
+            if self.pts[j].x > w.x + best.0 {
+                break;
+            }
+            if j % BLOCK == 0 && far(j / BLOCK, best) {
+                j += BLOCK;
+                continue;
+            }
             check(j, best);
             j += 1;
         }
