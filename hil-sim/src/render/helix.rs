@@ -534,7 +534,7 @@ impl Polyline {
             if self.pts[j].x > w.x + best.0 {
                 break;
             }
-            if j % BLOCK == 0 && far(j / BLOCK, best) {
+            if j.is_multiple_of(BLOCK) && far(j / BLOCK, best) {
                 j += BLOCK;
                 continue;
             }
