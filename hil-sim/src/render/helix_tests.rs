@@ -581,9 +581,13 @@ fn telecentric_default_differs_from_flat_where_the_physics_says() {
         assert!((0.01..0.03).contains(&up), "apex seen {up} mm higher");
         assert!((tooth.apex_seen_mm[0] - tooth.apex_mm[0]).abs() < 1e-6);
     }
-    // Pinhole: magnified crest (the cylinder closed form at the crest).
+    // Pinhole: magnified crest (the cylinder closed form at the crest); a 70 mm field
+    // (0.05 mm/px) for the seen apexes far off the axis.
     let mut s = s;
     s.camera.view = View::Pinhole;
+    s.camera.width = 1400;
+    s.camera.height = 700;
+    s.camera.mm_per_px = 0.05;
     let r = RowRenderer::new(&s).expect("renderer");
     let t = r.truth();
     assert_eq!(t.projection, "pinhole");
@@ -591,7 +595,27 @@ fn telecentric_default_differs_from_flat_where_the_physics_says() {
     let rr = 0.5 * t.major_diameter_mm;
     let want = rr * 300.0 / (300.0f64 * 300.0 - rr * rr).sqrt();
     let k = t.camera_matrix.expect("K");
-    assert!((k[0] - 300.0 / 0.0119).abs() < 1e-6);
+    assert!((k[0] - 300.0 / 0.05).abs() < 1e-6);
+    // The seen apexes move smoothly along the rod (second differences of their
+    // offsets from the axial apexes below 5 um; a wrong flank crossing gives 100 um).
+    for side in [ProfileSide::Upper, ProfileSide::Lower] {
+        let off: Vec<[f64; 2]> = t
+            .complete_teeth(side)
+            .map(|x| {
+                [
+                    x.apex_seen_mm[0] - x.apex_mm[0],
+                    x.apex_seen_mm[1] - x.apex_mm[1],
+                ]
+            })
+            .collect();
+        assert!(off.len() > 20);
+        for w in off.windows(3) {
+            for k in 0..2 {
+                let d2 = w[2][k] - 2.0 * w[1][k] + w[0][k];
+                assert!(d2.abs() < 5e-3, "{side:?}: apex offsets {w:?}");
+            }
+        }
+    }
     for tooth in t.teeth.iter().filter(|x| x.complete) {
         // Near the axis the seen crest is the major cylinder's apparent radius (the
         // crest flat's helical band is a cylinder).

@@ -279,29 +279,28 @@ fn tls_line(pts: &[V2]) -> (V2, V2) {
     (c, V2::new(ang.cos(), ang.sin()))
 }
 
-/// The X near `x0` where `f(X) = level`, by expanding a bracket up to `reach` and the
-/// Illinois method; `x0` if there is no crossing in reach.
-fn crossing(f: &dyn Fn(f64) -> f64, x0: f64, level: f64, reach: f64) -> f64 {
+/// The X near `x0` where `f(X) = level` on a flank that rises with X (`rising`) or
+/// falls: the bracket is expanded (up to `reach`) only in the direction in which the
+/// flank approaches the level, then the Illinois method; `x0` if there is no
+/// crossing in reach.
+fn crossing(f: &dyn Fn(f64) -> f64, x0: f64, level: f64, reach: f64, rising: bool) -> f64 {
     let g = |x: f64| f(x) - level;
     let g0 = g(x0);
     if g0 == 0.0 {
         return x0;
     }
+    let dir = if (g0 > 0.0) == rising { -1.0 } else { 1.0 };
     let mut d = reach / 64.0;
     let mut br = None;
     while d <= reach * 1.0001 {
-        for x in [x0 - d, x0 + d] {
-            let gx = g(x);
-            if gx * g0 <= 0.0 {
-                br = Some(if x < x0 {
-                    (x, x0, gx, g0)
-                } else {
-                    (x0, x, g0, gx)
-                });
-                break;
-            }
-        }
-        if br.is_some() {
+        let x = x0 + dir * d;
+        let gx = g(x);
+        if gx * g0 <= 0.0 {
+            br = Some(if x < x0 {
+                (x, x0, gx, g0)
+            } else {
+                (x0, x, g0, gx)
+            });
             break;
         }
         d *= 2.0;
@@ -345,8 +344,9 @@ fn seen_points(pr: &Profile, helix: &Helix, side: ProfileSide, g: &ToothGeom) ->
     let f = |x: f64| s * helix.outline_y(x, hs);
     let reach = 0.25 * pr.p;
     let flank = |root: V2, crest: V2| -> (V2, V2) {
-        let x_root = crossing(&f, root.x, s * root.y, reach);
-        let x_crest = crossing(&f, crest.x, s * crest.y, reach);
+        let rising = crest.x > root.x;
+        let x_root = crossing(&f, root.x, s * root.y, reach, rising);
+        let x_crest = crossing(&f, crest.x, s * crest.y, reach, rising);
         let n = 48;
         let pts: Vec<V2> = (0..n)
             .map(|i| {
