@@ -581,6 +581,25 @@ fn telecentric_default_differs_from_flat_where_the_physics_says() {
         assert!((0.01..0.03).contains(&up), "apex seen {up} mm higher");
         assert!((tooth.apex_seen_mm[0] - tooth.apex_mm[0]).abs() < 1e-6);
     }
+    // Two starts, left hand: the lower axial section is in phase with the upper one,
+    // and the seen crests and roots (cylinders) sit exactly on the truth's points.
+    let mut s2 = s.clone();
+    s2.thread.starts = 2;
+    s2.thread.hand = Hand::Left;
+    let r2 = RowRenderer::new(&s2).expect("renderer");
+    let t2 = r2.truth();
+    assert_eq!((t2.starts, t2.hand), (2, Hand::Left));
+    let lower: Vec<_> = t2.complete_teeth(ProfileSide::Lower).collect();
+    assert!(!lower.is_empty());
+    for tooth in t2.teeth.iter().filter(|x| x.complete) {
+        assert!((tooth.crest_seen_mm[1] - tooth.crest_point_mm[1]).abs() < 1e-12);
+        assert!((tooth.root_seen_mm[1] - tooth.root_point_mm[1]).abs() < 1e-12);
+    }
+    for l in &lower {
+        // Crest centres at phase + k P (no half-pitch shift for an even start count).
+        let k = (l.crest_point_mm[0] - s2.thread.phase_mm) / s2.thread.pitch_mm;
+        assert!((k - k.round()).abs() < 1e-9, "lower crest at {k} pitches");
+    }
     // Pinhole: magnified crest (the cylinder closed form at the crest); a 70 mm field
     // (0.05 mm/px) for the seen apexes far off the axis.
     let mut s = s;
