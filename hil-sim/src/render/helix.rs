@@ -40,10 +40,11 @@
 //!
 //! With `start_mm` / `end_mm` the outline is the helical outline cut at plate
 //! `X = start` and `X = end` by straight face segments from `Y_low` to `Y_up`, i.e.
-//! the faces are drawn as if they lay in the plate plane. The true face is the plane
-//! `x = start` of the 3-D solid, which a tilted telecentric or pinhole view sees
-//! displaced by up to `|kappa| R_maj` along the axis and with its edge curve; this is
-//! not modelled (the default scene has no faces; the partial teeth at a face are
+//! the faces are drawn as if they lay in the plate plane. This is exact when
+//! `kappa = 0` (telecentric without tilt about y: every ray plane is `x = X`). The
+//! true face is the plane `x = start` of the 3-D solid, which a pinhole or a
+//! telecentric view tilted about y sees displaced by up to `|kappa| R_maj` along the
+//! axis and with its edge curve; this is not modelled (the default scene has no faces; the partial teeth at a face are
 //! never `complete` in the truth).
 
 use super::geometry::{V2, nearest_on_segment};

@@ -658,6 +658,8 @@ fn helix_scene_errors() {
     s.camera.perspective = [0.0, 0.0];
     s.camera.camera_distance_mm = -5.0;
     assert!(matches!(render(&s), Err(SceneError::Camera(_))));
+    s.camera.camera_distance_mm = 2.05; // inside the 2 mm thread
+    assert!(matches!(render(&s), Err(SceneError::Camera(_))));
     // A bad hand or view does not parse.
     let mut v = serde_json::to_value(helix_scene(View::Flat, Hand::Left, 1)).expect("json");
     assert_eq!(v["thread"]["hand"], "left");

@@ -798,6 +798,14 @@ fn build_outline(
     }
     let m = margin_mm + 64.0 * max_scale;
     let (lo, hi) = (lo - m, hi + m);
+    if let view::Proj::Pin { c } = proj
+        && c[1].hypot(c[2]) <= 1.05 * profile.r_maj
+    {
+        return Err(SceneError::Camera(
+            "the pinhole camera must be outside the thread (camera distance > 1.05 x major radius)"
+                .into(),
+        ));
+    }
     let helix = Helix::of_profile(profile, proj);
     let kmax = proj.kappa(lo).abs().max(proj.kappa(hi).abs());
     let slope = helix.radial.max_slope();
