@@ -4,20 +4,25 @@
 //! ```sh
 //! cargo run --release -p threadcam-tests --example measure_sweep            # 30 frames
 //! cargo run --release -p threadcam-tests --example measure_sweep -- 60 --json
+//! cargo run --release -p threadcam-tests --example measure_sweep -- 36 --planar  # uncorrected
 //! ```
 //!
-//! Prints one line per frame and the summary table (the one in BENCHMARKS.md); exits
-//! 1 when a target is missed.
+//! Prints one line per frame and the summary tables (all frames, then the telecentric
+//! and the pinhole frames apart: the ones in BENCHMARKS.md); exits 1 when a target is
+//! missed. `--planar` measures every frame as a flat object (no helix model: the
+//! method before issue 17), for the uncorrected error beside the corrected one.
 
-use threadcam_tests::sweep::{Sensor, run_frame, summarise};
+use threadcam_hil_sim::render::View;
+use threadcam_tests::sweep::{Sensor, frame_scene, run_frame_as, summarise};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let json = args.iter().any(|a| a == "--json");
+    let planar = args.iter().any(|a| a == "--planar");
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(30);
     let mut frames = vec![];
     for i in 0..n {
-        let f = run_frame(i, Sensor::SEED);
+        let f = run_frame_as(i, Sensor::SEED, planar);
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(
             "frame {i:2}: {:.4} mm/px, axis {:+6.2} deg, teeth {}/{}, {:.1} ms; pitch {} um, major {} um, minor {} um, pd {} um, angle {} deg{}",
@@ -39,10 +44,28 @@ fn main() {
         frames.push(f);
     }
     let s = summarise(&frames);
+    let of = |view: View| -> Vec<_> {
+        frames
+            .iter()
+            .filter(|f| frame_scene(f.frame, Sensor::SEED).camera.view == view)
+            .cloned()
+            .collect()
+    };
+    let (tele, pin) = (
+        summarise(&of(View::Telecentric)),
+        summarise(&of(View::Pinhole)),
+    );
     if json {
-        println!("{}", serde_json::json!({ "summary": s, "frames": frames }));
+        println!(
+            "{}",
+            serde_json::json!({ "summary": s, "telecentric": tele, "pinhole": pin, "frames": frames })
+        );
     } else {
         print!("{}", s.table());
+        println!("\ntelecentric frames:");
+        print!("{}", tele.table());
+        println!("\npinhole frames:");
+        print!("{}", pin.table());
     }
     let missed = s.missed();
     for m in &missed {

@@ -174,6 +174,7 @@ pub fn truth_helix(t: &Truth) -> HelixOptions {
         },
         starts: t.starts,
         planar: t.projection == "flat",
+        root_radius_mm: None,
     }
 }
 
@@ -226,14 +227,19 @@ pub fn errors(frame: u32, scene: &Scene, m: &Measurement, t: &Truth) -> FrameErr
 
 /// Renders and measures sweep frame `i`.
 pub fn run_frame(i: u32, sensor: Sensor) -> FrameErrors {
+    run_frame_as(i, sensor, false)
+}
+
+/// Renders and measures sweep frame `i`; `planar`: as a flat object (the outline taken
+/// for the axial section, the method before issue 17), for the uncorrected figures.
+pub fn run_frame_as(i: u32, sensor: Sensor, planar: bool) -> FrameErrors {
     let scene = frame_scene(i, sensor);
     let (img, truth) = render(&scene).expect("sweep scenes are valid");
-    match measure_grey_with(
-        &img,
-        AxisMode::Auto,
-        &truth_mapping(&truth),
-        &truth_helix(&truth),
-    ) {
+    let helix = HelixOptions {
+        planar,
+        ..truth_helix(&truth)
+    };
+    match measure_grey_with(&img, AxisMode::Auto, &truth_mapping(&truth), &helix) {
         Ok(m) => errors(i, &scene, &m, &truth),
         Err(e) => FrameErrors {
             frame: i,

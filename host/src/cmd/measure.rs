@@ -122,6 +122,10 @@ pub struct Args {
     /// is taken for the axial section.
     #[arg(long)]
     planar: bool,
+    /// Root radius of the helix model, mm (default 0.125 x pitch, the ISO 68-1 / UNR
+    /// minimum). It matters only for tilted and perspective views.
+    #[arg(long, value_name = "MM")]
+    root_radius_mm: Option<f64>,
 }
 
 /// The thread model of the flags (bad input for `--starts 0`).
@@ -137,10 +141,18 @@ fn helix_options(args: &Args) -> Result<HelixOptions, BadInput> {
             args.starts
         )));
     }
+    if let Some(r) = args.root_radius_mm
+        && !(r.is_finite() && r >= 0.0)
+    {
+        return Err(BadInput(format!(
+            "--root-radius-mm {r}: must be a finite number >= 0"
+        )));
+    }
     Ok(HelixOptions {
         hand: args.hand,
         starts: args.starts,
         planar: args.planar,
+        root_radius_mm: args.root_radius_mm,
     })
 }
 

@@ -79,8 +79,8 @@ impl Mapping {
     }
 }
 
-/// How the thread is modelled (`measure --hand --starts --planar`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How the thread is modelled (`measure --hand --starts --planar --root-radius-mm`).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HelixOptions {
     /// Hand of the helix.
     pub hand: ThreadHand,
@@ -88,6 +88,8 @@ pub struct HelixOptions {
     pub starts: u32,
     /// A flat object: no helix model, the outline is the section.
     pub planar: bool,
+    /// Root radius of the helix model, mm (`None`: 0.125 P).
+    pub root_radius_mm: Option<f64>,
 }
 
 impl Default for HelixOptions {
@@ -96,6 +98,7 @@ impl Default for HelixOptions {
             hand: ThreadHand::Right,
             starts: 1,
             planar: false,
+            root_radius_mm: None,
         }
     }
 }
@@ -114,6 +117,8 @@ pub struct ModelInfo {
     pub hand: &'static str,
     /// Starts.
     pub starts: u32,
+    /// Root radius the helix model assumed, mm (`None`: 0.125 times the pitch).
+    pub root_radius_mm: Option<f64>,
     /// `"helix"` (the outline corrected) or `"planar"` (`--planar`: taken as the
     /// section).
     pub object: &'static str,
@@ -241,6 +246,7 @@ pub fn measure_vision_with(
         },
         hand: opts.hand.name(),
         starts: opts.starts,
+        root_radius_mm: opts.root_radius_mm,
         object: if opts.planar { "planar" } else { "helix" },
     };
     let (params, outline_correction) = if opts.planar {
@@ -254,6 +260,7 @@ pub fn measure_vision_with(
                 axis_plane_offset_mm: offset,
                 hand: opts.hand,
                 starts: opts.starts.max(1),
+                root_radius_mm: opts.root_radius_mm,
             },
         )
     };

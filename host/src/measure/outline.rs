@@ -104,7 +104,16 @@ pub struct HelixModel {
     pub hand: ThreadHand,
     /// Number of starts (>= 1): the lead is `starts * P`.
     pub starts: u32,
+    /// Radius of the root's fillets, mm; `None`: [`DEFAULT_ROOT_RADIUS_PER_PITCH`]
+    /// times the pitch.
+    pub root_radius_mm: Option<f64>,
 }
+
+/// The root radius the model assumes unless told, per mm of pitch: 0.125 P, the
+/// minimum of ISO 68-1 / ASME B1.1 UNR external threads (their range is 0.108-0.144
+/// P). It matters only where a line of sight grazes the root off its centre (tilted or
+/// perspective views).
+pub const DEFAULT_ROOT_RADIUS_PER_PITCH: f64 = 0.125;
 
 /// Passes of correct-then-remeasure (module doc).
 pub const PASSES: usize = 3;
@@ -207,7 +216,7 @@ impl Frame {
 }
 
 /// The axial section of one tooth, periodic with the pitch (module doc): radii from
-/// the axis, axial positions in the thread frame.
+/// the axis, axial positions in the thread frame. Build with [`ToothModel::new`].
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ToothModel {
     /// Apex axial position and radius.
@@ -219,9 +228,68 @@ pub(crate) struct ToothModel {
     pub r_maj: f64,
     pub r_min: f64,
     pub p: f64,
+    root: Option<Root>,
+}
+
+/// The root's fillets: two arcs of radius `rho` tangent to the flat at `r_min` and to
+/// the flanks, in the groove coordinate `w = x - xa` (mod P, in [0, P)).
+#[derive(Clone, Copy, Debug)]
+struct Root {
+    rho: f64,
+    /// Centres' w of the right flank's fillet and of the next tooth's left flank's.
+    cr: f64,
+    cl: f64,
+    /// The arcs span [wr0, cr] and [cl, wl1].
+    wr0: f64,
+    wl1: f64,
 }
 
 impl ToothModel {
+    /// The tooth with its apex at `(xa, ra)`, flanks of `tan` half angles `tl`, `tr`,
+    /// a crest at `r_maj`, a root at `r_min` with fillets of radius `rho` (0: sharp
+    /// corners; shrunk to a single arc where two do not fit), pitch `p`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        xa: f64,
+        ra: f64,
+        tl: f64,
+        tr: f64,
+        r_maj: f64,
+        r_min: f64,
+        p: f64,
+        rho: f64,
+    ) -> Self {
+        let mut m = ToothModel {
+            xa,
+            ra,
+            tl,
+            tr,
+            r_maj,
+            r_min,
+            p,
+            root: None,
+        };
+        // The sharp root: from w_r (right flank meets the flat) to w_l (next left).
+        let wr = (ra - r_min) * tr;
+        let wl = p - (ra - r_min) * tl;
+        // A fillet at a corner of deflection 90 deg - a has tangent length
+        // rho tan((90 deg - a) / 2).
+        let half = |t: f64| 0.5 * (std::f64::consts::FRAC_PI_2 - t.atan());
+        let (kr, kl) = (half(tr).tan(), half(tl).tan());
+        if rho > 0.0 && wl > wr && kr + kl > 0.0 {
+            let rho = rho.min((wl - wr) / (kr + kl));
+            let (sr, sl) = (tr.atan().sin(), tl.atan().sin());
+            m.root = Some(Root {
+                rho,
+                cr: wr + rho * kr,
+                cl: wl - rho * kl,
+                wr0: wr - rho * kr * sr,
+                wl1: wl + rho * kl * sl,
+            });
+        }
+        m
+    }
+
     /// The section's radius at axial `x`.
     fn radius(&self, x: f64) -> f64 {
         self.radius_slope(x).0
@@ -231,6 +299,20 @@ impl ToothModel {
     fn radius_slope(&self, x: f64) -> (f64, f64) {
         let k = ((x - self.xa) / self.p).round();
         let u = x - self.xa - k * self.p;
+        if let Some(rt) = &self.root {
+            let w = if u < 0.0 { u + self.p } else { u };
+            let arc = |c: f64| {
+                let d = w - c;
+                let q = (rt.rho * rt.rho - d * d).max(1e-300).sqrt();
+                (self.r_min + rt.rho - q, d / q)
+            };
+            if w > rt.wr0 && w < rt.cr {
+                return arc(rt.cr);
+            }
+            if w > rt.cl && w < rt.wl1 {
+                return arc(rt.cl);
+            }
+        }
         let (depth, slope) = if -u * self.tr > u * self.tl {
             (-u / self.tl, 1.0 / self.tl)
         } else {
@@ -245,6 +327,7 @@ impl ToothModel {
             (r, slope)
         }
     }
+
     /// Axial position of the left (`right == false`) or right flank at radius `r`.
     fn flank_x(&self, r: f64, right: bool) -> f64 {
         if right {
@@ -546,19 +629,24 @@ mod tests {
     use super::*;
 
     fn rod(p: f64) -> ToothModel {
-        // The seed's rod: 60 deg, d = 26.9, crest flat P/8.
+        // The seed's rod: 60 deg, d = 26.9, crest flat P/8, root radius 0.125 P.
         let t = 30f64.to_radians().tan();
         let r_maj = 13.45;
         let c = p / 8.0;
-        ToothModel {
-            xa: 0.0,
-            ra: r_maj + 0.5 * c / t,
-            tl: t,
-            tr: t,
+        ToothModel::new(
+            0.0,
+            r_maj + 0.5 * c / t,
+            t,
+            t,
             r_maj,
-            r_min: r_maj - 17.0 / 24.0 * 0.866_025_403_784_438_6 * p,
+            r_maj - 17.0 / 24.0 * 0.866_025_403_784_438_6 * p,
             p,
-        }
+            0.125 * p,
+        )
+    }
+
+    fn cylinder(r: f64) -> ToothModel {
+        ToothModel::new(0.0, r, 0.577, 0.577, r, r, 2.54, 0.0)
     }
 
     fn frame(eye: Eye, hand: ThreadHand) -> Frame {
@@ -567,6 +655,7 @@ mod tests {
             axis_plane_offset_mm: 0.0,
             hand,
             starts: 1,
+            root_radius_mm: None,
         };
         Frame::new(V { x: 0.0, y: 0.0 }, V { x: 1.0, y: 0.0 }, &model, 2.54).unwrap()
     }
@@ -575,12 +664,7 @@ mod tests {
     fn a_cylinder_under_a_pinhole_looks_r_d_over_sqrt_d2_minus_r2() {
         for d in [150.0, 300.0, 800.0] {
             let f = frame(Eye::Centre([0.0, 0.0, d]), ThreadHand::Right);
-            let m = ToothModel {
-                r_maj: 10.0,
-                r_min: 10.0,
-                ra: 10.0,
-                ..rod(2.54)
-            };
+            let m = cylinder(10.0);
             let side = Side { f: &f, m, s: 1.0 };
             let got = side.outline(0.0);
             let want = 10.0 * d / (d * d - 100.0f64).sqrt();
@@ -590,12 +674,7 @@ mod tests {
         }
         // Telecentric: the radius itself.
         let f = frame(Eye::Parallel([0.0, 0.0, 1.0]), ThreadHand::Right);
-        let m = ToothModel {
-            r_maj: 10.0,
-            r_min: 10.0,
-            ra: 10.0,
-            ..rod(2.54)
-        };
+        let m = cylinder(10.0);
         assert!((Side { f: &f, m, s: 1.0 }.outline(3.0) - 10.0).abs() < 1e-12);
     }
 
@@ -700,12 +779,20 @@ mod tests {
                 axis_plane_offset_mm: offset,
                 hand,
                 starts,
+                root_radius_mm: None,
             };
             let f = Frame::new(V { x: 0.0, y: 0.0 }, V { x: 1.0, y: 0.0 }, &model, 2.54)
                 .expect("frame");
             for s in [1.0, -1.0] {
                 let side = Side { f: &f, m, s };
-                for x in [m.flank_x(12.6, true), m.flank_x(12.9, false), 0.0, 1.27] {
+                // Flanks, the crest, the root's centre and its fillet.
+                for x in [
+                    m.flank_x(12.6, true),
+                    m.flank_x(12.9, false),
+                    0.0,
+                    1.27,
+                    1.0,
+                ] {
                     let want = {
                         let (mut lo, mut hi) = (m.r_min - 0.5, m.r_maj + 0.5);
                         for _ in 0..36 {

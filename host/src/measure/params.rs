@@ -678,15 +678,10 @@ fn correct_teeth(
         if !(r_min > 0.0 && r_min < r_maj && r_maj <= ra + 1e-9) {
             return q.clone();
         }
-        let m = outline::ToothModel {
-            xa,
-            ra,
-            tl: bl,
-            tr: -br,
-            r_maj,
-            r_min,
-            p,
-        };
+        let rho = model
+            .root_radius_mm
+            .unwrap_or(outline::DEFAULT_ROOT_RADIUS_PER_PITCH * p);
+        let m = outline::ToothModel::new(xa, ra, bl, -br, r_maj, r_min, p, rho);
         let side = outline::Side { f: &frame, m, s };
         let radius = |v: V| s * frame.local_of(v).1;
         let left = outline::correct_flank(
