@@ -2,13 +2,21 @@
 //! `kind,nominal,measured,position` per image, for `threadcam verify`. An image
 //! whose block cannot be measured is reported on stderr and skipped; the exit code
 //! is then 3.
+//!
+//! Kinds (issue 17 item 5): `length`, `angle` (blocks), `pin` (a plain cylinder
+//! across the field, its axis in the plate plane: the diameter through the calibrated
+//! projection, [`measure::pin_diameter`]; `--planar` reports the apparent one) and
+//! `plug` (a thread plug gauge: the thread measurement of `threadcam measure`, its
+//! pitch diameter through the helix model; `--hand`, `--starts`, `--planar` as there).
 
 use super::print_json;
 use crate::BadInput;
 use std::path::PathBuf;
 use threadcam_host::calib::detect::GreyF32;
 use threadcam_host::calib::{Calibration, WorldMap};
-use threadcam_host::gauge::measure::{Block, measure_block};
+use threadcam_host::gauge::measure::{self, Block, measure_block};
+use threadcam_host::measure::{HelixOptions, Mapping, ThreadHand};
+use threadcam_protocol::AxisMode;
 
 /// Arguments of `threadcam gauge`.
 #[derive(clap::Args)]
@@ -19,10 +27,22 @@ pub struct Args {
     /// Calibration file (the blocks lie in its world plane).
     #[arg(long, value_name = "FILE")]
     calibration: PathBuf,
-    /// The block: length:MM or angle:DEG. Default: from the file name as
-    /// `threadcam-sim render-gauge` writes it (`length_20_p3_b.png`).
+    /// The gauge: length:MM or angle:DEG (blocks), pin:MM (a gauge pin's true
+    /// diameter) or plug:D2 (a thread plug gauge's certified pitch diameter). Default:
+    /// from the file name as `threadcam-sim render-gauge` writes it
+    /// (`length_20_p3_b.png`, `pin_10_p1.png`, `plug_25.2245_p1.png`).
     #[arg(long, value_name = "KIND:NOMINAL")]
     block: Option<String>,
+    /// Pins and plugs: no projection model (a flat object in the plate plane): the
+    /// diameter as seen in the plate.
+    #[arg(long)]
+    planar: bool,
+    /// Plugs: hand of the thread's helix.
+    #[arg(long, value_enum, default_value = "right")]
+    hand: ThreadHand,
+    /// Plugs: number of starts.
+    #[arg(long, default_value_t = 1)]
+    starts: u32,
     /// Position label for the CSV. Default: `pN` in the file name, else empty.
     #[arg(long)]
     position: Option<String>,
@@ -31,7 +51,15 @@ pub struct Args {
     json: bool,
 }
 
-fn parse_block(s: &str) -> Option<(Block, &'static str, f64)> {
+/// What one image holds.
+#[derive(Clone, Copy, Debug)]
+enum Gauge {
+    Block(Block),
+    Pin,
+    Plug,
+}
+
+fn parse_block(s: &str) -> Option<(Gauge, &'static str, f64)> {
     let (k, v) = s.split_once([':', '_'])?;
     let v: f64 = v
         .split('_')
@@ -40,8 +68,10 @@ fn parse_block(s: &str) -> Option<(Block, &'static str, f64)> {
         .ok()
         .filter(|x: &f64| x.is_finite() && *x > 0.0)?;
     match k {
-        "length" => Some((Block::Length(v), "length", v)),
-        "angle" => Some((Block::Angle(v), "angle", v)),
+        "length" => Some((Gauge::Block(Block::Length(v)), "length", v)),
+        "angle" => Some((Gauge::Block(Block::Angle(v)), "angle", v)),
+        "pin" => Some((Gauge::Pin, "pin", v)),
+        "plug" => Some((Gauge::Plug, "plug", v)),
         _ => None,
     }
 }
@@ -56,6 +86,16 @@ fn position_from_name(name: &str) -> Option<String> {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let cal = Calibration::load(&args.calibration).map_err(|e| BadInput(e.to_string()))?;
     let map = WorldMap::new(&cal).map_err(|e| BadInput(e.to_string()))?;
+    if args.starts == 0 || args.starts > 16 {
+        return Err(BadInput(format!("--starts {}: must be within 1..=16", args.starts)).into());
+    }
+    let helix = HelixOptions {
+        hand: args.hand,
+        starts: args.starts,
+        planar: args.planar,
+        ..HelixOptions::default()
+    };
+    let thread_map = Mapping::Calibrated(Box::new(map.clone()));
     let mut rows = Vec::new();
     let mut failed = 0usize;
     for path in &args.images {
@@ -64,14 +104,64 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let spec = args.block.clone().unwrap_or_else(|| name.clone());
-        let (block, kind, nominal) = parse_block(&spec).ok_or_else(|| {
+        let (gauge, kind, nominal) = parse_block(&spec).ok_or_else(|| {
             BadInput(format!(
-                "{}: give --block length:MM or angle:DEG",
+                "{}: give --block length:MM, angle:DEG, pin:MM or plug:D2 (> 0)",
                 path.display()
             ))
         })?;
-        let img = GreyF32::open(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-        let measured = match measure_block(&img, &map, block) {
+        let result = match gauge {
+            Gauge::Block(block) => {
+                let img = GreyF32::open(path)
+                    .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+                measure_block(&img, &map, block)
+                    .map(|m| (m, None))
+                    .map_err(|e| e.to_string())
+            }
+            Gauge::Pin => {
+                let img = GreyF32::open(path)
+                    .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+                measure::pin_diameter(&img, &map, args.planar)
+                    .map(|m| {
+                        let extra = serde_json::json!({
+                            "apparent": m.apparent_mm,
+                            "axis_offset_mm": m.axis_offset_mm,
+                            "axis_angle_deg": m.axis_angle_deg,
+                            "model": m.model,
+                        });
+                        (m.diameter_mm, Some(extra))
+                    })
+                    .map_err(|e| e.to_string())
+            }
+            Gauge::Plug => {
+                let img = threadcam_host::measure::load_grey(path)
+                    .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+                match threadcam_host::measure::measure_grey_with(
+                    &img,
+                    AxisMode::Auto,
+                    &thread_map,
+                    &helix,
+                ) {
+                    Ok(m) => match m.params.pitch_diameter {
+                        Some(e) => Ok((
+                            e.value,
+                            Some(serde_json::json!({
+                                "uncertainty": e.uncertainty,
+                                "model": if args.planar { "planar" } else { map.projection().0.name() },
+                                "outline_correction_um": m
+                                    .outline_correction
+                                    .as_ref()
+                                    .and_then(|c| serde_json::to_value(c).ok())
+                                    .and_then(|v| v.get("pitch_diameter").cloned()),
+                            })),
+                        )),
+                        None => Err("no pitch diameter measured".to_string()),
+                    },
+                    Err(e) => Err(e.to_string()),
+                }
+            }
+        };
+        let (measured, extra) = match result {
             Ok(m) => m,
             Err(e) => {
                 eprintln!("threadcam: {}: not measured: {e}", path.display());
@@ -90,19 +180,26 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             nominal,
             measured,
             position,
+            extra,
         ));
     }
     let done = if args.json {
         let v: Vec<serde_json::Value> = rows
             .iter()
-            .map(|(f, k, n, m, p)| {
-                serde_json::json!({"image": f, "kind": k, "nominal": n, "measured": m, "position": p})
+            .map(|(f, k, n, m, p, x)| {
+                let mut v = serde_json::json!({"image": f, "kind": k, "nominal": n, "measured": m, "position": p});
+                if let (Some(obj), Some(serde_json::Value::Object(more))) = (v.as_object_mut(), x) {
+                    for (key, val) in more {
+                        obj.insert(key.clone(), val.clone());
+                    }
+                }
+                v
             })
             .collect();
         print_json(&v)
     } else {
         out!("kind,nominal,measured,position");
-        for (_, k, n, m, p) in &rows {
+        for (_, k, n, m, p, _) in &rows {
             out!("{k},{n},{m:.6},{p}");
         }
         Ok(())

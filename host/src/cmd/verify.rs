@@ -9,8 +9,10 @@ use threadcam_host::gauge::verify::{Kind, MpeeBasis, block_stats, mpee, parse_cs
 /// Arguments of `threadcam verify`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// CSV of rows kind,nominal,measured[,position] (kind: length in mm or angle in
-    /// degrees; a header line is allowed); `-` reads stdin.
+    /// CSV of rows kind,nominal,measured[,position] (kind: length in mm, angle in
+    /// degrees, pin (a gauge pin's diameter, mm: counted as a length) or plug (a
+    /// thread plug gauge's pitch diameter, mm); a header line is allowed); `-` reads
+    /// stdin.
     // The help text's brackets are the syntax, not links.
     #[allow(rustdoc::broken_intra_doc_links)]
     #[arg(value_name = "CSV")]
@@ -55,7 +57,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         };
         out!(
             "{:<7} {:>6} {unit} {:>3} {:>11.4} {:>10.4} {:>10.4} {:>9.1} {du}",
-            format!("{:?}", b.kind).to_lowercase(),
+            b.gauge.csv_kind(b.kind),
             b.nominal,
             b.n,
             b.mean,
@@ -65,10 +67,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         );
     }
     if let Some(s) = &m.length {
-        out!("MPEE (length, basis {:?}): {s}, L in mm", m.basis);
+        out!(
+            "MPEE (length: blocks and pins, basis {:?}): {s}, L in mm",
+            m.basis
+        );
     }
     if let Some(s) = &m.angle {
         out!("MPEE (angle, basis {:?}): {s}", m.basis);
+    }
+    if let Some(s) = &m.plug {
+        out!("MPEE (plug pitch diameter, basis {:?}): {s}", m.basis);
     }
     Ok(())
 }

@@ -10,6 +10,12 @@
 //! chain trimmed by [`TRIM_FRACTION`] at both ends (blurred corners), and fitted with a
 //! total-least-squares line.
 //!
+//! Pin (a cylinder across the field, issue 17 item 5): the edge points split by the
+//! sign of their gradient along the mean edge normal into the two silhouette edges,
+//! each fitted with a total-least-squares line in the plate; their offsets across the
+//! axis are the apparent edges, inverted through the calibrated projection
+//! ([`pin_diameter`]).
+//!
 //! Length: the pair of opposite sides (of four) whose separation is nearest the
 //! nominal; the separation is the mean of the distances from each side's centroid to
 //! the other side's line. Angle: the interior angle, at the vertex of two fitted sides
@@ -80,9 +86,53 @@ fn dark_background_threshold(img: &GreyF32) -> f64 {
     0.5 * (quantile(DARK_QUANTILE) + quantile(0.5))
 }
 
+/// The candidate threshold for an object that may cover most of the image (a gauge
+/// pin across the field): midway between the darkest and the brightest
+/// [`DARK_QUANTILE`] quantiles.
+fn dark_bright_threshold(img: &GreyF32) -> f64 {
+    let mut hist = [0usize; 256];
+    for y in 0..img.height() as isize {
+        for x in 0..img.width() as isize {
+            let v = img.get(x, y).clamp(0.0, 255.0) as usize;
+            if let Some(h) = hist.get_mut(v) {
+                *h += 1;
+            }
+        }
+    }
+    let total: usize = hist.iter().sum();
+    let want = ((total as f64 * DARK_QUANTILE).ceil() as usize).max(1);
+    let mut acc = 0usize;
+    let mut dark = 0.0;
+    for (t, h) in hist.iter().enumerate() {
+        acc += *h;
+        if acc >= want {
+            dark = t as f64;
+            break;
+        }
+    }
+    acc = 0;
+    let mut bright = 255.0;
+    for (t, h) in hist.iter().enumerate().rev() {
+        acc += *h;
+        if acc >= want {
+            bright = t as f64;
+            break;
+        }
+    }
+    0.5 * (dark + bright)
+}
+
 /// Sub-pixel edge points (px) of the dark block.
 pub fn edge_points(img: &GreyF32) -> Vec<P> {
-    let t0 = dark_background_threshold(img);
+    edge_points_at(img, dark_background_threshold(img))
+        .into_iter()
+        .map(|e| e.0)
+        .collect()
+}
+
+/// Sub-pixel edge points (px) for the candidate threshold `t0`, each with the image
+/// gradient (central differences, grey levels per 2 px) at its nearest pixel.
+fn edge_points_at(img: &GreyF32, t0: f64) -> Vec<(P, P)> {
     let (w, h) = (img.width() as isize, img.height() as isize);
     let mut out = Vec::new();
     let k = PLATEAU_PX;
@@ -138,9 +188,9 @@ pub fn edge_points(img: &GreyF32) -> Vec<P> {
                     continue;
                 }
                 out.push(if horizontal {
-                    (p, line as f64)
+                    ((p, line as f64), (gx, gy))
                 } else {
-                    (line as f64, p)
+                    ((line as f64, p), (gx, gy))
                 });
             }
         }
@@ -311,4 +361,158 @@ pub fn measure_block(img: &GreyF32, map: &WorldMap, block: Block) -> Result<f64,
             best.ok_or(GaugeError::Sides(3))
         }
     }
+}
+
+/// A gauge pin's measurement.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PinMeasurement {
+    /// The true diameter through the projection model (the apparent one with
+    /// `planar`), mm.
+    pub diameter_mm: f64,
+    /// The diameter seen in the plate plane (the separation of the two fitted edges),
+    /// mm: what an uncorrected measurement reports.
+    pub apparent_mm: f64,
+    /// The axis's plate position across its direction, mm (from the plate origin,
+    /// along the edges' normal).
+    pub axis_offset_mm: f64,
+    /// The edges' direction in the plate, degrees from world x.
+    pub axis_angle_deg: f64,
+    /// `telecentric`, `perspective`, or `planar` (no correction).
+    pub model: &'static str,
+    /// Edge points used per edge.
+    pub edge_points: [usize; 2],
+}
+
+/// The true radius and axis offset of a cylinder whose apparent edges in the plate are
+/// at `q` (offsets across the axis direction, mm), its axis in the plane `z = z0`
+/// (world mm, z = x × y of the plate), seen from the 2-D section `(eye_n, eye_z)` of
+/// the projection (module doc of `threadcam_hil_sim::render::target_cli::pin` for the
+/// forward model):
+///
+/// - perspective (`eye` = camera centre `(c_n, h)`): the two rays from `C` through
+///   `(q_i, 0)` are tangent to the section circle, so its centre `A` lies on their
+///   bisector, at `z0`; `r` is the distance from `A` to either ray. Exact.
+/// - telecentric (`eye` = view direction `(v_n, v_z)`): the two tangents are parallel
+///   to it, `2 r = |q_2 - q_1| v_z / |(v_n, v_z)|`, the axis midway. Exact.
+///
+/// Returns `(r, axis offset)`, `None` if degenerate.
+pub fn pin_radius(q: [f64; 2], eye: (f64, f64), perspective: bool, z0: f64) -> Option<(f64, f64)> {
+    let (q1, q2) = (q[0].min(q[1]), q[0].max(q[1]));
+    if perspective {
+        let (cn, h) = eye;
+        if h == 0.0 {
+            return None;
+        }
+        let ray = |qi: f64| -> (f64, f64) {
+            let (dx, dz) = (qi - cn, -h);
+            let n = dx.hypot(dz);
+            (dx / n, dz / n)
+        };
+        let (u1, u2) = (ray(q1), ray(q2));
+        let b = (u1.0 + u2.0, u1.1 + u2.1);
+        if b.1 == 0.0 {
+            return None;
+        }
+        let t = (z0 - h) / b.1;
+        let a = (cn + t * b.0, h + t * b.1);
+        let r = ((a.0 - cn) * u1.1 - (a.1 - h) * u1.0).abs();
+        (r.is_finite() && r > 0.0).then_some((r, a.0))
+    } else {
+        let (vn, vz) = eye;
+        let n = vn.hypot(vz);
+        if n == 0.0 || vz == 0.0 {
+            return None;
+        }
+        let r = 0.5 * (q2 - q1) * vz.abs() / n;
+        // The axis point (y0, z0) projects along v to y0 - (v_n / v_z) z0 (the middle).
+        let mid = 0.5 * (q1 + q2) + vn / vz * z0;
+        (r.is_finite() && r > 0.0).then_some((r, mid))
+    }
+}
+
+/// Measures a gauge pin lying across the field with its axis in the plate plane: its
+/// two silhouette edges, mapped to the plate, inverted through the calibrated
+/// projection (`planar`: no correction, the apparent diameter).
+pub fn pin_diameter(
+    img: &GreyF32,
+    map: &WorldMap,
+    planar: bool,
+) -> Result<PinMeasurement, GaugeError> {
+    let t0 = dark_bright_threshold(img);
+    let px = edge_points_at(img, t0);
+    // Mean edge normal (dark -> bright gradient direction, doubled angle: the two
+    // edges' gradients are opposite), in pixels.
+    let (mut c2, mut s2) = (0.0, 0.0);
+    for (_, g) in &px {
+        let a = g.1.atan2(g.0);
+        let m = g.0.hypot(g.1);
+        c2 += m * (2.0 * a).cos();
+        s2 += m * (2.0 * a).sin();
+    }
+    let a = 0.5 * s2.atan2(c2);
+    let nrm = (a.cos(), a.sin());
+    let mut sides: [Vec<P>; 2] = [Vec::new(), Vec::new()];
+    for (p, g) in &px {
+        let Ok(w) = map.pixel_to_world(p.0, p.1) else {
+            continue;
+        };
+        let k = usize::from(g.0 * nrm.0 + g.1 * nrm.1 < 0.0);
+        if let Some(side) = sides.get_mut(k) {
+            side.push(w);
+        }
+    }
+    let counts = [sides[0].len(), sides[1].len()];
+    if counts.iter().any(|&n| n < 20) {
+        return Err(GaugeError::FewEdges(counts[0].min(counts[1])));
+    }
+    let l1 = line_fit(&sides[0]).ok_or(GaugeError::Sides(2))?;
+    let l2 = line_fit(&sides[1]).ok_or(GaugeError::Sides(2))?;
+    // Common direction (l2's aligned with l1's), its normal in the plate.
+    let d2 = if l1.1.0 * l2.1.0 + l1.1.1 * l2.1.1 >= 0.0 {
+        l2.1
+    } else {
+        (-l2.1.0, -l2.1.1)
+    };
+    let d = {
+        let (x, y) = (l1.1.0 + d2.0, l1.1.1 + d2.1);
+        let n = x.hypot(y);
+        (x / n, y / n)
+    };
+    let n = (-d.1, d.0);
+    // Offsets of each edge across the axis: its centroid, and the other line's
+    // centroid distance, averaged (the blocks' separation rule).
+    let q = [l1.0.0 * n.0 + l1.0.1 * n.1, l2.0.0 * n.0 + l2.0.1 * n.1];
+    let apparent = 0.5 * (dist_to_line(l1.0, &l2) + dist_to_line(l2.0, &l1));
+    let mid = 0.5 * (q[0] + q[1]);
+    let half = 0.5 * apparent;
+    let q = [mid - half, mid + half];
+    let axis_angle_deg = d.1.atan2(d.0).to_degrees();
+    if planar {
+        return Ok(PinMeasurement {
+            diameter_mm: apparent,
+            apparent_mm: apparent,
+            axis_offset_mm: mid,
+            axis_angle_deg,
+            model: "planar",
+            edge_points: counts,
+        });
+    }
+    let (proj, _) = map.projection();
+    let eye = map.eye();
+    let perspective = proj == crate::calib::Projection::Perspective;
+    let z0 = if perspective {
+        map.axis_plane_offset_mm() * eye[2].signum()
+    } else {
+        0.0
+    };
+    let (r, y0) = pin_radius(q, (eye[0] * n.0 + eye[1] * n.1, eye[2]), perspective, z0)
+        .ok_or(GaugeError::Sides(2))?;
+    Ok(PinMeasurement {
+        diameter_mm: 2.0 * r,
+        apparent_mm: apparent,
+        axis_offset_mm: y0,
+        axis_angle_deg,
+        model: proj.name(),
+        edge_points: counts,
+    })
 }

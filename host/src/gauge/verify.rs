@@ -12,6 +12,12 @@
 //! that bounds every block's error E(L): slope b from a least-squares fit of E on L
 //! (clamped to >= 0), K = floor(1/b) (no L term when b = 0 or K > 10^6), then
 //! A = ceil(max(E - L/K)) in whole um. Angles: A = ceil(max E) in whole arc-seconds.
+//!
+//! Gauge pins (kind `pin`, issue 17 item 5: a diameter, mm) work like lengths: their
+//! blocks enter the same `A + L/K` line with L the pin's diameter. Thread plug gauges
+//! (kind `plug`: the measured pitch diameter against the certified d2, mm) are a
+//! thread parameter, not a length between faces: their bound is stated on its own,
+//! `plug` = ceil(max E) in whole um.
 
 use serde::Serialize;
 
@@ -63,11 +69,38 @@ pub enum Kind {
     Angle,
 }
 
+/// Which gauge a row measured (the CSV's kind: `length`/`angle` are blocks).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Gauge {
+    /// A gauge block (length or angle).
+    #[default]
+    Block,
+    /// A gauge pin: its diameter, a length (kind [`Kind::Length`]).
+    Pin,
+    /// A thread plug gauge: its pitch diameter, mm (kind [`Kind::Length`]).
+    Plug,
+}
+
+impl Gauge {
+    /// The CSV kind of a row of this gauge and kind.
+    pub fn csv_kind(self, kind: Kind) -> &'static str {
+        match (self, kind) {
+            (Gauge::Pin, _) => "pin",
+            (Gauge::Plug, _) => "plug",
+            (Gauge::Block, Kind::Length) => "length",
+            (Gauge::Block, Kind::Angle) => "angle",
+        }
+    }
+}
+
 /// One measurement row.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     /// Kind.
     pub kind: Kind,
+    /// Which gauge (a block, a pin, a plug).
+    pub gauge: Gauge,
     /// Nominal value (mm or deg).
     pub nominal: f64,
     /// Measured value (mm or deg).
@@ -76,8 +109,8 @@ pub struct Row {
     pub position: Option<String>,
 }
 
-/// Parses `kind,nominal,measured[,position]` rows; a first line that does not start
-/// with `length` or `angle` is a header; blank lines and `#` comments are skipped.
+/// Parses `kind,nominal,measured[,position]` rows (kind `length`, `angle`, `pin` or
+/// `plug`); a first line that does not start with a kind is a header; blank lines and `#` comments are skipped.
 pub fn parse_csv(text: &str) -> Result<Vec<Row>, VerifyError> {
     let mut rows = Vec::new();
     for (i, raw) in text.lines().enumerate() {
@@ -86,14 +119,16 @@ pub fn parse_csv(text: &str) -> Result<Vec<Row>, VerifyError> {
             continue;
         }
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let kind = match f.first().map(|s| s.to_ascii_lowercase()) {
-            Some(k) if k == "length" => Kind::Length,
-            Some(k) if k == "angle" => Kind::Angle,
+        let (kind, gauge) = match f.first().map(|s| s.to_ascii_lowercase()) {
+            Some(k) if k == "length" => (Kind::Length, Gauge::Block),
+            Some(k) if k == "angle" => (Kind::Angle, Gauge::Block),
+            Some(k) if k == "pin" => (Kind::Length, Gauge::Pin),
+            Some(k) if k == "plug" => (Kind::Length, Gauge::Plug),
             _ if rows.is_empty() && i == 0 => continue,
             Some(k) => {
                 return Err(VerifyError::Line {
                     line: i + 1,
-                    reason: format!("kind `{k}` is not length or angle"),
+                    reason: format!("kind `{k}` is not length, angle, pin or plug"),
                 });
             }
             None => continue,
@@ -128,6 +163,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<Row>, VerifyError> {
         }
         rows.push(Row {
             kind,
+            gauge,
             nominal,
             measured: num(2, "measured")?,
             position: f.get(3).filter(|s| !s.is_empty()).map(|s| s.to_string()),
@@ -144,6 +180,8 @@ pub fn parse_csv(text: &str) -> Result<Vec<Row>, VerifyError> {
 pub struct BlockStats {
     /// Kind.
     pub kind: Kind,
+    /// Which gauge.
+    pub gauge: Gauge,
     /// Nominal (mm or deg).
     pub nominal: f64,
     /// Measurements.
@@ -177,21 +215,28 @@ pub struct Mpee {
     pub angle_arcsec: Option<f64>,
     /// E.g. "60''".
     pub angle: Option<String>,
+    /// Plug gauges: the pitch-diameter bound, um.
+    pub plug_um: Option<f64>,
+    /// E.g. "2 um".
+    pub plug: Option<String>,
 }
 
 /// Per-block statistics.
 pub fn block_stats(rows: &[Row]) -> Vec<BlockStats> {
-    let mut keys: Vec<(Kind, f64)> = Vec::new();
+    let mut keys: Vec<(Kind, Gauge, f64)> = Vec::new();
     for r in rows {
-        if !keys.iter().any(|k| k.0 == r.kind && k.1 == r.nominal) {
-            keys.push((r.kind, r.nominal));
+        if !keys
+            .iter()
+            .any(|k| k.0 == r.kind && k.1 == r.gauge && k.2 == r.nominal)
+        {
+            keys.push((r.kind, r.gauge, r.nominal));
         }
     }
     keys.iter()
-        .map(|&(kind, nominal)| {
+        .map(|&(kind, gauge, nominal)| {
             let sel: Vec<&Row> = rows
                 .iter()
-                .filter(|r| r.kind == kind && r.nominal == nominal)
+                .filter(|r| r.kind == kind && r.gauge == gauge && r.nominal == nominal)
                 .collect();
             let n = sel.len();
             let mean = sel.iter().map(|r| r.measured).sum::<f64>() / n as f64;
@@ -211,6 +256,7 @@ pub fn block_stats(rows: &[Row]) -> Vec<BlockStats> {
             }
             BlockStats {
                 kind,
+                gauge,
                 nominal,
                 n,
                 mean,
@@ -235,7 +281,7 @@ pub fn mpee(blocks: &[BlockStats], basis: MpeeBasis) -> Mpee {
     };
     let len: Vec<(f64, f64)> = blocks
         .iter()
-        .filter(|b| b.kind == Kind::Length)
+        .filter(|b| b.kind == Kind::Length && b.gauge != Gauge::Plug)
         .map(|b| (b.nominal, err(b) * 1000.0))
         .collect();
     let (mut a_um, mut k, mut text) = (None, None, None);
@@ -272,7 +318,15 @@ pub fn mpee(blocks: &[BlockStats], basis: MpeeBasis) -> Mpee {
         .map(|b| err(b) * 3600.0)
         .collect();
     let angle_arcsec = (!ang.is_empty()).then(|| ang.iter().fold(0.0f64, |a, b| a.max(*b)).ceil());
+    let plug: Vec<f64> = blocks
+        .iter()
+        .filter(|b| b.gauge == Gauge::Plug)
+        .map(|b| err(b) * 1000.0)
+        .collect();
+    let plug_um = (!plug.is_empty()).then(|| plug.iter().fold(0.0f64, |a, b| a.max(*b)).ceil());
     Mpee {
+        plug_um,
+        plug: plug_um.map(|a| format!("{a} um")),
         basis,
         length_a_um: a_um,
         length_k: k,
