@@ -39,6 +39,10 @@ fn main() {
         scene.camera.view = threadcam_hil_sim::render::View::Flat;
         scene.camera.camera_tilt_deg = [0.0, 0.0];
     }
+    // `PROBE_NOTILT=1`: without the telecentric view's tilt.
+    if std::env::var_os("PROBE_NOTILT").is_some() {
+        scene.camera.tilt_deg = [0.0, 0.0];
+    }
     let (img, truth) = render(&scene).expect("valid scene");
     let map = truth_mapping(&truth);
     for planar in [true, false] {
@@ -86,5 +90,17 @@ fn main() {
             t[0],
             t[7]
         );
+        // elapsed_ms as `threadcam measure` reports it: pipeline + parameters.
+        let mut e: Vec<f64> = (0..15)
+            .filter_map(|_| measure_grey_with(&img, AxisMode::Auto, &map, &opts).ok())
+            .map(|m| m.elapsed_ms)
+            .collect();
+        e.sort_by(f64::total_cmp);
+        if let (Some(best), Some(med)) = (e.first(), e.get(e.len() / 2)) {
+            println!(
+                "{:7} elapsed_ms (pipeline + parameters), 15 runs: best {best:.2} ms, median {med:.2} ms",
+                if planar { "planar" } else { "helix" }
+            );
+        }
     }
 }

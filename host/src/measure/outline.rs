@@ -616,11 +616,17 @@ pub(crate) fn correct_flank(
     }
 }
 
-/// A crest or root point with the model's outline-minus-section radius taken off.
-pub(crate) fn correct_point(side: &Side<'_>, q: V) -> V {
+/// A crest (`root == false`) or root point with the model's outline-minus-section
+/// radius taken off. The device's point is the centroid of the crest's (root's) flat
+/// edge points: the outline's extreme, which a tilted or converging line of sight
+/// shifts along the axis from the section's (onto the root's fillets). So the outline
+/// at the point is compared with the section's extreme, the major (minor) radius,
+/// not with the section at the same axial position.
+pub(crate) fn correct_point(side: &Side<'_>, q: V, root: bool) -> V {
     let f = side.f;
     let (x, y) = f.local_of(q);
-    let delta = side.outline(x) - side.m.radius(x);
+    let section = if root { side.m.r_min } else { side.m.r_maj };
+    let delta = side.outline(x) - section;
     f.plate_of(x, y - side.s * delta)
 }
 

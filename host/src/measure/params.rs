@@ -707,8 +707,8 @@ fn correct_teeth(
             left,
             right,
             ends: t.ends,
-            crest: t.crest.map(|c| outline::correct_point(&side, c)),
-            root: t.root.map(|c| outline::correct_point(&side, c)),
+            crest: t.crest.map(|c| outline::correct_point(&side, c, false)),
+            root: t.root.map(|c| outline::correct_point(&side, c, true)),
             lines: t.lines,
         }
     };
