@@ -267,3 +267,55 @@ fn bad_pins_exit_2_with_one_line() {
     assert_eq!(code, Some(2), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+/// A thread plug gauge (certified d2 = the seed rod's 25.2245 mm) under a pinhole
+/// 300 mm away: `render-gauge --plug` renders a thread whose truth has that pitch
+/// diameter, and `gauge` (kind `plug`) measures it through the helix model to within
+/// 2 um (the item 4 target); `--planar` is about 100 um off.
+#[test]
+fn plug_gauge_pitch_diameter_through_the_helix_model() {
+    let dir = tmpdir("gauge_pins", "plug");
+    let out = dir.to_str().unwrap();
+    let (code, _, err) = sim(&[
+        "render-gauge",
+        "--out-dir",
+        out,
+        "--plug",
+        "25.2245",
+        "--view",
+        "pinhole",
+        "--camera-distance",
+        "300",
+        "--size",
+        "3000x2600",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let truth = read_json(&dir.join("plug_25.2245_p1.json"));
+    assert!((truth["pitch_diameter_mm"].as_f64().unwrap() - 25.2245).abs() < 1e-9);
+    let cal = dir.join("cal.json");
+    std::fs::write(&cal, truth_calibration(&truth).to_string()).unwrap();
+    let img = dir.join("plug_25.2245_p1.png");
+    let measure = |extra: &[&str]| -> f64 {
+        let mut a = vec![
+            "gauge",
+            img.to_str().unwrap(),
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--json",
+        ];
+        a.extend_from_slice(extra);
+        let (code, json, err) = threadcam(&a);
+        assert_eq!(code, Some(0), "{err}");
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v[0]["kind"], "plug");
+        v[0]["measured"].as_f64().unwrap()
+    };
+    let (corrected, planar) = (measure(&[]), measure(&["--planar"]));
+    eprintln!(
+        "plug d2 25.2245, pinhole 300 mm: corrected {:+.3} um, planar {:+.3} um",
+        (corrected - 25.2245) * 1e3,
+        (planar - 25.2245) * 1e3
+    );
+    assert!((corrected - 25.2245).abs() < 2e-3, "{corrected}");
+    assert!(planar - 25.2245 > 20e-3, "{planar}");
+}

@@ -151,8 +151,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                                 "outline_correction_um": m
                                     .outline_correction
                                     .as_ref()
-                                    .and_then(|c| serde_json::to_value(c).ok())
-                                    .and_then(|v| v.get("pitch_diameter").cloned()),
+                                    .and_then(|c| c.pitch_diameter_um),
                             })),
                         )),
                         None => Err("no pitch diameter measured".to_string()),
