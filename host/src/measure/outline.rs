@@ -291,7 +291,7 @@ impl ToothModel {
     }
 
     /// The section's radius at axial `x`.
-    #[cfg_attr(not(test), allow(dead_code))]
+    #[cfg(test)]
     fn radius(&self, x: f64) -> f64 {
         self.radius_slope(x).0
     }
