@@ -32,8 +32,9 @@ enum Command {
     /// Render calibration-target views (chessboard or dot grid) for given intrinsics,
     /// distortion and poses, with the exact truth.
     RenderTarget(threadcam_hil_sim::render::target_cli::RenderTargetArgs),
-    /// Render backlit length and angle gauge blocks at five positions x three poses in
-    /// the plane of a rendered target set's main image, with the truth.
+    /// Render gauges with their truth: backlit length and angle blocks at five positions
+    /// x three poses in the plane of a rendered target set's main image, gauge pins
+    /// (`--pin`) and thread plug gauges (`--plug`) under a telecentric or pinhole view.
     RenderGauge(threadcam_hil_sim::render::target_cli::RenderGaugeArgs),
     /// Render the laser stripes on an internal thread (tubing coupling) seen through
     /// the two-sided 45 deg prism, with the exact truth (seed 001).

@@ -71,7 +71,8 @@ enum Command {
     Measure(cmd::measure::Args),
     /// List the built-in tolerance tables, or print one as a TOML tolerance file.
     Tolerances(cmd::tolerances::Args),
-    /// Measure gauge blocks (length or angle) in images: CSV rows for `verify`.
+    /// Measure gauges in images (length and angle blocks, pins, thread plug gauges):
+    /// CSV rows for `verify`.
     Gauge(cmd::gauge::Args),
     /// Statistics and the MPEE statement of gauge-block measurements (CSV).
     Verify(cmd::verify::Args),

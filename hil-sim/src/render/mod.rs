@@ -88,6 +88,7 @@ pub mod contamination;
 pub mod geometry;
 pub mod helix;
 pub mod lens;
+pub mod pin;
 pub mod profile;
 pub mod target;
 pub mod target_cli;

@@ -34,9 +34,7 @@ use super::SceneError;
 use super::profile::{Profile, ThreadParams};
 use super::{CameraParams, Scene, View};
 
-/// Gauge pins: the exact outline of a cylinder under either projection.
-#[path = "pin.rs"]
-pub mod pin;
+use super::pin;
 
 use super::target::{
     GaugeBlock, Imaging, Placement, TargetCamera, TargetPattern, TargetPose, TargetTruth,

@@ -386,7 +386,7 @@ pub struct PinMeasurement {
 /// The true radius and axis offset of a cylinder whose apparent edges in the plate are
 /// at `q` (offsets across the axis direction, mm), its axis in the plane `z = z0`
 /// (world mm, z = x × y of the plate), seen from the 2-D section `(eye_n, eye_z)` of
-/// the projection (module doc of `threadcam_hil_sim::render::target_cli::pin` for the
+/// the projection (module doc of `threadcam_hil_sim::render::pin` for the
 /// forward model):
 ///
 /// - perspective (`eye` = camera centre `(c_n, h)`): the two rays from `C` through
