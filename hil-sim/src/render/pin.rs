@@ -8,7 +8,7 @@
 //!
 //! Every ray through the plate line `{x = X, z = 0}` lies in one plane (through the
 //! camera centre `C`, or along the view direction `v`), whose points are
-//! `(X + kappa z, y, z)` ([`super::super::view`]). The cylinder is `(y - y0)^2 + z^2
+//! `(X + kappa z, y, z)` ([`super::view`]). The cylinder is `(y - y0)^2 + z^2
 //! <= r^2` whatever x is, so in that plane its section is the circle of radius `r`
 //! around `(y0, 0)` in the `(y, z)` coordinates, and the plane's points project onto
 //! the plate along lines of the `(y, z)` plane:
