@@ -386,6 +386,7 @@ impl Side<'_> {
     }
 
     /// The outline's radius at plate axial position `x` (max over phi).
+    #[cfg(test)]
     pub(crate) fn outline(&self, x: f64) -> f64 {
         self.outline_near(x, None).0
     }
@@ -571,24 +572,31 @@ fn fit(points: &[(f64, f64, f64)], rc: f64) -> (f64, f64) {
 
 /// The correction of one flank line measured over radii `[r0, r1]`: the measured line
 /// (plate) with the model's outline-minus-section difference taken off.
+///
+/// `start` is the grazing direction and outline offset of the first node from the
+/// previous pass (`None`: a full search), and is set to this pass's.
 pub(crate) fn correct_flank(
     side: &Side<'_>,
     measured: &Line,
     r0: f64,
     r1: f64,
     right: bool,
+    start: &mut Option<(f64, f64)>,
 ) -> Line {
     let (lo, hi) = (r0.min(r1), r0.max(r1));
     let rc = 0.5 * (lo + hi);
     let half = 0.5 * (hi - lo);
     let mut seen = Vec::with_capacity(4);
     let mut axial = Vec::with_capacity(4);
-    // The grazing direction moves smoothly along a flank: each node starts from the
-    // last one's.
-    let mut hint = None;
-    for (t, w) in GL4 {
+    // The grazing direction moves smoothly along a flank (and from pass to pass): each
+    // node starts from the last one's.
+    let mut hint = *start;
+    for (i, (t, w)) in GL4.into_iter().enumerate() {
         let r = rc + half * t;
         seen.push((r, side.outline_flank_x(r, right, &mut hint), w));
+        if i == 0 {
+            *start = hint;
+        }
         axial.push((r, side.m.flank_x(r, right), w));
     }
     let (a_s, b_s) = fit(&seen, rc);
@@ -623,12 +631,15 @@ pub(crate) fn correct_flank(
 /// shifts along the axis from the section's (onto the root's fillets). So the outline
 /// at the point is compared with the section's extreme, the major (minor) radius,
 /// not with the section at the same axial position.
-pub(crate) fn correct_point(side: &Side<'_>, q: V, root: bool) -> V {
+///
+/// `hint`: the grazing direction found for this point by the previous pass, updated.
+pub(crate) fn correct_point(side: &Side<'_>, q: V, root: bool, hint: &mut Option<f64>) -> V {
     let f = side.f;
     let (x, y) = f.local_of(q);
     let section = if root { side.m.r_min } else { side.m.r_maj };
-    let delta = side.outline(x) - section;
-    f.plate_of(x, y - side.s * delta)
+    let (seen, phi) = side.outline_near(x, *hint);
+    *hint = Some(phi);
+    f.plate_of(x, y - side.s * (seen - section))
 }
 
 #[cfg(test)]

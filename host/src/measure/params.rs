@@ -454,6 +454,14 @@ pub struct ThreadParams {
     pub unmappable_teeth: usize,
 }
 
+/// Where the helix model's searches ended on a tooth, to start the next pass from.
+#[derive(Clone, Copy, Debug, Default)]
+struct Hints {
+    flanks: [Option<(f64, f64)>; 2],
+    crest: Option<f64>,
+    root: Option<f64>,
+}
+
 /// A tooth in world coordinates, before its parameters.
 #[derive(Clone, Debug)]
 struct WTooth {
@@ -463,6 +471,8 @@ struct WTooth {
     right: Line,
     /// The ends of the device's fitted flank segments, mapped: `[left, right]`.
     ends: [(V, V); 2],
+    /// The helix model's search hints from the last pass (flanks, crest, root).
+    hints: Hints,
     crest: Option<V>,
     root: Option<V>,
     lines: (u8, u8),
@@ -530,6 +540,7 @@ fn world_teeth(vision: &Vision, map: &Mapping) -> (Vec<WTooth>, usize) {
             left,
             right,
             ends: [(l0, l1), (r0, r1)],
+            hints: Hints::default(),
             crest: t.crest.as_ref().and_then(|p| world_point(p, map)),
             root: t.root.as_ref().and_then(|p| world_point(p, map)),
             lines: (t.left, t.right),
@@ -684,12 +695,14 @@ fn correct_teeth(
         let m = outline::ToothModel::new(xa, ra, bl, -br, r_maj, r_min, p, rho);
         let side = outline::Side { f: &frame, m, s };
         let radius = |v: V| s * frame.local_of(v).1;
+        let mut h = q.hints;
         let left = outline::correct_flank(
             &side,
             &t.left,
             radius(t.ends[0].0),
             radius(t.ends[0].1),
             false,
+            &mut h.flanks[0],
         );
         let right = outline::correct_flank(
             &side,
@@ -697,6 +710,7 @@ fn correct_teeth(
             radius(t.ends[1].0),
             radius(t.ends[1].1),
             true,
+            &mut h.flanks[1],
         );
         let Some(apex) = left.intersect(&right) else {
             return q.clone();
@@ -707,8 +721,13 @@ fn correct_teeth(
             left,
             right,
             ends: t.ends,
-            crest: t.crest.map(|c| outline::correct_point(&side, c, false)),
-            root: t.root.map(|c| outline::correct_point(&side, c, true)),
+            crest: t
+                .crest
+                .map(|c| outline::correct_point(&side, c, false, &mut h.crest)),
+            root: t
+                .root
+                .map(|c| outline::correct_point(&side, c, true, &mut h.root)),
+            hints: h,
             lines: t.lines,
         }
     };
