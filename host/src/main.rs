@@ -87,8 +87,36 @@ enum Command {
     Design(cmd::design::Args),
 }
 
+/// Bad arguments as one line on stderr, exit 2 (clap's own help and version output
+/// stay as they are): the error's first paragraph, its lines joined, e.g.
+/// `error: invalid value 'middle' for '--hand <HAND>' [possible values: right, left]`.
+fn parse_or_exit() -> Cli {
+    match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                e.exit();
+            }
+            let text = e.render().to_string();
+            let line: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.trim().is_empty())
+                .map(str::trim)
+                .collect();
+            eprintln!("{}", line.join(" "));
+            std::process::exit(2);
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_or_exit();
     let result = match &cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Config(a) => cmd::config::run(a),

@@ -239,3 +239,94 @@ fn cli_json_keys_and_exit_codes() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 17 through the CLI on a pinhole frame: the perspective calibration's helix
+/// model gives the axial section (the planar reading is far off), the JSON says what
+/// the model was and changed, a file without `projection` is measured as an assumed
+/// telecentric one, and the bad inputs of the issue exit 2 with one line.
+#[test]
+fn cli_helix_model_keys_and_bad_input() {
+    let dir = tmpdir("measure", "helix");
+    let mut s = Scene::default();
+    s.camera.width = 1600;
+    s.camera.height = 1300;
+    s.camera.mm_per_px = 0.025;
+    s.camera.view = threadcam_hil_sim::render::View::Pinhole;
+    s.camera.camera_distance_mm = 250.0;
+    let (img, truth) = render(&s).unwrap();
+    let png = dir.join("pin.png");
+    img.save(&png).unwrap();
+    let png = png.to_str().unwrap();
+    let write = |name: &str, v: &Value| {
+        let p = dir.join(name);
+        std::fs::write(&p, v.to_string()).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let cal = write(
+        "persp.json",
+        &threadcam_tests::sweep::truth_calibration(&truth),
+    );
+    let run = |extra: &[&str]| {
+        let mut a = vec!["measure", png, "--calibration", &cal, "--json"];
+        a.extend_from_slice(extra);
+        let (code, out, err) = threadcam(&a);
+        assert_eq!(code, Some(0), "{err}");
+        serde_json::from_str::<Value>(&out).unwrap()
+    };
+    let v = run(&[]);
+    let pd_err = (v["pitch_diameter_mm"].as_f64().unwrap() - truth.pitch_diameter_mm) * 1e3;
+    assert!(pd_err.abs() < 2.0, "pitch diameter {pd_err} um");
+    assert_eq!(v["model"]["projection"], "perspective");
+    assert_eq!(v["model"]["assumed"], false);
+    assert!((v["model"]["camera_distance_mm"].as_f64().unwrap() - 250.0).abs() < 0.5);
+    assert_eq!(v["model"]["hand"], "right");
+    assert_eq!(v["model"]["starts"], 1);
+    let corr = v["outline_correction"]["pitch_diameter_um"]
+        .as_f64()
+        .unwrap();
+    assert!(corr < -50.0, "outline correction {corr} um");
+    assert!(v["lost"].as_object().unwrap().is_empty(), "{}", v["lost"]);
+    let planar = run(&["--planar"]);
+    let planar_err =
+        (planar["pitch_diameter_mm"].as_f64().unwrap() - truth.pitch_diameter_mm) * 1e3;
+    assert!(planar_err > 50.0, "planar pitch diameter {planar_err} um");
+    assert!(planar["outline_correction"].is_null());
+    assert_eq!(planar["model"]["object"], "planar");
+    // No `projection` key: measured as telecentric, and said so.
+    let bare = write(
+        "bare.json",
+        &serde_json::json!({ "homography": truth.homography }),
+    );
+    let (code, out, err) = threadcam(&["measure", png, "--calibration", &bare, "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let b: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(b["model"]["projection"], "telecentric");
+    assert_eq!(b["model"]["assumed"], true);
+    // Bad input: exit 2, one line.
+    let odd = write(
+        "odd.json",
+        &serde_json::json!({ "homography": truth.homography, "projection": "orthographic" }),
+    );
+    let no_k = write(
+        "nok.json",
+        &serde_json::json!({ "homography": truth.homography, "projection": "perspective" }),
+    );
+    for args in [
+        vec!["measure", png, "--calibration", &odd],
+        vec!["measure", png, "--calibration", &no_k],
+        vec!["measure", png, "--calibration", &cal, "--starts", "0"],
+        vec!["measure", png, "--calibration", &cal, "--hand", "middle"],
+        vec![
+            "measure",
+            png,
+            "--calibration",
+            &cal,
+            "--root-radius-mm",
+            "-1",
+        ],
+    ] {
+        let (code, _, err) = threadcam(&args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+}

@@ -122,8 +122,8 @@ pub struct Args {
     /// is taken for the axial section.
     #[arg(long)]
     planar: bool,
-    /// Root radius of the helix model, mm (default 0.125 x pitch, the ISO 68-1 / UNR
-    /// minimum). It matters only for tilted and perspective views.
+    /// Root fillet radius of the helix model, mm (default 0: a sharp flat root). It
+    /// matters only for tilted and perspective views.
     #[arg(long, value_name = "MM")]
     root_radius_mm: Option<f64>,
 }

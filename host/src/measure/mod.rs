@@ -88,7 +88,7 @@ pub struct HelixOptions {
     pub starts: u32,
     /// A flat object: no helix model, the outline is the section.
     pub planar: bool,
-    /// Root radius of the helix model, mm (`None`: 0.125 P).
+    /// Root fillet radius of the helix model, mm (`None`: sharp).
     pub root_radius_mm: Option<f64>,
 }
 
@@ -117,7 +117,7 @@ pub struct ModelInfo {
     pub hand: &'static str,
     /// Starts.
     pub starts: u32,
-    /// Root radius the helix model assumed, mm (`None`: 0.125 times the pitch).
+    /// Root fillet radius the helix model assumed, mm (`None`: a sharp root).
     pub root_radius_mm: Option<f64>,
     /// `"helix"` (the outline corrected) or `"planar"` (`--planar`: taken as the
     /// section).

@@ -109,11 +109,13 @@ pub struct HelixModel {
     pub root_radius_mm: Option<f64>,
 }
 
-/// The root radius the model assumes unless told, per mm of pitch: 0.125 P, the
-/// minimum of ISO 68-1 / ASME B1.1 UNR external threads (their range is 0.108-0.144
-/// P). It matters only where a line of sight grazes the root off its centre (tilted or
-/// perspective views).
-pub const DEFAULT_ROOT_RADIUS_PER_PITCH: f64 = 0.125;
+/// The root radius the model assumes unless told (`--root-radius-mm`), per mm of
+/// pitch: 0, a sharp-cornered flat root. Fillets (ISO 68-1 / ASME B1.1 UNR external
+/// threads have 0.108-0.144 P) matter only where a line of sight grazes the root off
+/// its centre (tilted or perspective views); with the device's root points compared at
+/// their own axial position they did not improve the sweep (pinhole seed rod: minor
+/// +1.19 um with 0.125 P against +0.77 um sharp), so the default stays sharp.
+pub const DEFAULT_ROOT_RADIUS_PER_PITCH: f64 = 0.0;
 
 /// Passes of correct-then-remeasure (module doc).
 pub const PASSES: usize = 3;
@@ -625,21 +627,20 @@ pub(crate) fn correct_flank(
     }
 }
 
-/// A crest (`root == false`) or root point with the model's outline-minus-section
-/// radius taken off. The device's point is the centroid of the crest's (root's) flat
-/// edge points: the outline's extreme, which a tilted or converging line of sight
-/// shifts along the axis from the section's (onto the root's fillets). So the outline
-/// at the point is compared with the section's extreme, the major (minor) radius,
-/// not with the section at the same axial position.
+/// A crest or root point with the model's outline-minus-section radius at its axial
+/// position taken off.
 ///
 /// `hint`: the grazing direction found for this point by the previous pass, updated.
-pub(crate) fn correct_point(side: &Side<'_>, q: V, root: bool, hint: &mut Option<f64>) -> V {
+/// (Comparing the outline with the section's extreme instead, r_maj or r_min, fixes
+/// the case where an oblique view moves the outline's extreme onto a root fillet, but
+/// diverged on a pinhole frame whose root points sit off the model's groove centre:
+/// left for a later pass at the root model, see BENCHMARKS.md "Real threads".)
+pub(crate) fn correct_point(side: &Side<'_>, q: V, hint: &mut Option<f64>) -> V {
     let f = side.f;
     let (x, y) = f.local_of(q);
-    let section = if root { side.m.r_min } else { side.m.r_maj };
     let (seen, phi) = side.outline_near(x, *hint);
     *hint = Some(phi);
-    f.plate_of(x, y - side.s * (seen - section))
+    f.plate_of(x, y - side.s * (seen - side.m.radius_slope(x).0))
 }
 
 #[cfg(test)]

@@ -723,10 +723,10 @@ fn correct_teeth(
             ends: t.ends,
             crest: t
                 .crest
-                .map(|c| outline::correct_point(&side, c, false, &mut h.crest)),
+                .map(|c| outline::correct_point(&side, c, &mut h.crest)),
             root: t
                 .root
-                .map(|c| outline::correct_point(&side, c, true, &mut h.root)),
+                .map(|c| outline::correct_point(&side, c, &mut h.root)),
             hints: h,
             lines: t.lines,
         }
