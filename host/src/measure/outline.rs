@@ -43,14 +43,18 @@
 //! # The correction
 //!
 //! For each tooth the model is its own (corrected) flank lines, the measured crest and
-//! root radii and the measured pitch, periodic with the pitch and with sharp corners at
-//! crest and root (the straight flank part the device fits grazes only the flanks).
+//! root radii and the measured pitch, periodic with the pitch, with a sharp crest
+//! corner and a sharp-cornered flat root unless a root fillet radius is given (the
+//! straight flank part the device fits grazes only the flanks).
 //! The model's outline flank is sampled at the radii the device's flank segment
 //! covers (4 Gauss-Legendre nodes, the continuous uniform least-squares fit), fitted
 //! as `x = a + b (r - r_c)`, and the difference to the model's axial flank is taken
 //! off the measured line; crest and root points take the radial difference at their
-//! axial position. Three passes converge far below 0.01 um (the correction depends on
-//! the parameters only weakly).
+//! axial position. [`PASSES`] passes, each from the parameters of the one before (the
+//! first from the uncorrected ones); from the second to the third the seed rod's
+//! figures under a 300 mm pinhole move by 0.14 um (minor) and 0.05 um (pitch
+//! diameter), telecentric by less than 0.01 um. Each pass starts its searches where
+//! the last one ended.
 
 use super::params::{Line, V};
 
