@@ -7,10 +7,14 @@
 //! 1.5 px, noise 4 grey levels, dust and oil; teeth count exact on clean frames.
 //! Figures are printed (`cargo test --test vision_accuracy -- --nocapture`).
 //!
-//! The frames are real (helical) threads under the seed's telecentric lens (issue 17),
-//! so the device is held to the apexes of the outline as seen (`apex_seen_px`), not to
-//! the axial section's, which lie about 1.6 px further out; the flank-line test renders
-//! a flat profile (`View::Flat`), whose outline is the truth's straight flanks.
+//! The frames are flat profiles (`View::Flat`): this file tests the device's image
+//! accuracy, which needs an outline with an exact apex, and a flat profile's outline is
+//! the truth's straight flanks. A real (helical) thread's outline is slightly curved
+//! along a flank (issue 17), so where its apex lies depends on which part of the flank
+//! is fitted (the device's fits and the truth's `apex_seen_px` differ by up to 0.05 px
+//! there); the helix is tested where it matters, on the measured parameters
+//! (`measure.rs`, `measure_sweep.rs`). Apexes are compared with `apex_seen_px`, which
+//! for a flat profile is the apex.
 
 use threadcam_firmware::vision::pipeline::Pipeline;
 use threadcam_hil_sim::render::{ProfileSide, Scene, Truth, View, render};
@@ -87,6 +91,7 @@ fn max(e: &[f64]) -> f64 {
 /// noise 1 grey level, 8 % vignetting.
 fn window() -> Scene {
     let mut s = Scene::default();
+    s.camera.view = View::Flat;
     s.camera.width = 1400;
     s.camera.height = 2600;
     s
@@ -173,7 +178,9 @@ fn clean_frames_apexes_within_0_05_px_and_teeth_count_exact() {
 fn the_full_seed_frame_is_measured_whole() {
     // 5480 x 3648 at 0.0119 mm/px: the seed's camera and rod, thread running off
     // both image edges.
-    let o = measure(&Scene::default(), &Config::default());
+    let mut full = Scene::default();
+    full.camera.view = View::Flat;
+    let o = measure(&full, &Config::default());
     let (r, m) = (rms(&o.errors), max(&o.errors));
     eprintln!(
         "full frame: teeth {} (truth {}), lines {}, apex rms {r:.4} px, max {m:.4} px; partial teeth rejected {}",
@@ -207,11 +214,8 @@ fn the_full_seed_frame_is_measured_whole() {
 #[test]
 fn flank_lines_match_the_true_flanks() {
     // Each reported flank of a complete tooth against the straight part of the true
-    // flank: direction, and the distance of the true segment's ends from our line. A
-    // flat profile: its outline is the section's straight flanks.
-    let mut flat = window();
-    flat.camera.view = View::Flat;
-    let o = measure(&flat, &Config::default());
+    // flank: direction, and the distance of the true segment's ends from our line.
+    let o = measure(&window(), &Config::default());
     let (mut ang, mut off) = (vec![], vec![]);
     for t in &o.vision.teeth {
         let truth = o
