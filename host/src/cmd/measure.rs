@@ -128,6 +128,9 @@ pub struct Args {
     root_radius_mm: Option<f64>,
 }
 
+/// The most starts `--starts` takes (as the simulator renders).
+const MAX_STARTS: u32 = 64;
+
 /// The thread model of the flags (bad input for `--starts 0`).
 fn helix_options(args: &Args) -> Result<HelixOptions, BadInput> {
     if args.starts == 0 {
@@ -135,9 +138,9 @@ fn helix_options(args: &Args) -> Result<HelixOptions, BadInput> {
             "--starts 0: a thread has at least one start".into(),
         ));
     }
-    if args.starts > 16 {
+    if args.starts > MAX_STARTS {
         return Err(BadInput(format!(
-            "--starts {}: at most 16 starts are modelled",
+            "--starts {}: at most {MAX_STARTS} starts are modelled (the simulator's limit)",
             args.starts
         )));
     }
