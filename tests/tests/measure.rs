@@ -281,6 +281,7 @@ fn cli_helix_model_keys_and_bad_input() {
     assert!((v["model"]["camera_distance_mm"].as_f64().unwrap() - 250.0).abs() < 0.5);
     assert_eq!(v["model"]["hand"], "right");
     assert_eq!(v["model"]["starts"], 1);
+    assert_eq!(v["model"]["applied"], true);
     let corr = v["outline_correction"]["pitch_diameter_um"]
         .as_f64()
         .unwrap();

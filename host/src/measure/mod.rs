@@ -122,6 +122,10 @@ pub struct ModelInfo {
     /// `"helix"` (the outline corrected) or `"planar"` (`--planar`: taken as the
     /// section).
     pub object: &'static str,
+    /// False when the helix model could not be applied (no axis or pitch to build it
+    /// on: fewer than two teeth on a profile): the parameters are then the outline's,
+    /// uncorrected, and off by the helix's effect (tens of um in the pitch diameter).
+    pub applied: bool,
 }
 
 /// One measured frame.
@@ -248,7 +252,9 @@ pub fn measure_vision_with(
         starts: opts.starts,
         root_radius_mm: opts.root_radius_mm,
         object: if opts.planar { "planar" } else { "helix" },
+        applied: true,
     };
+    let mut model = model;
     let (params, outline_correction) = if opts.planar {
         (thread_params(&vision, map), None)
     } else {
@@ -264,6 +270,7 @@ pub fn measure_vision_with(
             },
         )
     };
+    model.applied = opts.planar || outline_correction.is_some();
     let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
     if params.teeth.is_empty() {
         return Err(MeasureError::NoThread(format!(

@@ -7,7 +7,8 @@
 //! `teeth_lower`, `elapsed_ms`, `uncertainty` (k = 2, per parameter, same keys and
 //! units), `rejected` (teeth rejected as outliers, per parameter), `per_tooth`,
 //! `counters` (the device pipeline's stage counters), `model` (`projection`,
-//! `assumed`, `camera_distance_mm`, `hand`, `starts`, `object`: how the outline was
+//! `assumed`, `camera_distance_mm`, `hand`, `starts`, `object`, `applied` (false: the
+//! helix model could not be built, the values are the outline's): how the outline was
 //! read), `lost` (for each parameter that is `null`, which stage lost it and why) and
 //! `outline_correction` (per parameter, what the helix model changed:
 //! `pitch_um`, `major_diameter_um`, `minor_diameter_um`, `pitch_diameter_um`,
@@ -233,6 +234,11 @@ pub fn model_text(m: &Measurement) -> String {
     let dist = md
         .camera_distance_mm
         .map_or(String::new(), |d| format!(" at {d:.1} mm"));
+    let not_applied = if md.applied {
+        ""
+    } else {
+        ", HELIX MODEL NOT APPLIED (no axis or pitch to build it on): the outline's values, uncorrected"
+    };
     let corr = match &m.outline_correction {
         Some(c) => format!(
             ", outline correction: pitch diameter {} um, angle {} deg",
@@ -243,7 +249,7 @@ pub fn model_text(m: &Measurement) -> String {
         None => String::new(),
     };
     format!(
-        "{proj}{dist}, {}, {}-hand, {} start{}{corr}",
+        "{proj}{dist}, {}, {}-hand, {} start{}{corr}{not_applied}",
         md.object,
         md.hand,
         md.starts,

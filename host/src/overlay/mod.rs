@@ -312,6 +312,8 @@ fn legend(
                 .map_or(String::new(), |d| format!(" AT {d:.0} MM")),
             if md.object == "planar" {
                 "PLANAR".to_string()
+            } else if !md.applied {
+                "HELIX MODEL NOT APPLIED".to_string()
             } else {
                 format!(
                     "HELIX {}-HAND {} START{}",
