@@ -136,19 +136,25 @@ pub fn frame_scene(i: u32, sensor: Sensor) -> Scene {
 /// view, `telecentric` with the view direction for a telecentric one, no key for a
 /// flat frame (the seed's Eq. 5 case).
 pub fn truth_calibration(t: &Truth) -> serde_json::Value {
-    let mut cal = serde_json::json!({ "homography": t.homography });
-    if let Some(k) = t.camera_matrix {
-        cal["camera_matrix"] = serde_json::json!(k);
+    truth_calibration_of(&serde_json::to_value(t).expect("a truth serialises"))
+}
+
+/// [`truth_calibration`] of any renderer truth file as JSON (a thread's or a gauge
+/// pin's: the keys `homography`, `camera_matrix`, `distortion`, `projection`,
+/// `view_direction`).
+pub fn truth_calibration_of(t: &serde_json::Value) -> serde_json::Value {
+    let mut cal = serde_json::json!({ "homography": t["homography"] });
+    for key in ["camera_matrix", "distortion"] {
+        if !t[key].is_null() {
+            cal[key] = t[key].clone();
+        }
     }
-    if let Some(d) = t.distortion {
-        cal["distortion"] = serde_json::json!(d);
-    }
-    match t.projection.as_str() {
-        "pinhole" => cal["projection"] = serde_json::json!("perspective"),
-        "telecentric" => {
-            cal["projection"] = serde_json::json!("telecentric");
-            if let Some(v) = t.view_direction {
-                cal["view_direction"] = serde_json::json!(v);
+    match t["projection"].as_str() {
+        Some("pinhole") => cal["projection"] = "perspective".into(),
+        Some("telecentric") => {
+            cal["projection"] = "telecentric".into();
+            if !t["view_direction"].is_null() {
+                cal["view_direction"] = t["view_direction"].clone();
             }
         }
         _ => {}

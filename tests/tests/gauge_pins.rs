@@ -9,6 +9,7 @@ mod common;
 
 use common::{bin, threadcam, tmpdir};
 use std::path::{Path, PathBuf};
+use threadcam_tests::sweep::truth_calibration_of;
 
 fn sim(args: &[&str]) -> (Option<i32>, String, String) {
     let out = std::process::Command::new(bin("threadcam-sim"))
@@ -20,21 +21,6 @@ fn sim(args: &[&str]) -> (Option<i32>, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-/// The truth calibration of a rendered pin (as `tests/src/sweep.rs` builds it for
-/// threads): perspective with K and H for a pinhole, telecentric with the view
-/// direction otherwise.
-fn truth_calibration(truth: &serde_json::Value) -> serde_json::Value {
-    let mut cal = serde_json::json!({ "homography": truth["homography"] });
-    if truth["projection"] == "pinhole" {
-        cal["camera_matrix"] = truth["camera_matrix"].clone();
-        cal["projection"] = "perspective".into();
-    } else {
-        cal["projection"] = "telecentric".into();
-        cal["view_direction"] = truth["view_direction"].clone();
-    }
-    cal
 }
 
 fn read_json(p: &Path) -> serde_json::Value {
@@ -72,7 +58,7 @@ fn render_and_measure(dir: &Path, pins: &str, flags: &[&str]) -> (Vec<[f64; 4]>,
         .collect();
     let first = read_json(&dir.join(entries[0]["truth"].as_str().unwrap()));
     let cal = dir.join("cal.json");
-    std::fs::write(&cal, truth_calibration(&first).to_string()).unwrap();
+    std::fs::write(&cal, truth_calibration_of(&first).to_string()).unwrap();
     let run = |extra: &[&str]| -> (serde_json::Value, String) {
         let mut a: Vec<&str> = vec!["gauge"];
         a.extend(images.iter().map(|p| p.to_str().unwrap()));
@@ -293,7 +279,7 @@ fn plug_gauge_pitch_diameter_through_the_helix_model() {
     let truth = read_json(&dir.join("plug_25.2245_p1.json"));
     assert!((truth["pitch_diameter_mm"].as_f64().unwrap() - 25.2245).abs() < 1e-9);
     let cal = dir.join("cal.json");
-    std::fs::write(&cal, truth_calibration(&truth).to_string()).unwrap();
+    std::fs::write(&cal, truth_calibration_of(&truth).to_string()).unwrap();
     let img = dir.join("plug_25.2245_p1.png");
     let measure = |extra: &[&str]| -> f64 {
         let mut a = vec![

@@ -642,10 +642,7 @@ impl RowRenderer {
     /// The rod's blurred transmittance at `p`, and how many following pixels of the
     /// row are certainly beyond the blur support with the same (hard) value.
     fn object_transmittance(&self, w: V2, p: V2) -> (f64, usize) {
-        if let Some(o) = &self.outline {
-            return self.helix_transmittance(o, w, p);
-        }
-        let (inside, lb) = self.profile.classify(w);
+        let (inside, lb) = self.classify(w);
         let hard = if inside { 0.0 } else { 1.0 };
         if self.sigma <= 0.0 {
             return (hard, 0);
@@ -661,47 +658,36 @@ impl RowRenderer {
                 },
             );
         }
-        let (d, q) = self.profile.nearest(w);
-        let n = if d > 1e-12 {
-            (w - q) * (1.0 / d)
-        } else {
-            self.profile.fallback_normal(w)
+        let (d, n) = self.nearest_normal(w);
+        let d_px = d / self.map.mm_per_px_along(p, n);
+        let s = if inside { -d_px } else { d_px };
+        (normal_cdf(s / self.sigma), 0)
+    }
+
+    /// Is world point `w` inside the rod's outline (the 3-D outline for the
+    /// telecentric and pinhole views, the axial profile for the flat view), and a
+    /// lower bound of its distance to it (mm).
+    fn classify(&self, w: V2) -> (bool, f64) {
+        match &self.outline {
+            Some(o) => o.classify(w),
+            None => self.profile.classify(w),
+        }
+    }
+
+    /// The distance (mm) from `w` to the outline and the unit normal there, pointing
+    /// from the outline to `w`.
+    fn nearest_normal(&self, w: V2) -> (f64, V2) {
+        let (d, q) = match &self.outline {
+            Some(o) => o.nearest(w),
+            None => self.profile.nearest(w),
         };
-        let d_px = d / self.map.mm_per_px_along(p, n);
-        let s = if inside { -d_px } else { d_px };
-        (normal_cdf(s / self.sigma), 0)
-    }
-
-    /// [`RowRenderer::object_transmittance`] for the 3-D outline.
-    fn helix_transmittance(&self, o: &HelixOutline, w: V2, p: V2) -> (f64, usize) {
-        let (inside, lb) = o.classify(w);
-        let hard = if inside { 0.0 } else { 1.0 };
-        if self.sigma <= 0.0 {
-            return (hard, 0);
-        }
-        if lb > self.margin_mm {
-            let skip = ((lb - self.margin_mm) / self.max_scale).floor();
-            return (
-                hard,
-                if skip >= 1.0 {
-                    skip.min(1e6) as usize
-                } else {
-                    0
-                },
-            );
-        }
-        let (d, n) = self.helix_distance(o, w);
-        let d_px = d / self.map.mm_per_px_along(p, n);
-        let s = if inside { -d_px } else { d_px };
-        (normal_cdf(s / self.sigma), 0)
-    }
-
-    fn helix_distance(&self, o: &HelixOutline, w: V2) -> (f64, V2) {
-        let (d, q) = o.nearest(w);
         let n = if d > 1e-12 {
             (w - q) * (1.0 / d)
         } else {
-            o.fallback_normal(w)
+            match &self.outline {
+                Some(o) => o.fallback_normal(w),
+                None => self.profile.fallback_normal(w),
+            }
         };
         (d, n)
     }
@@ -711,23 +697,8 @@ impl RowRenderer {
     /// the telecentric and pinhole views, the axial profile for the flat view).
     pub fn signed_distance_px(&self, p: V2) -> f64 {
         let w = self.map.to_world(p);
-        let (inside, d, n) = match &self.outline {
-            Some(o) => {
-                let inside = o.classify(w).0;
-                let (d, n) = self.helix_distance(o, w);
-                (inside, d, n)
-            }
-            None => {
-                let (inside, _) = self.profile.classify(w);
-                let (d, q) = self.profile.nearest(w);
-                let n = if d > 1e-12 {
-                    (w - q) * (1.0 / d)
-                } else {
-                    self.profile.fallback_normal(w)
-                };
-                (inside, d, n)
-            }
-        };
+        let (inside, _) = self.classify(w);
+        let (d, n) = self.nearest_normal(w);
         let d_px = d / self.map.mm_per_px_along(p, n);
         if inside { -d_px } else { d_px }
     }
