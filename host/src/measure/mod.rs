@@ -241,7 +241,7 @@ pub fn measure_vision_with(
         return Err(MeasureError::NoThread(why));
     }
     let (projection, assumed, eye, offset) = map.optics();
-    let model = ModelInfo {
+    let mut model = ModelInfo {
         projection: projection.name(),
         assumed,
         camera_distance_mm: match eye {
@@ -254,7 +254,6 @@ pub fn measure_vision_with(
         object: if opts.planar { "planar" } else { "helix" },
         applied: true,
     };
-    let mut model = model;
     let (params, outline_correction) = if opts.planar {
         (thread_params(&vision, map), None)
     } else {
