@@ -438,7 +438,10 @@ mod tests {
     /// Bit-identity guard of the whole streaming pipeline (edge points, levels,
     /// lines, teeth, counters) over rendered thread scenes and 72 pathological
     /// frames in every axis mode, some through an offset ROI: the hash was recorded
-    /// before the MCU optimisations of issue 6 and must not change. Both edge-stage
+    /// before the MCU optimisations of issue 6 and must not change with an
+    /// optimisation. Recorded again once, for a deliberate change of the output
+    /// (issue 17: 2-point crest and root fragments kept, `MIN_NARROW_FLAT_POINTS`,
+    /// so the counters and some crest and root points differ). Both edge-stage
     /// paths (the word scan of the MCU, and the plain one) are run and must
     /// agree.
     #[test]
@@ -601,6 +604,6 @@ mod tests {
         }
         // The scenes do have teeth (the property is the hash).
         assert!(teeth > 20, "{teeth} teeth");
-        assert_eq!(hash.0, 3_373_833_936_637_762_988, "pipeline output hash");
+        assert_eq!(hash.0, 411_158_822_906_459_729, "pipeline output hash");
     }
 }

@@ -37,8 +37,16 @@ pub const MAX_SEGMENTS: usize = 256;
 /// (a flank fragment is a line of points; a dust blob's outline is not).
 pub const MIN_ANISOTROPY_Q16: u32 = 58_982;
 
-/// Smallest crest or root fragment, points.
+/// Smallest crest or root fragment preferred for a crest or root point, points.
 pub const MIN_FLAT_POINTS: u32 = 3;
+
+/// Smallest crest or root fragment kept, points: a narrow root (a fine thread at a
+/// coarse scale: 48-60 px per pitch, where the ISO root's flat part is 1-2 px wide
+/// under 0.8-1.5 px of blur) gives only 2-point fragments. They are used only where
+/// a crest or root has no fragment of [`MIN_FLAT_POINTS`] (`flat_points`): allowed
+/// everywhere, a stray 2-point fragment could become a wide root's deepest and move
+/// it (sweep frame 6, M24 at 0.018 mm/px: minor +0.7 -> +2.4 um).
+pub const MIN_NARROW_FLAT_POINTS: u32 = 2;
 
 /// Points per piece: the labeller cuts flank components into pieces of this many
 /// points, so that a stretch of flank displaced by a film or a particle becomes a
@@ -184,7 +192,7 @@ impl SegmentStore {
         let kind = c.class % KINDS;
         let axis = c.class / KINDS;
         let min = if kind >= UPPER_FLAT {
-            MIN_FLAT_POINTS
+            MIN_NARROW_FLAT_POINTS
         } else if c.split {
             // A piece of a long component: its whole passed any area test.
             MIN_PIECE_POINTS
@@ -583,13 +591,22 @@ impl SegmentStore {
         };
         let pick = |axial: (i64, i64), depth: (i64, i64)| -> Option<Point> {
             let (lo, hi) = (axial.0.min(axial.1), axial.0.max(axial.1));
-            let cands = || {
-                segs.iter().filter(|sg| sg.class == class).filter_map(|sg| {
-                    let (cx, cy) = centroid(&sg.moments);
-                    let (d, u) = project(cx, cy);
-                    (u > lo && u < hi && d >= depth.0 && d <= depth.1).then_some((d, sg))
-                })
+            let within = |min: u32| {
+                segs.iter()
+                    .filter(move |sg| sg.class == class && sg.count() >= min)
+                    .filter_map(move |sg| {
+                        let (cx, cy) = centroid(&sg.moments);
+                        let (d, u) = project(cx, cy);
+                        (u > lo && u < hi && d >= depth.0 && d <= depth.1).then_some((d, sg))
+                    })
             };
+            // Full fragments if there are any, else the narrow ones.
+            let min = if within(MIN_FLAT_POINTS).next().is_some() {
+                MIN_FLAT_POINTS
+            } else {
+                MIN_NARROW_FLAT_POINTS
+            };
+            let cands = || within(min);
             let deepest = cands().map(|(d, _)| d).max()?;
             let mut m = Moments::default();
             for (_, sg) in cands().filter(|&(d, _)| d >= deepest - FLAT_BAND_Q8) {
@@ -1227,6 +1244,52 @@ mod tests {
                 "tooth {k}: ({x}, {y})"
             );
         }
+    }
+
+    /// A crest or root fragment of the upper profile: one point per column `cols`
+    /// on row `y`.
+    fn flat(cols: core::ops::Range<u16>, y: f64) -> Component {
+        let mut c = Component {
+            min_row: y as u16,
+            max_row: y as u16,
+            min_col: cols.start,
+            max_col: cols.end - 1,
+            class: class_id(0, UPPER_FLAT),
+            ..EMPTY
+        };
+        for x in cols {
+            c.moments
+                .add_point(u32::from(x) * 256, (y * 256.0).round() as u32, 1);
+        }
+        c
+    }
+
+    #[test]
+    fn a_narrow_root_uses_two_point_fragments_only_where_it_has_no_full_one() {
+        // Roots between teeth k and k + 1 lie around x = 300 + 200 k, below the
+        // flanks' lower ends (row 200). Root 0 has only a 2-point fragment (a fine
+        // thread's narrow root); root 1 a full 3-point fragment at row 204 and a
+        // deeper 2-point one at row 206 (a stray piece); root 2 none.
+        let mut s = store();
+        let mut c = VisionCounters::default();
+        for k in 0..4 {
+            s.offer(flank(k, false, 120..200, 0.0), &mut c);
+            s.offer(flank(k, true, 120..200, 0.0), &mut c);
+        }
+        s.offer(flat(299..301, 205.0), &mut c);
+        s.offer(flat(499..502, 204.0), &mut c);
+        s.offer(flat(520..522, 206.0), &mut c);
+        let mut v = Vision::default();
+        s.finish(&mut v);
+        assert_eq!(v.teeth.len(), 4, "{:?}", v.counters);
+        let root = |k: usize| {
+            v.teeth[k]
+                .root
+                .map(|p| (f64::from(p.x_q8) / 256.0, f64::from(p.y_q8) / 256.0))
+        };
+        assert_eq!(root(0), Some((299.5, 205.0)), "the narrow root is found");
+        assert_eq!(root(1), Some((500.0, 204.0)), "the full fragment wins");
+        assert_eq!(root(2), None);
     }
 
     #[test]

@@ -168,24 +168,40 @@ fn inliers(v: &[f64], floor: f64) -> Vec<bool> {
     dev.iter().map(|&d| d <= cut).collect()
 }
 
-/// Robust TLS line: fitted, residual outliers dropped (Hampel), refitted.
+/// Refits of [`robust_line`] at most: each drops the Hampel outliers of the residuals
+/// of every point from the previous line and refits the rest, until the kept set
+/// stops changing (two or three passes in practice).
+const ROBUST_LINE_PASSES: usize = 8;
+
+/// Robust TLS line: fitted, residual outliers dropped (Hampel), refitted, repeated
+/// until the inliers settle. One refit was not enough: two contaminated roots 60 and
+/// 90 um out of 25 (sweep frame 6) tilted the first line so that the second kept one
+/// of them, and the other profile's minor diameter moved by 2-5 um per tooth.
 fn robust_line(points: &[V], floor: f64) -> Option<Line> {
-    let l = tls(points)?;
+    let mut l = tls(points)?;
     if points.len() < 3 {
         return Some(l);
     }
-    let res: Vec<f64> = points.iter().map(|&p| l.offset(p)).collect();
-    let keep = inliers(&res, floor);
-    let kept: Vec<V> = points
-        .iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(p, _)| *p)
-        .collect();
-    if kept.len() == points.len() {
-        return Some(l);
+    let mut keep = vec![true; points.len()];
+    for _ in 0..ROBUST_LINE_PASSES {
+        let res: Vec<f64> = points.iter().map(|&p| l.offset(p)).collect();
+        let next = inliers(&res, floor);
+        if next == keep {
+            break;
+        }
+        let kept: Vec<V> = points
+            .iter()
+            .zip(&next)
+            .filter(|(_, k)| **k)
+            .map(|(p, _)| *p)
+            .collect();
+        match tls(&kept) {
+            Some(refit) => l = refit,
+            None => break,
+        }
+        keep = next;
     }
-    tls(&kept).or(Some(l))
+    Some(l)
 }
 
 /// A parameter estimated over teeth.
@@ -978,6 +994,31 @@ fn params_of(mut teeth: Vec<WTooth>, unmappable: usize) -> ThreadParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn robust_line_sheds_two_neighbouring_outliers() {
+        // 25 roots on y = 0 with 0.3-2 um of scatter, two neighbouring contaminated
+        // ones (dust on the root) 92 and 61 um out, anywhere along the profile, as on
+        // sweep frame 6.
+        for amp in [3e-4, 1e-3, 2e-3] {
+            for i in 0..24 {
+                let mut pts: Vec<V> = (0..25)
+                    .map(|k| V::new(3.0 * f64::from(k), amp * (f64::from(k) * 1.7).sin()))
+                    .collect();
+                pts[i].y += 0.092;
+                pts[i + 1].y += 0.061;
+                let l = robust_line(&pts, FLOOR_MM).unwrap();
+                for x in [0.0, 72.0] {
+                    let off = l.offset(V::new(x, 0.0)).abs();
+                    assert!(
+                        off < 2.0 * amp,
+                        "scatter {amp}, outliers at {i}: line {:.2} um off at x = {x}",
+                        off * 1e3
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn hampel_rejects_a_particle_and_keeps_the_rest() {

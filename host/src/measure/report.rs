@@ -62,7 +62,7 @@ pub fn lost(m: &Measurement) -> Map<String, Value> {
         let (cu, cl) = (with("upper", f), with("lower", f));
         format!(
             "needs {what} on both profiles: the device reported {what} on {cu} of {nu} upper and {cl} of {nl} lower teeth (a {what} needs at least {} flat-class edge points between the flanks: too narrow or too rounded at this scale, or covered by dirt)",
-            threadcam_firmware::vision::teeth::MIN_FLAT_POINTS
+            threadcam_firmware::vision::teeth::MIN_NARROW_FLAT_POINTS
         )
     };
     if p.pitch.is_none() {
