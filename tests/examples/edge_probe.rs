@@ -24,6 +24,9 @@ use threadcam_protocol::config::VisionParams;
 /// Height bins of the residual table.
 const BINS: usize = 20;
 
+/// A flank point: x and r (px, world axes) and its height fraction.
+type FlankPoint = (f64, f64, f64);
+
 fn main() {
     let args: Vec<f64> = std::env::args()
         .skip(1)
@@ -73,7 +76,7 @@ fn main() {
     let (tan, cos) = (30f64.to_radians().tan(), 30f64.to_radians().cos());
     let mut bins = [[(0.0f64, 0u32); BINS]; 2];
     // Per flank (tooth, left?): (x px, r px, height fraction).
-    let mut flanks: BTreeMap<(i64, bool), Vec<(f64, f64, f64)>> = BTreeMap::new();
+    let mut flanks: BTreeMap<(i64, bool), Vec<FlankPoint>> = BTreeMap::new();
     let mut counters = VisionCounters::default();
     for row in img.as_raw().chunks_exact(w as usize) {
         let Some((_, points)) = stage.push_row(row, &mut counters) else {
@@ -119,6 +122,20 @@ fn main() {
             errors.len()
         );
     }
+    // Trimmed by count in streaming order (what a device could do): the first and
+    // last `h` points of each flank left out.
+    for h in [2usize, 3, 4, 5] {
+        let errors: Vec<f64> = flanks
+            .values()
+            .filter(|pts| pts.len() > 2 * h + 5)
+            .filter_map(|pts| half_angle_error(&pts[h..pts.len() - h], 0.0, 1.0))
+            .collect();
+        let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+        println!(
+            "first and last {h} points left out: mean half-angle error {mean:+.4} deg over {} flanks",
+            errors.len()
+        );
+    }
     println!("height  left residual (n)   right residual (n), px into the material");
     let mean = |b: (f64, u32)| {
         if b.1 > 0 {
@@ -127,21 +144,21 @@ fn main() {
             f64::NAN
         }
     };
-    for i in 0..BINS {
+    for (i, (l, r)) in bins[0].iter().zip(&bins[1]).enumerate() {
         println!(
             "{:5.3}  {:+7.3} ({:4})   {:+7.3} ({:4})",
             (i as f64 + 0.5) / BINS as f64,
-            mean(bins[0][i]),
-            bins[0][i].1,
-            mean(bins[1][i]),
-            bins[1][i].1
+            mean(*l),
+            l.1,
+            mean(*r),
+            r.1
         );
     }
 }
 
 /// Half-angle error (deg, against 30) of the TLS line through the points whose
 /// height fraction lies in `[lo, hi]`; `None` with fewer than 5.
-fn half_angle_error(pts: &[(f64, f64, f64)], lo: f64, hi: f64) -> Option<f64> {
+fn half_angle_error(pts: &[FlankPoint], lo: f64, hi: f64) -> Option<f64> {
     let sel: Vec<_> = pts.iter().filter(|p| p.2 >= lo && p.2 <= hi).collect();
     if sel.len() < 5 {
         return None;

@@ -331,3 +331,51 @@ fn cli_helix_model_keys_and_bad_input() {
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_tooth_the_helix_model_cannot_be_built_for_is_left_out_and_counted() {
+    // A pinhole view of the seed's rod on a small sensor; one tooth's features are
+    // made inconsistent: its left flank is the previous tooth's right flank (a line
+    // of the wrong slope, still crossing its right flank). Before, such a tooth kept
+    // its uncorrected features among the corrected ones, silently.
+    use threadcam_host::measure::{measure_vision_with, pipeline};
+    use threadcam_tests::sweep::{truth_helix, truth_mapping};
+    let mut s = Scene::default();
+    s.camera.width = 1370;
+    s.camera.height = 912;
+    s.camera.mm_per_px = 0.032;
+    s.camera.view = threadcam_hil_sim::render::View::Pinhole;
+    s.camera.camera_distance_mm = 300.0;
+    let (img, truth) = render(&s).expect("valid scene");
+    let (map, opts) = (truth_mapping(&truth), truth_helix(&truth));
+    let vision = pipeline::run(&img, AxisMode::Auto).expect("pipeline");
+    let run = |v| {
+        measure_vision_with(
+            v,
+            img.width(),
+            img.height(),
+            &map,
+            std::time::Instant::now(),
+            &opts,
+        )
+        .expect("measured")
+    };
+    let clean = run(vision.clone());
+    assert_eq!(clean.outline_correction.unwrap().teeth_uncorrected, 0);
+    let mut broken = vision;
+    let k = broken.teeth.len() / 2;
+    assert_eq!(broken.teeth[k - 1].side, broken.teeth[k].side);
+    let mut wrong = broken.lines[usize::from(broken.teeth[k - 1].right)];
+    wrong.hand = threadcam_protocol::Hand::Left;
+    broken.teeth[k].left = broken.lines.len() as u8;
+    broken.lines.push(wrong).expect("room for a line");
+    let m = run(broken);
+    let c = m.outline_correction.expect("the model was applied");
+    assert_eq!(c.teeth_uncorrected, 1);
+    let pd = |m: &Measurement| m.params.pitch_diameter.unwrap().value;
+    assert!(
+        (pd(&m) - pd(&clean)).abs() < 0.5e-3,
+        "pitch diameter moved by {:.2} um",
+        (pd(&m) - pd(&clean)) * 1e3
+    );
+}

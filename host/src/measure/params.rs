@@ -492,6 +492,9 @@ struct WTooth {
     crest: Option<V>,
     root: Option<V>,
     lines: (u8, u8),
+    /// The helix model could not be built for this tooth (its flank slopes or radii
+    /// are inconsistent): left out of the corrected parameters and counted.
+    uncorrected: bool,
 }
 
 fn q8(v: i32) -> f64 {
@@ -539,7 +542,11 @@ fn world_teeth(vision: &Vision, map: &Mapping) -> (Vec<WTooth>, usize) {
             unmappable += 1;
             continue;
         };
-        debug_assert!(l.hand == Hand::Left && r.hand == Hand::Right);
+        // Device data: a left flank that is not a left flank cannot make a tooth.
+        if l.hand != Hand::Left || r.hand != Hand::Right {
+            unmappable += 1;
+            continue;
+        }
         let (Some((left, l0, l1)), Some((right, r0, r1))) =
             (world_line(l, map), world_line(r, map))
         else {
@@ -557,6 +564,7 @@ fn world_teeth(vision: &Vision, map: &Mapping) -> (Vec<WTooth>, usize) {
             right,
             ends: [(l0, l1), (r0, r1)],
             hints: Hints::default(),
+            uncorrected: false,
             crest: t.crest.as_ref().and_then(|p| world_point(p, map)),
             root: t.root.as_ref().and_then(|p| world_point(p, map)),
             lines: (t.left, t.right),
@@ -591,6 +599,10 @@ pub struct OutlineCorrection {
     pub half_angle_left_deg: Option<f64>,
     /// Right half angle, deg.
     pub half_angle_right_deg: Option<f64>,
+    /// Teeth the model could not be built for (inconsistent flank slopes or radii):
+    /// left out of the corrected parameters, whose values they would bias by the
+    /// whole uncorrected error.
+    pub teeth_uncorrected: usize,
 }
 
 impl OutlineCorrection {
@@ -607,6 +619,7 @@ impl OutlineCorrection {
             flank_angle_deg: d(raw.flank_angle, cor.flank_angle, 1.0),
             half_angle_left_deg: d(raw.half_angle_left, cor.half_angle_left, 1.0),
             half_angle_right_deg: d(raw.half_angle_right, cor.half_angle_right, 1.0),
+            teeth_uncorrected: 0,
         }
     }
 }
@@ -631,13 +644,21 @@ pub fn thread_params_helix(
             break;
         };
         corrected = next;
-        cur = params_of(corrected.clone(), unmappable);
+        cur = params_of(
+            corrected
+                .iter()
+                .filter(|t| !t.uncorrected)
+                .cloned()
+                .collect(),
+            unmappable,
+        );
         done = true;
     }
     if !done {
         return (raw, None);
     }
-    let c = OutlineCorrection::between(&raw, &cur);
+    let mut c = OutlineCorrection::between(&raw, &cur);
+    c.teeth_uncorrected = corrected.iter().filter(|t| t.uncorrected).count();
     (cur, Some(c))
 }
 
@@ -690,9 +711,13 @@ fn correct_teeth(
             let b = if dy.abs() > 1e-12 { dx / (s * dy) } else { 0.0 };
             (px - b * s * py, b)
         };
+        let degenerate = || WTooth {
+            uncorrected: true,
+            ..q.clone()
+        };
         let ((al, bl), (ar, br)) = (local(&q.left), local(&q.right));
         if (bl - br).abs() < 1e-9 || bl <= 0.0 || br >= 0.0 {
-            return q.clone();
+            return degenerate();
         }
         let ra = (ar - al) / (bl - br);
         let xa = al + bl * ra;
@@ -703,7 +728,7 @@ fn correct_teeth(
             .or_else(|| q.root.map(|c| s * frame.local_of(c).1))
             .unwrap_or(r_maj - 0.6 * p);
         if !(r_min > 0.0 && r_min < r_maj && r_maj <= ra + 1e-9) {
-            return q.clone();
+            return degenerate();
         }
         let rho = model
             .root_radius_mm
@@ -729,7 +754,7 @@ fn correct_teeth(
             &mut h.flanks[1],
         );
         let Some(apex) = left.intersect(&right) else {
-            return q.clone();
+            return degenerate();
         };
         WTooth {
             side: t.side,
@@ -745,6 +770,7 @@ fn correct_teeth(
                 .map(|c| outline::correct_point(&side, c, &mut h.root)),
             hints: h,
             lines: t.lines,
+            uncorrected: false,
         }
     };
     // Teeth are independent: split them over the cores.

@@ -241,10 +241,15 @@ pub fn model_text(m: &Measurement) -> String {
     };
     let corr = match &m.outline_correction {
         Some(c) => format!(
-            ", outline correction: pitch diameter {} um, angle {} deg",
+            ", outline correction: pitch diameter {} um, angle {} deg{}",
             c.pitch_diameter_um
                 .map_or("-".into(), |v| format!("{v:+.2}")),
-            c.flank_angle_deg.map_or("-".into(), |v| format!("{v:+.4}"))
+            c.flank_angle_deg.map_or("-".into(), |v| format!("{v:+.4}")),
+            match c.teeth_uncorrected {
+                0 => String::new(),
+                1 => ", 1 tooth left out (the model could not be built for it)".into(),
+                n => format!(", {n} teeth left out (the model could not be built for them)"),
+            }
         ),
         None => String::new(),
     };
