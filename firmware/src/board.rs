@@ -1,6 +1,6 @@
-//! What the device needs from a board: a frame source. Pins, delays and the link come
-//! from embedded-hal and embedded-io; the board crate (or the simulator) implements
-//! this one trait for its sensor.
+//! What the device needs from a board: a frame source and a clock. Pins, delays and
+//! the link come from embedded-hal and embedded-io; the board crate (or the
+//! simulator) implements these two traits.
 
 /// A camera sensor delivering grey frames row by row, top to bottom.
 ///
@@ -19,4 +19,16 @@ pub trait FrameSource {
 
     /// Reads the next row into `row` (`row.len()` is the sensor width), 8-bit grey.
     fn read_row(&mut self, row: &mut [u8]) -> Result<(), Self::Error>;
+}
+
+/// The device's notion of time: a free-running millisecond counter.
+///
+/// Only differences are used (wrapping, so the 49.7-day wrap of a `u32` is harmless):
+/// the device abandons an injected frame that got no row for
+/// [`INJECT_IDLE_TIMEOUT_MS`](threadcam_protocol::message::INJECT_IDLE_TIMEOUT_MS).
+/// A board derives it from a hardware timer (SysTick on the mps2-an386 image), the
+/// simulator from the host's monotonic clock.
+pub trait Clock {
+    /// Milliseconds since an arbitrary origin, wrapping at 2^32.
+    fn now_ms(&mut self) -> u32;
 }

@@ -14,7 +14,18 @@
 //! - Every request is answered by exactly one response with its id. A request whose id
 //!   equals the last one answered is a retry: the stored reply is sent again and the
 //!   request is not executed twice (so every request is safe to retry). `Hello`
-//!   always executes and clears the stored reply (a new host session).
+//!   always executes and clears the stored reply (a new host session); it also
+//!   abandons an injected frame left open by the previous session.
+//! - An open injected frame that gets no `InjectBegin` / `InjectRow` for
+//!   [`INJECT_IDLE_TIMEOUT_MS`] of the board's [`Clock`] is abandoned, so a host that
+//!   died or stalled mid-frame never leaves the device refusing captures (`Busy`).
+//! - A frame is processed with the configuration it began with: the one in force,
+//!   or the one a `CaptureWith` / `InjectBeginWith` carried (which leaves the one in
+//!   force untouched). A `SetConfig` during an injection changes the next frame.
+//! - The last processed frame's features stay in the reply buffer's source until the
+//!   next frame ends: `GetFeatures` sends them again. Frame ids are never reused
+//!   within a power cycle (an abandoned injection consumes its id), so a frame id
+//!   names one frame.
 //! - A rejected request changes nothing: configuration and row segments are checked
 //!   whole before anything is written.
 //! - Nothing that arrives from the link or the sensor can make it panic: all indexing
@@ -22,7 +33,7 @@
 // Wire-facing: overflow-checked arithmetic only (see the crate docs).
 #![cfg_attr(not(test), deny(clippy::arithmetic_side_effects))]
 
-use crate::board::FrameSource;
+use crate::board::{Clock, FrameSource};
 use crate::engine::Engine;
 use crate::frame_stats::FrameStatsAccumulator;
 use crate::{FIRMWARE_VERSION, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH, RX_CHUNK_LEN};
@@ -33,8 +44,8 @@ use embedded_io::{Read, ReadReady, Write};
 use threadcam_protocol::features::STRIPE_PAGE_LEN;
 use threadcam_protocol::frame::{CRC_LEN, FeedResult, LinkCounters, peek_id};
 use threadcam_protocol::message::{
-    Capacities, FirmwareVersion, Info, InjectHeader, MAX_ROW_SEGMENT_BYTES, PixelFormat, Request,
-    RequestBody, Response, ResponseBody, RowSegment, Stats,
+    Capacities, FirmwareVersion, INJECT_IDLE_TIMEOUT_MS, Info, InjectHeader, MAX_ROW_SEGMENT_BYTES,
+    PixelFormat, Request, RequestBody, Response, ResponseBody, RowSegment, Stats,
 };
 use threadcam_protocol::postcard_max_size::MaxSize;
 use threadcam_protocol::{
@@ -57,7 +68,7 @@ const fn cobs_len(n: usize) -> usize {
 }
 
 /// What a board hands the device.
-pub struct Board<L, F, S, T, D> {
+pub struct Board<L, F, S, T, D, C> {
     /// The serial link to the host.
     pub link: L,
     /// The sensor.
@@ -69,6 +80,8 @@ pub struct Board<L, F, S, T, D> {
     pub trigger: T,
     /// Delays (strobe timing).
     pub delay: D,
+    /// Milliseconds (the injection inactivity timeout).
+    pub clock: C,
     /// Board name reported in `Info`.
     pub name: &'static str,
 }
@@ -85,6 +98,8 @@ struct Injection {
     frame_id: u32,
     next_row: u16,
     next_offset: u16,
+    /// [`Clock::now_ms`] when the host last sent a request for this frame.
+    touched_ms: u32,
 }
 
 /// Static RAM the device's own state may take on any target, bytes: the 192 KiB of
@@ -149,8 +164,8 @@ pub type DevicePipeline = Engine<MAX_FRAME_WIDTH>;
 /// `&'static mut DevicePipeline` on an MCU, where it lives in a zero-initialised
 /// static (`.bss`, no flash image, never on the stack), or `Box<DevicePipeline>` on
 /// a desktop.
-pub struct Device<L, F, S, T, D, P = &'static mut DevicePipeline> {
-    board: Board<L, F, S, T, D>,
+pub struct Device<L, F, S, T, D, C, P = &'static mut DevicePipeline> {
+    board: Board<L, F, S, T, D, C>,
     decoder: FrameDecoder<MAX_ENCODED_FRAME_LEN>,
     rx_chunk: [u8; RX_CHUNK_LEN],
     core: Core<P>,
@@ -160,6 +175,11 @@ pub struct Device<L, F, S, T, D, P = &'static mut DevicePipeline> {
 /// decoder's buffer) can be handled while the rest is mutated.
 struct Core<P> {
     config: Config,
+    /// The configuration of the frame in progress (or the last one): the one in
+    /// force when it began, or the one its request carried.
+    frame_config: Config,
+    /// [`Clock::now_ms`] at the start of this poll.
+    now_ms: u32,
     stats: Stats,
     frame_counter: u32,
     injection: Option<Injection>,
@@ -182,25 +202,29 @@ struct Core<P> {
     stripe_frame: Option<u32>,
 }
 
-impl<L, F, S, T, D, P> Device<L, F, S, T, D, P>
+impl<L, F, S, T, D, C, P> Device<L, F, S, T, D, C, P>
 where
     L: Read + ReadReady + Write,
     F: FrameSource,
     S: OutputPin,
     T: InputPin,
     D: DelayNs,
+    C: Clock,
     P: BorrowMut<DevicePipeline>,
 {
     /// A device with the default configuration, running `pipeline` (in any state:
     /// every frame starts it afresh).
-    pub fn new(board: Board<L, F, S, T, D>, pipeline: P) -> Self {
+    pub fn new(mut board: Board<L, F, S, T, D, C>, pipeline: P) -> Self {
         let full = full_roi(board.frames.size());
+        let now_ms = board.clock.now_ms();
         Device {
             board,
             decoder: FrameDecoder::new(),
             rx_chunk: [0; RX_CHUNK_LEN],
             core: Core {
                 config: Config::default(),
+                frame_config: Config::default(),
+                now_ms,
                 stats: Stats::default(),
                 frame_counter: 0,
                 injection: None,
@@ -223,19 +247,26 @@ where
         &self.core.config
     }
 
+    /// Whether an injected frame is open (sensor captures are refused with `Busy`).
+    pub fn injecting(&self) -> bool {
+        self.core.injection.is_some()
+    }
+
     /// The board (e.g. to inspect pins in tests).
-    pub fn board(&self) -> &Board<L, F, S, T, D> {
+    pub fn board(&self) -> &Board<L, F, S, T, D, C> {
         &self.board
     }
 
     /// The board, mutable.
-    pub fn board_mut(&mut self) -> &mut Board<L, F, S, T, D> {
+    pub fn board_mut(&mut self) -> &mut Board<L, F, S, T, D, C> {
         &mut self.board
     }
 
     /// Does one round of work: a trigger edge, and whatever bytes the link has ready.
     /// Returns `Ok(true)` if anything was done. Call it in the main loop.
     pub fn poll(&mut self) -> Result<bool, LinkFault<L::Error>> {
+        self.core.now_ms = self.board.clock.now_ms();
+        self.core.expire_injection();
         let mut busy = self.poll_trigger()?;
         if self.board.link.read_ready().map_err(LinkFault)? {
             let n = self
@@ -294,7 +325,8 @@ where
         if !rising || self.core.injection.is_some() {
             return Ok(false);
         }
-        let body = self.core.capture(&mut self.board, Source::Trigger);
+        let config = self.core.config;
+        let body = self.core.capture(&mut self.board, Source::Trigger, config);
         self.core.answered = None;
         self.core.send(EVENT_ID, body, &mut self.board.link)?;
         Ok(true)
@@ -324,11 +356,28 @@ fn full_roi((width, height): (u16, u16)) -> Roi {
 }
 
 impl<P: BorrowMut<DevicePipeline>> Core<P> {
-    fn answer<L, F, S, T, D>(
+    /// Abandons the open injected frame if the host has been silent about it for
+    /// [`INJECT_IDLE_TIMEOUT_MS`].
+    fn expire_injection(&mut self) {
+        if let Some(inj) = self.injection
+            && self.now_ms.wrapping_sub(inj.touched_ms) > INJECT_IDLE_TIMEOUT_MS
+        {
+            self.abandon_injection();
+        }
+    }
+
+    /// Drops the open injected frame, if any, and counts it.
+    fn abandon_injection(&mut self) {
+        if self.injection.take().is_some() {
+            self.count_abandoned();
+        }
+    }
+
+    fn answer<L, F, S, T, D, C>(
         &mut self,
         req: Request<'_>,
         link: &LinkCounters,
-        board: &mut Board<L, F, S, T, D>,
+        board: &mut Board<L, F, S, T, D, C>,
     ) -> Result<(), LinkFault<L::Error>>
     where
         L: Write,
@@ -337,6 +386,14 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         D: DelayNs,
     {
         let is_hello = matches!(req.body, RequestBody::Hello { .. });
+        if matches!(
+            req.body,
+            RequestBody::InjectRow(_) | RequestBody::InjectBegin(_) | RequestBody::InjectBeginWith(..)
+        ) && let Some(inj) = &mut self.injection
+        {
+            // The host is still at it (a repeat counts too: its answer was lost).
+            inj.touched_ms = self.now_ms;
+        }
         if !is_hello && req.id != EVENT_ID && self.answered == Some(req.id) {
             self.stats.repeats = self.stats.repeats.saturating_add(1);
             return self.flush(&mut board.link);
@@ -351,11 +408,11 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         Ok(())
     }
 
-    fn execute<L, F, S, T, D>(
+    fn execute<L, F, S, T, D, C>(
         &mut self,
         body: RequestBody<'_>,
         link: &LinkCounters,
-        board: &mut Board<L, F, S, T, D>,
+        board: &mut Board<L, F, S, T, D, C>,
     ) -> Answer
     where
         F: FrameSource,
@@ -365,6 +422,8 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         match body {
             RequestBody::Hello { protocol_version } => {
                 if protocol_version == PROTOCOL_VERSION {
+                    // A new session: whatever the last one left open is abandoned.
+                    self.abandon_injection();
                     ResponseBody::Info(self.info(board))
                 } else {
                     ResponseBody::Error(DeviceError::UnsupportedVersion {
@@ -374,32 +433,36 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
                 }
             }
             RequestBody::GetConfig => ResponseBody::Config(self.config),
-            RequestBody::SetConfig(config) => {
-                let (w, h) = board.frames.size();
-                match config.validate(w, h) {
-                    Ok(()) => {
-                        self.config = config;
-                        ResponseBody::Config(config)
-                    }
-                    Err(e) => {
-                        self.stats.configs_rejected = self.stats.configs_rejected.saturating_add(1);
-                        ResponseBody::Error(DeviceError::InvalidConfig(e))
-                    }
+            RequestBody::SetConfig(config) => match self.check_config(&config, board) {
+                Ok(()) => {
+                    self.config = config;
+                    ResponseBody::Config(config)
+                }
+                Err(e) => e,
+            },
+            RequestBody::Capture => self.capture_request(self.config, board),
+            RequestBody::CaptureWith(config) => match self.check_config(&config, board) {
+                Ok(()) => self.capture_request(config, board),
+                Err(e) => e,
+            },
+            RequestBody::InjectBegin(header) => self.inject_begin(header, self.config),
+            RequestBody::InjectBeginWith(header, config) => {
+                match self.check_config(&config, board) {
+                    Ok(()) => self.inject_begin(header, config),
+                    Err(e) => e,
                 }
             }
-            RequestBody::Capture => {
-                if self.injection.is_some() {
-                    ResponseBody::Error(DeviceError::Busy)
+            RequestBody::GetFeatures { frame_id } => {
+                let last = self.features.frame_id;
+                if frame_id != 0 && frame_id == last {
+                    ResponseBody::Features(FeaturesReady)
                 } else {
-                    self.capture(board, Source::Sensor)
+                    ResponseBody::Error(DeviceError::NoFeatures { frame_id, last })
                 }
             }
-            RequestBody::InjectBegin(header) => self.inject_begin(header),
             RequestBody::InjectRow(segment) => self.inject_row(segment),
             RequestBody::InjectAbort => {
-                if self.injection.take().is_some() {
-                    self.count_abandoned();
-                }
+                self.abandon_injection();
                 ResponseBody::Ack
             }
             RequestBody::GetStats => ResponseBody::Stats(Stats {
@@ -417,14 +480,47 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
                 } else {
                     ResponseBody::Error(DeviceError::NoStripePoints {
                         frame_id,
-                        last: self.stripe_frame.unwrap_or(self.frame_counter),
+                        last: self.stripe_frame.unwrap_or(self.features.frame_id),
                     })
                 }
             }
         }
     }
 
-    fn info<L, F: FrameSource, S, T, D>(&self, board: &Board<L, F, S, T, D>) -> Info {
+    /// Validates `config` against the sensor as `SetConfig` does; a rejection is
+    /// counted and returned as the answer.
+    fn check_config<L, F: FrameSource, S, T, D, C>(
+        &mut self,
+        config: &Config,
+        board: &Board<L, F, S, T, D, C>,
+    ) -> Result<(), Answer> {
+        let (w, h) = board.frames.size();
+        config.validate(w, h).map_err(|e| {
+            self.stats.configs_rejected = self.stats.configs_rejected.saturating_add(1);
+            ResponseBody::Error(DeviceError::InvalidConfig(e))
+        })
+    }
+
+    /// A sensor capture asked for by the host, with `config`: refused while an
+    /// injected frame is open.
+    fn capture_request<L, F, S, T, D, C>(
+        &mut self,
+        config: Config,
+        board: &mut Board<L, F, S, T, D, C>,
+    ) -> Answer
+    where
+        F: FrameSource,
+        S: OutputPin,
+        D: DelayNs,
+    {
+        if self.injection.is_some() {
+            ResponseBody::Error(DeviceError::Busy)
+        } else {
+            self.capture(board, Source::Sensor, config)
+        }
+    }
+
+    fn info<L, F: FrameSource, S, T, D, C>(&self, board: &Board<L, F, S, T, D, C>) -> Info {
         let (sensor_width, sensor_height) = board.frames.size();
         Info {
             protocol_version: PROTOCOL_VERSION,
@@ -441,9 +537,9 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         }
     }
 
-    /// The ROI of the configuration for a `width` x `height` frame, if it fits.
-    fn roi_for(&self, width: u16, height: u16) -> Option<Roi> {
-        match self.config.roi {
+    /// The ROI of `config` for a `width` x `height` frame, if it fits.
+    fn roi_for(config: &Config, width: u16, height: u16) -> Option<Roi> {
+        match config.roi {
             None => Some(full_roi((width, height))),
             Some(roi) => roi.fits(width, height).then_some(roi),
         }
@@ -453,24 +549,29 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.frame_counter.wrapping_add(1).max(1)
     }
 
-    fn capture<L, F, S, T, D>(&mut self, board: &mut Board<L, F, S, T, D>, source: Source) -> Answer
+    fn capture<L, F, S, T, D, C>(
+        &mut self,
+        board: &mut Board<L, F, S, T, D, C>,
+        source: Source,
+        config: Config,
+    ) -> Answer
     where
         F: FrameSource,
         S: OutputPin,
         D: DelayNs,
     {
         let (width, height) = board.frames.size();
-        let roi = match self.roi_for(width, height) {
+        let roi = match Self::roi_for(&config, width, height) {
             Some(roi) if usize::from(width) <= MAX_FRAME_WIDTH => roi,
             _ => return self.sensor_fault(),
         };
-        self.start_frame(roi);
+        self.start_frame(roi, config);
         let Some(row) = self.row.get_mut(..usize::from(width)) else {
             return self.sensor_fault();
         };
         // Light on for the exposure; off again even if the sensor fails.
         let exposed = board.strobe.set_high().is_ok() && board.frames.begin_frame().is_ok();
-        board.delay.delay_us(self.config.strobe_us);
+        board.delay.delay_us(self.frame_config.strobe_us);
         let off = board.strobe.set_low().is_ok();
         if !exposed || !off {
             return self.sensor_fault();
@@ -486,12 +587,13 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.finish_frame(source, width, height)
     }
 
-    /// Resets the statistics and the vision pipeline for a frame of `roi`. A ROI the
-    /// pipeline cannot take (narrower than its kernels) gives statistics only.
-    fn start_frame(&mut self, roi: Roi) {
+    /// Resets the statistics and the vision pipeline for a frame of `roi` processed
+    /// with `config`. A ROI the pipeline cannot take (narrower than its kernels)
+    /// gives statistics only.
+    fn start_frame(&mut self, roi: Roi, config: Config) {
         self.stripe_frame = None;
         self.accumulator = FrameStatsAccumulator::new(roi);
-        let config = self.config;
+        self.frame_config = config;
         let _ = self.pipeline.borrow_mut().begin(&config, roi);
     }
 
@@ -504,7 +606,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.frame_counter = self.next_frame_id();
         self.stats.frames_processed = self.stats.frames_processed.saturating_add(1);
         let stats = self.accumulator.finish();
-        let threshold = match self.config.threshold {
+        let threshold = match self.frame_config.threshold {
             ThresholdMode::Otsu => stats.otsu_threshold,
             ThresholdMode::Fixed { level } => level,
             // Until the vision core provides local levels: the midpoint of the
@@ -540,26 +642,27 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.stats.injections_abandoned = self.stats.injections_abandoned.saturating_add(1);
     }
 
-    fn inject_begin(&mut self, header: InjectHeader) -> Answer {
+    fn inject_begin(&mut self, header: InjectHeader, config: Config) -> Answer {
         let InjectHeader { width, height, .. } = header;
         let size_ok = width > 0
             && height > 0
             && usize::from(width) <= MAX_FRAME_WIDTH
             && usize::from(height) <= MAX_FRAME_HEIGHT;
-        let roi = match self.roi_for(width, height) {
+        let roi = match Self::roi_for(&config, width, height) {
             Some(roi) if size_ok => roi,
             _ => return ResponseBody::Error(DeviceError::FrameSizeInvalid { width, height }),
         };
-        if self.injection.is_some() {
-            self.count_abandoned();
-        }
+        self.abandon_injection();
         let frame_id = self.next_frame_id();
-        self.start_frame(roi);
+        // The id is taken now: abandoned, it is not given to another frame.
+        self.frame_counter = frame_id;
+        self.start_frame(roi, config);
         self.injection = Some(Injection {
             header,
             frame_id,
             next_row: 0,
             next_offset: 0,
+            touched_ms: self.now_ms,
         });
         ResponseBody::InjectReady { frame_id }
     }

@@ -20,7 +20,7 @@ pub mod grey;
 pub mod stripe;
 pub mod vision;
 
-pub use board::FrameSource;
+pub use board::{Clock, FrameSource};
 pub use device::{Board, Device, LinkFault};
 
 use threadcam_protocol::message::FirmwareVersion;

@@ -54,7 +54,9 @@ enum Command {
 
 #[derive(clap::Args)]
 struct ServeArgs {
-    /// Also create a symlink at PATH pointing to the port.
+    /// Also create a symlink at PATH pointing to the port (removed when the
+    /// simulator stops: stdin closed with --exit-on-stdin-close, SIGTERM, SIGINT or
+    /// SIGHUP).
     #[arg(long, value_name = "PATH")]
     link: Option<PathBuf>,
     /// Sensor size, WIDTHxHEIGHT pixels.
@@ -177,8 +179,17 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
     } else {
         eprintln!("threadcam-sim: device port {}", dev.path().display());
     }
-    // Run until killed, or until stdin closes when asked to.
+    // Run until a signal, or until stdin closes when asked to; then stop the device
+    // (which removes the --link symlink, so it never outlives the pty it names).
     let done = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGHUP,
+    ] {
+        signal_hook::flag::register(sig, done.clone())
+            .with_context(|| format!("handling signal {sig}"))?;
+    }
     if args.exit_on_stdin_close {
         let flag = done.clone();
         std::thread::spawn(move || {

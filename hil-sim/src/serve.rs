@@ -128,6 +128,23 @@ impl DelayNs for StdDelay {
     }
 }
 
+/// The device's millisecond clock: the host's monotonic clock since the device
+/// started.
+pub struct StdClock(std::time::Instant);
+
+impl Default for StdClock {
+    fn default() -> Self {
+        StdClock(std::time::Instant::now())
+    }
+}
+
+impl threadcam_firmware::Clock for StdClock {
+    fn now_ms(&mut self) -> u32 {
+        // Wrapping, as the trait allows.
+        self.0.elapsed().as_millis() as u32
+    }
+}
+
 /// What a finished run reports.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ServeReport {
@@ -233,6 +250,7 @@ pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
         strobe: strobe.clone(),
         trigger: trigger.clone(),
         delay: StdDelay,
+        clock: StdClock::default(),
         name: SIM_BOARD,
     };
     let stop_flag = stop.clone();
@@ -254,7 +272,7 @@ pub fn spawn(opts: ServeOptions) -> Result<SimDevice, ServeError> {
 }
 
 type SimBoardDevice =
-    Device<PtyLink, AnySensor, SimStrobe, SimTrigger, StdDelay, Box<DevicePipeline>>;
+    Device<PtyLink, AnySensor, SimStrobe, SimTrigger, StdDelay, StdClock, Box<DevicePipeline>>;
 
 fn run_device(mut dev: SimBoardDevice, stop: &AtomicBool) -> ServeReport {
     let mut link_faults = 0;

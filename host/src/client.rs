@@ -7,6 +7,12 @@
 //! safe to retry. Ids start at a value derived from the clock and process id, so two
 //! sessions one after the other do not reuse each other's ids; the `Hello` that opens
 //! a session clears the device's stored reply in any case.
+//!
+//! Lost answers never turn work the device did into a failure: the features of an
+//! injected frame whose last answer was lost are fetched again (`GetFeatures`), and
+//! a `SetConfig` that failed is followed by a read-back of what the device holds
+//! ([`Client::set_config_verified`]). An injection interrupted by SIGINT / SIGTERM
+//! (see [`crate::interrupt`]) or by any error is aborted on the device (`InjectAbort`).
 
 use crate::error::HostError;
 use serialport::SerialPort;
@@ -33,9 +39,13 @@ pub struct ClientOptions {
     /// How long to wait for the answer to a sensor capture (exposure, readout and
     /// processing of a full frame).
     pub capture_timeout: Duration,
-    /// Resends after the first attempt.
+    /// Resends after the first attempt (at most [`MAX_RETRIES`]; more are not made).
     pub retries: u32,
 }
+
+/// Most resends of one request the client makes, whatever [`ClientOptions::retries`]
+/// says (the CLI's `--retries` is bounded to this range).
+pub const MAX_RETRIES: u32 = 100;
 
 impl Default for ClientOptions {
     fn default() -> Self {
@@ -61,6 +71,10 @@ pub struct Client {
     events: Vec<Features>,
     retries_used: u32,
     segment_halvings: u32,
+    /// Whether a pending signal ends the current request (an injection is open).
+    interruptible: bool,
+    /// Features fetched again with `GetFeatures` after a lost answer.
+    refetches: u32,
 }
 
 /// Opens `path` as a serial port with the client's settings.
@@ -120,6 +134,8 @@ impl Client {
             events: Vec::new(),
             retries_used: 0,
             segment_halvings: 0,
+            interruptible: false,
+            refetches: 0,
         };
         match client.request(RequestBody::Hello {
             protocol_version: PROTOCOL_VERSION,
@@ -179,9 +195,10 @@ impl Client {
             RequestBody::Capture => self.options.capture_timeout,
             _ => self.options.timeout,
         };
-        let attempts = self.options.retries + 1;
+        let attempts = self.options.retries.min(MAX_RETRIES) + 1;
         let mut last = String::from("no answer");
         for attempt in 0..attempts {
+            self.check_interrupt()?;
             if attempt > 0 {
                 self.retries_used += 1;
             }
@@ -224,6 +241,7 @@ impl Client {
         let mut buf = [0u8; 1024];
         let mut garbled = None;
         loop {
+            self.check_interrupt()?;
             let now = Instant::now();
             if now >= deadline {
                 return Ok(garbled.map_or(Answer::Timeout, Answer::Garbled));
@@ -289,6 +307,14 @@ impl Client {
         }
     }
 
+    /// [`HostError::Interrupted`] if a signal arrived while an injection is open.
+    fn check_interrupt(&self) -> Result<(), HostError> {
+        match crate::interrupt::pending() {
+            Some(signal) if self.interruptible => Err(HostError::Interrupted { signal }),
+            _ => Ok(()),
+        }
+    }
+
     /// The configuration in force.
     pub fn get_config(&mut self) -> Result<Config, HostError> {
         match self.request(RequestBody::GetConfig)? {
@@ -305,12 +331,61 @@ impl Client {
         }
     }
 
+    /// Replaces the configuration; on any failure reads back what the device holds.
+    /// Returns the configuration now in force: `config` also when the answer was
+    /// lost but the device applied it. When the device holds anything else, the
+    /// error is [`HostError::ConfigNotApplied`] with what it holds (or `None` when
+    /// it could not be read back).
+    pub fn set_config_verified(&mut self, config: Config) -> Result<Config, HostError> {
+        let cause = match self.set_config(config) {
+            Ok(c) => return Ok(c),
+            Err(e) => e,
+        };
+        match self.get_config() {
+            Ok(held) if held == config => Ok(held),
+            Ok(held) => Err(HostError::ConfigNotApplied {
+                cause: Box::new(cause),
+                holds: Some(Box::new(held)),
+                readback: None,
+            }),
+            Err(e) => Err(HostError::ConfigNotApplied {
+                cause: Box::new(cause),
+                holds: None,
+                readback: Some(Box::new(e)),
+            }),
+        }
+    }
+
     /// Captures and processes a sensor frame.
     pub fn capture(&mut self) -> Result<Features, HostError> {
-        match self.request(RequestBody::Capture)? {
+        self.capture_with(None)
+    }
+
+    /// Captures a sensor frame and processes it with `config` (`CaptureWith`: the
+    /// configuration in force is not changed), or with the one in force (`None`).
+    pub fn capture_with(&mut self, config: Option<Config>) -> Result<Features, HostError> {
+        let (body, name) = match config {
+            Some(c) => (RequestBody::CaptureWith(c), "CaptureWith"),
+            None => (RequestBody::Capture, "Capture"),
+        };
+        match self.request(body)? {
             ResponseBody::Features(f) => Ok(f),
-            other => Err(unexpected("Capture", &other)),
+            other => Err(unexpected(name, &other)),
         }
+    }
+
+    /// The features of frame `frame_id` again (`GetFeatures`; only the last frame's
+    /// are kept).
+    pub fn features_again(&mut self, frame_id: u32) -> Result<Features, HostError> {
+        match self.request(RequestBody::GetFeatures { frame_id })? {
+            ResponseBody::Features(f) => Ok(f),
+            other => Err(unexpected("GetFeatures", &other)),
+        }
+    }
+
+    /// Times features were fetched again after a lost answer.
+    pub fn refetches(&self) -> u32 {
+        self.refetches
     }
 
     /// All stripe points of frame `frame_id` (stripe mode), fetched page by page
@@ -365,6 +440,24 @@ impl Client {
         format: PixelFormat,
         pixels: &[u8],
     ) -> Result<Features, HostError> {
+        self.inject_with(None, width, height, format, pixels)
+    }
+
+    /// [`Client::inject`], the frame processed with `config` (`InjectBeginWith`: the
+    /// configuration in force is not changed), or with the one in force (`None`).
+    ///
+    /// From `InjectBegin` until the features arrive the client holds an
+    /// [`interrupt::Guard`](crate::interrupt::Guard): a SIGINT / SIGTERM then aborts
+    /// the frame on the device and returns [`HostError::Interrupted`]. Any other
+    /// failure aborts it too.
+    pub fn inject_with(
+        &mut self,
+        config: Option<Config>,
+        width: u16,
+        height: u16,
+        format: PixelFormat,
+        pixels: &[u8],
+    ) -> Result<Features, HostError> {
         let bpp = format.bytes_per_pixel();
         let row_len = usize::from(width) * bpp;
         if pixels.len() != row_len * usize::from(height) {
@@ -376,37 +469,96 @@ impl Client {
                 ),
             });
         }
-        match self.request(RequestBody::InjectBegin(InjectHeader {
+        let header = InjectHeader {
             width,
             height,
             format,
-        }))? {
-            ResponseBody::InjectReady { .. } => {}
-            other => return Err(unexpected("InjectBegin", &other)),
-        }
-        let max_px = (usize::from(self.info.capacities.max_row_segment) / bpp).max(1);
-        let result = self.send_rows(width, height, bpp, max_px, pixels);
+        };
+        let (begin, name) = match config {
+            Some(c) => (RequestBody::InjectBeginWith(header, c), "InjectBeginWith"),
+            None => (RequestBody::InjectBegin(header), "InjectBegin"),
+        };
+        let _guard = crate::interrupt::Guard::new();
+        self.interruptible = true;
+        let result = match self.request(begin) {
+            Ok(ResponseBody::InjectReady { frame_id }) => {
+                let max_px = (usize::from(self.info.capacities.max_row_segment) / bpp).max(1);
+                self.send_rows(frame_id, header, max_px, pixels)
+            }
+            Ok(other) => Err(unexpected(name, &other)),
+            Err(e) => Err(e),
+        };
+        self.interruptible = false;
+        let result = match (result, crate::interrupt::pending()) {
+            // Interrupted just as the frame completed: the device is idle, but the
+            // user asked to stop.
+            (Ok(_), Some(signal)) => Err(HostError::Interrupted { signal }),
+            (r, _) => r,
+        };
         if result.is_err() {
-            // Leave the device idle; a failure here must not leave it Busy.
-            let _ = self.request(RequestBody::InjectAbort);
+            // Leave the device idle; a failure here must not leave it Busy. After a
+            // signal: one quick attempt more, the user is waiting.
+            if crate::interrupt::pending().is_some() {
+                let options = self.options;
+                self.options.retries = self.options.retries.min(1);
+                self.options.timeout = self.options.timeout.min(Duration::from_millis(300));
+                let _ = self.request(RequestBody::InjectAbort);
+                self.options = options;
+            } else {
+                let _ = self.request(RequestBody::InjectAbort);
+            }
         }
         result
+    }
+
+    /// The features of the injected frame `frame_id` (`header`), fetched again after
+    /// its answer was lost: `None` when the device does not have them (it has not
+    /// processed that frame).
+    fn refetch(
+        &mut self,
+        frame_id: u32,
+        header: InjectHeader,
+    ) -> Result<Option<Features>, HostError> {
+        match self.features_again(frame_id) {
+            Ok(f)
+                if f.frame_id == frame_id
+                    && f.source == threadcam_protocol::FrameSource::Injected
+                    && (f.width, f.height) == (header.width, header.height) =>
+            {
+                self.refetches += 1;
+                Ok(Some(f))
+            }
+            Ok(f) => Err(HostError::Unexpected {
+                request: "GetFeatures",
+                got: format!(
+                    "frame {} ({:?}, {}x{}) for injected frame {frame_id}",
+                    f.frame_id, f.source, f.width, f.height
+                ),
+            }),
+            Err(HostError::Device {
+                error: DeviceError::NoFeatures { .. },
+                ..
+            }) => Ok(None),
+            Err(e) => Err(e),
+        }
     }
 
     /// Sends every row in segments of at most `max_px` pixels. A segment the link
     /// keeps damaging is resent in halves (down to [`MIN_SEGMENT_PX`]): on a noisy
     /// line short frames get through where long ones cannot. If the device has
     /// already taken a segment whose answer was lost, its `RowOutOfOrder` error names
-    /// the position it expects, and sending resumes there.
+    /// the position it expects, and sending resumes there. If the answer to the
+    /// frame's last segment was lost, the device has closed the frame: its features
+    /// are fetched again (`GetFeatures`) instead of failing.
     fn send_rows(
         &mut self,
-        width: u16,
-        height: u16,
-        bpp: usize,
+        frame_id: u32,
+        header: InjectHeader,
         max_px: usize,
         pixels: &[u8],
     ) -> Result<Features, HostError> {
-        let (w, h) = (usize::from(width), usize::from(height));
+        let bpp = header.format.bytes_per_pixel();
+        let (w, h) = (usize::from(header.width), usize::from(header.height));
         let row_len = w * bpp;
         let mut seg_px = max_px;
         let (mut y, mut x) = (0usize, 0usize);
@@ -447,9 +599,23 @@ impl Client {
                     // was lost. Resume where the device is.
                     (y, x) = (usize::from(expected_row), usize::from(expected_offset));
                 }
-                Err(HostError::Link { .. } | HostError::Timeout { .. })
-                    if seg_px > MIN_SEGMENT_PX =>
-                {
+                Err(
+                    e @ HostError::Device {
+                        error: DeviceError::NotInjecting,
+                        ..
+                    },
+                ) => {
+                    // The frame is closed: completed by a segment whose answer was
+                    // lost (then its features are there), or abandoned.
+                    return self.refetch(frame_id, header)?.ok_or(e);
+                }
+                Err(e @ (HostError::Link { .. } | HostError::Timeout { .. })) => {
+                    if last && let Some(f) = self.refetch(frame_id, header)? {
+                        return Ok(f);
+                    }
+                    if seg_px <= MIN_SEGMENT_PX {
+                        return Err(e);
+                    }
                     seg_px = (seg_px / 2).max(MIN_SEGMENT_PX);
                     self.segment_halvings += 1;
                 }

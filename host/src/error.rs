@@ -63,6 +63,25 @@ pub enum HostError {
         /// The device's frame error.
         error: FrameError,
     },
+    /// A signal (SIGINT, SIGTERM, SIGHUP) interrupted an injection; the host sent
+    /// `InjectAbort` so that the device is idle (see [`crate::interrupt`]).
+    #[error("interrupted by signal {signal}; the injected frame was aborted on the device")]
+    Interrupted {
+        /// The signal number.
+        signal: i32,
+    },
+    /// `SetConfig` failed (or its answer was lost) and the configuration read back
+    /// afterwards is not the one asked for: the device holds `holds` (`None`: it
+    /// could not be read back either, the device's configuration is unknown).
+    #[error("{}", config_not_applied(cause, holds.as_deref()))]
+    ConfigNotApplied {
+        /// Why `SetConfig` failed.
+        cause: Box<HostError>,
+        /// What the device holds now, read back after the failure.
+        holds: Option<Box<threadcam_protocol::Config>>,
+        /// Why the read-back failed, if it did.
+        readback: Option<Box<HostError>>,
+    },
     /// The device answered with a message that does not answer the request.
     #[error("unexpected answer to {request}: {got}")]
     Unexpected {
@@ -73,10 +92,26 @@ pub enum HostError {
     },
 }
 
+fn config_not_applied(cause: &HostError, holds: Option<&threadcam_protocol::Config>) -> String {
+    match holds {
+        Some(c) => format!(
+            "configuration not applied ({cause}); the device holds {}",
+            serde_json::to_string(c).unwrap_or_else(|_| format!("{c:?}"))
+        ),
+        None => format!(
+            "configuration not applied ({cause}), and it could not be read back: the \
+             device's configuration is unknown"
+        ),
+    }
+}
+
 impl HostError {
     /// Whether the error is the user's input (exit code 2) rather than the device or
     /// the link (exit code 3).
     pub fn is_bad_input(&self) -> bool {
+        if let HostError::ConfigNotApplied { cause, .. } = self {
+            return cause.is_bad_input();
+        }
         matches!(
             self,
             HostError::PortMissing { .. }

@@ -17,6 +17,7 @@ pub mod design;
 pub mod error;
 pub mod gauge;
 pub mod internal;
+pub mod interrupt;
 pub mod measure;
 pub mod overlay;
 pub mod report;

@@ -5,7 +5,8 @@
 //! no thread measured in an image (`measure`, `measure-internal`), no step height
 //! (`measure-step`); 4 a design that violates its
 //! constraints (`design --check`, or `design --optimise` that did not reach them);
-//! 1 anything else.
+//! 128 + the signal number when SIGINT / SIGTERM / SIGHUP ended it (130 for Ctrl-C;
+//! an injection in progress is aborted on the device first); 1 anything else.
 
 /// `println!` for the CLI's output: a closed pipe (`threadcam ... | head`) ends the
 /// program quietly with success instead of a panic.
@@ -117,6 +118,10 @@ fn parse_or_exit() -> Cli {
 
 fn main() -> ExitCode {
     let cli = parse_or_exit();
+    // Signals abort an open injection on the device before the process exits.
+    if let Err(e) = threadcam_host::interrupt::install() {
+        eprintln!("threadcam: cannot handle signals ({e}); Ctrl-C may leave an injection open");
+    }
     let result = match &cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Config(a) => cmd::config::run(a),
@@ -154,6 +159,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         return 4;
     }
     match e.downcast_ref::<HostError>() {
+        Some(HostError::Interrupted { signal }) => u8::try_from(128 + signal).unwrap_or(1),
         Some(h) if h.is_bad_input() => 2,
         Some(_) => 3,
         None => 1,

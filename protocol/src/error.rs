@@ -237,6 +237,14 @@ pub enum DeviceError {
         /// The last processed frame (0: none yet).
         last: u32,
     },
+    /// `GetFeatures` for a frame that is not the last one processed (its features
+    /// are gone, or it was never completed).
+    NoFeatures {
+        /// The frame asked for.
+        frame_id: u32,
+        /// The last processed frame (0: none yet).
+        last: u32,
+    },
 }
 
 impl DeviceError {
@@ -253,6 +261,7 @@ impl DeviceError {
             DeviceError::SensorFault => 6,
             DeviceError::Busy => 7,
             DeviceError::NoStripePoints { .. } => 8,
+            DeviceError::NoFeatures { .. } => 9,
         }
     }
 }
@@ -282,11 +291,20 @@ impl fmt::Display for DeviceError {
                 write!(f, "frame size {width}x{height} not accepted")
             }
             DeviceError::SensorFault => write!(f, "sensor failed to deliver a frame"),
-            DeviceError::Busy => write!(f, "device busy with an injected frame"),
+            DeviceError::Busy => write!(
+                f,
+                "device busy with an injected frame (it is abandoned by InjectAbort, a new \
+                 session's Hello, or {} ms without a row)",
+                crate::message::INJECT_IDLE_TIMEOUT_MS
+            ),
             DeviceError::NoStripePoints { frame_id, last } => write!(
                 f,
                 "no stripe points kept for frame {frame_id} (last frame {last}; only the \
                  last frame's, in stripe mode)"
+            ),
+            DeviceError::NoFeatures { frame_id, last } => write!(
+                f,
+                "no features kept for frame {frame_id} (only the last frame's: {last})"
             ),
         }
     }

@@ -25,6 +25,15 @@ pub const EVENT_ID: u32 = 0;
 /// 5480 px grey row needs only two segments.
 pub const MAX_ROW_SEGMENT_BYTES: usize = 4096;
 
+/// How long an open injected frame may wait for its next row segment, milliseconds
+/// of the device's clock. A frame that gets no `InjectBegin` / `InjectRow` for longer
+/// is abandoned (counted in [`Stats::injections_abandoned`]): a host that died or
+/// stalled mid-frame cannot leave the device refusing sensor captures with
+/// [`DeviceError::Busy`](crate::DeviceError::Busy). 5 s: longer than the host's
+/// default retry span for one request (5 attempts of 1 s), so a host that is still
+/// retrying is never cut off; a `Hello` (a new session) abandons the frame at once.
+pub const INJECT_IDLE_TIMEOUT_MS: u32 = 5_000;
+
 /// Length of [`Info::board`] in bytes.
 pub const BOARD_NAME_LEN: usize = 24;
 
@@ -51,11 +60,11 @@ pub enum RequestBody<'a> {
     /// Replace the whole configuration. Answered by [`ResponseBody::Config`] with the
     /// new configuration, or an error after which the old one stays in force.
     SetConfig(Config),
-    /// Capture a frame from the board's sensor and process it; answered by
-    /// [`ResponseBody::Features`].
+    /// Capture a frame from the board's sensor and process it with the configuration
+    /// in force; answered by [`ResponseBody::Features`].
     Capture,
-    /// Open an injected frame; answered by [`ResponseBody::InjectReady`]. Replaces an
-    /// injected frame still open.
+    /// Open an injected frame, processed with the configuration in force; answered by
+    /// [`ResponseBody::InjectReady`]. Replaces an injected frame still open.
     InjectBegin(InjectHeader),
     /// One segment of one row of the open injected frame; answered by
     /// [`ResponseBody::RowAck`], or by [`ResponseBody::Features`] for the frame's last
@@ -77,11 +86,27 @@ pub enum RequestBody<'a> {
         /// Index of the first point wanted (past the end: an empty page).
         first: u16,
     },
+    /// Like `Capture`, but the frame is processed with this configuration (validated
+    /// whole, as `SetConfig` would) instead of the one in force, which stays as it
+    /// is: a per-frame setting (stripe mode, an axis) leaves nothing to restore.
+    /// Refused with [`DeviceError::InvalidConfig`].
+    CaptureWith(Config),
+    /// Like `InjectBegin`, but the frame is processed with this configuration
+    /// (validated whole); the configuration in force is not changed.
+    InjectBeginWith(InjectHeader, Config),
+    /// The features of frame `frame_id` again, if it is the last frame processed;
+    /// answered by [`ResponseBody::Features`], or refused with
+    /// [`DeviceError::NoFeatures`]. A host whose answer to a frame's last `InjectRow`
+    /// (or to `Capture`) was lost fetches them with this instead of failing.
+    GetFeatures {
+        /// The frame (the id `InjectReady` announced, or a `Features::frame_id`).
+        frame_id: u32,
+    },
 }
 
 impl RequestBody<'_> {
     /// Number of variants; a received tag at or above it is an unknown variant.
-    pub const VARIANTS: u32 = 10;
+    pub const VARIANTS: u32 = 13;
 
     /// Short name for logs and error messages.
     pub const fn name(&self) -> &'static str {
@@ -96,6 +121,9 @@ impl RequestBody<'_> {
             RequestBody::GetStats => "GetStats",
             RequestBody::ResetStats => "ResetStats",
             RequestBody::GetStripePoints { .. } => "GetStripePoints",
+            RequestBody::CaptureWith(_) => "CaptureWith",
+            RequestBody::InjectBeginWith(..) => "InjectBeginWith",
+            RequestBody::GetFeatures { .. } => "GetFeatures",
         }
     }
 }
@@ -324,7 +352,8 @@ pub struct Stats {
     pub frames_from_sensor: u32,
     /// Injected frames completed.
     pub frames_injected: u32,
-    /// Injected frames abandoned (aborted or replaced by a new `InjectBegin`).
+    /// Injected frames abandoned (aborted, replaced by a new `InjectBegin`, ended by
+    /// a `Hello` or by [`INJECT_IDLE_TIMEOUT_MS`] without a row).
     pub injections_abandoned: u32,
     /// Requests answered (not counting repeats answered from the stored reply).
     pub requests: u32,

@@ -2,7 +2,10 @@
 //!
 //! `set` reads the configuration in force, changes only the fields given, checks the
 //! result against the device's sensor with the same validation the device runs, and
-//! sends it whole: the device applies all of it or none.
+//! sends it whole: the device applies all of it or none. If the request fails (a
+//! refusal, a lost answer), the configuration is read back: when the device holds
+//! what was asked the change succeeded; otherwise what it holds is printed (as
+//! `get` prints it) and the command fails (exit 3, or 2 for a refused value).
 
 use super::{PortArgs, print_json};
 use crate::BadInput;
@@ -229,13 +232,30 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let info = client.info();
             new.validate(info.sensor_width, info.sensor_height)
                 .map_err(|e| BadInput(format!("configuration rejected: {e}")))?;
-            (client.set_config(new)?, set.json)
+            match client.set_config_verified(new) {
+                Ok(c) => (c, set.json),
+                Err(e) => {
+                    // Say what the device holds after the failure, as `get` does.
+                    if let threadcam_host::HostError::ConfigNotApplied {
+                        holds: Some(held),
+                        ..
+                    } = &e
+                    {
+                        print_config(held, set.json)?;
+                    }
+                    return Err(e.into());
+                }
+            }
         }
     };
+    print_config(&config, json)
+}
+
+fn print_config(config: &Config, json: bool) -> anyhow::Result<()> {
     if json {
-        print_json(&config)
+        print_json(config)
     } else {
-        out!("{}", config_text(&config));
+        out!("{}", config_text(config));
         Ok(())
     }
 }

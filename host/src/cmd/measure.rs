@@ -60,9 +60,11 @@ pub struct Args {
     /// points are undistorted and mapped through H^-1.
     #[arg(long, value_name = "FILE")]
     calibration: Option<PathBuf>,
-    /// Thread axis direction in the image (with --port: set on the device).
-    #[arg(long, value_enum, default_value = "auto")]
-    axis: AxisArg,
+    /// Thread axis direction in the image [default: auto; with --port: the device's
+    /// setting]. With --port a given value applies to these frames only (the
+    /// device's stored configuration is not changed).
+    #[arg(long, value_enum)]
+    axis: Option<AxisArg>,
     /// Judge against a built-in tolerance table (`threadcam tolerances` lists them).
     #[arg(long, value_name = "NAME", conflicts_with = "tolerances")]
     standard: Option<String>,
@@ -105,8 +107,8 @@ pub struct Args {
     /// With --port: answer timeout per attempt, milliseconds.
     #[arg(long, default_value_t = 1000, value_name = "MS", requires = "port")]
     timeout_ms: u64,
-    /// With --port: resends after the first attempt.
-    #[arg(long, default_value_t = 4, requires = "port")]
+    /// With --port: resends after the first attempt (0..=100).
+    #[arg(long, default_value_t = 4, requires = "port", value_parser = super::retries_range())]
     retries: u32,
     /// With --port: baud rate (ignored by pseudo-terminals and USB links).
     #[arg(long, default_value_t = 921_600, requires = "port")]
@@ -375,11 +377,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let map = mapping(args)?;
     let helix = helix_options(args)?;
     let tol = tolerance_of(args)?;
-    let axis = match args.axis {
+    let axis = args.axis.map(|a| match a {
         AxisArg::Auto => AxisMode::Auto,
         AxisArg::Horizontal => AxisMode::Horizontal,
         AxisArg::Vertical => AxisMode::Vertical,
-    };
+    });
     let images = if args.port.is_some() {
         vec![]
     } else {
@@ -410,7 +412,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             pb.set_message(name.clone());
             let frame = match measure::load_grey(path) {
                 Ok(img) => {
-                    let result = measure::measure_grey_with(&img, axis, &map, &helix);
+                    let result = measure::measure_grey_with(
+                        &img,
+                        axis.unwrap_or(AxisMode::Auto),
+                        &map,
+                        &helix,
+                    );
                     Frame {
                         name,
                         image: Some(img),
@@ -435,7 +442,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 fn from_device(
     args: &Args,
     port: &Path,
-    axis: AxisMode,
+    axis: Option<AxisMode>,
     map: &Mapping,
     helix: &HelixOptions,
     o: &mut Outputs<'_>,
@@ -463,15 +470,22 @@ fn from_device(
         baud: args.baud,
     }
     .connect()?;
-    let config = client.get_config()?;
-    if config.axis != axis {
-        client.set_config(Config { axis, ..config })?;
-    }
+    // An axis given on the command line applies to these frames only (sent with
+    // each request): the device's stored configuration is never changed.
+    let config = match axis {
+        Some(axis) => Some(Config {
+            axis,
+            ..client.get_config()?
+        }),
+        None => None,
+    };
     for _ in 0..args.count {
         let t0 = Instant::now();
         let features = match (&inject, dims) {
-            (Some(g), Some((w, h))) => client.inject(w, h, PixelFormat::Grey8, g.as_raw())?,
-            _ => client.capture()?,
+            (Some(g), Some((w, h))) => {
+                client.inject_with(config, w, h, PixelFormat::Grey8, g.as_raw())?
+            }
+            _ => client.capture_with(config)?,
         };
         let name = match &args.inject {
             Some(p) => format!(

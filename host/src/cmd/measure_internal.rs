@@ -150,9 +150,10 @@ pub struct Args {
     )]
     images: Vec<PathBuf>,
     /// Measure frames from a device (camera or simulator) on this serial port: the
-    /// device is put in stripe mode (its previous configuration is restored at the
-    /// end), captures (or takes `--inject`), and its stripe points are fetched page by
-    /// page. Requires `--extractor device` (the device's own extractor).
+    /// frames are processed in stripe mode, asked for with each request (the
+    /// device's stored configuration is not changed, so nothing needs restoring,
+    /// even after Ctrl-C or a kill), captured (or `--inject`ed), and their stripe
+    /// points fetched page by page. Requires `--extractor device` (the device's own extractor).
     #[arg(long, value_name = "PATH")]
     port: Option<PathBuf>,
     /// With --port: frames to capture.
@@ -164,8 +165,8 @@ pub struct Args {
     /// With --port: answer timeout per attempt, milliseconds.
     #[arg(long, default_value_t = 1000, value_name = "MS", requires = "port")]
     timeout_ms: u64,
-    /// With --port: resends after the first attempt.
-    #[arg(long, default_value_t = 4, requires = "port")]
+    /// With --port: resends after the first attempt (0..=100).
+    #[arg(long, default_value_t = 4, requires = "port", value_parser = super::retries_range())]
     retries: u32,
     #[command(flatten)]
     rig: RigArgs,
@@ -650,26 +651,29 @@ fn from_device(
         baud: 921_600,
     }
     .connect()?;
-    let before = client.get_config()?;
+    // Stripe mode per request (`CaptureWith` / `InjectBeginWith`), not by
+    // `SetConfig`: the stored configuration is never changed, so an interrupted or
+    // killed run leaves nothing to restore.
     let stripe = threadcam_protocol::Config {
         mode: threadcam_protocol::Mode::Stripe,
         stripe: *params,
-        ..before
+        ..client.get_config()?
     };
     let info = client.info();
     stripe
         .validate(info.sensor_width, info.sensor_height)
         .map_err(|e| BadInput(format!("stripe configuration rejected: {e}")))?;
-    // The correction follows the threshold the device applies.
-    let params = client.set_config(stripe)?.stripe;
-    let params = &params;
+    // The correction follows the threshold the device applies: the one sent.
+    let params = &stripe.stripe;
     let result = (|| -> anyhow::Result<()> {
         let mut objects = vec![];
         let mut frames = Frames::default();
         for i in 0..args.count {
             let f = match (&inject, dims) {
-                (Some(g), Some((w, h))) => client.inject(w, h, PixelFormat::Grey8, g.as_raw())?,
-                _ => client.capture()?,
+                (Some(g), Some((w, h))) => {
+                    client.inject_with(Some(stripe), w, h, PixelFormat::Grey8, g.as_raw())?
+                }
+                _ => client.capture_with(Some(stripe))?,
             };
             let points = client.stripe_points(&f)?;
             // The points are in the frame's pixels.
@@ -748,9 +752,5 @@ fn from_device(
         }
         Ok(())
     })();
-    // Leave the device as it was, even after a failed frame.
-    let restored = client.set_config(before);
-    result?;
-    restored?;
-    Ok(())
+    result
 }

@@ -31,12 +31,17 @@ pub struct PortArgs {
     /// Answer timeout per attempt, milliseconds.
     #[arg(long, default_value_t = 1000, value_name = "MS")]
     pub timeout_ms: u64,
-    /// Resends after the first attempt on timeouts and link errors.
-    #[arg(long, default_value_t = 4)]
+    /// Resends after the first attempt on timeouts and link errors (0..=100).
+    #[arg(long, default_value_t = 4, value_parser = retries_range())]
     pub retries: u32,
     /// Baud rate (ignored by pseudo-terminals and USB links).
     #[arg(long, default_value_t = 921_600)]
     pub baud: u32,
+}
+
+/// The accepted `--retries` values, 0..=[`threadcam_host::client::MAX_RETRIES`].
+pub fn retries_range() -> clap::builder::RangedI64ValueParser<u32> {
+    clap::value_parser!(u32).range(0..=i64::from(threadcam_host::client::MAX_RETRIES))
 }
 
 impl PortArgs {
