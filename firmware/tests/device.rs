@@ -5,10 +5,13 @@ use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{ErrorType as PinErrorType, InputPin, OutputPin};
 use std::collections::VecDeque;
 use threadcam_firmware::device::DevicePipeline;
-use threadcam_firmware::{Board, Device, FrameSource};
+use std::cell::Cell;
+use std::rc::Rc;
+use threadcam_firmware::{Board, Clock, Device, FrameSource};
 use threadcam_protocol::frame::{FeedResult, FrameDecoder};
 use threadcam_protocol::message::{
-    InjectHeader, PixelFormat, Pixels, Request, RequestBody, Response, ResponseBody, RowSegment,
+    INJECT_IDLE_TIMEOUT_MS, InjectHeader, PixelFormat, Pixels, Request, RequestBody, Response,
+    ResponseBody, RowSegment,
 };
 use threadcam_protocol::{
     Config, ConfigError, DeviceError, EVENT_ID, FrameError, FrameSource as Source,
@@ -105,7 +108,21 @@ impl DelayNs for NoDelay {
     fn delay_ns(&mut self, _: u32) {}
 }
 
-type Dev = Device<MemLink, Pattern, Pin, Pin, NoDelay, Box<DevicePipeline>>;
+/// A clock the test sets by hand (shared with the test through the `Rc`).
+#[derive(Clone, Default)]
+struct TestClock(Rc<Cell<u32>>);
+impl TestClock {
+    fn advance(&self, ms: u32) {
+        self.0.set(self.0.get().wrapping_add(ms));
+    }
+}
+impl Clock for TestClock {
+    fn now_ms(&mut self) -> u32 {
+        self.0.get()
+    }
+}
+
+type Dev = Device<MemLink, Pattern, Pin, Pin, NoDelay, TestClock, Box<DevicePipeline>>;
 
 fn device(w: u16, h: u16) -> Dev {
     Device::new(
@@ -119,6 +136,8 @@ fn device(w: u16, h: u16) -> Dev {
             strobe: Pin::default(),
             trigger: Pin::default(),
             delay: NoDelay,
+            // Starts just below the u32 wrap: the timeout must survive it.
+            clock: TestClock(Rc::new(Cell::new(u32::MAX - 1000))),
             name: "test-board",
         },
         Box::new(DevicePipeline::new()),
@@ -504,5 +523,213 @@ fn device_static_state_fits_the_budget() {
     assert!(
         size <= threadcam_firmware::device::STATIC_RAM_BUDGET,
         "{size} bytes"
+    );
+}
+
+fn header(w: u16, h: u16) -> InjectHeader {
+    InjectHeader {
+        width: w,
+        height: h,
+        format: PixelFormat::Grey8,
+    }
+}
+
+fn row_of(row: u16, px: &[u8]) -> RequestBody<'_> {
+    RequestBody::InjectRow(RowSegment {
+        row,
+        offset: 0,
+        pixels: Pixels(px),
+    })
+}
+
+#[test]
+fn a_stalled_injection_is_abandoned_after_the_idle_timeout() {
+    let mut dev = device(64, 32);
+    let clock = dev.board().clock.clone();
+    let px = [50u8; 40];
+    assert!(matches!(
+        ask(&mut dev, 1, RequestBody::InjectBegin(header(40, 8))),
+        ResponseBody::InjectReady { frame_id: 1 }
+    ));
+    // Rows keep it alive however long the frame takes, across the clock's wrap.
+    for y in 0..3 {
+        clock.advance(INJECT_IDLE_TIMEOUT_MS - 1);
+        assert!(matches!(
+            ask(&mut dev, 2 + u32::from(y), row_of(y, &px)),
+            ResponseBody::RowAck { .. }
+        ));
+    }
+    assert_eq!(
+        ask(&mut dev, 10, RequestBody::Capture),
+        ResponseBody::Error(DeviceError::Busy)
+    );
+    assert!(dev.injecting());
+    clock.advance(INJECT_IDLE_TIMEOUT_MS + 1);
+    // The next poll abandons it: a capture works, a late row is refused.
+    assert!(matches!(
+        ask(&mut dev, 11, RequestBody::Capture),
+        ResponseBody::Features(_)
+    ));
+    assert!(!dev.injecting());
+    assert_eq!(
+        ask(&mut dev, 12, row_of(3, &px)),
+        ResponseBody::Error(DeviceError::NotInjecting)
+    );
+    let ResponseBody::Stats(s) = ask(&mut dev, 13, RequestBody::GetStats) else {
+        panic!()
+    };
+    assert_eq!((s.injections_abandoned, s.frames_injected), (1, 0));
+    // The abandoned frame's id (1) is not reused: the capture was frame 2.
+    assert_eq!(
+        ask(&mut dev, 14, RequestBody::GetFeatures { frame_id: 1 }),
+        ResponseBody::Error(DeviceError::NoFeatures {
+            frame_id: 1,
+            last: 2
+        })
+    );
+}
+
+#[test]
+fn hello_abandons_an_open_injection() {
+    let mut dev = device(64, 32);
+    ask(&mut dev, 1, RequestBody::InjectBegin(header(40, 8)));
+    ask(&mut dev, 2, row_of(0, &[7u8; 40]));
+    assert!(matches!(
+        ask(
+            &mut dev,
+            3,
+            RequestBody::Hello {
+                protocol_version: PROTOCOL_VERSION
+            }
+        ),
+        ResponseBody::Info(_)
+    ));
+    assert!(!dev.injecting());
+    assert!(matches!(
+        ask(&mut dev, 4, RequestBody::Capture),
+        ResponseBody::Features(_)
+    ));
+    // A Hello of another version is no session: it changes nothing.
+    ask(&mut dev, 5, RequestBody::InjectBegin(header(40, 8)));
+    ask(
+        &mut dev,
+        6,
+        RequestBody::Hello {
+            protocol_version: PROTOCOL_VERSION + 1,
+        },
+    );
+    assert!(dev.injecting());
+}
+
+#[test]
+fn get_features_sends_the_last_frame_again() {
+    let mut dev = device(64, 32);
+    assert_eq!(
+        ask(&mut dev, 1, RequestBody::GetFeatures { frame_id: 0 }),
+        ResponseBody::Error(DeviceError::NoFeatures {
+            frame_id: 0,
+            last: 0
+        })
+    );
+    let ResponseBody::Features(f) = inject(&mut dev, 10, 40, 8, |x, y| (x * 5 + y) as u8) else {
+        panic!()
+    };
+    // The host's retry of the last segment under a new id: the frame is closed.
+    assert_eq!(
+        ask(&mut dev, 100, row_of(7, &[0u8; 40])),
+        ResponseBody::Error(DeviceError::NotInjecting)
+    );
+    assert_eq!(
+        ask(
+            &mut dev,
+            101,
+            RequestBody::GetFeatures {
+                frame_id: f.frame_id
+            }
+        ),
+        ResponseBody::Features(f.clone())
+    );
+    assert_eq!(
+        ask(
+            &mut dev,
+            102,
+            RequestBody::GetFeatures {
+                frame_id: f.frame_id + 1
+            }
+        ),
+        ResponseBody::Error(DeviceError::NoFeatures {
+            frame_id: f.frame_id + 1,
+            last: f.frame_id
+        })
+    );
+}
+
+#[test]
+fn a_per_request_configuration_leaves_the_stored_one_alone() {
+    let mut dev = device(64, 32);
+    let stored = Config {
+        strobe_us: 77,
+        ..Config::default()
+    };
+    assert_eq!(
+        ask(&mut dev, 1, RequestBody::SetConfig(stored)),
+        ResponseBody::Config(stored)
+    );
+    let stripe = Config {
+        mode: threadcam_protocol::Mode::Stripe,
+        roi: Some(Roi {
+            x: 0,
+            y: 0,
+            width: 32,
+            height: 16,
+        }),
+        ..stored
+    };
+    let ResponseBody::Features(f) = ask(&mut dev, 2, RequestBody::CaptureWith(stripe)) else {
+        panic!()
+    };
+    assert_eq!(f.mode, threadcam_protocol::Mode::Stripe);
+    assert_eq!(f.roi, stripe.roi.unwrap());
+    assert_eq!(
+        ask(&mut dev, 3, RequestBody::GetConfig),
+        ResponseBody::Config(stored)
+    );
+    // An injection with its own configuration, then one with the stored one.
+    assert!(matches!(
+        ask(
+            &mut dev,
+            4,
+            RequestBody::InjectBeginWith(header(32, 16), stripe)
+        ),
+        ResponseBody::InjectReady { .. }
+    ));
+    let mut last = ResponseBody::Ack;
+    for y in 0..16 {
+        last = ask(&mut dev, 5 + u32::from(y), row_of(y, &[9u8; 32]));
+    }
+    let ResponseBody::Features(f) = last else {
+        panic!("{last:?}")
+    };
+    assert_eq!(f.mode, threadcam_protocol::Mode::Stripe);
+    let ResponseBody::Features(f) = ask(&mut dev, 40, RequestBody::Capture) else {
+        panic!()
+    };
+    assert_eq!(f.mode, threadcam_protocol::Mode::Silhouette);
+    assert_eq!(f.roi.width, 64);
+    // A per-request configuration is validated whole like SetConfig's.
+    let mut bad = stored;
+    bad.vision.max_tilt_mdeg = 50_000;
+    assert!(matches!(
+        ask(&mut dev, 41, RequestBody::CaptureWith(bad)),
+        ResponseBody::Error(DeviceError::InvalidConfig(_))
+    ));
+    assert!(matches!(
+        ask(&mut dev, 42, RequestBody::InjectBeginWith(header(32, 16), bad)),
+        ResponseBody::Error(DeviceError::InvalidConfig(_))
+    ));
+    assert!(!dev.injecting());
+    assert_eq!(
+        ask(&mut dev, 43, RequestBody::GetConfig),
+        ResponseBody::Config(stored)
     );
 }

@@ -61,6 +61,28 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
                 first: 1024,
             }),
         ),
+        (
+            "req_capture_with",
+            req(RequestBody::CaptureWith(Config {
+                mode: threadcam_protocol::Mode::Stripe,
+                ..Config::default()
+            })),
+        ),
+        (
+            "req_inject_begin_with",
+            req(RequestBody::InjectBeginWith(
+                InjectHeader {
+                    width: 640,
+                    height: 480,
+                    format: PixelFormat::Grey8,
+                },
+                Config::default(),
+            )),
+        ),
+        (
+            "req_get_features",
+            req(RequestBody::GetFeatures { frame_id: 7 }),
+        ),
     ];
     let mut resp = |body: ResponseBody| {
         let n = encode_response(&Response { id: 42, body }, &mut buf).unwrap();

@@ -154,6 +154,8 @@ fn device_error() -> impl Strategy<Value = DeviceError> {
         Just(DeviceError::Busy),
         (any::<u32>(), any::<u32>())
             .prop_map(|(frame_id, last)| DeviceError::NoStripePoints { frame_id, last }),
+        (any::<u32>(), any::<u32>())
+            .prop_map(|(frame_id, last)| DeviceError::NoFeatures { frame_id, last }),
     ]
 }
 
@@ -425,6 +427,26 @@ fn request_body() -> impl Strategy<Value = OwnedRequest> {
         (any::<u32>(), any::<u16>()).prop_map(|(frame_id, first)| OwnedRequest::Plain(
             RequestBody::GetStripePoints { frame_id, first }
         )),
+        config().prop_map(|c| OwnedRequest::Plain(RequestBody::CaptureWith(c))),
+        (
+            any::<u16>(),
+            any::<u16>(),
+            prop_oneof![Just(PixelFormat::Grey8), Just(PixelFormat::Rgb8)],
+            config()
+        )
+            .prop_map(|(width, height, format, c)| OwnedRequest::Plain(
+                RequestBody::InjectBeginWith(
+                    InjectHeader {
+                        width,
+                        height,
+                        format
+                    },
+                    c
+                )
+            )),
+        any::<u32>().prop_map(|frame_id| OwnedRequest::Plain(RequestBody::GetFeatures {
+            frame_id
+        })),
     ]
 }
 

@@ -72,8 +72,14 @@ struct Delay;
 impl embedded_hal::delay::DelayNs for Delay {
     fn delay_ns(&mut self, _: u32) {}
 }
+struct Clock;
+impl threadcam_firmware::Clock for Clock {
+    fn now_ms(&mut self) -> u32 {
+        0
+    }
+}
 
-static mut DEVICE: Option<Device<Link, Sensor, Pin, Pin, Delay>> = None;
+static mut DEVICE: Option<Device<Link, Sensor, Pin, Pin, Delay, Clock>> = None;
 static mut PIPELINE: DevicePipeline = DevicePipeline::new();
 
 #[unsafe(no_mangle)]
@@ -88,6 +94,7 @@ pub extern "C" fn _start() -> ! {
                 strobe: Pin,
                 trigger: Pin,
                 delay: Delay,
+                clock: Clock,
                 name: "nostd-link",
             },
             &mut PIPELINE,

@@ -55,6 +55,24 @@ impl Clock {
     pub fn now(&self) -> u64 {
         now()
     }
+
+    /// The device's millisecond clock on this counter.
+    pub fn millis(&self) -> Millis {
+        Millis { _started: () }
+    }
+}
+
+/// Milliseconds on SysTick, for the device's injection timeout.
+#[derive(Clone, Copy, Debug)]
+pub struct Millis {
+    _started: (),
+}
+
+impl threadcam_firmware::Clock for Millis {
+    fn now_ms(&mut self) -> u32 {
+        // Wrapping at 2^32 ms, as the trait allows.
+        (now() / u64::from(CPU_HZ / 1000)) as u32
+    }
 }
 
 /// Ticks since [`Clock::start`] (only meaningful once it has been called).

@@ -37,6 +37,7 @@ type BoardDevice = Device<
     fpgaio::Led0,
     fpgaio::Button0,
     clock::Delay,
+    clock::Millis,
     pipetime::TimedPipeline,
 >;
 
@@ -180,6 +181,7 @@ fn init_device(
             strobe,
             trigger: fpgaio::Button0::new(),
             delay: clock.delay(),
+            clock: clock.millis(),
             name: BOARD_NAME,
         },
         pipetime::TimedPipeline::new(pipeline),
