@@ -388,7 +388,9 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         let is_hello = matches!(req.body, RequestBody::Hello { .. });
         if matches!(
             req.body,
-            RequestBody::InjectRow(_) | RequestBody::InjectBegin(_) | RequestBody::InjectBeginWith(..)
+            RequestBody::InjectRow(_)
+                | RequestBody::InjectBegin(_)
+                | RequestBody::InjectBeginWith(..)
         ) && let Some(inj) = &mut self.injection
         {
             // The host is still at it (a repeat counts too: its answer was lost).

@@ -3,10 +3,10 @@
 use core::convert::Infallible;
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{ErrorType as PinErrorType, InputPin, OutputPin};
-use std::collections::VecDeque;
-use threadcam_firmware::device::DevicePipeline;
 use std::cell::Cell;
+use std::collections::VecDeque;
 use std::rc::Rc;
+use threadcam_firmware::device::DevicePipeline;
 use threadcam_firmware::{Board, Clock, Device, FrameSource};
 use threadcam_protocol::frame::{FeedResult, FrameDecoder};
 use threadcam_protocol::message::{
@@ -724,7 +724,11 @@ fn a_per_request_configuration_leaves_the_stored_one_alone() {
         ResponseBody::Error(DeviceError::InvalidConfig(_))
     ));
     assert!(matches!(
-        ask(&mut dev, 42, RequestBody::InjectBeginWith(header(32, 16), bad)),
+        ask(
+            &mut dev,
+            42,
+            RequestBody::InjectBeginWith(header(32, 16), bad)
+        ),
         ResponseBody::Error(DeviceError::InvalidConfig(_))
     ));
     assert!(!dev.injecting());

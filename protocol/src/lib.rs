@@ -33,8 +33,8 @@ pub use frame::{
     decode_request, decode_response, encode_request, encode_response,
 };
 pub use message::{
-    Capacities, EVENT_ID, INJECT_IDLE_TIMEOUT_MS, Info, InjectHeader, PixelFormat, Pixels, Request, RequestBody, Response,
-    ResponseBody, RowSegment, Stats,
+    Capacities, EVENT_ID, INJECT_IDLE_TIMEOUT_MS, Info, InjectHeader, PixelFormat, Pixels, Request,
+    RequestBody, Response, ResponseBody, RowSegment, Stats,
 };
 
 /// Version of the wire encoding. Bumped on every change to any message's encoding;

@@ -444,9 +444,8 @@ fn request_body() -> impl Strategy<Value = OwnedRequest> {
                     c
                 )
             )),
-        any::<u32>().prop_map(|frame_id| OwnedRequest::Plain(RequestBody::GetFeatures {
-            frame_id
-        })),
+        any::<u32>()
+            .prop_map(|frame_id| OwnedRequest::Plain(RequestBody::GetFeatures { frame_id })),
     ]
 }
 

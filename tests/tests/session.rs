@@ -141,7 +141,10 @@ fn hello_or_silence_ends_an_abandoned_injection() {
     match ask(&mut raw, 3, RequestBody::Capture) {
         ResponseBody::Error(e @ DeviceError::Busy) => {
             let text = e.to_string();
-            assert!(text.contains("Hello") && text.contains("InjectAbort"), "{text}");
+            assert!(
+                text.contains("Hello") && text.contains("InjectAbort"),
+                "{text}"
+            );
         }
         other => panic!("expected Busy, got {other:?}"),
     }
@@ -214,7 +217,11 @@ fn killed_measure_internal_leaves_the_stored_configuration_alone() {
         std::thread::sleep(Duration::from_millis(delay_ms));
         kill(&child, sig);
         let (code, _, err) = finish(child);
-        assert_ne!(code, Some(0), "SIG{sig} after {delay_ms} ms: the run ended first");
+        assert_ne!(
+            code,
+            Some(0),
+            "SIG{sig} after {delay_ms} ms: the run ended first"
+        );
         let mut client = Client::connect(dev.path(), ClientOptions::default()).unwrap();
         let c = client.get_config().unwrap();
         assert_eq!(
@@ -331,7 +338,10 @@ fn a_lost_answer_never_fails_a_processed_frame() {
         }
     }
     let not_open: Vec<_> = failed.iter().filter(|e| e.contains("code 2")).collect();
-    assert!(not_open.is_empty(), "processed frames reported failed: {not_open:?}");
+    assert!(
+        not_open.is_empty(),
+        "processed frames reported failed: {not_open:?}"
+    );
     assert!(ok >= 8, "{ok} of 10 injections ok; failures: {failed:?}");
 }
 
@@ -372,7 +382,11 @@ fn config_set_on_a_lossy_link_reports_what_the_device_holds() {
             Some(3) if err.contains("unknown") => failed += 1,
             Some(3) => {
                 failed += 1;
-                assert_ne!(held.strobe_us, 1000 + i, "run {i}: applied but failed: {err}");
+                assert_ne!(
+                    held.strobe_us,
+                    1000 + i,
+                    "run {i}: applied but failed: {err}"
+                );
                 if reported.is_some() || err.contains("configuration not applied") {
                     assert_eq!(reported, Some(held), "run {i}: reported {out} ({err})");
                 }
@@ -387,7 +401,14 @@ fn config_set_on_a_lossy_link_reports_what_the_device_holds() {
 #[test]
 fn the_retries_flag_is_bounded() {
     for args in [
-        &["config", "get", "--port", "/dev/null", "--retries", "4294967295"][..],
+        &[
+            "config",
+            "get",
+            "--port",
+            "/dev/null",
+            "--retries",
+            "4294967295",
+        ][..],
         &["capture", "--port", "/dev/null", "--retries", "101"],
         &[
             "measure",

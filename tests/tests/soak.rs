@@ -204,7 +204,11 @@ struct Counts {
 fn typed(counts: &mut Counts, err: &str) {
     // "threadcam: no answer to InjectRow after 5 attempts (...)": the kind, not the
     // details.
-    let line = err.lines().last().unwrap_or("").trim_start_matches("threadcam: ");
+    let line = err
+        .lines()
+        .last()
+        .unwrap_or("")
+        .trim_start_matches("threadcam: ");
     let key: String = line
         .split(['(', ':'])
         .next()
@@ -244,7 +248,11 @@ fn soak(injections: u32, configs: u32, seed: u64) -> Counts {
         // One host in four is killed at a random point.
         let kill = (rng.below(4) == 0).then(|| {
             let sig = ["INT", "TERM", "KILL"][rng.below(3) as usize];
-            let ms = if inject { 20 + rng.below(600) } else { 5 + rng.below(150) };
+            let ms = if inject {
+                20 + rng.below(600)
+            } else {
+                5 + rng.below(150)
+            };
             (sig, Duration::from_millis(ms))
         });
         if inject {

@@ -237,8 +237,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 Err(e) => {
                     // Say what the device holds after the failure, as `get` does.
                     if let threadcam_host::HostError::ConfigNotApplied {
-                        holds: Some(held),
-                        ..
+                        holds: Some(held), ..
                     } = &e
                     {
                         print_config(held, set.json)?;

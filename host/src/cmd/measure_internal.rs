@@ -665,7 +665,7 @@ fn from_device(
         .map_err(|e| BadInput(format!("stripe configuration rejected: {e}")))?;
     // The correction follows the threshold the device applies: the one sent.
     let params = &stripe.stripe;
-    let result = (|| -> anyhow::Result<()> {
+    (|| -> anyhow::Result<()> {
         let mut objects = vec![];
         let mut frames = Frames::default();
         for i in 0..args.count {
@@ -751,6 +751,5 @@ fn from_device(
             }
         }
         Ok(())
-    })();
-    result
+    })()
 }
