@@ -177,7 +177,7 @@ fn disconnect_mid_frame_then_reconnect() {
 }
 
 #[test]
-fn injection_interrupted_by_a_disconnect_is_replaced_cleanly() {
+fn injection_interrupted_by_a_disconnect_is_abandoned_by_the_next_session() {
     let dev = sim(64, 48, None);
     {
         let mut raw = Raw::open(dev.path());
@@ -199,16 +199,13 @@ fn injection_interrupted_by_a_disconnect_is_replaced_cleanly() {
         );
         assert_eq!(raw.responses(WAIT).len(), 2);
     }
+    // The new session's Hello abandons the frame the dead one left open (issue 18):
+    // sensor captures work at once ...
     let mut client = connect(&dev);
-    // The abandoned frame blocks sensor captures ...
-    assert!(matches!(
-        client.capture(),
-        Err(HostError::Device {
-            error: threadcam_protocol::DeviceError::Busy,
-            ..
-        })
-    ));
-    // ... until a new injection replaces it; its rows start again at 0.
+    client.capture().unwrap();
+    let s = client.stats().unwrap();
+    assert_eq!((s.injections_abandoned, s.frames_injected), (1, 0));
+    // ... and a new injection starts at row 0.
     let f = client.inject(8, 4, PixelFormat::Grey8, &[200; 32]).unwrap();
     assert_eq!((f.stats.min, f.stats.max, f.stats.pixels), (200, 200, 32));
     let s = client.stats().unwrap();
