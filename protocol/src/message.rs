@@ -29,7 +29,7 @@ pub const MAX_ROW_SEGMENT_BYTES: usize = 4096;
 /// of the device's clock. A frame that gets no `InjectBegin` / `InjectRow` for longer
 /// is abandoned (counted in [`Stats::injections_abandoned`]): a host that died or
 /// stalled mid-frame cannot leave the device refusing sensor captures with
-/// [`DeviceError::Busy`](crate::DeviceError::Busy). 5 s: longer than the host's
+/// [`DeviceError::Busy`]. 5 s: longer than the host's
 /// default retry span for one request (5 attempts of 1 s), so a host that is still
 /// retrying is never cut off; a `Hello` (a new session) abandons the frame at once.
 pub const INJECT_IDLE_TIMEOUT_MS: u32 = 5_000;
