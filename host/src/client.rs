@@ -519,7 +519,18 @@ impl Client {
         frame_id: u32,
         header: InjectHeader,
     ) -> Result<Option<Features>, HostError> {
-        match self.features_again(frame_id) {
+        // The link just lost an answer: try a few requests (each with its retries)
+        // before giving the processed frame up.
+        let mut answer = self.features_again(frame_id);
+        for _ in 1..REFETCH_REQUESTS {
+            match &answer {
+                Err(HostError::Timeout { .. } | HostError::Link { .. }) => {
+                    answer = self.features_again(frame_id);
+                }
+                _ => break,
+            }
+        }
+        match answer {
             Ok(f)
                 if f.frame_id == frame_id
                     && f.source == threadcam_protocol::FrameSource::Injected
@@ -640,6 +651,10 @@ impl Client {
 fn taken_already(at: (usize, usize), reach: usize, width: usize, expected: (usize, usize)) -> bool {
     expected > at && (expected <= (at.0, reach) || (reach == width && expected == (at.0 + 1, 0)))
 }
+
+/// `GetFeatures` requests (each with the client's retries) made to fetch a processed
+/// frame's features after its answer was lost, before the link failure is reported.
+pub const REFETCH_REQUESTS: u32 = 3;
 
 /// Smallest row segment the client falls back to on a noisy link, pixels.
 pub const MIN_SEGMENT_PX: usize = 64;
