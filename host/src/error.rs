@@ -65,7 +65,9 @@ pub enum HostError {
     },
     /// A signal (SIGINT, SIGTERM, SIGHUP) interrupted an injection; the host sent
     /// `InjectAbort` so that the device is idle (see [`crate::interrupt`]).
-    #[error("interrupted by signal {signal}; the injected frame was aborted on the device")]
+    #[error(
+        "interrupted by signal {signal} during an injection; the frame was aborted on the device (InjectAbort)"
+    )]
     Interrupted {
         /// The signal number.
         signal: i32,

@@ -47,6 +47,7 @@ pub fn install() -> std::io::Result<()> {
                     });
                     continue;
                 }
+                eprintln!("threadcam: interrupted by signal {sig}");
                 std::process::exit(128 + sig);
             }
         })?;

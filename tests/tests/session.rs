@@ -85,33 +85,43 @@ fn is_features(b: &ResponseBody) -> bool {
 #[test]
 fn ctrl_c_during_an_injection_aborts_it_on_the_device() {
     let dir = tmpdir("session", "ctrlc");
-    // Large enough that the injection takes well over a second on a pty.
+    // Large enough that each injection takes about a second on a pty; five of them,
+    // so that the signal lands in one whatever the machine's load.
     let png = noise_png(&dir, "big.png", 5000, 4000, 1);
-    // (Five of them: the signal lands in one, whatever the machine's speed.)
     let dev = sim(320, 240, None);
     let port = dev.path().to_str().unwrap().to_owned();
-    let child = spawn_threadcam(&[
-        "capture",
-        "--port",
-        &port,
-        "--inject",
-        png.to_str().unwrap(),
-        "--count",
-        "5",
-    ]);
-    std::thread::sleep(Duration::from_millis(1500));
-    kill(&child, "INT");
-    let (code, _, err) = finish(child);
-    assert_eq!(code, Some(130), "exit code after SIGINT: {err}");
-    assert!(err.contains("interrupted"), "{err}");
+    let mut landed = false;
+    for delay_ms in [1500, 3000, 5000] {
+        let child = spawn_threadcam(&[
+            "capture",
+            "--port",
+            &port,
+            "--inject",
+            png.to_str().unwrap(),
+            "--count",
+            "5",
+        ]);
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        kill(&child, "INT");
+        let (code, _, err) = finish(child);
+        assert_eq!(
+            code,
+            Some(130),
+            "exit code after SIGINT at {delay_ms} ms: {err}"
+        );
+        assert!(err.contains("interrupted by signal 2"), "{err}");
+        // Between two frames (or still loading the image) nothing was open: again.
+        if err.contains("aborted on the device") {
+            landed = true;
+            break;
+        }
+    }
+    assert!(landed, "the signal never arrived during an injection");
     let mut raw = Raw::open(dev.path());
     let capture = ask(&mut raw, 7001, RequestBody::Capture);
     assert!(is_features(&capture), "capture after Ctrl-C: {capture:?}");
     match ask(&mut raw, 7002, RequestBody::GetStats) {
-        ResponseBody::Stats(s) => {
-            assert_eq!(s.injections_abandoned, 1, "{s:?}");
-            assert_eq!(s.frames_injected, 0, "{s:?}");
-        }
+        ResponseBody::Stats(s) => assert_eq!(s.injections_abandoned, 1, "{s:?}"),
         other => panic!("{other:?}"),
     }
 }
