@@ -62,6 +62,11 @@ pub struct ViewArgs {
     /// Number of starts (>= 1; the lead is N x pitch). Default 1.
     #[arg(long, value_name = "N")]
     pub starts: Option<u32>,
+    /// Blur model of the rod's outline: `distance` (Phi of the signed distance, exact
+    /// for straight edges; the default) or `psf` (the exact 2-D convolution with the
+    /// Gaussian PSF of sigma --blur-px; slower, differs near corners and narrow gaps).
+    #[arg(long, value_enum, value_name = "MODEL")]
+    pub blur_model: Option<super::BlurModel>,
 }
 
 impl ViewArgs {
@@ -81,6 +86,9 @@ impl ViewArgs {
         }
         if let Some(v) = self.starts {
             s.thread.starts = v;
+        }
+        if let Some(v) = self.blur_model {
+            s.camera.blur_model = v;
         }
     }
 }

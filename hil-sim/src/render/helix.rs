@@ -686,6 +686,43 @@ impl HelixOutline {
         best
     }
 
+    /// Does only one polyline come within `r` (mm) of `w`, no face, and do all its
+    /// segments that do lie within `tol` (mm) of the line through `q` with normal `n`
+    /// (the nearest point and normal)? Then the outline within the disc is that
+    /// straight line to within `tol` (the fast path of [`super::BlurModel::Psf`]).
+    pub(crate) fn straight_alone(&self, w: V2, r: f64, q: V2, n: V2, tol: f64) -> bool {
+        if self.empty || w.x - r < self.lo || w.x + r > self.hi {
+            return false;
+        }
+        if (w.x - self.start).abs() < r || (w.x - self.end).abs() < r {
+            return false;
+        }
+        let mut touched = 0usize;
+        for p in [&self.up, &self.low] {
+            if (p.ymin - w.y).max(w.y - p.ymax) >= r || p.pts.len() < 2 {
+                continue;
+            }
+            let (i0, i1) = (p.segment(w.x - r), p.segment(w.x + r));
+            let mut hit = false;
+            for i in i0..=i1 {
+                let (Some(&a), Some(&b)) = (p.pts.get(i), p.pts.get(i + 1)) else {
+                    continue;
+                };
+                if (w - nearest_on_segment(w, a, b)).norm() >= r {
+                    continue;
+                }
+                hit = true;
+                if (a - q).dot(n).abs() > tol || (b - q).dot(n).abs() > tol {
+                    return false;
+                }
+            }
+            if hit {
+                touched += 1;
+            }
+        }
+        touched == 1
+    }
+
     /// Is `w` inside?
     pub(crate) fn contains(&self, w: V2) -> bool {
         self.classify(w).0

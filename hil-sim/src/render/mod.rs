@@ -90,6 +90,7 @@ pub mod helix;
 pub mod lens;
 pub mod pin;
 pub mod profile;
+pub mod psf;
 pub mod target;
 pub mod target_cli;
 pub mod truth;
@@ -116,6 +117,41 @@ pub const DEFAULT_HEIGHT: u32 = 3648;
 pub const DEFAULT_MM_PER_PX: f64 = 0.0119;
 /// The blur is evaluated within this many sigmas of an outline (Phi(-6) = 1e-9).
 pub const BLUR_SUPPORT_SIGMAS: f64 = 6.0;
+/// [`BlurModel::Psf`]: margin on the local mm-per-px (largest singular value of the
+/// pixel -> world Jacobian at the pixel) for its variation over the blur support, so
+/// that world distances divided by it bound pixel distances from below.
+pub const PSF_JACOBIAN_MARGIN: f64 = 1.02;
+/// [`BlurModel::Psf`] on the 3-D outline (polylines): the fast path `Phi(d / sigma)`
+/// is taken where the outline within the support deviates from the nearest point's
+/// tangent line by at most this (px); the blurred value then errs by at most
+/// `tol / (sigma sqrt(2 pi))`, 4e-6 / sigma.
+pub const PSF_STRAIGHT_TOL_PX: f64 = 1e-5;
+
+/// How the renderer blurs the rod's silhouette (module doc, "Image formation").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BlurModel {
+    /// `Phi(d / sigma)` of the signed distance `d` to the outline: the exact blur of a
+    /// straight edge (the default; every frame as it was).
+    #[default]
+    Distance,
+    /// The outline's transmittance convolved with the isotropic Gaussian PSF of sigma
+    /// `blur_px` in the image plane, at the pixel centre ([`psf`]).
+    Psf,
+}
+
+impl BlurModel {
+    /// `"distance"` or `"psf"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BlurModel::Distance => "distance",
+            BlurModel::Psf => "psf",
+        }
+    }
+    fn is_distance(&self) -> bool {
+        *self == BlurModel::Distance
+    }
+}
 
 /// Why a scene cannot be rendered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -158,6 +194,11 @@ pub struct CameraParams {
     pub perspective: [f64; 2],
     /// Gaussian blur sigma (px, at the image). 0: point-sampled hard edges. Default 1.0.
     pub blur_px: f64,
+    /// How the rod's outline is blurred: `distance` (default, `Phi(d / sigma)`) or
+    /// `psf` (the 2-D convolution with the Gaussian PSF, [`psf`]). Not written when it
+    /// is the default, so existing scene and truth files stay as they were.
+    #[serde(skip_serializing_if = "BlurModel::is_distance")]
+    pub blur_model: BlurModel,
     /// Standard deviation of the additive Gaussian noise (grey levels). Default 1.0.
     pub noise: f64,
     /// Vignetting: relative drop of the background level at the image corners
@@ -195,6 +236,7 @@ impl Default for CameraParams {
             tilt_deg: [0.0, 0.0],
             perspective: [0.0, 0.0],
             blur_px: 1.0,
+            blur_model: BlurModel::Distance,
             noise: 1.0,
             vignetting: 0.08,
             background: 230.0,
@@ -396,6 +438,8 @@ pub struct RowRenderer {
     truth: Truth,
     img_centre: V2,
     inv_r2: f64,
+    /// The PSF integrator ([`BlurModel::Psf`] with a blur); `None`: the distance model.
+    psf: Option<psf::PsfIntegrator>,
 }
 
 impl RowRenderer {
@@ -515,6 +559,8 @@ impl RowRenderer {
             truth,
             img_centre,
             inv_r2,
+            psf: (cam.blur_model == BlurModel::Psf && sigma > 0.0)
+                .then(|| psf::PsfIntegrator::new(sigma)),
         })
     }
 
@@ -661,7 +707,117 @@ impl RowRenderer {
         let (d, n) = self.nearest_normal(w);
         let d_px = d / self.map.mm_per_px_along(p, n);
         let s = if inside { -d_px } else { d_px };
+        if let Some(psf) = &self.psf
+            && let Some(t) = self.psf_transmittance(psf, p, w, inside, d, s, n, true)
+        {
+            return (t, 0);
+        }
         (normal_cdf(s / self.sigma), 0)
+    }
+
+    /// [`BlurModel::Psf`]: the 2-D convolution at pixel `p` (world `w`, inside state,
+    /// distance `d` mm, signed px distance `s`, normal `n` from the outline to `w`), or
+    /// `None` where `Phi(s / sigma)` is exact (the support disc meets no outline, or
+    /// only one straight piece of it). `fast: false` skips the fast paths (tests).
+    #[allow(clippy::too_many_arguments)]
+    fn psf_transmittance(
+        &self,
+        psf: &psf::PsfIntegrator,
+        p: V2,
+        w: V2,
+        inside: bool,
+        d: f64,
+        s: f64,
+        n: V2,
+        fast: bool,
+    ) -> Option<f64> {
+        let j = self.map.world_jacobian(p);
+        // Largest singular value of J (mm per px), with a margin for its variation
+        // over the support (perspective, lens).
+        let (a, b, c, e) = (j[0][0], j[0][1], j[1][0], j[1][1]);
+        let f2 = a * a + b * b + c * c + e * e;
+        let det = a * e - b * c;
+        let smax =
+            (0.5 * (f2 + (f2 * f2 - 4.0 * det * det).max(0.0).sqrt())).sqrt() * PSF_JACOBIAN_MARGIN;
+        let reach = psf.support * smax;
+        if fast && d >= reach {
+            return None;
+        }
+        let alone = fast
+            && match &self.outline {
+                None => self.profile.straight_alone(w, reach),
+                Some(o) => {
+                    let q = w - n * d;
+                    o.straight_alone(w, reach, q, n, PSF_STRAIGHT_TOL_PX * smax)
+                }
+            };
+        if alone {
+            return None;
+        }
+        let n_out = self.outward_normal(w, inside, d, n);
+        let g = V2::new(a * n_out.x + c * n_out.y, b * n_out.x + e * n_out.y);
+        let hint = (g.norm() > 0.0).then(|| psf::HalfPlane { s, m: g.unit() });
+        let probe = |q: V2| {
+            let wq = self.map.to_world(q);
+            let (iq, _) = self.classify(wq);
+            let dq = match &self.outline {
+                Some(o) => o.nearest(wq).0,
+                None => self.profile.nearest(wq).0,
+            };
+            (iq, dq / smax)
+        };
+        Some(psf.transmittance(p, probe, hint).t)
+    }
+
+    /// The outward unit normal (world) at the outline point nearest to `w` (distance
+    /// `d`, `n` from the outline to `w`). On the outline (`d` below 1e-7 mm) `n` is the
+    /// coarse fallback, so the normal is taken from the nearest point of a point
+    /// 1e-6 mm off the outline.
+    fn outward_normal(&self, w: V2, inside: bool, d: f64, n: V2) -> V2 {
+        if d >= 1e-7 {
+            return if inside { -n } else { n };
+        }
+        let w2 = w + n * 1e-6;
+        let (d2, q2) = match &self.outline {
+            Some(o) => o.nearest(w2),
+            None => self.profile.nearest(w2),
+        };
+        if d2 <= 0.0 {
+            return n;
+        }
+        let u = (w2 - q2) * (1.0 / d2);
+        if self.classify(w2).0 { -u } else { u }
+    }
+
+    /// The [`BlurModel::Psf`] integral at pixel-plane point `p` without the fast paths
+    /// (`None` without a blur): for tests against the fast path and brute force.
+    pub fn psf_integral_at(&self, p: V2) -> Option<f64> {
+        let psf = psf::PsfIntegrator::new(self.sigma);
+        if self.sigma <= 0.0 {
+            return None;
+        }
+        let w = self.map.to_world(p);
+        let (inside, _) = self.classify(w);
+        let (d, n) = self.nearest_normal(w);
+        let d_px = d / self.map.mm_per_px_along(p, n);
+        let s = if inside { -d_px } else { d_px };
+        self.psf_transmittance(&psf, p, w, inside, d, s, n, false)
+    }
+
+    /// The rod's hard transmittance at pixel-plane point `p` (1 outside, 0 inside):
+    /// the renderer's own inside test, for brute-force checks of the blur.
+    pub fn hard_transmittance_at(&self, p: V2) -> f64 {
+        if self.classify(self.map.to_world(p)).0 {
+            0.0
+        } else {
+            1.0
+        }
+    }
+
+    /// The rod's blurred transmittance at pixel-plane point `p` as the renderer
+    /// evaluates it (the scene's blur model; no contaminants, no vignetting).
+    pub fn transmittance_at(&self, p: V2) -> f64 {
+        self.object_transmittance(self.map.to_world(p), p).0
     }
 
     /// Is world point `w` inside the rod's outline (the 3-D outline for the
@@ -837,5 +993,7 @@ fn gaussian_pair(key: u64, i2: u32, j: u32) -> [f64; 2] {
 
 #[cfg(test)]
 mod helix_tests;
+#[cfg(test)]
+mod psf_tests;
 #[cfg(test)]
 mod tests;

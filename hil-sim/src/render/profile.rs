@@ -526,6 +526,59 @@ impl Profile {
         best
     }
 
+    /// Does exactly one piece of the outline come within `r` (mm, below half a pitch)
+    /// of `w`, and is it a straight segment? Then (the neighbouring pieces share its
+    /// end points) the outline within the disc of radius `r` is one straight chord, and
+    /// the Gaussian blur of a disc-supported PSF is exactly `Phi(d / sigma)` (the fast
+    /// path of [`super::BlurModel::Psf`]).
+    pub(crate) fn straight_alone(&self, w: V2, r: f64) -> bool {
+        let clip = self.start.is_finite() || self.end.is_finite();
+        let band = |y: f64| (self.r_min - y).max(y - self.r_maj).max(0.0);
+        let mut count = 0usize;
+        let mut straight = false;
+        for (sign, shift) in [(1.0, 0.0), (-1.0, self.lower_shift)] {
+            let q = V2::new(w.x + shift, sign * w.y);
+            if band(q.y) >= r {
+                continue;
+            }
+            let k = ((q.x - self.phase + 0.5 * self.c) / self.p).floor();
+            for kk in [k - 1.0, k, k + 1.0] {
+                let d = V2::new(self.phase + kk * self.p, 0.0);
+                for prim in &self.prims {
+                    let pr = prim.shifted(d);
+                    if pr.bbox_distance(q) >= r {
+                        continue;
+                    }
+                    let pr = if clip {
+                        match pr.clip_x(self.start + shift, self.end + shift) {
+                            Some(p) => p,
+                            None => continue,
+                        }
+                    } else {
+                        pr
+                    };
+                    if (q - pr.nearest(q)).norm() < r {
+                        count += 1;
+                        straight = matches!(pr, Prim::Seg { .. });
+                        if count > 1 {
+                            return false;
+                        }
+                    }
+                }
+            }
+        }
+        for x in [self.start, self.end] {
+            if x.is_finite() {
+                let a = V2::new(x, -self.lower(x));
+                let b = V2::new(x, self.upper(x));
+                if (w - super::geometry::nearest_on_segment(w, a, b)).norm() < r {
+                    return false;
+                }
+            }
+        }
+        count == 1 && straight
+    }
+
     /// The unit outward normal of the outline at its point `q` nearest to `w`, when
     /// `w` is on the outline (used only as a fallback direction).
     pub(crate) fn fallback_normal(&self, w: V2) -> V2 {
