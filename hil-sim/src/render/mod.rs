@@ -77,6 +77,38 @@
 //! `|g| · d_px`, below 1e-4 for the tilts used here). Contaminants multiply `T` by
 //! their own blurred transmittance `1 - opacity · Phi(-d_c / sigma_c)`.
 //!
+//! That is [`BlurModel::Distance`], the default. [`BlurModel::Psf`]
+//! (`--blur-model psf`) replaces `Phi(d / sigma)` by the true 2-D convolution of the
+//! rod's hard transmittance with the isotropic Gaussian PSF of sigma `blur_px` in the
+//! image plane, at the pixel centre (still point-sampled: the PSF is the whole optical
+//! and pixel response). In polar form about the pixel centre the radial integral is
+//! exact,
+//! `I(p) = (1/2pi) ∫ dθ [T(p) + Σ_k ΔT_k exp(-r_k^2 / 2 sigma^2)]` over the outline
+//! crossings `r_k` of the ray at angle θ (derivation and the numerics in [`psf`]), so
+//! only the angular integral is numerical. The crossings are found on the very outline
+//! the distance model and `classify` use (flat profile, 3-D outline polylines, through
+//! the perspective and the lens): sphere tracing with the renderer's distance bound
+//! (the classify bound, and below half a pixel the exact nearest distance, each divided
+//! by the largest mm-per-px of the local Jacobian times [`PSF_JACOBIAN_MARGIN`]) and
+//! regula falsi on the inside test. Where the support disc of radius
+//! `BLUR_SUPPORT_SIGMAS sigma` meets no outline, or only one straight piece of it
+//! (flat profile: exactly one primitive within reach and it is a segment; 3-D outline:
+//! one polyline within [`PSF_STRAIGHT_TOL_PX`] of the tangent line), `Phi(d / sigma)`
+//! is the exact convolution and is used as is: those pixels are bit-identical to the
+//! distance model. The difference is the point of the model: near a fine thread's
+//! root the bright gap is darker and the 50 % level moves into it (M12 x 1.75 at
+//! 0.036 mm/px, blur 1.5 px, flat view: up to 0.027 of the contrast, 5.7 grey levels,
+//! at the root; the root's 50 % level moves 0.10 px outward, the crest's 0.034 px
+//! inward). Measured accuracy: the integrator meets the closed forms (half-plane,
+//! right-angle corner, wedge at its apex, strip, disc) to 1e-7 and better, and the
+//! rendered value a brute-force 2-D quadrature of the Gaussian times the renderer's
+//! inside test to 5e-5 of the contrast (flat, telecentric, lens with perspective).
+//! Contaminants keep their own multiplicative model above (their `Phi(-d_c /
+//! sigma_c)` is not convolved with the rod's outline). The distance model's frames are
+//! unchanged bit for bit (the field is not even written to scene and truth files when
+//! it is the default); a `psf` scene's truth records `"blur_model": "psf"` in its
+//! `scene.camera`.
+//!
 //! Only pixels whose world point may lie within `6 sigma + 1` px of the outline
 //! evaluate the distance: a Lipschitz bound on the profile height gives a lower bound
 //! of the distance in a few flops, and the pixels of the row that the bound proves far
@@ -123,9 +155,16 @@ pub const BLUR_SUPPORT_SIGMAS: f64 = 6.0;
 pub const PSF_JACOBIAN_MARGIN: f64 = 1.02;
 /// [`BlurModel::Psf`] on the 3-D outline (polylines): the fast path `Phi(d / sigma)`
 /// is taken where the outline within the support deviates from the nearest point's
-/// tangent line by at most this (px); the blurred value then errs by at most
-/// `tol / (sigma sqrt(2 pi))`, 4e-6 / sigma.
-pub const PSF_STRAIGHT_TOL_PX: f64 = 1e-5;
+/// tangent line by at most this (px), a quarter of the polylines' own error from the
+/// exact outline (0.0004 px). The blurred value then errs by at most
+/// `tol / (sigma sqrt(2 pi))` = 4e-5 / sigma whatever the shape of the deviation, and
+/// by about `0.4 tol sigma / R^2` = 1e-6 / sigma for a smoothly curved flank
+/// (curvature `2 tol / R^2` over the support radius `R = 6 sigma`).
+pub const PSF_STRAIGHT_TOL_PX: f64 = 1e-4;
+/// [`BlurModel::Psf`]: the sphere tracing uses the cheap classify lower bound of the
+/// distance, and the exact distance to the outline only where that bound is below
+/// this (px).
+pub const PSF_EXACT_BELOW_PX: f64 = 0.5;
 
 /// How the renderer blurs the rod's silhouette (module doc, "Image formation").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -731,6 +770,23 @@ impl RowRenderer {
         n: V2,
         fast: bool,
     ) -> Option<f64> {
+        self.psf_value(psf, p, w, inside, d, s, n, fast)
+            .map(|v| v.t)
+    }
+
+    /// [`RowRenderer::psf_transmittance`] with the integrator's counts.
+    #[allow(clippy::too_many_arguments)]
+    fn psf_value(
+        &self,
+        psf: &psf::PsfIntegrator,
+        p: V2,
+        w: V2,
+        inside: bool,
+        d: f64,
+        s: f64,
+        n: V2,
+        fast: bool,
+    ) -> Option<psf::PsfValue> {
         let j = self.map.world_jacobian(p);
         // Largest singular value of J (mm per px), with a margin for its variation
         // over the support (perspective, lens).
@@ -757,16 +813,23 @@ impl RowRenderer {
         let n_out = self.outward_normal(w, inside, d, n);
         let g = V2::new(a * n_out.x + c * n_out.y, b * n_out.x + e * n_out.y);
         let hint = (g.norm() > 0.0).then(|| psf::HalfPlane { s, m: g.unit() });
+        // The sphere tracing's bound: the classify lower bound (a few flops), and the
+        // exact distance where that bound is below PSF_EXACT_BELOW_PX.
+        let exact_below = PSF_EXACT_BELOW_PX * smax;
         let probe = |q: V2| {
             let wq = self.map.to_world(q);
-            let (iq, _) = self.classify(wq);
-            let dq = match &self.outline {
-                Some(o) => o.nearest(wq).0,
-                None => self.profile.nearest(wq).0,
+            let (iq, lb) = self.classify(wq);
+            let dq = if lb >= exact_below {
+                lb
+            } else {
+                match &self.outline {
+                    Some(o) => o.nearest(wq).0,
+                    None => self.profile.nearest(wq).0,
+                }
             };
             (iq, dq / smax)
         };
-        Some(psf.transmittance(p, probe, hint).t)
+        Some(psf.transmittance(p, probe, hint))
     }
 
     /// The outward unit normal (world) at the outline point nearest to `w` (distance

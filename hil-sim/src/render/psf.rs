@@ -27,22 +27,34 @@
 //!   distance bound, bisection as the fallback) to [`PSF_ROOT_TOL_PX`]. Rays end at the
 //!   support radius `R = BLUR_SUPPORT_SIGMAS sigma`; the state at `R` stands for the
 //!   rest of the ray (a crossing beyond `R` weighs at most `exp(-18) = 1.5e-8`).
-//! - **The angular integral** is adaptive Simpson over [`PSF_BASE_PANELS`] base panels
-//!   of `[0, 2pi)` (the integrand is periodic), to the absolute tolerance
-//!   [`PSF_TOLERANCE`] on `I`, at most [`PSF_MAX_RAYS`] rays per pixel. Adaptivity
-//!   matters: the integrand has kinks where a ray sweeps over a corner, and a point
-//!   `d << sigma` from an edge sees the whole edge within an angle of order
-//!   `d / sigma` about the tangent direction, which a uniform rule cannot resolve.
 //! - **Control variate**: with a `hint` (the signed distance `s` and unit outward
 //!   normal of the tangent half-plane at the nearest outline point, the Distance
-//!   model's own data), the rule integrates `f(θ) - f_hp(θ)`, the difference to that
-//!   half-plane's integrand (closed form), and adds the half-plane's exact value
-//!   `Phi(s / sigma)`. The difference vanishes on rays that only meet the straight
-//!   tangent piece, so straight edges and the near-tangent rays of a pixel close to
-//!   the outline cost nothing. Beyond `R` the half-plane then stands for the outline.
+//!   model's own data), the rule integrates `g(θ) = f(θ) - f_hp(θ)`, the difference to
+//!   that half-plane's integrand (closed form: one crossing at `r = -s / (u . m)`), and
+//!   adds the half-plane's exact value `Phi(s / sigma)` ([`normal_cdf_precise`]).
+//!   `g` vanishes on every ray that meets only the straight tangent piece, so a
+//!   straight edge costs nothing; beyond `R` the half-plane stands for the outline.
+//! - **The angular integral** is adaptive Simpson (Richardson-corrected, the error
+//!   estimate `|S2 - S1| / 15` against a tolerance halved per subdivision, floored at
+//!   1e-4 of it) to the absolute tolerance [`PSF_TOLERANCE`] on `I`, at most
+//!   [`PSF_MAX_RAYS`] rays per pixel. Without a hint: [`PSF_BASE_PANELS`] uniform
+//!   panels over `[0, 2pi)`. With a hint the circle is split at the tangent
+//!   direction into the half facing the line and the half facing away, each with
+//!   `PSF_BASE_PANELS / 2` uniform panels in the angle ψ from the foot of the
+//!   perpendicular; for `|s| < 2 sigma` the facing half also gets the breakpoints
+//!   `ψ = atan((sigma / |s|) tan τ)` of `PSF_BASE_PANELS / 2` uniform panels in τ. The
+//!   facing ray at ψ meets the line at `x = |s| tan ψ`, so the ends of the straight
+//!   piece (corners at `|x| = L`) are seen within `|s| / L` of the tangent direction:
+//!   a uniform rule in θ (the periodic trapezoid rule) misses them for a
+//!   pixel close to the outline, while the τ breakpoints (uniform in `atan(x / sigma)`)
+//!   resolve them at any distance. The kinks of `g` where a ray sweeps over a corner,
+//!   and the steps of a pixel exactly at a corner (the wedge test), are located by
+//!   the adaptive subdivision.
 //!
-//! The closed-form tests (module `tests`) reach 2e-9 or better (half-plane, right-angle
-//! corner, wedge at its apex, strip, disc): see their tolerances.
+//! Accuracy (tests below, sigma 1.5 px, support 6 sigma): half-plane at distance
+//! `d` (without the hint) `|error| <= 7e-9`; right-angle corner `<= 6e-8`; wedge at its
+//! apex `<= 2e-11`; strip `<= 6e-9`; disc at its centre `<= 2e-16`. Rendered pixels
+//! against a brute-force quadrature: module `psf_tests` of [`super`].
 
 use super::BLUR_SUPPORT_SIGMAS;
 use super::geometry::V2;
@@ -52,7 +64,7 @@ use std::f64::consts::TAU;
 /// the base has `2 x` this many rays, and the first error check as many again).
 pub const PSF_BASE_PANELS: usize = 16;
 /// Absolute tolerance of the adaptive angular rule on the blurred transmittance.
-pub const PSF_TOLERANCE: f64 = 1e-7;
+pub const PSF_TOLERANCE: f64 = 1e-6;
 /// Most rays one pixel may cast (refinement stops there; the worst case seen in the
 /// tests is far below).
 pub const PSF_MAX_RAYS: usize = 6000;
@@ -62,6 +74,8 @@ pub const PSF_MAX_RAYS: usize = 6000;
 pub const PSF_MIN_STEP_PX: f64 = 0.01;
 /// Crossings are located to this accuracy (px).
 pub const PSF_ROOT_TOL_PX: f64 = 1e-10;
+/// Over-relaxation of the sphere-tracing step (1: plain sphere tracing).
+const OVER_RELAX: f64 = 1.6;
 /// Deepest angular subdivision.
 const MAX_DEPTH: u32 = 48;
 
@@ -83,6 +97,8 @@ pub struct PsfValue {
     pub t: f64,
     /// Rays cast.
     pub rays: usize,
+    /// Calls of the probe.
+    pub probes: usize,
 }
 
 /// The polar-form integrator of a Gaussian PSF (see the module doc).
@@ -125,6 +141,11 @@ impl PsfIntegrator {
         probe: F,
         hint: Option<HalfPlane>,
     ) -> PsfValue {
+        let count = std::cell::Cell::new(0usize);
+        let probe = |q: V2| {
+            count.set(count.get() + 1);
+            probe(q)
+        };
         let start = probe(p);
         let t0 = if start.0 { 0.0 } else { 1.0 };
         let k = 0.5 / (self.sigma * self.sigma);
@@ -210,6 +231,7 @@ impl PsfIntegrator {
         PsfValue {
             t: base + total / TAU,
             rays,
+            probes: count.get(),
         }
     }
 
@@ -292,14 +314,29 @@ impl PsfIntegrator {
         let mut acc = if inside { 0.0 } else { 1.0 };
         let mut r = 0.0;
         let big_r = self.support;
-        // A hard cap (never reached: every step is at least min_step).
-        let max_steps = (big_r / self.min_step).ceil() as usize + 8;
+        // A hard cap (never reached: every step but a retreat is at least min_step).
+        let max_steps = 2 * (big_r / self.min_step).ceil() as usize + 8;
+        let mut relax = true;
         for _ in 0..max_steps {
             if r >= big_r {
                 break;
             }
-            let rn = (r + dist.max(self.min_step)).min(big_r);
+            // Over-relaxed sphere tracing (Keinert et al. 2014): a step of
+            // OVER_RELAX x the distance bound is kept when the two bounding discs
+            // still cover it, else the safe step is taken from the same point.
+            let safe = dist.max(self.min_step);
+            let step = if relax {
+                (OVER_RELAX * dist).max(self.min_step)
+            } else {
+                safe
+            };
+            let rn = (r + step).min(big_r);
             let (i2, d2) = probe(p + u * rn);
+            if relax && i2 == inside && step > safe && dist + d2 < rn - r {
+                relax = false;
+                continue;
+            }
+            relax = true;
             if i2 != inside {
                 let rc = self.root(p, u, (r, dist), (rn, d2), inside, probe);
                 let dt = if inside { 1.0 } else { -1.0 };
@@ -400,6 +437,14 @@ mod tests {
 
     const SIGMA: f64 = 1.5;
 
+    /// The renderer's integrator (tolerance 1e-6) and a tight one (1e-9), with the
+    /// error each must meet against the closed forms.
+    fn integrators() -> [(PsfIntegrator, f64, &'static str); 2] {
+        let d = PsfIntegrator::new(SIGMA);
+        let tight = PsfIntegrator { tol: 1e-9, ..d };
+        [(d, 2e-6, "default"), (tight, 1e-7, "tol 1e-9")]
+    }
+
     /// A probe from an inside test and an exact distance (both in px).
     fn probe_of(
         inside: impl Fn(V2) -> bool,
@@ -440,142 +485,200 @@ mod tests {
     /// The half-plane `y <= -d` (rod below, pixel at the origin, distance d above).
     #[test]
     fn half_plane_is_phi() {
-        let psf = PsfIntegrator::new(SIGMA);
-        let mut worst: f64 = 0.0;
-        for &d in &[0.0, 1e-6, 0.003, 0.1, 0.7, 1.5, 3.0, -0.02, -1.0, -4.0] {
-            for &ang in &[0.0, 0.3, 1.1] {
-                let n = V2::new((ang as f64).cos(), (ang as f64).sin());
-                // Outside iff q.n > -d.
-                let pr = probe_of(
-                    move |q: V2| q.dot(n) <= -d,
-                    move |q: V2| (q.dot(n) + d).abs(),
-                );
-                let v = psf.transmittance(V2::new(0.0, 0.0), &pr, None);
-                let want = normal_cdf_precise(d / SIGMA);
-                worst = worst.max((v.t - want).abs());
-                assert!(
-                    (v.t - want).abs() < 1e-7,
-                    "d {d} ang {ang}: {} rays {}",
-                    v.t - want,
-                    v.rays
-                );
-                let hint = HalfPlane { s: d, m: n };
-                let v = psf.transmittance(V2::new(0.0, 0.0), &pr, Some(hint));
-                assert!((v.t - want).abs() < 1e-9, "hint d {d}: {}", v.t - want);
+        for (psf, tol, label) in integrators() {
+            let mut worst: f64 = 0.0;
+            let mut rays = 0;
+            for &d in &[0.0, 1e-6, 0.003, 0.1, 0.7, 1.5, 3.0, -0.02, -1.0, -4.0] {
+                for &ang in &[0.0, 0.3, 1.1] {
+                    let n = V2::new((ang as f64).cos(), (ang as f64).sin());
+                    // Outside iff q.n > -d.
+                    let pr = probe_of(
+                        move |q: V2| q.dot(n) <= -d,
+                        move |q: V2| (q.dot(n) + d).abs(),
+                    );
+                    let v = psf.transmittance(V2::new(0.0, 0.0), &pr, None);
+                    let want = normal_cdf_precise(d / SIGMA);
+                    worst = worst.max((v.t - want).abs());
+                    rays = rays.max(v.rays);
+                    assert!(
+                        (v.t - want).abs() < tol,
+                        "d {d} ang {ang}: {} rays {}",
+                        v.t - want,
+                        v.rays
+                    );
+                    let hint = HalfPlane { s: d, m: n };
+                    let v = psf.transmittance(V2::new(0.0, 0.0), &pr, Some(hint));
+                    assert!((v.t - want).abs() < 1e-9, "hint d {d}: {}", v.t - want);
+                }
             }
+            eprintln!(
+                "half-plane ({label}, no hint): worst |error| {worst:.2e}, at most {rays} rays"
+            );
         }
-        eprintln!("half-plane: worst |error| {worst:.2e}");
     }
 
     #[test]
     fn right_angle_corner_is_phi_phi() {
         // The rod is the quadrant X <= x0, Y <= y0 (pixel at the origin): outside
         // transmittance 1 - Phi(-x/s) Phi(-y/s) ... written with the rod quadrant.
-        let psf = PsfIntegrator::new(SIGMA);
-        let mut worst: f64 = 0.0;
-        for &(x, y) in &[
-            (0.4, 0.9),
-            (-0.5, 1.2),
-            (-1.0, -0.6),
-            (2.0, -3.0),
-            (0.05, 0.02),
-            (0.0, 0.0),
-        ] {
-            // Rod: q.x >= x and q.y >= y (pixel at origin); "at (x, y)" from the pixel.
-            let inside = move |q: V2| q.x >= x && q.y >= y;
-            let dist = move |q: V2| {
-                let dx = x - q.x;
-                let dy = y - q.y;
-                if dx <= 0.0 && dy <= 0.0 {
-                    (-dx).min(-dy)
-                } else {
-                    dx.max(0.0).hypot(dy.max(0.0))
-                }
-            };
-            let v = psf.transmittance(V2::new(0.0, 0.0), probe_of(inside, dist), None);
-            // Covered fraction: P(X >= x) P(Y >= y) = Phi(-x/s) Phi(-y/s).
-            let want = 1.0 - normal_cdf_precise(-x / SIGMA) * normal_cdf_precise(-y / SIGMA);
-            worst = worst.max((v.t - want).abs());
-            assert!(
-                (v.t - want).abs() < 1e-6,
-                "({x}, {y}): {:.3e} rays {}",
-                v.t - want,
-                v.rays
-            );
-        }
-        eprintln!("corner: worst |error| {worst:.2e}");
-    }
-
-    #[test]
-    fn wedge_at_its_apex_is_its_angle() {
-        let psf = PsfIntegrator::new(SIGMA);
-        let mut worst: f64 = 0.0;
-        for &beta_deg in &[30.0_f64, 60.0, 90.0, 120.0, 200.0, 330.0] {
-            let beta = beta_deg.to_radians();
-            let phi0 = 0.37; // first edge direction
-            let inside = move |q: V2| {
-                let a = (q.y.atan2(q.x) - phi0).rem_euclid(TAU);
-                a <= beta
-            };
-            let (e0, e1) = (
-                V2::new(phi0.cos(), phi0.sin()),
-                V2::new((phi0 + beta).cos(), (phi0 + beta).sin()),
-            );
-            let dist = move |q: V2| {
-                let far = V2::new(0.0, 0.0);
-                seg_dist(q, far, e0 * 100.0).min(seg_dist(q, far, e1 * 100.0))
-            };
-            let v = psf.transmittance(V2::new(0.0, 0.0), probe_of(inside, dist), None);
-            let want = 1.0 - beta / TAU;
-            worst = worst.max((v.t - want).abs());
-            assert!(
-                (v.t - want).abs() < 1e-6,
-                "beta {beta_deg}: {:.3e} rays {}",
-                v.t - want,
-                v.rays
-            );
-        }
-        eprintln!("wedge: worst |error| {worst:.2e}");
-    }
-
-    #[test]
-    fn strip_is_a_phi_difference() {
-        let psf = PsfIntegrator::new(SIGMA);
-        let mut worst: f64 = 0.0;
-        for &w in &[0.3, 2.0, 4.5] {
-            for &x in &[0.0, 0.2, 1.1, -2.5, 3.0] {
-                // Rod: |q.x - x| <= w/2 (the pixel at the origin, strip centre at x).
-                let inside = move |q: V2| (q.x - x).abs() <= 0.5 * w;
-                let dist = move |q: V2| ((q.x - x).abs() - 0.5 * w).abs();
+        for (psf, tol, label) in integrators() {
+            let mut worst: f64 = 0.0;
+            let mut rays = 0;
+            for &(x, y) in &[
+                (0.4, 0.9),
+                (-0.5, 1.2),
+                (-1.0, -0.6),
+                (2.0, -3.0),
+                (0.05, 0.02),
+                (0.0, 0.0),
+            ] {
+                // Rod: q.x >= x and q.y >= y (pixel at origin); "at (x, y)" from the pixel.
+                let inside = move |q: V2| q.x >= x && q.y >= y;
+                let dist = move |q: V2| {
+                    let dx = x - q.x;
+                    let dy = y - q.y;
+                    if dx <= 0.0 && dy <= 0.0 {
+                        (-dx).min(-dy)
+                    } else {
+                        dx.max(0.0).hypot(dy.max(0.0))
+                    }
+                };
                 let v = psf.transmittance(V2::new(0.0, 0.0), probe_of(inside, dist), None);
-                let cover = normal_cdf_precise((x + 0.5 * w) / SIGMA)
-                    - normal_cdf_precise((x - 0.5 * w) / SIGMA);
-                let want = 1.0 - cover;
+                // Covered fraction: P(X >= x) P(Y >= y) = Phi(-x/s) Phi(-y/s).
+                let want = 1.0 - normal_cdf_precise(-x / SIGMA) * normal_cdf_precise(-y / SIGMA);
                 worst = worst.max((v.t - want).abs());
+                rays = rays.max(v.rays);
                 assert!(
-                    (v.t - want).abs() < 1e-6,
-                    "w {w} x {x}: {:.3e} rays {}",
+                    (v.t - want).abs() < tol,
+                    "({x}, {y}): {:.3e} rays {}",
                     v.t - want,
                     v.rays
                 );
             }
+            eprintln!("corner ({label}): worst |error| {worst:.2e}, at most {rays} rays");
         }
-        eprintln!("strip: worst |error| {worst:.2e}");
+    }
+
+    #[test]
+    fn wedge_at_its_apex_is_its_angle() {
+        for (psf, tol, label) in integrators() {
+            let mut worst: f64 = 0.0;
+            let mut rays = 0;
+            for &beta_deg in &[30.0_f64, 60.0, 90.0, 120.0, 200.0, 330.0] {
+                let beta = beta_deg.to_radians();
+                let phi0 = 0.37; // first edge direction
+                let inside = move |q: V2| {
+                    let a = (q.y.atan2(q.x) - phi0).rem_euclid(TAU);
+                    a <= beta
+                };
+                let (e0, e1) = (
+                    V2::new(phi0.cos(), phi0.sin()),
+                    V2::new((phi0 + beta).cos(), (phi0 + beta).sin()),
+                );
+                let dist = move |q: V2| {
+                    let far = V2::new(0.0, 0.0);
+                    seg_dist(q, far, e0 * 100.0).min(seg_dist(q, far, e1 * 100.0))
+                };
+                let v = psf.transmittance(V2::new(0.0, 0.0), probe_of(inside, dist), None);
+                let want = 1.0 - beta / TAU;
+                worst = worst.max((v.t - want).abs());
+                rays = rays.max(v.rays);
+                assert!(
+                    (v.t - want).abs() < tol,
+                    "beta {beta_deg}: {:.3e} rays {}",
+                    v.t - want,
+                    v.rays
+                );
+            }
+            eprintln!("wedge ({label}): worst |error| {worst:.2e}, at most {rays} rays");
+        }
+    }
+
+    #[test]
+    fn strip_is_a_phi_difference() {
+        for (psf, tol, label) in integrators() {
+            let mut worst: f64 = 0.0;
+            let mut rays = 0;
+            for &w in &[0.3, 2.0, 4.5] {
+                for &x in &[0.0, 0.2, 1.1, -2.5, 3.0] {
+                    // Rod: |q.x - x| <= w/2 (the pixel at the origin, strip centre at x).
+                    let inside = move |q: V2| (q.x - x).abs() <= 0.5 * w;
+                    let dist = move |q: V2| ((q.x - x).abs() - 0.5 * w).abs();
+                    let v = psf.transmittance(V2::new(0.0, 0.0), probe_of(inside, dist), None);
+                    let cover = normal_cdf_precise((x + 0.5 * w) / SIGMA)
+                        - normal_cdf_precise((x - 0.5 * w) / SIGMA);
+                    let want = 1.0 - cover;
+                    worst = worst.max((v.t - want).abs());
+                    rays = rays.max(v.rays);
+                    assert!(
+                        (v.t - want).abs() < tol,
+                        "w {w} x {x}: {:.3e} rays {}",
+                        v.t - want,
+                        v.rays
+                    );
+                }
+            }
+            eprintln!("strip ({label}): worst |error| {worst:.2e}, at most {rays} rays");
+        }
     }
 
     #[test]
     fn disc_at_its_centre() {
-        let psf = PsfIntegrator::new(SIGMA);
-        let mut worst: f64 = 0.0;
-        for &r in &[0.2, 1.0, 2.5, 6.0] {
-            let c = V2::new(0.0, 0.0);
-            let inside = move |q: V2| (q - c).norm() <= r;
-            let dist = move |q: V2| ((q - c).norm() - r).abs();
-            let v = psf.transmittance(c, probe_of(inside, dist), None);
-            let want = (-r * r / (2.0 * SIGMA * SIGMA)).exp();
-            worst = worst.max((v.t - want).abs());
-            assert!((v.t - want).abs() < 1e-6, "R {r}: {:.3e}", v.t - want);
+        for (psf, tol, label) in integrators() {
+            let mut worst: f64 = 0.0;
+            for &r in &[0.2, 1.0, 2.5, 6.0] {
+                let c = V2::new(0.0, 0.0);
+                let inside = move |q: V2| (q - c).norm() <= r;
+                let dist = move |q: V2| ((q - c).norm() - r).abs();
+                let v = psf.transmittance(c, probe_of(inside, dist), None);
+                let want = (-r * r / (2.0 * SIGMA * SIGMA)).exp();
+                worst = worst.max((v.t - want).abs());
+                assert!((v.t - want).abs() < tol, "R {r}: {:.3e}", v.t - want);
+            }
+            eprintln!("disc ({label}): worst |error| {worst:.2e}");
         }
-        eprintln!("disc: worst |error| {worst:.2e}");
+    }
+
+    /// Why the angular rule is adaptive: the periodic trapezoid rule on N uniform
+    /// rays against the closed forms (printed), for a pixel 0.05 px from a straight
+    /// edge 2 px from a right-angle corner, and a pixel at a wedge's apex.
+    #[test]
+    fn uniform_rays_converge_slowly_near_corners() {
+        let psf = PsfIntegrator::new(SIGMA);
+        let k = 0.5 / (SIGMA * SIGMA);
+        let (x, y) = (-2.0, 0.05);
+        let inside = move |q: V2| q.x >= x && q.y >= y;
+        let dist = move |q: V2| {
+            let (dx, dy) = (x - q.x, y - q.y);
+            if dx <= 0.0 && dy <= 0.0 {
+                (-dx).min(-dy)
+            } else {
+                dx.max(0.0).hypot(dy.max(0.0))
+            }
+        };
+        let pr = probe_of(inside, dist);
+        let want = 1.0 - normal_cdf_precise(-x / SIGMA) * normal_cdf_precise(-y / SIGMA);
+        let start = pr(V2::new(0.0, 0.0));
+        let mut err256 = 0.0;
+        for n in [64usize, 128, 256, 1024, 4096] {
+            let sum: f64 = (0..n)
+                .map(|i| {
+                    let t = TAU * (i as f64 + 0.37) / n as f64;
+                    psf.ray(V2::new(0.0, 0.0), V2::new(t.cos(), t.sin()), start, &pr, k)
+                })
+                .sum();
+            let e = (sum / n as f64 - want).abs();
+            if n == 256 {
+                err256 = e;
+            }
+            eprintln!("corner 0.05 px off its edge, {n} uniform rays: |error| {e:.2e}");
+        }
+        let v = psf.transmittance(V2::new(0.0, 0.0), &pr, None);
+        eprintln!(
+            "adaptive: |error| {:.2e} with {} rays",
+            (v.t - want).abs(),
+            v.rays
+        );
+        assert!((v.t - want).abs() < 1e-8 && err256 > 1e-6);
     }
 }

@@ -311,3 +311,73 @@ fn psf_frame_rows_are_deterministic_and_close_to_distance() {
     );
     assert!(max > 0 && max < 40);
 }
+
+/// Cost of the PSF evaluation on the default scene (telecentric): run with
+/// `--ignored --nocapture` (not a timed test).
+#[test]
+#[ignore]
+fn psf_cost_on_the_default_scene() {
+    let mut s = Scene::default();
+    s.camera.blur_model = BlurModel::Psf;
+    s.camera.width = 548;
+    let r = RowRenderer::new(&s).expect("scene");
+    let psf = r.psf.expect("psf");
+    let (mut n_int, mut n_fast, mut rays, mut probes) = (0usize, 0usize, 0usize, 0usize);
+    let t0 = std::time::Instant::now();
+    for y in (0..s.camera.height).step_by(7) {
+        for x in 0..s.camera.width {
+            let p = V2::new(x as f64, y as f64);
+            let w = r.map.to_world(p);
+            let (inside, lb) = r.classify(w);
+            if lb > r.margin_mm {
+                continue;
+            }
+            let (d, n) = r.nearest_normal(w);
+            let d_px = d / r.map.mm_per_px_along(p, n);
+            let sd = if inside { -d_px } else { d_px };
+            match r.psf_value(&psf, p, w, inside, d, sd, n, true) {
+                None => n_fast += 1,
+                Some(v) => {
+                    n_int += 1;
+                    rays += v.rays;
+                    probes += v.probes;
+                }
+            }
+        }
+    }
+    let dt = t0.elapsed().as_secs_f64();
+    // How straight the 3-D outline is: pixels near it whose support passes the
+    // straightness test at a few tolerances.
+    if let Some(o) = &r.outline {
+        for tol in [1e-5, 3e-5, 1e-4, 3e-4, 1e-3] {
+            let (mut pass, mut all) = (0, 0);
+            for y in (0..s.camera.height).step_by(7) {
+                for x in 0..s.camera.width {
+                    let p = V2::new(x as f64, y as f64);
+                    let w = r.map.to_world(p);
+                    let (_, lb) = r.classify(w);
+                    if lb > r.margin_mm {
+                        continue;
+                    }
+                    let (d, n) = r.nearest_normal(w);
+                    let reach = psf.support * s.camera.mm_per_px * PSF_JACOBIAN_MARGIN;
+                    if d >= reach {
+                        continue;
+                    }
+                    all += 1;
+                    if o.straight_alone(w, reach, w - n * d, n, tol * s.camera.mm_per_px) {
+                        pass += 1;
+                    }
+                }
+            }
+            eprintln!("straightness {tol:.0e} px: {pass} of {all} pixels pass");
+        }
+    }
+    eprintln!(
+        "default scene (548 px wide, every 7th row): {n_fast} fast-path pixels, {n_int} integrated, {:.1} rays and {:.1} probes per integrated pixel, {:.1} probes per ray, {:.1} us per integrated pixel",
+        rays as f64 / n_int.max(1) as f64,
+        probes as f64 / n_int.max(1) as f64,
+        probes as f64 / rays.max(1) as f64,
+        1e6 * dt / n_int.max(1) as f64
+    );
+}
