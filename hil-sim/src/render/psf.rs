@@ -489,8 +489,8 @@ mod tests {
             let mut worst: f64 = 0.0;
             let mut rays = 0;
             for &d in &[0.0, 1e-6, 0.003, 0.1, 0.7, 1.5, 3.0, -0.02, -1.0, -4.0] {
-                for &ang in &[0.0, 0.3, 1.1] {
-                    let n = V2::new((ang as f64).cos(), (ang as f64).sin());
+                for &ang in &[0.0_f64, 0.3, 1.1] {
+                    let n = V2::new(ang.cos(), ang.sin());
                     // Outside iff q.n > -d.
                     let pr = probe_of(
                         move |q: V2| q.dot(n) <= -d,
