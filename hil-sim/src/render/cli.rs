@@ -38,7 +38,7 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     }
 }
 
-/// How the camera sees the thread, and the helix: shared by `render`, `batch`,
+/// How the camera sees the thread, the helix and the blur model: shared by `render`, `batch`,
 /// `bench`, `serve` and `render-gauge` (see [`super::view`]). Every flag is optional
 /// and overrides the base scene.
 #[derive(Debug, Clone, Default, clap::Args)]
