@@ -306,10 +306,27 @@ fn psf_frame_rows_are_deterministic_and_close_to_distance() {
         .zip(id.as_raw())
         .filter(|(a, b)| a != b)
         .count();
+    let at = ip
+        .as_raw()
+        .iter()
+        .zip(id.as_raw())
+        .position(|(a, b)| (*a as i32 - *b as i32).abs() == max)
+        .unwrap_or(0);
+    let (ax, ay) = ((at % 200) as f64, (at / 200) as f64);
+    let rd = RowRenderer::new(&sd).expect("distance");
+    let corner = rd
+        .truth()
+        .teeth
+        .iter()
+        .flat_map(|t| [t.left_flank_px[1], t.right_flank_px[0]])
+        .map(|c| (c[0] - ax).hypot(c[1] - ay))
+        .fold(f64::INFINITY, f64::min);
     eprintln!(
-        "psf vs distance frame (200 x 240): {differ} pixels differ, by at most {max} grey levels"
+        "psf vs distance frame (200 x 240): {differ} pixels differ, by at most {max} grey levels, at ({ax}, {ay}), {corner:.2} px from a crest corner"
     );
-    assert!(max > 0 && max < 40);
+    // A 120 deg crest corner: at its apex the true blur covers a third of the PSF
+    // (T = 2/3) where the distance model gives 1/2, 35 of the 210 levels.
+    assert!(max > 0 && max <= 36 && corner < 2.0);
 }
 
 /// Cost of the PSF evaluation on the default scene (telecentric): run with
@@ -323,6 +340,7 @@ fn psf_cost_on_the_default_scene() {
     let r = RowRenderer::new(&s).expect("scene");
     let psf = r.psf.expect("psf");
     let (mut n_int, mut n_fast, mut rays, mut probes) = (0usize, 0usize, 0usize, 0usize);
+    let mut fast_err: f64 = 0.0;
     let t0 = std::time::Instant::now();
     for y in (0..s.camera.height).step_by(7) {
         for x in 0..s.camera.width {
@@ -336,7 +354,14 @@ fn psf_cost_on_the_default_scene() {
             let d_px = d / r.map.mm_per_px_along(p, n);
             let sd = if inside { -d_px } else { d_px };
             match r.psf_value(&psf, p, w, inside, d, sd, n, true) {
-                None => n_fast += 1,
+                None => {
+                    n_fast += 1;
+                    // Every 10th fast-path pixel: the full integral there.
+                    if n_fast % 10 == 0 {
+                        let full = r.psf_integral_at(p).expect("blur");
+                        fast_err = fast_err.max((full - normal_cdf(sd / r.sigma)).abs());
+                    }
+                }
                 Some(v) => {
                     n_int += 1;
                     rays += v.rays;
@@ -379,5 +404,8 @@ fn psf_cost_on_the_default_scene() {
         probes as f64 / n_int.max(1) as f64,
         probes as f64 / rays.max(1) as f64,
         1e6 * dt / n_int.max(1) as f64
+    );
+    eprintln!(
+        "fast path vs the full integral (every 10th fast-path pixel): |difference| <= {fast_err:.2e}"
     );
 }
