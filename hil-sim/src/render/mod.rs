@@ -99,10 +99,14 @@
 //! root the bright gap is darker and the 50 % level moves into it (M12 x 1.75 at
 //! 0.036 mm/px, blur 1.5 px, flat view: up to 0.027 of the contrast, 5.7 grey levels,
 //! at the root; the root's 50 % level moves 0.10 px outward, the crest's 0.034 px
-//! inward). Measured accuracy: the integrator meets the closed forms (half-plane,
-//! right-angle corner, wedge at its apex, strip, disc) to 1e-7 and better, and the
-//! rendered value a brute-force 2-D quadrature of the Gaussian times the renderer's
-//! inside test to 5e-5 of the contrast (flat, telecentric, lens with perspective).
+//! inward; at a 120 deg crest corner's apex the true blur is 2/3 where the distance
+//! model gives 1/2, 35 levels). Measured accuracy: the integrator meets the closed
+//! forms (half-plane, right-angle corner, wedge at its apex, strip, disc) to 1.5e-7
+//! with the renderer's tolerance [`psf::PSF_TOLERANCE`] = 1e-6, and the rendered value
+//! a brute-force 2-D quadrature of the Gaussian times the renderer's inside test to
+//! 5e-5 of the contrast (flat, telecentric, lens with perspective; the brute force's
+//! own error at its 0.02 px rows is of that order). The 3-D outline's fast path agrees
+//! with the full integral to 6e-7 on the default scene.
 //! Contaminants keep their own multiplicative model above (their `Phi(-d_c /
 //! sigma_c)` is not convolved with the rod's outline). The distance model's frames are
 //! unchanged bit for bit (the field is not even written to scene and truth files when

@@ -51,10 +51,17 @@
 //!   and the steps of a pixel exactly at a corner (the wedge test), are located by
 //!   the adaptive subdivision.
 //!
-//! Accuracy (tests below, sigma 1.5 px, support 6 sigma): half-plane at distance
-//! `d` (without the hint) `|error| <= 7e-9`; right-angle corner `<= 6e-8`; wedge at its
-//! apex `<= 2e-11`; strip `<= 6e-9`; disc at its centre `<= 2e-16`. Rendered pixels
-//! against a brute-force quadrature: module `psf_tests` of [`super`].
+//! Accuracy (tests below, sigma 1.5 px, support 6 sigma; worst `|error|` with the
+//! renderer's constants, and with the tolerance 1e-9): half-plane at distance `d`
+//! (without the hint) 1.5e-7 / 7.6e-11; right-angle corner 5.3e-8 / 5.3e-8; wedge at
+//! its apex 4.1e-10 / 1.8e-13; strip 2.1e-8 / 9.0e-11; disc at its centre 1.1e-16.
+//! The corner's floor is the minimum step (a ray grazing the vertex within 0.005 px
+//! has its two crossings within one step); with `min_step` 1e-4 px it is 3e-11. With
+//! the hint the half-plane is exact to 1e-9 (the 1e-9 px a pixel on the line is put to
+//! its side). A uniform rule needs far more rays: for a pixel 0.05 px off an edge
+//! 2 px from a corner, 256 uniform rays err by 4.9e-6 and 4096 by 3.1e-7, where the
+//! adaptive rule errs by 1.2e-9 with 341. Rendered pixels against a brute-force
+//! quadrature: module `psf_tests` of [`super`].
 
 use super::BLUR_SUPPORT_SIGMAS;
 use super::geometry::V2;
@@ -69,8 +76,8 @@ pub const PSF_TOLERANCE: f64 = 1e-6;
 /// tests is far below).
 pub const PSF_MAX_RAYS: usize = 6000;
 /// Smallest sphere-tracing step (px). Two crossings closer than this along a ray
-/// (a sliver thinner than 0.01 px) can be missed; their weight is below
-/// `0.01 / sigma` on that ray alone.
+/// (a sliver thinner than 0.01 px, where a ray grazes a corner) can be missed; their
+/// weight is below `0.01 / sigma` on that ray alone, 5e-8 in the corner test.
 pub const PSF_MIN_STEP_PX: f64 = 0.01;
 /// Crossings are located to this accuracy (px).
 pub const PSF_ROOT_TOL_PX: f64 = 1e-10;
