@@ -73,9 +73,16 @@ fn render_blur_model_psf_is_recorded_in_the_truth() {
         .arg(&truth)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let t = std::fs::read_to_string(&truth).unwrap();
-    assert!(t.contains("\"blur_model\": \"psf\""), "truth records the model");
+    assert!(
+        t.contains("\"blur_model\": \"psf\""),
+        "truth records the model"
+    );
     let bad = Command::new(env!("CARGO_BIN_EXE_threadcam-sim"))
         .args(["render", "--blur-model", "gauss", "--out"])
         .arg(dir.join("x.png"))
