@@ -325,7 +325,8 @@ impl PsfIntegrator {
         let max_steps = 2 * (big_r / self.min_step).ceil() as usize + 8;
         let mut relax = true;
         for _ in 0..max_steps {
-            if r >= big_r {
+            // Done at the support, or when the bound proves the rest of the ray clear.
+            if r >= big_r || dist >= big_r - r {
                 break;
             }
             // Over-relaxed sphere tracing (Keinert et al. 2014): a step of
