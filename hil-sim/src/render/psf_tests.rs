@@ -409,3 +409,34 @@ fn psf_cost_on_the_default_scene() {
         "fast path vs the full integral (every 10th fast-path pixel): |difference| <= {fast_err:.2e}"
     );
 }
+
+#[test]
+fn end_face_corners_match_brute_force() {
+    for view in [View::Flat, View::Telecentric] {
+        let mut s = m12_scene(view, BlurModel::Psf);
+        s.thread.start_mm = Some(-2.3);
+        s.thread.end_mm = Some(3.1);
+        let rp = RowRenderer::new(&s).expect("psf");
+        let sigma = s.camera.blur_px;
+        let mut worst: f64 = 0.0;
+        for x in [-2.3, 3.1] {
+            // The face meets the upper outline: the classify test's y there.
+            let y = match rp.outline_at(x) {
+                Some(o) => o[1],
+                None => rp.profile.upper(x),
+            };
+            let c = rp.camera_map().to_pixel(V2::new(x, y));
+            for off in [V2::new(0.0, 0.0), V2::new(0.7, -0.4), V2::new(-1.1, 1.3)] {
+                let q = c + off;
+                let tp = rp.transmittance_at(q);
+                let tb = brute_force(&rp, q, sigma, 0.02);
+                worst = worst.max((tp - tb).abs());
+                assert!(
+                    (tp - tb).abs() < 1e-4,
+                    "{view:?} face {x} {off:?}: psf {tp} brute {tb}"
+                );
+            }
+        }
+        eprintln!("{view:?} end-face corners: |psf - brute force| <= {worst:.2e}");
+    }
+}
