@@ -38,7 +38,7 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     }
 }
 
-/// How the camera sees the thread, and the helix: shared by `render`, `batch`,
+/// How the camera sees the thread, the helix and the blur model: shared by `render`, `batch`,
 /// `bench`, `serve` and `render-gauge` (see [`super::view`]). Every flag is optional
 /// and overrides the base scene.
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -62,6 +62,11 @@ pub struct ViewArgs {
     /// Number of starts (>= 1; the lead is N x pitch). Default 1.
     #[arg(long, value_name = "N")]
     pub starts: Option<u32>,
+    /// Blur model of the rod's outline: `distance` (Phi of the signed distance, exact
+    /// for straight edges; the default) or `psf` (the exact 2-D convolution with the
+    /// Gaussian PSF of sigma --blur-px; slower, differs near corners and narrow gaps).
+    #[arg(long, value_enum, value_name = "MODEL")]
+    pub blur_model: Option<super::BlurModel>,
 }
 
 impl ViewArgs {
@@ -81,6 +86,9 @@ impl ViewArgs {
         }
         if let Some(v) = self.starts {
             s.thread.starts = v;
+        }
+        if let Some(v) = self.blur_model {
+            s.camera.blur_model = v;
         }
     }
 }

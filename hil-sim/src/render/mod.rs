@@ -77,6 +77,42 @@
 //! `|g| · d_px`, below 1e-4 for the tilts used here). Contaminants multiply `T` by
 //! their own blurred transmittance `1 - opacity · Phi(-d_c / sigma_c)`.
 //!
+//! That is [`BlurModel::Distance`], the default. [`BlurModel::Psf`]
+//! (`--blur-model psf`) replaces `Phi(d / sigma)` by the true 2-D convolution of the
+//! rod's hard transmittance with the isotropic Gaussian PSF of sigma `blur_px` in the
+//! image plane, at the pixel centre (still point-sampled: the PSF is the whole optical
+//! and pixel response). In polar form about the pixel centre the radial integral is
+//! exact,
+//! `I(p) = (1/2pi) ∫ dθ [T(p) + Σ_k ΔT_k exp(-r_k^2 / 2 sigma^2)]` over the outline
+//! crossings `r_k` of the ray at angle θ (derivation and the numerics in [`psf`]), so
+//! only the angular integral is numerical. The crossings are found on the very outline
+//! the distance model and `classify` use (flat profile, 3-D outline polylines, through
+//! the perspective and the lens): sphere tracing with the renderer's distance bound
+//! (the classify bound, and below half a pixel the exact nearest distance, each divided
+//! by the largest mm-per-px of the local Jacobian times [`PSF_JACOBIAN_MARGIN`]) and
+//! regula falsi on the inside test. Where the support disc of radius
+//! `BLUR_SUPPORT_SIGMAS sigma` meets no outline, or only one straight piece of it
+//! (flat profile: exactly one primitive within reach and it is a segment; 3-D outline:
+//! one polyline within [`PSF_STRAIGHT_TOL_PX`] of the tangent line), `Phi(d / sigma)`
+//! is the exact convolution and is used as is: those pixels are bit-identical to the
+//! distance model. The difference is the point of the model: near a fine thread's
+//! root the bright gap is darker and the 50 % level moves into it (M12 x 1.75 at
+//! 0.036 mm/px, blur 1.5 px, flat view: up to 0.027 of the contrast, 5.7 grey levels,
+//! at the root; the root's 50 % level moves 0.10 px outward, the crest's 0.034 px
+//! inward; at a 120 deg crest corner's apex the true blur is 2/3 where the distance
+//! model gives 1/2, 35 levels). Measured accuracy: the integrator meets the closed
+//! forms (half-plane, right-angle corner, wedge at its apex, strip, disc) to 1.5e-7
+//! with the renderer's tolerance [`psf::PSF_TOLERANCE`] = 1e-6, and the rendered value
+//! a brute-force 2-D quadrature of the Gaussian times the renderer's inside test to
+//! 5e-5 of the contrast (flat, telecentric, lens with perspective; the brute force's
+//! own error at its 0.02 px rows is of that order). The 3-D outline's fast path agrees
+//! with the full integral to 6e-7 on the default scene.
+//! Contaminants keep their own multiplicative model above (their `Phi(-d_c /
+//! sigma_c)` is not convolved with the rod's outline). The distance model's frames are
+//! unchanged bit for bit (the field is not even written to scene and truth files when
+//! it is the default); a `psf` scene's truth records `"blur_model": "psf"` in its
+//! `scene.camera`.
+//!
 //! Only pixels whose world point may lie within `6 sigma + 1` px of the outline
 //! evaluate the distance: a Lipschitz bound on the profile height gives a lower bound
 //! of the distance in a few flops, and the pixels of the row that the bound proves far
@@ -90,6 +126,7 @@ pub mod helix;
 pub mod lens;
 pub mod pin;
 pub mod profile;
+pub mod psf;
 pub mod target;
 pub mod target_cli;
 pub mod truth;
@@ -116,6 +153,48 @@ pub const DEFAULT_HEIGHT: u32 = 3648;
 pub const DEFAULT_MM_PER_PX: f64 = 0.0119;
 /// The blur is evaluated within this many sigmas of an outline (Phi(-6) = 1e-9).
 pub const BLUR_SUPPORT_SIGMAS: f64 = 6.0;
+/// [`BlurModel::Psf`]: margin on the local mm-per-px (largest singular value of the
+/// pixel -> world Jacobian at the pixel) for its variation over the blur support, so
+/// that world distances divided by it bound pixel distances from below.
+pub const PSF_JACOBIAN_MARGIN: f64 = 1.02;
+/// [`BlurModel::Psf`] on the 3-D outline (polylines): the fast path `Phi(d / sigma)`
+/// is taken where the outline within the support deviates from the nearest point's
+/// tangent line by at most this (px), a quarter of the polylines' own error from the
+/// exact outline (0.0004 px). The blurred value then errs by at most
+/// `tol / (sigma sqrt(2 pi))` = 4e-5 / sigma whatever the shape of the deviation, and
+/// by about `0.4 tol sigma / R^2` = 1e-6 / sigma for a smoothly curved flank
+/// (curvature `2 tol / R^2` over the support radius `R = 6 sigma`).
+pub const PSF_STRAIGHT_TOL_PX: f64 = 1e-4;
+/// [`BlurModel::Psf`]: the sphere tracing uses the cheap classify lower bound of the
+/// distance, and the exact distance to the outline only where that bound is below
+/// this (px).
+pub const PSF_EXACT_BELOW_PX: f64 = 0.5;
+
+/// How the renderer blurs the rod's silhouette (module doc, "Image formation").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BlurModel {
+    /// `Phi(d / sigma)` of the signed distance `d` to the outline: the exact blur of a
+    /// straight edge (the default; every frame as it was).
+    #[default]
+    Distance,
+    /// The outline's transmittance convolved with the isotropic Gaussian PSF of sigma
+    /// `blur_px` in the image plane, at the pixel centre ([`psf`]).
+    Psf,
+}
+
+impl BlurModel {
+    /// `"distance"` or `"psf"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BlurModel::Distance => "distance",
+            BlurModel::Psf => "psf",
+        }
+    }
+    fn is_distance(&self) -> bool {
+        *self == BlurModel::Distance
+    }
+}
 
 /// Why a scene cannot be rendered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -158,6 +237,11 @@ pub struct CameraParams {
     pub perspective: [f64; 2],
     /// Gaussian blur sigma (px, at the image). 0: point-sampled hard edges. Default 1.0.
     pub blur_px: f64,
+    /// How the rod's outline is blurred: `distance` (default, `Phi(d / sigma)`) or
+    /// `psf` (the 2-D convolution with the Gaussian PSF, [`psf`]). Not written when it
+    /// is the default, so existing scene and truth files stay as they were.
+    #[serde(skip_serializing_if = "BlurModel::is_distance")]
+    pub blur_model: BlurModel,
     /// Standard deviation of the additive Gaussian noise (grey levels). Default 1.0.
     pub noise: f64,
     /// Vignetting: relative drop of the background level at the image corners
@@ -195,6 +279,7 @@ impl Default for CameraParams {
             tilt_deg: [0.0, 0.0],
             perspective: [0.0, 0.0],
             blur_px: 1.0,
+            blur_model: BlurModel::Distance,
             noise: 1.0,
             vignetting: 0.08,
             background: 230.0,
@@ -396,6 +481,8 @@ pub struct RowRenderer {
     truth: Truth,
     img_centre: V2,
     inv_r2: f64,
+    /// The PSF integrator ([`BlurModel::Psf`] with a blur); `None`: the distance model.
+    psf: Option<psf::PsfIntegrator>,
 }
 
 impl RowRenderer {
@@ -515,6 +602,8 @@ impl RowRenderer {
             truth,
             img_centre,
             inv_r2,
+            psf: (cam.blur_model == BlurModel::Psf && sigma > 0.0)
+                .then(|| psf::PsfIntegrator::new(sigma)),
         })
     }
 
@@ -661,7 +750,141 @@ impl RowRenderer {
         let (d, n) = self.nearest_normal(w);
         let d_px = d / self.map.mm_per_px_along(p, n);
         let s = if inside { -d_px } else { d_px };
+        if let Some(psf) = &self.psf
+            && let Some(t) = self.psf_transmittance(psf, p, w, inside, d, s, n, true)
+        {
+            return (t, 0);
+        }
         (normal_cdf(s / self.sigma), 0)
+    }
+
+    /// [`BlurModel::Psf`]: the 2-D convolution at pixel `p` (world `w`, inside state,
+    /// distance `d` mm, signed px distance `s`, normal `n` from the outline to `w`), or
+    /// `None` where `Phi(s / sigma)` is exact (the support disc meets no outline, or
+    /// only one straight piece of it). `fast: false` skips the fast paths (tests).
+    #[allow(clippy::too_many_arguments)]
+    fn psf_transmittance(
+        &self,
+        psf: &psf::PsfIntegrator,
+        p: V2,
+        w: V2,
+        inside: bool,
+        d: f64,
+        s: f64,
+        n: V2,
+        fast: bool,
+    ) -> Option<f64> {
+        self.psf_value(psf, p, w, inside, d, s, n, fast)
+            .map(|v| v.t)
+    }
+
+    /// [`RowRenderer::psf_transmittance`] with the integrator's counts.
+    #[allow(clippy::too_many_arguments)]
+    fn psf_value(
+        &self,
+        psf: &psf::PsfIntegrator,
+        p: V2,
+        w: V2,
+        inside: bool,
+        d: f64,
+        s: f64,
+        n: V2,
+        fast: bool,
+    ) -> Option<psf::PsfValue> {
+        let j = self.map.world_jacobian(p);
+        // Largest singular value of J (mm per px), with a margin for its variation
+        // over the support (perspective, lens).
+        let (a, b, c, e) = (j[0][0], j[0][1], j[1][0], j[1][1]);
+        let f2 = a * a + b * b + c * c + e * e;
+        let det = a * e - b * c;
+        let smax =
+            (0.5 * (f2 + (f2 * f2 - 4.0 * det * det).max(0.0).sqrt())).sqrt() * PSF_JACOBIAN_MARGIN;
+        let reach = psf.support * smax;
+        if fast && d >= reach {
+            return None;
+        }
+        let alone = fast
+            && match &self.outline {
+                None => self.profile.straight_alone(w, reach),
+                Some(o) => {
+                    let q = w - n * d;
+                    o.straight_alone(w, reach, q, n, PSF_STRAIGHT_TOL_PX * smax)
+                }
+            };
+        if alone {
+            return None;
+        }
+        let n_out = self.outward_normal(w, inside, d, n);
+        let g = V2::new(a * n_out.x + c * n_out.y, b * n_out.x + e * n_out.y);
+        let hint = (g.norm() > 0.0).then(|| psf::HalfPlane { s, m: g.unit() });
+        // The sphere tracing's bound: the classify lower bound (a few flops), and the
+        // exact distance where that bound is below PSF_EXACT_BELOW_PX.
+        let exact_below = PSF_EXACT_BELOW_PX * smax;
+        let probe = |q: V2| {
+            let wq = self.map.to_world(q);
+            let (iq, lb) = self.classify(wq);
+            let dq = if lb >= exact_below {
+                lb
+            } else {
+                match &self.outline {
+                    Some(o) => o.nearest(wq).0,
+                    None => self.profile.nearest(wq).0,
+                }
+            };
+            (iq, dq / smax)
+        };
+        Some(psf.transmittance(p, probe, hint))
+    }
+
+    /// The outward unit normal (world) at the outline point nearest to `w` (distance
+    /// `d`, `n` from the outline to `w`). On the outline (`d` below 1e-7 mm) `n` is the
+    /// coarse fallback, so the normal is taken from the nearest point of a point
+    /// 1e-6 mm off the outline.
+    fn outward_normal(&self, w: V2, inside: bool, d: f64, n: V2) -> V2 {
+        if d >= 1e-7 {
+            return if inside { -n } else { n };
+        }
+        let w2 = w + n * 1e-6;
+        let (d2, q2) = match &self.outline {
+            Some(o) => o.nearest(w2),
+            None => self.profile.nearest(w2),
+        };
+        if d2 <= 0.0 {
+            return n;
+        }
+        let u = (w2 - q2) * (1.0 / d2);
+        if self.classify(w2).0 { -u } else { u }
+    }
+
+    /// The [`BlurModel::Psf`] integral at pixel-plane point `p` without the fast paths
+    /// (`None` without a blur): for tests against the fast path and brute force.
+    pub fn psf_integral_at(&self, p: V2) -> Option<f64> {
+        let psf = psf::PsfIntegrator::new(self.sigma);
+        if self.sigma <= 0.0 {
+            return None;
+        }
+        let w = self.map.to_world(p);
+        let (inside, _) = self.classify(w);
+        let (d, n) = self.nearest_normal(w);
+        let d_px = d / self.map.mm_per_px_along(p, n);
+        let s = if inside { -d_px } else { d_px };
+        self.psf_transmittance(&psf, p, w, inside, d, s, n, false)
+    }
+
+    /// The rod's hard transmittance at pixel-plane point `p` (1 outside, 0 inside):
+    /// the renderer's own inside test, for brute-force checks of the blur.
+    pub fn hard_transmittance_at(&self, p: V2) -> f64 {
+        if self.classify(self.map.to_world(p)).0 {
+            0.0
+        } else {
+            1.0
+        }
+    }
+
+    /// The rod's blurred transmittance at pixel-plane point `p` as the renderer
+    /// evaluates it (the scene's blur model; no contaminants, no vignetting).
+    pub fn transmittance_at(&self, p: V2) -> f64 {
+        self.object_transmittance(self.map.to_world(p), p).0
     }
 
     /// Is world point `w` inside the rod's outline (the 3-D outline for the
@@ -837,5 +1060,7 @@ fn gaussian_pair(key: u64, i2: u32, j: u32) -> [f64; 2] {
 
 #[cfg(test)]
 mod helix_tests;
+#[cfg(test)]
+mod psf_tests;
 #[cfg(test)]
 mod tests;
