@@ -15,6 +15,7 @@ pub mod calib;
 pub mod client;
 pub mod design;
 pub mod error;
+pub mod files;
 pub mod gauge;
 pub mod internal;
 pub mod measure;

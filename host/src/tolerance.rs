@@ -345,9 +345,9 @@ impl Tolerance {
     /// Reads a TOML tolerance file (module doc).
     pub fn load(path: &Path) -> Result<Tolerance, ToleranceError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ToleranceError::Unreadable {
+        let text = crate::files::read_to_string(path).map_err(|e| ToleranceError::Unreadable {
             path: p.clone(),
-            reason: e.to_string(),
+            reason: e.into_io().to_string(),
         })?;
         let default_name = path
             .file_stem()

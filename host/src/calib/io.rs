@@ -479,9 +479,9 @@ impl Calibration {
 
     /// Reads and checks a calibration file.
     pub fn load(path: &Path) -> Result<Self, CalibFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CalibFileError::Io {
+        let text = crate::files::read_to_string(path).map_err(|e| CalibFileError::Io {
             path: path.to_path_buf(),
-            source,
+            source: e.into_io(),
         })?;
         Self::from_json_str(&text)
     }
@@ -517,9 +517,9 @@ impl Calibration {
     pub fn save(&self, path: &Path) -> Result<(), CalibFileError> {
         let mut text = self.to_json_string();
         text.push('\n');
-        std::fs::write(path, text).map_err(|source| CalibFileError::Io {
+        crate::files::write_atomic(path, text.as_bytes()).map_err(|e| CalibFileError::Io {
             path: path.to_path_buf(),
-            source,
+            source: e.into_io(),
         })
     }
 }

@@ -47,6 +47,7 @@ pub struct WorldMap {
     /// Perspective: the camera centre (world mm); telecentric: the view direction.
     eye: [f64; 3],
     axis_plane_offset_mm: f64,
+    image_size: Option<(u32, u32)>,
 }
 
 impl WorldMap {
@@ -80,6 +81,7 @@ impl WorldMap {
             projection_assumed,
             eye,
             axis_plane_offset_mm: cal.axis_plane_offset_mm,
+            image_size: cal.image_size,
             camera: cal.camera,
             distortion: if cal.camera.is_some() {
                 cal.distortion
@@ -104,6 +106,12 @@ impl WorldMap {
     /// Distance of the thread axis from the plate plane towards the camera, mm.
     pub fn axis_plane_offset_mm(&self) -> f64 {
         self.axis_plane_offset_mm
+    }
+
+    /// The image size (width, height) px the calibration was made for, when the file
+    /// says.
+    pub fn image_size(&self) -> Option<(u32, u32)> {
+        self.image_size
     }
 
     /// The homography world mm -> undistorted pixel.

@@ -236,11 +236,18 @@ fn distortion(args: &Args) -> DistortionModel {
     args.distortion.unwrap_or(DistortionModel::Full)
 }
 
+/// `--out` must not be one of the files read (issue 18 item 11).
+fn refuse_overwrite(out: &std::path::Path, inputs: &[PathBuf]) -> Result<(), BadInput> {
+    let inputs: Vec<&std::path::Path> = inputs.iter().map(PathBuf::as_path).collect();
+    threadcam_host::files::refuse_overwrite(&[out], &inputs).map_err(|e| BadInput(e.to_string()))
+}
+
 fn run_images(args: &Args) -> anyhow::Result<()> {
     let Some(spec) = args.target else {
         return Err(BadInput("--images needs --target".into()).into());
     };
     let files = expand(&args.images)?;
+    refuse_overwrite(&args.out, &files)?;
     let bar = if std::io::stderr().is_terminal() {
         indicatif::ProgressBar::new(files.len() as u64)
     } else {
@@ -353,6 +360,7 @@ fn run_points(args: &Args) -> anyhow::Result<()> {
     let Some((model_path, image_paths)) = args.points.split_first() else {
         return Err(BadInput("--points needs MODEL.txt and at least one image file".into()).into());
     };
+    refuse_overwrite(&args.out, &args.points)?;
     let (model, views) =
         read_correspondences(model_path, image_paths).map_err(|e| BadInput(e.to_string()))?;
     if args.telecentric {

@@ -68,6 +68,16 @@ fn plane(p: &threadcam_host::internal::Plane) -> String {
 /// Runs the command.
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let bad = |e: threadcam_host::internal::calib::InternalCalibError| BadInput(e.to_string());
+    // `--out` must not replace a file it is made from (issue 18 item 11).
+    let inputs: Vec<&std::path::Path> = std::iter::once(&a.camera)
+        .chain(&a.laser)
+        .chain(&a.laser_board)
+        .chain(&a.mirror)
+        .chain(&a.ghost)
+        .map(|p| p.as_path())
+        .collect();
+    threadcam_host::files::refuse_overwrite(&[&a.out], &inputs)
+        .map_err(|e| BadInput(e.to_string()))?;
     let cam = CameraFile::load(&a.camera).map_err(bad)?;
     if a.laser.len() != a.laser_board.len() {
         return Err(bad(
@@ -97,8 +107,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let mut obj = cam.json.clone();
     rig.merge_into(&mut obj);
     let text = serde_json::to_string_pretty(&obj)? + "\n";
-    std::fs::write(&a.out, text)
-        .map_err(|e| BadInput(format!("cannot write {}: {e}", a.out.display())))?;
+    threadcam_host::files::write_atomic(&a.out, text.as_bytes())
+        .map_err(|e| BadInput(format!("cannot write {e}")))?;
     if a.json {
         return print_json(&serde_json::json!({
             "out": a.out.display().to_string(),

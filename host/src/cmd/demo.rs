@@ -237,7 +237,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(obj) = o.as_object_mut() {
         obj.insert("verdict".into(), serde_json::to_value(&verdict)?);
     }
-    std::fs::write(&json_path, serde_json::to_string_pretty(&o)?)?;
+    threadcam_host::files::write_atomic(&json_path, serde_json::to_string_pretty(&o)?.as_bytes())?;
     out!(
         "== overlay: {}\n== measurement JSON: {}",
         ov.display(),

@@ -1,7 +1,9 @@
 //! `threadcam gauge`: measure gauge blocks in images (issue 5 item 6), one CSV row
-//! `kind,nominal,measured,position` per image, for `threadcam verify`. An image
-//! whose block cannot be measured is reported on stderr and skipped; the exit code
-//! is then 3.
+//! `kind,nominal,measured,position` per image, for `threadcam verify`. Every image is
+//! tried: one that cannot be used (unreadable, not a regular file, another size than
+//! the calibration's `image_size`, a file name that does not name the gauge) or whose
+//! gauge cannot be measured is reported on stderr and skipped, the other rows are
+//! printed; the exit code is then 2 if any image was bad input, else 3.
 //!
 //! Kinds (issue 17 item 5): `length`, `angle` (blocks), `pin` (a plain cylinder
 //! across the field, its axis in the plate plane: the diameter through the calibrated
@@ -96,73 +98,43 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         ..HelixOptions::default()
     };
     let thread_map = Mapping::Calibrated(Box::new(map.clone()));
+    // An invalid --block is the user's argument: refused at once, saying what it is.
+    if let Some(b) = &args.block
+        && parse_block(b).is_none()
+    {
+        return Err(BadInput(format!(
+            "--block {b}: not a gauge: give length:MM, angle:DEG, pin:MM or plug:D2 with a number > 0"
+        ))
+        .into());
+    }
     let mut rows = Vec::new();
+    // Every image is tried (issue 18 item 13): one line on stderr per failure, the
+    // exit code at the end (2 when an image was bad input, else 3).
     let mut failed = 0usize;
+    let mut bad = 0usize;
     for path in &args.images {
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let spec = args.block.clone().unwrap_or_else(|| name.clone());
-        let (gauge, kind, nominal) = parse_block(&spec).ok_or_else(|| {
-            BadInput(format!(
-                "{}: give --block length:MM, angle:DEG, pin:MM or plug:D2 (> 0)",
+        let Some((gauge, kind, nominal)) = parse_block(&spec) else {
+            eprintln!(
+                "threadcam: {}: the file name does not name the gauge (kind_NOMINAL_..., e.g. length_20_p3.png): give --block length:MM, angle:DEG, pin:MM or plug:D2",
                 path.display()
-            ))
-        })?;
-        let result = match gauge {
-            Gauge::Block(block) => {
-                let img = GreyF32::open(path)
-                    .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-                measure_block(&img, &map, block)
-                    .map(|m| (m, None))
-                    .map_err(|e| e.to_string())
-            }
-            Gauge::Pin => {
-                let img = GreyF32::open(path)
-                    .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-                measure::pin_diameter(&img, &map, args.planar)
-                    .map(|m| {
-                        let extra = serde_json::json!({
-                            "apparent": m.apparent_mm,
-                            "axis_offset_mm": m.axis_offset_mm,
-                            "axis_angle_deg": m.axis_angle_deg,
-                            "model": m.model,
-                        });
-                        (m.diameter_mm, Some(extra))
-                    })
-                    .map_err(|e| e.to_string())
-            }
-            Gauge::Plug => {
-                let img = threadcam_host::measure::load_grey(path)
-                    .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-                match threadcam_host::measure::measure_grey_with(
-                    &img,
-                    AxisMode::Auto,
-                    &thread_map,
-                    &helix,
-                ) {
-                    Ok(m) => match m.params.pitch_diameter {
-                        Some(e) => Ok((
-                            e.value,
-                            Some(serde_json::json!({
-                                "uncertainty": e.uncertainty,
-                                "model": if args.planar { "planar" } else { map.projection().0.name() },
-                                "outline_correction_um": m
-                                    .outline_correction
-                                    .as_ref()
-                                    .and_then(|c| c.pitch_diameter_um),
-                            })),
-                        )),
-                        None => Err("no pitch diameter measured".to_string()),
-                    },
-                    Err(e) => Err(e.to_string()),
-                }
-            }
+            );
+            bad += 1;
+            continue;
         };
+        let result = measure_one(path, gauge, &map, &thread_map, &helix, args.planar);
         let (measured, extra) = match result {
             Ok(m) => m,
-            Err(e) => {
+            Err(GaugeFail::Bad(e)) => {
+                eprintln!("threadcam: {}: {e}", path.display());
+                bad += 1;
+                continue;
+            }
+            Err(GaugeFail::NotMeasured(e)) => {
                 eprintln!("threadcam: {}: not measured: {e}", path.display());
                 failed += 1;
                 continue;
@@ -204,12 +176,93 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         Ok(())
     };
     done?;
-    if failed > 0 {
-        return Err(crate::NotMeasured(format!(
-            "{failed} of {} images not measured",
-            args.images.len()
+    let n = args.images.len();
+    if bad > 0 {
+        return Err(BadInput(format!(
+            "{} of {n} images not measured ({bad} bad input)",
+            bad + failed
         ))
         .into());
     }
+    if failed > 0 {
+        return Err(crate::NotMeasured(format!("{failed} of {n} images not measured")).into());
+    }
     Ok(())
+}
+
+/// Why one image gave no row.
+enum GaugeFail {
+    /// The image cannot be used (unreadable, not a regular file, another size than the
+    /// calibration's): bad input.
+    Bad(String),
+    /// The gauge was not found in it.
+    NotMeasured(String),
+}
+
+/// Measures one image: the value and the JSON extras.
+fn measure_one(
+    path: &std::path::Path,
+    gauge: Gauge,
+    map: &WorldMap,
+    thread_map: &Mapping,
+    helix: &HelixOptions,
+    planar: bool,
+) -> Result<(f64, Option<serde_json::Value>), GaugeFail> {
+    let grey_f32 = || -> Result<GreyF32, GaugeFail> {
+        let img = GreyF32::open(path).map_err(|e| GaugeFail::Bad(e.to_string()))?;
+        thread_map
+            .check_image_size(img.width() as u32, img.height() as u32)
+            .map_err(|e| GaugeFail::Bad(e.to_string()))?;
+        Ok(img)
+    };
+    let not = |e: String| GaugeFail::NotMeasured(e);
+    match gauge {
+        Gauge::Block(block) => measure_block(&grey_f32()?, map, block)
+            .map(|m| (m, None))
+            .map_err(|e| not(e.to_string())),
+        Gauge::Pin => measure::pin_diameter(&grey_f32()?, map, planar)
+            .map(|m| {
+                let extra = serde_json::json!({
+                    "apparent": m.apparent_mm,
+                    "axis_offset_mm": m.axis_offset_mm,
+                    "axis_angle_deg": m.axis_angle_deg,
+                    "model": m.model,
+                });
+                (m.diameter_mm, Some(extra))
+            })
+            .map_err(|e| not(e.to_string())),
+        Gauge::Plug => {
+            let img = threadcam_host::measure::load_grey(path).map_err(|e| {
+                // The image error names the file already.
+                let msg = e.to_string();
+                let prefix = format!("{}: ", path.display());
+                GaugeFail::Bad(msg.strip_prefix(&prefix).unwrap_or(&msg).to_string())
+            })?;
+            match threadcam_host::measure::measure_grey_with(
+                &img,
+                AxisMode::Auto,
+                thread_map,
+                helix,
+            ) {
+                Ok(m) => match m.params.pitch_diameter {
+                    Some(e) => Ok((
+                        e.value,
+                        Some(serde_json::json!({
+                            "uncertainty": e.uncertainty,
+                            "model": if planar { "planar" } else { map.projection().0.name() },
+                            "outline_correction_um": m
+                                .outline_correction
+                                .as_ref()
+                                .and_then(|c| c.pitch_diameter_um),
+                        })),
+                    )),
+                    None => Err(not("no pitch diameter measured".to_string())),
+                },
+                Err(threadcam_host::measure::MeasureError::Image(e)) => {
+                    Err(GaugeFail::Bad(e.to_string()))
+                }
+                Err(e) => Err(not(e.to_string())),
+            }
+        }
+    }
 }

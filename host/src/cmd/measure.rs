@@ -266,6 +266,10 @@ struct Outputs<'a> {
     results: Vec<Option<(Measurement, Option<Verdict>)>>,
     last_err: Option<anyhow::Error>,
     count: usize,
+    /// The overlay of each image file, planned (and checked) before the first.
+    overlays: Vec<PathBuf>,
+    /// Every file read (no output may replace one).
+    inputs: Vec<PathBuf>,
 }
 
 impl Outputs<'_> {
@@ -280,11 +284,21 @@ impl Outputs<'_> {
                 let verdict = self.tol.map(|t| judge(t, &m));
                 let mut overlay_path = None;
                 if let Some(out) = &self.args.overlay {
-                    let path = overlay::path_for(
-                        out,
-                        image_path.unwrap_or(Path::new(&f.name)),
-                        self.count,
-                    );
+                    let path = match self.overlays.get(self.results.len()) {
+                        Some(p) => p.clone(),
+                        None => {
+                            let p = overlay::path_for(
+                                out,
+                                image_path.unwrap_or(Path::new(&f.name)),
+                                self.count,
+                            );
+                            let inputs: Vec<&Path> =
+                                self.inputs.iter().map(PathBuf::as_path).collect();
+                            threadcam_host::files::refuse_overwrite(&[&p], &inputs)
+                                .map_err(|e| BadInput(e.to_string()))?;
+                            p
+                        }
+                    };
                     let blank;
                     let grey = match &f.image {
                         Some(g) => g,
@@ -390,6 +404,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         images.len()
     };
+    let overlays = match &args.overlay {
+        Some(out) if args.port.is_none() => overlay::paths_for(out, &images),
+        _ => vec![],
+    };
+    let inputs: Vec<PathBuf> = images
+        .iter()
+        .chain(&args.calibration)
+        .chain(&args.tolerances)
+        .chain(&args.inject)
+        .cloned()
+        .collect();
+    refuse_overwrite(args, &overlays, &inputs)?;
     let mut o = Outputs {
         args,
         map: &map,
@@ -400,6 +426,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         results: vec![],
         last_err: None,
         count,
+        overlays,
+        inputs,
     };
     let pb = progress(count);
     if let Some(port) = &args.port {
@@ -429,6 +457,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     pb.finish_and_clear();
     finish(args, o, tol.as_ref())
+}
+
+/// Refuses outputs that are inputs or named twice (issue 18 item 11), before anything
+/// is measured or written.
+fn refuse_overwrite(args: &Args, overlays: &[PathBuf], inputs: &[PathBuf]) -> Result<(), BadInput> {
+    let mut outputs: Vec<&Path> = overlays.iter().map(PathBuf::as_path).collect();
+    if overlays.is_empty()
+        && let Some(p) = &args.overlay
+    {
+        outputs.push(p);
+    }
+    outputs.extend(args.csv.as_deref());
+    outputs.extend(args.summary_json.as_deref());
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    threadcam_host::files::refuse_overwrite(&outputs, &inputs).map_err(|e| BadInput(e.to_string()))
 }
 
 /// Frames from a device: `--count` captures or injections of `--inject`.
@@ -511,7 +554,8 @@ fn finish(args: &Args, o: Outputs<'_>, tol: Option<&Tolerance>) -> anyhow::Resul
     if let Some(path) = &args.csv {
         let mut text = o.csv.join("\n");
         text.push('\n');
-        std::fs::write(path, text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+        threadcam_host::files::write_atomic(path, text.as_bytes())
+            .map_err(|e| BadInput(e.to_string()))?;
     }
     let results: Vec<_> = o
         .results
@@ -521,7 +565,8 @@ fn finish(args: &Args, o: Outputs<'_>, tol: Option<&Tolerance>) -> anyhow::Resul
     let summary = summarise(&results, tol);
     if let Some(path) = &args.summary_json {
         let text = serde_json::to_string_pretty(&summary)?;
-        std::fs::write(path, text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+        threadcam_host::files::write_atomic(path, text.as_bytes())
+            .map_err(|e| BadInput(e.to_string()))?;
     }
     if args.json {
         if o.count == 1 && o.objects.len() == 1 {

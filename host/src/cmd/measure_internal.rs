@@ -322,6 +322,18 @@ impl Frames {
     }
 }
 
+/// A frame of another size than the rig was calibrated for is bad input (issue 18
+/// item 8): its pixels are not the calibration's.
+pub fn check_rig_size(rec: &Reconstructor, size: (u32, u32), name: &str) -> Result<(), BadInput> {
+    match rec.rig().image_size {
+        Some((w, h)) if (w, h) != size => Err(BadInput(format!(
+            "{name}: image size {}x{} does not match the rig calibration's image_size {w}x{h}",
+            size.0, size.1
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// The rig of `--calib FILE` (a calibration file) or `--truth-rig FILE` (a
 /// simulator truth file), ready to reconstruct; shared with `measure-step`.
 pub fn load_rig(calib: Option<&Path>, truth_rig: Option<&Path>) -> Result<Reconstructor, BadInput> {
@@ -330,8 +342,7 @@ pub fn load_rig(calib: Option<&Path>, truth_rig: Option<&Path>) -> Result<Recons
         (None, Some(p)) => (p, true),
         (None, None) => return Err(BadInput("give --calib FILE or --truth-rig FILE".into())),
     };
-    let text =
-        std::fs::read_to_string(path).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    let text = threadcam_host::files::read_to_string(path).map_err(|e| BadInput(e.to_string()))?;
     let rig = if truth {
         InternalRig::from_truth_json_str(&text)
     } else {
@@ -345,8 +356,8 @@ fn limits_of(args: &Args) -> Result<InternalLimits, BadInput> {
     match &args.limits {
         None => Ok(InternalLimits::api_5b_8rd()),
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
+            let text =
+                threadcam_host::files::read_to_string(p).map_err(|e| BadInput(e.to_string()))?;
             InternalLimits::from_json_str(&text)
                 .map_err(|e| BadInput(format!("{}: {e}", p.display())))
         }
@@ -534,6 +545,34 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         lead_threads: args.threads,
         ..ProfileOptions::default()
     };
+    // The overlays, planned and checked against every input before anything is
+    // written (issue 18 item 11).
+    let overlays = match &args.overlay {
+        Some(out) if args.port.is_some() => {
+            let tags: Vec<PathBuf> = (1..=args.count)
+                .map(|i| PathBuf::from(format!("frame{i}")))
+                .collect();
+            (1..=tags.len())
+                .map(|i| threadcam_host::overlay::path_for(out, &tags[i - 1], tags.len()))
+                .collect()
+        }
+        Some(out) => threadcam_host::overlay::paths_for(out, &args.images),
+        None => vec![],
+    };
+    {
+        let inputs: Vec<&Path> = args
+            .images
+            .iter()
+            .chain(&args.rig.calib)
+            .chain(&args.rig.truth_rig)
+            .chain(&args.limits)
+            .chain(&args.inject)
+            .map(PathBuf::as_path)
+            .collect();
+        let outputs: Vec<&Path> = overlays.iter().map(PathBuf::as_path).collect();
+        threadcam_host::files::refuse_overwrite(&outputs, &inputs)
+            .map_err(|e| BadInput(e.to_string()))?;
+    }
     if let Some(port) = &args.port {
         let Extractor::Device(params) = extractor else {
             return Err(BadInput(
@@ -547,10 +586,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut objects = vec![];
     let mut last_err: Option<anyhow::Error> = None;
     let mut frames = Frames::default();
-    for path in &args.images {
+    for (k, path) in args.images.iter().enumerate() {
         let name = path.display().to_string();
         let result = load_grey(path)
             .map_err(|e| anyhow::Error::from(BadInput(e.to_string())))
+            .and_then(|img| {
+                check_rig_size(&rec, img.dimensions(), &name)?;
+                Ok(img)
+            })
             .and_then(|img| {
                 measure_grey(&img, &rec, &extractor, &opt)
                     .map(|run| (img, run))
@@ -566,7 +609,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 let verdict = limits.verdict(&run.measurement);
                 let mut overlay_path = None;
                 if let Some(out) = &args.overlay {
-                    let p = threadcam_host::overlay::path_for(out, path, count);
+                    let p = overlays
+                        .get(k)
+                        .cloned()
+                        .unwrap_or_else(|| threadcam_host::overlay::path_for(out, path, count));
                     let pic = overlay::draw(&img, &run, &rec, Some(&verdict), &name);
                     threadcam_host::overlay::save(&pic, &p).map_err(BadInput)?;
                     overlay_path = Some(p);
@@ -671,6 +717,11 @@ fn from_device(
                 (Some(g), Some((w, h))) => client.inject(w, h, PixelFormat::Grey8, g.as_raw())?,
                 _ => client.capture()?,
             };
+            check_rig_size(
+                rec,
+                (u32::from(f.width), u32::from(f.height)),
+                &port.display().to_string(),
+            )?;
             let points = client.stripe_points(&f)?;
             // The points are in the frame's pixels.
             let size = (u32::from(f.width), u32::from(f.height));

@@ -38,6 +38,23 @@ pub enum Mapping {
 }
 
 impl Mapping {
+    /// Refuses a frame of another size than the calibration was made for (a plain
+    /// scale, or a calibration without `image_size`, takes any size).
+    pub fn check_image_size(&self, width: u32, height: u32) -> Result<(), ImageError> {
+        match self {
+            Mapping::Calibrated(m) => match m.image_size() {
+                Some((cw, ch)) if (cw, ch) != (width, height) => Err(ImageError::CalibrationSize {
+                    width,
+                    height,
+                    cal_width: cw,
+                    cal_height: ch,
+                }),
+                _ => Ok(()),
+            },
+            Mapping::Scale(_) => Ok(()),
+        }
+    }
+
     /// A pixel (frame coordinates, px) in world mm.
     pub fn to_world(&self, u: f64, v: f64) -> Result<(f64, f64), MapError> {
         match self {
@@ -212,6 +229,7 @@ pub fn measure_grey_with(
     opts: &HelixOptions,
 ) -> Result<Measurement, MeasureError> {
     let t0 = Instant::now();
+    map.check_image_size(img.width(), img.height())?;
     let vision = pipeline::run(img, axis)?;
     measure_vision_with(vision, img.width(), img.height(), map, t0, opts)
 }
@@ -237,6 +255,7 @@ pub fn measure_vision_with(
     t0: Instant,
     opts: &HelixOptions,
 ) -> Result<Measurement, MeasureError> {
+    map.check_image_size(width, height)?;
     if let Some(why) = lost_at(&vision) {
         return Err(MeasureError::NoThread(why));
     }

@@ -40,6 +40,21 @@ pub enum ImageError {
         /// Height, px.
         height: u32,
     },
+    /// The calibration was made for images of another size: its pixels are not this
+    /// image's (issue 18 item 8).
+    #[error(
+        "image size {width}x{height} does not match the calibration's image_size {cal_width}x{cal_height}"
+    )]
+    CalibrationSize {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+        /// The calibration's width, px.
+        cal_width: u32,
+        /// The calibration's height, px.
+        cal_height: u32,
+    },
     /// The pipeline refused the frame geometry.
     #[error("the vision pipeline refuses a {width} px wide frame (too narrow for its kernels)")]
     Refused {
@@ -55,12 +70,18 @@ pub fn load_grey(path: &Path) -> Result<GrayImage, ImageError> {
         path: path.display().to_string(),
         reason,
     };
-    let meta = std::fs::metadata(path).map_err(|e| unreadable(e.to_string()))?;
-    if meta.len() == 0 {
+    // A FIFO or a device would block or stream forever: regular files only.
+    let file = crate::files::open_regular(path).map_err(|e| match e {
+        crate::files::FileError::NotRegular { kind, .. } => {
+            unreadable(format!("not a regular file (a {kind}); give an image file"))
+        }
+        crate::files::FileError::Io { source, .. } => unreadable(source.to_string()),
+        other => unreadable(other.to_string()),
+    })?;
+    if file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
         return Err(unreadable("empty file".into()));
     }
-    let img = image::ImageReader::open(path)
-        .map_err(|e| unreadable(e.to_string()))?
+    let img = image::ImageReader::new(std::io::BufReader::new(file))
         .with_guessed_format()
         .map_err(|e| unreadable(e.to_string()))?
         .decode()

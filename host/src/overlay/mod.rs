@@ -386,19 +386,42 @@ fn legend(
 pub fn save(img: &image::RgbImage, path: &Path) -> Result<(), String> {
     use image::ImageEncoder;
     use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let enc = PngEncoder::new_with_quality(
-        std::io::BufWriter::new(file),
-        CompressionType::Fast,
-        FilterType::Adaptive,
-    );
-    enc.write_image(
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::Rgb8,
-    )
-    .map_err(|e| format!("{}: {e}", path.display()))
+    // Through a temporary file renamed into place (crate::files): a failed write
+    // leaves the old file whole.
+    crate::files::write_atomic_with(path, |w| {
+        PngEncoder::new_with_quality(w, CompressionType::Fast, FilterType::Adaptive)
+            .write_image(
+                img.as_raw(),
+                img.width(),
+                img.height(),
+                image::ExtendedColorType::Rgb8,
+            )
+            .map_err(std::io::Error::other)
+    })
+    .map_err(|e| e.to_string())
+}
+
+/// The overlay paths of a batch of images: [`path_for`] each, made unique: a name an
+/// earlier image of the batch took gets `-2`, `-3`, ... before `.png` (two images
+/// `x/part.png` and `y/part.png` give `OUT-part.png` and `OUT-part-2.png`).
+pub fn paths_for(out: &Path, images: &[std::path::PathBuf]) -> Vec<std::path::PathBuf> {
+    let mut taken = std::collections::HashSet::new();
+    images
+        .iter()
+        .map(|img| {
+            let first = path_for(out, img, images.len());
+            let mut p = first.clone();
+            let mut k = 2;
+            while !taken.insert(p.clone()) {
+                let stem = first
+                    .file_stem()
+                    .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+                p = first.with_file_name(format!("{stem}-{k}.png"));
+                k += 1;
+            }
+            p
+        })
+        .collect()
 }
 
 /// The overlay path of image `index` of `count`: `out` itself for one image,

@@ -40,10 +40,16 @@ impl GreyF32 {
 
     /// Reads and decodes an image file.
     pub fn open(path: &Path) -> Result<Self, DetectError> {
-        let reader = image::ImageReader::open(path)
-            .map_err(|e| DetectError::Unreadable {
-                detail: e.to_string(),
-            })?
+        let file = crate::files::open_regular(path).map_err(|e| DetectError::Unreadable {
+            detail: match e {
+                crate::files::FileError::NotRegular { kind, .. } => {
+                    format!("not a regular file (a {kind}); give an image file")
+                }
+                crate::files::FileError::Io { source, .. } => source.to_string(),
+                other => other.to_string(),
+            },
+        })?;
+        let reader = image::ImageReader::new(std::io::BufReader::new(file))
             .with_guessed_format()
             .map_err(|e| DetectError::Unreadable {
                 detail: e.to_string(),

@@ -239,10 +239,10 @@ impl CameraFile {
             path: path.to_path_buf(),
             source,
         };
-        let text = std::fs::read_to_string(path).map_err(|source| {
+        let text = crate::files::read_to_string(path).map_err(|e| {
             err(CalibFileError::Io {
                 path: path.to_path_buf(),
-                source,
+                source: e.into_io(),
             })
         })?;
         let cal = Calibration::from_json_str(&text).map_err(err)?;
