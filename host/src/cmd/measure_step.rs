@@ -9,8 +9,12 @@
 //! with the standard errors of their scatter (`internal::step::combine_steps`).
 //!
 //! Exit codes (as `measure-internal`): 0 measured; 2 bad input (unreadable image, bad
-//! calibration, bad option: one line on stderr); 3 nothing measurable (fewer than two
-//! steps in the frame; the line says what was found). With several images every image
+//! calibration, bad option, an image of another size than the rig's `image_size`: one
+//! line on stderr); 3 nothing measurable (fewer than two steps in the frame; the line
+//! says what was found), or steps that cannot be the block's: a step's line-fit
+//! residuals beyond `MAX_RESIDUAL_BAND_FRACTION` of the band (points filling the band
+//! as noise does), or a height outside the plausibility band `--nominal-mm` ±
+//! `--plausible-pct` (default 10 %); the line says which check failed. With several images every image
 //! is tried and the exit code is that of the last failure. With `--combine`: 0 when the
 //! combination is made (frames without two steps are left out and named, on stderr
 //! and in the JSON); 2 bad input as above, fewer than 2 frames given, or frames
@@ -44,6 +48,11 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     nominal_mm: f64,
+    /// Plausibility band: a step height farther than this from --nominal-mm (percent
+    /// of it) is refused (exit 3), whatever its fit says: not the block named, or no
+    /// block. (0, 100].
+    #[arg(long, value_name = "PCT", default_value_t = 100.0 * threadcam_host::internal::step::PLAUSIBLE_FRACTION, allow_hyphen_values = true)]
+    plausible_pct: f64,
     /// Points dropped at each end of a step, along the stripe (mm).
     #[arg(long, value_name = "MM", default_value_t = StepOptions::default().trim_mm, allow_hyphen_values = true)]
     trim_mm: f64,
@@ -223,6 +232,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         nominal_mm: args.nominal_mm,
         trim_mm: args.trim_mm,
         band_mm: args.band_mm,
+        plausible_fraction: args.plausible_pct / 100.0,
         ..StepOptions::default()
     };
     let ex = match args.rig.extractor {
@@ -248,6 +258,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let name = path.display().to_string();
         let result = load_grey(path)
             .map_err(|e| anyhow::Error::from(BadInput(e.to_string())))
+            .and_then(|img| {
+                super::measure_internal::check_rig_size(&rec, img.dimensions(), &name)?;
+                Ok(img)
+            })
             .and_then(|img| {
                 measure_step(&img, &rec, &extractor, &opt).map_err(|e| {
                     if e.is_bad_input() {

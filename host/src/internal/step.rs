@@ -62,6 +62,16 @@ pub const BIN_MM: f64 = 0.05;
 pub const SEARCH_STEP_DEG: f64 = 0.25;
 /// Robust outlier limit, in MAD-derived sigmas.
 pub const OUTLIER_SIGMAS: f64 = 4.0;
+/// Largest RMS residual of a step's line fit, as a fraction of the band half-width
+/// `band_mm` (issue 18 item 7). Points spread evenly over the band (noise, no step:
+/// any band then holds points) give `1 / sqrt(3) = 0.577`; a step top's points lie
+/// on a line to within the stripe's speckle (about 30 um on the simulator's frames,
+/// 0.1 of the default 0.3 mm band).
+pub const MAX_RESIDUAL_BAND_FRACTION: f64 = 0.4;
+/// Default plausibility band of the step height about the nominal, as a fraction of
+/// the nominal (`StepOptions::plausible_fraction`): a height farther off is not the
+/// block the user named (or not a block at all), whatever its fit says.
+pub const PLAUSIBLE_FRACTION: f64 = 0.1;
 
 /// Options of [`measure_step`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,6 +89,9 @@ pub struct StepOptions {
     pub min_length_mm: f64,
     /// The step normal is searched within this angle of the face normal (deg).
     pub search_deg: f64,
+    /// The step height must lie within `nominal_mm * (1 +- plausible_fraction)`
+    /// ([`PLAUSIBLE_FRACTION`]).
+    pub plausible_fraction: f64,
 }
 
 impl Default for StepOptions {
@@ -90,6 +103,7 @@ impl Default for StepOptions {
             min_points: 30,
             min_length_mm: 4.0,
             search_deg: 15.0,
+            plausible_fraction: PLAUSIBLE_FRACTION,
         }
     }
 }
@@ -122,6 +136,46 @@ pub enum StepError {
         min_points: usize,
         /// The length limit (mm).
         min_length_mm: f64,
+    },
+    /// Steps were found but cannot be a step block's (residuals, height).
+    #[error("{0}")]
+    Implausible(ImplausibleStep),
+}
+
+/// Why the steps found are not a step block (issue 18 item 7): exit 3.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ImplausibleStep {
+    /// A step's points do not lie on a line: they fill the band as noise would.
+    #[error(
+        "the {step} step's line-fit residuals are {rms_um:.0} um rms, more than the {limit_um:.0} um a stripe on a step top gives ({fraction} of the {band_mm} mm band; points spread evenly over the band give 0.58): no step in the frame"
+    )]
+    Residuals {
+        /// Which step.
+        step: &'static str,
+        /// Its residual RMS (um).
+        rms_um: f64,
+        /// The limit (um).
+        limit_um: f64,
+        /// [`MAX_RESIDUAL_BAND_FRACTION`].
+        fraction: f64,
+        /// The band half-width (mm).
+        band_mm: f64,
+    },
+    /// The height is far from the nominal.
+    #[error(
+        "step height {height_mm:.4} mm is outside the plausibility band {lo:.4}..{hi:.4} mm (nominal {nominal_mm} mm +- {pct}%): not the block named by --nominal-mm"
+    )]
+    Height {
+        /// The height found (mm).
+        height_mm: f64,
+        /// The nominal (mm).
+        nominal_mm: f64,
+        /// Band, percent of the nominal.
+        pct: f64,
+        /// Lower limit (mm).
+        lo: f64,
+        /// Upper limit (mm).
+        hi: f64,
     },
 }
 
@@ -356,10 +410,12 @@ pub fn measure_points(
         && ok(opt.min_length_mm, -1e-12)
         && ok(opt.search_deg, -1e-12)
         && opt.search_deg <= 45.0
-        && opt.min_points >= 3)
+        && opt.min_points >= 3
+        && ok(opt.plausible_fraction, 0.0)
+        && opt.plausible_fraction <= 1.0)
     {
         return Err(StepError::BadOption(
-            "nominal, band > 0; trim, length, search >= 0 (search <= 45 deg); min points >= 3",
+            "nominal, band > 0; trim, length, search >= 0 (search <= 45 deg); min points >= 3; plausibility band within (0, 100] %",
         ));
     }
     // The block's face: the one most points come through.
@@ -508,6 +564,19 @@ pub fn measure_points(
     }
     let (lower, lp) = (&fits[0].0, &fits[0].1);
     let (middle, mp) = (&fits[1].0, &fits[1].1);
+    // A step top's points lie on a line; noise fills the band (issue 18 item 7).
+    let limit_mm = MAX_RESIDUAL_BAND_FRACTION * opt.band_mm;
+    for (name, l) in [("lower", lower), ("middle", middle)] {
+        if !(l.s <= limit_mm) {
+            return Err(StepError::Implausible(ImplausibleStep::Residuals {
+                step: name,
+                rms_um: l.s * 1e3,
+                limit_um: limit_mm * 1e3,
+                fraction: MAX_RESIDUAL_BAND_FRACTION,
+                band_mm: opt.band_mm,
+            }));
+        }
+    }
 
     // The seed's figure: mean distance of the middle points from the lower line.
     let d: Vec<f64> = mp.iter().map(|q| dist(lower, q)).collect();
@@ -621,6 +690,19 @@ pub fn measure_points(
         .collect();
     let face_mean =
         |p: &[P2]| p.iter().map(|q| face_dist(&to3(q.x, q.y))).sum::<f64>() / p.len().max(1) as f64;
+    let (lo, hi) = (
+        opt.nominal_mm * (1.0 - opt.plausible_fraction),
+        opt.nominal_mm * (1.0 + opt.plausible_fraction),
+    );
+    if !(lo..=hi).contains(&mean) {
+        return Err(StepError::Implausible(ImplausibleStep::Height {
+            height_mm: mean,
+            nominal_mm: opt.nominal_mm,
+            pct: opt.plausible_fraction * 100.0,
+            lo,
+            hi,
+        }));
+    }
     Ok(StepMeasurement {
         face,
         step_height_mm: mean,
