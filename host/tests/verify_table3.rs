@@ -54,7 +54,12 @@ fn table3_mean_and_sigma_match_the_printed_digits() {
     for (i, b) in blocks.iter().enumerate() {
         assert_eq!(b.n, 15);
         assert_eq!(r3(b.mean), mean[i], "mean of block {}", b.nominal);
-        assert_eq!(r3(b.sigma), sigma[i], "sigma of block {}", b.nominal);
+        assert_eq!(
+            r3(b.sigma.unwrap()),
+            sigma[i],
+            "sigma of block {}",
+            b.nominal
+        );
         assert_eq!(b.positions.len(), 5);
     }
 }
@@ -69,8 +74,8 @@ fn table3_u_a_is_sigma_over_sqrt_n_and_the_printed_row_is_sigma_over_sqrt_11() {
     let ours = [0.015, 0.007, 0.007, 0.006, 0.005, 0.008];
     let printed = [0.018, 0.008, 0.008, 0.007, 0.005, 0.009];
     for (i, b) in blocks.iter().enumerate() {
-        assert_eq!(r3(b.u_a), ours[i]);
-        assert_eq!(r3(b.sigma / 11f64.sqrt()), printed[i]);
+        assert_eq!(r3(b.u_a.unwrap()), ours[i]);
+        assert_eq!(r3(b.sigma.unwrap() / 11f64.sqrt()), printed[i]);
     }
 }
 

@@ -207,7 +207,12 @@ fn rod_vision() -> (threadcam_protocol::Vision, u32, u32, Mapping) {
     (v, img.width(), img.height(), Mapping::Scale(0.03))
 }
 
-fn measured(v: &threadcam_protocol::Vision, w: u32, h: u32, map: &Mapping) -> bool {
+fn measure_features(
+    v: &threadcam_protocol::Vision,
+    w: u32,
+    h: u32,
+    map: &Mapping,
+) -> Result<measure::Measurement, measure::MeasureError> {
     measure::measure_vision_with(
         v.clone(),
         w,
@@ -216,13 +221,14 @@ fn measured(v: &threadcam_protocol::Vision, w: u32, h: u32, map: &Mapping) -> bo
         Instant::now(),
         &HelixOptions::default(),
     )
-    .is_ok()
 }
 
 #[test]
 fn corrupted_features_are_refused() {
     let (v, w, h, map) = rod_vision();
-    assert!(measured(&v, w, h, &map), "the clean features measure");
+    if let Err(e) = measure_features(&v, w, h, &map) {
+        panic!("the clean features do not measure: {e}");
+    }
     let mut cases: Vec<(&str, threadcam_protocol::Vision)> = vec![];
     // One apex moved by a third of a pitch along the axis.
     let mut c = v.clone();
@@ -254,7 +260,16 @@ fn corrupted_features_are_refused() {
     c.teeth[0].apex.x_q8 ^= 1 << 17;
     cases.push(("apex byte flipped", c));
     for (what, c) in &cases {
-        assert!(!measured(c, w, h, &map), "{what}: measured");
+        match measure_features(c, w, h, &map) {
+            Ok(m) => panic!(
+                "{what}: measured, pitch {:?}",
+                m.params.pitch.map(|e| e.value)
+            ),
+            Err(e) => assert!(
+                matches!(e, measure::MeasureError::Inconsistent(_)),
+                "{what}: {e}"
+            ),
+        }
     }
 }
 

@@ -327,7 +327,8 @@ fn measure_internal_cli_json_overlay_and_exit_codes() {
     assert_eq!(code, Some(2));
     // A black frame: no thread, exit 3.
     let black = dir.join("black.png");
-    image::GrayImage::new(640, 480).save(&black).unwrap();
+    // The rig's image size (another size is bad input, exit 2).
+    image::GrayImage::new(1440, 1080).save(&black).unwrap();
     let (code, _, err) = threadcam(&[
         "measure-internal",
         black.to_str().unwrap(),

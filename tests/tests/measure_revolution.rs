@@ -43,7 +43,8 @@ fn measure_internal_combine_over_rendered_rotations() {
         pngs.push(png.to_str().unwrap().to_string());
     }
     let black = dir.join("black.png");
-    image::GrayImage::new(640, 480).save(&black).unwrap();
+    // The rig's image size (another size is bad input, exit 2).
+    image::GrayImage::new(1440, 1080).save(&black).unwrap();
     let truth = dir.join("r0.json");
     let tj: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
     let rig = truth.to_str().unwrap();

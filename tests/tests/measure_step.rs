@@ -185,7 +185,8 @@ fn measure_step_cli_json_and_exit_codes() {
     }
     // A black frame: nothing measurable, exit 3.
     let black = dir.join("black.png");
-    image::GrayImage::new(640, 480).save(&black).unwrap();
+    // The rig's image size (another size is bad input, exit 2).
+    image::GrayImage::new(1440, 1080).save(&black).unwrap();
     let (code, _, err) = threadcam(&[
         "measure-step",
         black.to_str().unwrap(),
@@ -255,7 +256,8 @@ fn measure_step_combine_cli() {
         std::fs::write(&tj, truth.to_json().unwrap()).unwrap();
     }
     let black = dir.join("black.png");
-    image::GrayImage::new(640, 480).save(&black).unwrap();
+    // The rig's image size (another size is bad input, exit 2).
+    image::GrayImage::new(1440, 1080).save(&black).unwrap();
     let rig = ["--truth-rig", tj.to_str().unwrap()];
     let args = |extra: &[&str]| -> Vec<String> {
         let mut a = vec!["measure-step".to_string()];

@@ -33,6 +33,12 @@ pub enum MapError {
     /// The point maps to the line at infinity of the other plane (the horizon).
     #[error("point ({0}, {1}) maps to infinity (it lies on the plane's horizon)")]
     AtInfinity(f64, f64),
+    /// The world point lies behind the camera (beyond the plane's horizon): no pixel
+    /// sees it.
+    #[error(
+        "world point ({0}, {1}) mm is behind the camera (beyond the plane's horizon): no pixel sees it"
+    )]
+    BehindCamera(f64, f64),
 }
 
 /// A ready-to-use mapping, built once from a checked [`Calibration`].
@@ -48,6 +54,9 @@ pub struct WorldMap {
     eye: [f64; 3],
     axis_plane_offset_mm: f64,
     image_size: Option<(u32, u32)>,
+    /// Sign of the homogeneous `w = (H (x, y, 1))_3` of world points the camera sees
+    /// (that of the image's reference pixel); 0 when `H` is affine (nothing is behind).
+    front_sign: f64,
 }
 
 impl WorldMap {
@@ -74,7 +83,22 @@ impl WorldMap {
                 [0.0, 0.0, if det > 0.0 { -1.0 } else { 1.0 }]
             }),
         };
+        // The side of the horizon the camera sees: that of a pixel of the image (the
+        // principal point, else the image centre, else the origin pixel).
+        let (ru, rv) = match (&cal.camera, cal.image_size) {
+            (Some(k), _) => k.denormalise(0.0, 0.0),
+            (None, Some((w, h))) => (f64::from(w) / 2.0, f64::from(h) / 2.0),
+            (None, None) => (0.0, 0.0),
+        };
+        let affine = cal.homography[(2, 0)] == 0.0 && cal.homography[(2, 1)] == 0.0;
+        let w_ref = (h_inv * nalgebra::Vector3::new(ru, rv, 1.0)).z;
+        let front_sign = if affine || !w_ref.is_finite() {
+            0.0
+        } else {
+            w_ref.signum()
+        };
         Ok(WorldMap {
+            front_sign,
             h: cal.homography,
             h_inv,
             projection,
@@ -164,6 +188,10 @@ impl WorldMap {
     pub fn world_to_pixel(&self, x: f64, y: f64) -> Result<(f64, f64), MapError> {
         if !(x.is_finite() && y.is_finite()) {
             return Err(MapError::NonFinite(x, y));
+        }
+        let w = (self.h * nalgebra::Vector3::new(x, y, 1.0)).z;
+        if w * self.front_sign < 0.0 {
+            return Err(MapError::BehindCamera(x, y));
         }
         let (u, v) = apply(&self.h, x, y).ok_or(MapError::AtInfinity(x, y))?;
         self.distort_pixel(u, v)

@@ -67,7 +67,8 @@ pub struct Args {
         value_name = "N"
     )]
     min_teeth: f64,
-    /// Finite-difference step for lengths (sensitivity and the LM Jacobian), mm.
+    /// Finite-difference step for lengths (sensitivity and the LM Jacobian), mm;
+    /// within 1e-6..=1 (smaller steps vanish in the rounding of mm-sized lengths).
     #[arg(
         long,
         default_value_t = 0.01,
@@ -75,7 +76,7 @@ pub struct Args {
         value_name = "MM"
     )]
     step_mm: f64,
-    /// Finite-difference step for angles, degrees.
+    /// Finite-difference step for angles, degrees; within 1e-6..=1.
     #[arg(
         long,
         default_value_t = 0.01,
@@ -336,8 +337,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         mm: args.step_mm,
         deg: args.step_deg,
     };
-    if !(steps.mm.is_finite() && steps.mm > 0.0 && steps.deg.is_finite() && steps.deg > 0.0) {
-        return Err(bad("--step-mm and --step-deg must be > 0"));
+    // A step below 1e-6 of a mm-sized length is lost in rounding (a table of zeros);
+    // one above 1 is no longer a derivative.
+    let range = 1e-6..=1.0;
+    if !(range.contains(&steps.mm) && range.contains(&steps.deg)) {
+        return Err(bad(format!(
+            "--step-mm {} / --step-deg {}: each must be within 1e-6..=1",
+            steps.mm, steps.deg
+        )));
     }
     let optimisation = if args.optimise {
         let free = args

@@ -48,6 +48,8 @@ pub struct Args {
     )]
     images: Vec<PathBuf>,
     /// Plain scale: world mm = pixel x S (a telecentric, aligned, undistorted camera).
+    /// Within 1e-4..=10 mm/px (0.1 um to 10 mm per pixel: a microscope to a
+    /// wide-field camera); anything else is refused.
     #[arg(
         long,
         value_name = "S",
@@ -128,6 +130,10 @@ pub struct Args {
     root_radius_mm: Option<f64>,
 }
 
+/// The plain scales `--mm-per-px` takes, mm/px (issue 18 item 9: a scale of 1e154
+/// overflowed every derived figure to null).
+const MM_PER_PX_RANGE: (f64, f64) = (1e-4, 10.0);
+
 /// The most starts `--starts` takes (as the simulator renders).
 const MAX_STARTS: u32 = 64;
 
@@ -166,9 +172,10 @@ fn mapping(args: &Args) -> Result<Mapping, BadInput> {
         return Ok(Mapping::Calibrated(Box::new(map)));
     }
     match args.mm_per_px {
-        Some(s) if s.is_finite() && s > 0.0 => Ok(Mapping::Scale(s)),
+        Some(s) if (MM_PER_PX_RANGE.0..=MM_PER_PX_RANGE.1).contains(&s) => Ok(Mapping::Scale(s)),
         Some(s) => Err(BadInput(format!(
-            "--mm-per-px {s}: must be a positive finite number"
+            "--mm-per-px {s}: must be within {}..={} mm/px (0.1 um to 10 mm per pixel)",
+            MM_PER_PX_RANGE.0, MM_PER_PX_RANGE.1
         ))),
         None => Err(BadInput("give --mm-per-px S or --calibration FILE".into())),
     }
@@ -363,7 +370,9 @@ impl Outputs<'_> {
                             BadInput(format!("{}: {msg}", f.name)).into()
                         }
                     }
-                    MeasureError::NoThread(_) => NotMeasured(format!("{}: {e}", f.name)).into(),
+                    MeasureError::NoThread(_) | MeasureError::Inconsistent(_) => {
+                        NotMeasured(format!("{}: {e}", f.name)).into()
+                    }
                 });
             }
         }

@@ -56,13 +56,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Kind::Angle => ("deg", 3600.0, "''"),
         };
         out!(
-            "{:<7} {:>6} {unit} {:>3} {:>11.4} {:>10.4} {:>10.4} {:>9.1} {du}",
+            "{:<7} {:>6} {unit} {:>3} {:>11.4} {:>10} {:>10} {:>9.1} {du}",
             b.gauge.csv_kind(b.kind),
             b.nominal,
             b.n,
             b.mean,
-            b.sigma,
-            b.u_a,
+            // Undefined for one measurement.
+            b.sigma.map_or("-".into(), |s| format!("{s:.4}")),
+            b.u_a.map_or("-".into(), |s| format!("{s:.4}")),
             b.max_deviation * f
         );
     }

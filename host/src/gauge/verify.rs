@@ -60,7 +60,7 @@ pub enum VerifyError {
 }
 
 /// A block's kind.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Kind {
     /// Length, mm.
@@ -70,7 +70,7 @@ pub enum Kind {
 }
 
 /// Which gauge a row measured (the CSV's kind: `length`/`angle` are blocks).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Gauge {
     /// A gauge block (length or angle).
@@ -108,6 +108,11 @@ pub struct Row {
     /// Position label, if given.
     pub position: Option<String>,
 }
+
+/// Largest length (nominal or measured) a row may give, mm: 10 m, beyond any gauge.
+pub const MAX_LENGTH_MM: f64 = 1e4;
+/// Largest angle a row may give, deg.
+pub const MAX_ANGLE_DEG: f64 = 360.0;
 
 /// Parses `kind,nominal,measured[,position]` rows (kind `length`, `angle`, `pin` or
 /// `plug`); a first line that does not start with a kind is a header; blank lines and `#` comments are skipped.
@@ -155,17 +160,42 @@ pub fn parse_csv(text: &str) -> Result<Vec<Row>, VerifyError> {
                 })
         };
         let nominal = num(1, "nominal")?;
-        if nominal <= 0.0 {
+        let measured = num(2, "measured")?;
+        let (limit, unit) = match kind {
+            Kind::Length => (MAX_LENGTH_MM, "mm"),
+            Kind::Angle => (MAX_ANGLE_DEG, "deg"),
+        };
+        if !(nominal > 0.0 && nominal <= limit) {
             return Err(VerifyError::Line {
                 line: i + 1,
-                reason: "nominal must be > 0".into(),
+                reason: format!("nominal {nominal} must be within (0, {limit}] {unit}"),
+            });
+        }
+        if !(0.0..=limit).contains(&measured) {
+            return Err(VerifyError::Line {
+                line: i + 1,
+                reason: format!("measured {measured} must be within [0, {limit}] {unit}"),
+            });
+        }
+        // `20,0001` written with a decimal comma splits into measured `20` and
+        // position `0001`: refuse rather than read 20.0.
+        if let (Some(m), Some(p)) = (f.get(2), f.get(3))
+            && !m.contains(['.', 'e', 'E'])
+            && !p.is_empty()
+            && p.chars().all(|c| c.is_ascii_digit())
+        {
+            return Err(VerifyError::Line {
+                line: i + 1,
+                reason: format!(
+                    "measured `{m}` followed by `{p}`: a decimal comma? write the number with a decimal point (`{m}.{p}`), or give an integer measurement as `{m}.0`"
+                ),
             });
         }
         rows.push(Row {
             kind,
             gauge,
             nominal,
-            measured: num(2, "measured")?,
+            measured,
             position: f.get(3).filter(|s| !s.is_empty()).map(|s| s.to_string()),
         });
     }
@@ -188,10 +218,11 @@ pub struct BlockStats {
     pub n: usize,
     /// Mean (mm or deg).
     pub mean: f64,
-    /// Standard deviation with n - 1 (mm or deg); 0 for n = 1.
-    pub sigma: f64,
-    /// sigma / sqrt(n) (mm or deg).
-    pub u_a: f64,
+    /// Standard deviation with n - 1 (mm or deg); `None` (JSON null) for n = 1,
+    /// where it is undefined.
+    pub sigma: Option<f64>,
+    /// sigma / sqrt(n) (mm or deg); `None` for n = 1.
+    pub u_a: Option<f64>,
     /// mean - nominal (mm or deg).
     pub mean_deviation: f64,
     /// Largest |x - nominal| (mm or deg).
@@ -221,35 +252,36 @@ pub struct Mpee {
     pub plug: Option<String>,
 }
 
-/// Per-block statistics.
+/// Per-block statistics. Linear in the rows (issue 18 item 14: a `Vec::contains`
+/// over the positions made 10^6 rows take minutes): rows are grouped through a hash
+/// map keyed by (kind, gauge, nominal's bits), positions through a hash set.
 pub fn block_stats(rows: &[Row]) -> Vec<BlockStats> {
-    let mut keys: Vec<(Kind, Gauge, f64)> = Vec::new();
+    use std::collections::{HashMap, HashSet};
+    let mut index: HashMap<(Kind, Gauge, u64), usize> = HashMap::new();
+    let mut groups: Vec<((Kind, Gauge, f64), Vec<&Row>)> = Vec::new();
     for r in rows {
-        if !keys
-            .iter()
-            .any(|k| k.0 == r.kind && k.1 == r.gauge && k.2 == r.nominal)
-        {
-            keys.push((r.kind, r.gauge, r.nominal));
-        }
+        // +0.0 and -0.0 are one nominal (nominals are > 0 anyway).
+        let key = (r.kind, r.gauge, (r.nominal + 0.0).to_bits());
+        let i = *index.entry(key).or_insert_with(|| {
+            groups.push(((r.kind, r.gauge, r.nominal), Vec::new()));
+            groups.len() - 1
+        });
+        groups[i].1.push(r);
     }
-    keys.iter()
-        .map(|&(kind, gauge, nominal)| {
-            let sel: Vec<&Row> = rows
-                .iter()
-                .filter(|r| r.kind == kind && r.gauge == gauge && r.nominal == nominal)
-                .collect();
+    groups
+        .into_iter()
+        .map(|((kind, gauge, nominal), sel)| {
             let n = sel.len();
             let mean = sel.iter().map(|r| r.measured).sum::<f64>() / n as f64;
-            let sigma = if n > 1 {
+            let sigma = (n > 1).then(|| {
                 (sel.iter().map(|r| (r.measured - mean).powi(2)).sum::<f64>() / (n - 1) as f64)
                     .sqrt()
-            } else {
-                0.0
-            };
+            });
+            let mut seen: HashSet<&str> = HashSet::new();
             let mut positions: Vec<String> = Vec::new();
             for r in &sel {
                 if let Some(p) = &r.position
-                    && !positions.contains(p)
+                    && seen.insert(p.as_str())
                 {
                     positions.push(p.clone());
                 }
@@ -261,7 +293,7 @@ pub fn block_stats(rows: &[Row]) -> Vec<BlockStats> {
                 n,
                 mean,
                 sigma,
-                u_a: sigma / (n as f64).sqrt(),
+                u_a: sigma.map(|s| s / (n as f64).sqrt()),
                 mean_deviation: mean - nominal,
                 max_deviation: sel
                     .iter()

@@ -12,6 +12,7 @@
 //! the mapping in world mm and degrees.
 
 pub mod batch;
+pub mod consistency;
 pub mod outline;
 pub mod params;
 pub mod pipeline;
@@ -175,6 +176,10 @@ pub enum MeasureError {
     /// stage lost the thread.
     #[error("no thread measured: {0}")]
     NoThread(String),
+    /// The features contradict each other: they cannot be a thread (a corrupted or
+    /// faulty device; [`consistency`]).
+    #[error("no thread measured: the features cannot be a thread: {0}")]
+    Inconsistent(#[from] consistency::Inconsistent),
 }
 
 /// Which stage lost the thread, from the device's counters (None: teeth found).
@@ -259,6 +264,7 @@ pub fn measure_vision_with(
     if let Some(why) = lost_at(&vision) {
         return Err(MeasureError::NoThread(why));
     }
+    consistency::check(&vision, width, height)?;
     let (projection, assumed, eye, offset) = map.optics();
     let mut model = ModelInfo {
         projection: projection.name(),
