@@ -358,12 +358,11 @@ impl Tolerance {
 
     /// Parses a tolerance file's text; `default_name` when it has no `name`.
     pub fn from_toml_str(text: &str, default_name: &str) -> Result<Tolerance, String> {
+        // One line: the location (the error's first line) and the cause.
         let doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            e.to_string()
-                .lines()
-                .next()
-                .unwrap_or("invalid TOML")
-                .to_string()
+            let text = e.to_string();
+            let at = text.lines().next().unwrap_or("invalid TOML");
+            format!("{at}: {}", e.message().trim())
         })?;
         let mut name = default_name.to_string();
         let mut source = "user tolerance file".to_string();

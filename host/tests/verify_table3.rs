@@ -113,3 +113,39 @@ fn verify_csv_errors_are_typed() {
         1
     );
 }
+
+/// Issue 18 messages: one row has no sigma (JSON null, not 0), absurd values are
+/// refused, and a decimal comma is not read as an integer and a position.
+#[test]
+fn verify_refuses_what_is_not_a_measurement() {
+    let one = parse_csv("length,20,20.001,1\n").unwrap();
+    let b = serde_json::to_value(&block_stats(&one)[0]).unwrap();
+    assert!(b["sigma"].is_null(), "sigma of one row: {}", b["sigma"]);
+    assert!(b["u_a"].is_null(), "u_A of one row: {}", b["u_a"]);
+    for bad in [
+        "length,20,1e308\n",
+        "length,20,-1e308\n",
+        "length,1e308,20\n",
+        "angle,45,1e300\n",
+        "length,20,20,0001\n",
+    ] {
+        assert!(parse_csv(bad).is_err(), "accepted {bad:?}");
+    }
+    // Integers with a position stay what they are.
+    assert_eq!(parse_csv("angle,75,75,4\n").unwrap()[0].measured, 75.0);
+}
+
+/// 10^6 rows with distinct positions in one block: linear (issue 18 item 14). Not a
+/// timed test; the figure is in the report (release build, about a second).
+#[test]
+fn many_distinct_positions_are_kept_in_order() {
+    let mut s = String::new();
+    for i in 0..20_000 {
+        s.push_str(&format!("length,20,20.001,p{i}\n"));
+    }
+    let rows = parse_csv(&s).unwrap();
+    let b = block_stats(&rows);
+    assert_eq!(b.len(), 1);
+    assert_eq!(b[0].positions.len(), 20_000);
+    assert_eq!(b[0].positions[19_999], "p19999");
+}

@@ -537,3 +537,118 @@ fn special_files_are_refused_not_read() {
         assert!(!err.contains("empty file"), "{args:?}: {err}");
     }
 }
+
+// ---- messages ----
+
+#[test]
+fn toml_errors_say_the_cause() {
+    let dir = tmpdir("guard", "toml");
+    let img = dir.join("rod.png");
+    thread_frame(&img);
+    let tol = dir.join("t.toml");
+    std::fs::write(
+        &tol,
+        "name = \"x\"\n[limits]\nmajor_diameter_mm = [26.6, \n",
+    )
+    .unwrap();
+    let (code, _, err) = threadcam(&[
+        "measure",
+        p(&img),
+        "--mm-per-px",
+        "0.03",
+        "--tolerances",
+        p(&tol),
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    one_line(&err);
+    let cause = err.split("column").nth(1).unwrap_or("");
+    assert!(cause.contains(':') && cause.len() > 8, "no cause: {err}");
+}
+
+#[test]
+fn invalid_block_is_not_called_missing() {
+    let dir = tmpdir("guard", "block");
+    let img = dir.join("rod.png");
+    thread_frame(&img);
+    let cal = dir.join("cal.json");
+    scale_calibration(&cal, None);
+    let (_, _, missing) = threadcam(&["gauge", p(&img), "--calibration", p(&cal)]);
+    let (code, _, invalid) = threadcam(&[
+        "gauge",
+        p(&img),
+        "--calibration",
+        p(&cal),
+        "--block",
+        "length:abc",
+    ]);
+    assert_eq!(code, Some(2), "{invalid}");
+    one_line(&invalid);
+    assert!(invalid.contains("length:abc"), "{invalid}");
+    assert_ne!(missing, invalid);
+}
+
+/// measure-internal on noise (checked for item 7): no thread, exit 3, alone and with
+/// --combine (it was so before; kept as a guard).
+#[test]
+fn measure_internal_refuses_noise() {
+    let dir = tmpdir("guard", "intnoise");
+    let (_, rig) = step_frame(&dir);
+    let mut frames = vec![];
+    for i in 0..2 {
+        let f = dir.join(format!("noise{i}.png"));
+        noise(&f, 1440, 1080, 10 + i);
+        frames.push(f);
+    }
+    let (code, out, err) = threadcam(&["measure-internal", p(&frames[0]), "--truth-rig", p(&rig)]);
+    assert_eq!(code, Some(3), "{out}{err}");
+    let mut args = vec!["measure-internal", "--combine", "--truth-rig", p(&rig)];
+    args.extend(frames.iter().map(|f| p(f)));
+    let (code, out, err) = threadcam(&args);
+    assert_eq!(code, Some(3), "{out}{err}");
+}
+
+/// A PNG whose header declares `w` x `h` 8-bit grey pixels and holds almost none (one
+/// short IDAT chunk: a zlib stream of one zero byte, stored).
+fn png_header_only(path: &Path, w: u32, h: u32) {
+    fn crc(bytes: &[u8]) -> u32 {
+        let mut c = 0xffff_ffffu32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xedb8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend_from_slice(&w.to_be_bytes());
+    ihdr.extend_from_slice(&h.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+    out.extend_from_slice(&13u32.to_be_bytes());
+    out.extend_from_slice(&ihdr);
+    out.extend_from_slice(&crc(&ihdr).to_be_bytes());
+    // zlib: header 78 01, one stored block of 1 byte (0), Adler-32 of it (1).
+    let idat: &[u8] = b"IDAT\x78\x01\x01\x01\x00\xfe\xff\x00\x00\x01\x00\x01";
+    out.extend_from_slice(&((idat.len() - 4) as u32).to_be_bytes());
+    out.extend_from_slice(idat);
+    out.extend_from_slice(&crc(idat).to_be_bytes());
+    out.extend_from_slice(&0u32.to_be_bytes());
+    out.extend_from_slice(b"IEND");
+    out.extend_from_slice(&crc(b"IEND").to_be_bytes());
+    std::fs::write(path, out).unwrap();
+}
+
+#[test]
+fn memory_limit_says_the_declared_size() {
+    let dir = tmpdir("guard", "limit");
+    let big = dir.join("big.png");
+    png_header_only(&big, 40_000, 40_000);
+    let (code, _, err) = threadcam(&["measure", p(&big), "--mm-per-px", "0.03"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("40000x40000"), "{err}");
+}

@@ -178,11 +178,14 @@ pub fn parse_csv(text: &str) -> Result<Vec<Row>, VerifyError> {
             });
         }
         // `20,0001` written with a decimal comma splits into measured `20` and
-        // position `0001`: refuse rather than read 20.0.
+        // position `0001`: refuse rather than read 20.0. A position of digits after
+        // an integer measurement is taken for decimals when it has a leading zero or
+        // three digits or more (`75,4` stays measured 75 at position 4).
         if let (Some(m), Some(p)) = (f.get(2), f.get(3))
             && !m.contains(['.', 'e', 'E'])
             && !p.is_empty()
             && p.chars().all(|c| c.is_ascii_digit())
+            && (p.starts_with('0') || p.len() >= 3)
         {
             return Err(VerifyError::Line {
                 line: i + 1,

@@ -85,7 +85,22 @@ pub fn load_grey(path: &Path) -> Result<GrayImage, ImageError> {
         .with_guessed_format()
         .map_err(|e| unreadable(e.to_string()))?
         .decode()
-        .map_err(|e| unreadable(e.to_string()))?;
+        .map_err(|e| match e {
+            // Say what the file declares: the limit alone does not tell the user why.
+            image::ImageError::Limits(_) => {
+                let declared = image::ImageReader::open(path)
+                    .ok()
+                    .and_then(|r| r.with_guessed_format().ok())
+                    .and_then(|r| r.into_dimensions().ok());
+                match declared {
+                    Some((w, h)) => unreadable(format!(
+                        "{e}: the file declares {w}x{h} px, more than the decoder's memory limit allows"
+                    )),
+                    None => unreadable(e.to_string()),
+                }
+            }
+            e => unreadable(e.to_string()),
+        })?;
     Ok(to_grey(img))
 }
 
