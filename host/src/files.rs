@@ -138,6 +138,32 @@ pub fn read_to_string(path: &Path) -> Result<String, FileError> {
     std::fs::read_to_string(path).map_err(io(path))
 }
 
+/// A path as text, losslessly: as `display()` when it is valid UTF-8; otherwise
+/// (Unix) every byte that is not part of valid UTF-8 written as `\xNN` and every
+/// backslash as `\\`, so two different names never print the same (a CSV written
+/// with `display()` would replace them with U+FFFD).
+pub fn path_text(path: &Path) -> String {
+    if let Some(s) = path.to_str() {
+        return s.to_string();
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let mut out = String::new();
+        for chunk in path.as_os_str().as_bytes().utf8_chunks() {
+            out.push_str(&chunk.valid().replace('\\', "\\\\"));
+            for b in chunk.invalid() {
+                out.push_str(&format!("\\x{b:02x}"));
+            }
+        }
+        out
+    }
+    #[cfg(not(unix))]
+    {
+        path.display().to_string()
+    }
+}
+
 /// Whether two paths name the same existing file (same device and inode on Unix,
 /// same canonical path elsewhere). False when either does not exist.
 pub fn same_file(a: &Path, b: &Path) -> bool {

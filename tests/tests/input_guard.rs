@@ -652,3 +652,87 @@ fn memory_limit_says_the_declared_size() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("40000x40000"), "{err}");
 }
+
+#[test]
+fn count_zero_is_refused() {
+    for (cmd, extra) in [
+        ("measure", &["--mm-per-px", "0.03"][..]),
+        ("measure-internal", &[][..]),
+    ] {
+        let mut args = vec![cmd, "--port", "/dev/null", "--count", "0"];
+        args.extend_from_slice(extra);
+        let (code, out, err) = threadcam(&args);
+        assert_eq!(code, Some(2), "{cmd}: {out}{err}");
+        assert!(err.contains("--count"), "{cmd}: {err}");
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn non_utf8_names_are_escaped_not_replaced() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tmpdir("guard", "utf8");
+    let a = dir.join(std::ffi::OsStr::from_bytes(b"rod\xff.png"));
+    let b = dir.join(std::ffi::OsStr::from_bytes(b"rod\xfe.png"));
+    thread_frame(&a);
+    std::fs::copy(&a, &b).unwrap();
+    let csv = dir.join("r.csv");
+    let (code, _, err) = std::process::Command::new(common::bin("threadcam"))
+        .arg("measure")
+        .arg(&a)
+        .arg(&b)
+        .args(["--mm-per-px", "0.03", "--csv"])
+        .arg(&csv)
+        .output()
+        .map(|o| {
+            (
+                o.status.code(),
+                o.stdout,
+                String::from_utf8_lossy(&o.stderr).into_owned(),
+            )
+        })
+        .unwrap();
+    assert_eq!(code, Some(0), "{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(!text.contains('\u{fffd}'), "lossy: {text}");
+    assert!(
+        text.contains("rod\\xff.png") && text.contains("rod\\xfe.png"),
+        "{text}"
+    );
+}
+
+#[test]
+fn subfolders_of_a_batch_folder_are_named() {
+    let dir = tmpdir("guard", "subdir");
+    thread_frame(&dir.join("a.png"));
+    std::fs::create_dir_all(dir.join("more")).unwrap();
+    thread_frame(&dir.join("more").join("b.png"));
+    let (code, _, err) = threadcam(&["measure", p(&dir), "--mm-per-px", "0.03"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("more") && err.contains("not searched"),
+        "silent: {err}"
+    );
+}
+
+#[test]
+fn twelve_bit_data_in_a_16_bit_png_keeps_its_contrast() {
+    let dir = tmpdir("guard", "twelve");
+    let (img, _) = render(&thread_scene()).unwrap();
+    let (w, h) = img.dimensions();
+    let data: Vec<u16> = img
+        .as_raw()
+        .iter()
+        .map(|&v| (u32::from(v) * 4095 / 255) as u16)
+        .collect();
+    let path = dir.join("rod12.png");
+    image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, data)
+        .unwrap()
+        .save(&path)
+        .unwrap();
+    let (code, out, err) = threadcam(&["measure", p(&path), "--mm-per-px", "0.03", "--json"]);
+    assert_eq!(code, Some(0), "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let pitch = v["pitch_mm"].as_f64().unwrap_or(f64::NAN);
+    assert!((pitch - 2.54).abs() < 0.01, "pitch {pitch}: {out}");
+}

@@ -98,8 +98,8 @@ pub struct Args {
     /// instead of image files.
     #[arg(long, short, value_name = "PATH")]
     port: Option<PathBuf>,
-    /// With --port: frames to trigger.
-    #[arg(long, default_value_t = 1, requires = "port")]
+    /// With --port: frames to trigger (at least 1).
+    #[arg(long, default_value_t = 1, requires = "port", value_parser = clap::value_parser!(u32).range(1..))]
     count: u32,
     /// With --port: send this image to the device instead of using its sensor.
     #[arg(long, value_name = "IMAGE", requires = "port")]
@@ -219,8 +219,19 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, BadInput> {
     for p in paths {
         if p.is_dir() {
             let rd = std::fs::read_dir(p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
-            let mut files: Vec<PathBuf> = rd
-                .filter_map(|e| e.ok().map(|e| e.path()))
+            let entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+            // Not searched, and said so (issue 18 messages).
+            let mut subdirs: Vec<&PathBuf> = entries.iter().filter(|f| f.is_dir()).collect();
+            subdirs.sort();
+            for d in subdirs {
+                eprintln!(
+                    "threadcam: {}: a folder inside {}, not searched (give it as an argument to measure its images)",
+                    threadcam_host::files::path_text(d),
+                    p.display()
+                );
+            }
+            let mut files: Vec<PathBuf> = entries
+                .into_iter()
                 .filter(|f| {
                     f.is_file()
                         && f.extension()
@@ -443,7 +454,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         from_device(args, port, axis, &map, &helix, &mut o, &pb)?;
     } else {
         for path in &images {
-            let name = path.display().to_string();
+            // Non-UTF-8 names escaped, not replaced (files::path_text).
+            let name = threadcam_host::files::path_text(path);
             pb.set_message(name.clone());
             let frame = match measure::load_grey(path) {
                 Ok(img) => {

@@ -155,8 +155,8 @@ pub struct Args {
     /// page. Requires `--extractor device` (the device's own extractor).
     #[arg(long, value_name = "PATH")]
     port: Option<PathBuf>,
-    /// With --port: frames to capture.
-    #[arg(long, default_value_t = 1, requires = "port")]
+    /// With --port: frames to capture (at least 1).
+    #[arg(long, default_value_t = 1, requires = "port", value_parser = clap::value_parser!(u32).range(1..))]
     count: u32,
     /// With --port: send this image to the device instead of using its sensor.
     #[arg(long, value_name = "IMAGE", requires = "port")]

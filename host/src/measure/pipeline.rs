@@ -6,7 +6,9 @@
 //! ```
 //!
 //! Grey conversion: grey images (8 or 16 bit) through `image`'s `into_luma8` (16-bit
-//! levels scaled to 8 bits); colour images (with or without alpha, 8 or 16 bit)
+//! levels scaled to 8 bits), except 16-bit grey data that uses only 9 to 12 bits (a
+//! 10- or 12-bit sensor's data in a 16-bit file: [`low_bit_depth`]), which is scaled
+//! from its real depth; colour images (with or without alpha, 8 or 16 bit)
 //! first to 8-bit RGB, then the firmware's integer weighted average
 //! [`threadcam_firmware::grey::rgb_to_grey`] (BT.601, 77/150/29), the same as the
 //! device applies to an RGB sensor.
@@ -106,6 +108,19 @@ pub fn load_grey(path: &Path) -> Result<GrayImage, ImageError> {
 
 /// 8-bit grey from any decoded image (module doc).
 pub fn to_grey(img: DynamicImage) -> GrayImage {
+    if let DynamicImage::ImageLuma16(g) = &img {
+        let max = g.as_raw().iter().copied().max().unwrap_or(0);
+        if let Some(bits) = low_bit_depth(max) {
+            let full = f64::from((1u32 << bits) - 1);
+            let (w, h) = g.dimensions();
+            let px = g
+                .as_raw()
+                .iter()
+                .map(|&v| (f64::from(v) * 255.0 / full).round() as u8)
+                .collect();
+            return GrayImage::from_raw(w, h, px).unwrap_or_default();
+        }
+    }
     if img.color().has_color() {
         let rgb = img.into_rgb8();
         let (w, h) = rgb.dimensions();
@@ -114,6 +129,16 @@ pub fn to_grey(img: DynamicImage) -> GrayImage {
     } else {
         img.into_luma8()
     }
+}
+
+/// The real bit depth of 16-bit grey data whose largest value is `max`, when it is
+/// 9 to 12 bits (a 10- or 12-bit sensor's data in a 16-bit file): scaled from 16 bits
+/// its levels would be 16 times too low (12-bit full scale is 16 of 255) and the
+/// thread would have no contrast. `None` for data using more than 12 bits (scaled
+/// from 16 bits as usual) or 8 bits or fewer (taken as 16-bit data that is dark).
+pub fn low_bit_depth(max: u16) -> Option<u32> {
+    let bits = 16 - max.leading_zeros();
+    (9..=12).contains(&bits).then_some(bits)
 }
 
 /// Runs the device pipeline over the whole image, row by row, with the default
