@@ -18,6 +18,15 @@ pub enum HostError {
         /// The port path.
         path: PathBuf,
     },
+    /// The path exists but is not a serial port (a regular file, a folder, `/dev/null`
+    /// or another character device that is no terminal): bad input.
+    #[error("{path} is not a serial port (a {kind})")]
+    NotSerialPort {
+        /// The path.
+        path: PathBuf,
+        /// What it is.
+        kind: &'static str,
+    },
     /// The port exists but cannot be opened or configured.
     #[error("cannot open serial port {path}: {source}")]
     PortOpen {
@@ -80,6 +89,7 @@ impl HostError {
         matches!(
             self,
             HostError::PortMissing { .. }
+                | HostError::NotSerialPort { .. }
                 | HostError::Device {
                     error: DeviceError::InvalidConfig(_) | DeviceError::FrameSizeInvalid { .. },
                     ..

@@ -736,3 +736,17 @@ fn twelve_bit_data_in_a_16_bit_png_keeps_its_contrast() {
     let pitch = v["pitch_mm"].as_f64().unwrap_or(f64::NAN);
     assert!((pitch - 2.54).abs() < 0.01, "pitch {pitch}: {out}");
 }
+
+#[cfg(target_os = "linux")]
+#[test]
+fn files_and_dev_null_are_not_serial_ports() {
+    let dir = tmpdir("guard", "port");
+    let f = dir.join("port.txt");
+    std::fs::write(&f, "x").unwrap();
+    for port in ["/dev/null", p(&f)] {
+        let (code, _, err) = threadcam(&["info", "--port", port]);
+        assert_eq!(code, Some(2), "{port}: {err}");
+        one_line(&err);
+        assert!(err.contains("not a serial port"), "{port}: {err}");
+    }
+}

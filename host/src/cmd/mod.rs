@@ -42,6 +42,7 @@ pub struct PortArgs {
 impl PortArgs {
     /// Opens the port and performs the handshake.
     pub fn connect(&self) -> Result<Client, HostError> {
+        check_serial_port(&self.port)?;
         Client::connect(
             &self.port,
             ClientOptions {
@@ -51,6 +52,64 @@ impl PortArgs {
                 ..ClientOptions::default()
             },
         )
+    }
+}
+
+/// Refuses a path that exists but cannot be a serial port (issue 18 messages: a
+/// regular file or /dev/null got "Not a typewriter", exit 3): anything but a character
+/// device, and on Linux a character device whose `/sys/dev/char/MAJ:MIN/subsystem` is
+/// not `tty`. A missing path is left to the client (`PortMissing`).
+pub fn check_serial_port(path: &std::path::Path) -> Result<(), HostError> {
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    let not = |kind| {
+        Err(HostError::NotSerialPort {
+            path: path.to_path_buf(),
+            kind,
+        })
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{FileTypeExt, MetadataExt};
+        let t = meta.file_type();
+        if !t.is_char_device() {
+            return not(if t.is_file() {
+                "regular file"
+            } else if t.is_dir() {
+                "directory"
+            } else if t.is_fifo() {
+                "FIFO"
+            } else if t.is_socket() {
+                "socket"
+            } else {
+                "block device"
+            });
+        }
+        // Linux: the device's subsystem (other systems: taken as a port).
+        let rdev = meta.rdev();
+        let (major, minor) = (
+            ((rdev >> 8) & 0xfff) | ((rdev >> 32) & !0xfff),
+            (rdev & 0xff) | ((rdev >> 12) & !0xff),
+        );
+        let sys = std::path::PathBuf::from(format!("/sys/dev/char/{major}:{minor}/subsystem"));
+        if let Ok(target) = std::fs::read_link(&sys)
+            && target.file_name().is_some_and(|n| n != "tty")
+        {
+            return not("character device that is not a terminal");
+        }
+        Ok(())
+    }
+    #[cfg(not(unix))]
+    {
+        if meta.is_file() || meta.is_dir() {
+            return not(if meta.is_file() {
+                "regular file"
+            } else {
+                "directory"
+            });
+        }
+        Ok(())
     }
 }
 
