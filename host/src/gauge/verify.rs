@@ -261,7 +261,8 @@ pub struct Mpee {
 pub fn block_stats(rows: &[Row]) -> Vec<BlockStats> {
     use std::collections::{HashMap, HashSet};
     let mut index: HashMap<(Kind, Gauge, u64), usize> = HashMap::new();
-    let mut groups: Vec<((Kind, Gauge, f64), Vec<&Row>)> = Vec::new();
+    type Group<'a> = ((Kind, Gauge, f64), Vec<&'a Row>);
+    let mut groups: Vec<Group<'_>> = Vec::new();
     for r in rows {
         // +0.0 and -0.0 are one nominal (nominals are > 0 anyway).
         let key = (r.kind, r.gauge, (r.nominal + 0.0).to_bits());

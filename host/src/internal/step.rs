@@ -567,7 +567,8 @@ pub fn measure_points(
     // A step top's points lie on a line; noise fills the band (issue 18 item 7).
     let limit_mm = MAX_RESIDUAL_BAND_FRACTION * opt.band_mm;
     for (name, l) in [("lower", lower), ("middle", middle)] {
-        if !(l.s <= limit_mm) {
+        // NaN residuals fail too.
+        if l.s.is_nan() || l.s > limit_mm {
             return Err(StepError::Implausible(ImplausibleStep::Residuals {
                 step: name,
                 rms_um: l.s * 1e3,

@@ -348,7 +348,7 @@ pub fn check(v: &Vision, width: u32, height: u32) -> Result<(), Inconsistent> {
         let (cl, dl) = principal(left);
         let (cr, dr) = principal(right);
         let off = dist(apex, cl, dl).max(dist(apex, cr, dr));
-        if !(off <= APEX_TOL_PX) {
+        if off.is_nan() || off > APEX_TOL_PX {
             return Err(Inconsistent::ApexOffLines {
                 tooth: t,
                 dist_px: off,
@@ -377,7 +377,7 @@ pub fn check(v: &Vision, width: u32, height: u32) -> Result<(), Inconsistent> {
         sorted.sort_by(f64::total_cmp);
         // The smallest-half median: missing teeth make wide gaps, never narrow ones.
         let p = sorted[(sorted.len() - 1) / 2];
-        if !(p >= MIN_PITCH_PX) {
+        if p.is_nan() || p < MIN_PITCH_PX {
             return Err(Inconsistent::PitchTooSmall { side, pitch_px: p });
         }
         for (j, g) in gaps.iter().enumerate() {
