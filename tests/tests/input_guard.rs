@@ -750,3 +750,68 @@ fn files_and_dev_null_are_not_serial_ports() {
         assert!(err.contains("not a serial port"), "{port}: {err}");
     }
 }
+
+/// One flipped bit anywhere in a frame's teeth and lines (a fake device's CRC-valid
+/// corruption, issue 18 item 10): 210 seeded flips. None may give a pitch off the
+/// clean frame's by more than its own k = 2 uncertainty plus 1 um while exiting 0.
+#[test]
+fn single_bit_flips_never_give_a_wrong_pitch() {
+    let (v, w, h, map) = rod_vision();
+    let clean = measure_features(&v, w, h, &map).unwrap();
+    let p0 = clean.params.pitch.unwrap().value;
+    let mut s = 0x1234_5678_9abc_def0u64;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    let (mut refused, mut right, mut wrong) = (0, 0, vec![]);
+    for run in 0..210 {
+        let mut c = v.clone();
+        let r = next();
+        let bit = ((r >> 8) % 32) as u32;
+        let flip32 = |x: &mut i32| *x ^= 1i32.wrapping_shl(bit);
+        if r % 2 == 0 {
+            let t = (r >> 16) as usize % c.teeth.len();
+            let tooth = &mut c.teeth[t];
+            match (r >> 24) % 4 {
+                0 => flip32(&mut tooth.apex.x_q8),
+                1 => flip32(&mut tooth.apex.y_q8),
+                2 => {
+                    if let Some(p) = tooth.crest.as_mut() {
+                        flip32(&mut p.y_q8)
+                    }
+                }
+                _ => {
+                    if let Some(p) = tooth.root.as_mut() {
+                        flip32(&mut p.x_q8)
+                    }
+                }
+            }
+        } else {
+            let i = (r >> 16) as usize % c.lines.len();
+            let l = &mut c.lines[i];
+            let bit64 = ((r >> 8) % 64) as u32;
+            match (r >> 24) % 6 {
+                0 => flip32(&mut l.centroid.x_q8),
+                1 => flip32(&mut l.centroid.y_q8),
+                2 => l.sxy_q16 ^= 1i64.wrapping_shl(bit64),
+                3 => l.sxx_q16 ^= 1i64.wrapping_shl(bit64),
+                4 => flip32(&mut l.ends[0].x_q8),
+                _ => flip32(&mut l.ends[1].y_q8),
+            }
+        }
+        match measure_features(&c, w, h, &map) {
+            Err(_) => refused += 1,
+            Ok(m) => match m.params.pitch {
+                Some(e) if (e.value - p0).abs() <= e.uncertainty.unwrap_or(0.0) + 1e-3 => {
+                    right += 1
+                }
+                other => wrong.push((run, other.map(|e| (e.value, e.uncertainty)))),
+            },
+        }
+    }
+    eprintln!("refused {refused}, right {right}, wrong {}", wrong.len());
+    assert!(wrong.is_empty(), "wrong pitches exit 0: {wrong:?}");
+}
