@@ -137,10 +137,28 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("threadcam: {e:#}");
+            eprintln!("threadcam: {}", chain_text(&e));
             ExitCode::from(exit_code(&e))
         }
     }
+}
+
+/// The error and its causes on one line, `: `-separated, leaving out a cause whose
+/// text the message before it already ends with (`HostError::Io`'s "serial I/O
+/// failed: {0}" over its io::Error printed "Broken pipe: Broken pipe" with `{:#}`).
+fn chain_text(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if !out.is_empty() && out.ends_with(&c) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&c);
+    }
+    out
 }
 
 fn exit_code(e: &anyhow::Error) -> u8 {
@@ -157,5 +175,23 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         Some(h) if h.is_bad_input() => 2,
         Some(_) => 3,
         None => 1,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_is_said_once() {
+        let io = std::io::Error::from(std::io::ErrorKind::BrokenPipe);
+        let e = anyhow::Error::from(HostError::Io(io));
+        // What `{:#}` printed: the cause twice.
+        let old = format!("{e:#}");
+        assert_eq!(old.matches("broken pipe").count(), 2, "{old}");
+        assert_eq!(chain_text(&e), "serial I/O failed: broken pipe");
+        // Context that adds to the cause keeps it.
+        let e = anyhow::Error::from(std::io::Error::other("disk full")).context("writing x");
+        assert_eq!(chain_text(&e), "writing x: disk full");
     }
 }
