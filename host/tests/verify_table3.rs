@@ -135,8 +135,8 @@ fn verify_refuses_what_is_not_a_measurement() {
     assert_eq!(parse_csv("angle,75,75,4\n").unwrap()[0].measured, 75.0);
 }
 
-/// 10^6 rows with distinct positions in one block: linear (issue 18 item 14). Not a
-/// timed test; the figure is in the report (release build, about a second).
+/// 20 000 rows with distinct positions in one block, kept once each in order (the
+/// grouping of issue 18 item 14; not timed: the 10^6-row release figure is in README).
 #[test]
 fn many_distinct_positions_are_kept_in_order() {
     let mut s = String::new();
