@@ -13,7 +13,8 @@
 //! - Every file the host writes goes through [`write_atomic`] / [`write_atomic_with`]:
 //!   a reader (or a crash, or a full disk) sees either the old file whole or the new
 //!   file whole, never a truncated one. A symlink named as output is resolved: its
-//!   target is replaced, the link stays.
+//!   target is replaced, the link stays. An existing stream (a character device such
+//!   as `/dev/stdout`, a FIFO) is written directly: there is no file to replace.
 //! - An output that is the same file as an input (same device and inode, or the same
 //!   canonical path) is refused before anything is written.
 
@@ -258,19 +259,29 @@ where
     F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 {
     static SEQ: AtomicU64 = AtomicU64::new(0);
+    if let Ok(m) = std::fs::metadata(path)
+        && !m.is_file()
+    {
+        if m.is_dir() {
+            return Err(FileError::NotRegular {
+                path: path.display().to_string(),
+                kind: kind_of(&m),
+            });
+        }
+        // A stream (`--csv /dev/stdout`, a FIFO): nothing to replace, written as is.
+        let result = (|| {
+            let file = std::fs::OpenOptions::new().write(true).open(path)?;
+            let mut w = BufWriter::new(file);
+            fill(&mut w)?;
+            w.flush()
+        })();
+        return result.map_err(io(path));
+    }
     // Replace a symlink's target, not the link.
     let target = match std::fs::symlink_metadata(path) {
         Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path).map_err(io(path))?,
         _ => path.to_path_buf(),
     };
-    if let Ok(m) = std::fs::metadata(&target)
-        && !m.is_file()
-    {
-        return Err(FileError::NotRegular {
-            path: path.display().to_string(),
-            kind: kind_of(&m),
-        });
-    }
     let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -364,6 +375,17 @@ mod tests {
         assert!(matches!(
             refuse_overwrite(&[&new, &d.join(".").join("new.png")], &[&a]),
             Err(FileError::DuplicateOutput { .. })
+        ));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn streams_are_written_directly_folders_refused() {
+        assert!(write_atomic(Path::new("/dev/null"), b"x").is_ok());
+        let d = dir("stream");
+        assert!(matches!(
+            write_atomic(&d, b"x"),
+            Err(FileError::NotRegular { .. })
         ));
     }
 
