@@ -815,3 +815,28 @@ fn single_bit_flips_never_give_a_wrong_pitch() {
     eprintln!("refused {refused}, right {right}, wrong {}", wrong.len());
     assert!(wrong.is_empty(), "wrong pitches exit 0: {wrong:?}");
 }
+
+/// A 1 x 1 image is bad input in-process and over the port alike (it was 2 and 3).
+#[test]
+fn a_one_pixel_image_is_bad_input_over_the_port_too() {
+    let dir = tmpdir("guard", "onepx");
+    let one = dir.join("one.png");
+    image::GrayImage::from_pixel(1, 1, image::Luma([128]))
+        .save(&one)
+        .unwrap();
+    let (code, _, err) = threadcam(&["measure", p(&one), "--mm-per-px", "0.03"]);
+    assert_eq!(code, Some(2), "in-process: {err}");
+    let dev = common::sim(640, 480, None);
+    let port = dev.path().to_str().unwrap().to_string();
+    let (code, _, err) = threadcam(&[
+        "measure",
+        "--port",
+        &port,
+        "--inject",
+        p(&one),
+        "--mm-per-px",
+        "0.03",
+    ]);
+    assert_eq!(code, Some(2), "over the port: {err}");
+    one_line(&err);
+}

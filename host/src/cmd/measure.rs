@@ -514,6 +514,14 @@ fn from_device(
         .as_ref()
         .map(|g| {
             let (w, h) = g.dimensions();
+            // As the in-process run would (issue 18 messages: a 1 x 1 image was exit 2
+            // in-process, exit 3 over the port).
+            measure::pipeline::check_geometry(w, h).map_err(|e| {
+                BadInput(format!(
+                    "{}: {e}",
+                    args.inject.as_deref().unwrap_or(Path::new("")).display()
+                ))
+            })?;
             match (u16::try_from(w), u16::try_from(h)) {
                 (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
                 _ => Err(BadInput(format!("image size {w}x{h} not usable"))),

@@ -141,6 +141,34 @@ pub fn low_bit_depth(max: u16) -> Option<u32> {
     (9..=12).contains(&bits).then_some(bits)
 }
 
+/// Whether the pipeline takes a `w` x `h` frame (the checks of [`run`], no pixels
+/// processed): an image injected into a device is refused as the in-process run would
+/// refuse it (exit 2), not measured as an empty frame (exit 3).
+pub fn check_geometry(w: u32, h: u32) -> Result<(), ImageError> {
+    let size = ImageError::Size {
+        width: w,
+        height: h,
+    };
+    if w == 0 || h == 0 || w as usize > MAX_WIDTH {
+        return Err(size);
+    }
+    let (Ok(width), Ok(height)) = (u16::try_from(w), u16::try_from(h)) else {
+        return Err(size);
+    };
+    let mut p: Box<Pipeline<MAX_WIDTH>> = Box::new(Pipeline::new());
+    p.begin(
+        &Config::default(),
+        Roi {
+            x: 0,
+            y: 0,
+            width,
+            height,
+        },
+    )
+    .map(|_| ())
+    .map_err(|_| ImageError::Refused { width: w })
+}
+
 /// Runs the device pipeline over the whole image, row by row, with the default
 /// configuration and the given axis mode.
 pub fn run(img: &GrayImage, axis: AxisMode) -> Result<Vision, ImageError> {
