@@ -54,7 +54,12 @@ fn table3_mean_and_sigma_match_the_printed_digits() {
     for (i, b) in blocks.iter().enumerate() {
         assert_eq!(b.n, 15);
         assert_eq!(r3(b.mean), mean[i], "mean of block {}", b.nominal);
-        assert_eq!(r3(b.sigma), sigma[i], "sigma of block {}", b.nominal);
+        assert_eq!(
+            r3(b.sigma.unwrap()),
+            sigma[i],
+            "sigma of block {}",
+            b.nominal
+        );
         assert_eq!(b.positions.len(), 5);
     }
 }
@@ -69,8 +74,8 @@ fn table3_u_a_is_sigma_over_sqrt_n_and_the_printed_row_is_sigma_over_sqrt_11() {
     let ours = [0.015, 0.007, 0.007, 0.006, 0.005, 0.008];
     let printed = [0.018, 0.008, 0.008, 0.007, 0.005, 0.009];
     for (i, b) in blocks.iter().enumerate() {
-        assert_eq!(r3(b.u_a), ours[i]);
-        assert_eq!(r3(b.sigma / 11f64.sqrt()), printed[i]);
+        assert_eq!(r3(b.u_a.unwrap()), ours[i]);
+        assert_eq!(r3(b.sigma.unwrap() / 11f64.sqrt()), printed[i]);
     }
 }
 
@@ -107,4 +112,40 @@ fn verify_csv_errors_are_typed() {
             .len(),
         1
     );
+}
+
+/// Issue 18 messages: one row has no sigma (JSON null, not 0), absurd values are
+/// refused, and a decimal comma is not read as an integer and a position.
+#[test]
+fn verify_refuses_what_is_not_a_measurement() {
+    let one = parse_csv("length,20,20.001,1\n").unwrap();
+    let b = serde_json::to_value(&block_stats(&one)[0]).unwrap();
+    assert!(b["sigma"].is_null(), "sigma of one row: {}", b["sigma"]);
+    assert!(b["u_a"].is_null(), "u_A of one row: {}", b["u_a"]);
+    for bad in [
+        "length,20,1e308\n",
+        "length,20,-1e308\n",
+        "length,1e308,20\n",
+        "angle,45,1e300\n",
+        "length,20,20,0001\n",
+    ] {
+        assert!(parse_csv(bad).is_err(), "accepted {bad:?}");
+    }
+    // Integers with a position stay what they are.
+    assert_eq!(parse_csv("angle,75,75,4\n").unwrap()[0].measured, 75.0);
+}
+
+/// 20 000 rows with distinct positions in one block, kept once each in order (the
+/// grouping of issue 18 item 14; not timed: the 10^6-row release figure is in README).
+#[test]
+fn many_distinct_positions_are_kept_in_order() {
+    let mut s = String::new();
+    for i in 0..20_000 {
+        s.push_str(&format!("length,20,20.001,p{i}\n"));
+    }
+    let rows = parse_csv(&s).unwrap();
+    let b = block_stats(&rows);
+    assert_eq!(b.len(), 1);
+    assert_eq!(b[0].positions.len(), 20_000);
+    assert_eq!(b[0].positions[19_999], "p19999");
 }

@@ -48,6 +48,8 @@ pub struct Args {
     )]
     images: Vec<PathBuf>,
     /// Plain scale: world mm = pixel x S (a telecentric, aligned, undistorted camera).
+    /// Within 1e-4..=10 mm/px (0.1 um to 10 mm per pixel: a microscope to a
+    /// wide-field camera); anything else is refused.
     #[arg(
         long,
         value_name = "S",
@@ -98,8 +100,8 @@ pub struct Args {
     /// instead of image files.
     #[arg(long, short, value_name = "PATH")]
     port: Option<PathBuf>,
-    /// With --port: frames to trigger.
-    #[arg(long, default_value_t = 1, requires = "port")]
+    /// With --port: frames to trigger (at least 1).
+    #[arg(long, default_value_t = 1, requires = "port", value_parser = clap::value_parser!(u32).range(1..))]
     count: u32,
     /// With --port: send this image to the device instead of using its sensor.
     #[arg(long, value_name = "IMAGE", requires = "port")]
@@ -129,6 +131,10 @@ pub struct Args {
     #[arg(long, value_name = "MM")]
     root_radius_mm: Option<f64>,
 }
+
+/// The plain scales `--mm-per-px` takes, mm/px (issue 18 item 9: a scale of 1e154
+/// overflowed every derived figure to null).
+const MM_PER_PX_RANGE: (f64, f64) = (1e-4, 10.0);
 
 /// The most starts `--starts` takes (as the simulator renders).
 const MAX_STARTS: u32 = 64;
@@ -168,9 +174,10 @@ fn mapping(args: &Args) -> Result<Mapping, BadInput> {
         return Ok(Mapping::Calibrated(Box::new(map)));
     }
     match args.mm_per_px {
-        Some(s) if s.is_finite() && s > 0.0 => Ok(Mapping::Scale(s)),
+        Some(s) if (MM_PER_PX_RANGE.0..=MM_PER_PX_RANGE.1).contains(&s) => Ok(Mapping::Scale(s)),
         Some(s) => Err(BadInput(format!(
-            "--mm-per-px {s}: must be a positive finite number"
+            "--mm-per-px {s}: must be within {}..={} mm/px (0.1 um to 10 mm per pixel)",
+            MM_PER_PX_RANGE.0, MM_PER_PX_RANGE.1
         ))),
         None => Err(BadInput("give --mm-per-px S or --calibration FILE".into())),
     }
@@ -214,8 +221,19 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, BadInput> {
     for p in paths {
         if p.is_dir() {
             let rd = std::fs::read_dir(p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
-            let mut files: Vec<PathBuf> = rd
-                .filter_map(|e| e.ok().map(|e| e.path()))
+            let entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+            // Not searched, and said so (issue 18 messages).
+            let mut subdirs: Vec<&PathBuf> = entries.iter().filter(|f| f.is_dir()).collect();
+            subdirs.sort();
+            for d in subdirs {
+                eprintln!(
+                    "threadcam: {}: a folder inside {}, not searched (give it as an argument to measure its images)",
+                    threadcam_host::files::path_text(d),
+                    p.display()
+                );
+            }
+            let mut files: Vec<PathBuf> = entries
+                .into_iter()
                 .filter(|f| {
                     f.is_file()
                         && f.extension()
@@ -268,6 +286,10 @@ struct Outputs<'a> {
     results: Vec<Option<(Measurement, Option<Verdict>)>>,
     last_err: Option<anyhow::Error>,
     count: usize,
+    /// The overlay of each image file, planned (and checked) before the first.
+    overlays: Vec<PathBuf>,
+    /// Every file read (no output may replace one).
+    inputs: Vec<PathBuf>,
 }
 
 impl Outputs<'_> {
@@ -282,11 +304,21 @@ impl Outputs<'_> {
                 let verdict = self.tol.map(|t| judge(t, &m));
                 let mut overlay_path = None;
                 if let Some(out) = &self.args.overlay {
-                    let path = overlay::path_for(
-                        out,
-                        image_path.unwrap_or(Path::new(&f.name)),
-                        self.count,
-                    );
+                    let path = match self.overlays.get(self.results.len()) {
+                        Some(p) => p.clone(),
+                        None => {
+                            let p = overlay::path_for(
+                                out,
+                                image_path.unwrap_or(Path::new(&f.name)),
+                                self.count,
+                            );
+                            let inputs: Vec<&Path> =
+                                self.inputs.iter().map(PathBuf::as_path).collect();
+                            threadcam_host::files::refuse_overwrite(&[&p], &inputs)
+                                .map_err(|e| BadInput(e.to_string()))?;
+                            p
+                        }
+                    };
                     let blank;
                     let grey = match &f.image {
                         Some(g) => g,
@@ -351,7 +383,9 @@ impl Outputs<'_> {
                             BadInput(format!("{}: {msg}", f.name)).into()
                         }
                     }
-                    MeasureError::NoThread(_) => NotMeasured(format!("{}: {e}", f.name)).into(),
+                    MeasureError::NoThread(_) | MeasureError::Inconsistent(_) => {
+                        NotMeasured(format!("{}: {e}", f.name)).into()
+                    }
                 });
             }
         }
@@ -392,6 +426,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         images.len()
     };
+    let overlays = match &args.overlay {
+        Some(out) if args.port.is_none() => overlay::paths_for(out, &images),
+        _ => vec![],
+    };
+    let inputs: Vec<PathBuf> = images
+        .iter()
+        .chain(&args.calibration)
+        .chain(&args.tolerances)
+        .chain(&args.inject)
+        .cloned()
+        .collect();
+    refuse_overwrite(args, &overlays, &inputs)?;
     let mut o = Outputs {
         args,
         map: &map,
@@ -402,13 +448,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         results: vec![],
         last_err: None,
         count,
+        overlays,
+        inputs,
     };
     let pb = progress(count);
     if let Some(port) = &args.port {
         from_device(args, port, axis, &map, &helix, &mut o, &pb)?;
     } else {
         for path in &images {
-            let name = path.display().to_string();
+            // Non-UTF-8 names escaped, not replaced (files::path_text).
+            let name = threadcam_host::files::path_text(path);
             pb.set_message(name.clone());
             let frame = match measure::load_grey(path) {
                 Ok(img) => {
@@ -438,6 +487,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     finish(args, o, tol.as_ref())
 }
 
+/// Refuses outputs that are inputs or named twice (issue 18 item 11), before anything
+/// is measured or written.
+fn refuse_overwrite(args: &Args, overlays: &[PathBuf], inputs: &[PathBuf]) -> Result<(), BadInput> {
+    let mut outputs: Vec<&Path> = overlays.iter().map(PathBuf::as_path).collect();
+    if overlays.is_empty()
+        && let Some(p) = &args.overlay
+    {
+        outputs.push(p);
+    }
+    outputs.extend(args.csv.as_deref());
+    outputs.extend(args.summary_json.as_deref());
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    threadcam_host::files::refuse_overwrite(&outputs, &inputs).map_err(|e| BadInput(e.to_string()))
+}
+
 /// Frames from a device: `--count` captures or injections of `--inject`.
 fn from_device(
     args: &Args,
@@ -457,6 +521,14 @@ fn from_device(
         .as_ref()
         .map(|g| {
             let (w, h) = g.dimensions();
+            // As the in-process run would (issue 18 messages: a 1 x 1 image was exit 2
+            // in-process, exit 3 over the port).
+            measure::pipeline::check_geometry(w, h).map_err(|e| {
+                BadInput(format!(
+                    "{}: {e}",
+                    args.inject.as_deref().unwrap_or(Path::new("")).display()
+                ))
+            })?;
             match (u16::try_from(w), u16::try_from(h)) {
                 (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
                 _ => Err(BadInput(format!("image size {w}x{h} not usable"))),
@@ -525,7 +597,8 @@ fn finish(args: &Args, o: Outputs<'_>, tol: Option<&Tolerance>) -> anyhow::Resul
     if let Some(path) = &args.csv {
         let mut text = o.csv.join("\n");
         text.push('\n');
-        std::fs::write(path, text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+        threadcam_host::files::write_atomic(path, text.as_bytes())
+            .map_err(|e| BadInput(e.to_string()))?;
     }
     let results: Vec<_> = o
         .results
@@ -535,7 +608,8 @@ fn finish(args: &Args, o: Outputs<'_>, tol: Option<&Tolerance>) -> anyhow::Resul
     let summary = summarise(&results, tol);
     if let Some(path) = &args.summary_json {
         let text = serde_json::to_string_pretty(&summary)?;
-        std::fs::write(path, text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+        threadcam_host::files::write_atomic(path, text.as_bytes())
+            .map_err(|e| BadInput(e.to_string()))?;
     }
     if args.json {
         if o.count == 1 && o.objects.len() == 1 {

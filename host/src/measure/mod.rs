@@ -12,6 +12,7 @@
 //! the mapping in world mm and degrees.
 
 pub mod batch;
+pub mod consistency;
 pub mod outline;
 pub mod params;
 pub mod pipeline;
@@ -38,6 +39,23 @@ pub enum Mapping {
 }
 
 impl Mapping {
+    /// Refuses a frame of another size than the calibration was made for (a plain
+    /// scale, or a calibration without `image_size`, takes any size).
+    pub fn check_image_size(&self, width: u32, height: u32) -> Result<(), ImageError> {
+        match self {
+            Mapping::Calibrated(m) => match m.image_size() {
+                Some((cw, ch)) if (cw, ch) != (width, height) => Err(ImageError::CalibrationSize {
+                    width,
+                    height,
+                    cal_width: cw,
+                    cal_height: ch,
+                }),
+                _ => Ok(()),
+            },
+            Mapping::Scale(_) => Ok(()),
+        }
+    }
+
     /// A pixel (frame coordinates, px) in world mm.
     pub fn to_world(&self, u: f64, v: f64) -> Result<(f64, f64), MapError> {
         match self {
@@ -158,6 +176,10 @@ pub enum MeasureError {
     /// stage lost the thread.
     #[error("no thread measured: {0}")]
     NoThread(String),
+    /// The features contradict each other: they cannot be a thread (a corrupted or
+    /// faulty device; [`consistency`]).
+    #[error("no thread measured: the features cannot be a thread: {0}")]
+    Inconsistent(#[from] consistency::Inconsistent),
 }
 
 /// Which stage lost the thread, from the device's counters (None: teeth found).
@@ -212,6 +234,7 @@ pub fn measure_grey_with(
     opts: &HelixOptions,
 ) -> Result<Measurement, MeasureError> {
     let t0 = Instant::now();
+    map.check_image_size(img.width(), img.height())?;
     let vision = pipeline::run(img, axis)?;
     measure_vision_with(vision, img.width(), img.height(), map, t0, opts)
 }
@@ -237,9 +260,11 @@ pub fn measure_vision_with(
     t0: Instant,
     opts: &HelixOptions,
 ) -> Result<Measurement, MeasureError> {
+    map.check_image_size(width, height)?;
     if let Some(why) = lost_at(&vision) {
         return Err(MeasureError::NoThread(why));
     }
+    consistency::check(&vision, width, height)?;
     let (projection, assumed, eye, offset) = map.optics();
     let mut model = ModelInfo {
         projection: projection.name(),
