@@ -9,15 +9,17 @@
 //! flank's points, once with all of them and once with the ends trimmed by height.
 //!
 //! ```sh
-//! cargo run --release -p threadcam-tests --example edge_probe -- [PX_PER_PITCH] [BLUR_PX] [AXIS_DEG] [EDGE_THRESHOLD]
+//! cargo run --release -p threadcam-tests --example edge_probe -- [PX_PER_PITCH] [BLUR_PX] [AXIS_DEG] [EDGE_THRESHOLD] [psf]
 //! ```
 //!
 //! Defaults 48 px per pitch, blur 1.5 px, axis 0 deg (an axis angle such as 1.3 deg
-//! spreads the sub-pixel phases over the teeth), edge threshold 40 (the default).
+//! spreads the sub-pixel phases over the teeth), edge threshold 40 (the default);
+//! `psf` renders the blur as the true 2-D convolution (`BlurModel::Psf`) instead of
+//! `Phi(distance)`.
 
 use std::collections::BTreeMap;
 use threadcam_firmware::vision::edges::{EdgeParams, EdgeStage};
-use threadcam_hil_sim::render::{Scene, View, render};
+use threadcam_hil_sim::render::{BlurModel, Scene, View, render};
 use threadcam_protocol::VisionCounters;
 use threadcam_protocol::config::VisionParams;
 
@@ -51,6 +53,9 @@ fn main() {
     s.camera.blur_px = blur;
     s.camera.noise = 0.0;
     s.camera.vignetting = 0.0;
+    if std::env::args().any(|a| a == "psf") {
+        s.camera.blur_model = BlurModel::Psf;
+    }
     let (img, _truth) = render(&s).expect("a valid scene");
     let (w, h) = img.dimensions();
     let v = VisionParams::default();

@@ -337,8 +337,10 @@ fn a_tooth_the_helix_model_cannot_be_built_for_is_left_out_and_counted() {
     // A pinhole view of the seed's rod on a small sensor; one tooth's features are
     // made inconsistent: its left flank is the previous tooth's right flank (a line
     // of the wrong slope, still crossing its right flank). Before, such a tooth kept
-    // its uncorrected features among the corrected ones, silently.
-    use threadcam_host::measure::{measure_vision_with, pipeline};
+    // its uncorrected features among the corrected ones, silently. A measurement
+    // refuses these features outright (the consistency check, issue 18); the helix
+    // model's own guard is tested on them directly.
+    use threadcam_host::measure::{HelixModel, measure_vision_with, pipeline, thread_params_helix};
     use threadcam_tests::sweep::{truth_helix, truth_mapping};
     let mut s = Scene::default();
     s.camera.width = 1370;
@@ -349,19 +351,16 @@ fn a_tooth_the_helix_model_cannot_be_built_for_is_left_out_and_counted() {
     let (img, truth) = render(&s).expect("valid scene");
     let (map, opts) = (truth_mapping(&truth), truth_helix(&truth));
     let vision = pipeline::run(&img, AxisMode::Auto).expect("pipeline");
-    let run = |v| {
-        measure_vision_with(
-            v,
-            img.width(),
-            img.height(),
-            &map,
-            std::time::Instant::now(),
-            &opts,
-        )
-        .expect("measured")
+    let (_, _, eye, offset) = map.optics();
+    let model = HelixModel {
+        eye,
+        axis_plane_offset_mm: offset,
+        hand: opts.hand,
+        starts: opts.starts,
+        root_radius_mm: None,
     };
-    let clean = run(vision.clone());
-    assert_eq!(clean.outline_correction.unwrap().teeth_uncorrected, 0);
+    let (clean, c) = thread_params_helix(&vision, &map, &model);
+    assert_eq!(c.expect("the model was applied").teeth_uncorrected, 0);
     let mut broken = vision;
     let k = broken.teeth.len() / 2;
     assert_eq!(broken.teeth[k - 1].side, broken.teeth[k].side);
@@ -369,13 +368,21 @@ fn a_tooth_the_helix_model_cannot_be_built_for_is_left_out_and_counted() {
     wrong.hand = threadcam_protocol::Hand::Left;
     broken.teeth[k].left = broken.lines.len() as u8;
     broken.lines.push(wrong).expect("room for a line");
-    let m = run(broken);
-    let c = m.outline_correction.expect("the model was applied");
-    assert_eq!(c.teeth_uncorrected, 1);
-    let pd = |m: &Measurement| m.params.pitch_diameter.unwrap().value;
+    let (p, c) = thread_params_helix(&broken, &map, &model);
+    assert_eq!(c.expect("the model was applied").teeth_uncorrected, 1);
+    let pd = |p: &threadcam_host::measure::ThreadParams| p.pitch_diameter.unwrap().value;
     assert!(
-        (pd(&m) - pd(&clean)).abs() < 0.5e-3,
+        (pd(&p) - pd(&clean)).abs() < 0.5e-3,
         "pitch diameter moved by {:.2} um",
-        (pd(&m) - pd(&clean)) * 1e3
+        (pd(&p) - pd(&clean)) * 1e3
     );
+    let refused = measure_vision_with(
+        broken,
+        img.width(),
+        img.height(),
+        &map,
+        std::time::Instant::now(),
+        &opts,
+    );
+    assert!(refused.is_err(), "inconsistent features measured");
 }

@@ -14,7 +14,7 @@
 //!    and a right flank of its own profile;
 //! 2. every line's moments are those of real points (at least 2 points, non-negative
 //!    variances, `sxy^2 <= sxx syy`), its centroid and ends lie inside the frame
-//!    ([`FRAME_MARGIN_PX`]), its ends are symmetric about the centroid and along its
+//!    ([`FRAME_MARGIN_PX`]; the ends also [`ENDS_OVERSHOOT`]), its ends are symmetric about the centroid and along its
 //!    principal direction ([`ENDS_TOL_PX`], [`ENDS_TOL_DEG`]);
 //! 3. a line's direction agrees with its class: it crosses the axis at
 //!    [`MIN_FLANK_AXIS_DEG`]..=[`MAX_FLANK_AXIS_DEG`], and leans the way a left (right)
@@ -36,6 +36,9 @@ pub const FRAME_MARGIN_PX: f64 = 2.0;
 pub const APEX_MARGIN: f64 = 0.25;
 /// Largest distance of an apex from either of its flank lines, px.
 pub const APEX_TOL_PX: f64 = 2.0;
+/// How far a line's end may lie beyond its farthest point, as a fraction of the ends'
+/// half-length (the bound for any spread of points; see `check`).
+pub const ENDS_OVERSHOOT: f64 = 0.5;
 /// Largest distance of a line's ends' midpoint from its centroid, px.
 pub const ENDS_TOL_PX: f64 = 2.0;
 /// Largest angle between a line's ends and its principal direction, deg (lines
@@ -262,8 +265,14 @@ pub fn check(v: &Vision, width: u32, height: u32) -> Result<(), Inconsistent> {
         let (c, d) = principal(l);
         inside("line centroid", i, c, FRAME_MARGIN_PX)?;
         let (e0, e1) = (px(&l.ends[0]), px(&l.ends[1]));
-        inside("line end", i, e0, FRAME_MARGIN_PX)?;
-        inside("line end", i, e1, FRAME_MARGIN_PX)?;
+        // The ends are `centroid +- sqrt(3 l1)`, exact for evenly spread points only.
+        // Points within [a, b] along the line with centroid c have l1 <= (c - a)(b - c)
+        // (Bhatia-Davis), so an end overshoots the farthest point by at most half the
+        // ends' half-length: a flank united from fragments with a gap, cut by the
+        // frame border, has its end outside the frame (sweep frame 26: 52 px).
+        let overshoot = ENDS_OVERSHOOT * 0.5 * (e1.0 - e0.0).hypot(e1.1 - e0.1);
+        inside("line end", i, e0, FRAME_MARGIN_PX + overshoot)?;
+        inside("line end", i, e1, FRAME_MARGIN_PX + overshoot)?;
         let mid = (0.5 * (e0.0 + e1.0), 0.5 * (e0.1 + e1.1));
         let off = (mid.0 - c.0).hypot(mid.1 - c.1);
         if off > ENDS_TOL_PX {
