@@ -26,6 +26,16 @@
 //! * A component's accumulators are exact sums over its points; two components are
 //!   merged by adding them, so the result does not depend on the merge order.
 //!
+//! # End trim
+//!
+//! [`Labeller::set_end_trim`] leaves the first and last points (in row order) of the
+//! components of chosen classes out of their moments: the pipeline trims two points
+//! off each end of every flank component, whose points next to a crest or root are
+//! pulled by the neighbouring edges' blur (`teeth::FLANK_END_TRIM`). The first points
+//! are skipped as they come; the latest ones are held in the slot (packed, in its
+//! padding) and committed when later points push them out, dropped when the
+//! component closes. The moments stay exact sums over the points kept.
+//!
 //! # Overflow of the accumulators: impossible (proof)
 //!
 //! Columns and rows are `< MAX_COORD = 2^13`, columns strictly increase within a row

@@ -6,7 +6,8 @@
 //! closed component ─► area / elongation / inclination filter ─► segment store
 //! frame end: axis (configured, or the direction with more flank points)
 //!   per profile and flank: sort by axial position (CDC), unite collinear
-//!   neighbours (CDU: add moments), fit (TLS) ─► FlankLine
+//!   neighbours (CDU: add moments; each flank component without its first and last
+//!   FLANK_END_TRIM points), fit (TLS) ─► FlankLine
 //!   per profile: left flank + next right flank (LREM) ─► apex = intersection;
 //!   robust apex curve (line, or quadratic in u: lens bow) drops irregular teeth;
 //!   apex curve ─► crest = deepest flat points between the flanks, root = deepest
