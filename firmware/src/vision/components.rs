@@ -26,16 +26,6 @@
 //! * A component's accumulators are exact sums over its points; two components are
 //!   merged by adding them, so the result does not depend on the merge order.
 //!
-//! # End trim
-//!
-//! [`Labeller::set_end_trim`] leaves the first and last points (in row order) of the
-//! components of chosen classes out of their moments: the pipeline trims two points
-//! off each end of every flank component, whose points next to a crest or root are
-//! pulled by the neighbouring edges' blur (`teeth::FLANK_END_TRIM`). The first points
-//! are skipped as they come; the latest ones are held in the slot (packed, in its
-//! padding) and committed when later points push them out, dropped when the
-//! component closes. The moments stay exact sums over the points kept.
-//!
 //! # Overflow of the accumulators: impossible (proof)
 //!
 //! Columns and rows are `< MAX_COORD = 2^13`, columns strictly increase within a row
@@ -52,8 +42,8 @@
 //! # Capacities
 //!
 //! * `MAX_OPEN` (const generic): components open at once, including ones merged
-//!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (112 B each on
-//!   x86-64 and on thumbv7em, the end trim's held points included) + `2 * MAX_OPEN` B free list + a 64 B bitmap of the
+//!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (about 112 B each on
+//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list + a 64 B bitmap of the
 //!   slots in use (so `MAX_OPEN <= 512`). Overflow: a run that
 //!   needs a new component when none is free is dropped with its points
 //!   ([`Stats::slot_overflows`], [`Stats::points_dropped`]); components later joined
@@ -297,77 +287,6 @@ struct OpenRun {
     end: u16,
     class: u8,
     moments: Moments,
-    /// Its first and last points, packed ([`pack`]): `ends[0..2]` the first two,
-    /// `ends[2..4]` the last two (with fewer than four points they overlap: the run's
-    /// points in order are `ends[..n]` for `n <= 2`, `ends[0], ends[1], ends[3]` for 3,
-    /// all four for 4).
-    ends: [u64; 4],
-}
-
-impl OpenRun {
-    /// The run's point `i` from its start, if it is one of the recorded ends.
-    fn point(&self, i: u32) -> Option<u64> {
-        let n = self.moments.n;
-        if i >= n {
-            return None;
-        }
-        let slot = if i < 2 {
-            i
-        } else if i + 2 >= n {
-            4 - (n - i)
-        } else {
-            return None;
-        };
-        self.ends.get(slot as usize).copied()
-    }
-
-    /// Records the next point of the run (the run already counts it).
-    fn record(&mut self, p: u64) {
-        let n = self.moments.n;
-        if n <= 2
-            && let Some(e) = self.ends.get_mut(n.saturating_sub(1) as usize)
-        {
-            *e = p;
-        }
-        // The last two, shifted.
-        self.ends[2] = self.ends[3];
-        self.ends[3] = p;
-        if n == 1 {
-            self.ends[2] = p;
-        }
-    }
-}
-
-/// Points left out at each end of an end-trimmed component, at most
-/// ([`Labeller::set_end_trim`]).
-pub const MAX_END_TRIM: u8 = 2;
-
-/// A point packed into 64 bits: x (21 bits), y (21 bits), weight (16 bits).
-const fn pack(x_q8: u32, y_q8: u32, weight: u16) -> u64 {
-    (x_q8 as u64 & 0x1f_ffff) | ((y_q8 as u64 & 0x1f_ffff) << 21) | ((weight as u64) << 42)
-}
-
-/// The moments of a packed point.
-fn unpacked(p: u64) -> Moments {
-    Moments::of_point(
-        (p & 0x1f_ffff) as u32,
-        ((p >> 21) & 0x1f_ffff) as u32,
-        (p >> 42) as u16,
-    )
-}
-
-impl Moments {
-    /// Removes the moments of a subset of this set's points (exact: the sums were
-    /// built by adding them).
-    fn remove(&mut self, o: &Moments) {
-        self.n = self.n.saturating_sub(o.n);
-        self.sum_w = self.sum_w.wrapping_sub(o.sum_w);
-        self.sum_x = self.sum_x.wrapping_sub(o.sum_x);
-        self.sum_y = self.sum_y.wrapping_sub(o.sum_y);
-        self.sum_xx = self.sum_xx.wrapping_sub(o.sum_xx);
-        self.sum_xy = self.sum_xy.wrapping_sub(o.sum_xy);
-        self.sum_yy = self.sum_yy.wrapping_sub(o.sum_yy);
-    }
 }
 
 /// A run of adjacent columns of one row, labelled with its component slot.
@@ -412,15 +331,6 @@ struct Slot {
     state: State,
     /// Last row in which a run joined this component.
     last_row: u16,
-    /// End trim: points still to leave out at the component's start.
-    skip: u8,
-    /// End trim: how many of `held` are in use.
-    held_n: u8,
-    /// End trim: the component's latest points, not yet in `comp`, oldest first
-    /// ([`Slot::hold`]: x and the row offset from `last_row`, 32 bits, so that a slot
-    /// costs no more than without them on x86-64 and 8 B more on thumbv7em): dropped
-    /// if the component ends here, committed as it goes on.
-    held: [u32; MAX_END_TRIM as usize],
 }
 
 impl Slot {
@@ -432,103 +342,7 @@ impl Slot {
         parent: 0,
         state: State::Free,
         last_row: 0,
-        skip: 0,
-        held_n: 0,
-        held: [0; MAX_END_TRIM as usize],
     };
-
-    /// A point held at row `row` (the slot's `last_row` while it is held), if it can
-    /// be: weight 1, and `y_q8` within 4 rows above and 4 below `row` (an edge point
-    /// lies within 3 px of its row; held points are from the last two rows). Others
-    /// are never held (committed at once: exact, only not trimmed).
-    fn hold(p: u64, row: u16) -> Option<u32> {
-        let (x, y, w) = (p & 0x1f_ffff, (p >> 21) & 0x1f_ffff, p >> 42);
-        let dy = (y + 4 * 256).checked_sub(u64::from(row) << 8)?;
-        (w == 1 && dy < 1 << 11).then_some((x | (dy << 21)) as u32)
-    }
-
-    /// The point [`Slot::hold`] packed at row `row`, packed as a run point again.
-    fn unhold(h: u32, row: u16) -> u64 {
-        let (x, dy) = (u64::from(h & 0x1f_ffff), u64::from(h >> 21));
-        let y = (dy + (u64::from(row) << 8)).saturating_sub(4 * 256);
-        pack(x as u32, y as u32, 1)
-    }
-
-    /// Adds run `run` of row `row`'s points to this component, trimming `trim` points
-    /// at each end (0: plain addition): the first `skip` points of the component are
-    /// left out, the latest `trim` are held back until later points push them in.
-    /// Call before `last_row` moves to `row`.
-    fn take(&mut self, run: &OpenRun, row: u16, trim: u8) {
-        if trim == 0 {
-            self.comp.moments.add(&run.moments);
-            return;
-        }
-        let n = run.moments.n;
-        let mut m = run.moments;
-        // Head: the run's first points while the component still skips.
-        let skip = u32::from(self.skip).min(n);
-        for i in 0..skip {
-            if let Some(p) = run.point(i) {
-                m.remove(&unpacked(p));
-            }
-        }
-        self.skip = self.skip.saturating_sub(skip as u8);
-        let fresh = n - skip;
-        if fresh == 0 {
-            return;
-        }
-        let trim = u32::from(trim.min(MAX_END_TRIM));
-        // The run's last `keep` fresh points are to be held (those that can be).
-        let keep = fresh.min(trim);
-        let mut newest = [0u32; MAX_END_TRIM as usize];
-        let mut kept = 0usize;
-        for j in 0..keep {
-            if let Some(p) = run.point(n - keep + j)
-                && let Some(h) = Slot::hold(p, row)
-                && let Some(slot) = newest.get_mut(kept)
-            {
-                m.remove(&unpacked(p));
-                *slot = h;
-                kept += 1;
-            }
-        }
-        // Held points pushed out by the new ones are committed, oldest first; the
-        // rest are held again, relative to the new row.
-        let held = usize::from(self.held_n);
-        let out = (held + kept).saturating_sub(trim as usize).min(held);
-        let mut next = [0u32; MAX_END_TRIM as usize];
-        let mut k = 0usize;
-        for (i, &h) in self.held.iter().take(held).enumerate() {
-            let p = Slot::unhold(h, self.last_row);
-            if i < out {
-                m.add(&unpacked(p));
-            } else if let (Some(d), Some(again)) = (next.get_mut(k), Slot::hold(p, row)) {
-                *d = again;
-                k += 1;
-            } else {
-                m.add(&unpacked(p));
-            }
-        }
-        for &h in newest.iter().take(kept) {
-            if let Some(d) = next.get_mut(k) {
-                *d = h;
-                k += 1;
-            }
-        }
-        self.held = next;
-        self.held_n = k as u8;
-        self.comp.moments.add(&m);
-    }
-
-    /// Commits the held points (the component continues through a merge).
-    fn commit_held(&mut self) {
-        for &h in self.held.iter().take(usize::from(self.held_n)) {
-            self.comp
-                .moments
-                .add(&unpacked(Slot::unhold(h, self.last_row)));
-        }
-        self.held_n = 0;
-    }
 }
 
 /// Words of [`Table::live`]: `MAX_OPEN <= 32 * LIVE_WORDS` (`Labeller::VALID`).
@@ -549,10 +363,6 @@ struct Table<const MAX_OPEN: usize> {
     stats: Stats,
     /// Cut components into pieces of at least this many points (0: never).
     chunk_points: u32,
-    /// Points left out at each end of a component of a class in `trim_mask`.
-    trim: u8,
-    /// Classes (bit `class`, classes below 32) whose components are end-trimmed.
-    trim_mask: u32,
 }
 
 impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
@@ -564,8 +374,6 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             free_len: 0,
             never_used: 0,
             chunk_points: 0,
-            trim: 0,
-            trim_mask: 0,
             stats: Stats {
                 rows: 0,
                 rows_rejected: 0,
@@ -613,8 +421,6 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// Merges root `b` into root `a` (`a != b`).
     fn union(&mut self, a: u16, b: u16) {
         let Some(bs) = self.slot_mut(b) else { return };
-        // b's latest points are no end of the merged component.
-        bs.commit_held();
         let bc = bs.comp;
         bs.state = State::Alias;
         bs.parent = a;
@@ -688,11 +494,6 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                 break;
             }
         }
-        let trim = if run.class < 32 && self.trim_mask & (1 << run.class) != 0 {
-            self.trim
-        } else {
-            0
-        };
         let mut target: Option<u16> = None;
         let mut incomplete = taint;
         let mut k = *j;
@@ -727,8 +528,6 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                             parent: t,
                             state: State::Root,
                             last_row: y,
-                            skip: trim,
-                            ..Slot::EMPTY
                         };
                     }
                     self.stats.opened = self.stats.opened.saturating_add(1);
@@ -750,7 +549,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             c.min_col = c.min_col.min(run.start);
             c.max_row = c.max_row.max(y);
             c.max_col = c.max_col.max(run.end);
-            slot.take(run, y, trim);
+            c.moments.add(&run.moments);
             slot.comp.incomplete |= incomplete;
             slot.last_row = y;
         }
@@ -871,18 +670,6 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
         self.table.chunk_points = points;
     }
 
-    /// Leaves `points` (at most [`MAX_END_TRIM`]) out of each end of every component
-    /// of the classes in `class_mask` (bit `c` for class `c`): the first points of a
-    /// component in row order, and the last ones before it closes. A merge keeps the
-    /// start of both parts out and its junction in; a cut into pieces
-    /// ([`Labeller::set_chunk_points`]) trims nothing. Only points of weight 1 (every
-    /// edge point's) are held back at the end; heavier ones go in as they come. 0 (the
-    /// default) trims nothing. Kept across frames.
-    pub fn set_end_trim(&mut self, points: u8, class_mask: u32) {
-        self.table.trim = points.min(MAX_END_TRIM);
-        self.table.trim_mask = class_mask;
-    }
-
     /// This frame's counters so far.
     pub fn stats(&self) -> Stats {
         self.table.stats
@@ -969,18 +756,15 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                     finish_run(&r, &mut cur_len, &mut run_overflow);
                 }
                 // Most runs are one point: its moments set, not added to zero.
-                let packed = pack(p.x_q8, p.y_q8, p.weight);
                 run = Some(OpenRun {
                     start: p.col,
                     end: p.col,
                     class: p.class,
                     moments: Moments::of_point(p.x_q8, p.y_q8, p.weight),
-                    ends: [packed; 4],
                 });
             } else if let Some(r) = run.as_mut() {
                 r.end = p.col;
                 r.moments.add_point(p.x_q8, p.y_q8, p.weight);
-                r.record(pack(p.x_q8, p.y_q8, p.weight));
             }
         }
         if let Some(r) = run.take() {
@@ -1010,15 +794,9 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
     pub fn finish(&mut self, sink: &mut impl FnMut(Component)) -> Stats {
         self.table.close(0, true, false, sink);
         let stats = self.table.stats;
-        let (chunk, trim, mask) = (
-            self.table.chunk_points,
-            self.table.trim,
-            self.table.trim_mask,
-        );
+        let chunk = self.table.chunk_points;
         *self = Self::new();
         self.table.chunk_points = chunk;
-        self.table.trim = trim;
-        self.table.trim_mask = mask;
         stats
     }
 }
@@ -1479,116 +1257,6 @@ mod tests {
             total_overflows > 1000,
             "overflow path exercised: {total_overflows}"
         );
-    }
-
-    /// Labels `rows` (each a row's points, in order) with an end trim of `trim`
-    /// points on class 0 and pieces of `chunk` points (0: none).
-    fn label_trimmed(rows: &[Vec<EdgePoint>], trim: u8, chunk: u32) -> Vec<Component> {
-        let mut l: Box<Labeller<16, 16>> = Box::default();
-        l.set_end_trim(trim, 1);
-        l.set_chunk_points(chunk);
-        let mut out = Vec::new();
-        let mut sink = |c: Component| out.push(c);
-        for (y, r) in rows.iter().enumerate() {
-            l.push_row(y as u16, r, &mut sink);
-        }
-        l.finish(&mut sink);
-        out
-    }
-
-    /// Moments of points, in the order given.
-    fn moments_of<'a>(pts: impl IntoIterator<Item = &'a EdgePoint>) -> Moments {
-        let mut m = Moments::default();
-        for p in pts {
-            m.add_point(p.x_q8, p.y_q8, p.weight);
-        }
-        m
-    }
-
-    fn point(col: u16, row: u16, class: u8, sub: u32) -> EdgePoint {
-        EdgePoint {
-            col,
-            x_q8: (u32::from(col) << 8) | sub,
-            y_q8: (u32::from(row) << 8) | (sub / 2),
-            weight: 1,
-            class,
-        }
-    }
-
-    #[test]
-    fn end_trim_leaves_out_the_first_and_last_points_in_row_order() {
-        // A steep line, one point per row, and a shallow one, runs of 1-3 points per
-        // row (points of one row in column order): each loses exactly its first two
-        // and last two points in row order; class 1 (not in the mask) loses none.
-        let steep: Vec<Vec<EdgePoint>> = (0..30u16)
-            .map(|y| vec![point(10 + y / 2, y, 0, (u32::from(y) * 37) % 256)])
-            .collect();
-        let shallow: Vec<Vec<EdgePoint>> = (0..12u16)
-            .map(|y| {
-                let w = 1 + y % 3;
-                (0..w)
-                    .map(|k| point(40 + y + k, y, 0, (u32::from(y + k) * 53) % 256))
-                    .collect()
-            })
-            .collect();
-        for rows in [&steep, &shallow] {
-            let all: Vec<EdgePoint> = rows.iter().flatten().copied().collect();
-            let n = all.len();
-            let got = label_trimmed(rows, 2, 0);
-            assert_eq!(got.len(), 1);
-            assert_eq!(got[0].moments, moments_of(&all[2..n - 2]));
-            // The bounding box still covers every point.
-            assert_eq!(got[0].min_row, 0);
-            assert_eq!(usize::from(got[0].max_row), rows.len() - 1);
-            let other: Vec<Vec<EdgePoint>> = rows
-                .iter()
-                .map(|r| r.iter().map(|p| EdgePoint { class: 1, ..*p }).collect())
-                .collect();
-            assert_eq!(label_trimmed(&other, 2, 0)[0].moments, moments_of(&all));
-            // One point trimmed, and pieces: the pieces add up to the trimmed whole.
-            assert_eq!(
-                label_trimmed(rows, 1, 0)[0].moments,
-                moments_of(&all[1..n - 1])
-            );
-            let mut pieces = Moments::default();
-            for c in label_trimmed(rows, 2, 5) {
-                pieces.add(&c.moments);
-            }
-            assert_eq!(pieces, moments_of(&all[2..n - 2]));
-        }
-    }
-
-    #[test]
-    fn end_trim_keeps_a_junction_and_trims_every_start() {
-        // A V opening upwards: two arms start in row 0 and meet in row 6, one stem
-        // goes on to row 12. Both arms' first two points and the stem's last two are
-        // left out; the points at the junction stay.
-        let mut rows: Vec<Vec<EdgePoint>> = vec![];
-        for y in 0..13u16 {
-            let r = if y < 6 {
-                vec![point(20 + y, y, 0, 100), point(32 - y, y, 0, 50)]
-            } else {
-                vec![point(26, y, 0, 10)]
-            };
-            rows.push(r);
-        }
-        let got = label_trimmed(&rows, 2, 0);
-        assert_eq!(got.len(), 1);
-        let all: Vec<EdgePoint> = rows.iter().flatten().copied().collect();
-        let left_out = [
-            all[0],
-            all[1],
-            all[2],
-            all[3],
-            all[all.len() - 2],
-            all[all.len() - 1],
-        ];
-        let mut want = moments_of(&all);
-        want.remove(&moments_of(&left_out));
-        assert_eq!(got[0].moments, want);
-        // A component shorter than both trims gives nothing.
-        let short: Vec<Vec<EdgePoint>> = (0..3u16).map(|y| vec![point(5, y, 0, 0)]).collect();
-        assert!(label_trimmed(&short, 2, 0).is_empty());
     }
 
     #[test]
