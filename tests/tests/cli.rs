@@ -5,32 +5,11 @@ mod common;
 
 use common::bin;
 use serde_json::Value;
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 
-struct Sim(Child, PathBuf);
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        drop(self.0.stdin.take());
-        let _ = self.0.wait();
-    }
-}
-
-fn serve() -> Sim {
-    let mut child = Command::new(bin("threadcam-sim"))
-        .args(["serve", "--sensor", "320x240", "--exit-on-stdin-close"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    Sim(child, PathBuf::from(line.trim()))
+fn serve() -> common::ServedSim {
+    common::serve_cli(&["--sensor", "320x240"])
 }
 
 fn threadcam(port: &Path, args: &[&str]) -> (Option<i32>, String, String) {

@@ -19,39 +19,17 @@ mod common;
 use common::bin;
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use threadcam_protocol::message::PixelFormat;
 
 /// The link faults, per byte, both directions.
 const FAULTS: &str = "drop=0.0005,flip=0.0001";
 
-struct Sim(Child, PathBuf);
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        drop(self.0.stdin.take());
-        let _ = self.0.wait();
-    }
-}
-
-fn serve(seed: u64) -> Sim {
-    let mut child = Command::new(bin("threadcam-sim"))
-        .args(["serve", "--sensor", "320x240", "--pattern", "--fault"])
-        .arg(format!("{FAULTS},seed={seed}"))
-        .arg("--exit-on-stdin-close")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    Sim(child, PathBuf::from(line.trim()))
+fn serve(seed: u64) -> common::ServedSim {
+    let faults = format!("{FAULTS},seed={seed}");
+    common::serve_cli(&["--sensor", "320x240", "--pattern", "--fault", &faults])
 }
 
 /// xorshift64*: the mix, the kills and the values, from one seed.

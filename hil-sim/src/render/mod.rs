@@ -751,7 +751,9 @@ impl RowRenderer {
         let d_px = d / self.map.mm_per_px_along(p, n);
         let s = if inside { -d_px } else { d_px };
         if let Some(psf) = &self.psf
-            && let Some(t) = self.psf_transmittance(psf, p, w, inside, d, s, n, true)
+            && let Some(t) = self
+                .psf_value(psf, p, w, inside, d, s, n, true)
+                .map(|v| v.t)
         {
             return (t, 0);
         }
@@ -759,26 +761,10 @@ impl RowRenderer {
     }
 
     /// [`BlurModel::Psf`]: the 2-D convolution at pixel `p` (world `w`, inside state,
-    /// distance `d` mm, signed px distance `s`, normal `n` from the outline to `w`), or
-    /// `None` where `Phi(s / sigma)` is exact (the support disc meets no outline, or
-    /// only one straight piece of it). `fast: false` skips the fast paths (tests).
-    #[allow(clippy::too_many_arguments)]
-    fn psf_transmittance(
-        &self,
-        psf: &psf::PsfIntegrator,
-        p: V2,
-        w: V2,
-        inside: bool,
-        d: f64,
-        s: f64,
-        n: V2,
-        fast: bool,
-    ) -> Option<f64> {
-        self.psf_value(psf, p, w, inside, d, s, n, fast)
-            .map(|v| v.t)
-    }
-
-    /// [`RowRenderer::psf_transmittance`] with the integrator's counts.
+    /// distance `d` mm, signed px distance `s`, normal `n` from the outline to `w`),
+    /// with the integrator's counts, or `None` where `Phi(s / sigma)` is exact (the
+    /// support disc meets no outline, or only one straight piece of it). `fast: false`
+    /// skips the fast paths (tests).
     #[allow(clippy::too_many_arguments)]
     fn psf_value(
         &self,
@@ -868,7 +854,8 @@ impl RowRenderer {
         let (d, n) = self.nearest_normal(w);
         let d_px = d / self.map.mm_per_px_along(p, n);
         let s = if inside { -d_px } else { d_px };
-        self.psf_transmittance(&psf, p, w, inside, d, s, n, false)
+        self.psf_value(&psf, p, w, inside, d, s, n, false)
+            .map(|v| v.t)
     }
 
     /// The rod's hard transmittance at pixel-plane point `p` (1 outside, 0 inside):

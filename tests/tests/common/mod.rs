@@ -189,3 +189,34 @@ pub fn stripe_in_process(
     let s = st.finish();
     (s, st.points().to_vec())
 }
+
+/// `threadcam-sim serve` run as a user runs it: its pty path (the first line it
+/// prints) in `.1`; ended by closing its stdin (`--exit-on-stdin-close`) on drop.
+pub struct ServedSim(pub std::process::Child, pub PathBuf);
+
+impl Drop for ServedSim {
+    fn drop(&mut self) {
+        drop(self.0.stdin.take());
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `threadcam-sim serve ARGS --exit-on-stdin-close` and waits for its pty.
+pub fn serve_cli(args: &[&str]) -> ServedSim {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(bin("threadcam-sim"))
+        .arg("serve")
+        .args(args)
+        .arg("--exit-on-stdin-close")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    ServedSim(child, PathBuf::from(line.trim()))
+}
