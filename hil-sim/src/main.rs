@@ -165,6 +165,17 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         faults: args.fault.unwrap_or_default(),
         link: args.link.clone(),
     };
+    // The handlers go in before the port is announced: a script that signals as
+    // soon as it reads the path must still find the link removed.
+    let done = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGHUP,
+    ] {
+        signal_hook::flag::register(sig, done.clone())
+            .with_context(|| format!("handling signal {sig}"))?;
+    }
     let dev = spawn(opts).context("starting the simulated device")?;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{}", dev.path().display())?;
@@ -181,15 +192,6 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
     }
     // Run until a signal, or until stdin closes when asked to; then stop the device
     // (which removes the --link symlink, so it never outlives the pty it names).
-    let done = Arc::new(AtomicBool::new(false));
-    for sig in [
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGINT,
-        signal_hook::consts::SIGHUP,
-    ] {
-        signal_hook::flag::register(sig, done.clone())
-            .with_context(|| format!("handling signal {sig}"))?;
-    }
     if args.exit_on_stdin_close {
         let flag = done.clone();
         std::thread::spawn(move || {
