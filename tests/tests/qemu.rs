@@ -683,8 +683,9 @@ fn sensor_capture_flashes_the_strobe_led() {
 fn protocol_abuse_against_the_mcu_build() {
     let _one = one_at_a_time();
     let Some(qemu) = boot() else { return };
-    // `Raw::responses` always waits this long: enough for QEMU to answer a short frame.
-    let wait = Duration::from_millis(400);
+    // Each step waits for the answers it expects (up to `limit`: QEMU on a loaded
+    // machine is slow), then `settle` more for any it does not.
+    let (limit, settle) = (Duration::from_secs(20), Duration::from_millis(300));
     let mut raw = Raw::open(&qemu.pty);
     // QEMU notices a newly opened pty within a second (it polls while no one has it
     // open): one round trip first, so the fixed waits below start on a live link.
@@ -696,7 +697,7 @@ fn protocol_abuse_against_the_mcu_build() {
 
     // Garbage: two frames that are not frames.
     raw.write(&[0x13, 0x37, 0xff, 0xfe, 0x00, 0x42, 0x00]);
-    let r = raw.responses(wait);
+    let r = raw.responses_n(2, limit, settle);
     assert_eq!(r.len(), 2, "{r:?}");
     assert!(
         r.iter()
@@ -713,7 +714,7 @@ fn protocol_abuse_against_the_mcu_build() {
     bad.extend(&enc[..n]);
     bad.push(0);
     raw.write(&bad);
-    let r = raw.responses(wait);
+    let r = raw.responses_n(1, limit, settle);
     assert_eq!(r.len(), 1, "{r:?}");
     assert_eq!(
         r[0].body,
@@ -729,7 +730,7 @@ fn protocol_abuse_against_the_mcu_build() {
     raw.write(&big);
     raw.send(3, RequestBody::GetConfig);
     // 12 KiB through the one-byte UART: about half a second under QEMU.
-    let r = raw.responses(Duration::from_secs(2));
+    let r = raw.responses_n(2, limit, settle);
     assert_eq!(r.len(), 2, "{r:?}");
     assert!(matches!(
         r[0].body,
@@ -749,7 +750,7 @@ fn protocol_abuse_against_the_mcu_build() {
     unknown.extend(&enc[..n]);
     unknown.push(0);
     raw.write(&unknown);
-    let r = raw.responses(wait);
+    let r = raw.responses_n(1, limit, settle);
     assert_eq!(r.len(), 1, "{r:?}");
     assert_eq!(
         (r[0].id, r[0].body.clone()),
@@ -763,7 +764,7 @@ fn protocol_abuse_against_the_mcu_build() {
     let good = frame(9, RequestBody::GetStats);
     raw.write(&good[..good.len() / 2]);
     raw.write(&good);
-    let r = raw.responses(wait);
+    let r = raw.responses_n(2, limit, settle);
     assert_eq!(r.len(), 2, "{r:?}");
     assert!(matches!(r[1].body, ResponseBody::Stats(_)) && r[1].id == 9);
 
@@ -776,7 +777,7 @@ fn protocol_abuse_against_the_mcu_build() {
             pixels: threadcam_protocol::message::Pixels(&[1, 2, 3]),
         }),
     );
-    let r = raw.responses(wait);
+    let r = raw.responses_n(1, limit, settle);
     assert_eq!(
         r.iter().map(|r| (r.id, r.body.clone())).collect::<Vec<_>>(),
         vec![(10, ResponseBody::Error(DeviceError::NotInjecting))]

@@ -65,8 +65,25 @@ impl Raw {
         }
     }
 
+    /// Writes all of `bytes`, waiting while the device drains the line: QEMU's
+    /// one-byte UART on a loaded machine can leave the pty full for longer than the
+    /// port's read timeout.
     pub fn write(&mut self, bytes: &[u8]) {
-        self.port.write_all(bytes).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            match self.port.write(rest) {
+                Ok(n) => rest = &rest[n..],
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::Interrupted
+                    ) && Instant::now() < deadline => {}
+                Err(e) => panic!("writing {} B to the device: {e}", bytes.len()),
+            }
+        }
         self.port.flush().unwrap();
     }
 
@@ -76,8 +93,25 @@ impl Raw {
 
     /// Responses arriving within `wait`.
     pub fn responses(&mut self, wait: Duration) -> Vec<Response> {
-        let deadline = Instant::now() + wait;
         let mut out = vec![];
+        self.collect(&mut out, Instant::now() + wait);
+        out
+    }
+
+    /// Responses until `n` have arrived (waiting up to `limit`, for a device slowed
+    /// by a loaded machine), then any more that arrive within `settle`: a count
+    /// that does not depend on how fast the device answers.
+    pub fn responses_n(&mut self, n: usize, limit: Duration, settle: Duration) -> Vec<Response> {
+        let deadline = Instant::now() + limit;
+        let mut out = vec![];
+        while out.len() < n && Instant::now() < deadline {
+            self.collect(&mut out, Instant::now() + Duration::from_millis(20));
+        }
+        self.collect(&mut out, Instant::now() + settle);
+        out
+    }
+
+    fn collect(&mut self, out: &mut Vec<Response>, deadline: Instant) {
         let mut buf = [0u8; 512];
         while Instant::now() < deadline {
             let n = match self.port.read(&mut buf) {
@@ -98,7 +132,6 @@ impl Raw {
                 }
             }
         }
-        out
     }
 }
 
