@@ -80,13 +80,12 @@ fn reduced_sweep_meets_the_issue_4_targets() {
         long.len()
     );
     // ...and misses it on short ones. TARGET MISSED: frame 21 (M12, 1.75 mm pitch at
-    // 0.029 mm/px: 60 px per pitch, flanks' straight parts about 33 px) reads -0.154
-    // deg. Not the helix model: the same frame rendered as a flat profile reads -0.122
-    // deg measured planar (`PROBE_FLAT=1 cargo run --release -p threadcam-tests
-    // --example outline_probe -- sweep 21 2740 1824`); the device's flank fits on so
-    // few pixels come out steep (the old sweep's rod at the same scale: -0.045 deg).
+    // 0.029 mm/px: 60 px per pitch, flanks' straight parts about 33 px) reads -0.057
+    // deg (-0.154 before the device's flank end trim, `teeth::FLANK_END_TRIM`: the
+    // points next to a root or crest lie in the blur of the neighbouring edges; two
+    // of them off each end is what the labeller's RAM allows, see BENCHMARKS.md).
     // A regression guard at the figure reached, not the target:
-    const ANGLE_GUARD_DEG: f64 = 0.16;
+    const ANGLE_GUARD_DEG: f64 = 0.07;
     assert!(
         s.angle_deg.p95 <= ANGLE_GUARD_DEG,
         "included angle p95 {} deg (target {} deg)",

@@ -26,6 +26,16 @@
 //! * A component's accumulators are exact sums over its points; two components are
 //!   merged by adding them, so the result does not depend on the merge order.
 //!
+//! # End trim
+//!
+//! [`Labeller::set_end_trim`] leaves the first and last points (in row order) of the
+//! components of chosen classes out of their moments: the pipeline trims two points
+//! off each end of every flank component, whose points next to a crest or root are
+//! pulled by the neighbouring edges' blur (`teeth::FLANK_END_TRIM`). The first points
+//! are skipped as they come; the latest ones are held in the slot (packed, in its
+//! padding) and committed when later points push them out, dropped when the
+//! component closes. The moments stay exact sums over the points kept.
+//!
 //! # Overflow of the accumulators: impossible (proof)
 //!
 //! Columns and rows are `< MAX_COORD = 2^13`, columns strictly increase within a row
@@ -42,8 +52,8 @@
 //! # Capacities
 //!
 //! * `MAX_OPEN` (const generic): components open at once, including ones merged
-//!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (about 112 B each on
-//!   x86-64, 104 B on thumbv7em) + `2 * MAX_OPEN` B free list + a 64 B bitmap of the
+//!   during the current row. RAM `MAX_OPEN * size_of::<Slot>()` (112 B each on
+//!   x86-64 and on thumbv7em, the end trim's held points included) + `2 * MAX_OPEN` B free list + a 64 B bitmap of the
 //!   slots in use (so `MAX_OPEN <= 512`). Overflow: a run that
 //!   needs a new component when none is free is dropped with its points
 //!   ([`Stats::slot_overflows`], [`Stats::points_dropped`]); components later joined
@@ -286,7 +296,132 @@ struct OpenRun {
     start: u16,
     end: u16,
     class: u8,
+    /// Index of its first point in the row's points (for [`RunEnds::of`]), or
+    /// [`FIRST_UNKNOWN`].
+    first: u16,
     moments: Moments,
+}
+
+/// The first two and last two points of a run, packed ([`pack`]): `[first, second,
+/// second to last, last]` (with 1 point `[p0, 0, 0, p0]`, with 2 `[p0, p1, p0, p1]`,
+/// with 3 `[p0, p1, p1, p2]`). Read back from the row's points when a run of an
+/// end-trimmed class is labelled, so that collecting a run costs nothing more.
+#[derive(Clone, Copy, Debug, Default)]
+struct RunEnds([u64; 4]);
+
+impl RunEnds {
+    /// The ends of run `run` (two points or more) of the row's `points`: the points
+    /// [`Labeller::push_row`] accepted ([`accepted`]). Reads four points when the
+    /// run has no rejected point between its own (always, from the edge stage: then,
+    /// and only then, its last point lies `n - 1` after its first), else walks the
+    /// row as `push_row` did: the run's points are the accepted ones in its columns.
+    #[cold]
+    #[inline(never)]
+    fn of(points: &[EdgePoint], run: &OpenRun) -> RunEnds {
+        let n = run.moments.n as usize;
+        let q = |p: &EdgePoint| pack(p.x_q8, p.y_q8, p.weight);
+        let pts = points.get(usize::from(run.first)..).unwrap_or(&[]);
+        if let (Some(a), Some(b), Some(c), Some(d)) = (
+            pts.first(),
+            pts.get(1),
+            n.checked_sub(2).and_then(|i| pts.get(i)),
+            n.checked_sub(1).and_then(|i| pts.get(i)),
+        ) && run.first != FIRST_UNKNOWN
+            && d.col == run.end
+            && accepted(d, None)
+        {
+            return RunEnds([q(a), q(b), q(c), q(d)]);
+        }
+        let mut e = [0u64; 4];
+        let mut k = 0usize;
+        let mut last_col: Option<u16> = None;
+        for p in points {
+            if !accepted(p, last_col) {
+                continue;
+            }
+            last_col = Some(p.col);
+            if p.col > run.end {
+                break;
+            }
+            if p.col < run.start {
+                continue;
+            }
+            if let Some(slot) = e.get_mut(k).filter(|_| k < 2) {
+                *slot = q(p);
+            }
+            e[2] = e[3];
+            e[3] = q(p);
+            k += 1;
+        }
+        RunEnds(e)
+    }
+
+    /// The run's point `i` from its start (of `n`), if it is one of the ends.
+    fn point(&self, n: u32, i: u32) -> Option<u64> {
+        let slot = if i >= n {
+            return None;
+        } else if i < 2 {
+            i
+        } else if i + 2 >= n {
+            4 - (n - i)
+        } else {
+            return None;
+        };
+        self.0.get(slot as usize).copied()
+    }
+}
+
+/// [`OpenRun::first`] of a run that starts past index `u16::MAX - 1` of its row.
+const FIRST_UNKNOWN: u16 = u16::MAX;
+
+/// Whether [`Labeller::push_row`] takes point `p` after the row's accepted point at
+/// `last_col`: coordinates within [`MAX_COORD`], columns strictly increasing.
+fn accepted(p: &EdgePoint, last_col: Option<u16>) -> bool {
+    p.col < MAX_COORD
+        && p.x_q8 < MAX_COORD_Q8
+        && p.y_q8 < MAX_COORD_Q8
+        && last_col.is_none_or(|c| p.col > c)
+}
+
+/// Points left out at each end of an end-trimmed component, at most
+/// ([`Labeller::set_end_trim`]).
+pub const MAX_END_TRIM: u8 = 2;
+
+/// A point packed into 64 bits: x (21 bits), y (21 bits), weight (16 bits).
+const fn pack(x_q8: u32, y_q8: u32, weight: u16) -> u64 {
+    (x_q8 as u64 & 0x1f_ffff) | ((y_q8 as u64 & 0x1f_ffff) << 21) | ((weight as u64) << 42)
+}
+
+/// Adds a packed point to `m`.
+fn add_packed(m: &mut Moments, p: u64) {
+    m.add_point(
+        (p & 0x1f_ffff) as u32,
+        ((p >> 21) & 0x1f_ffff) as u32,
+        (p >> 42) as u16,
+    );
+}
+
+/// The moments of a packed point.
+fn unpacked(p: u64) -> Moments {
+    Moments::of_point(
+        (p & 0x1f_ffff) as u32,
+        ((p >> 21) & 0x1f_ffff) as u32,
+        (p >> 42) as u16,
+    )
+}
+
+impl Moments {
+    /// Removes the moments of a subset of this set's points (exact: the sums were
+    /// built by adding them).
+    fn remove(&mut self, o: &Moments) {
+        self.n = self.n.saturating_sub(o.n);
+        self.sum_w = self.sum_w.wrapping_sub(o.sum_w);
+        self.sum_x = self.sum_x.wrapping_sub(o.sum_x);
+        self.sum_y = self.sum_y.wrapping_sub(o.sum_y);
+        self.sum_xx = self.sum_xx.wrapping_sub(o.sum_xx);
+        self.sum_xy = self.sum_xy.wrapping_sub(o.sum_xy);
+        self.sum_yy = self.sum_yy.wrapping_sub(o.sum_yy);
+    }
 }
 
 /// A run of adjacent columns of one row, labelled with its component slot.
@@ -331,6 +466,17 @@ struct Slot {
     state: State,
     /// Last row in which a run joined this component.
     last_row: u16,
+    /// End trim: points left out at each end of this component (its class's).
+    trim: u8,
+    /// End trim: points still to leave out at the component's start.
+    skip: u8,
+    /// End trim: how many of `held` are in use.
+    held_n: u8,
+    /// End trim: the component's latest points (in `comp`), oldest first
+    /// ([`Slot::hold`]: x and the low bits of y, 32 bits, so that a slot costs no more
+    /// than without them on x86-64 and 8 B more on thumbv7em): taken out if the
+    /// component ends here.
+    held: [u32; MAX_END_TRIM as usize],
 }
 
 impl Slot {
@@ -342,7 +488,145 @@ impl Slot {
         parent: 0,
         state: State::Free,
         last_row: 0,
+        trim: 0,
+        skip: 0,
+        held_n: 0,
+        held: [0; MAX_END_TRIM as usize],
     };
+
+    /// A point to hold, if it can be: weight 1 (every edge point). Packed as x (21
+    /// bits) and the low 11 bits of y; [`Slot::unhold`] restores y from the row of the
+    /// component's latest run, since a held point lies within 4 rows of it (an edge
+    /// point lies within 3 px of its row, and held points are from the last two
+    /// rows). Others are never held (committed at once: exact, only not trimmed).
+    fn hold(p: u64) -> Option<u32> {
+        let (x, y, w) = (p & 0x1f_ffff, (p >> 21) & 0x7ff, p >> 42);
+        (w == 1).then_some((x | (y << 21)) as u32)
+    }
+
+    /// [`Slot::hold`] of a weight-1 point at `x_q8`, `y_q8` (validated: below 2^21).
+    fn hold_xy(x_q8: u64, y_q8: u64) -> u32 {
+        ((x_q8 & 0x1f_ffff) | ((y_q8 & 0x7ff) << 21)) as u32
+    }
+
+    /// The point [`Slot::hold`] packed, the component's latest run being on `row`,
+    /// packed as a run point again.
+    fn unhold(h: u32, row: u16) -> u64 {
+        let (x, low) = (u64::from(h & 0x1f_ffff), u64::from(h >> 21));
+        let base = (u64::from(row) << 8).saturating_sub(4 * 256);
+        let y = base + (low.wrapping_sub(base) & 0x7ff);
+        pack(x as u32, y as u32, 1)
+    }
+
+    /// Adds run `run`'s points to this component, trimming [`Slot::trim`] points at
+    /// each end (0: plain addition): the first `skip` points of the component are
+    /// left out; the latest `trim` (in `comp` like the rest) are remembered in `held`,
+    /// to be taken out when the component closes ([`Slot::closing`]). Call before
+    /// `last_row` moves to the run's row. `ends`: the run's ends if it has two points
+    /// or more and its class is trimmed ([`Table::ends`]).
+    #[inline(always)]
+    fn take(&mut self, run: &OpenRun, ends: &RunEnds) {
+        if self.trim == 0 {
+            self.comp.moments.add(&run.moments);
+            return;
+        }
+        let m = &run.moments;
+        if m.n == 1 {
+            // The common case (a flank: one point per row): its moments are the point.
+            if self.skip > 0 {
+                self.skip -= 1;
+            } else {
+                self.comp.moments.add(m);
+                if m.sum_w == 1 {
+                    self.remember(Slot::hold_xy(m.sum_x, m.sum_y));
+                } else {
+                    // Not holdable: it stays in, and older ones with it.
+                    self.held_n = 0;
+                }
+            }
+            return;
+        }
+        self.take_ends(run, ends);
+    }
+
+    /// [`Slot::take`] of a run of several points: out of line, so that the
+    /// labeller's per-run path stays short.
+    #[cold]
+    #[inline(never)]
+    fn take_ends(&mut self, run: &OpenRun, ends: &RunEnds) {
+        let n = run.moments.n;
+        let t = u32::from(self.trim.min(MAX_END_TRIM));
+        let mut m = run.moments;
+        // Head: the run's first points while the component still skips.
+        let skip = u32::from(self.skip).min(n);
+        for i in 0..skip {
+            if let Some(p) = ends.point(n, i) {
+                m.remove(&unpacked(p));
+            }
+        }
+        self.skip = self.skip.saturating_sub(skip as u8);
+        self.comp.moments.add(&m);
+        // Tail: remember the run's last (up to `t`) points that went in.
+        let keep = (n - skip).min(t);
+        for j in 0..keep {
+            match ends.point(n, n - keep + j).and_then(Slot::hold) {
+                Some(h) => self.remember(h),
+                // Not holdable (weight > 1): it stays in, and older ones with it.
+                None => self.held_n = 0,
+            }
+        }
+    }
+
+    /// Remembers `h` as the latest point, keeping the latest [`Slot::trim`].
+    #[inline(always)]
+    fn remember(&mut self, h: u32) {
+        let n = self.held_n;
+        let [a, b] = &mut self.held;
+        match (n, self.trim) {
+            // The ring full: shift by hand (no memmove call on the MCU).
+            (2, 2) => (*a, *b) = (*b, h),
+            (1, 1) => *a = h,
+            (0, _) => {
+                *a = h;
+                self.held_n = 1;
+            }
+            _ => {
+                *b = h;
+                self.held_n = 2;
+            }
+        }
+    }
+
+    /// The moments of the remembered latest points (their row: `last_row`).
+    fn held_moments(&self) -> Moments {
+        let mut m = Moments::default();
+        for &h in self.held.iter().take(usize::from(self.held_n)) {
+            add_packed(&mut m, Slot::unhold(h, self.last_row));
+        }
+        m
+    }
+
+    /// The component as it closes: without its remembered latest points.
+    fn closing(&self) -> Component {
+        let mut c = self.comp;
+        if self.held_n > 0 {
+            self.drop_held(&mut c);
+        }
+        c
+    }
+
+    /// Takes the remembered latest points out of `c` (out of line: once a component).
+    #[cold]
+    #[inline(never)]
+    fn drop_held(&self, c: &mut Component) {
+        c.moments.remove(&self.held_moments());
+    }
+
+    /// Forgets the remembered latest points (the component continues through a
+    /// merge: they are no end of it).
+    fn commit_held(&mut self) {
+        self.held_n = 0;
+    }
 }
 
 /// Words of [`Table::live`]: `MAX_OPEN <= 32 * LIVE_WORDS` (`Labeller::VALID`).
@@ -363,6 +647,13 @@ struct Table<const MAX_OPEN: usize> {
     stats: Stats,
     /// Cut components into pieces of at least this many points (0: never).
     chunk_points: u32,
+    /// Points left out at each end of a component of a class in `trim_mask`.
+    trim: u8,
+    /// Classes (bit `class`, classes below 32) whose components are end-trimmed.
+    trim_mask: u32,
+    /// The ends of the run being labelled, when it has two points or more and its
+    /// class is end-trimmed (set by [`Labeller::push_row`] just before).
+    ends: RunEnds,
 }
 
 impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
@@ -374,6 +665,9 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             free_len: 0,
             never_used: 0,
             chunk_points: 0,
+            trim: 0,
+            trim_mask: 0,
+            ends: RunEnds([0; 4]),
             stats: Stats {
                 rows: 0,
                 rows_rejected: 0,
@@ -421,6 +715,8 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// Merges root `b` into root `a` (`a != b`).
     fn union(&mut self, a: u16, b: u16) {
         let Some(bs) = self.slot_mut(b) else { return };
+        // b's latest points are no end of the merged component.
+        bs.commit_held();
         let bc = bs.comp;
         bs.state = State::Alias;
         bs.parent = a;
@@ -477,6 +773,15 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
 
     /// Labels a finished run of row `y`: joins, unites or opens components.
     /// `prev` is the previous row's runs, `j` the sweep position in it.
+    /// Points end-trimmed off components of `class`.
+    fn trim_of(&self, class: u8) -> u8 {
+        if class < 32 && self.trim_mask & (1 << class) != 0 {
+            self.trim
+        } else {
+            0
+        }
+    }
+
     fn label_run(
         &mut self,
         run: &OpenRun,
@@ -519,6 +824,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             Some(t) => t,
             None => match self.alloc() {
                 Some(t) => {
+                    let trim = self.trim_of(run.class);
                     if let Some(slot) = self.slot_mut(t) {
                         *slot = Slot {
                             comp: Component {
@@ -528,6 +834,9 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                             parent: t,
                             state: State::Root,
                             last_row: y,
+                            trim,
+                            skip: trim,
+                            ..Slot::EMPTY
                         };
                     }
                     self.stats.opened = self.stats.opened.saturating_add(1);
@@ -541,7 +850,8 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                 }
             },
         };
-        if let Some(slot) = self.slot_mut(label) {
+        let ends = &self.ends;
+        if let Some(slot) = self.slots.get_mut(usize::from(label)) {
             // `Component::absorb` of the run's component (rows `y..=y`, columns
             // `start..=end`, neither incomplete nor split).
             let c = &mut slot.comp;
@@ -549,7 +859,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             c.min_col = c.min_col.min(run.start);
             c.max_row = c.max_row.max(y);
             c.max_col = c.max_col.max(run.end);
-            c.moments.add(&run.moments);
+            slot.take(run, ends);
             slot.comp.incomplete |= incomplete;
             slot.last_row = y;
         }
@@ -595,7 +905,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             State::Root => {
                 s.comp.incomplete |= taint;
                 if all || s.last_row != y {
-                    let c = s.comp;
+                    let c = s.closing();
                     self.release(idx);
                     // A piece cut at the end of the previous row may have
                     // received nothing since.
@@ -604,12 +914,14 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                         sink(c);
                     }
                 } else if chunk > 0 && s.comp.moments.n >= chunk {
-                    // Emit the piece so far; the slot goes on with an empty one.
-                    let mut piece = s.comp;
+                    // Emit the piece so far; the slot goes on with an empty one
+                    // (but for the remembered latest points, which may be its end).
+                    let mut piece = s.closing();
                     piece.split = true;
                     s.comp = Component {
                         class: piece.class,
                         split: true,
+                        moments: s.held_moments(),
                         ..Component::EMPTY
                     };
                     self.stats.closed = self.stats.closed.saturating_add(1);
@@ -670,6 +982,18 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
         self.table.chunk_points = points;
     }
 
+    /// Leaves `points` (at most [`MAX_END_TRIM`]) out of each end of every component
+    /// of the classes in `class_mask` (bit `c` for class `c`): the first points of a
+    /// component in row order, and the last ones before it closes. A merge keeps the
+    /// start of both parts out and its junction in; a cut into pieces
+    /// ([`Labeller::set_chunk_points`]) trims nothing. Only points of weight 1 (every
+    /// edge point's) are held back at the end; heavier ones go in as they come. 0 (the
+    /// default) trims nothing. Kept across frames.
+    pub fn set_end_trim(&mut self, points: u8, class_mask: u32) {
+        self.table.trim = points.min(MAX_END_TRIM);
+        self.table.trim_mask = class_mask;
+    }
+
     /// This frame's counters so far.
     pub fn stats(&self) -> Stats {
         self.table.stats
@@ -722,6 +1046,9 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                     table.stats.points_dropped.saturating_add(run.moments.n);
                 return;
             }
+            if run.moments.n > 1 && table.trim_of(run.class) > 0 {
+                table.ends = RunEnds::of(points, run);
+            }
             let label = table.label_run(run, prev_runs, &mut j, y, taint);
             if let Some(slot) = cur_buf.get_mut(*cur_len) {
                 *slot = Run {
@@ -734,11 +1061,21 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             }
         };
 
-        let mut run: Option<OpenRun> = None;
+        // The run being collected, if `open`: updated in place (an `Option` taken
+        // and set again copies its 100 bytes twice a run on the MCU).
+        let mut run = OpenRun {
+            start: 0,
+            end: 0,
+            class: 0,
+            first: 0,
+            moments: Moments::ZERO,
+        };
+        let mut open = false;
         let mut last_col: Option<u16> = None;
         let mut accepted = 0u32;
         let mut rejected = 0u32;
-        for p in points {
+        for (i, p) in points.iter().enumerate() {
+            // [`accepted`], written out (the same test).
             let ok = p.col < MAX_COORD
                 && p.x_q8 < MAX_COORD_Q8
                 && p.y_q8 < MAX_COORD_Q8
@@ -748,27 +1085,29 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 continue;
             }
             accepted = accepted.saturating_add(1);
-            let adjacent = last_col.is_some_and(|c| u32::from(p.col) == u32::from(c) + 1)
-                && run.as_ref().is_some_and(|r| r.class == p.class);
+            let adjacent = open
+                && run.class == p.class
+                && last_col.is_some_and(|c| u32::from(p.col) == u32::from(c) + 1);
             last_col = Some(p.col);
-            if !adjacent {
-                if let Some(r) = run.take() {
-                    finish_run(&r, &mut cur_len, &mut run_overflow);
+            if adjacent {
+                run.end = p.col;
+                run.moments.add_point(p.x_q8, p.y_q8, p.weight);
+            } else {
+                if open {
+                    finish_run(&run, &mut cur_len, &mut run_overflow);
                 }
+                open = true;
+                run.start = p.col;
+                run.end = p.col;
+                run.class = p.class;
+                // The pipeline's rows hold at most MAX_ROW_POINTS (edges.rs).
+                run.first = u16::try_from(i).unwrap_or(FIRST_UNKNOWN);
                 // Most runs are one point: its moments set, not added to zero.
-                run = Some(OpenRun {
-                    start: p.col,
-                    end: p.col,
-                    class: p.class,
-                    moments: Moments::of_point(p.x_q8, p.y_q8, p.weight),
-                });
-            } else if let Some(r) = run.as_mut() {
-                r.end = p.col;
-                r.moments.add_point(p.x_q8, p.y_q8, p.weight);
+                run.moments = Moments::of_point(p.x_q8, p.y_q8, p.weight);
             }
         }
-        if let Some(r) = run.take() {
-            finish_run(&r, &mut cur_len, &mut run_overflow);
+        if open {
+            finish_run(&run, &mut cur_len, &mut run_overflow);
         }
 
         // Resolve this row's labels to roots before the aliases are freed.
@@ -794,9 +1133,15 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
     pub fn finish(&mut self, sink: &mut impl FnMut(Component)) -> Stats {
         self.table.close(0, true, false, sink);
         let stats = self.table.stats;
-        let chunk = self.table.chunk_points;
+        let (chunk, trim, mask) = (
+            self.table.chunk_points,
+            self.table.trim,
+            self.table.trim_mask,
+        );
         *self = Self::new();
         self.table.chunk_points = chunk;
+        self.table.trim = trim;
+        self.table.trim_mask = mask;
         stats
     }
 }
@@ -1257,6 +1602,116 @@ mod tests {
             total_overflows > 1000,
             "overflow path exercised: {total_overflows}"
         );
+    }
+
+    /// Labels `rows` (each a row's points, in order) with an end trim of `trim`
+    /// points on class 0 and pieces of `chunk` points (0: none).
+    fn label_trimmed(rows: &[Vec<EdgePoint>], trim: u8, chunk: u32) -> Vec<Component> {
+        let mut l: Box<Labeller<16, 16>> = Box::default();
+        l.set_end_trim(trim, 1);
+        l.set_chunk_points(chunk);
+        let mut out = Vec::new();
+        let mut sink = |c: Component| out.push(c);
+        for (y, r) in rows.iter().enumerate() {
+            l.push_row(y as u16, r, &mut sink);
+        }
+        l.finish(&mut sink);
+        out
+    }
+
+    /// Moments of points, in the order given.
+    fn moments_of<'a>(pts: impl IntoIterator<Item = &'a EdgePoint>) -> Moments {
+        let mut m = Moments::default();
+        for p in pts {
+            m.add_point(p.x_q8, p.y_q8, p.weight);
+        }
+        m
+    }
+
+    fn point(col: u16, row: u16, class: u8, sub: u32) -> EdgePoint {
+        EdgePoint {
+            col,
+            x_q8: (u32::from(col) << 8) | sub,
+            y_q8: (u32::from(row) << 8) | (sub / 2),
+            weight: 1,
+            class,
+        }
+    }
+
+    #[test]
+    fn end_trim_leaves_out_the_first_and_last_points_in_row_order() {
+        // A steep line, one point per row, and a shallow one, runs of 1-3 points per
+        // row (points of one row in column order): each loses exactly its first two
+        // and last two points in row order; class 1 (not in the mask) loses none.
+        let steep: Vec<Vec<EdgePoint>> = (0..30u16)
+            .map(|y| vec![point(10 + y / 2, y, 0, (u32::from(y) * 37) % 256)])
+            .collect();
+        let shallow: Vec<Vec<EdgePoint>> = (0..12u16)
+            .map(|y| {
+                let w = 1 + y % 3;
+                (0..w)
+                    .map(|k| point(40 + y + k, y, 0, (u32::from(y + k) * 53) % 256))
+                    .collect()
+            })
+            .collect();
+        for rows in [&steep, &shallow] {
+            let all: Vec<EdgePoint> = rows.iter().flatten().copied().collect();
+            let n = all.len();
+            let got = label_trimmed(rows, 2, 0);
+            assert_eq!(got.len(), 1);
+            assert_eq!(got[0].moments, moments_of(&all[2..n - 2]));
+            // The bounding box still covers every point.
+            assert_eq!(got[0].min_row, 0);
+            assert_eq!(usize::from(got[0].max_row), rows.len() - 1);
+            let other: Vec<Vec<EdgePoint>> = rows
+                .iter()
+                .map(|r| r.iter().map(|p| EdgePoint { class: 1, ..*p }).collect())
+                .collect();
+            assert_eq!(label_trimmed(&other, 2, 0)[0].moments, moments_of(&all));
+            // One point trimmed, and pieces: the pieces add up to the trimmed whole.
+            assert_eq!(
+                label_trimmed(rows, 1, 0)[0].moments,
+                moments_of(&all[1..n - 1])
+            );
+            let mut pieces = Moments::default();
+            for c in label_trimmed(rows, 2, 5) {
+                pieces.add(&c.moments);
+            }
+            assert_eq!(pieces, moments_of(&all[2..n - 2]));
+        }
+    }
+
+    #[test]
+    fn end_trim_keeps_a_junction_and_trims_every_start() {
+        // A V opening upwards: two arms start in row 0 and meet in row 6, one stem
+        // goes on to row 12. Both arms' first two points and the stem's last two are
+        // left out; the points at the junction stay.
+        let mut rows: Vec<Vec<EdgePoint>> = vec![];
+        for y in 0..13u16 {
+            let r = if y < 6 {
+                vec![point(20 + y, y, 0, 100), point(32 - y, y, 0, 50)]
+            } else {
+                vec![point(26, y, 0, 10)]
+            };
+            rows.push(r);
+        }
+        let got = label_trimmed(&rows, 2, 0);
+        assert_eq!(got.len(), 1);
+        let all: Vec<EdgePoint> = rows.iter().flatten().copied().collect();
+        let left_out = [
+            all[0],
+            all[1],
+            all[2],
+            all[3],
+            all[all.len() - 2],
+            all[all.len() - 1],
+        ];
+        let mut want = moments_of(&all);
+        want.remove(&moments_of(&left_out));
+        assert_eq!(got[0].moments, want);
+        // A component shorter than both trims gives nothing.
+        let short: Vec<Vec<EdgePoint>> = (0..3u16).map(|y| vec![point(5, y, 0, 0)]).collect();
+        assert!(label_trimmed(&short, 2, 0).is_empty());
     }
 
     #[test]

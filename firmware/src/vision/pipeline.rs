@@ -70,6 +70,8 @@ impl<const W: usize> Pipeline<W> {
         self.counters = VisionCounters::default();
         self.labeller = Labeller::new();
         self.labeller.set_chunk_points(super::teeth::PIECE_POINTS);
+        self.labeller
+            .set_end_trim(super::teeth::FLANK_END_TRIM, super::teeth::FLANK_CLASS_MASK);
         let v = &config.vision;
         let axes = match config.axis {
             AxisMode::Auto => [true, true],
@@ -439,9 +441,9 @@ mod tests {
     /// lines, teeth, counters) over rendered thread scenes and 72 pathological
     /// frames in every axis mode, some through an offset ROI: the hash was recorded
     /// before the MCU optimisations of issue 6 and must not change with an
-    /// optimisation. Recorded again once, for a deliberate change of the output
-    /// (issue 17: 2-point crest and root fragments kept, `MIN_NARROW_FLAT_POINTS`,
-    /// so the counters and some crest and root points differ). Both edge-stage
+    /// optimisation. Recorded again for deliberate changes of the output only
+    /// (issue 17: 2-point crest and root fragments kept, `MIN_NARROW_FLAT_POINTS`;
+    /// then the flank components' end trim, `FLANK_END_TRIM`). Both edge-stage
     /// paths (the word scan of the MCU, and the plain one) are run and must
     /// agree.
     #[test]
@@ -604,6 +606,6 @@ mod tests {
         }
         // The scenes do have teeth (the property is the hash).
         assert!(teeth > 20, "{teeth} teeth");
-        assert_eq!(hash.0, 411_158_822_906_459_729, "pipeline output hash");
+        assert_eq!(hash.0, 5_887_605_732_773_572_029, "pipeline output hash");
     }
 }
