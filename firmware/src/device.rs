@@ -49,7 +49,8 @@ use threadcam_protocol::message::{
 };
 use threadcam_protocol::postcard_max_size::MaxSize;
 use threadcam_protocol::{
-    Config, DeviceError, EVENT_ID, Features, FrameDecoder, FrameError, FrameSource as Source,
+    Config, DeviceError, EVENT_ID, Features, FrameDecoder, FrameError, FrameSizeProblem,
+    FrameSource as Source,
     MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, StripePageRef, StripeSummary, ThresholdMode,
     Vision, decode_request, encode_response,
 };
@@ -646,13 +647,27 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
 
     fn inject_begin(&mut self, header: InjectHeader, config: Config) -> Answer {
         let InjectHeader { width, height, .. } = header;
-        let size_ok = width > 0
-            && height > 0
-            && usize::from(width) <= MAX_FRAME_WIDTH
-            && usize::from(height) <= MAX_FRAME_HEIGHT;
-        let roi = match Self::roi_for(&config, width, height) {
-            Some(roi) if size_ok => roi,
-            _ => return ResponseBody::Error(DeviceError::FrameSizeInvalid { width, height }),
+        let refuse = |problem| {
+            ResponseBody::Error(DeviceError::FrameSizeInvalid {
+                width,
+                height,
+                problem,
+            })
+        };
+        if width == 0 || height == 0 {
+            return refuse(FrameSizeProblem::Empty);
+        }
+        if usize::from(width) > MAX_FRAME_WIDTH || usize::from(height) > MAX_FRAME_HEIGHT {
+            return refuse(FrameSizeProblem::TooLarge {
+                max_width: u16::try_from(MAX_FRAME_WIDTH).unwrap_or(u16::MAX),
+                max_height: u16::try_from(MAX_FRAME_HEIGHT).unwrap_or(u16::MAX),
+            });
+        }
+        let roi = match (Self::roi_for(&config, width, height), config.roi) {
+            (Some(roi), _) => roi,
+            (None, Some(wanted)) => return refuse(FrameSizeProblem::RoiOutside(wanted)),
+            // `roi_for` gives the whole frame when no ROI is set.
+            (None, None) => return refuse(FrameSizeProblem::Empty),
         };
         self.abandon_injection();
         let frame_id = self.next_frame_id();

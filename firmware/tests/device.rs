@@ -737,3 +737,76 @@ fn a_per_request_configuration_leaves_the_stored_one_alone() {
         ResponseBody::Config(stored)
     );
 }
+
+#[test]
+fn a_refused_frame_size_says_what_the_device_expected() {
+    use threadcam_firmware::{MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH};
+    use threadcam_protocol::FrameSizeProblem;
+    let mut dev = device(64, 32);
+    let roi = Roi {
+        x: 8,
+        y: 4,
+        width: 40,
+        height: 20,
+    };
+    let config = Config {
+        roi: Some(roi),
+        ..Config::default()
+    };
+    assert_eq!(
+        ask(&mut dev, 1, RequestBody::SetConfig(config)),
+        ResponseBody::Config(config)
+    );
+    let refused = |dev: &mut Dev, id, w, h| match ask(dev, id, RequestBody::InjectBegin(header(w, h)))
+    {
+        ResponseBody::Error(e @ DeviceError::FrameSizeInvalid { .. }) => e,
+        other => panic!("{w}x{h}: {other:?}"),
+    };
+    // 47 x 24 cannot hold a ROI that ends at column 48.
+    let e = refused(&mut dev, 2, 47, 24);
+    assert_eq!(
+        e,
+        DeviceError::FrameSizeInvalid {
+            width: 47,
+            height: 24,
+            problem: FrameSizeProblem::RoiOutside(roi),
+        }
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("ROI 40x20 at (8, 4)") && text.contains("at least 48x24 px"),
+        "{text}"
+    );
+    assert!(text.contains("`roi`"), "names the key that changes it: {text}");
+    // The smallest frame that holds the ROI is taken.
+    assert!(matches!(
+        ask(&mut dev, 3, RequestBody::InjectBegin(header(48, 24))),
+        ResponseBody::InjectReady { .. }
+    ));
+    assert_eq!(
+        refused(&mut dev, 4, 0, 24),
+        DeviceError::FrameSizeInvalid {
+            width: 0,
+            height: 24,
+            problem: FrameSizeProblem::Empty,
+        }
+    );
+    let wide = u16::try_from(MAX_FRAME_WIDTH + 1).unwrap();
+    let e = refused(&mut dev, 5, wide, 24);
+    assert_eq!(
+        e,
+        DeviceError::FrameSizeInvalid {
+            width: wide,
+            height: 24,
+            problem: FrameSizeProblem::TooLarge {
+                max_width: MAX_FRAME_WIDTH as u16,
+                max_height: MAX_FRAME_HEIGHT as u16,
+            },
+        }
+    );
+    assert!(
+        e.to_string()
+            .contains(&format!("up to {MAX_FRAME_WIDTH}x{MAX_FRAME_HEIGHT} px")),
+        "{e}"
+    );
+}

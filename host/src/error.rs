@@ -1,7 +1,7 @@
 //! Host errors: each says what failed and carries the details a script needs.
 
 use std::path::PathBuf;
-use threadcam_protocol::{DeviceError, FrameError};
+use threadcam_protocol::{DeviceError, FrameError, FrameSizeProblem};
 
 /// Everything that can go wrong talking to a device.
 #[derive(Debug, thiserror::Error)]
@@ -56,8 +56,9 @@ pub enum HostError {
         /// Ours.
         host: u16,
     },
-    /// The device refused the request.
-    #[error("device refused {request}: {error} (code {code})", code = error.code())]
+    /// The device refused the request. A refusal the user can act on ends with what
+    /// to do with this CLI (e.g. the `config set` flag that changes the ROI).
+    #[error("{}", device_refusal(request, error))]
     Device {
         /// The request.
         request: &'static str,
@@ -101,6 +102,21 @@ pub enum HostError {
         /// What came back.
         got: String,
     },
+}
+
+fn device_refusal(request: &str, error: &DeviceError) -> String {
+    let mut text = format!("device refused {request}: {error} (code {})", error.code());
+    if let DeviceError::FrameSizeInvalid {
+        problem: FrameSizeProblem::RoiOutside(_),
+        ..
+    } = error
+    {
+        text.push_str(
+            "; `threadcam config set --port PORT --roi full` (or --roi X,Y,WIDTH,HEIGHT) \
+             changes the ROI the device holds",
+        );
+    }
+    text
 }
 
 fn config_not_applied(cause: &HostError, holds: Option<&threadcam_protocol::Config>) -> String {

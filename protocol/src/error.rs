@@ -5,6 +5,7 @@
 
 use core::fmt;
 use postcard::experimental::max_size::MaxSize;
+use crate::config::Roi;
 use serde::{Deserialize, Serialize};
 
 /// Why a received frame was dropped. The receiver counts each kind
@@ -184,6 +185,26 @@ impl fmt::Display for Milli {
     }
 }
 
+/// Why an injected frame's size was refused ([`DeviceError::FrameSizeInvalid`]),
+/// with what the device expected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum FrameSizeProblem {
+    /// The width or the height is zero.
+    Empty,
+    /// Wider or taller than the device processes.
+    TooLarge {
+        /// Widest frame the device processes, pixels.
+        max_width: u16,
+        /// Tallest frame the device processes, pixels.
+        max_height: u16,
+    },
+    /// The frame does not contain the ROI of the configuration it would be processed
+    /// with (the one in force, or the one `InjectBeginWith` carried). A ROI is
+    /// validated against the sensor, so a frame smaller than the sensor needs a ROI
+    /// that fits it (configuration key `roi`; `None` is the whole frame).
+    RoiOutside(Roi),
+}
+
 /// An error reply from the device to one request. Nothing was changed on the device.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum DeviceError {
@@ -217,12 +238,15 @@ pub enum DeviceError {
         row: u16,
     },
     /// The injected frame's size is zero, larger than the device can process, or
-    /// does not contain the configured ROI.
+    /// does not contain the configured ROI; `problem` says which, with what the
+    /// device expected.
     FrameSizeInvalid {
         /// Declared width in pixels.
         width: u16,
         /// Declared height in pixels.
         height: u16,
+        /// Which limit the size broke.
+        problem: FrameSizeProblem,
     },
     /// The board's sensor failed to deliver a frame.
     SensorFault,
@@ -287,8 +311,34 @@ impl fmt::Display for DeviceError {
             DeviceError::RowSegmentInvalid { row } => {
                 write!(f, "row segment of row {row} does not fit the frame")
             }
-            DeviceError::FrameSizeInvalid { width, height } => {
-                write!(f, "frame size {width}x{height} not accepted")
+            DeviceError::FrameSizeInvalid {
+                width,
+                height,
+                problem,
+            } => {
+                write!(f, "frame size {width}x{height} not accepted: ")?;
+                match problem {
+                    FrameSizeProblem::Empty => write!(f, "width and height must be at least 1 px"),
+                    FrameSizeProblem::TooLarge {
+                        max_width,
+                        max_height,
+                    } => write!(
+                        f,
+                        "the device processes frames up to {max_width}x{max_height} px"
+                    ),
+                    FrameSizeProblem::RoiOutside(roi) => write!(
+                        f,
+                        "it does not contain the configured ROI {}x{} at ({}, {}), which \
+                         needs a frame of at least {}x{} px; inject a frame that large or \
+                         change the configuration's `roi` (none: the whole frame)",
+                        roi.width,
+                        roi.height,
+                        roi.x,
+                        roi.y,
+                        u32::from(roi.x).saturating_add(u32::from(roi.width)),
+                        u32::from(roi.y).saturating_add(u32::from(roi.height)),
+                    ),
+                }
             }
             DeviceError::SensorFault => write!(f, "sensor failed to deliver a frame"),
             DeviceError::Busy => write!(

@@ -23,7 +23,7 @@ pub mod message;
 pub use postcard::experimental::max_size as postcard_max_size;
 
 pub use config::{AxisMode, Config, Mode, Roi, StripeParams, ThresholdMode, VisionParams};
-pub use error::{ConfigError, DeviceError, FrameError};
+pub use error::{ConfigError, DeviceError, FrameError, FrameSizeProblem};
 pub use features::{
     Axis, Features, FlankLine, FrameSource, FrameStats, Hand, Point, Side, StripePage,
     StripePageRef, StripePoint, StripeSummary, Tooth, Vision, VisionCounters,
@@ -39,4 +39,4 @@ pub use message::{
 
 /// Version of the wire encoding. Bumped on every change to any message's encoding;
 /// the handshake (`Hello` → `Info`) compares it.
-pub const PROTOCOL_VERSION: u16 = 4;
+pub const PROTOCOL_VERSION: u16 = 5;

@@ -118,6 +118,26 @@ fn frame_error() -> impl Strategy<Value = FrameError> {
     ]
 }
 
+fn frame_size_problem() -> impl Strategy<Value = FrameSizeProblem> {
+    prop_oneof![
+        Just(FrameSizeProblem::Empty),
+        (any::<u16>(), any::<u16>()).prop_map(|(max_width, max_height)| {
+            FrameSizeProblem::TooLarge {
+                max_width,
+                max_height,
+            }
+        }),
+        (any::<u16>(), any::<u16>(), any::<u16>(), any::<u16>()).prop_map(
+            |(x, y, width, height)| FrameSizeProblem::RoiOutside(Roi {
+                x,
+                y,
+                width,
+                height
+            })
+        ),
+    ]
+}
+
 fn device_error() -> impl Strategy<Value = DeviceError> {
     let config_error = prop_oneof![
         (any::<u16>(), any::<u16>()).prop_map(|(sensor_width, sensor_height)| {
@@ -148,8 +168,13 @@ fn device_error() -> impl Strategy<Value = DeviceError> {
             }
         }),
         any::<u16>().prop_map(|row| DeviceError::RowSegmentInvalid { row }),
-        (any::<u16>(), any::<u16>())
-            .prop_map(|(width, height)| DeviceError::FrameSizeInvalid { width, height }),
+        (any::<u16>(), any::<u16>(), frame_size_problem()).prop_map(|(width, height, problem)| {
+            DeviceError::FrameSizeInvalid {
+                width,
+                height,
+                problem,
+            }
+        }),
         Just(DeviceError::SensorFault),
         Just(DeviceError::Busy),
         (any::<u32>(), any::<u32>())

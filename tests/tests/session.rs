@@ -476,3 +476,29 @@ fn a_stopped_simulator_removes_its_link() {
         );
     }
 }
+
+/// Issue 18, messages: an injection refused because the frame does not contain the
+/// device's ROI says which ROI the device holds, the smallest frame that holds it,
+/// and the flag that changes it (bad input, exit 2).
+#[test]
+fn a_frame_refused_for_the_roi_says_what_to_do() {
+    let dir = tmpdir("session", "roi-refusal");
+    let png = noise_png(&dir, "small.png", 200, 100, 3);
+    let dev = sim(320, 240, None);
+    let port = dev.path().to_str().unwrap().to_owned();
+    let (code, _, err) = threadcam(&["config", "set", "--port", &port, "--roi", "20,10,250,200"]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err) = threadcam(&["capture", "--port", &port, "--inject", png.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("frame size 200x100 not accepted"), "{err}");
+    assert!(
+        err.contains("ROI 250x200 at (20, 10)") && err.contains("at least 270x210 px"),
+        "says which ROI the device holds and what it needs: {err}"
+    );
+    assert!(err.contains("config set --port PORT --roi full"), "{err}");
+    // Doing what it says makes the injection work.
+    let (code, _, err) = threadcam(&["config", "set", "--port", &port, "--roi", "full"]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err) = threadcam(&["capture", "--port", &port, "--inject", png.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+}
