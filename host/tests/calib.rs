@@ -1,7 +1,8 @@
 //! Calibration and world mapping (issue 5 items 2-4, issue 4 item 2).
 //!
-//! Reference data: seed 000 Eq. (5) and Figure 25; Zhang's 1998 files in
-//! `../shared/data/zhang/` (skipped, loudly, where that folder is absent).
+//! Reference data: seed 000 Eq. (5) and Figure 25; Zhang's 1998 files in the
+//! repository's `tests/data/zhang` (its SOURCE.md says where they came from; a
+//! missing file fails the test).
 
 use nalgebra::Matrix3;
 use rand::{RngExt, SeedableRng};
@@ -190,14 +191,15 @@ fn bad_calibration_files_are_typed_errors() {
     ));
 }
 
-fn zhang_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/zhang");
-    if d.join("Model.txt").exists() {
-        Some(d)
-    } else {
-        eprintln!("SKIP: {} not present", d.display());
-        None
-    }
+/// Zhang's files in the repository (`tests/data/zhang`, see its `SOURCE.md`).
+fn zhang_dir() -> PathBuf {
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/zhang");
+    assert!(
+        d.join("Model.txt").is_file(),
+        "{} is missing: it is part of the repository",
+        d.display()
+    );
+    d
 }
 
 fn zhang_data(d: &Path) -> (Points, Vec<Points>) {
@@ -212,7 +214,7 @@ const ZHANG: [f64; 7] = [
 
 #[test]
 fn zhang_published_parameters_reproject_at_0_336_px() {
-    let Some(d) = zhang_dir() else { return };
+    let d = zhang_dir();
     let (model, views) = zhang_data(&d);
     assert_eq!(model.len(), 256);
     let text =
@@ -250,7 +252,7 @@ fn zhang_published_parameters_reproject_at_0_336_px() {
 
 #[test]
 fn zhang_data_reproduces_the_published_calibration() {
-    let Some(d) = zhang_dir() else { return };
+    let d = zhang_dir();
     let (model, views) = zhang_data(&d);
     let opts = ZhangOptions {
         distortion: DistortionModel::K1K2,
@@ -309,7 +311,7 @@ fn zhang_data_reproduces_the_published_calibration() {
 
 #[test]
 fn zhang_data_without_distortion_matches_the_secondary_result() {
-    let Some(d) = zhang_dir() else { return };
+    let d = zhang_dir();
     let (model, views) = zhang_data(&d);
     let opts = ZhangOptions {
         distortion: DistortionModel::None,
@@ -704,7 +706,7 @@ fn tmp(name: &str) -> PathBuf {
 
 #[test]
 fn cli_calibrate_on_zhang_data_writes_the_file_and_map_uses_it() {
-    let Some(d) = zhang_dir() else { return };
+    let d = zhang_dir();
     let out = tmp("zhang.json");
     let mut args: Vec<String> = vec!["calibrate".into(), "--points".into()];
     args.push(d.join("Model.txt").display().to_string());
@@ -911,7 +913,7 @@ fn new_subcommands_have_help() {
 
 #[test]
 fn main_image_picks_the_world_frame() {
-    let Some(d) = zhang_dir() else { return };
+    let d = zhang_dir();
     let (model, views) = zhang_data(&d);
     for main in [0, 2] {
         let opts = ZhangOptions {
@@ -934,4 +936,78 @@ fn main_image_picks_the_world_frame() {
         }
         assert!((worst - rep.views[main].max_px).abs() < 1e-6, "{worst}");
     }
+}
+
+/// `threadcam calibrate --points` on Zhang's model and views `views` (1-based).
+fn calibrate_zhang_args(views: std::ops::RangeInclusive<usize>, out: &Path) -> Vec<String> {
+    let d = zhang_dir();
+    let mut args: Vec<String> = vec!["calibrate".into(), "--points".into()];
+    args.push(d.join("Model.txt").display().to_string());
+    for i in views {
+        args.push(d.join(format!("data{i}.txt")).display().to_string());
+    }
+    for a in ["--distortion", "k1k2", "--out"] {
+        args.push(a.into());
+    }
+    args.push(out.display().to_string());
+    args
+}
+
+/// Issue 18 item 12: `calibrate --out` over a valid calibration, in a process whose
+/// file-size limit (RLIMIT_FSIZE, `ulimit -f 1`: 512 or 1024 bytes) stops the write
+/// halfway (SIGXFSZ ignored, so the write fails with EFBIG as on a full disk), fails
+/// naming the file and the cause, and leaves the old file byte for byte, with no
+/// temporary file behind. A writer that truncates the old file first (a plain
+/// `std::fs::write`, tried) leaves the first 512 bytes of the new one instead.
+#[test]
+fn a_failed_write_leaves_the_old_calibration_untouched() {
+    let dir = tmp("atomic-dir");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("cal.json");
+    let args = calibrate_zhang_args(1..=5, &out);
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = threadcam(&refs, None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let old = std::fs::read(&out).unwrap();
+    assert!(
+        old.len() > 1024,
+        "the file must exceed the limit: {} B",
+        old.len()
+    );
+    Calibration::load(&out).unwrap();
+
+    // Another calibration (four views) over it, under the limit.
+    let mut args: Vec<String> = vec![
+        "-c".into(),
+        "trap '' XFSZ; ulimit -f 1 && exec \"$0\" \"$@\"".into(),
+        env!("CARGO_BIN_EXE_threadcam").into(),
+    ];
+    args.extend(calibrate_zhang_args(1..=4, &out));
+    let o = std::process::Command::new("sh")
+        .args(&args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code().is_some_and(|c| c != 0),
+        "not an error exit (0, or killed by a signal): {:?} {err}",
+        o.status
+    );
+    assert!(
+        err.contains("cal.json") && err.contains("File too large"),
+        "names the file and the cause: {err}"
+    );
+    let now = std::fs::read(&out).unwrap();
+    assert!(
+        now == old,
+        "the old calibration ({} B) was changed: now {} B",
+        old.len(),
+        now.len()
+    );
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "cal.json")
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
 }
