@@ -25,7 +25,11 @@
 //! - The last processed frame's features stay in the reply buffer's source until the
 //!   next frame ends: `GetFeatures` sends them again. Frame ids are never reused
 //!   within a power cycle (an abandoned injection consumes its id), so a frame id
-//!   names one frame.
+//!   names one frame. The device also keeps the id of the request that started that
+//!   frame (`Capture`, `CaptureWith`, `InjectBegin`, `InjectBeginWith`; none for a
+//!   trigger capture, forgotten at a `Hello`): `GetFeaturesFor` by that id sends the
+//!   features to a host that lost every answer to its `Capture` and so never learnt
+//!   the frame id.
 //! - A rejected request changes nothing: configuration and row segments are checked
 //!   whole before anything is written.
 //! - Nothing that arrives from the link or the sensor can make it panic: all indexing
@@ -50,9 +54,8 @@ use threadcam_protocol::message::{
 use threadcam_protocol::postcard_max_size::MaxSize;
 use threadcam_protocol::{
     Config, DeviceError, EVENT_ID, Features, FrameDecoder, FrameError, FrameSizeProblem,
-    FrameSource as Source,
-    MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, StripePageRef, StripeSummary, ThresholdMode,
-    Vision, decode_request, encode_response,
+    FrameSource as Source, MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, StripePageRef,
+    StripeSummary, ThresholdMode, Vision, decode_request, encode_response,
 };
 
 /// Largest encoded `LinkError` response: id, tag and error (postcard `MaxSize`), CRC,
@@ -97,6 +100,8 @@ pub struct LinkFault<E>(pub E);
 struct Injection {
     header: InjectHeader,
     frame_id: u32,
+    /// The id of the `InjectBegin` / `InjectBeginWith` that opened the frame.
+    request_id: u32,
     next_row: u16,
     next_offset: u16,
     /// [`Clock::now_ms`] when the host last sent a request for this frame.
@@ -201,6 +206,9 @@ struct Core<P> {
     link_baseline: LinkCounters,
     /// The frame whose stripe points the engine holds (stripe mode), if any.
     stripe_frame: Option<u32>,
+    /// The id of the request that started the frame in `features`, if a request of
+    /// this session did (`GetFeaturesFor`).
+    features_request: Option<u32>,
 }
 
 impl<L, F, S, T, D, C, P> Device<L, F, S, T, D, C, P>
@@ -239,6 +247,7 @@ where
                 trigger_was_high: false,
                 link_baseline: LinkCounters::default(),
                 stripe_frame: None,
+                features_request: None,
             },
         }
     }
@@ -327,7 +336,9 @@ where
             return Ok(false);
         }
         let config = self.core.config;
-        let body = self.core.capture(&mut self.board, Source::Trigger, config);
+        let body = self
+            .core
+            .capture(&mut self.board, Source::Trigger, config, None);
         self.core.answered = None;
         self.core.send(EVENT_ID, body, &mut self.board.link)?;
         Ok(true)
@@ -402,7 +413,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
             return self.flush(&mut board.link);
         }
         self.stats.requests = self.stats.requests.saturating_add(1);
-        let body = self.execute(req.body, link, board);
+        let body = self.execute(req.id, req.body, link, board);
         if matches!(body, ResponseBody::Error(_)) {
             self.stats.errors = self.stats.errors.saturating_add(1);
         }
@@ -413,6 +424,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
 
     fn execute<L, F, S, T, D, C>(
         &mut self,
+        id: u32,
         body: RequestBody<'_>,
         link: &LinkCounters,
         board: &mut Board<L, F, S, T, D, C>,
@@ -425,8 +437,10 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         match body {
             RequestBody::Hello { protocol_version } => {
                 if protocol_version == PROTOCOL_VERSION {
-                    // A new session: whatever the last one left open is abandoned.
+                    // A new session: whatever the last one left open is abandoned,
+                    // and its request ids name nothing any more.
                     self.abandon_injection();
+                    self.features_request = None;
                     ResponseBody::Info(self.info(board))
                 } else {
                     ResponseBody::Error(DeviceError::UnsupportedVersion {
@@ -443,16 +457,26 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
                 }
                 Err(e) => e,
             },
-            RequestBody::Capture => self.capture_request(self.config, board),
+            RequestBody::Capture => self.capture_request(id, self.config, board),
             RequestBody::CaptureWith(config) => match self.check_config(&config, board) {
-                Ok(()) => self.capture_request(config, board),
+                Ok(()) => self.capture_request(id, config, board),
                 Err(e) => e,
             },
-            RequestBody::InjectBegin(header) => self.inject_begin(header, self.config),
+            RequestBody::InjectBegin(header) => self.inject_begin(id, header, self.config),
             RequestBody::InjectBeginWith(header, config) => {
                 match self.check_config(&config, board) {
-                    Ok(()) => self.inject_begin(header, config),
+                    Ok(()) => self.inject_begin(id, header, config),
                     Err(e) => e,
+                }
+            }
+            RequestBody::GetFeaturesFor { request_id } => {
+                if request_id != EVENT_ID && self.features_request == Some(request_id) {
+                    ResponseBody::Features(FeaturesReady)
+                } else {
+                    ResponseBody::Error(DeviceError::NoFeaturesFor {
+                        request_id,
+                        last: self.features.frame_id,
+                    })
                 }
             }
             RequestBody::GetFeatures { frame_id } => {
@@ -508,6 +532,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
     /// injected frame is open.
     fn capture_request<L, F, S, T, D, C>(
         &mut self,
+        id: u32,
         config: Config,
         board: &mut Board<L, F, S, T, D, C>,
     ) -> Answer
@@ -519,7 +544,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         if self.injection.is_some() {
             ResponseBody::Error(DeviceError::Busy)
         } else {
-            self.capture(board, Source::Sensor, config)
+            self.capture(board, Source::Sensor, config, Some(id))
         }
     }
 
@@ -557,6 +582,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         board: &mut Board<L, F, S, T, D, C>,
         source: Source,
         config: Config,
+        request_id: Option<u32>,
     ) -> Answer
     where
         F: FrameSource,
@@ -587,7 +613,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
             self.pipeline.borrow_mut().push_row(y, row);
         }
         self.stats.frames_from_sensor = self.stats.frames_from_sensor.saturating_add(1);
-        self.finish_frame(source, width, height)
+        self.finish_frame(source, width, height, request_id)
     }
 
     /// Resets the statistics and the vision pipeline for a frame of `roi` processed
@@ -605,8 +631,17 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         ResponseBody::Error(DeviceError::SensorFault)
     }
 
-    fn finish_frame(&mut self, source: Source, width: u16, height: u16) -> Answer {
+    /// Ends the frame in progress: its features into `self.features`, started by
+    /// request `request_id` (`None`: by the trigger).
+    fn finish_frame(
+        &mut self,
+        source: Source,
+        width: u16,
+        height: u16,
+        request_id: Option<u32>,
+    ) -> Answer {
         self.frame_counter = self.next_frame_id();
+        self.features_request = request_id;
         self.stats.frames_processed = self.stats.frames_processed.saturating_add(1);
         let stats = self.accumulator.finish();
         let threshold = match self.frame_config.threshold {
@@ -645,7 +680,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.stats.injections_abandoned = self.stats.injections_abandoned.saturating_add(1);
     }
 
-    fn inject_begin(&mut self, header: InjectHeader, config: Config) -> Answer {
+    fn inject_begin(&mut self, request_id: u32, header: InjectHeader, config: Config) -> Answer {
         let InjectHeader { width, height, .. } = header;
         let refuse = |problem| {
             ResponseBody::Error(DeviceError::FrameSizeInvalid {
@@ -677,6 +712,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.injection = Some(Injection {
             header,
             frame_id,
+            request_id,
             next_row: 0,
             next_offset: 0,
             touched_ms: self.now_ms,
@@ -747,7 +783,12 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         self.stats.frames_injected = self.stats.frames_injected.saturating_add(1);
         // The id announced in InjectReady; a sensor capture cannot intervene.
         self.frame_counter = inj.frame_id.wrapping_sub(1);
-        self.finish_frame(Source::Injected, inj.header.width, inj.header.height)
+        self.finish_frame(
+            Source::Injected,
+            inj.header.width,
+            inj.header.height,
+            Some(inj.request_id),
+        )
     }
 
     /// Encodes `body` under `id` into the reply buffer and sends it; features are

@@ -757,11 +757,11 @@ fn a_refused_frame_size_says_what_the_device_expected() {
         ask(&mut dev, 1, RequestBody::SetConfig(config)),
         ResponseBody::Config(config)
     );
-    let refused = |dev: &mut Dev, id, w, h| match ask(dev, id, RequestBody::InjectBegin(header(w, h)))
-    {
-        ResponseBody::Error(e @ DeviceError::FrameSizeInvalid { .. }) => e,
-        other => panic!("{w}x{h}: {other:?}"),
-    };
+    let refused =
+        |dev: &mut Dev, id, w, h| match ask(dev, id, RequestBody::InjectBegin(header(w, h))) {
+            ResponseBody::Error(e @ DeviceError::FrameSizeInvalid { .. }) => e,
+            other => panic!("{w}x{h}: {other:?}"),
+        };
     // 47 x 24 cannot hold a ROI that ends at column 48.
     let e = refused(&mut dev, 2, 47, 24);
     assert_eq!(
@@ -777,7 +777,10 @@ fn a_refused_frame_size_says_what_the_device_expected() {
         text.contains("ROI 40x20 at (8, 4)") && text.contains("at least 48x24 px"),
         "{text}"
     );
-    assert!(text.contains("`roi`"), "names the key that changes it: {text}");
+    assert!(
+        text.contains("`roi`"),
+        "names the key that changes it: {text}"
+    );
     // The smallest frame that holds the ROI is taken.
     assert!(matches!(
         ask(&mut dev, 3, RequestBody::InjectBegin(header(48, 24))),
@@ -808,5 +811,117 @@ fn a_refused_frame_size_says_what_the_device_expected() {
         e.to_string()
             .contains(&format!("up to {MAX_FRAME_WIDTH}x{MAX_FRAME_HEIGHT} px")),
         "{e}"
+    );
+}
+
+#[test]
+fn get_features_for_finds_the_frame_a_request_started() {
+    let mut dev = device(64, 32);
+    let no =
+        |request_id, last| ResponseBody::Error(DeviceError::NoFeaturesFor { request_id, last });
+    assert_eq!(
+        ask(&mut dev, 1, RequestBody::GetFeaturesFor { request_id: 1 }),
+        no(1, 0)
+    );
+    // A capture whose answer the host never saw: its frame by the request's id.
+    let ResponseBody::Features(f) = ask(&mut dev, 50, RequestBody::Capture) else {
+        panic!()
+    };
+    assert_eq!(f.source, Source::Sensor);
+    assert_eq!(
+        ask(&mut dev, 51, RequestBody::GetFeaturesFor { request_id: 50 }),
+        ResponseBody::Features(f.clone())
+    );
+    // Another request's id, the event id and a request that started no frame.
+    assert_eq!(
+        ask(&mut dev, 52, RequestBody::GetFeaturesFor { request_id: 49 }),
+        no(49, f.frame_id)
+    );
+    assert_eq!(
+        ask(
+            &mut dev,
+            53,
+            RequestBody::GetFeaturesFor {
+                request_id: EVENT_ID
+            }
+        ),
+        no(EVENT_ID, f.frame_id)
+    );
+    assert_eq!(
+        ask(&mut dev, 54, RequestBody::GetFeaturesFor { request_id: 52 }),
+        no(52, f.frame_id)
+    );
+    // A rejected configuration starts no frame: the capture's frame is still there.
+    let bad = Config {
+        roi: Some(Roi {
+            x: 60,
+            y: 0,
+            width: 20,
+            height: 20,
+        }),
+        ..Config::default()
+    };
+    assert!(matches!(
+        ask(&mut dev, 55, RequestBody::CaptureWith(bad)),
+        ResponseBody::Error(DeviceError::InvalidConfig(_))
+    ));
+    assert_eq!(
+        ask(&mut dev, 56, RequestBody::GetFeaturesFor { request_id: 50 }),
+        ResponseBody::Features(f.clone())
+    );
+    // An injected frame is found by its InjectBegin; it replaces the capture's.
+    let ResponseBody::Features(g) = inject(&mut dev, 100, 40, 8, |x, y| (x * 3 + y) as u8) else {
+        panic!()
+    };
+    assert_eq!(
+        ask(
+            &mut dev,
+            200,
+            RequestBody::GetFeaturesFor { request_id: 100 }
+        ),
+        ResponseBody::Features(g.clone())
+    );
+    assert_eq!(
+        ask(
+            &mut dev,
+            201,
+            RequestBody::GetFeaturesFor { request_id: 50 }
+        ),
+        no(50, g.frame_id)
+    );
+    // A trigger capture is started by no request.
+    dev.board_mut().trigger.high = true;
+    let events = run(&mut dev);
+    assert_eq!(events.len(), 1);
+    assert_eq!(events[0].id, EVENT_ID);
+    assert_eq!(
+        ask(
+            &mut dev,
+            202,
+            RequestBody::GetFeaturesFor { request_id: 100 }
+        ),
+        no(100, g.frame_id + 1)
+    );
+    // A new session's Hello forgets the old session's request ids.
+    let ResponseBody::Features(h) = ask(&mut dev, 300, RequestBody::Capture) else {
+        panic!()
+    };
+    assert!(matches!(
+        ask(
+            &mut dev,
+            301,
+            RequestBody::Hello {
+                protocol_version: PROTOCOL_VERSION
+            }
+        ),
+        ResponseBody::Info(_)
+    ));
+    assert_eq!(
+        ask(
+            &mut dev,
+            302,
+            RequestBody::GetFeaturesFor { request_id: 300 }
+        ),
+        no(300, h.frame_id)
     );
 }

@@ -9,7 +9,9 @@
 //! a session clears the device's stored reply in any case.
 //!
 //! Lost answers never turn work the device did into a failure: the features of an
-//! injected frame whose last answer was lost are fetched again (`GetFeatures`), and
+//! injected frame whose last answer was lost are fetched again (`GetFeatures`), those
+//! of a sensor capture whose every answer was lost by the id of the `Capture` request
+//! (`GetFeaturesFor`: the host never learnt that frame's id), and
 //! a `SetConfig` that failed is followed by a read-back of what the device holds
 //! ([`Client::set_config_verified`]). An injection interrupted by SIGINT / SIGTERM
 //! (see [`crate::interrupt`]) or by any error is aborted on the device (`InjectAbort`).
@@ -180,9 +182,20 @@ impl Client {
     /// Sends `body` and waits for its answer, retrying as the module docs say. A
     /// device error is returned as [`HostError::Device`].
     pub fn request(&mut self, body: RequestBody<'_>) -> Result<ResponseBody, HostError> {
-        let name = body.name();
+        let id = self.take_id();
+        self.request_as(id, body)
+    }
+
+    /// A fresh request id (never [`EVENT_ID`]).
+    fn take_id(&mut self) -> u32 {
         let id = self.next_id;
         self.next_id = self.next_id.wrapping_add(1).max(1);
+        id
+    }
+
+    /// [`Client::request`] under the id `id` (from [`Client::take_id`]).
+    fn request_as(&mut self, id: u32, body: RequestBody<'_>) -> Result<ResponseBody, HostError> {
+        let name = body.name();
         let mut frame = vec![0u8; MAX_ENCODED_FRAME_LEN];
         let n = encode_request(&Request { id, body }, &mut frame).map_err(|_| {
             HostError::Unexpected {
@@ -363,14 +376,56 @@ impl Client {
 
     /// Captures a sensor frame and processes it with `config` (`CaptureWith`: the
     /// configuration in force is not changed), or with the one in force (`None`).
+    ///
+    /// If every attempt lost its answer (a timeout or a link error), the device may
+    /// have processed the frame all the same: its features are fetched by the
+    /// request's id (`GetFeaturesFor`, up to [`REFETCH_REQUESTS`] requests). The
+    /// capture fails only when the device says that request started no frame (then
+    /// with the capture's own error) or cannot be reached.
     pub fn capture_with(&mut self, config: Option<Config>) -> Result<Features, HostError> {
         let (body, name) = match config {
             Some(c) => (RequestBody::CaptureWith(c), "CaptureWith"),
             None => (RequestBody::Capture, "Capture"),
         };
-        match self.request(body)? {
-            ResponseBody::Features(f) => Ok(f),
-            other => Err(unexpected(name, &other)),
+        let id = self.take_id();
+        match self.request_as(id, body) {
+            Ok(ResponseBody::Features(f)) => Ok(f),
+            Ok(other) => Err(unexpected(name, &other)),
+            Err(e @ (HostError::Timeout { .. } | HostError::Link { .. })) => {
+                match self.refetch_for(id)? {
+                    Some(f) => Ok(f),
+                    None => Err(e),
+                }
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The features of the sensor frame that request `request_id` started, fetched
+    /// after its answers were lost: `None` when the device says that request started
+    /// no frame it still holds.
+    fn refetch_for(&mut self, request_id: u32) -> Result<Option<Features>, HostError> {
+        let ask = |c: &mut Client| c.request(RequestBody::GetFeaturesFor { request_id });
+        let mut answer = ask(self);
+        for _ in 1..REFETCH_REQUESTS {
+            match &answer {
+                Err(HostError::Timeout { .. } | HostError::Link { .. }) => answer = ask(self),
+                _ => break,
+            }
+        }
+        match answer {
+            Ok(ResponseBody::Features(f))
+                if f.source == threadcam_protocol::FrameSource::Sensor =>
+            {
+                self.refetches += 1;
+                Ok(Some(f))
+            }
+            Ok(other) => Err(unexpected("GetFeaturesFor", &other)),
+            Err(HostError::Device {
+                error: DeviceError::NoFeaturesFor { .. },
+                ..
+            }) => Ok(None),
+            Err(e) => Err(e),
         }
     }
 
@@ -652,8 +707,9 @@ fn taken_already(at: (usize, usize), reach: usize, width: usize, expected: (usiz
     expected > at && (expected <= (at.0, reach) || (reach == width && expected == (at.0 + 1, 0)))
 }
 
-/// `GetFeatures` requests (each with the client's retries) made to fetch a processed
-/// frame's features after its answer was lost, before the link failure is reported.
+/// `GetFeatures` / `GetFeaturesFor` requests (each with the client's retries) made to
+/// fetch a processed frame's features after its answer was lost, before the link
+/// failure is reported.
 pub const REFETCH_REQUESTS: u32 = 3;
 
 /// Smallest row segment the client falls back to on a noisy link, pixels.

@@ -3,9 +3,9 @@
 //! The codes are part of the protocol: a host script may match on them. Never reuse or
 //! renumber a code; add new ones at the end of their range.
 
+use crate::config::Roi;
 use core::fmt;
 use postcard::experimental::max_size::MaxSize;
-use crate::config::Roi;
 use serde::{Deserialize, Serialize};
 
 /// Why a received frame was dropped. The receiver counts each kind
@@ -269,6 +269,14 @@ pub enum DeviceError {
         /// The last processed frame (0: none yet).
         last: u32,
     },
+    /// `GetFeaturesFor` a request that did not start the last processed frame (it
+    /// started no frame, or another frame ended since, or a new session began).
+    NoFeaturesFor {
+        /// The request id asked for.
+        request_id: u32,
+        /// The last processed frame (0: none yet).
+        last: u32,
+    },
 }
 
 impl DeviceError {
@@ -286,6 +294,7 @@ impl DeviceError {
             DeviceError::Busy => 7,
             DeviceError::NoStripePoints { .. } => 8,
             DeviceError::NoFeatures { .. } => 9,
+            DeviceError::NoFeaturesFor { .. } => 10,
         }
     }
 }
@@ -355,6 +364,11 @@ impl fmt::Display for DeviceError {
             DeviceError::NoFeatures { frame_id, last } => write!(
                 f,
                 "no features kept for frame {frame_id} (only the last frame's: {last})"
+            ),
+            DeviceError::NoFeaturesFor { request_id, last } => write!(
+                f,
+                "request {request_id} did not start the last processed frame ({last}); \
+                 only the last frame's features are kept"
             ),
         }
     }

@@ -102,11 +102,29 @@ pub enum RequestBody<'a> {
         /// The frame (the id `InjectReady` announced, or a `Features::frame_id`).
         frame_id: u32,
     },
+    /// The features of the frame that request `request_id` of this session started
+    /// (`Capture`, `CaptureWith`, `InjectBegin` or `InjectBeginWith`), if it is the
+    /// last frame processed; answered by [`ResponseBody::Features`], or refused with
+    /// [`DeviceError::NoFeaturesFor`] (that request started no frame, its frame is
+    /// not the last one, or a `Hello` began another session since).
+    ///
+    /// A host whose every attempt at a `Capture` lost its answer has no frame id to
+    /// ask `GetFeatures` for, but it chose the request's id itself: this fetches the
+    /// frame by that id. Why the request id and not "the last frame": a trigger
+    /// capture or another host's request may have ended a frame since, and nothing in
+    /// a sensor frame's features tells a host whether it is the one it asked for; a
+    /// request id names one request of one session. The request id is echoed by the
+    /// device rather than a new tag added to `Capture`, so `Capture` keeps its
+    /// encoding and a retry (the same id) stays what it was.
+    GetFeaturesFor {
+        /// The id of the request that started the frame.
+        request_id: u32,
+    },
 }
 
 impl RequestBody<'_> {
     /// Number of variants; a received tag at or above it is an unknown variant.
-    pub const VARIANTS: u32 = 13;
+    pub const VARIANTS: u32 = 14;
 
     /// Short name for logs and error messages.
     pub const fn name(&self) -> &'static str {
@@ -124,6 +142,7 @@ impl RequestBody<'_> {
             RequestBody::CaptureWith(_) => "CaptureWith",
             RequestBody::InjectBeginWith(..) => "InjectBeginWith",
             RequestBody::GetFeatures { .. } => "GetFeatures",
+            RequestBody::GetFeaturesFor { .. } => "GetFeaturesFor",
         }
     }
 }

@@ -83,6 +83,10 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
             "req_get_features",
             req(RequestBody::GetFeatures { frame_id: 7 }),
         ),
+        (
+            "req_get_features_for",
+            req(RequestBody::GetFeaturesFor { request_id: 9 }),
+        ),
     ];
     let mut resp = |body: ResponseBody| {
         let n = encode_response(&Response { id: 42, body }, &mut buf).unwrap();
@@ -107,6 +111,19 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
         })),
     ));
     out.push(("resp_ack", resp(ResponseBody::Ack)));
+    out.push((
+        "resp_error_frame_size",
+        resp(ResponseBody::Error(DeviceError::FrameSizeInvalid {
+            width: 640,
+            height: 480,
+            problem: FrameSizeProblem::RoiOutside(Roi {
+                x: 10,
+                y: 20,
+                width: 800,
+                height: 600,
+            }),
+        })),
+    ));
     out.push((
         "resp_stripe_points",
         resp(ResponseBody::StripePoints(threadcam_protocol::StripePage {

@@ -181,6 +181,8 @@ fn device_error() -> impl Strategy<Value = DeviceError> {
             .prop_map(|(frame_id, last)| DeviceError::NoStripePoints { frame_id, last }),
         (any::<u32>(), any::<u32>())
             .prop_map(|(frame_id, last)| DeviceError::NoFeatures { frame_id, last }),
+        (any::<u32>(), any::<u32>())
+            .prop_map(|(request_id, last)| DeviceError::NoFeaturesFor { request_id, last }),
     ]
 }
 
@@ -471,6 +473,8 @@ fn request_body() -> impl Strategy<Value = OwnedRequest> {
             )),
         any::<u32>()
             .prop_map(|frame_id| OwnedRequest::Plain(RequestBody::GetFeatures { frame_id })),
+        any::<u32>()
+            .prop_map(|request_id| OwnedRequest::Plain(RequestBody::GetFeaturesFor { request_id })),
     ]
 }
 

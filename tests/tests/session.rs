@@ -488,7 +488,13 @@ fn a_frame_refused_for_the_roi_says_what_to_do() {
     let port = dev.path().to_str().unwrap().to_owned();
     let (code, _, err) = threadcam(&["config", "set", "--port", &port, "--roi", "20,10,250,200"]);
     assert_eq!(code, Some(0), "{err}");
-    let (code, _, err) = threadcam(&["capture", "--port", &port, "--inject", png.to_str().unwrap()]);
+    let (code, _, err) = threadcam(&[
+        "capture",
+        "--port",
+        &port,
+        "--inject",
+        png.to_str().unwrap(),
+    ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("frame size 200x100 not accepted"), "{err}");
     assert!(
@@ -499,6 +505,84 @@ fn a_frame_refused_for_the_roi_says_what_to_do() {
     // Doing what it says makes the injection work.
     let (code, _, err) = threadcam(&["config", "set", "--port", &port, "--roi", "full"]);
     assert_eq!(code, Some(0), "{err}");
-    let (code, _, err) = threadcam(&["capture", "--port", &port, "--inject", png.to_str().unwrap()]);
+    let (code, _, err) = threadcam(&[
+        "capture",
+        "--port",
+        &port,
+        "--inject",
+        png.to_str().unwrap(),
+    ]);
     assert_eq!(code, Some(0), "{err}");
+}
+
+/// Issue 18, lost answers: on a lossy link every answer to a `Capture` is sometimes
+/// lost (each attempt's answer is resent from the device's stored reply, and each
+/// resend can be lost again). The device processed the frame, so the host must come
+/// back with it: it asks for the frame by the `Capture` request's id
+/// (`GetFeaturesFor`), having never learnt the frame id. The drop rate is set from
+/// the size of the answer so that half of the answers are lost (measured: 6 or 7 of
+/// 100 captures lose all three answers their two retries get). A host that gives
+/// those up, as before `GetFeaturesFor`, reports processed frames failed (tried with
+/// the refetch disabled: 3 runs of 3 failed, 6 or 7 of 100 frames lost each); the
+/// nine attempts by request id that follow all lose their answers far more rarely.
+#[test]
+fn a_lost_capture_answer_never_fails_a_processed_frame() {
+    let (w, h) = (320, 240);
+    let clean = sim(w, h, None);
+    let f = common::connect(&clean).capture().unwrap();
+    let mut buf = vec![0u8; threadcam_protocol::MAX_ENCODED_FRAME_LEN];
+    let answer_len = threadcam_protocol::encode_response(
+        &threadcam_protocol::Response {
+            id: 1,
+            body: ResponseBody::<Features>::Features(f),
+        },
+        &mut buf,
+    )
+    .unwrap();
+    let p_drop = 1.0 - 0.5f64.powf(1.0 / answer_len as f64);
+    let faults = format!("drop={p_drop:.8},seed=20");
+    let dev = sim(w, h, Some(&faults));
+    let options = ClientOptions {
+        timeout: Duration::from_millis(300),
+        capture_timeout: Duration::from_millis(1000),
+        retries: 2,
+        ..ClientOptions::default()
+    };
+    let mut client = Client::connect(dev.path(), options).unwrap();
+    let runs = 100;
+    let (mut ids, mut failed) = (vec![], vec![]);
+    for i in 0..runs {
+        match client.capture() {
+            Ok(f) => {
+                assert_eq!(f.source, threadcam_protocol::FrameSource::Sensor);
+                assert_eq!((f.width, f.height), (w, h));
+                ids.push(f.frame_id);
+            }
+            Err(e) => failed.push(format!("{i}: {e}")),
+        }
+    }
+    let refetched = client.refetches();
+    drop(client);
+    let mut checker = Client::connect(dev.path(), lossy_options(30)).unwrap();
+    let stats = checker.stats().unwrap();
+    eprintln!(
+        "answer {answer_len} B, drop {p_drop:.2e}/B: {} of {runs} captures ok, {refetched} \
+         fetched by request id, device processed {}; failures {failed:?}",
+        ids.len(),
+        stats.frames_from_sensor
+    );
+    assert_eq!(
+        stats.frames_from_sensor as usize,
+        ids.len(),
+        "processed frames the host reported failed: {failed:?}"
+    );
+    assert!(
+        ids.windows(2).all(|p| p[1] == p[0] + 1),
+        "gaps in the frame ids: {ids:?}"
+    );
+    assert!(
+        refetched > 0,
+        "no capture lost all its answers: raise the runs"
+    );
+    assert!(ids.len() >= runs - 3, "{failed:?}");
 }
