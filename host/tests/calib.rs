@@ -1,8 +1,8 @@
 //! Calibration and world mapping (issue 5 items 2-4, issue 4 item 2).
 //!
-//! Reference data: seed 000 Eq. (5) and Figure 25; Zhang's 1998 files in the
-//! repository's `tests/data/zhang` (its SOURCE.md says where they came from; a
-//! missing file fails the test).
+//! Reference data: seed 000 Eq. (5) and Figure 25; Zhang's 1998 files and BoofCV's
+//! 13 chessboard photographs in the repository's `tests/data/` (its README says
+//! where they came from; a missing file fails the test).
 
 use nalgebra::Matrix3;
 use rand::{RngExt, SeedableRng};
@@ -935,6 +935,124 @@ fn main_image_picks_the_world_frame() {
             assert!((x - m.0).abs() < 1e-9 && (y - m.1).abs() < 1e-9);
         }
         assert!((worst - rep.views[main].max_px).abs() < 1e-6, "{worst}");
+    }
+}
+
+/// A `key: number` line of BoofCV's `intrinsic.yaml`, and the two numbers of its
+/// `radial:` list.
+fn boofcv_intrinsics(yaml: &str) -> ([f64; 4], [f64; 2]) {
+    let value = |key: &str| -> f64 {
+        yaml.lines()
+            .find_map(|l| l.trim().strip_prefix(key)?.strip_prefix(':'))
+            .unwrap_or_else(|| panic!("{key} not in intrinsic.yaml"))
+            .trim()
+            .parse()
+            .unwrap()
+    };
+    let radial: Vec<f64> = yaml
+        .lines()
+        .skip_while(|l| l.trim() != "radial:")
+        .skip(1)
+        .map_while(|l| l.trim().strip_prefix("- "))
+        .map(|v| v.trim().parse().unwrap())
+        .collect();
+    assert_eq!(radial.len(), 2, "radial terms in intrinsic.yaml");
+    (
+        [value("fx"), value("fy"), value("cx"), value("cy")],
+        [radial[0], radial[1]],
+    )
+}
+
+/// Issue 20: the 13 real chessboard photographs of BoofCV's `Sony_DSC-HX5V_Chess` set
+/// (tests/data/boofcv-sony-chessboard), calibrated with `threadcam calibrate --images`
+/// with BoofCV's model (fx, fy, cx, cy, k1, k2; zero skew, no tangential terms), against
+/// BoofCV's published `intrinsic.yaml`. Measured (this code, 2026-12):
+///
+/// | | ours | BoofCV | difference | our std | difference / std |
+/// |---|---|---|---|---|---|
+/// | fx px | 701.980 | 701.012 | +0.968 (+0.14 %) | 1.299 | 0.75 |
+/// | fy px | 699.658 | 698.654 | +1.004 (+0.14 %) | 1.299 | 0.77 |
+/// | cx px | 306.685 | 308.455 | -1.770 | 1.801 | 0.98 |
+/// | cy px | 247.050 | 246.843 | +0.207 | 1.171 | 0.18 |
+/// | k1 | -0.25524 | -0.25559 | +0.00035 | 0.0064 | 0.05 |
+/// | k2 | 0.09964 | 0.09997 | -0.00033 | 0.046 | 0.01 |
+///
+/// Every board found, reprojection RMS 0.1485 px (0.1425 px with the full
+/// k1 k2 p1 p2 k3 model; OpenCV gives 0.162 px with it on these photographs, issue
+/// 20). BoofCV publishes no uncertainty, and both results come from the same
+/// photographs, so they differ only by how the corners were located: each parameter
+/// must agree within two of our standard deviations (all do within one), the focal
+/// lengths within 0.2 %, and the RMS stay at or below 0.16 px.
+#[test]
+fn cli_calibrates_the_boofcv_photographs_to_boofcvs_intrinsics() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/boofcv-sony-chessboard");
+    let yaml = std::fs::read_to_string(dir.join("intrinsic.yaml"))
+        .unwrap_or_else(|e| panic!("{}: {e} (part of the repository)", dir.display()));
+    let ([fx, fy, cx, cy], [k1, k2]) = boofcv_intrinsics(&yaml);
+    let pattern = dir.join("frame*.jpg").display().to_string();
+    for (model, max_rms) in [("k1k2", 0.16), ("full", 0.16)] {
+        let out = tmp(&format!("boofcv-{model}.json"));
+        let o = threadcam(
+            &[
+                "calibrate",
+                "--images",
+                &pattern,
+                "--target",
+                "chessboard:4x6:30",
+                "--distortion",
+                model,
+                "--json",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            None,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let images = rep["images"].as_array().unwrap();
+        assert_eq!(images.len(), 13);
+        for im in images {
+            assert_eq!(im["found"], true, "board not found: {im}");
+        }
+        let rms = rep["rms_px"].as_f64().unwrap();
+        let k = &rep["intrinsics"];
+        let sd = &rep["std"];
+        let got = |v: &serde_json::Value| v.as_f64().unwrap();
+        eprintln!(
+            "boofcv photographs, {model}: fx {:.3} fy {:.3} cx {:.3} cy {:.3} k1 {:.5} k2 {:.5} \
+             RMS {rms:.4} px (BoofCV {fx:.3} {fy:.3} {cx:.3} {cy:.3} {k1:.5} {k2:.5})",
+            got(&k["alpha"]),
+            got(&k["beta"]),
+            got(&k["u0"]),
+            got(&k["v0"]),
+            got(&rep["distortion"]["k1"]),
+            got(&rep["distortion"]["k2"]),
+        );
+        assert!(rms <= max_rms, "{model}: RMS {rms} px");
+        if model != "k1k2" {
+            // Another model than BoofCV's: only the fit is compared.
+            continue;
+        }
+        for (name, ours, sigma, theirs) in [
+            ("fx", &k["alpha"], &sd["alpha"], fx),
+            ("fy", &k["beta"], &sd["beta"], fy),
+            ("cx", &k["u0"], &sd["u0"], cx),
+            ("cy", &k["v0"], &sd["v0"], cy),
+            ("k1", &rep["distortion"]["k1"], &sd["distortion"][0], k1),
+            ("k2", &rep["distortion"]["k2"], &sd["distortion"][1], k2),
+        ] {
+            let (ours, sigma) = (got(ours), got(sigma));
+            assert!(
+                (ours - theirs).abs() <= 2.0 * sigma,
+                "{name}: ours {ours} +- {sigma}, BoofCV {theirs}"
+            );
+        }
+        for (ours, theirs) in [(got(&k["alpha"]), fx), (got(&k["beta"]), fy)] {
+            assert!(
+                (ours / theirs - 1.0).abs() < 2e-3,
+                "focal {ours} vs {theirs}"
+            );
+        }
     }
 }
 

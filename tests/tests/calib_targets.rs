@@ -1,6 +1,6 @@
 //! Calibration from target images against exact truth (issue 5 "Targets"):
 //! simulator chessboards and dot grids (20 views, noise 1 grey level) and the real
-//! BoofCV chessboard photographs in `../shared/data/` (skipped, loudly, when absent).
+//! BoofCV chessboard photographs in `tests/data/` (part of the repository).
 //!
 //! Noise floor (the reprojection target's reference): the random part of the
 //! detector's error, measured by rendering [`TWIN_VIEWS`] views a second time with
@@ -339,12 +339,7 @@ fn partial_views_are_never_labelled() {
 /// reprojection RMS < 0.3 px; intrinsics near BoofCV's with BoofCV's model (k1, k2).
 #[test]
 fn boofcv_sony_photographs_every_board_found_rms_below_0_3_px() {
-    let dir =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/boofcv-sony-chessboard");
-    if !dir.join("frame01.jpg").exists() {
-        eprintln!("SKIP: {} not present", dir.display());
-        return;
-    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/boofcv-sony-chessboard");
     let spec: TargetSpec = "chessboard:4x6:30".parse().unwrap();
     let mut views = Vec::new();
     for i in 1..=13 {
