@@ -578,7 +578,7 @@ mod tests {
     fn variant_counts_match_the_enums() {
         // The last variant's tag is VARIANTS - 1.
         let mut buf = [0u8; 16];
-        let last = RequestBody::GetFeatures { frame_id: 1 };
+        let last = RequestBody::GetFeaturesFor { request_id: 1 };
         let p = postcard::to_slice(&last, &mut buf).unwrap();
         assert_eq!(u32::from(p[0]) + 1, RequestBody::VARIANTS);
         let p = postcard::to_slice(
