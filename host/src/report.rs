@@ -53,7 +53,7 @@ pub fn config_text(c: &Config) -> String {
     };
     let v = &c.vision;
     format!(
-        "roi                   {roi}\nthreshold             {threshold}\naxis                  {:?}\nflank angle           {}\nDEDO Thred1 / Thred2  {} / {}\nedge threshold        {}\nmin component area    {} px\ninclination tolerance {}\nunion distance        {}\nmax tilt              {}\nstrobe                {} us\nmode                  {:?}\nstripe threshold/peak {} / {}\nstripe width          {}..={} px",
+        "roi                   {roi}\nthreshold             {threshold}\naxis                  {:?}\nflank angle           {}\nDEDO Thred1 / Thred2  {} / {}\nedge threshold        {}\nmin component area    {} px\ninclination tolerance {}\nunion distance        {}\nmax tilt              {}\nflank end trim        {} points\nstrobe                {} us\nmode                  {:?}\nstripe threshold/peak {} / {}\nstripe width          {}..={} px",
         c.axis,
         mdeg(v.flank_angle_mdeg),
         q8(v.dedo_thred1_q8),
@@ -63,6 +63,7 @@ pub fn config_text(c: &Config) -> String {
         mdeg(v.inclination_tolerance_mdeg),
         q8(v.union_distance_q8),
         mdeg(v.max_tilt_mdeg),
+        v.flank_end_trim,
         c.strobe_us,
         c.mode,
         c.stripe.threshold,

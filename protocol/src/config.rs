@@ -107,7 +107,23 @@ pub struct VisionParams {
     /// Largest tilt of the thread axis from the configured or detected direction,
     /// millidegrees.
     pub max_tilt_mdeg: u32,
+    /// Edge points left out at each end of every flank component before its line is
+    /// fitted, 0..=[`MAX_FLANK_END_TRIM`]. The last points of a flank next to a root
+    /// or crest lie in the blur of the neighbouring edges (their local levels are
+    /// sampled 3 px along the row, DESIGN step 2) and turn short flanks steep:
+    /// included angle -0.11 deg at 60 px per pitch without the trim, within 0.04 deg
+    /// with 2 (BENCHMARKS.md, issue 17). It costs the MCU about 0.5 instructions a
+    /// pixel, which the 30-a-pixel budget of the default configuration does not
+    /// hold: the default is 0, and the host's measuring commands ask for
+    /// [`MEASURING_FLANK_END_TRIM`] with each request.
+    pub flank_end_trim: u8,
 }
+
+/// Largest [`VisionParams::flank_end_trim`].
+pub const MAX_FLANK_END_TRIM: u8 = 2;
+
+/// The [`VisionParams::flank_end_trim`] the host measures with (the accurate one).
+pub const MEASURING_FLANK_END_TRIM: u8 = 2;
 
 impl Default for VisionParams {
     fn default() -> Self {
@@ -120,6 +136,7 @@ impl Default for VisionParams {
             inclination_tolerance_mdeg: 10_000,
             union_distance_q8: 128,
             max_tilt_mdeg: 5_000,
+            flank_end_trim: 0,
         }
     }
 }
@@ -229,11 +246,13 @@ pub enum Param {
     StripeMinWidth,
     /// [`StripeParams::max_width`].
     StripeMaxWidth,
+    /// [`VisionParams::flank_end_trim`].
+    FlankEndTrim,
 }
 
 impl Param {
     /// Every parameter, in declaration order.
-    pub const ALL: [Param; 12] = [
+    pub const ALL: [Param; 13] = [
         Param::DedoThred1,
         Param::DedoThred2,
         Param::EdgeThreshold,
@@ -246,6 +265,7 @@ impl Param {
         Param::StripeMinPeak,
         Param::StripeMinWidth,
         Param::StripeMaxWidth,
+        Param::FlankEndTrim,
     ];
 
     /// Inclusive accepted range.
@@ -265,6 +285,7 @@ impl Param {
             Param::StripeMinPeak => (2, 255),
             Param::StripeMinWidth => (1, MAX_STRIPE_RUN as u32),
             Param::StripeMaxWidth => (1, MAX_STRIPE_RUN as u32),
+            Param::FlankEndTrim => (0, MAX_FLANK_END_TRIM as u32),
         }
     }
 
@@ -283,6 +304,7 @@ impl Param {
             Param::StripeMinPeak => "stripe_min_peak",
             Param::StripeMinWidth => "stripe_min_width",
             Param::StripeMaxWidth => "stripe_max_width",
+            Param::FlankEndTrim => "flank_end_trim",
         }
     }
 
@@ -302,6 +324,7 @@ impl Param {
             Param::StripeMinPeak => u32::from(config.stripe.min_peak),
             Param::StripeMinWidth => u32::from(config.stripe.min_width),
             Param::StripeMaxWidth => u32::from(config.stripe.max_width),
+            Param::FlankEndTrim => u32::from(v.flank_end_trim),
         }
     }
 }
@@ -416,6 +439,7 @@ mod tests {
                     Param::StripeMinPeak => c.stripe.min_peak = value as u8,
                     Param::StripeMinWidth => c.stripe.min_width = value as u8,
                     Param::StripeMaxWidth => c.stripe.max_width = value as u8,
+                    Param::FlankEndTrim => v.flank_end_trim = value as u8,
                 }
                 // The stripe parameters are also checked against each other: keep
                 // the others consistent with the one under test.

@@ -39,4 +39,4 @@ pub use message::{
 
 /// Version of the wire encoding. Bumped on every change to any message's encoding;
 /// the handshake (`Hello` → `Info`) compares it.
-pub const PROTOCOL_VERSION: u16 = 6;
+pub const PROTOCOL_VERSION: u16 = 7;

@@ -385,7 +385,7 @@ fn accepted(p: &EdgePoint, last_col: Option<u16>) -> bool {
 
 /// Points left out at each end of an end-trimmed component, at most
 /// ([`Labeller::set_end_trim`]).
-pub const MAX_END_TRIM: u8 = 2;
+pub const MAX_END_TRIM: u8 = threadcam_protocol::config::MAX_FLANK_END_TRIM;
 
 /// A point packed into 64 bits: x (21 bits), y (21 bits), weight (16 bits).
 const fn pack(x_q8: u32, y_q8: u32, weight: u16) -> u64 {
@@ -525,8 +525,8 @@ impl Slot {
     /// `last_row` moves to the run's row. `ends`: the run's ends if it has two points
     /// or more and its class is trimmed ([`Table::ends`]).
     #[inline(always)]
-    fn take(&mut self, run: &OpenRun, ends: &RunEnds) {
-        if self.trim == 0 {
+    fn take<const TRIM: bool>(&mut self, run: &OpenRun, ends: &RunEnds) {
+        if !TRIM || self.trim == 0 {
             self.comp.moments.add(&run.moments);
             return;
         }
@@ -782,7 +782,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
         }
     }
 
-    fn label_run(
+    fn label_run<const TRIM: bool>(
         &mut self,
         run: &OpenRun,
         prev: &[Run],
@@ -824,7 +824,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             Some(t) => t,
             None => match self.alloc() {
                 Some(t) => {
-                    let trim = self.trim_of(run.class);
+                    let trim = if TRIM { self.trim_of(run.class) } else { 0 };
                     if let Some(slot) = self.slot_mut(t) {
                         *slot = Slot {
                             comp: Component {
@@ -859,7 +859,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             c.min_col = c.min_col.min(run.start);
             c.max_row = c.max_row.max(y);
             c.max_col = c.max_col.max(run.end);
-            slot.take(run, ends);
+            slot.take::<TRIM>(run, ends);
             slot.comp.incomplete |= incomplete;
             slot.last_row = y;
         }
@@ -870,7 +870,13 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
     /// continued in row `y` (every root when `all`), flags the survivors and the
     /// emitted ones `incomplete` when `taint`.
     #[inline(always)]
-    fn close(&mut self, y: u16, all: bool, taint: bool, sink: &mut impl FnMut(Component)) {
+    fn close<const TRIM: bool>(
+        &mut self,
+        y: u16,
+        all: bool,
+        taint: bool,
+        sink: &mut impl FnMut(Component),
+    ) {
         let chunk = self.chunk_points;
         // The slots in use in slot order (free ones need nothing); a word's bits
         // are read before its slots are released.
@@ -882,14 +888,14 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                 bits &= bits - 1;
                 // < never_used <= MAX_OPEN <= 32 * LIVE_WORDS (Labeller::VALID)
                 let idx = (w * 32 + b) as u16;
-                self.close_slot(idx, y, all, taint, chunk, sink);
+                self.close_slot::<TRIM>(idx, y, all, taint, chunk, sink);
             }
         }
     }
 
     /// [`Table::close`] for slot `idx`.
     #[inline(always)]
-    fn close_slot(
+    fn close_slot<const TRIM: bool>(
         &mut self,
         idx: u16,
         y: u16,
@@ -905,7 +911,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             State::Root => {
                 s.comp.incomplete |= taint;
                 if all || s.last_row != y {
-                    let c = s.closing();
+                    let c = if TRIM { s.closing() } else { s.comp };
                     self.release(idx);
                     // A piece cut at the end of the previous row may have
                     // received nothing since.
@@ -916,12 +922,16 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                 } else if chunk > 0 && s.comp.moments.n >= chunk {
                     // Emit the piece so far; the slot goes on with an empty one
                     // (but for the remembered latest points, which may be its end).
-                    let mut piece = s.closing();
+                    let mut piece = if TRIM { s.closing() } else { s.comp };
                     piece.split = true;
                     s.comp = Component {
                         class: piece.class,
                         split: true,
-                        moments: s.held_moments(),
+                        moments: if TRIM {
+                            s.held_moments()
+                        } else {
+                            Moments::ZERO
+                        },
                         ..Component::EMPTY
                     };
                     self.stats.closed = self.stats.closed.saturating_add(1);
@@ -1009,6 +1019,21 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
     /// touches are closed and passed to `sink` in slot order. A gap in `y` closes
     /// everything open first. Invalid rows and points are counted and skipped.
     pub fn push_row(&mut self, y: u16, points: &[EdgePoint], sink: &mut impl FnMut(Component)) {
+        // Two copies of the labeller: without the end trim it runs no code of it.
+        if self.table.trim > 0 {
+            self.push_row_with::<true>(y, points, sink);
+        } else {
+            self.push_row_with::<false>(y, points, sink);
+        }
+    }
+
+    #[inline(always)]
+    fn push_row_with<const TRIM: bool>(
+        &mut self,
+        y: u16,
+        points: &[EdgePoint],
+        sink: &mut impl FnMut(Component),
+    ) {
         let bad_row = y >= MAX_COORD || self.prev_row.is_some_and(|p| y <= p);
         if bad_row {
             self.table.stats.rows_rejected = self.table.stats.rows_rejected.saturating_add(1);
@@ -1019,7 +1044,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
             .is_some_and(|p| u32::from(y) == u32::from(p) + 1);
         if !contiguous {
             // Nothing of the previous row can touch this one.
-            self.table.close(y, true, false, sink);
+            self.table.close::<TRIM>(y, true, false, sink);
             self.run_len = [0; 2];
             self.taint_next = false;
         }
@@ -1046,10 +1071,10 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                     table.stats.points_dropped.saturating_add(run.moments.n);
                 return;
             }
-            if run.moments.n > 1 && table.trim_of(run.class) > 0 {
+            if TRIM && run.moments.n > 1 && table.trim_of(run.class) > 0 {
                 table.ends = RunEnds::of(points, run);
             }
-            let label = table.label_run(run, prev_runs, &mut j, y, taint);
+            let label = table.label_run::<TRIM>(run, prev_runs, &mut j, y, taint);
             if let Some(slot) = cur_buf.get_mut(*cur_len) {
                 *slot = Run {
                     start: run.start,
@@ -1100,8 +1125,10 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 run.start = p.col;
                 run.end = p.col;
                 run.class = p.class;
-                // The pipeline's rows hold at most MAX_ROW_POINTS (edges.rs).
-                run.first = u16::try_from(i).unwrap_or(FIRST_UNKNOWN);
+                if TRIM {
+                    // The pipeline's rows hold at most MAX_ROW_POINTS (edges.rs).
+                    run.first = u16::try_from(i).unwrap_or(FIRST_UNKNOWN);
+                }
                 // Most runs are one point: its moments set, not added to zero.
                 run.moments = Moments::of_point(p.x_q8, p.y_q8, p.weight);
             }
@@ -1119,7 +1146,7 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
         self.table.stats.points = self.table.stats.points.saturating_add(accepted);
         self.table.stats.points_rejected =
             self.table.stats.points_rejected.saturating_add(rejected);
-        self.table.close(y, false, run_overflow, sink);
+        self.table.close::<TRIM>(y, false, run_overflow, sink);
         let cur_i = prev_i ^ 1;
         if let Some(l) = self.run_len.get_mut(cur_i) {
             *l = cur_len;
@@ -1131,7 +1158,8 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
     /// Ends the frame: closes every open component (to `sink`, in slot order),
     /// returns the frame's counters and resets the labeller for the next frame.
     pub fn finish(&mut self, sink: &mut impl FnMut(Component)) -> Stats {
-        self.table.close(0, true, false, sink);
+        // (Exact without a trim too: nothing is held then.)
+        self.table.close::<true>(0, true, false, sink);
         let stats = self.table.stats;
         let (chunk, trim, mask) = (
             self.table.chunk_points,

@@ -71,7 +71,7 @@ impl<const W: usize> Pipeline<W> {
         self.labeller = Labeller::new();
         self.labeller.set_chunk_points(super::teeth::PIECE_POINTS);
         self.labeller
-            .set_end_trim(super::teeth::FLANK_END_TRIM, super::teeth::FLANK_CLASS_MASK);
+            .set_end_trim(config.vision.flank_end_trim, super::teeth::FLANK_CLASS_MASK);
         let v = &config.vision;
         let axes = match config.axis {
             AxisMode::Auto => [true, true],
@@ -388,12 +388,14 @@ mod tests {
         roi: Roi,
         axis: AxisMode,
         word: bool,
+        flank_end_trim: u8,
     ) -> std::string::String {
         use core::fmt::Write;
-        let config = Config {
+        let mut config = Config {
             axis,
             ..Config::default()
         };
+        config.vision.flank_end_trim = flank_end_trim;
         let mut text = std::string::String::new();
         let started = p.begin(&config, roi).is_ok();
         if started {
@@ -442,8 +444,9 @@ mod tests {
     /// frames in every axis mode, some through an offset ROI: the hash was recorded
     /// before the MCU optimisations of issue 6 and must not change with an
     /// optimisation. Recorded again for deliberate changes of the output only
-    /// (issue 17: 2-point crest and root fragments kept, `MIN_NARROW_FLAT_POINTS`;
-    /// then the flank components' end trim, `FLANK_END_TRIM`). Both edge-stage
+    /// (issue 17: 2-point crest and root fragments kept, `MIN_NARROW_FLAT_POINTS`).
+    /// A second hash covers the flank end trim (`VisionParams::flank_end_trim` 2),
+    /// recorded with its first implementation. Both edge-stage
     /// paths (the word scan of the MCU, and the plain one) are run and must
     /// agree.
     #[test]
@@ -571,7 +574,8 @@ mod tests {
         for k in 0..72 {
             frames.push(pathological(k, &mut next));
         }
-        let mut hash = Fnv(0xcbf2_9ce4_8422_2325);
+        // Without the flank end trim (the default) and with it.
+        let mut hash = [Fnv(0xcbf2_9ce4_8422_2325), Fnv(0xcbf2_9ce4_8422_2325)];
         let mut teeth = 0usize;
         for (i, (w, h, px)) in frames.iter().enumerate() {
             let (w, h) = (*w, *h);
@@ -593,19 +597,25 @@ mod tests {
             }
             for roi in rois {
                 for axis in [AxisMode::Auto, AxisMode::Horizontal, AxisMode::Vertical] {
-                    let a = output(&mut p, (w, h, px), roi, axis, true);
-                    let b = output(&mut p, (w, h, px), roi, axis, false);
-                    assert_eq!(a, b, "frame {i} ({w} x {h}), {roi:?}, {axis:?}");
-                    if i < n_scenes && roi.x == 0 {
-                        teeth += a.matches("Tooth {").count();
+                    for (hash, trim) in hash.iter_mut().zip([0, 2]) {
+                        let a = output(&mut p, (w, h, px), roi, axis, true, trim);
+                        let b = output(&mut p, (w, h, px), roi, axis, false, trim);
+                        assert_eq!(a, b, "frame {i} ({w} x {h}), {roi:?}, {axis:?}");
+                        if i < n_scenes && roi.x == 0 {
+                            teeth += a.matches("Tooth {").count();
+                        }
+                        use core::fmt::Write;
+                        let _ = write!(hash, "{i} {axis:?} {roi:?} {a}");
                     }
-                    use core::fmt::Write;
-                    let _ = write!(hash, "{i} {axis:?} {roi:?} {a}");
                 }
             }
         }
         // The scenes do have teeth (the property is the hash).
         assert!(teeth > 20, "{teeth} teeth");
-        assert_eq!(hash.0, 5_887_605_732_773_572_029, "pipeline output hash");
+        assert_eq!(hash[0].0, 411_158_822_906_459_729, "pipeline output hash");
+        assert_eq!(
+            hash[1].0, 5_887_605_732_773_572_029,
+            "pipeline output hash, flank end trim 2"
+        );
     }
 }

@@ -7,7 +7,7 @@
 //! frame end: axis (configured, or the direction with more flank points)
 //!   per profile and flank: sort by axial position (CDC), unite collinear
 //!   neighbours (CDU: add moments; each flank component without its first and last
-//!   FLANK_END_TRIM points), fit (TLS) ─► FlankLine
+//!   `flank_end_trim` points, when configured), fit (TLS) ─► FlankLine
 //!   per profile: left flank + next right flank (LREM) ─► apex = intersection;
 //!   robust apex curve (line, or quadratic in u: lens bow) drops irregular teeth;
 //!   apex curve ─► crest = deepest flat points between the flanks, root = deepest
@@ -54,20 +54,17 @@ pub const MIN_NARROW_FLAT_POINTS: u32 = 2;
 /// piece of its own that CDU can leave out instead of a bend in one component.
 pub const PIECE_POINTS: u32 = 24;
 
-/// Edge points left out at each end of a flank component (the labeller's end trim),
-/// so that a flank line is fitted on its straight middle. Near a root the local
+/// The classes of the four flanks of both axis directions (bit `class_id`): the
+/// components the end trim applies to (`VisionParams::flank_end_trim`, the
+/// labeller's [`super::components::Labeller::set_end_trim`]). Near a root the local
 /// level's bright-side sample (3 px along the row) falls into the blur of the
 /// opposite flank and of the root, near a crest the dark-side one into the crest
 /// edge's: the last 1-3 px of a flank lie up to 0.16 px into the material at the
-/// root and 0.3 px out at the crest (1.5 px blur), which turned short flanks steep
+/// root and 0.3 px out at the crest (1.5 px blur), which turns short flanks steep
 /// (included angle -0.15 deg at 48 px per pitch). Without the first and last two
 /// points the half angle is within 0.01 deg from 48 px per pitch up, with the blur
 /// rendered either way (`edge_probe`, BENCHMARKS.md). One point is about 1 px of
 /// height for both axis directions (one point per row, or per column).
-pub const FLANK_END_TRIM: u8 = 2;
-
-/// The classes of the four flanks of both axis directions (bit `class_id`): the
-/// components [`FLANK_END_TRIM`] applies to.
 pub const FLANK_CLASS_MASK: u32 = {
     let mut m = 0u32;
     let mut axis = 0u8;

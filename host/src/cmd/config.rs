@@ -71,6 +71,11 @@ struct SetArgs {
     /// Largest axis tilt, degrees.
     #[arg(long, value_name = "DEG")]
     max_tilt: Option<f64>,
+    /// Edge points left out at each end of every flank before its line is fitted
+    /// (0..=2; 2 is what `measure` asks for, 0 the device's default: about 0.5
+    /// instructions a pixel more on the MCU for an included angle within 0.04 deg).
+    #[arg(long, value_name = "POINTS")]
+    flank_end_trim: Option<u8>,
     /// Strobe duration, microseconds.
     #[arg(long, value_name = "US")]
     strobe_us: Option<u32>,
@@ -197,6 +202,9 @@ impl SetArgs {
         }
         if let Some(x) = self.max_tilt {
             v.max_tilt_mdeg = scaled("max-tilt", x, 1000.0)?;
+        }
+        if let Some(x) = self.flank_end_trim {
+            v.flank_end_trim = x;
         }
         if let Some(x) = self.strobe_us {
             c.strobe_us = x;

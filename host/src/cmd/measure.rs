@@ -22,8 +22,8 @@ use threadcam_host::measure::{
 };
 use threadcam_host::overlay;
 use threadcam_host::tolerance::{self, Measured, Param, Tolerance, Verdict};
+use threadcam_protocol::AxisMode;
 use threadcam_protocol::message::PixelFormat;
-use threadcam_protocol::{AxisMode, Config};
 
 /// Axis direction to look for.
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -542,15 +542,15 @@ fn from_device(
         baud: args.baud,
     }
     .connect()?;
-    // An axis given on the command line applies to these frames only (sent with
-    // each request): the device's stored configuration is never changed.
-    let config = match axis {
-        Some(axis) => Some(Config {
-            axis,
-            ..client.get_config()?
-        }),
-        None => None,
-    };
+    // An axis given on the command line, and the flank end trim the host measures
+    // with, apply to these frames only (sent with each request): the device's stored
+    // configuration is never changed.
+    let mut stored = client.get_config()?;
+    if let Some(axis) = axis {
+        stored.axis = axis;
+    }
+    stored.vision.flank_end_trim = threadcam_protocol::config::MEASURING_FLANK_END_TRIM;
+    let config = Some(stored);
     for _ in 0..args.count {
         let t0 = Instant::now();
         let features = match (&inject, dims) {

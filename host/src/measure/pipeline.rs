@@ -170,7 +170,8 @@ pub fn check_geometry(w: u32, h: u32) -> Result<(), ImageError> {
 }
 
 /// Runs the device pipeline over the whole image, row by row, with the default
-/// configuration and the given axis mode.
+/// configuration, the given axis mode and the flank end trim the host measures with
+/// ([`threadcam_protocol::config::MEASURING_FLANK_END_TRIM`]).
 pub fn run(img: &GrayImage, axis: AxisMode) -> Result<Vision, ImageError> {
     let (w, h) = img.dimensions();
     let size = ImageError::Size {
@@ -183,10 +184,11 @@ pub fn run(img: &GrayImage, axis: AxisMode) -> Result<Vision, ImageError> {
     let (Ok(width), Ok(height)) = (u16::try_from(w), u16::try_from(h)) else {
         return Err(size);
     };
-    let config = Config {
+    let mut config = Config {
         axis,
         ..Config::default()
     };
+    config.vision.flank_end_trim = threadcam_protocol::config::MEASURING_FLANK_END_TRIM;
     let mut p: Box<Pipeline<MAX_WIDTH>> = Box::new(Pipeline::new());
     p.begin(
         &config,
