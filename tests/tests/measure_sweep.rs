@@ -81,7 +81,7 @@ fn reduced_sweep_meets_the_issue_4_targets() {
     );
     // ...and misses it on short ones. TARGET MISSED: frame 21 (M12, 1.75 mm pitch at
     // 0.029 mm/px: 60 px per pitch, flanks' straight parts about 33 px) reads -0.057
-    // deg (-0.154 before the device's flank end trim, `teeth::FLANK_END_TRIM`: the
+    // deg (-0.154 without the device's flank end trim, `VisionParams::flank_end_trim`: the
     // points next to a root or crest lie in the blur of the neighbouring edges; two
     // of them off each end is what the labeller's RAM allows, see BENCHMARKS.md).
     // A regression guard at the figure reached, not the target:

@@ -29,12 +29,15 @@
 //! # End trim
 //!
 //! [`Labeller::set_end_trim`] leaves the first and last points (in row order) of the
-//! components of chosen classes out of their moments: the pipeline trims two points
-//! off each end of every flank component, whose points next to a crest or root are
-//! pulled by the neighbouring edges' blur (`teeth::FLANK_END_TRIM`). The first points
-//! are skipped as they come; the latest ones are held in the slot (packed, in its
-//! padding) and committed when later points push them out, dropped when the
-//! component closes. The moments stay exact sums over the points kept.
+//! components of chosen classes out of their moments: with
+//! `VisionParams::flank_end_trim` 2 the pipeline trims two points off each end of
+//! every flank component (`teeth::FLANK_CLASS_MASK`), whose points next to a crest or
+//! root are pulled by the neighbouring edges' blur. The first points are skipped as
+//! they come; the latest ones are held in the slot (packed, in its padding) and
+//! committed when later points push them out, dropped when the component closes.
+//! The moments stay exact sums over the points kept. The labeller is compiled twice
+//! (`push_row_with::<TRIM>`): without a trim it runs none of this (the MCU's
+//! instructions a pixel are those of the labeller before it).
 //!
 //! # Overflow of the accumulators: impossible (proof)
 //!
@@ -919,7 +922,15 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
                         self.stats.closed = self.stats.closed.saturating_add(1);
                         sink(c);
                     }
-                } else if chunk > 0 && s.comp.moments.n >= chunk {
+                } else if chunk > 0
+                    && s.comp
+                        .moments
+                        .n
+                        .saturating_sub(if TRIM { u32::from(s.held_n) } else { 0 })
+                        >= chunk
+                {
+                    // (A piece's size counts the points it keeps: the held ones may
+                    // still be the component's end.)
                     // Emit the piece so far; the slot goes on with an empty one
                     // (but for the remembered latest points, which may be its end).
                     let mut piece = if TRIM { s.closing() } else { s.comp };
@@ -1706,6 +1717,66 @@ mod tests {
                 pieces.add(&c.moments);
             }
             assert_eq!(pieces, moments_of(&all[2..n - 2]));
+        }
+    }
+
+    #[test]
+    fn end_trim_of_random_chains_is_exact() {
+        // One 8-connected chain a frame, runs of 1-4 points a row, wandering columns,
+        // edge points up to 3 px off their row either way (the edge stage's
+        // crossings along a column), some rows with a rejected point inside the run
+        // (a repeated column), weight 1 (every edge point's): the trimmed moments are
+        // those of every accepted point but the first and last `trim` in row order.
+        let mut rng = Rng(0x7e1d_00d5);
+        for case in 0..400 {
+            let rows_n = 1 + rng.below(40) as u16;
+            let trim = 1 + (case % 2) as u8;
+            let mut col = 20 + rng.below(10) as u16;
+            let mut rows: Vec<Vec<EdgePoint>> = vec![];
+            let mut accepted: Vec<EdgePoint> = vec![];
+            for y in 0..rows_n {
+                let n = 1 + rng.below(4) as u16;
+                let mut r = vec![];
+                for k in 0..n {
+                    let c = col + k;
+                    let off = rng.below(1537) as i64 - 768;
+                    let p = EdgePoint {
+                        col: c,
+                        x_q8: (u32::from(c) << 8) + rng.below(256) as u32,
+                        y_q8: (i64::from(y) * 256 + off).max(0) as u32,
+                        weight: 1,
+                        class: 0,
+                    };
+                    r.push(p);
+                    accepted.push(p);
+                    if k == 0 && n > 1 && rng.below(8) == 0 {
+                        // Rejected: not right of the previous point.
+                        r.push(EdgePoint { x_q8: 0, ..p });
+                    }
+                }
+                rows.push(r);
+                // The next run overlaps this one (8-connected).
+                col = (col + rng.below(3) as u16 + n)
+                    .saturating_sub(2)
+                    .max(col.saturating_sub(1));
+            }
+            let t = usize::from(trim);
+            let got = label_trimmed(&rows, trim, 0);
+            if accepted.len() <= 2 * t {
+                let total: u32 = got.iter().map(|c| c.moments.n).sum();
+                assert_eq!(total, 0, "case {case}");
+                continue;
+            }
+            assert_eq!(got.len(), 1, "case {case}");
+            let want = moments_of(&accepted[t..accepted.len() - t]);
+            assert_eq!(got[0].moments, want, "case {case}: {rows:?}");
+            // Cut into pieces: they add up to the same.
+            let chunk = 2 + (case % 7) as u32;
+            let mut pieces = Moments::default();
+            for c in label_trimmed(&rows, trim, chunk) {
+                pieces.add(&c.moments);
+            }
+            assert_eq!(pieces, want, "case {case}, pieces of {chunk}: {rows:?}");
         }
     }
 

@@ -614,7 +614,7 @@ mod tests {
         assert!(teeth > 20, "{teeth} teeth");
         assert_eq!(hash[0].0, 411_158_822_906_459_729, "pipeline output hash");
         assert_eq!(
-            hash[1].0, 5_887_605_732_773_572_029,
+            hash[1].0, 868_720_768_041_792_863,
             "pipeline output hash, flank end trim 2"
         );
     }
