@@ -83,7 +83,17 @@ pub struct RenderInternalArgs {
     /// Prism mirrors' clip radius about the axis (mm). Default: crest envelope - 2 mm.
     #[arg(long, value_name = "MM")]
     pub prism_radius_mm: Option<f64>,
-    /// Stripe cross-profile Gaussian sigma (px). Default 1.2.
+    /// How the stripe image is formed: `psf` (the lit band on the surface imaged
+    /// through a Gaussian PSF of sigma `--blur-px`, the sheet `--sheet-mm` thick) or
+    /// `distance` (a Gaussian of the distance to the centre line, sigma
+    /// hypot(--stripe-width-px, --blur-px): no curvature shift, for comparison).
+    /// Default psf; a `--scene` file without the key: distance.
+    #[arg(long, value_enum)]
+    pub stripe_model: Option<super::StripeModel>,
+    /// Laser sheet thickness, Gaussian sigma (mm; the psf model). Default 0.075.
+    #[arg(long, value_name = "MM")]
+    pub sheet_mm: Option<f64>,
+    /// Stripe cross-profile Gaussian sigma (px; the distance model). Default 1.2.
     #[arg(long, value_name = "PX")]
     pub stripe_width_px: Option<f64>,
     /// Optical blur sigma (px). Default 0.8.
@@ -163,6 +173,8 @@ impl RenderInternalArgs {
             f_mm,
             d1_mm,
             gamma_deg,
+            stripe_model,
+            sheet_mm,
             stripe_width_px,
             blur_px,
             noise,
@@ -229,7 +241,9 @@ pub fn run_render_internal(args: &RenderInternalArgs) -> Result<()> {
             "--truth must differ from --out".into()
         ));
     }
+    let t0 = std::time::Instant::now();
     let (img, t) = render_internal(&scene)?;
+    let render_ms = t0.elapsed().as_secs_f64() * 1e3;
     img.save(&args.out)
         .with_context(|| format!("writing image {}", args.out.display()))?;
     std::fs::write(&truth_path, t.to_json().context("serialising truth")?)
@@ -249,6 +263,8 @@ pub fn run_render_internal(args: &RenderInternalArgs) -> Result<()> {
             "width": t.image_width,
             "height": t.image_height,
             "seed": scene.seed,
+            "stripe_model": scene.stripe_model.name(),
+            "render_ms": render_ms,
             "pitch_mm": t.pitch_mm,
             "taper_mm_per_m": t.taper_mm_per_m,
             "tooth_height_mm": t.tooth_height_mm,

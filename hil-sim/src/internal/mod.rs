@@ -14,7 +14,8 @@
 //!        ▼
 //!  P_real ──mirror──► P_virtual ──K[R t]──► (u, v)          (seed Eq. 8, Eq. 1)
 //!        ▼
-//!  distance-to-polyline field ─► Gaussian stripe · speckle + ghost + noise ─► u8 image
+//!  psf: band samples (c, Q_x, power) ─► Gaussians (PSF + sheet) ─┐
+//!  distance: distance-to-polyline field ─► Gaussian stripe ───────┴► · speckle + ghost + noise ─► u8 image
 //!        └──────────────────────────────────────────────► Truth (JSON)
 //! ```
 //!
@@ -52,7 +53,25 @@
 //!
 //! # Image formation
 //!
-//! Grey level `= background + A g(d) s + A_ghost g_2(d_2) + noise`, rounded and
+//! Two stripe models ([`StripeModel`], `--stripe-model`):
+//!
+//! - **psf** (the default since issue 19): the optics ([`optics`]): the laser sheet
+//!   (Gaussian thickness `sheet_mm`) lights a band on the surface, the camera images
+//!   its irradiance (Lambertian; the incidence, the fan's spreading and the
+//!   foreshortening of the band in it) blurred by the lens's Gaussian PSF of sigma
+//!   `blur_px`, a 2-D convolution in the image, in closed form per centre-line sample.
+//!   The ridge of a curved stripe moves towards its centre of curvature, as in a real
+//!   lens; checked against the closed form of a blurred ring (module doc of
+//!   [`optics`]). The ghost is the same band through the mirror's front face, at
+//!   `stray` of the level, twice as wide (PSF and sheet doubled). About 0.6 s more per
+//!   1440 x 1080 frame than the distance model (1.3 s against 0.8 s, release, one core).
+//!   It is the default because it is the physics: the distance model hides the blur's
+//!   tooth-height bias from every test that renders frames.
+//! - **distance** (the renderer before issue 19; a scene file without the
+//!   `stripe_model` key): described next; its ridge lies on the centre line however
+//!   the line curves.
+//!
+//! Distance model: grey level `= background + A g(d) s + A_ghost g_2(d_2) + noise`, rounded and
 //! clamped to 0..=255, where `d` is the exact distance (px) from the pixel centre to
 //! the projected centre-line polyline, `g(d) = exp(-d^2 / (2 sigma^2))` with
 //! `sigma^2 = stripe_width^2 + blur^2` (a Gaussian stripe cross-profile convolved with a
@@ -66,6 +85,7 @@
 pub mod calib;
 pub mod cli;
 pub mod geometry;
+pub mod optics;
 pub mod render;
 pub mod step_block;
 pub mod thread;
@@ -78,6 +98,40 @@ use serde::{Deserialize, Serialize};
 pub use render::{InternalTruth, render_internal, trace_pixel};
 pub use step_block::{StepScene, StepTruth, render_step};
 pub use thread::{Feature, MM_PER_INCH, RoundThread};
+
+/// Default Gaussian sigma of the laser sheet's thickness (mm): on the default rig it
+/// images about 1.2 px wide across the stripe on the flanks (the distance model's
+/// default `stripe_width_px`).
+pub const DEFAULT_SHEET_MM: f64 = 0.075;
+
+/// How the stripe image is formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum StripeModel {
+    /// A Gaussian of the pixel's distance to the projected centre line, sigma
+    /// `hypot(stripe_width_px, blur_px)` (the renderer before issue 19): its ridge lies
+    /// on the centre line however the line curves.
+    Distance,
+    /// The lit band on the surface imaged through a Gaussian PSF ([`optics`]): the
+    /// ridge of a curved stripe moves towards its centre of curvature as optics move
+    /// it. The default.
+    Psf,
+}
+
+impl StripeModel {
+    /// The model of a scene file without the key.
+    pub fn legacy() -> Self {
+        StripeModel::Distance
+    }
+
+    /// Name as written on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            StripeModel::Distance => "distance",
+            StripeModel::Psf => "psf",
+        }
+    }
+}
 
 /// Step of the occlusion march along a light path near the thread wall (mm).
 pub const OCCLUSION_STEP_MM: f64 = 0.02;
@@ -185,9 +239,17 @@ pub struct InternalScene {
     /// Prism mirrors are clipped to this distance from the axis. `None`: the crest
     /// envelope at `z = 0` less 2 mm.
     pub prism_radius_mm: Option<f64>,
-    /// Gaussian sigma of the stripe's cross profile (px).
+    /// How the stripe image is formed (module doc, "Image formation"). A scene file
+    /// without the key is a distance-model scene (the only model before issue 19), so
+    /// old scene and truth files render as they did.
+    #[serde(default = "StripeModel::legacy")]
+    pub stripe_model: StripeModel,
+    /// Gaussian sigma of the stripe's cross profile (px); the distance model only.
     pub stripe_width_px: f64,
-    /// Gaussian blur sigma of the optics (px).
+    /// Gaussian sigma of the laser sheet's thickness (mm); the PSF model only.
+    pub sheet_mm: f64,
+    /// Gaussian blur sigma of the optics (px): the PSF of the PSF model, in quadrature
+    /// with `stripe_width_px` in the distance model.
     pub blur_px: f64,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (normalised coordinates; zero: a
     /// pinhole). `|k1|, |k2|, |k3| <= 1`, `|p1|, |p2| <= 0.05`.
@@ -237,7 +299,9 @@ impl Default for InternalScene {
             d1_mm: 90.0,
             gamma_deg: 30.0,
             prism_radius_mm: None,
+            stripe_model: StripeModel::Psf,
             stripe_width_px: 1.2,
+            sheet_mm: DEFAULT_SHEET_MM,
             blur_px: 0.8,
             distortion: [0.0; 5],
             laser_level: 200.0,
@@ -346,6 +410,7 @@ impl InternalScene {
         }
         let nums = [
             self.stripe_width_px,
+            self.sheet_mm,
             self.blur_px,
             self.laser_level,
             self.background,
@@ -359,8 +424,17 @@ impl InternalScene {
         if nums.iter().any(|v| !v.is_finite() || *v < 0.0) {
             return im("widths, levels, noise, speckle, stray and steps must be finite and >= 0");
         }
-        if self.stripe_width_px.hypot(self.blur_px) < 0.3 {
-            return im("stripe width and blur together must give a sigma >= 0.3 px");
+        match self.stripe_model {
+            StripeModel::Distance if self.stripe_width_px.hypot(self.blur_px) < 0.3 => {
+                return im("stripe width and blur together must give a sigma >= 0.3 px");
+            }
+            StripeModel::Psf if self.blur_px < 0.3 => {
+                return im("the PSF model needs a blur sigma >= 0.3 px");
+            }
+            StripeModel::Psf if self.sheet_mm > 1.0 => {
+                return im("the laser sheet's sigma must be <= 1 mm");
+            }
+            _ => {}
         }
         if !(1e-4..=0.1).contains(&self.sample_step_mm) || self.truth_step_mm < self.sample_step_mm
         {

@@ -6,8 +6,9 @@ use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
 
 use super::geometry::{Camera, Mirror, Plane, V3};
+use super::optics::{self, BandSample};
 use super::thread::{Feature, RoundThread};
-use super::{InternalError, InternalScene, OCCLUSION_STEP_MM};
+use super::{InternalError, InternalScene, OCCLUSION_STEP_MM, StripeModel};
 
 /// One side of the longitudinal section and the mirror that shows it.
 #[derive(Debug, Clone, Copy)]
@@ -347,10 +348,101 @@ fn mat3(m: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
     o
 }
 
-/// Traced centre line of one side: every sample (dense), with the ghost pixel.
+/// Traced centre line of one side: every sample (dense), with the ghost pixel and,
+/// under the PSF model, the band sample of each visible point.
 struct Traced {
     pts: Vec<StripePoint>,
     ghost: Vec<Option<[f64; 2]>>,
+    band: Vec<Option<BandSample>>,
+}
+
+/// Half step (mm) of the finite differences across the sheet ([`optics`] module doc).
+const SHEET_DIFF_MM: f64 = 0.01;
+
+impl Rig {
+    /// The surface point of `side` at axial position `z`, `x` mm off the laser plane
+    /// (`X = x`): the thread's radius at the angle whose `cos` puts it there (three
+    /// fixed-point steps; the radius changes by the helix only).
+    fn surface_point(&self, side: &Side, z: f64, x: f64) -> V3 {
+        let mut rho = self
+            .thread
+            .radius(z, side.sign * std::f64::consts::FRAC_PI_2)
+            .0;
+        let mut theta = 0.0;
+        for _ in 0..4 {
+            theta = side.sign * (std::f64::consts::FRAC_PI_2 - (x / rho).clamp(-1.0, 1.0).asin());
+            rho = self.thread.radius(z, theta).0;
+        }
+        V3::new(rho * theta.cos(), rho * theta.sin(), z)
+    }
+}
+
+/// A sample's surface points at `x = -h, 0, +h` and their pixels.
+type SheetRow = ([V3; 3], [[f64; 2]; 3]);
+
+/// The band samples of a traced side ([`optics`] module doc): for each visible point
+/// `k` with visible neighbours, `c`, `a = Q_x`, the power `dphi_k` times `D0 / A0`,
+/// and `d1`, all by central differences (`z` over the neighbours, `x` at
+/// `±SHEET_DIFF_MM`).
+fn band_samples(rig: &Rig, side: &Side, z: &[f64], pts: &[StripePoint]) -> Vec<Option<BandSample>> {
+    let h = SHEET_DIFF_MM;
+    let src = side.mirror.reflect_point(&rig.laser);
+    let img = |p: &V3| rig.camera.project(&side.mirror.reflect_point(p));
+    // Per sample: surface points at x = -h, 0, +h and their pixels.
+    let rows: Vec<Option<SheetRow>> = pts
+        .iter()
+        .zip(z)
+        .map(|(p, &zk)| {
+            if !p.visible {
+                return None;
+            }
+            let s3 = [
+                rig.surface_point(side, zk, -h),
+                V3::new(p.real_mm[0], p.real_mm[1], p.real_mm[2]),
+                rig.surface_point(side, zk, h),
+            ];
+            let q = [img(&s3[0])?, p.px, img(&s3[2])?];
+            Some((s3, q))
+        })
+        .collect();
+    let cross = |a: [f64; 2], b: [f64; 2]| (a[0] * b[1] - a[1] * b[0]).abs();
+    let sub = |a: [f64; 2], b: [f64; 2]| [0.5 * (a[0] - b[0]), 0.5 * (a[1] - b[1])];
+    (0..rows.len())
+        .map(|k| {
+            let (Some(prev), Some(cur), Some(next)) = (
+                rows.get(k.wrapping_sub(1)).copied().flatten(),
+                rows[k],
+                rows.get(k + 1).copied().flatten(),
+            ) else {
+                return None;
+            };
+            let (s3, q) = cur;
+            let a = [
+                (q[2][0] - q[0][0]) / (2.0 * h),
+                (q[2][1] - q[0][1]) / (2.0 * h),
+            ];
+            let sx = (s3[2] - s3[0]) / (2.0 * h);
+            // Image area (D) and surface area (A) per dz dx at x = -h, 0, +h.
+            let d: Vec<f64> = (0..3)
+                .map(|j| cross(sub(next.1[j], prev.1[j]), a))
+                .collect();
+            let area: Vec<f64> = (0..3)
+                .map(|j| ((next.0[j] - prev.0[j]) * 0.5).cross(&sx).norm())
+                .collect();
+            if !(d[1] > 0.0 && area[1] > 0.0) {
+                return None;
+            }
+            let d1 = (d[2] - d[0]) / (2.0 * h * d[1]) - (area[2] - area[0]) / (2.0 * h * area[1]);
+            let (u, v) = (prev.0[1] - src, next.0[1] - src);
+            let dphi = 0.5 * u.angle(&v);
+            Some(BandSample {
+                c: q[1],
+                a,
+                w: dphi * d[1] / area[1],
+                d1,
+            })
+        })
+        .collect()
 }
 
 fn trace_side(rig: &Rig, side: &Side, s: &InternalScene) -> Traced {
@@ -366,8 +458,10 @@ fn trace_side(rig: &Rig, side: &Side, s: &InternalScene) -> Traced {
     };
     let mut pts = Vec::with_capacity(n + 1);
     let mut ghost = Vec::with_capacity(n + 1);
+    let mut zs = Vec::with_capacity(n + 1);
     for k in (0..=n).rev() {
         let z = -(k as f64) * s.sample_step_mm;
+        zs.push(z);
         let (p, feature) = rig.stripe_point(side, z);
         let pv = side.mirror.reflect_point(&p);
         let px = rig.camera.project(&pv);
@@ -388,7 +482,11 @@ fn trace_side(rig: &Rig, side: &Side, s: &InternalScene) -> Traced {
             None
         });
     }
-    Traced { pts, ghost }
+    let band = match s.stripe_model {
+        StripeModel::Psf => band_samples(rig, side, &zs, &pts),
+        StripeModel::Distance => Vec::new(),
+    };
+    Traced { pts, ghost, band }
 }
 
 /// Min squared distance field (px^2) to the polylines through consecutive `Some`
@@ -474,24 +572,24 @@ fn speckle_field(w: usize, h: usize, r: usize, key: u64) -> Vec<f64> {
 }
 
 /// The stripe image model of the module doc ([`super`], "Image formation"):
-/// `background + A g(d) s + A_ghost g_2(d_2) + noise` over the polylines `main`
-/// (centre line, px) and `ghost` (the mirror ghost, drawn only if `s.stray > 0`),
-/// with the speckle and noise seeded by `s.seed ^ salt`. Shared by
-/// [`render_internal`] and the step block ([`super::step_block`]).
+/// `background + stripe s + ghost + noise` over the polylines `main` (centre line,
+/// px) and `ghost` (the mirror ghost, drawn only if `s.stray > 0`), with the speckle
+/// and noise seeded by `s.seed ^ salt`. The stripe and the ghost are formed by
+/// `s.stripe_model`: the distance model's Gaussian of the distance, or the PSF model
+/// ([`optics`]) on `bands` (per line, the band sample of each point; `None`: an
+/// image-space band of sigma `stripe_width_px` across each polyline, the step block's
+/// case). Shared by [`render_internal`] and the step block ([`super::step_block`]).
 pub(super) fn form_image(
     s: &InternalScene,
     main: &[Vec<Option<[f64; 2]>>],
     ghost: &[Vec<Option<[f64; 2]>>],
+    bands: Option<&[Vec<Option<BandSample>>]>,
     salt: u64,
 ) -> GrayImage {
     let (w, h) = (s.width, s.height);
-    let sigma = s.stripe_width_px.hypot(s.blur_px);
-    let field = distance_field(w, h, main, 6.0 * sigma + 1.0);
-    let sigma2 = 2.0 * sigma;
-    let ghost_field = if s.stray > 0.0 {
-        Some(distance_field(w, h, ghost, 6.0 * sigma2 + 1.0))
-    } else {
-        None
+    let (stripe, ghost_level) = match s.stripe_model {
+        StripeModel::Distance => distance_levels(s, main, ghost),
+        StripeModel::Psf => psf_levels(s, main, ghost, bands),
     };
     let key = splitmix(s.seed ^ salt);
     let speckle = (s.speckle > 0.0).then(|| {
@@ -504,21 +602,13 @@ pub(super) fn form_image(
     });
     let mut img = GrayImage::new(w, h);
     for (i, px) in img.pixels_mut().enumerate() {
-        let d2 = field[i] as f64;
-        let mut g = if d2.is_finite() {
-            (-d2 / (2.0 * sigma * sigma)).exp()
-        } else {
-            0.0
-        };
+        let mut g = stripe[i];
         if let Some(sp) = &speckle {
             g *= (1.0 + s.speckle * sp[i]).max(0.0);
         }
-        let mut v = s.background + s.laser_level * g;
-        if let Some(gf) = &ghost_field {
-            let d2 = gf[i] as f64;
-            if d2.is_finite() {
-                v += s.stray * s.laser_level * (-d2 / (2.0 * sigma2 * sigma2)).exp();
-            }
+        let mut v = s.background + g;
+        if let Some(gl) = &ghost_level {
+            v += gl[i];
         }
         if s.noise > 0.0 {
             v += s.noise * gauss(key, i as u64);
@@ -526,6 +616,131 @@ pub(super) fn form_image(
         px.0[0] = v.round().clamp(0.0, 255.0) as u8;
     }
     img
+}
+
+/// Stripe and ghost levels (grey levels above the background) of the distance model.
+fn distance_levels(
+    s: &InternalScene,
+    main: &[Vec<Option<[f64; 2]>>],
+    ghost: &[Vec<Option<[f64; 2]>>],
+) -> (Vec<f64>, Option<Vec<f64>>) {
+    let (w, h) = (s.width, s.height);
+    let sigma = s.stripe_width_px.hypot(s.blur_px);
+    let gauss_of = |d2: f32, sg: f64| {
+        let d2 = f64::from(d2);
+        if d2.is_finite() {
+            (-d2 / (2.0 * sg * sg)).exp()
+        } else {
+            0.0
+        }
+    };
+    let field = distance_field(w, h, main, 6.0 * sigma + 1.0);
+    let stripe = field
+        .iter()
+        .map(|&d2| s.laser_level * gauss_of(d2, sigma))
+        .collect();
+    let sigma2 = 2.0 * sigma;
+    let ghost_level = (s.stray > 0.0).then(|| {
+        distance_field(w, h, ghost, 6.0 * sigma2 + 1.0)
+            .iter()
+            .map(|&d2| s.stray * s.laser_level * gauss_of(d2, sigma2))
+            .collect()
+    });
+    (stripe, ghost_level)
+}
+
+/// Image-space band samples of a polyline: the centre, the unit normal as `a` (the
+/// sheet coordinate in px), the segment length as the weight, no area change.
+fn polyline_bands(line: &[Option<[f64; 2]>]) -> Vec<Option<BandSample>> {
+    (0..line.len())
+        .map(|k| {
+            let (Some(p), Some(c), Some(n)) = (
+                line.get(k.wrapping_sub(1)).copied().flatten(),
+                line[k],
+                line.get(k + 1).copied().flatten(),
+            ) else {
+                return None;
+            };
+            let t = [0.5 * (n[0] - p[0]), 0.5 * (n[1] - p[1])];
+            let lt = t[0].hypot(t[1]);
+            (lt > 0.0).then(|| BandSample {
+                c,
+                a: [-t[1] / lt, t[0] / lt],
+                w: lt,
+                d1: 0.0,
+            })
+        })
+        .collect()
+}
+
+/// Stripe and ghost levels of the PSF model ([`optics`]; [`form_image`]).
+fn psf_levels(
+    s: &InternalScene,
+    main: &[Vec<Option<[f64; 2]>>],
+    ghost: &[Vec<Option<[f64; 2]>>],
+    bands: Option<&[Vec<Option<BandSample>>]>,
+) -> (Vec<f64>, Option<Vec<f64>>) {
+    let (w, h) = (s.width, s.height);
+    let (lines, sheet): (Vec<Vec<Option<BandSample>>>, f64) = match bands {
+        Some(b) => (b.to_vec(), s.sheet_mm),
+        None => (
+            main.iter().map(|l| polyline_bands(l)).collect(),
+            s.stripe_width_px,
+        ),
+    };
+    let sigma = s.blur_px;
+    // The level: the 99th percentile of the samples' straight-stripe peaks is
+    // `laser_level` (an exposure that keeps the brightest parts, the crests and
+    // roots, below saturation; the flanks are about half as bright on this rig).
+    let mut peaks: Vec<f64> = lines
+        .iter()
+        .zip(main)
+        .flat_map(|(bl, ml)| {
+            (0..bl.len()).filter_map(move |k| {
+                let b = bl[k]?;
+                let p = ml.get(k.wrapping_sub(1)).copied().flatten()?;
+                let n = ml.get(k + 1).copied().flatten()?;
+                optics::line_peak(&b, [0.5 * (n[0] - p[0]), 0.5 * (n[1] - p[1])], sheet, sigma)
+            })
+        })
+        .collect();
+    peaks.sort_by(f64::total_cmp);
+    let scale = match peaks.get(peaks.len() * 99 / 100) {
+        Some(&m) if m > 0.0 => s.laser_level / m,
+        _ => 0.0,
+    };
+    let flat: Vec<BandSample> = lines
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|b| BandSample {
+            w: b.w * scale,
+            ..*b
+        })
+        .collect();
+    let mut stripe = vec![0.0; w as usize * h as usize];
+    optics::splat(&flat, sheet, sigma, w, h, &mut stripe);
+    let ghost_level = (s.stray > 0.0).then(|| {
+        // The ghost: the same band through the mirror's front face, twice as wide.
+        let gs: Vec<BandSample> = lines
+            .iter()
+            .zip(ghost)
+            .flat_map(|(bl, gl)| {
+                bl.iter().zip(gl).filter_map(|(b, g)| {
+                    let (b, g) = ((*b)?, (*g)?);
+                    Some(BandSample {
+                        c: g,
+                        w: b.w * scale * s.stray,
+                        ..b
+                    })
+                })
+            })
+            .collect();
+        let mut buf = vec![0.0; w as usize * h as usize];
+        optics::splat(&gs, 2.0 * sheet, 2.0 * sigma, w, h, &mut buf);
+        buf
+    });
+    (stripe, ghost_level)
 }
 
 /// Render one frame and its truth.
@@ -551,7 +766,14 @@ pub fn render_internal(s: &InternalScene) -> Result<(GrayImage, InternalTruth), 
         .map(|t| t.pts.iter().map(|p| p.visible.then_some(p.px)).collect())
         .collect();
     let ghost_lines: Vec<Vec<Option<[f64; 2]>>> = traced.iter().map(|t| t.ghost.clone()).collect();
-    let img = form_image(s, &main_lines, &ghost_lines, 0x696E_7465_726E_616C);
+    let bands: Vec<Vec<Option<BandSample>>> = traced.iter().map(|t| t.band.clone()).collect();
+    let img = form_image(
+        s,
+        &main_lines,
+        &ghost_lines,
+        (s.stripe_model == StripeModel::Psf).then_some(&bands[..]),
+        0x696E_7465_726E_616C,
+    );
 
     // Truth.
     let every = ((s.truth_step_mm / s.sample_step_mm).round() as usize).max(1);

@@ -62,7 +62,10 @@
 //!
 //! # Image formation
 //!
-//! The same as `render-internal` ([`super::render`]'s `form_image`): a Gaussian stripe
+//! The same as `render-internal` ([`super::render`]'s `form_image`; under the PSF
+//! model, `rig.stripe_model = "psf"`, an image-space band of sigma `stripe_width_px`
+//! across each polyline convolved with the PSF of `blur_px`: the step block's stripes
+//! are straight, where the two models agree). Distance model: a Gaussian stripe
 //! of sigma `hypot(stripe_width_px, blur_px)` about the projected centre-line polyline
 //! (distorted), multiplicative speckle, the mirror ghost, additive noise. Where two
 //! surfaces meet (a riser and a step top), the drawn stripe is the union of both
@@ -636,7 +639,7 @@ pub fn render_step(s: &StepScene) -> Result<(GrayImage, StepTruth), InternalErro
             s.placement.standoff_mm, s.placement.along_mm
         )));
     }
-    let img = form_image(&s.rig, &main_lines, &ghost_lines, NOISE_SALT);
+    let img = form_image(&s.rig, &main_lines, &ghost_lines, None, NOISE_SALT);
 
     let plane_truth = |p: &Plane| {
         let n = cam.rot * p.n;
