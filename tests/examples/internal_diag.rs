@@ -9,9 +9,9 @@
 //! ```
 //!
 //! Environment: `CLEAN` (no speckle, noise or ghost), then `SPECKLE`, `NOISE`,
-//! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px) override the scene; `MODE=normal|gaussramp`
+//! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px), `SHEET` (mm), `MODEL=distance` override the scene; `MODE=normal|gaussramp`
 //! picks Steger's centre mode (default: the ghost model); `IMG=out.png`
-//! saves the frame; `DUMP=points.csv` writes each point's face, pixel, z (mm),
+//! saves the frame; `NODEBLUR` measures without the blur correction; `DUMP=points.csv` writes each point's face, pixel, z (mm),
 //! feature (0 crest, 1 flank, 2 root) and radial error (mm).
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
@@ -19,7 +19,7 @@ use threadcam_host::internal::{
     CentreMode, Extractor, Face, ProfileOptions, RealPoint, Reconstructor, StegerOptions, measure,
     measure_grey,
 };
-use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
+use threadcam_tests::internal_sweep::{SweepOptics, frame_with, truth_rig};
 
 fn report(label: &str, m: &threadcam_host::internal::InternalMeasurement, th: f64, taper: f64) {
     println!(
@@ -92,7 +92,13 @@ fn main() {
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(0);
-    let mut scene = frame_scene(i);
+    // The PSF model's sweep frame unless MODEL=distance.
+    let optics = if std::env::var("MODEL").is_ok_and(|m| m == "distance") {
+        SweepOptics::distance()
+    } else {
+        SweepOptics::default()
+    };
+    let mut scene = frame_with(i, &optics).0;
     // CLEAN=1: no speckle, noise or ghost (the extraction's systematic part alone).
     if std::env::var_os("CLEAN").is_some() {
         scene.speckle = 0.0;
@@ -117,9 +123,18 @@ fn main() {
     if let Some(b) = std::env::var("BLUR").ok().and_then(|v| v.parse().ok()) {
         scene.blur_px = b;
     }
+    if let Some(b) = std::env::var("SHEET").ok().and_then(|v| v.parse().ok()) {
+        scene.sheet_mm = b;
+    }
     println!(
-        "stripe {} px, blur {} px, speckle {}, noise {}, ghost {}",
-        scene.stripe_width_px, scene.blur_px, scene.speckle, scene.noise, scene.stray
+        "{} model: stripe {} px, sheet {} mm, blur {} px, speckle {}, noise {}, ghost {}",
+        scene.stripe_model.name(),
+        scene.stripe_width_px,
+        scene.sheet_mm,
+        scene.blur_px,
+        scene.speckle,
+        scene.noise,
+        scene.stray
     );
     let (img, truth) = render_internal(&scene).expect("valid scene");
     if let Ok(path) = std::env::var("IMG") {
@@ -129,7 +144,10 @@ fn main() {
         "lit / near-border points per side: {:?}",
         border_points(&truth)
     );
-    let rig = truth_rig(&truth);
+    let mut rig = truth_rig(&truth);
+    if std::env::var_os("NODEBLUR").is_some() {
+        rig.psf_sigma_px = None;
+    }
     let rec = Reconstructor::new(&rig).expect("rig");
     let th = truth.tooth_height_mm;
     let taper = truth.taper_mm_per_m;

@@ -8,12 +8,15 @@
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 gaussramp  # or normal: other centre modes
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 nospeckle  # or speckle=0.5: scaled
 //! cargo run --release -p threadcam-tests --example internal_sweep -- 20 device ghost=0  # the mirror ghost scaled
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 model=distance  # the old stripe model, blur 0.6-1.0
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 blur=1.0-1.5  # the PSF model's blur range (default 0.6-1.5)
+//! cargo run --release -p threadcam-tests --example internal_sweep -- 20 nodeblur  # no blur correction on the host (before issue 19)
 //! ```
 //!
 //! Prints one line per frame and the summary table (the one in BENCHMARKS.md); exits
 //! 1 when a target is missed.
 
-use threadcam_tests::internal_sweep::{run_frame_scaled_ghost, summarise};
+use threadcam_tests::internal_sweep::{SweepOptics, run_frame_optics, summarise};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -31,9 +34,17 @@ fn main() {
         .iter()
         .find_map(|a| a.strip_prefix("ghost=").and_then(|v| v.parse().ok()))
         .unwrap_or(1.0);
+    let optics = SweepOptics::from_args(&args);
+    eprintln!(
+        "stripe model {}, blur {:.2}-{:.2} px, blur correction {}",
+        optics.model.name(),
+        optics.blur_px.0,
+        optics.blur_px.1,
+        if optics.deblur { "on" } else { "off" }
+    );
     let mut frames = vec![];
     for i in 0..n {
-        let (f, _) = run_frame_scaled_ghost(i, &extractor, speckle_scale, ghost_scale);
+        let (f, _) = run_frame_optics(i, &extractor, speckle_scale, ghost_scale, &optics);
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(
             "frame {i:2}: {} coupling, {}/{} points, apexes L/R {}/{}, {:.0} ms; pitch {} um, tooth height {} um, taper {} mm/m; se {}{}",

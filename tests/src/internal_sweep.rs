@@ -18,7 +18,9 @@
 
 use crate::stats::{Mix, Stat, stat};
 use serde::Serialize;
-use threadcam_hil_sim::internal::{Coupling, InternalScene, InternalTruth, render_internal};
+use threadcam_hil_sim::internal::{
+    Coupling, DEFAULT_SHEET_MM, InternalScene, InternalTruth, StripeModel, render_internal,
+};
 use threadcam_host::internal::{
     Extractor, InternalRig, InternalRun, Parameters, ProfileOptions, Reconstructor, StegerOptions,
     measure_grey,
@@ -45,10 +47,82 @@ const MAX_DRAWS: u32 = 8;
 /// thread: a set-up error, not a measurement; frame 17's first draw) is drawn again
 /// from the same stream. So the sweep measures in-view frames only; `measure-internal`
 /// on an off-view frame refuses it (exit 3, too few whole crests or roots).
+///
+/// Frame `i` of the distance model (the sweep before issue 19, which the pipeline's
+/// regression tests hold); [`frame_with`] for the PSF model.
 pub fn frame(i: u32) -> (InternalScene, image::GrayImage, InternalTruth) {
+    frame_with(i, &SweepOptics::distance())
+}
+
+/// How the sweep's stripes are imaged (issue 19): the renderer's stripe model and the
+/// blur range drawn from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepOptics {
+    /// The renderer's stripe model.
+    pub model: StripeModel,
+    /// Blur sigma range (px): the frame's uniform draw is mapped onto it.
+    pub blur_px: (f64, f64),
+    /// Whether the host corrects the centres for the blur (the truth rig's
+    /// `psf_sigma_px`, PSF-model frames only); `false`: as before issue 19.
+    pub deblur: bool,
+}
+
+impl Default for SweepOptics {
+    /// The PSF model at the issue's sigma 0.6-1.5 px.
+    fn default() -> Self {
+        SweepOptics {
+            model: StripeModel::Psf,
+            blur_px: (0.6, 1.5),
+            deblur: true,
+        }
+    }
+}
+
+impl SweepOptics {
+    /// The distance model at the sweep's old blur range, 0.6-1.0 px (the figures
+    /// before issue 19).
+    pub fn distance() -> Self {
+        SweepOptics {
+            model: StripeModel::Distance,
+            blur_px: (0.6, 1.0),
+            deblur: true,
+        }
+    }
+
+    /// From the sweep examples' arguments: `model=distance|psf` (distance: blur
+    /// 0.6-1.0 unless given), `blur=LO-HI`, `nodeblur` (no blur correction).
+    pub fn from_args(args: &[String]) -> Self {
+        let mut o = match args.iter().find_map(|a| a.strip_prefix("model=")) {
+            Some("distance") => SweepOptics::distance(),
+            _ => SweepOptics::default(),
+        };
+        if let Some((lo, hi)) = args
+            .iter()
+            .find_map(|a| a.strip_prefix("blur=")?.split_once('-'))
+            .and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?)))
+        {
+            o.blur_px = (lo, hi);
+        }
+        o.deblur = !args.iter().any(|a| a == "nodeblur");
+        o
+    }
+}
+
+/// [`frame`] imaged with `optics`: the same draws, the blur mapped onto
+/// `optics.blur_px`, and the sheet (PSF model) `0.075 / 1.33` mm per px of the
+/// frame's drawn stripe sigma (the default sheet of 0.075 mm images about 1.33 px
+/// wide: [`threadcam_hil_sim::internal::optics`]).
+pub fn frame_with(
+    i: u32,
+    optics: &SweepOptics,
+) -> (InternalScene, image::GrayImage, InternalTruth) {
     let mut r = Mix(0x696e_7465_726e_0000 ^ u64::from(i));
     for _ in 0..MAX_DRAWS {
-        let scene = draw_scene(i, &mut r);
+        let mut scene = draw_scene(i, &mut r);
+        scene.stripe_model = optics.model;
+        let (lo, hi) = optics.blur_px;
+        scene.blur_px = lo + (scene.blur_px - 0.6) / 0.4 * (hi - lo);
+        scene.sheet_mm = scene.stripe_width_px * DEFAULT_SHEET_MM / 1.33;
         let (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
         if stripes_in_view(&truth, FRAME_MARGIN_PX) {
             return (scene, img, truth);
@@ -168,13 +242,34 @@ pub fn run_frame_scaled_ghost(
     speckle_scale: f64,
     ghost_scale: f64,
 ) -> (FrameErrors, Option<InternalRun>) {
-    let (mut scene, mut img, mut truth) = frame(i);
+    run_frame_optics(
+        i,
+        extractor,
+        speckle_scale,
+        ghost_scale,
+        &SweepOptics::distance(),
+    )
+}
+
+/// [`run_frame_scaled_ghost`] imaged with `optics`.
+pub fn run_frame_optics(
+    i: u32,
+    extractor: &Extractor,
+    speckle_scale: f64,
+    ghost_scale: f64,
+    optics: &SweepOptics,
+) -> (FrameErrors, Option<InternalRun>) {
+    let (mut scene, mut img, mut truth) = frame_with(i, optics);
     if speckle_scale != 1.0 || ghost_scale != 1.0 {
         scene.speckle *= speckle_scale;
         scene.stray *= ghost_scale;
         (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
     }
-    let rec = Reconstructor::new(&truth_rig(&truth)).expect("truth rig reconstructs");
+    let mut rig = truth_rig(&truth);
+    if !optics.deblur {
+        rig.psf_sigma_px = None;
+    }
+    let rec = Reconstructor::new(&rig).expect("truth rig reconstructs");
     let mut f = FrameErrors::unmeasured(i, scene.coupling.name());
     match measure_grey(&img, &rec, extractor, &ProfileOptions::default()) {
         Ok(run) => {

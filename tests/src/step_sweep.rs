@@ -163,6 +163,8 @@ pub fn calibrated_rig(seed: u64) -> InternalRig {
         laser_plane: rep.laser.plane,
         mirrors: [rep.mirrors[0].plane, rep.mirrors[1].plane],
         ghost: None,
+        psf_sigma_px: None,
+        sheet_mm: None,
     }
 }
 

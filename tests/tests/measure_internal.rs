@@ -18,7 +18,8 @@ use threadcam_host::internal::{
 };
 use threadcam_protocol::config::StripeParams;
 use threadcam_tests::internal_sweep::{
-    FrameErrors, Summary, frame, run_frame_scaled, summarise, targets, truth_rig,
+    FrameErrors, Summary, SweepOptics, frame, run_frame_optics, run_frame_scaled, summarise,
+    targets, truth_rig,
 };
 
 #[test]
@@ -432,4 +433,131 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
         "steger",
     ]);
     assert_eq!(code, Some(2), "{err}");
+}
+
+/// Issue 19 items 1-2: on PSF-model frames (the stripe imaged through the lens's
+/// blur, sigma 0.6-1.5 px) Steger's tooth height reads short (the blur moves the crest
+/// and root arcs' ridges towards their centres of curvature), and the host's blur
+/// correction (the truth rig's PSF and sheet) takes most of it off. Measured on the
+/// sweep's first 6 speckle-free frames (`internal_sweep -- 6 nospeckle [nodeblur]`):
+/// mean -16.8 um uncorrected, -5.5 um corrected (20 frames: p95 23.1 -> 8.3 um).
+/// TARGET MISSED (tooth height p95 <= 3 um): guarded at the corrected frames' worst
+/// measured error plus 25 % (never a wider target).
+#[test]
+fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
+    let n = 6;
+    let run = |deblur: bool| {
+        let optics = SweepOptics {
+            deblur,
+            ..SweepOptics::default()
+        };
+        let frames: Vec<FrameErrors> = (0..n)
+            .map(|i| {
+                let (f, _) = run_frame_optics(
+                    i,
+                    &Extractor::Steger(StegerOptions::default()),
+                    0.0,
+                    1.0,
+                    &optics,
+                );
+                eprintln!("deblur {deblur}: {f:?}");
+                f
+            })
+            .collect();
+        let s = summarise(&frames);
+        eprint!("{}", s.table());
+        assert_eq!(s.failed, 0);
+        s
+    };
+    let before = run(false);
+    let after = run(true);
+    // The bias is there on PSF frames (the distance model shows none: -0.2 um)...
+    assert!(
+        before.tooth_height_um.mean < -10.0,
+        "{}",
+        before.tooth_height_um.mean
+    );
+    // ...and the correction takes off at least half of it.
+    assert!(
+        after.tooth_height_um.mean.abs() < 0.5 * before.tooth_height_um.mean.abs(),
+        "{} vs {}",
+        after.tooth_height_um.mean,
+        before.tooth_height_um.mean
+    );
+    assert!(
+        after.tooth_height_um.max <= PSF_GUARD_UM,
+        "{}",
+        after.tooth_height_um.max
+    );
+    // Pitch and taper stay within their targets.
+    assert!(after.pitch_um.p95 <= targets::PITCH_UM);
+    assert!(after.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M);
+}
+
+/// Regression guard of the corrected PSF frames' tooth height (um): the worst of the
+/// first 6 speckle-free frames (measured 7.4 um) plus 25 %.
+const PSF_GUARD_UM: f64 = 9.3;
+
+/// Issue 19 item 4: a coupling seen from its narrow end (the diameter shrinks towards
+/// the camera) reads its taper as a magnitude with `taper_direction: away`, and the
+/// taper passes the API limits (the signed -62.5 mm/m failed them);
+/// `--expect-opening towards` flags the mismatch, `away` does not.
+#[test]
+fn taper_is_a_magnitude_with_a_direction() {
+    let dir = tmpdir("mint", "taper-dir");
+    let png = dir.join("narrow.png");
+    let scene = threadcam_hil_sim::internal::InternalScene {
+        taper: -1.0 / 16.0,
+        speckle: 0.0,
+        ..threadcam_hil_sim::internal::InternalScene::default()
+    };
+    let (img, truth) = threadcam_hil_sim::internal::render_internal(&scene).unwrap();
+    img.save(&png).unwrap();
+    let tj = png.with_extension("json");
+    std::fs::write(&tj, truth.to_json().unwrap()).unwrap();
+    let measure = |extra: &[&str]| {
+        let mut a = vec![
+            "measure-internal",
+            png.to_str().unwrap(),
+            "--truth-rig",
+            tj.to_str().unwrap(),
+            "--json",
+        ];
+        a.extend_from_slice(extra);
+        let (code, out, err) = threadcam(&a);
+        assert_eq!(code, Some(0), "{err}");
+        (serde_json::from_str::<Value>(&out).unwrap(), err)
+    };
+    let (v, err) = measure(&[]);
+    let taper = v["taper_mm_per_m"].as_f64().unwrap();
+    assert!((taper - 62.5).abs() < 1.0, "{taper}");
+    assert_eq!(v["taper_direction"], "away");
+    assert!(v.get("taper_direction_mismatch").is_none());
+    assert!(!err.contains("taper direction"), "{err}");
+    let row = v["verdict"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["parameter"] == "taper_mm_per_m")
+        .unwrap()
+        .clone();
+    assert_eq!(row["status"], "pass", "{row}");
+    let (v, err) = measure(&["--expect-opening", "towards"]);
+    assert_eq!(v["taper_direction_mismatch"], true);
+    assert_eq!(v["taper_direction_expected"], "opening_towards_camera");
+    assert!(err.contains("taper direction away"), "{err}");
+    let (v, _) = measure(&["--expect-opening", "away"]);
+    assert_eq!(v["taper_direction_mismatch"], false);
+    // The blur: a truth rig of a distance-model frame has no PSF to correct for.
+    assert!(v["blur"]["psf_sigma_px"].is_null(), "{}", v["blur"]);
+    // A bad value is bad input (exit 2).
+    let (code, _, _) = threadcam(&[
+        "measure-internal",
+        png.to_str().unwrap(),
+        "--truth-rig",
+        tj.to_str().unwrap(),
+        "--expect-opening",
+        "sideways",
+    ]);
+    assert_eq!(code, Some(2));
 }

@@ -152,7 +152,12 @@ impl RenderInternalArgs {
                 serde_json::from_str::<InternalScene>(&txt)
                     .map_err(|e| InternalError::Rig(format!("scene {}: {e}", p.display())))?
             }
-            None => InternalScene::default(),
+            // The command line renders with the optics unless told otherwise (module
+            // doc of `internal`, "Image formation").
+            None => InternalScene {
+                stripe_model: super::StripeModel::Psf,
+                ..InternalScene::default()
+            },
         };
         self.apply(s)
     }

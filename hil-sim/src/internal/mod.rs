@@ -55,7 +55,7 @@
 //!
 //! Two stripe models ([`StripeModel`], `--stripe-model`):
 //!
-//! - **psf** (the default since issue 19): the optics ([`optics`]): the laser sheet
+//! - **psf** (`render-internal`'s default since issue 19): the optics ([`optics`]): the laser sheet
 //!   (Gaussian thickness `sheet_mm`) lights a band on the surface, the camera images
 //!   its irradiance (Lambertian; the incidence, the fan's spreading and the
 //!   foreshortening of the band in it) blurred by the lens's Gaussian PSF of sigma
@@ -65,11 +65,15 @@
 //!   [`optics`]). The ghost is the same band through the mirror's front face, at
 //!   `stray` of the level, twice as wide (PSF and sheet doubled). About 0.6 s more per
 //!   1440 x 1080 frame than the distance model (1.3 s against 0.8 s, release, one core).
-//!   It is the default because it is the physics: the distance model hides the blur's
-//!   tooth-height bias from every test that renders frames.
-//! - **distance** (the renderer before issue 19; a scene file without the
-//!   `stripe_model` key): described next; its ridge lies on the centre line however
-//!   the line curves.
+//!   It is the command line's default because it is the physics: the distance model
+//!   hides the blur's tooth-height bias. [`InternalScene::default`] (the library, the
+//!   tests' scenes) keeps the distance model: the pipeline's regression tests and
+//!   their figures stay those of the model they were measured on, and the PSF model's
+//!   own tests (`tests/tests/measure_internal.rs`, `psf_`) measure the blur bias and
+//!   its correction.
+//! - **distance** (the renderer before issue 19; [`InternalScene::default`]; a scene
+//!   file without the `stripe_model` key): described next; its ridge lies on the
+//!   centre line however the line curves.
 //!
 //! Distance model: grey level `= background + A g(d) s + A_ghost g_2(d_2) + noise`, rounded and
 //! clamped to 0..=255, where `d` is the exact distance (px) from the pixel centre to
@@ -114,7 +118,7 @@ pub enum StripeModel {
     Distance,
     /// The lit band on the surface imaged through a Gaussian PSF ([`optics`]): the
     /// ridge of a curved stripe moves towards its centre of curvature as optics move
-    /// it. The default.
+    /// it. `render-internal`'s default.
     Psf,
 }
 
@@ -299,7 +303,7 @@ impl Default for InternalScene {
             d1_mm: 90.0,
             gamma_deg: 30.0,
             prism_radius_mm: None,
-            stripe_model: StripeModel::Psf,
+            stripe_model: StripeModel::Distance,
             stripe_width_px: 1.2,
             sheet_mm: DEFAULT_SHEET_MM,
             blur_px: 0.8,

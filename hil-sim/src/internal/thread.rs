@@ -99,8 +99,10 @@ impl RoundThread {
         if crest_trunc < 0.0 || root_trunc < 0.0 || (rho_c + rho_r) * c > 0.5 * pitch {
             return Err("truncations must be >= 0 and leave a straight flank".into());
         }
-        if !(0.0..0.5).contains(&taper) {
-            return Err("taper must be within 0..0.5".into());
+        // A negative taper: the coupling seen from its narrow end (the diameter
+        // shrinks towards the camera).
+        if !(taper.abs() < 0.5) {
+            return Err("taper must be within -0.5..0.5".into());
         }
         if pitch_radius <= sharp_h {
             return Err("coupling radius must exceed the thread height".into());

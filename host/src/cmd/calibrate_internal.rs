@@ -2,7 +2,9 @@
 //! a camera calibration (step a, `threadcam calibrate`): the laser plane and the two
 //! mirror planes, added to the calibration JSON as `laser_plane` and `mirrors`
 //! (issue 7 item 3; [`threadcam_host::internal::calib`]); with `--ghost`, the mirror's
-//! ghost estimated on stripe frames through the new rig, as `ghost`.
+//! ghost estimated on stripe frames through the new rig, as `ghost`; the blur (the
+//! straight stripe's sigma on the laser step's images, issue 19 item 3) as
+//! `psf_sigma_px`, which `measure-internal` corrects the stripe centres for.
 
 use super::print_json;
 use crate::BadInput;
@@ -104,6 +106,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let mut rig = rep.rig(&cam);
     let (ghost, ghost_frames) = ghost_step(&a.ghost, &rig)?;
     rig.ghost = ghost;
+    let (psf, psf_frames) = blur_step(&a.laser)?;
+    rig.psf_sigma_px = psf;
     let mut obj = cam.json.clone();
     rig.merge_into(&mut obj);
     let text = serde_json::to_string_pretty(&obj)? + "\n";
@@ -116,6 +120,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             "mirrors": rep.mirrors.iter().map(|m| serde_json::json!({"name": m.name, "n": m.plane.n, "d": m.plane.d})).collect::<Vec<_>>(),
             "ghost": rig.ghost,
             "ghost_frames": ghost_frames,
+            "psf_sigma_px": rig.psf_sigma_px,
+            "psf_frames": psf_frames,
             "report": rep,
         }));
     }
@@ -157,8 +163,48 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             ),
         }
     }
+    match rig.psf_sigma_px {
+        Some(s) => out!(
+            "blur         stripe sigma {s:.3} px (median of {} laser images): stored as psf_sigma_px",
+            psf_frames.iter().filter(|f| f.is_some()).count()
+        ),
+        None => out!("blur         no straight stripe measured: psf_sigma_px not stored"),
+    }
     out!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// The blur step (issue 19 item 3): the Gaussian sigma of the straight stripe of each
+/// laser image (seed 4.2 b: the fan on the flat board; Steger's width estimate, the
+/// second moments across the stripe), and their median, stored as the rig's
+/// `psf_sigma_px`. On a plane the stripe is straight, so its width is the blur and
+/// the sheet's image in quadrature, `sqrt(sigma_psf^2 + (s a.n)^2)`: the stored
+/// value is the PSF when the sheet is thin against it, and an upper bound otherwise
+/// (the sheet is not separated; `sheet_mm` is not written). An image the extractor
+/// refuses is bad input; one without a stripe gives `None`.
+fn blur_step(images: &[PathBuf]) -> anyhow::Result<(Option<f64>, Vec<Option<f64>>)> {
+    let mut each = vec![];
+    for p in images {
+        let img = threadcam_host::measure::load_grey(p).map_err(|e| BadInput(e.to_string()))?;
+        let e = threadcam_host::internal::steger::extract(
+            &img,
+            &threadcam_host::internal::StegerOptions::default(),
+        )
+        .map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
+        let s = e.stripe_sigma_px;
+        each.push(
+            (!e.points.is_empty() && threadcam_host::internal::blur::check_sigma(s).is_ok())
+                .then_some(s),
+        );
+    }
+    let mut v: Vec<f64> = each.iter().flatten().copied().collect();
+    v.sort_by(f64::total_cmp);
+    let median = match v.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(v[n / 2]),
+        n => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
+    };
+    Ok((median, each))
 }
 
 /// The ghost step: each image's estimate through `rig` (`None` where no ghost

@@ -14,6 +14,7 @@
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::{Path, PathBuf};
+use threadcam_host::internal::TaperDirection;
 use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
 use threadcam_host::internal::{
@@ -193,6 +194,72 @@ pub struct Args {
     /// out and named; an outlying frame is rejected and named. Needs 2 frames or more.
     #[arg(long)]
     combine: bool,
+    /// The end the coupling should open towards: `towards` the camera (its wide end
+    /// faces the camera, the seed's rig) or `away`. A measured direction that differs
+    /// is flagged: a warning on stderr and `taper_direction_mismatch: true` in the
+    /// JSON (the verdict judges the taper's magnitude either way).
+    #[arg(long, value_enum, value_name = "towards|away")]
+    expect_opening: Option<ExpectOpening>,
+}
+
+/// `--expect-opening`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExpectOpening {
+    /// The diameter grows towards the camera.
+    Towards,
+    /// The diameter grows away from the camera.
+    Away,
+}
+
+impl ExpectOpening {
+    fn direction(self) -> TaperDirection {
+        match self {
+            ExpectOpening::Towards => TaperDirection::OpeningTowardsCamera,
+            ExpectOpening::Away => TaperDirection::Away,
+        }
+    }
+}
+
+/// Adds the taper direction keys to a result object (`taper_direction`, and with
+/// `--expect-opening` `taper_direction_expected` and `taper_direction_mismatch`);
+/// warns on stderr on a mismatch.
+fn with_taper_direction(
+    mut o: serde_json::Value,
+    name: &str,
+    dir: TaperDirection,
+    expected: Option<ExpectOpening>,
+) -> serde_json::Value {
+    if let Some(obj) = o.as_object_mut() {
+        obj.insert("taper_direction".into(), serde_json::json!(dir.name()));
+        if let Some(e) = expected {
+            obj.insert(
+                "taper_direction_expected".into(),
+                serde_json::json!(e.direction().name()),
+            );
+            obj.insert(
+                "taper_direction_mismatch".into(),
+                serde_json::json!(e.direction() != dir),
+            );
+        }
+    }
+    warn_direction(name, dir, expected);
+    o
+}
+
+/// The stderr warning of a taper direction that is not the expected one.
+fn warn_direction(name: &str, dir: TaperDirection, expected: Option<ExpectOpening>) {
+    if let Some(e) = expected
+        && e.direction() != dir
+    {
+        eprintln!(
+            "threadcam: {name}: taper direction {} but --expect-opening {}: the coupling is mounted the other way round, or it is not the expected part",
+            dir.name(),
+            match e {
+                ExpectOpening::Towards => "towards",
+                ExpectOpening::Away => "away",
+            }
+        );
+    }
 }
 
 /// The measured frames of a `--combine` run, and those that gave no thread.
@@ -235,6 +302,7 @@ impl Frames {
                         "used": c.used.contains(&i),
                         "pitch_mm": m.pitch_mm,
                         "taper_mm_per_m": m.taper_mm_per_m,
+                        "taper_direction": m.taper_direction.name(),
                         "tooth_height_mm": m.tooth_height_mm,
                         "lead_mm": m.lead_mm,
                         "uncertainty": {
@@ -249,7 +317,7 @@ impl Frames {
                 .collect();
             let (rejected, failed) =
                 super::combined::rejected_and_failed_json(&c.rejected, name_of, &self.failed);
-            print_json(&serde_json::json!({
+            let doc = serde_json::json!({
                 "combined": true,
                 "pitch_mm": p.pitch_mm,
                 "taper_mm_per_m": p.taper_mm_per_m,
@@ -275,7 +343,13 @@ impl Frames {
                     "failed": failed,
                     "each": frames,
                 },
-            }))?;
+            });
+            print_json(&with_taper_direction(
+                doc,
+                "--combine",
+                p.taper_direction,
+                args.expect_opening,
+            ))?;
         } else {
             let st = |key: &str| {
                 verdict
@@ -284,6 +358,7 @@ impl Frames {
                     .find(|v| v.parameter == key)
                     .map_or("", |v| v.status.name())
             };
+            warn_direction("--combine", p.taper_direction, args.expect_opening);
             let mut t = format!(
                 "combined over {} frames ({} measured, {} used)",
                 self.measured.len() + self.failed.len(),
@@ -292,7 +367,7 @@ impl Frames {
             );
             t.push_str(&super::combined::rejected_text(&c.rejected, name_of));
             t.push_str(&format!(
-                "\n  pitch         {:.5} mm ± {:.2} um (k=1, {})  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
+                "\n  pitch         {:.5} mm ± {:.2} um (k=1, {})  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}, {}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
                 p.pitch_mm,
                 p.pitch_se_mm * 1e3,
                 if c.independent {
@@ -310,6 +385,7 @@ impl Frames {
                 st("tooth_height_mm"),
                 p.taper_mm_per_m,
                 p.taper_se_mm_per_m,
+                p.taper_direction.name(),
                 st("taper_mm_per_m"),
                 c.frame_sd.pitch_mm * 1e3,
                 c.frame_sd.tooth_height_mm * 1e3,
@@ -443,6 +519,14 @@ pub fn json(
             // without one).
             "ghost_correction": run.ghost_correction,
         },
+        // The lens PSF the centres were corrected for (the rig's psf_sigma_px; null:
+        // no correction: a rig file without it, or the device's centroids).
+        "blur": {
+            "psf_sigma_px": run.blur_correction.and(run.psf_sigma_px),
+            "rig_psf_sigma_px": run.psf_sigma_px,
+            "sheet_mm": run.blur_correction.and(run.sheet_mm),
+            "correction": run.blur_correction,
+        },
         "elapsed_ms": run.elapsed_ms,
     });
     if let (Some(p), Some(obj)) = (overlay, o.as_object_mut()) {
@@ -460,7 +544,7 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
             .map_or("", |p| p.status.name())
     };
     let mut t = format!(
-        "{name}: {} stripe points ({} reconstructed)\n  pitch         {:.4} mm ± {:.4} (k=1)  {}\n  lead/{:<2}       {:.4} mm ± {:.4}{}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}  {}",
+        "{name}: {} stripe points ({} reconstructed)\n  pitch         {:.4} mm ± {:.4} (k=1)  {}\n  lead/{:<2}       {:.4} mm ± {:.4}{}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}, {}  {}",
         run.points_px.len(),
         run.real.len(),
         m.pitch_mm,
@@ -480,6 +564,7 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
         st("tooth_height_mm"),
         m.taper_mm_per_m,
         m.taper_se_mm_per_m,
+        m.taper_direction.name(),
         st("taper_mm_per_m"),
     );
     for s in &m.sides {
@@ -621,8 +706,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 if args.combine {
                     frames.measured.push((name, run.measurement, overlay_path));
                 } else if args.json {
-                    objects.push(json(&name, &run, &verdict, overlay_path.as_deref()));
+                    objects.push(with_taper_direction(
+                        json(&name, &run, &verdict, overlay_path.as_deref()),
+                        &name,
+                        run.measurement.taper_direction,
+                        args.expect_opening,
+                    ));
                 } else {
+                    warn_direction(&name, run.measurement.taper_direction, args.expect_opening);
                     let mut t = text(&name, &run, &verdict);
                     if let Some(p) = &overlay_path {
                         t.push_str(&format!("\n  overlay: {}", p.display()));
@@ -731,6 +822,8 @@ fn from_device(
             let size = (u32::from(f.width), u32::from(f.height));
             let (px, ghost_correction) =
                 threadcam_host::internal::device_centres(&points, rec, params, size);
+            // No blur correction on the device's column centroids (pipeline.rs).
+            let blur_correction = None;
             let name = match &args.inject {
                 Some(p) => format!("{} (frame {} of the device)", p.display(), f.frame_id),
                 None => format!("{} frame {}", port.display(), f.frame_id),
@@ -757,6 +850,9 @@ fn from_device(
                 extraction: None,
                 ghost: None,
                 ghost_correction,
+                psf_sigma_px: rec.rig().psf_sigma_px,
+                sheet_mm: rec.rig().sheet_mm,
+                blur_correction,
                 points_px: px,
                 real,
                 dropped,
@@ -778,12 +874,18 @@ fn from_device(
             if args.combine {
                 frames.measured.push((name, run.measurement, overlay_path));
             } else if args.json {
-                let mut o = json(&name, &run, &verdict, overlay_path.as_deref());
+                let mut o = with_taper_direction(
+                    json(&name, &run, &verdict, overlay_path.as_deref()),
+                    &name,
+                    run.measurement.taper_direction,
+                    args.expect_opening,
+                );
                 if let Some(obj) = o.as_object_mut() {
                     obj.insert("device_stripe".into(), serde_json::json!(f.stripe));
                 }
                 objects.push(o);
             } else {
+                warn_direction(&name, run.measurement.taper_direction, args.expect_opening);
                 let mut t = text(&name, &run, &verdict);
                 if let Some(p) = &overlay_path {
                     t.push_str(&format!("\n  overlay: {}", p.display()));

@@ -23,6 +23,7 @@
 //!
 //! [`calib`] produces the rig (seed 4.2 b-c, `threadcam calibrate-internal`).
 
+pub mod blur;
 pub mod calib;
 pub mod correlated;
 pub mod device_ghost;
@@ -43,7 +44,8 @@ pub use pipeline::{
     device_stripe_points, ghost_model, measure_grey, measure_points, measure_points_as,
 };
 pub use profile::{
-    ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, measure,
+    ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, TaperDirection,
+    measure,
 };
 pub use reconstruct::{Dropped, Face, PixelError, RealPoint, ReconstructError, Reconstructor};
 pub use revolution::{CombineError, Combined, combine};

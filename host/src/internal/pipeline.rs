@@ -1,7 +1,8 @@
 //! The whole internal-thread measurement of one frame, in-process:
 //!
 //! ```text
-//! grey frame ─► stripe extractor (px) ─► Reconstructor (mm, camera frame) ─► profile
+//! grey frame ─► stripe extractor (px) ─► blur correction (px, the rig's PSF: blur.rs)
+//!            ─► Reconstructor (mm, camera frame) ─► profile
 //! ```
 //!
 //! The extractor is a seam: [`measure_points`] takes frame-pixel stripe centres from any
@@ -17,6 +18,7 @@
 //!            ─► Steger (Normal) on the cleaned frame ─► Reconstructor ─► profile
 //! ```
 
+use super::blur::{CentreKind, Correction, Optics, correct};
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
@@ -119,7 +121,14 @@ pub struct InternalRun {
     pub ghost: Option<GhostEstimate>,
     /// The ghost taken off the device's centroids (the rig's model, when it has one).
     pub ghost_correction: Option<GhostCorrection>,
-    /// The stripe centres measured (px).
+    /// The PSF sigma (px) the centres were corrected for ([`super::blur`]; the rig's
+    /// `psf_sigma_px`), `None`: not corrected.
+    pub psf_sigma_px: Option<f64>,
+    /// The rig's laser sheet sigma (mm) the correction took.
+    pub sheet_mm: Option<f64>,
+    /// What the blur correction did (`None`: not corrected).
+    pub blur_correction: Option<Correction>,
+    /// The stripe centres measured (px; blur-corrected when `psf_sigma_px` is given).
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
     pub real: Vec<RealPoint>,
@@ -201,7 +210,40 @@ pub fn ghost_model(
     Ok(ghost.map(|g| GhostModel::from_estimate(&g, e.stripe_sigma_px)))
 }
 
-/// The pipeline on a grey frame: stripe centres, reconstruction, parameters.
+/// Centres `px` less the blur's curvature shift ([`correct`]) for the rig's PSF and
+/// sheet (`smooth_px` the extractor's own smoothing along the normal), as they are
+/// when the rig has no PSF. The sheet's image direction at each centre is the laser
+/// plane's normal (the virtual sheet's thickness direction) through the projection.
+pub fn deblur(
+    px: Vec<(f64, f64)>,
+    rec: &Reconstructor,
+    kind: CentreKind,
+    smooth_px: f64,
+) -> (Vec<(f64, f64)>, Option<Correction>) {
+    let rig = rec.rig();
+    let Some(sigma_px) = rig.psf_sigma_px else {
+        return (px, None);
+    };
+    let optics = Optics {
+        sigma_px,
+        sheet_mm: rig.sheet_mm.unwrap_or(0.0),
+        smooth_px,
+    };
+    let n = rig.laser_plane.normal();
+    let h = 0.01;
+    let dir = |i: usize| -> Option<[f64; 2]> {
+        let p = px.get(i)?;
+        let v = rec.point(p.0, p.1).ok()?.virtual_mm;
+        let a = rec.project_virtual(&(v + n * h))?;
+        let b = rec.project_virtual(&(v - n * h))?;
+        Some([(a[0] - b[0]) / (2.0 * h), (a[1] - b[1]) / (2.0 * h)])
+    };
+    let (out, c) = correct(&px, &optics, kind, &dir);
+    (out, Some(c))
+}
+
+/// The pipeline on a grey frame: stripe centres, blur correction (when the rig has
+/// a PSF), reconstruction, parameters.
 pub fn measure_grey(
     img: &image::GrayImage,
     rec: &Reconstructor,
@@ -227,11 +269,21 @@ pub fn measure_grey(
         Extractor::Steger(_) => ImageErrors::Normal,
         Extractor::Device(_) => ImageErrors::Columns,
     };
+    // The blur correction on Steger's ridge centres only: on the device's column
+    // centroids the column rule (blur.rs) was measured to overcorrect (PSF sweep,
+    // BENCHMARKS.md: tooth height mean -2.3 um uncorrected, +7.6 um corrected).
+    let (points_px, blur_correction) = match (extractor, &extraction) {
+        (Extractor::Steger(_), Some(e)) => deblur(points_px, rec, CentreKind::Ridge, e.sigma_px),
+        _ => (points_px, None),
+    };
     let (real, dropped, measurement) = measure_points_as(&points_px, rec, opt, Some(errors))?;
     Ok(InternalRun {
         extraction,
         ghost,
         ghost_correction,
+        psf_sigma_px: rec.rig().psf_sigma_px,
+        sheet_mm: rec.rig().sheet_mm,
+        blur_correction,
         points_px,
         real,
         dropped,

@@ -256,6 +256,38 @@ impl Axis {
     }
 }
 
+/// Which way the coupling opens (issue 19 item 4): the end of the thread where the
+/// diameter is larger. JSON `taper_direction`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaperDirection {
+    /// The diameter grows towards the camera (the coupling face): a coupling seen from
+    /// its wide end, as in the seed's rig.
+    OpeningTowardsCamera,
+    /// The diameter grows away from the camera: seen from the narrow end.
+    Away,
+}
+
+impl TaperDirection {
+    /// The direction of a signed taper (mm/m, positive: the diameter grows towards the
+    /// camera; zero counts as towards).
+    pub fn of_signed(taper: f64) -> Self {
+        if taper >= 0.0 {
+            TaperDirection::OpeningTowardsCamera
+        } else {
+            TaperDirection::Away
+        }
+    }
+
+    /// The JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaperDirection::OpeningTowardsCamera => "opening_towards_camera",
+            TaperDirection::Away => "away",
+        }
+    }
+}
+
 /// Parameters of one frame.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct InternalMeasurement {
@@ -273,9 +305,11 @@ pub struct InternalMeasurement {
     pub lead_in_view: bool,
     /// RMS of the apex positions about the pitch fit (mm).
     pub pitch_rms_mm: f64,
-    /// Taper: change of diameter per axial length (mm/m), positive when the diameter
-    /// grows towards the camera side (the coupling face).
+    /// Taper: the magnitude of the change of diameter per axial length (mm/m), what
+    /// the limits judge; its direction is [`InternalMeasurement::taper_direction`].
     pub taper_mm_per_m: f64,
+    /// Which way the diameter grows.
+    pub taper_direction: TaperDirection,
     /// Its standard error (mm/m).
     pub taper_se_mm_per_m: f64,
     /// Tooth height (mm), mean of the two sides.
@@ -310,8 +344,10 @@ pub struct Parameters {
     pub lead_mm: f64,
     /// Its standard error (mm).
     pub lead_se_mm: f64,
-    /// Taper (mm/m).
+    /// Taper magnitude (mm/m).
     pub taper_mm_per_m: f64,
+    /// Which way the diameter grows.
+    pub taper_direction: TaperDirection,
     /// Its standard error (mm/m).
     pub taper_se_mm_per_m: f64,
     /// Tooth height (mm).
@@ -330,6 +366,7 @@ impl InternalMeasurement {
             lead_mm: self.lead_mm,
             lead_se_mm: self.lead_se_mm,
             taper_mm_per_m: self.taper_mm_per_m,
+            taper_direction: self.taper_direction,
             taper_se_mm_per_m: self.taper_se_mm_per_m,
             tooth_height_mm: self.tooth_height_mm,
             tooth_height_se_mm: self.tooth_height_se_mm,
@@ -1086,7 +1123,8 @@ pub fn measure(
         lead_se_mm: nthreads * p_se,
         lead_in_view: span_threads >= nthreads - 1e-6,
         pitch_rms_mm: p_rms,
-        taper_mm_per_m: taper * 1000.0,
+        taper_mm_per_m: (taper * 1000.0).abs(),
+        taper_direction: TaperDirection::of_signed(taper),
         taper_se_mm_per_m: taper_se * 1000.0,
         tooth_height_mm: h,
         tooth_height_se_mm: h_se,

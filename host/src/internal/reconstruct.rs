@@ -390,6 +390,8 @@ mod tests {
                 Plane::through(Vector3::new(0.0, -1.0, -1.0), ridge).unwrap(),
             ],
             ghost: None,
+            psf_sigma_px: None,
+            sheet_mm: None,
         }
     }
 

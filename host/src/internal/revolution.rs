@@ -52,6 +52,7 @@
 //! speckle: the part did not turn) and averaging them gains nothing: the standard
 //! errors are then one frame's, `sqrt(mean(se^2))`, and `independent` says so.
 
+use super::profile::TaperDirection;
 use super::profile::{InternalMeasurement, Parameters};
 use serde::Serialize;
 
@@ -311,6 +312,18 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
         })
         .collect();
     let c = combine_figures(&figures, 3, 3)?;
+    // The direction most frames give (a tie: the first frame's).
+    let towards = params
+        .iter()
+        .filter(|p| p.taper_direction == TaperDirection::OpeningTowardsCamera)
+        .count();
+    let taper_direction = if 2 * towards > params.len() {
+        TaperDirection::OpeningTowardsCamera
+    } else if 2 * towards < params.len() {
+        TaperDirection::Away
+    } else {
+        params[0].taper_direction
+    };
     let three = |v: [f64; 4]| PredictedSe {
         pitch_mm: v[0],
         tooth_height_mm: v[1],
@@ -324,6 +337,7 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
             lead_mm: c.mean[3],
             lead_se_mm: c.se[3],
             taper_mm_per_m: c.mean[2],
+            taper_direction,
             taper_se_mm_per_m: c.se[2],
             tooth_height_mm: c.mean[1],
             tooth_height_se_mm: c.se[1],
@@ -349,6 +363,7 @@ mod tests {
             lead_mm: 10.0 * pitch,
             lead_se_mm: 0.005,
             taper_mm_per_m: taper,
+            taper_direction: TaperDirection::OpeningTowardsCamera,
             taper_se_mm_per_m: 0.4,
             tooth_height_mm: h,
             tooth_height_se_mm: 0.008,

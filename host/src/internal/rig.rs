@@ -15,10 +15,15 @@
 //!   "laser_plane": {"n": [3 numbers], "d": mm},
 //!   "mirrors": [{"name": "I1", "n": [..3], "d": mm}, {"name": "I2", "n": [..3], "d": mm}],
 //!   "ghost": {"offset_mm": mm, "peak": grey, "sigma_px": px, "background": grey,
-//!             "stripe_sigma_px": px}            (optional: calibrate-internal --ghost)
+//!             "stripe_sigma_px": px},           (optional: calibrate-internal --ghost)
+//!   "psf_sigma_px": px,                         (optional: calibrate-internal step b;
+//!                                                absent: no blur correction)
+//!   "sheet_mm": mm                              (optional: the laser sheet's sigma;
+//!                                                absent: a thin sheet)
 //! }
 //! ```
 
+use super::blur::check_sigma;
 use super::ghost::GhostModel;
 use crate::calib::camera::Intrinsics;
 use crate::calib::distortion::Distortion;
@@ -125,6 +130,16 @@ pub struct InternalRig {
     /// The mirror's ghost (the prism's front surface), when estimated
     /// (`calibrate-internal --ghost`): the device's centroids are corrected for it.
     pub ghost: Option<GhostModel>,
+    /// The lens PSF's Gaussian sigma (px) at the stripe, when calibrated
+    /// (`calibrate-internal` step b, key `psf_sigma_px`): the stripe centres are
+    /// corrected for the blur's curvature shift ([`super::blur`]). A rig file without
+    /// the key (written before issue 19) has `None`: no correction, the centres as
+    /// extracted.
+    pub psf_sigma_px: Option<f64>,
+    /// The laser sheet's thickness, Gaussian sigma (mm), when known (key `sheet_mm`):
+    /// the blur correction's sheet term. `None` (a file without the key): a thin
+    /// sheet.
+    pub sheet_mm: Option<f64>,
 }
 
 /// Why a rig calibration file was rejected (bad input: exit code 2).
@@ -147,6 +162,12 @@ pub enum RigError {
         "rig calibration: `ghost` must be {{\"offset_mm\", \"peak\", \"sigma_px\", \"background\", \"stripe_sigma_px\"}}: {0}"
     )]
     BadGhost(&'static str),
+    /// The PSF sigma is not a number within range.
+    #[error("rig calibration: `psf_sigma_px` must be a number of px within 0..=4 (got {0})")]
+    BadPsf(f64),
+    /// The sheet thickness is not a number of mm within range.
+    #[error("rig calibration: `sheet_mm` must be a number of mm within 0..=1 (got {0})")]
+    BadSheet(String),
 }
 
 #[derive(Serialize, Deserialize)]
@@ -219,6 +240,21 @@ impl InternalRig {
                 Some(g)
             }
         };
+        let psf_sigma_px = match obj.get("psf_sigma_px").filter(|g| !g.is_null()) {
+            None => None,
+            Some(v) => Some(
+                v.as_f64()
+                    .ok_or(RigError::BadPsf(f64::NAN))
+                    .and_then(|s| check_sigma(s).map_err(|_| RigError::BadPsf(s)))?,
+            ),
+        };
+        let sheet_mm = match obj.get("sheet_mm").filter(|g| !g.is_null()) {
+            None => None,
+            Some(v) => match v.as_f64() {
+                Some(s) if s.is_finite() && (0.0..=1.0).contains(&s) => Some(s),
+                _ => return Err(RigError::BadSheet(v.to_string())),
+            },
+        };
         Ok(InternalRig {
             camera,
             distortion,
@@ -226,6 +262,8 @@ impl InternalRig {
             laser_plane,
             mirrors,
             ghost,
+            psf_sigma_px,
+            sheet_mm,
         })
     }
 
@@ -263,6 +301,12 @@ impl InternalRig {
             }
         }
         let ghost = truth_ghost(&v);
+        let psf_sigma_px = truth_psf(&v);
+        let sheet_mm = psf_sigma_px.and_then(|_| {
+            v.get("scene")
+                .and_then(|s| s.get("sheet_mm").or_else(|| s.get("rig")?.get("sheet_mm")))
+                .and_then(Value::as_f64)
+        });
         let t: TruthRig = serde_json::from_value(v).map_err(RigError::Json)?;
         let k: Vec<f64> = t.camera_k.iter().flatten().copied().collect();
         let camera = intrinsics_from_matrix(&k)?;
@@ -288,6 +332,8 @@ impl InternalRig {
             laser_plane,
             mirrors,
             ghost,
+            psf_sigma_px,
+            sheet_mm,
         })
     }
 
@@ -320,7 +366,34 @@ impl InternalRig {
             Some(g) => obj.insert("ghost".into(), serde_json::json!(g)),
             None => obj.remove("ghost"),
         };
+        match self.psf_sigma_px {
+            Some(s) => obj.insert("psf_sigma_px".into(), serde_json::json!(s)),
+            None => obj.remove("psf_sigma_px"),
+        };
+        match self.sheet_mm {
+            Some(s) => obj.insert("sheet_mm".into(), serde_json::json!(s)),
+            None => obj.remove("sheet_mm"),
+        };
     }
+}
+
+/// The renderer's PSF of a truth file's `scene` (its `blur_px` when the scene's
+/// `stripe_model` is `psf`; a distance-model scene, or one without the key, has no
+/// blur shift to take off: `None`). A step scene's is in its `rig`.
+fn truth_psf(v: &Value) -> Option<f64> {
+    let scene = v.get("scene")?;
+    let scene = if scene.get("blur_px").is_some() {
+        scene
+    } else {
+        scene.get("rig")?
+    };
+    if scene.get("stripe_model").and_then(Value::as_str) != Some("psf") {
+        return None;
+    }
+    scene
+        .get("blur_px")
+        .and_then(Value::as_f64)
+        .and_then(|s| check_sigma(s).ok())
 }
 
 /// The renderer's ghost of a truth file's `scene` (see
@@ -406,6 +479,8 @@ mod tests {
                 background: 6.5,
                 stripe_sigma_px: 1.5,
             }),
+            psf_sigma_px: Some(1.1),
+            sheet_mm: Some(0.07),
         };
         let mut obj = serde_json::Map::new();
         obj.insert(
@@ -428,7 +503,31 @@ mod tests {
             (rig.camera, rig.distortion, rig.image_size)
         );
         assert_eq!(back.ghost, rig.ghost);
+        assert_eq!(
+            (back.psf_sigma_px, back.sheet_mm),
+            (rig.psf_sigma_px, rig.sheet_mm)
+        );
         assert!(text.contains("homography"));
+        // A rig file written before issue 19 (no `psf_sigma_px`, no `sheet_mm`) loads
+        // with no blur correction; a bad value is refused.
+        let mut old = obj.clone();
+        old.remove("psf_sigma_px");
+        old.remove("sheet_mm");
+        let back = InternalRig::from_json_str(&serde_json::to_string(&old).unwrap()).unwrap();
+        assert_eq!((back.psf_sigma_px, back.sheet_mm), (None, None));
+        for (key, bad) in [
+            ("psf_sigma_px", serde_json::json!(-1.0)),
+            ("psf_sigma_px", serde_json::json!("1")),
+            ("sheet_mm", serde_json::json!(2.0)),
+        ] {
+            let mut o = obj.clone();
+            o.insert(key.into(), bad);
+            let r = InternalRig::from_json_str(&serde_json::to_string(&o).unwrap());
+            assert!(
+                matches!(r, Err(RigError::BadPsf(_)) | Err(RigError::BadSheet(_))),
+                "{key}: {r:?}"
+            );
+        }
         // A ghost out of range or malformed is refused; a rig without one drops a
         // stale key.
         for bad in [

@@ -303,6 +303,8 @@ impl InternalCalibReport {
             laser_plane: self.laser.plane,
             mirrors: [self.mirrors[0].plane, self.mirrors[1].plane],
             ghost: None,
+            psf_sigma_px: None,
+            sheet_mm: None,
         }
     }
 }
