@@ -308,6 +308,15 @@ fn the_cli_writes_the_rig_with_its_ghost() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("rig.json")).unwrap()).unwrap();
     assert_eq!(file["ghost"], rep["ghost"]);
     assert!(file["mirrors"].is_array() && file["laser_plane"].is_object());
+    // Issue 19 item 3: the blur, the straight stripe's sigma on the laser images,
+    // stored as psf_sigma_px (the calibration renderer's stripe is a Gaussian of
+    // sigma hypot(stripe_width_px, blur_px) across the line).
+    let want = scene
+        .stripe_width_px
+        .hypot(CalibScene::default().imaging.blur_px);
+    let psf = file["psf_sigma_px"].as_f64().expect("psf_sigma_px stored");
+    assert_eq!(rep["psf_sigma_px"], file["psf_sigma_px"]);
+    assert!((psf - want).abs() < 0.1 * want, "{psf} vs {want}");
     // The device's extractor (the default) with the file on a frame the ghost step did
     // not see: the ghost is taken off its centroids. (Half-size frames are too coarse
     // to measure this thread well: what the correction does to the figures is
