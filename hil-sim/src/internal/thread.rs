@@ -101,7 +101,7 @@ impl RoundThread {
         }
         // A negative taper: the coupling seen from its narrow end (the diameter
         // shrinks towards the camera).
-        if !(taper.abs() < 0.5) {
+        if taper.is_nan() || taper.abs() >= 0.5 {
             return Err("taper must be within -0.5..0.5".into());
         }
         if pitch_radius <= sharp_h {
