@@ -5,13 +5,14 @@
 //! cargo run --release -p threadcam-tests --example revolution_sweep -- 20 90         # 20 couplings x 90 frames
 //! cargo run --release -p threadcam-tests --example revolution_sweep -- 20 90 device  # the device's extractor
 //! cargo run --release -p threadcam-tests --example revolution_sweep -- 20 90 --json
+//! cargo run --release -p threadcam-tests --example revolution_sweep -- 4 32 model=psf [nodeblur]  # PSF frames
 //! ```
 //!
 //! Prints one line per coupling and the summary table (BENCHMARKS.md "Revolutions");
 //! exits 1 when a target is missed.
 
-use threadcam_tests::internal_sweep::summarise;
-use threadcam_tests::revolution_sweep::run_revolution;
+use threadcam_tests::internal_sweep::{SweepOptics, summarise};
+use threadcam_tests::revolution_sweep::run_revolution_with;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -20,10 +21,16 @@ fn main() {
     let m = nums.first().copied().unwrap_or(20);
     let n = nums.get(1).copied().unwrap_or(90);
     let extractor = threadcam_tests::extractors::extractor_in(&args);
+    // model=psf [nodeblur] [blur=LO-HI]: the PSF model's frames (issue 19).
+    let optics = if args.iter().any(|a| a == "model=psf") {
+        SweepOptics::from_args(&args)
+    } else {
+        SweepOptics::distance()
+    };
     let t0 = std::time::Instant::now();
     let mut revs = vec![];
     for i in 0..m {
-        let r = run_revolution(i, n, &extractor);
+        let r = run_revolution_with(i, n, &extractor, &optics);
         let e = &r.errors;
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(

@@ -17,7 +17,7 @@
 //! surface, hence a new speckle pattern and new sensor noise (a new seed). Everything
 //! else (pose, stripe width, noise levels, the thread) is that of the base scene.
 
-use crate::internal_sweep::{FrameErrors, frame_scene, truth_rig};
+use crate::internal_sweep::{FrameErrors, SweepOptics, frame_scene, frame_with, truth_rig};
 use crate::stats::Mix;
 use serde::Serialize;
 use threadcam_hil_sim::internal::{InternalScene, MM_PER_INCH, render_internal};
@@ -27,7 +27,12 @@ use threadcam_host::internal::{
 
 /// Rotation `k` of `n` of sweep coupling `i` (module doc).
 pub fn rotation_scene(i: u32, k: u32, n: u32) -> InternalScene {
-    let base = frame_scene(i);
+    rotation_scene_with(i, k, n, &SweepOptics::distance())
+}
+
+/// [`rotation_scene`] of the sweep coupling imaged with `optics` (issue 19).
+pub fn rotation_scene_with(i: u32, k: u32, n: u32, optics: &SweepOptics) -> InternalScene {
+    let base = frame_with(i, optics).0;
     let mut s = base
         .rotated(-360.0 * f64::from(k) / f64::from(n.max(1)))
         .expect("sweep scenes have a finite tpi");
@@ -63,17 +68,33 @@ pub struct RevolutionErrors {
 
 /// Measures coupling `i` over `n` rotations with `extractor` and combines the frames.
 pub fn run_revolution(i: u32, n: u32, extractor: &Extractor) -> RevolutionErrors {
+    run_revolution_with(i, n, extractor, &SweepOptics::distance())
+}
+
+/// [`run_revolution`] with the frames imaged with `optics` (the truth rig's blur
+/// correction off unless `optics.deblur`).
+pub fn run_revolution_with(
+    i: u32,
+    n: u32,
+    extractor: &Extractor,
+    optics: &SweepOptics,
+) -> RevolutionErrors {
     let results = crate::parallel::map_frames(n, |k| {
         let (img, truth) =
-            render_internal(&rotation_scene(i, k, n)).expect("sweep scenes are valid");
-        let rec = Reconstructor::new(&truth_rig(&truth)).expect("truth rig reconstructs");
+            render_internal(&rotation_scene_with(i, k, n, optics)).expect("sweep scenes are valid");
+        let mut rig = truth_rig(&truth);
+        if !optics.deblur {
+            rig.psf_sigma_px = None;
+        }
+        let rec = Reconstructor::new(&rig).expect("truth rig reconstructs");
         measure_grey(&img, &rec, extractor, &ProfileOptions::default())
             .ok()
             .map(|r| r.measurement)
     });
     let measured: Vec<&threadcam_host::internal::InternalMeasurement> =
         results.iter().filter_map(|r| r.as_ref()).collect();
-    let (_, truth) = render_internal(&rotation_scene(i, 0, n)).expect("sweep scenes are valid");
+    let (_, truth) =
+        render_internal(&rotation_scene_with(i, 0, n, optics)).expect("sweep scenes are valid");
     let mut errors = FrameErrors::unmeasured(i, frame_scene(i).coupling.name());
     let mut frame_sd = (f64::NAN, f64::NAN, f64::NAN);
     let mut frame_fit_se = (f64::NAN, f64::NAN, f64::NAN);
