@@ -39,7 +39,7 @@
 
 use crate::board::{Clock, FrameSource};
 use crate::engine::Engine;
-use crate::frame_stats::FrameStatsAccumulator;
+use crate::vision::frame_stats::FrameStatsAccumulator;
 use crate::{FIRMWARE_VERSION, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH, RX_CHUNK_LEN};
 use core::borrow::BorrowMut;
 use embedded_hal::delay::DelayNs;
@@ -754,7 +754,7 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
             PixelFormat::Grey8 => dst.copy_from_slice(bytes),
             PixelFormat::Rgb8 => {
                 for (g, rgb) in dst.iter_mut().zip(bytes.chunks_exact(3)) {
-                    *g = crate::grey::rgb_to_grey(rgb);
+                    *g = crate::vision::grey::rgb_to_grey(rgb);
                 }
             }
         }

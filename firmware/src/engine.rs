@@ -1,6 +1,6 @@
 //! What the device runs on each frame, by the configured [`Mode`]: the silhouette
 //! pipeline ([`crate::vision`], seed 000) or the laser-stripe extractor
-//! ([`crate::stripe`], seed 001). One at a time, in the same memory: the engine is
+//! ([`crate::vision::stripe`], seed 001). One at a time, in the same memory: the engine is
 //! the larger of the two (the silhouette pipeline, about 125 KiB at 5480 px), not
 //! their sum.
 //!
@@ -10,8 +10,8 @@
 //!                    └► StripeStage         ─► finish ─► StripeSummary + points (paged)
 //! ```
 
-use crate::stripe::{StripeError, StripeStage};
 use crate::vision::pipeline::{Pipeline, PipelineError};
+use crate::vision::stripe::{StripeError, StripeStage};
 use threadcam_protocol::{Config, Mode, Roi, StripePoint, StripeSummary, Vision, VisionCounters};
 
 /// The frame processor of a device with rows up to `W` pixels wide.

@@ -15,9 +15,6 @@
 pub mod board;
 pub mod device;
 pub mod engine;
-pub mod frame_stats;
-pub mod grey;
-pub mod stripe;
 pub mod vision;
 
 pub use board::{Clock, FrameSource};

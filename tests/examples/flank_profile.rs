@@ -6,7 +6,8 @@
 //! cargo run --release -p threadcam-tests --example flank_profile -- MM_PER_PX [BLUR]
 //! ```
 
-use threadcam_firmware::vision::edges::{EdgeParams, EdgeStage, class_id};
+use threadcam_firmware::vision::edges::{EdgeParams, EdgeStage};
+use threadcam_firmware::vision::types::class_id;
 use threadcam_hil_sim::render::{Scene, render};
 use threadcam_protocol::{Config, VisionCounters};
 

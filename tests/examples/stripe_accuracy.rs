@@ -52,7 +52,7 @@ fn main() {
         };
         let (img, truth) = render_internal(&scene).unwrap();
         let (w, h) = img.dimensions();
-        let mut st: Box<threadcam_firmware::stripe::StripeStage<5480>> = Box::default();
+        let mut st: Box<threadcam_firmware::vision::stripe::StripeStage<5480>> = Box::default();
         let roi = Roi {
             x: 0,
             y: 0,

@@ -50,7 +50,7 @@
 //! fit is least squares), so the ratio bound / device for `K` columns scales a
 //! frame's measured error to the least any extractor could reach on that frame.
 use nalgebra::{Cholesky, DMatrix, DVector};
-use threadcam_firmware::stripe::StripeStage;
+use threadcam_firmware::vision::stripe::StripeStage;
 use threadcam_protocol::Roi;
 use threadcam_protocol::config::StripeParams;
 

@@ -29,7 +29,12 @@
 pub mod components;
 pub mod dedo;
 pub mod edges;
+pub mod frame_stats;
+pub mod grey;
+mod lanes;
 pub mod moments;
 pub mod pipeline;
+pub mod stripe;
 pub mod teeth;
 pub mod trig;
+pub mod types;

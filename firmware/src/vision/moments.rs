@@ -43,8 +43,94 @@
 //! seed's 150 / 30 deg thresholds refer to, are measured with y down: seed angle =
 //! (180 000 - ours) mod 180 000.
 
-use super::components::Moments;
 use super::trig::{PI_Q30, atan2_q30, q30_to_mdeg, sin_cos_rad_q30};
+
+/// Exact weighted raw moments of a set of points (sub-pixel coordinates, Q8).
+///
+/// `sum_x` is in 1/256 px times weight, `sum_xx` in 1/65 536 px^2 times weight.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Moments {
+    /// Number of points (unweighted).
+    pub n: u32,
+    /// Sum of weights.
+    pub sum_w: u64,
+    /// Sum of `w * x_q8`.
+    pub sum_x: u64,
+    /// Sum of `w * y_q8`.
+    pub sum_y: u64,
+    /// Sum of `w * x_q8^2`.
+    pub sum_xx: u128,
+    /// Sum of `w * x_q8 * y_q8`.
+    pub sum_xy: u128,
+    /// Sum of `w * y_q8^2`.
+    pub sum_yy: u128,
+}
+
+impl Moments {
+    /// No points.
+    pub const ZERO: Moments = Moments {
+        n: 0,
+        sum_w: 0,
+        sum_x: 0,
+        sum_y: 0,
+        sum_xx: 0,
+        sum_xy: 0,
+        sum_yy: 0,
+    };
+
+    /// The moments of one point: those of [`Moments::add_point`] on
+    /// [`Moments::ZERO`].
+    pub fn of_point(x_q8: u32, y_q8: u32, weight: u16) -> Self {
+        let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
+        // The same wrapping products as `add_point` (exact for validated inputs).
+        let wx = w.wrapping_mul(x);
+        let wy = w.wrapping_mul(y);
+        Moments {
+            n: 1,
+            sum_w: w,
+            sum_x: wx,
+            sum_y: wy,
+            sum_xx: u128::from(wx.wrapping_mul(x)),
+            sum_xy: u128::from(wx.wrapping_mul(y)),
+            sum_yy: u128::from(wy.wrapping_mul(y)),
+        }
+    }
+
+    /// Adds one point (coordinates already validated `< MAX_COORD_Q8`).
+    pub fn add_point(&mut self, x_q8: u32, y_q8: u32, weight: u16) {
+        let (x, y, w) = (u64::from(x_q8), u64::from(y_q8), u64::from(weight));
+        // Bounds (the labeller's module docs, `components`): wx < 2^37, wxx < 2^58 in u64 and the sums far
+        // below their types' limits for validated inputs, so wrapping arithmetic
+        // gives the exact values (and, like saturating, cannot panic on
+        // unvalidated ones). This runs for every edge point: on the MCU the
+        // saturating 64- and 128-bit forms cost about twice the instructions.
+        let wx = w.wrapping_mul(x);
+        let wy = w.wrapping_mul(y);
+        self.n = self.n.saturating_add(1);
+        self.sum_w = self.sum_w.wrapping_add(w);
+        self.sum_x = self.sum_x.wrapping_add(wx);
+        self.sum_y = self.sum_y.wrapping_add(wy);
+        self.sum_xx = self.sum_xx.wrapping_add(u128::from(wx.wrapping_mul(x)));
+        self.sum_xy = self.sum_xy.wrapping_add(u128::from(wx.wrapping_mul(y)));
+        self.sum_yy = self.sum_yy.wrapping_add(u128::from(wy.wrapping_mul(y)));
+    }
+
+    /// Adds another set's moments (the union of two disjoint point sets, seed CDU).
+    pub fn add(&mut self, o: &Moments) {
+        self.n = self.n.saturating_add(o.n);
+        // Disjoint point sets of one frame: their sums are bounded by the frame's
+        // (`components` module docs: sum_w < 2^42, sum_x, sum_y < 2^63), so wrapping is exact.
+        self.sum_w = self.sum_w.wrapping_add(o.sum_w);
+        self.sum_x = self.sum_x.wrapping_add(o.sum_x);
+        self.sum_y = self.sum_y.wrapping_add(o.sum_y);
+        // The second moments are below 2^84 (`components` module docs): fewer than 2^44 of
+        // them cannot wrap a u128, so wrapping is exact and half the instructions
+        // of saturating on the MCU.
+        self.sum_xx = self.sum_xx.wrapping_add(o.sum_xx);
+        self.sum_xy = self.sum_xy.wrapping_add(o.sum_xy);
+        self.sum_yy = self.sum_yy.wrapping_add(o.sum_yy);
+    }
+}
 
 /// Exact scaled central second moments (module docs): `W^2` times the covariance,
 /// in 1/65 536 px^2 times weight^2.
@@ -256,7 +342,8 @@ mod tests {
         }
         assert_eq!(isqrt_u128(u128::MAX), u128::MAX.isqrt());
     }
-    use crate::vision::components::{Component, EdgePoint, Labeller};
+    use crate::vision::components::Labeller;
+    use crate::vision::types::{Component, EdgePoint};
     use std::vec::Vec;
 
     fn fit_points(pts: &[(f64, f64, u16)]) -> (Moments, Option<LineFit>) {

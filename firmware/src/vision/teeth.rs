@@ -18,10 +18,10 @@
 //! Positions are frame coordinates (1/256 px, y down). The "axial" coordinate `u`
 //! is x for a horizontal axis and -y for a vertical one (the axis points up).
 
-use super::components::{Component, Moments};
-use super::edges::{KINDS, LOWER_FLAT, UPPER_FLAT, kind_normal_mdeg};
-use super::moments::{LineFit, inclination_deviation_mdeg};
+use super::edges::kind_normal_mdeg;
+use super::moments::{LineFit, Moments, inclination_deviation_mdeg};
 use super::trig::sin_cos_q30;
+use super::types::{Component, KINDS, LOWER_FLAT, UPPER_FLAT};
 use heapless::Vec;
 use threadcam_protocol::features::MAX_LINES;
 use threadcam_protocol::{
@@ -71,7 +71,7 @@ pub const FLANK_CLASS_MASK: u32 = {
     while axis < 2 {
         let mut kind = 0u8;
         while kind < UPPER_FLAT {
-            m |= 1 << super::edges::class_id(axis, kind);
+            m |= 1 << super::types::class_id(axis, kind);
             kind += 1;
         }
         axis += 1;
@@ -545,7 +545,7 @@ impl SegmentStore {
         } else {
             LOWER_FLAT
         };
-        let class = super::edges::class_id(axis, flat);
+        let class = super::types::class_id(axis, flat);
         // Outward direction of the profile (y up) -> image frame (y down), Q30.
         let (s, c) = sin_cos_q30(kind_normal_mdeg(flat, axis_mdeg(axis), self.half_mdeg()));
         let outward = (c, -s);
@@ -1117,7 +1117,7 @@ fn intersect(l: &FlankLine, r: &FlankLine) -> Option<Point> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vision::edges::class_id;
+    use crate::vision::types::class_id;
     use std::vec::Vec as StdVec;
 
     /// Twelve apexes of one profile on a lens-bowed line (8 px sagitta across

@@ -27,7 +27,7 @@ use threadcam_host::tolerance::Verdict;
 /// Stripe-centre extractor.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExtractorArg {
-    /// The device's streaming fixed-point extractor (`threadcam_firmware::stripe`),
+    /// The device's streaming fixed-point extractor (`threadcam_firmware::vision::stripe`),
     /// in-process: what the device reports in stripe mode.
     Device,
     /// The floating-point reference: local threshold + Steger's Hessian method

@@ -25,7 +25,7 @@
 //! overshoot by the ratio of the true amplitude to it. `T` is the device's threshold.
 //! Solving through the firmware's rule takes off the ghost's pull; what the rule does
 //! to the stripe alone is left (at most 0.006 px on pixel-integrated stripes,
-//! `threadcam_firmware::stripe`), as is the pull at a point whose window the ghost
+//! `threadcam_firmware::vision::stripe`), as is the pull at a point whose window the ghost
 //! does not reach.
 //!
 //! On the sweep's speckle-free frames the device's tooth height was 6.5 um short on
@@ -395,7 +395,7 @@ mod tests {
                 }
             }
             let params = StripeParams::default();
-            let mut st: Box<threadcam_firmware::stripe::StripeStage<64>> = Box::default();
+            let mut st: Box<threadcam_firmware::vision::stripe::StripeStage<64>> = Box::default();
             let roi = threadcam_protocol::Roi {
                 x: 0,
                 y: 0,

@@ -7,7 +7,7 @@
 //!
 //! The extractor is a seam: [`measure_points`] takes frame-pixel stripe centres from any
 //! extractor; [`measure_grey`] runs one on an image: the device's streaming fixed-point
-//! extractor (`threadcam_firmware::stripe`, the very code the device runs, column
+//! extractor (`threadcam_firmware::vision::stripe`, the very code the device runs, column
 //! centroids in 1/256 px) or the f64 Steger reference ([`super::steger`]); with the
 //! reference's default [`CentreMode::RigGhost`], [`steger_centres`] first takes the
 //! mirror's ghost off the frame through the rig ([`super::ghost`]); the device's
@@ -66,7 +66,8 @@ pub fn device_stripe_points(
             "frame wider than the device extractor's 5480 px (or empty)",
         ));
     }
-    let mut st: Box<threadcam_firmware::stripe::StripeStage<DEVICE_MAX_WIDTH>> = Box::default();
+    let mut st: Box<threadcam_firmware::vision::stripe::StripeStage<DEVICE_MAX_WIDTH>> =
+        Box::default();
     let roi = threadcam_protocol::Roi {
         x: 0,
         y: 0,

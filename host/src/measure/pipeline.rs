@@ -10,12 +10,12 @@
 //! 10- or 12-bit sensor's data in a 16-bit file: [`low_bit_depth`]), which is scaled
 //! from its real depth; colour images (with or without alpha, 8 or 16 bit)
 //! first to 8-bit RGB, then the firmware's integer weighted average
-//! [`threadcam_firmware::grey::rgb_to_grey`] (BT.601, 77/150/29), the same as the
+//! [`threadcam_firmware::vision::grey::rgb_to_grey`] (BT.601, 77/150/29), the same as the
 //! device applies to an RGB sensor.
 
 use image::{DynamicImage, GrayImage};
 use std::path::Path;
-use threadcam_firmware::grey::rgb_to_grey;
+use threadcam_firmware::vision::grey::rgb_to_grey;
 use threadcam_firmware::vision::pipeline::Pipeline;
 use threadcam_protocol::{AxisMode, Config, Roi, Vision};
 

@@ -208,7 +208,7 @@ pub fn stripe_in_process(
     threadcam_protocol::StripeSummary,
     Vec<threadcam_protocol::StripePoint>,
 ) {
-    let mut st: Box<threadcam_firmware::stripe::StripeStage<5480>> = Box::default();
+    let mut st: Box<threadcam_firmware::vision::stripe::StripeStage<5480>> = Box::default();
     let roi = config.roi.unwrap_or(threadcam_protocol::Roi {
         x: 0,
         y: 0,

@@ -19,7 +19,7 @@ use crate::clock::Clock;
 use core::fmt::Write;
 use core::hint::black_box;
 use threadcam_firmware::MAX_FRAME_WIDTH;
-use threadcam_firmware::frame_stats::FrameStatsAccumulator;
+use threadcam_firmware::vision::frame_stats::FrameStatsAccumulator;
 use threadcam_protocol::frame::{CRC32, FeedResult};
 use threadcam_protocol::message::{Pixels, Request, RequestBody, RowSegment};
 use threadcam_protocol::{

@@ -2,7 +2,7 @@
 //! image column, the background-subtracted grey-level centroid of the stripe's
 //! cross-profile (the stripe of the rig's laser runs along the image rows: the fan
 //! is the plane `X = 0`, image x is world `Y`). It stands in for the shared
-//! extractors (`threadcam_firmware::stripe`, host `internal::steger`) until they
+//! extractors (`threadcam_firmware::vision::stripe`, host `internal::steger`) until they
 //! land; it is not the measurement path.
 //!
 //! Per column, inside the board's image region (the polygon of its outer corners,

@@ -71,6 +71,10 @@
 //! mirror of upper-left, lower-left its up-down mirror, lower-right both (which for an
 //! antisymmetric kernel is the negation).
 
+mod packed;
+
+pub(crate) use packed::PackedKernel;
+
 use super::trig::sin_cos_q30;
 
 /// Side of the DEDO kernels, cells (seed Figure 12b: 7x7).
