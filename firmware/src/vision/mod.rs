@@ -4,8 +4,13 @@
 //! ```text
 //! rows (u8 grey) --> [dedo] 7-row window x 4 directional kernels --> edge points
 //!   edge points (col, Q8 x/y) --> [components] row-wise 8-connected labelling
-//!   closed components (count, bbox, exact moments) --> filters, union, line fits
+//!   closed components (count, bbox, exact moments) --> [teeth] filters, union,
+//!   line fits, teeth, crests and roots
+//! stripe mode (seed 001): rows --> [stripe] column centroids of the laser stripe
 //! ```
+//!
+//! [`types`] holds what the stages hand each other; `frame_stats` and `grey` serve
+//! both modes.
 //!
 //! Units: pixel coordinates are `x` = column (right), `y` = row (down) unless a
 //! module says otherwise (the kernel geometry in [`dedo`] uses y up); sub-pixel

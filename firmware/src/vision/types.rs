@@ -83,7 +83,7 @@ pub struct Component {
     /// The class of its points.
     pub class: u8,
     /// This is one piece of a larger connected component, cut every
-    /// `chunk_points` points (see [`Labeller::set_chunk_points`]).
+    /// `chunk_points` points (see [`Labeller::set_chunk_points`](super::components::Labeller::set_chunk_points)).
     pub split: bool,
 }
 

@@ -48,7 +48,7 @@
 //! This file holds the stage (its rows, candidates, levels and points); beside it
 //! `smooth` (the 3x3 Gaussian), `prescan` (the gradient pre-scan, four columns at a
 //! time on the MCU), `classify` (classes, DEDO check, crossings) and `width` (edge
-//! width statistics); the byte-lane instructions are in [`lanes`](super::lanes),
+//! width statistics); the byte-lane instructions are in `vision::lanes`,
 //! the packed DEDO kernels in [`dedo`](super::dedo).
 
 mod classify;

@@ -34,8 +34,18 @@
 //!   whole before anything is written.
 //! - Nothing that arrives from the link or the sensor can make it panic: all indexing
 //!   is checked and all arithmetic saturating or proven in range.
+//!
+//! This file holds the device, its request loop and dispatch; beside it `frames`
+//! (captures, frame start and end), `injection` (injected frames) and `tx` (the
+//! reply buffer and the link's writes).
 // Wire-facing: overflow-checked arithmetic only (see the crate docs).
 #![cfg_attr(not(test), deny(clippy::arithmetic_side_effects))]
+
+mod frames;
+mod injection;
+mod tx;
+
+use injection::Injection;
 
 use crate::board::{Clock, FrameSource};
 use crate::engine::Engine;
@@ -57,19 +67,6 @@ use threadcam_protocol::{
     FrameSource as Source, MAX_ENCODED_FRAME_LEN, PROTOCOL_VERSION, Roi, StripePageRef,
     StripeSummary, ThresholdMode, Vision, decode_request, encode_response,
 };
-
-/// Largest encoded `LinkError` response: id, tag and error (postcard `MaxSize`), CRC,
-/// COBS overhead and both delimiters.
-const LINK_ERROR_FRAME_LEN: usize = cobs_len(
-    <u32 as MaxSize>::POSTCARD_MAX_SIZE + 1 + <FrameError as MaxSize>::POSTCARD_MAX_SIZE + CRC_LEN,
-);
-
-// Compile-time only: constant operands, overflow would fail the build.
-#[allow(clippy::arithmetic_side_effects)]
-const fn cobs_len(n: usize) -> usize {
-    // One overhead byte per 254 bytes started, plus the two delimiters.
-    n + n / 254 + 1 + 2
-}
 
 /// What a board hands the device.
 pub struct Board<L, F, S, T, D, C> {
@@ -94,19 +91,6 @@ pub struct Board<L, F, S, T, D, C> {
 /// and polling may go on).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LinkFault<E>(pub E);
-
-/// An injected frame being received.
-#[derive(Clone, Copy, Debug)]
-struct Injection {
-    header: InjectHeader,
-    frame_id: u32,
-    /// The id of the `InjectBegin` / `InjectBeginWith` that opened the frame.
-    request_id: u32,
-    next_row: u16,
-    next_offset: u16,
-    /// [`Clock::now_ms`] when the host last sent a request for this frame.
-    touched_ms: u32,
-}
 
 /// Static RAM the device's own state may take on any target, bytes: the 192 KiB of
 /// an STM32F4-class MCU less [`STACK_RESERVE`]. Checked at compile time.
@@ -368,23 +352,6 @@ fn full_roi((width, height): (u16, u16)) -> Roi {
 }
 
 impl<P: BorrowMut<DevicePipeline>> Core<P> {
-    /// Abandons the open injected frame if the host has been silent about it for
-    /// [`INJECT_IDLE_TIMEOUT_MS`].
-    fn expire_injection(&mut self) {
-        if let Some(inj) = self.injection
-            && self.now_ms.wrapping_sub(inj.touched_ms) > INJECT_IDLE_TIMEOUT_MS
-        {
-            self.abandon_injection();
-        }
-    }
-
-    /// Drops the open injected frame, if any, and counts it.
-    fn abandon_injection(&mut self) {
-        if self.injection.take().is_some() {
-            self.count_abandoned();
-        }
-    }
-
     fn answer<L, F, S, T, D, C>(
         &mut self,
         req: Request<'_>,
@@ -528,26 +495,6 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
         })
     }
 
-    /// A sensor capture asked for by the host, with `config`: refused while an
-    /// injected frame is open.
-    fn capture_request<L, F, S, T, D, C>(
-        &mut self,
-        id: u32,
-        config: Config,
-        board: &mut Board<L, F, S, T, D, C>,
-    ) -> Answer
-    where
-        F: FrameSource,
-        S: OutputPin,
-        D: DelayNs,
-    {
-        if self.injection.is_some() {
-            ResponseBody::Error(DeviceError::Busy)
-        } else {
-            self.capture(board, Source::Sensor, config, Some(id))
-        }
-    }
-
     fn info<L, F: FrameSource, S, T, D, C>(&self, board: &Board<L, F, S, T, D, C>) -> Info {
         let (sensor_width, sensor_height) = board.frames.size();
         Info {
@@ -564,314 +511,9 @@ impl<P: BorrowMut<DevicePipeline>> Core<P> {
             },
         }
     }
-
-    /// The ROI of `config` for a `width` x `height` frame, if it fits.
-    fn roi_for(config: &Config, width: u16, height: u16) -> Option<Roi> {
-        match config.roi {
-            None => Some(full_roi((width, height))),
-            Some(roi) => roi.fits(width, height).then_some(roi),
-        }
-    }
-
-    fn next_frame_id(&self) -> u32 {
-        self.frame_counter.wrapping_add(1).max(1)
-    }
-
-    fn capture<L, F, S, T, D, C>(
-        &mut self,
-        board: &mut Board<L, F, S, T, D, C>,
-        source: Source,
-        config: Config,
-        request_id: Option<u32>,
-    ) -> Answer
-    where
-        F: FrameSource,
-        S: OutputPin,
-        D: DelayNs,
-    {
-        let (width, height) = board.frames.size();
-        let roi = match Self::roi_for(&config, width, height) {
-            Some(roi) if usize::from(width) <= MAX_FRAME_WIDTH => roi,
-            _ => return self.sensor_fault(),
-        };
-        self.start_frame(roi, config);
-        let Some(row) = self.row.get_mut(..usize::from(width)) else {
-            return self.sensor_fault();
-        };
-        // Light on for the exposure; off again even if the sensor fails.
-        let exposed = board.strobe.set_high().is_ok() && board.frames.begin_frame().is_ok();
-        board.delay.delay_us(self.frame_config.strobe_us);
-        let off = board.strobe.set_low().is_ok();
-        if !exposed || !off {
-            return self.sensor_fault();
-        }
-        for y in 0..height {
-            if board.frames.read_row(row).is_err() {
-                return self.sensor_fault();
-            }
-            self.accumulator.push_row(y, row);
-            self.pipeline.borrow_mut().push_row(y, row);
-        }
-        self.stats.frames_from_sensor = self.stats.frames_from_sensor.saturating_add(1);
-        self.finish_frame(source, width, height, request_id)
-    }
-
-    /// Resets the statistics and the vision pipeline for a frame of `roi` processed
-    /// with `config`. A ROI the pipeline cannot take (narrower than its kernels)
-    /// gives statistics only.
-    fn start_frame(&mut self, roi: Roi, config: Config) {
-        self.stripe_frame = None;
-        self.accumulator = FrameStatsAccumulator::new(roi);
-        self.frame_config = config;
-        let _ = self.pipeline.borrow_mut().begin(&config, roi);
-    }
-
-    fn sensor_fault(&mut self) -> Answer {
-        self.stats.sensor_faults = self.stats.sensor_faults.saturating_add(1);
-        ResponseBody::Error(DeviceError::SensorFault)
-    }
-
-    /// Ends the frame in progress: its features into `self.features`, started by
-    /// request `request_id` (`None`: by the trigger).
-    fn finish_frame(
-        &mut self,
-        source: Source,
-        width: u16,
-        height: u16,
-        request_id: Option<u32>,
-    ) -> Answer {
-        self.frame_counter = self.next_frame_id();
-        self.features_request = request_id;
-        self.stats.frames_processed = self.stats.frames_processed.saturating_add(1);
-        let stats = self.accumulator.finish();
-        let threshold = match self.frame_config.threshold {
-            ThresholdMode::Otsu => stats.otsu_threshold,
-            ThresholdMode::Fixed { level } => level,
-            // Until the vision core provides local levels: the midpoint of the
-            // frame's darkest and brightest level.
-            ThresholdMode::LocalMidpoint => {
-                let mid = u16::from(stats.min)
-                    .saturating_add(u16::from(stats.max))
-                    .div_ceil(2);
-                u8::try_from(mid).unwrap_or(u8::MAX)
-            }
-        };
-        // Written in place: the features (about 11 KB) never travel the stack.
-        let f = &mut self.features;
-        f.frame_id = self.frame_counter;
-        f.source = source;
-        f.width = width;
-        f.height = height;
-        f.roi = self.accumulator.roi();
-        f.stats = stats;
-        f.threshold = threshold;
-        let engine = self.pipeline.borrow_mut();
-        engine.finish(&mut f.vision, &mut f.stripe);
-        // The engine's mode, set when the frame began: a `SetConfig` during an
-        // injection changes the next frame, not this one.
-        f.mode = engine.mode();
-        if f.mode == threadcam_protocol::Mode::Stripe {
-            self.stripe_frame = Some(self.frame_counter);
-        }
-        ResponseBody::Features(FeaturesReady)
-    }
-
-    fn count_abandoned(&mut self) {
-        self.stats.injections_abandoned = self.stats.injections_abandoned.saturating_add(1);
-    }
-
-    fn inject_begin(&mut self, request_id: u32, header: InjectHeader, config: Config) -> Answer {
-        let InjectHeader { width, height, .. } = header;
-        let refuse = |problem| {
-            ResponseBody::Error(DeviceError::FrameSizeInvalid {
-                width,
-                height,
-                problem,
-            })
-        };
-        if width == 0 || height == 0 {
-            return refuse(FrameSizeProblem::Empty);
-        }
-        if usize::from(width) > MAX_FRAME_WIDTH || usize::from(height) > MAX_FRAME_HEIGHT {
-            return refuse(FrameSizeProblem::TooLarge {
-                max_width: u16::try_from(MAX_FRAME_WIDTH).unwrap_or(u16::MAX),
-                max_height: u16::try_from(MAX_FRAME_HEIGHT).unwrap_or(u16::MAX),
-            });
-        }
-        let roi = match (Self::roi_for(&config, width, height), config.roi) {
-            (Some(roi), _) => roi,
-            (None, Some(wanted)) => return refuse(FrameSizeProblem::RoiOutside(wanted)),
-            // `roi_for` gives the whole frame when no ROI is set.
-            (None, None) => return refuse(FrameSizeProblem::Empty),
-        };
-        self.abandon_injection();
-        let frame_id = self.next_frame_id();
-        // The id is taken now: abandoned, it is not given to another frame.
-        self.frame_counter = frame_id;
-        self.start_frame(roi, config);
-        self.injection = Some(Injection {
-            header,
-            frame_id,
-            request_id,
-            next_row: 0,
-            next_offset: 0,
-            touched_ms: self.now_ms,
-        });
-        ResponseBody::InjectReady { frame_id }
-    }
-
-    fn inject_row(&mut self, segment: RowSegment<'_>) -> Answer {
-        let Some(mut inj) = self.injection else {
-            return ResponseBody::Error(DeviceError::NotInjecting);
-        };
-        let RowSegment {
-            row,
-            offset,
-            pixels,
-        } = segment;
-        if row != inj.next_row || offset != inj.next_offset {
-            return ResponseBody::Error(DeviceError::RowOutOfOrder {
-                expected_row: inj.next_row,
-                expected_offset: inj.next_offset,
-                row,
-                offset,
-            });
-        }
-        let bpp = inj.header.format.bytes_per_pixel();
-        let bytes = pixels.0;
-        let npx = bytes.len().checked_div(bpp).unwrap_or(0);
-        let start = usize::from(offset);
-        let end = start.saturating_add(npx);
-        let valid = !bytes.is_empty()
-            && bytes.len() <= MAX_ROW_SEGMENT_BYTES
-            && bytes.len().checked_rem(bpp) == Some(0)
-            && end <= usize::from(inj.header.width);
-        let dst = match self.row.get_mut(start..end) {
-            Some(dst) if valid => dst,
-            _ => return ResponseBody::Error(DeviceError::RowSegmentInvalid { row }),
-        };
-        match inj.header.format {
-            PixelFormat::Grey8 => dst.copy_from_slice(bytes),
-            PixelFormat::Rgb8 => {
-                for (g, rgb) in dst.iter_mut().zip(bytes.chunks_exact(3)) {
-                    *g = crate::vision::grey::rgb_to_grey(rgb);
-                }
-            }
-        }
-        if end < usize::from(inj.header.width) {
-            // `end < width <= u16::MAX`.
-            inj.next_offset = u16::try_from(end).unwrap_or(u16::MAX);
-            self.injection = Some(inj);
-            return ResponseBody::RowAck {
-                next_row: inj.next_row,
-                next_offset: inj.next_offset,
-            };
-        }
-        let full_row = self.row.get(..usize::from(inj.header.width)).unwrap_or(&[]);
-        self.accumulator.push_row(row, full_row);
-        self.pipeline.borrow_mut().push_row(row, full_row);
-        inj.next_row = row.saturating_add(1);
-        inj.next_offset = 0;
-        if inj.next_row < inj.header.height {
-            self.injection = Some(inj);
-            return ResponseBody::RowAck {
-                next_row: inj.next_row,
-                next_offset: 0,
-            };
-        }
-        self.injection = None;
-        self.stats.frames_injected = self.stats.frames_injected.saturating_add(1);
-        // The id announced in InjectReady; a sensor capture cannot intervene.
-        self.frame_counter = inj.frame_id.wrapping_sub(1);
-        self.finish_frame(
-            Source::Injected,
-            inj.header.width,
-            inj.header.height,
-            Some(inj.request_id),
-        )
-    }
-
-    /// Encodes `body` under `id` into the reply buffer and sends it; features are
-    /// encoded straight from `self.features`.
-    fn send<L: Write>(
-        &mut self,
-        id: u32,
-        body: Answer,
-        link: &mut L,
-    ) -> Result<(), LinkFault<L::Error>> {
-        let Core {
-            features,
-            tx,
-            tx_len,
-            pipeline,
-            ..
-        } = self;
-        let frame_id = features.frame_id;
-        let points = (*pipeline).borrow().stripe_points();
-        let body = body.map(
-            |FeaturesReady| &*features,
-            |PageReady { first }| {
-                let start = usize::from(first).min(points.len());
-                let end = start.saturating_add(STRIPE_PAGE_LEN).min(points.len());
-                StripePageRef {
-                    frame_id,
-                    first: u16::try_from(start).unwrap_or(u16::MAX),
-                    total: u16::try_from(points.len()).unwrap_or(u16::MAX),
-                    points: points.get(start..end).unwrap_or(&[]),
-                }
-            },
-        );
-        // Cannot fail: the buffer holds the largest response (MaxSize).
-        *tx_len = encode_response(&Response { id, body }, tx).unwrap_or(0);
-        self.flush(link)
-    }
-
-    fn flush<L: Write>(&mut self, link: &mut L) -> Result<(), LinkFault<L::Error>> {
-        let frame = self.tx.get(..self.tx_len).unwrap_or(&[]);
-        link.write_all(frame).map_err(LinkFault)?;
-        link.flush().map_err(LinkFault)
-    }
-
-    /// Sends a link error from its own small buffer, so that the stored reply survives
-    /// and a retry of the last request still gets it instead of executing twice.
-    fn send_link_error<L: Write>(
-        &mut self,
-        id: u32,
-        e: FrameError,
-        link: &mut L,
-    ) -> Result<(), LinkFault<L::Error>> {
-        let mut buf = [0u8; LINK_ERROR_FRAME_LEN];
-        let resp = Response {
-            id,
-            // `P` borrowed: the default `StripePage` would put an 8 KiB enum on the stack.
-            body: ResponseBody::<&Features, StripePageRef<'_>>::LinkError(e),
-        };
-        let n = encode_response(&resp, &mut buf).unwrap_or(0);
-        link.write_all(buf.get(..n).unwrap_or(&[]))
-            .map_err(LinkFault)?;
-        link.flush().map_err(LinkFault)
-    }
 }
 
 /// The firmware version compiled in.
 pub const fn firmware_version() -> FirmwareVersion {
     FIRMWARE_VERSION
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn link_error_buffer_holds_the_largest_link_error() {
-        let worst = Response {
-            id: u32::MAX,
-            body: ResponseBody::<Features>::LinkError(FrameError::Crc {
-                received: u32::MAX,
-                computed: u32::MAX,
-            }),
-        };
-        let mut buf = [0u8; LINK_ERROR_FRAME_LEN];
-        assert!(encode_response(&worst, &mut buf).is_ok());
-    }
 }
