@@ -3,7 +3,7 @@
 //! ```text
 //! threadcam-sim render-internal-calib --out-dir DIR [--scene CALIB.json] [--rig-scene SCENE.json]
 //!     [--steps camera,laser,mirror] [--distortion k1,k2,p1,p2,k3] [--noise L] [--blur-px PX]
-//!     [--camera-views N] [--seed S] [--json]
+//!     [--stripe-model psf|distance] [--sheet-mm MM] [--camera-views N] [--seed S] [--json]
 //!   -> DIR/camera_NN.png (a), DIR/laser_NN_board.png + laser_NN_stripe.png (b),
 //!      DIR/mirror_I1_NN.png, mirror_I2_NN.png (c), DIR/truth.json, DIR/camera_true.json
 //! ```
@@ -42,9 +42,19 @@ pub struct RenderInternalCalibArgs {
     /// Additive noise sigma (grey levels). Default 1.
     #[arg(long, value_name = "LEVELS")]
     pub noise: Option<f64>,
-    /// Optical blur sigma (px). Default 1.
+    /// Optical blur sigma (px): the PSF of the print and of the laser stripe. Default 1.
     #[arg(long, value_name = "PX")]
     pub blur_px: Option<f64>,
+    /// How the laser step's stripe is formed, as for render-internal: `psf` (the lit
+    /// band of the sheet `--sheet-mm` on the board imaged through the Gaussian PSF
+    /// `--blur-px`) or `distance` (a Gaussian of the distance to the line, sigma
+    /// hypot(the rig's stripe_width_px, --blur-px): the same width at every pose).
+    /// Default psf; a `--scene` or `--rig-scene` file without the key: distance.
+    #[arg(long, value_enum)]
+    pub stripe_model: Option<crate::internal::StripeModel>,
+    /// Laser sheet thickness, Gaussian sigma (mm; the psf model). Default 0.075.
+    #[arg(long, value_name = "MM")]
+    pub sheet_mm: Option<f64>,
     /// Number of camera-step views. Default 15 (the seed's).
     #[arg(long, value_name = "N")]
     pub camera_views: Option<usize>,
@@ -106,10 +116,22 @@ impl RenderInternalCalibArgs {
     pub fn to_scene(&self) -> Result<CalibScene> {
         let mut s: CalibScene = match &self.scene {
             Some(p) => read_json(p, "scene")?,
-            None => CalibScene::default(),
+            // The command line renders with the optics unless told otherwise, as
+            // render-internal does.
+            None => {
+                let mut s = CalibScene::default();
+                s.rig.stripe_model = crate::internal::StripeModel::Psf;
+                s
+            }
         };
         if let Some(p) = &self.rig_scene {
             s.rig = read_json(p, "rig scene")?;
+        }
+        if let Some(m) = self.stripe_model {
+            s.rig.stripe_model = m;
+        }
+        if let Some(v) = self.sheet_mm {
+            s.rig.sheet_mm = v;
         }
         if let Some(d) = self.distortion {
             s.rig.distortion = d;
@@ -192,6 +214,9 @@ pub fn run_render_internal_calib(args: &RenderInternalCalibArgs) -> Result<()> {
             "camera_target": scene.camera_target,
             "laser_target": scene.laser_target,
             "mirror_target": scene.mirror_target,
+            "stripe_model": scene.rig.stripe_model.name(),
+            "sheet_mm": scene.rig.sheet_mm,
+            "blur_px": scene.imaging.blur_px,
             "laser_plane_camera": {"n": t.laser_plane.n_camera, "d": t.laser_plane.d_camera},
             "mirrors_camera": t.mirrors.iter().map(|m| serde_json::json!({"name": m.name, "n": m.plane.n_camera, "d": m.plane.d_camera})).collect::<Vec<_>>(),
         });

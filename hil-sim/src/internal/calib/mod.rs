@@ -60,9 +60,31 @@
 //! The print is blurred exactly as [`crate::render::target`] blurs it (its pattern
 //! model, through the local Jacobian of the pixel -> plane map, Gaussian PSF of
 //! sigma `imaging.blur_px`), under the same light (white level, linear gradient,
-//! vignetting). The stripe is a Gaussian of sigma `hypot(rig.stripe_width_px,
-//! imaging.blur_px)` px across the exact line (laser plane ∩ board), by pixel distance
-//! through the same Jacobian; it is lit inside the fan `gamma / 2` of the axis.
+//! vignetting). The stripe is lit inside the fan `gamma / 2` of the axis, on the
+//! board's paper, and formed by the rig's stripe model (`rig.stripe_model`, as for
+//! [`super::render_internal`]; issue 19 item 3):
+//!
+//! * **psf** (the command line's default): the optics of [`super::optics`], the very
+//!   code the thread frames are formed with. The sheet (Gaussian thickness
+//!   `rig.sheet_mm`, across the laser plane) lights a band on the board; per
+//!   centre-line sample (about 0.05 px apart in the image) `c` is the centre line's
+//!   pixel, `a = Q_x` the image of a step `x` away from the laser plane within the
+//!   board (the board point moves along the in-board gradient `g` of the plane's
+//!   distance, `dS/dx = g / |g|^2`), the weight the fan's power `dphi` times the
+//!   image-to-surface area ratio `D / A` times the print's albedo at the point
+//!   (`1 - (1 - black/white) blackness`, sharp: the PSF blurs it with the band), and
+//!   `d1` the relative rate of `D` across the sheet (`A` is constant on a plane). The
+//!   image is [`super::optics::splat`] with the PSF `imaging.blur_px`: the same lens
+//!   blurs the print and the stripe. The straight stripe's cross-profile is then the
+//!   Gaussian of sigma `sqrt(blur^2 + (sheet a . n)^2)` (`n` the image normal of the
+//!   line; the optics module's "sheared straight line" case): the truth samples carry
+//!   `a`, `n` and that width (`StripeSample`). The level: the 99th percentile of the
+//!   samples' straight-stripe peaks on white paper is `laser_level`.
+//! * **distance** (the renderer before issue 19): a Gaussian of sigma
+//!   `hypot(rig.stripe_width_px, imaging.blur_px)` px across the exact line (laser
+//!   plane ∩ board), by pixel distance through the same Jacobian, times the blurred
+//!   print's albedo. Its width is the same at every pose.
+//!
 //! Additive Gaussian noise of sigma `imaging.noise`; rounding to u8.
 
 pub mod cli;
@@ -74,8 +96,9 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::geometry::{Plane as WPlane, V3};
+use super::optics::{self, BandSample};
 use super::render::{Rig, gauss, splitmix};
-use super::{InternalError, InternalScene};
+use super::{InternalError, InternalScene, StripeModel};
 use crate::render::target::{
     Imaging, TargetCamera, TargetPattern, TargetPose, TargetTruth, ViewTruth, random_poses,
     render_target,
@@ -87,6 +110,9 @@ pub const PAPER_MARGIN_SPACINGS: f64 = 0.5;
 pub const STRIPE_TRUTH_STEP_MM: f64 = 0.5;
 /// Smallest distance of a feature point from the image border (px).
 pub const BORDER_MARGIN_PX: f64 = 12.0;
+/// Step of the central differences across the sheet and along the line (mm) of the
+/// psf model's band samples: the projection is linear over it to far below 1e-6 px.
+pub const SHEET_DIFF_MM: f64 = 1e-3;
 
 /// A board of the laser step, placed in the world (mm, degrees). Unrotated, the
 /// pattern's x axis runs along world `Y` (along the stripe), its y axis along world
@@ -264,6 +290,19 @@ pub struct StripeSample {
     pub px: [f64; 2],
     /// The 3D point, camera frame (mm).
     pub camera_mm: [f64; 3],
+    /// The image of the sheet's thickness direction at the point, `a = Q_x` (px per
+    /// mm of distance from the laser plane, moving within the board; module doc,
+    /// "Image formation"). Zero in truth files written before issue 19.
+    #[serde(default)]
+    pub sheet_px_per_mm: [f64; 2],
+    /// Unit normal of the imaged centre line at the point (px frame).
+    #[serde(default)]
+    pub normal: [f64; 2],
+    /// The closed-form Gaussian sigma of the stripe's cross-profile there (px): the
+    /// psf model's `sqrt(blur^2 + (sheet a . n)^2)`, the distance model's
+    /// `hypot(stripe_width_px, blur_px)`. Zero in truth files written before issue 19.
+    #[serde(default)]
+    pub width_px: f64,
 }
 
 /// Truth of one laser-step pose.
@@ -671,6 +710,21 @@ impl Bench {
     }
 }
 
+/// A `w x h` image of the levels `level(pixel index)` plus the noise that
+/// [`Bench::render`] adds (same key from `seed`), rounded and clamped to u8.
+fn finish(w: u32, h: u32, level: impl Fn(usize) -> f64, noise: f64, seed: u64) -> GrayImage {
+    let key = splitmix(seed ^ 0x6361_6C69_6272_6174);
+    let mut img = GrayImage::new(w, h);
+    for (k, px) in img.pixels_mut().enumerate() {
+        let mut v = level(k);
+        if noise > 0.0 {
+            v += noise * gauss(key, k as u64);
+        }
+        px.0[0] = v.round().clamp(0.0, 255.0) as u8;
+    }
+    img
+}
+
 /// Pixel distance of an in-plane distance `dist` (mm) whose in-plane gradient is the
 /// unit `n`, through the Jacobian `j` = d(x, y)/d(u, v).
 fn px_distance(dist: f64, n: [f64; 2], j: &[[f64; 2]; 2]) -> f64 {
@@ -705,6 +759,14 @@ fn validate(s: &CalibScene) -> Result<(), InternalError> {
     ];
     if nums.iter().any(|v| !v.is_finite() || *v < 0.0) || s.imaging.light_gradient >= 1.0 {
         return im("imaging levels must be finite and >= 0, the light gradient < 1");
+    }
+    if s.rig.stripe_model == StripeModel::Psf {
+        if s.imaging.blur_px < 0.3 {
+            return im("the psf stripe model needs a blur sigma >= 0.3 px");
+        }
+        if !(s.rig.sheet_mm.is_finite() && (0.0..=1.0).contains(&s.rig.sheet_mm)) {
+            return im("the laser sheet's sigma must be within 0..=1 mm");
+        }
     }
     let rig = |m: String| Err(InternalError::Rig(m));
     for b in &s.laser_boards {
@@ -904,51 +966,166 @@ fn laser_view(
     } else {
         0.0
     };
-    let stripe = bench.render(
-        &surfaces,
-        false,
-        &Imaging {
-            light_gradient: 0.0,
-            vignetting: 0.0,
-            ..im.clone()
-        },
-        s.dark_level,
-        s.seed ^ (2 * k as u64 + 2) << 8,
-        |_, p, j, _| {
-            let p_c = surf.point(p);
-            let p_w = bench.to_world(&p_c);
-            let mut v = s.dark_level;
-            if lit(&p_w) {
-                let dist = laser_world.signed_distance(&p_w) / g_len;
-                let d = px_distance(dist, gdir, j);
-                if d.abs() < 8.0 * sigma {
-                    let albedo = 1.0 - (1.0 - ratio) * pattern.blackness(p, j, im.blur_px);
-                    v += s.laser_level * albedo * (-d * d / (2.0 * sigma * sigma)).exp();
-                }
-            }
-            v
-        },
-    );
-    // Truth samples of the centre line on the printed area.
+    // The centre line (laser plane ∩ board) and the sheet's direction within the
+    // board: `dS/dx = g / |g|^2` moves a point by `x` mm off the laser plane.
     let dir_w = laser_world.n.cross(&normal_w).normalize();
+    let across_w = g_w / (g_len * g_len);
     // A point on both planes: the board centre moved along g within the board.
     let centre_w = V3::from(b.centre_mm);
     let p0 = centre_w - (g_w / g_len) * (laser_world.signed_distance(&centre_w) / g_len);
+    let proj = |p_w: &V3| bench.project(&(bench.r * p_w + bench.t));
+    let local = |p_w: &V3| {
+        let q = rw.transpose() * (p_w - ow);
+        [q.x, q.y]
+    };
+    let sheet = s.rig.sheet_mm;
+    let psf = s.rig.stripe_model == StripeModel::Psf;
+    // The band's image at a centre-line point: `a = Q_x` and the line's image
+    // tangent `Q_t` (px per mm), by central differences of `h` mm.
+    let h = SHEET_DIFF_MM;
+    let band_at = |p_w: &V3| -> Option<([f64; 2], [f64; 2], [f64; 2])> {
+        let c = proj(p_w)?;
+        let (xp, xm) = (proj(&(p_w + across_w * h))?, proj(&(p_w - across_w * h))?);
+        let (tp, tm) = (proj(&(p_w + dir_w * h))?, proj(&(p_w - dir_w * h))?);
+        let a = [(xp[0] - xm[0]) / (2.0 * h), (xp[1] - xm[1]) / (2.0 * h)];
+        let t = [(tp[0] - tm[0]) / (2.0 * h), (tp[1] - tm[1]) / (2.0 * h)];
+        Some((c, a, t))
+    };
+    let unit_normal = |t: [f64; 2]| {
+        let l = t[0].hypot(t[1]);
+        [-t[1] / l, t[0] / l]
+    };
+    let width_at = |a: [f64; 2], n: [f64; 2]| {
+        if psf {
+            let an = sheet * (a[0] * n[0] + a[1] * n[1]);
+            (im.blur_px * im.blur_px + an * an).sqrt()
+        } else {
+            sigma
+        }
+    };
     let [x0, y0, x1, y1] = pattern.extent();
     let reach = (x1 - x0).hypot(y1 - y0);
+    let stripe = if psf {
+        let (w, hgt) = (bench.w as u32, bench.h as u32);
+        let Some((_, _, t0)) = band_at(&p0) else {
+            return Err(bad("the stripe's centre is not imaged".into()));
+        };
+        // About 0.05 px between samples in the image.
+        let step = 0.05 / t0[0].hypot(t0[1]).max(1e-9);
+        let n = (reach / step).ceil() as i64;
+        let ident = [[1.0, 0.0], [0.0, 1.0]];
+        // (sample on white paper, its albedo, its tangent per sample)
+        let mut raw: Vec<(BandSample, f64, [f64; 2])> = Vec::new();
+        for i in -n..=n {
+            let p_w = p0 + dir_w * (i as f64 * step);
+            let q = local(&p_w);
+            if !(surf.on_paper(q) && lit(&p_w)) {
+                continue;
+            }
+            let Some((c, a, t)) = band_at(&p_w) else {
+                continue;
+            };
+            // Image area per dz dx at x = -h, +h (D), the surface's is 1 / |g|.
+            let d_at = |x: f64| -> Option<f64> {
+                let p = p_w + across_w * x;
+                let (tp, tm) = (proj(&(p + dir_w * h))?, proj(&(p - dir_w * h))?);
+                let tt = [(tp[0] - tm[0]) / (2.0 * h), (tp[1] - tm[1]) / (2.0 * h)];
+                Some((tt[0] * a[1] - tt[1] * a[0]).abs())
+            };
+            let d0 = (t[0] * a[1] - t[1] * a[0]).abs();
+            let (Some(dp), Some(dm)) = (d_at(h), d_at(-h)) else {
+                continue;
+            };
+            if d0.is_nan() || d0 <= 0.0 {
+                continue;
+            }
+            // The fan's angle per mm along the line, seen from the laser.
+            let r = p_w - bench.rig.laser;
+            let dphi = r.cross(&dir_w).norm() / r.norm_squared();
+            let albedo = 1.0 - (1.0 - ratio) * pattern.blackness(q, &ident, 0.0);
+            raw.push((
+                BandSample {
+                    c,
+                    a,
+                    w: dphi * d0 * g_len * step,
+                    d1: (dp - dm) / (2.0 * h * d0),
+                },
+                albedo,
+                [t[0] * step, t[1] * step],
+            ));
+        }
+        let mut peaks: Vec<f64> = raw
+            .iter()
+            .filter_map(|(b, _, t)| optics::line_peak(b, *t, sheet, im.blur_px))
+            .collect();
+        peaks.sort_by(f64::total_cmp);
+        let scale = match peaks.get(peaks.len() * 99 / 100) {
+            Some(&m) if m > 0.0 => s.laser_level / m,
+            _ => 0.0,
+        };
+        let bands: Vec<BandSample> = raw
+            .iter()
+            .map(|(b, albedo, _)| BandSample {
+                w: b.w * albedo * scale,
+                ..*b
+            })
+            .collect();
+        let mut buf = vec![0.0; bench.w * bench.h];
+        optics::splat(&bands, sheet, im.blur_px, w, hgt, &mut buf);
+        finish(
+            w,
+            hgt,
+            |k| s.dark_level + buf.get(k).copied().unwrap_or(0.0),
+            im.noise,
+            s.seed ^ (2 * k as u64 + 2) << 8,
+        )
+    } else {
+        bench.render(
+            &surfaces,
+            false,
+            &Imaging {
+                light_gradient: 0.0,
+                vignetting: 0.0,
+                ..im.clone()
+            },
+            s.dark_level,
+            s.seed ^ (2 * k as u64 + 2) << 8,
+            |_, p, j, _| {
+                let p_c = surf.point(p);
+                let p_w = bench.to_world(&p_c);
+                let mut v = s.dark_level;
+                if lit(&p_w) {
+                    let dist = laser_world.signed_distance(&p_w) / g_len;
+                    let d = px_distance(dist, gdir, j);
+                    if d.abs() < 8.0 * sigma {
+                        let albedo = 1.0 - (1.0 - ratio) * pattern.blackness(p, j, im.blur_px);
+                        v += s.laser_level * albedo * (-d * d / (2.0 * sigma * sigma)).exp();
+                    }
+                }
+                v
+            },
+        )
+    };
+    // Truth samples of the centre line on the printed area.
     let n = (reach / STRIPE_TRUTH_STEP_MM).ceil() as i64;
     let mut samples = Vec::new();
     for i in -n..=n {
         let p_w = p0 + dir_w * (i as f64 * STRIPE_TRUTH_STEP_MM);
-        let local = rw.transpose() * (p_w - ow);
-        if !((x0..=x1).contains(&local.x) && (y0..=y1).contains(&local.y) && lit(&p_w)) {
+        let q = local(&p_w);
+        if !((x0..=x1).contains(&q[0]) && (y0..=y1).contains(&q[1]) && lit(&p_w)) {
             continue;
         }
         let p_c = bench.r * p_w + bench.t;
-        if let Some(q) = bench.project(&p_c).filter(|q| bench.in_image(*q)) {
+        if let Some(px) = bench.project(&p_c).filter(|q| bench.in_image(*q))
+            && let Some((_, a, t)) = band_at(&p_w)
+        {
+            let normal = unit_normal(t);
             samples.push(StripeSample {
-                px: q,
+                px,
                 camera_mm: arr(&p_c),
+                sheet_px_per_mm: a,
+                normal,
+                width_px: width_at(a, normal),
             });
         }
     }

@@ -128,3 +128,107 @@ fn bad_placements_are_refused() {
         Err(InternalError::Image(_))
     ));
 }
+
+/// The psf model's laser stripe on a plane against the closed form (issue 19 item 3;
+/// [`super::optics`], "sheared straight line"): the cross-profile's Gaussian sigma is
+/// `sqrt(blur^2 + (sheet a . n)^2)`, with `a` the image of a unit step off the laser
+/// plane within the board and `n` the line's image normal, both computed here from
+/// the truth's planes and the pinhole's Jacobian (not the renderer's differences).
+/// The width is measured on noise-free images from the second moment of the column
+/// cuts (`sigma_col = w / |n_y|`) in the middle of white squares.
+#[test]
+fn psf_plane_stripe_has_the_closed_form_width() {
+    let mut s = small();
+    s.rig.stripe_model = StripeModel::Psf;
+    s.imaging.noise = 0.0;
+    let v3 = |a: [f64; 3]| nalgebra::Vector3::from(a);
+    let mut worst: f64 = 0.0;
+    let mut sum = 0.0;
+    let mut checked = 0;
+    for (blur, sheet) in [(1.0, 0.075), (0.6, 0.1), (1.4, 0.03)] {
+        s.imaging.blur_px = blur;
+        s.rig.sheet_mm = sheet;
+        let set = render_calib(&s, steps(true, false)).unwrap();
+        let t = &set.truth;
+        let k = t.camera_k;
+        let (nl, nb) = (
+            v3(t.laser_plane.n_camera),
+            v3(t.laser_views[0].board_plane.n_camera),
+        );
+        for v in &t.laser_views {
+            let img = &set
+                .images
+                .iter()
+                .find(|(n, _)| *n == v.stripe_image)
+                .unwrap()
+                .1;
+            let nb = if std::ptr::eq(v, &t.laser_views[0]) {
+                nb
+            } else {
+                v3(v.board_plane.n_camera)
+            };
+            let g = nl - nl.dot(&nb) * nb;
+            let dpdx = g / g.norm_squared();
+            let dir = nl.cross(&nb);
+            for smp in &v.stripe {
+                let p = v3(smp.camera_mm);
+                let jac = |d: &nalgebra::Vector3<f64>| {
+                    [
+                        k[0][0] * (d.x / p.z - p.x * d.z / (p.z * p.z)),
+                        k[1][1] * (d.y / p.z - p.y * d.z / (p.z * p.z)),
+                    ]
+                };
+                let (a, tt) = (jac(&dpdx), jac(&dir));
+                let lt = tt[0].hypot(tt[1]);
+                let n = [-tt[1] / lt, tt[0] / lt];
+                let an = sheet * (a[0] * n[0] + a[1] * n[1]);
+                let want = (blur * blur + an * an).sqrt();
+                // The truth's own width and vectors agree with the closed form.
+                assert!(
+                    (smp.width_px - want).abs() < 1e-6,
+                    "{} {want}",
+                    smp.width_px
+                );
+                assert!((smp.sheet_px_per_mm[0] - a[0]).abs() < 1e-4 * a[1].abs().max(1.0));
+                // Column cut through the sample's pixel column.
+                let (u, c) = (smp.px[0].round() as i64, smp.px[1]);
+                let col = |y: i64| f64::from(img.get_pixel(u as u32, y as u32).0[0]) - s.dark_level;
+                let c0 = c.round() as i64;
+                let peak = (c0 - 1..=c0 + 1).map(col).fold(0.0, f64::max);
+                // White paper, away from the print's edges along the line.
+                if peak < 0.9 * s.laser_level || (u as f64 - smp.px[0]).abs() > 0.25 {
+                    continue;
+                }
+                let (mut m0, mut m1, mut m2) = (0.0, 0.0, 0.0);
+                for y in c0 - 8..=c0 + 8 {
+                    let w = col(y);
+                    let d = y as f64 - c;
+                    m0 += w;
+                    m1 += w * d;
+                    m2 += w * d * d;
+                }
+                let var = m2 / m0 - (m1 / m0).powi(2);
+                let got = var.sqrt() * n[1].abs();
+                let rel = got / want - 1.0;
+                worst = worst.max(rel.abs());
+                sum += rel;
+                checked += 1;
+                // Per cut the u8 rounding (0.29 levels rms) gives up to about 1 %.
+                assert!(
+                    rel.abs() < 0.015,
+                    "blur {blur} sheet {sheet}: {got} vs {want}"
+                );
+            }
+        }
+    }
+    let mean = sum / f64::from(checked);
+    eprintln!(
+        "psf plane stripe: {checked} column cuts, width / closed form - 1: mean {mean:+.2e}, worst {worst:.2e}"
+    );
+    assert!(checked > 100, "{checked}");
+    // No bias beyond the rounding's: on noise-free images the u8 rounding of the
+    // tails (levels below 0.5 read 0) makes the moment width of a sampled Gaussian
+    // of peak 200 read 0.25 % short (computed on 2000 random phases for sigma
+    // 1.0-2.2 px: -0.250 % to -0.272 %); measured here -0.22 %.
+    assert!((mean + 0.0025).abs() < 0.001, "{mean}");
+}
