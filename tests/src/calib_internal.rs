@@ -261,3 +261,107 @@ pub fn line(o: &Outcome) -> String {
         o.recon_points
     )
 }
+
+/// The blur step's outcome on one rendered laser step (issue 19 item 3).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BlurOutcome {
+    /// The renderer's PSF sigma (px) and sheet sigma (mm).
+    pub true_psf_px: f64,
+    /// See `true_psf_px`.
+    pub true_sheet_mm: f64,
+    /// The fit.
+    pub fit: threadcam_host::internal::calib::blur::BlurFit,
+    /// Per image: the truth's mean closed-form width (px, rms over the truth
+    /// samples), the mean width measured (px, rms), Steger's `stripe_sigma_px`, the
+    /// truth's rms `|a . n|` and the host's `g` (px/mm).
+    pub images: Vec<[f64; 5]>,
+}
+
+/// Renders the laser step of `scene` (its stripe model, `imaging.blur_px`,
+/// `rig.sheet_mm`) into a scratch folder, fits the laser plane with the exact camera
+/// and runs the blur step.
+pub fn run_blur(scene: &CalibScene, name: &str) -> BlurOutcome {
+    let dir = scratch(name);
+    let steps = Steps {
+        camera: false,
+        laser: true,
+        mirror: false,
+    };
+    let t = render(scene, steps, &dir);
+    let cam = true_camera(&t);
+    let pairs: Vec<(PathBuf, PathBuf)> = t
+        .laser_views
+        .iter()
+        .map(|v| (dir.join(&v.board_image), dir.join(&v.stripe_image)))
+        .collect();
+    let spec: TargetSpec = LASER_TARGET.parse().expect("valid spec");
+    let laser = threadcam_host::internal::calib::fit_laser_plane(&cam, &pairs, &spec)
+        .expect("the laser step calibrates");
+    let (fit, pts) = threadcam_host::internal::calib::blur::calibrate_blur(&cam, &laser)
+        .expect("the laser images are readable");
+    let mut images = Vec::new();
+    for (v, p) in t.laser_views.iter().zip(&pts) {
+        let rms = |it: &mut dyn Iterator<Item = f64>| {
+            let (s, n) = it.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+            (s / n.max(1) as f64).sqrt()
+        };
+        let truth_w = rms(&mut v.stripe.iter().map(|s| s.width_px));
+        let truth_g = rms(&mut v.stripe.iter().map(|s| {
+            (s.sheet_px_per_mm[0] * s.normal[0] + s.sheet_px_per_mm[1] * s.normal[1]).abs()
+        }));
+        let (got_w, got_g) = p.as_ref().map_or((f64::NAN, f64::NAN), |p| {
+            (
+                rms(&mut p.iter().map(|q| q.width_px)),
+                rms(&mut p.iter().map(|q| q.g_px_per_mm)),
+            )
+        });
+        let img = image::open(dir.join(&v.stripe_image))
+            .expect("rendered")
+            .to_luma8();
+        let steger = threadcam_host::internal::steger::extract(
+            &img,
+            &threadcam_host::internal::StegerOptions::default(),
+        )
+        .map_or(f64::NAN, |e| e.stripe_sigma_px);
+        images.push([truth_w, got_w, steger, truth_g, got_g]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    BlurOutcome {
+        true_psf_px: scene.imaging.blur_px,
+        true_sheet_mm: scene.rig.sheet_mm,
+        fit,
+        images,
+    }
+}
+
+/// One line per blur outcome.
+pub fn blur_line(o: &BlurOutcome) -> String {
+    let f = &o.fit;
+    let mut s = format!(
+        "truth psf {:.3} px sheet {:.4} mm: fit psf {:.4} +- {:.4} px, sheet {:.5} +- {:.5} mm, determined {}{}; chi2/dof {:?}",
+        o.true_psf_px,
+        o.true_sheet_mm,
+        f.psf_sigma_px,
+        f.psf_sigma_sd_px,
+        f.sheet_mm,
+        f.sheet_sd_mm,
+        f.determined,
+        f.reason
+            .as_ref()
+            .map_or(String::new(), |r| format!(" ({r})")),
+        f.chi2_per_dof
+    );
+    for i in &o.images {
+        s += &format!(
+            "\n  width truth {:.4} measured {:.4} ({:+.2} %), Steger {:.4} ({:+.1} %); g truth {:.3} host {:.3} px/mm",
+            i[0],
+            i[1],
+            100.0 * (i[1] / i[0] - 1.0),
+            i[2],
+            100.0 * (i[2] / i[0] - 1.0),
+            i[3],
+            i[4]
+        );
+    }
+    s
+}

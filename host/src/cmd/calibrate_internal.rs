@@ -2,9 +2,11 @@
 //! a camera calibration (step a, `threadcam calibrate`): the laser plane and the two
 //! mirror planes, added to the calibration JSON as `laser_plane` and `mirrors`
 //! (issue 7 item 3; [`threadcam_host::internal::calib`]); with `--ghost`, the mirror's
-//! ghost estimated on stripe frames through the new rig, as `ghost`; the blur (the
-//! straight stripe's sigma on the laser step's images, issue 19 item 3) as
-//! `psf_sigma_px`, which `measure-internal` corrects the stripe centres for.
+//! ghost estimated on stripe frames through the new rig, as `ghost`; the blur (issue
+//! 19 item 3): the lens PSF and the laser sheet separated by the width of the
+//! straight stripe on the laser step's images at their several poses, as
+//! `psf_sigma_px` and `sheet_mm` (with the fit as `blur_calibration`), which
+//! `measure-internal` corrects the stripe centres with.
 
 use super::print_json;
 use crate::BadInput;
@@ -106,10 +108,28 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let mut rig = rep.rig(&cam);
     let (ghost, ghost_frames) = ghost_step(&a.ghost, &rig)?;
     rig.ghost = ghost;
-    let (psf, psf_frames) = blur_step(&a.laser)?;
-    rig.psf_sigma_px = psf;
+    let blur = blur_step(&cam.camera, &rep.laser)?;
+    (rig.psf_sigma_px, rig.sheet_mm) = if blur.determined {
+        (Some(blur.psf_sigma_px), Some(blur.sheet_mm))
+    } else {
+        (None, None)
+    };
+    // Per laser image, its stripe's width (px; null: not measured).
+    let psf_frames: Vec<Option<f64>> = rep
+        .laser
+        .poses
+        .iter()
+        .map(|p| {
+            blur.images
+                .iter()
+                .find(|i| i.stripe_image == p.stripe_image)
+                .map(|i| i.width_px)
+        })
+        .collect();
     let mut obj = cam.json.clone();
     rig.merge_into(&mut obj);
+    // The fit behind the two keys (read by no one; a stale one is replaced).
+    obj.insert("blur_calibration".into(), serde_json::json!(blur));
     let text = serde_json::to_string_pretty(&obj)? + "\n";
     threadcam_host::files::write_atomic(&a.out, text.as_bytes())
         .map_err(|e| BadInput(format!("cannot write {e}")))?;
@@ -121,7 +141,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             "ghost": rig.ghost,
             "ghost_frames": ghost_frames,
             "psf_sigma_px": rig.psf_sigma_px,
+            "psf_sigma_sd_px": rig.psf_sigma_px.map(|_| blur.psf_sigma_sd_px),
+            "sheet_mm": rig.sheet_mm,
+            "sheet_sd_mm": rig.sheet_mm.map(|_| blur.sheet_sd_mm),
             "psf_frames": psf_frames,
+            "blur": blur,
             "report": rep,
         }));
     }
@@ -163,48 +187,52 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             ),
         }
     }
-    match rig.psf_sigma_px {
-        Some(s) => out!(
-            "blur         stripe sigma {s:.3} px (median of {} laser images): stored as psf_sigma_px",
-            psf_frames.iter().filter(|f| f.is_some()).count()
-        ),
-        None => out!("blur         no straight stripe measured: psf_sigma_px not stored"),
+    for i in &blur.images {
+        out!(
+            "stripe width {:.3} px at g {:.2} px/mm ({} points, {} outliers): {}",
+            i.width_px,
+            i.g_px_per_mm,
+            i.points,
+            i.outliers,
+            i.stripe_image.display()
+        );
+    }
+    if blur.determined {
+        out!(
+            "blur         PSF sigma {:.3} +- {:.3} px, sheet sigma {:.4} +- {:.4} mm{} (w^2 = sigma^2 + g^2 s^2 over {} images): stored as psf_sigma_px, sheet_mm",
+            blur.psf_sigma_px,
+            blur.psf_sigma_sd_px,
+            blur.sheet_mm,
+            blur.sheet_sd_mm,
+            blur.held_at_zero
+                .map_or(String::new(), |z| format!(" ({z} held at zero)")),
+            blur.images.len()
+        );
+    } else {
+        out!(
+            "blur         {}; PSF sigma <= {:.3} px, sheet sigma <= {:.4} mm: psf_sigma_px and sheet_mm not stored",
+            blur.reason.as_deref().unwrap_or("not determined"),
+            blur.psf_sigma_max_px,
+            blur.sheet_max_mm
+        );
     }
     out!("wrote {}", a.out.display());
     Ok(())
 }
 
-/// The blur step (issue 19 item 3): the Gaussian sigma of the straight stripe of each
-/// laser image (seed 4.2 b: the fan on the flat board; Steger's width estimate, the
-/// second moments across the stripe), and their median, stored as the rig's
-/// `psf_sigma_px`. On a plane the stripe is straight, so its width is the blur and
-/// the sheet's image in quadrature, `sqrt(sigma_psf^2 + (s a.n)^2)`: the stored
-/// value is the PSF when the sheet is thin against it, and an upper bound otherwise
-/// (the sheet is not separated; `sheet_mm` is not written). An image the extractor
-/// refuses is bad input; one without a stripe gives `None`.
-fn blur_step(images: &[PathBuf]) -> anyhow::Result<(Option<f64>, Vec<Option<f64>>)> {
-    let mut each = vec![];
-    for p in images {
-        let img = threadcam_host::measure::load_grey(p).map_err(|e| BadInput(e.to_string()))?;
-        let e = threadcam_host::internal::steger::extract(
-            &img,
-            &threadcam_host::internal::StegerOptions::default(),
-        )
-        .map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
-        let s = e.stripe_sigma_px;
-        each.push(
-            (!e.points.is_empty() && threadcam_host::internal::blur::check_sigma(s).is_ok())
-                .then_some(s),
-        );
-    }
-    let mut v: Vec<f64> = each.iter().flatten().copied().collect();
-    v.sort_by(f64::total_cmp);
-    let median = match v.len() {
-        0 => None,
-        n if n % 2 == 1 => Some(v[n / 2]),
-        n => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
-    };
-    Ok((median, each))
+/// The blur step (issue 19 item 3; [`threadcam_host::internal::calib::blur`]): the
+/// lens PSF and the laser sheet separated by the least-squares fit of the straight
+/// stripe's width over the laser poses (seed 4.2 b's images), `w^2 = sigma_psf^2 +
+/// g^2 s^2` with `g` from each board's pose and the laser plane. Both are stored
+/// when the poses separate them; otherwise neither (no correction rather than a
+/// wrong one) and the fit's bounds are reported.
+fn blur_step(
+    cam: &threadcam_host::internal::calib::CameraModel,
+    laser: &threadcam_host::internal::calib::LaserFit,
+) -> anyhow::Result<threadcam_host::internal::calib::blur::BlurFit> {
+    let (fit, _) = threadcam_host::internal::calib::blur::calibrate_blur(cam, laser)
+        .map_err(|e| BadInput(e.to_string()))?;
+    Ok(fit)
 }
 
 /// The ghost step: each image's estimate through `rig` (`None` where no ghost

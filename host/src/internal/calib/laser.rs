@@ -36,6 +36,10 @@ pub struct LaserPose {
     pub points: usize,
     /// RMS distance of this pose's stripe points from the fitted plane (mm).
     pub rms_mm: f64,
+    /// The board's outer-corner polygon in the image (px), where stripe centres are
+    /// taken (the blur step reuses it).
+    #[serde(skip)]
+    pub region_px: Vec<(f64, f64)>,
 }
 
 /// The fitted laser plane.
@@ -153,6 +157,7 @@ pub fn fit_laser_plane(
                 board_plane: plane,
                 points: got,
                 rms_mm: 0.0,
+                region_px: region.clone(),
             },
             start..all.len(),
         ));

@@ -9,6 +9,9 @@
 //!                stripe image ─► column centroids (inside the board, uniform print)
 //!                ─► undistort ─► ray ∩ board plane ─► 3D stripe points
 //!      all poses ─► least-squares (total) plane ─► laser_plane           [laser.rs]
+//!      per pose: stripe widths w, band factor g (board pose, laser plane)
+//!      all poses ─► w^2 = sigma_psf^2 + g^2 s^2 (least squares)
+//!               ─► psf_sigma_px, sheet_mm (issue 19 item 3)          [blur.rs]
 //!  (c) per image: dot grid A ─► mask ─► dot grid B (target and its mirror image)
 //!                ─► poses ─► 3D dots ─► label pairing (grid symmetries)
 //!                ─► perpendicular-bisector plane (SVD over pairs)          [mirror.rs]
@@ -33,6 +36,7 @@
 //! mirrored in face k; in the seed's layout (fan perpendicular to the prism edge)
 //! both faces map the fan's plane onto itself.
 
+pub mod blur;
 pub mod laser;
 pub mod mirror;
 pub mod pnp;
