@@ -51,7 +51,8 @@
 //!
 //! Per image `k`: the stripe points' `w_i^2` and `g_i^2`, outliers beyond
 //! [`OUTLIER_MADS`] median absolute deviations of `w^2` dropped (a print edge along
-//! the stripe, a speck), then the means `y_k`, `x_k` and the standard error of `y_k`.
+//! the stripe, a speck), then the means `y_k`, `x_k` and the standard error of `y_k`,
+//! with the width's systematic error [`SYSTEMATIC_W2`] in quadrature.
 //! Weighted least squares of `y = sigma_psf^2 + s^2 x` over the images; the
 //! covariance is `(X^T W X)^-1` scaled by the reduced chi-square when above 1 (the
 //! images' own scatter beyond their standard errors; with two images there is no
@@ -93,6 +94,12 @@ pub const OUTLIER_MADS: f64 = 4.0;
 /// count as determined: the blur's tooth-height bias is about -8 um per px^2 of
 /// variance (issue 19), so this is about 1.2 um of tooth height.
 pub const MAX_PSF_VAR_SD_PX2: f64 = 0.15;
+/// Systematic error of an image's mean `w^2`, relative: 0.2 %, twice the largest
+/// per-image deviation of the measured width from the closed form (0.10 %) on the
+/// simulator's psf-model laser steps (PSF 0.6-1.5 px, sheet 0.03-0.12 mm; example
+/// `calib_blur_sweep`). Without it two images have no estimate of it and the fit's
+/// standard deviations would be the noise's alone.
+pub const SYSTEMATIC_W2: f64 = 0.002;
 /// Central-difference step of the projection Jacobian (mm).
 pub const DIFF_MM: f64 = 1e-3;
 
@@ -395,10 +402,10 @@ fn wls(x: &[f64], y: &[f64], wt: &[f64]) -> Option<([f64; 2], [f64; 3], Option<f
 pub fn fit(images: Vec<WidthImage>) -> BlurFit {
     let x: Vec<f64> = images.iter().map(|i| i.mean_g2).collect();
     let y: Vec<f64> = images.iter().map(|i| i.mean_w2_px2).collect();
-    // Standard errors: at least 1e-6 of the value (noise-free images).
+    // Standard errors and the width's systematic error in quadrature.
     let wt: Vec<f64> = images
         .iter()
-        .map(|i| 1.0 / i.sem_w2_px2.max(1e-6 * i.mean_w2_px2).powi(2))
+        .map(|i| 1.0 / (i.sem_w2_px2.powi(2) + (SYSTEMATIC_W2 * i.mean_w2_px2).powi(2)))
         .collect();
     let ymin_idx = (0..images.len()).min_by(|&a, &b| y[a].total_cmp(&y[b]));
     let psf_max = ymin_idx.map_or(f64::NAN, |k| y[k].sqrt());
