@@ -2,7 +2,9 @@
 //! (issue 19 item 3) instead of taken from the truth: per frame, the laser step of
 //! `render-internal-calib` is rendered for that frame's rig (its camera pose, its
 //! sheet, its blur as the PSF; psf model, noise 1 grey level, the default three
-//! boards), `calibrate-internal`'s steps b and blur run on it (exact camera), and the
+//! boards at heights -25, -37, -49 mm; where the frame's camera pose leaves one out
+//! of view, moved by up to 4 mm along X and/or their heights brought closer to -37
+//! mm), `calibrate-internal`'s steps b and blur run on it (exact camera), and the
 //! frame is measured three times with the truth's geometry and
 //!
 //! * the truth's `psf_sigma_px` and `sheet_mm`,
@@ -28,12 +30,20 @@ use threadcam_tests::internal_sweep::{FrameErrors, SweepOptics, frame_with, summ
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(20);
+    // `frames=2,8,9`: only those.
+    let only: Option<Vec<u32>> = args
+        .iter()
+        .find_map(|a| a.strip_prefix("frames="))
+        .map(|l| l.split(',').filter_map(|x| x.parse().ok()).collect());
     let extractor = threadcam_tests::extractors::extractor_in(&args);
     let nospeckle = args.iter().any(|a| a == "nospeckle");
     let optics = SweepOptics::from_args(&args);
     let mut runs: [Vec<FrameErrors>; 3] = [vec![], vec![], vec![]];
     let (mut psf_err, mut sheet_err) = (vec![], vec![]);
     for i in 0..n {
+        if only.as_ref().is_some_and(|o| !o.contains(&i)) {
+            continue;
+        }
         let (mut scene, mut img, mut truth) = frame_with(i, &optics);
         if nospeckle {
             scene.speckle = 0.0;
@@ -52,26 +62,60 @@ fn main() {
             laser: true,
             mirror: false,
         };
-        let set = match threadcam_hil_sim::internal::calib::render_calib(&cs, steps) {
-            Ok(s) => s,
-            Err(e) => {
-                eprintln!("frame {i:2}: the laser step does not render for this rig: {e}");
-                continue;
-            }
-        };
-        for (name, im) in &set.images {
-            im.save(dir.join(name)).expect("scratch folder is writable");
-        }
-        let t = set.truth;
-        let cam = true_camera(&t);
-        let pairs: Vec<(PathBuf, PathBuf)> = t
-            .laser_views
-            .iter()
-            .map(|v| (dir.join(&v.board_image), dir.join(&v.stripe_image)))
-            .collect();
+        // The default boards; where a frame's camera pose leaves one out of the
+        // image (or the stripe off the print), the three moved together (as one
+        // would place them in view): the first placement that calibrates.
+        let default_boards = cs.laser_boards.clone();
         let spec = LASER_TARGET.parse().expect("valid spec");
-        let laser = threadcam_host::internal::calib::fit_laser_plane(&cam, &pairs, &spec)
-            .expect("the laser step calibrates");
+        let mut found = None;
+        let mut last_err = String::new();
+        'place: for zs in [1.0, 0.75, 0.5] {
+            for dx in [0.0, -2.0, -4.0, -6.0] {
+                cs.laser_boards = default_boards
+                    .iter()
+                    .map(|b| {
+                        let mut b = *b;
+                        b.centre_mm[0] += dx;
+                        b.centre_mm[2] = -37.0 + (b.centre_mm[2] + 37.0) * zs;
+                        b
+                    })
+                    .collect();
+                let set = match threadcam_hil_sim::internal::calib::render_calib(&cs, steps) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        last_err = e.to_string();
+                        continue;
+                    }
+                };
+                for (name, im) in &set.images {
+                    im.save(dir.join(name)).expect("scratch folder is writable");
+                }
+                let t = set.truth;
+                let cam = true_camera(&t);
+                let pairs: Vec<(PathBuf, PathBuf)> = t
+                    .laser_views
+                    .iter()
+                    .map(|v| (dir.join(&v.board_image), dir.join(&v.stripe_image)))
+                    .collect();
+                match threadcam_host::internal::calib::fit_laser_plane(&cam, &pairs, &spec) {
+                    Ok(laser) => {
+                        if dx != 0.0 || zs != 1.0 {
+                            eprintln!(
+                                "frame {i:2}: boards moved {dx:+} mm along X, heights -37 +- {:.0} mm, to be in view",
+                                12.0 * zs
+                            );
+                        }
+                        found = Some((cam, pairs, laser));
+                        break 'place;
+                    }
+                    Err(e) => last_err = e.to_string(),
+                }
+            }
+        }
+        let Some((cam, pairs, laser)) = found else {
+            eprintln!("frame {i:2}: no board placement calibrates for this rig: {last_err}");
+            continue;
+        };
         let (fit, _) =
             threadcam_host::internal::calib::blur::calibrate_blur(&cam, &laser).expect("readable");
         let steger: Vec<f64> = pairs

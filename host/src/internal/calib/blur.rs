@@ -23,7 +23,7 @@
 //! `n` are its images through the calibrated camera (seed Eq. 1, distortion
 //! included; central differences of [`DIFF_MM`]). The poses differ in distance and
 //! tilt, so `g` differs between images (on the simulator's default three boards
-//! 17.4-20.9 px/mm), and `sigma_psf^2`, `s^2` are the linear least-squares fit of
+//! 17.66, 19.42 and 20.04 px/mm), and `sigma_psf^2`, `s^2` are the linear least-squares fit of
 //! `w^2` against `g^2` over the images.
 //!
 //! # The width of each stripe point
@@ -67,8 +67,13 @@
 //! exceeds [`MAX_PSF_VAR_SD_PX2`]; then neither is determined, only bounds are:
 //! `sigma_psf <= sqrt(min_k y_k)` (the sheet adds width) and `s <= sqrt(min_k y_k /
 //! x_k)`. [`BlurFit::determined`] is false and the command stores neither key: no
-//! correction is better than a wrong PSF (the total width as the PSF over-corrects,
-//! 1.56 px against 1.0 on the simulator's default scene).
+//! correction is better than a wrong PSF (the step before stored Steger's width as
+//! the PSF, 1.59 px against 1.0 on the simulator's default psf-model scene, and
+//! over-corrected the sweep's tooth heights by 12.7 um on average; BENCHMARKS.md).
+//!
+//! Not modelled: a PSF that changes with the board's distance (defocus) is taken in
+//! part for the sheet (one PSF for all poses); the sheet's thickness is taken the
+//! same at every distance from the laser.
 
 use super::stripe::column_centroids;
 use super::{CameraModel, InternalCalibError};
