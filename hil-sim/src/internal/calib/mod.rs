@@ -174,8 +174,10 @@ pub struct MirrorPlacement {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CalibScene {
-    /// The rig (camera with its lens distortion, laser, prism; its stripe width is
-    /// used, its thread is not).
+    /// The rig (camera with its lens distortion, laser, prism; its stripe model,
+    /// sheet and stripe width form the laser step's stripe, its thread is not used).
+    /// The library's default keeps the rig's default, the distance model; the
+    /// command line's is the psf model.
     pub rig: InternalScene,
     /// Light, blur and noise of every image.
     pub imaging: Imaging,
