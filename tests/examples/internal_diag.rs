@@ -136,6 +136,9 @@ fn main() {
         scene.noise,
         scene.stray
     );
+    if std::env::var_os("PROFILE").is_some() {
+        scene.truth_step_mm = scene.sample_step_mm;
+    }
     let (img, truth) = render_internal(&scene).expect("valid scene");
     if let Ok(path) = std::env::var("IMG") {
         img.save(&path).expect("image saved");
@@ -167,6 +170,12 @@ fn main() {
     match measure_grey(&img, &rec, &steger, &opt) {
         Ok(run) => {
             report("steger", &run.measurement, th, taper);
+            if std::env::var_os("PROFILE").is_some()
+                && let Some(e) = &run.extraction
+            {
+                let raw: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
+                along_profile(&scene, &truth, &raw, &run.points_px, e.sigma_px);
+            }
             // Radial error of each measured point against the true surface.
             let thread = scene.thread().expect("thread");
             let r = Matrix3::from_row_slice(&truth.rig.camera_r.concat());
@@ -230,6 +239,219 @@ fn main() {
     match measure(&pts, &rig.laser_plane, &opt) {
         Ok(m) => report("exact points", &m, th, taper),
         Err(e) => println!("exact points: {e}"),
+    }
+}
+
+/// Each centre's signed distance to the true centre line's image (px, and mm in
+/// the laser plane along the profile's normal; + radially outward, towards the
+/// roots), raw and as corrected, binned by the form coordinate (crest at 0, roots at
+/// +-P/2): where along the profile the ridge is off the line.
+fn along_profile(
+    scene: &threadcam_hil_sim::internal::InternalScene,
+    truth: &threadcam_hil_sim::internal::InternalTruth,
+    raw: &[(f64, f64)],
+    corrected: &[(f64, f64)],
+    smooth: f64,
+) {
+    use threadcam_host::internal::blur::{BandPoint, band_ridge_offset};
+    let thread = scene.thread().expect("thread");
+    const BINS: usize = 40;
+    // Per truth point: pixel, form coordinate, the image of the in-plane outward
+    // normal (px per mm).
+    struct Tp {
+        px: [f64; 2],
+        w: f64,
+        nrm: [f64; 2],
+        scale: f64,
+        // Forward-model variants: (a host, w = D), (a exact, w = D), (a exact, w full).
+        bands: [BandPoint; 3],
+    }
+    let r = Matrix3::from_row_slice(&truth.rig.camera_r.concat());
+    let t = Vector3::from(truth.rig.camera_t);
+    let k = Matrix3::from_row_slice(&truth.rig.camera_k.concat());
+    let dist = truth.rig.camera_distortion;
+    let project = |v: Vector3<f64>| -> [f64; 2] {
+        let c = r * v + t;
+        let (x, y) = (c.x / c.z, c.y / c.z);
+        let r2 = x * x + y * y;
+        let rad = 1.0 + dist[0] * r2 + dist[1] * r2 * r2 + dist[4] * r2 * r2 * r2;
+        let xd = x * rad + 2.0 * dist[2] * x * y + dist[3] * (r2 + 2.0 * x * x);
+        let yd = y * rad + dist[2] * (r2 + 2.0 * y * y) + 2.0 * dist[3] * x * y;
+        let p = k * Vector3::new(xd, yd, 1.0);
+        [p.x / p.z, p.y / p.z]
+    };
+    let mut lines: Vec<Vec<Tp>> = vec![];
+    let mut worst_proj: f64 = 0.0;
+    for (si, sd) in truth.sides.iter().enumerate() {
+        let m = &truth.rig.mirrors[si].matrix;
+        let refl = |p: Vector3<f64>| {
+            Vector3::new(
+                m[0][0] * p.x + m[0][1] * p.y + m[0][2] * p.z + m[0][3],
+                m[1][0] * p.x + m[1][1] * p.y + m[1][2] * p.z + m[1][3],
+                m[2][0] * p.x + m[2][1] * p.y + m[2][2] * p.z + m[2][3],
+            )
+        };
+        let theta = sd.theta_deg.to_radians();
+        let sign = theta.signum();
+        let surface = |z: f64, x: f64| {
+            let mut rho = thread.radius(z, theta).0;
+            let mut th = 0.0;
+            for _ in 0..4 {
+                th = sign * (std::f64::consts::FRAC_PI_2 - (x / rho).clamp(-1.0, 1.0).asin());
+                rho = thread.radius(z, th).0;
+            }
+            Vector3::new(rho * th.cos(), rho * th.sin(), z)
+        };
+        let src = refl(Vector3::from(truth.rig.laser_origin_mm));
+        let pts: Vec<_> = sd.points.iter().filter(|p| p.visible).collect();
+        let mut line = vec![];
+        for j in 1..pts.len().saturating_sub(1) {
+            let (a, b, c) = (
+                Vector3::from(pts[j - 1].real_mm),
+                Vector3::from(pts[j].real_mm),
+                Vector3::from(pts[j + 1].real_mm),
+            );
+            let tan = (c - a).normalize();
+            let mut n3 = Vector3::x().cross(&tan);
+            // Outward: away from the axis.
+            if n3.dot(&Vector3::new(0.0, b.y, 0.0)) < 0.0 {
+                n3 = -n3;
+            }
+            let h = 1e-3;
+            let q0 = project(refl(b));
+            let q1 = project(refl(b + n3 * h));
+            worst_proj = worst_proj.max((q0[0] - pts[j].px[0]).hypot(q0[1] - pts[j].px[1]));
+            let d = [(q1[0] - q0[0]) / h, (q1[1] - q0[1]) / h];
+            let (pa, pc) = (project(refl(a)), project(refl(c)));
+            let ti = [pc[0] - pa[0], pc[1] - pa[1]];
+            let lt = ti[0].hypot(ti[1]);
+            let mut nrm = [-ti[1] / lt, ti[0] / lt];
+            let mut scale = nrm[0] * d[0] + nrm[1] * d[1];
+            if scale < 0.0 {
+                nrm = [-nrm[0], -nrm[1]];
+                scale = -scale;
+            }
+            let hx = 0.01;
+            let img = |v: Vector3<f64>| project(refl(v));
+            let sub = |p: [f64; 2], q: [f64; 2], k: f64| [(p[0] - q[0]) * k, (p[1] - q[1]) * k];
+            let sheet = scene.sheet_mm;
+            let a_host = sub(
+                img(b + Vector3::x() * hx),
+                img(b - Vector3::x() * hx),
+                sheet / (2.0 * hx),
+            );
+            let (sp, sm) = (surface(b.z, hx), surface(b.z, -hx));
+            let a_ex = sub(img(sp), img(sm), sheet / (2.0 * hx));
+            let dc = sub(pc, pa, 0.5);
+            let cross = |u: [f64; 2], v: [f64; 2]| (u[0] * v[1] - u[1] * v[0]).abs();
+            let d_host = cross(dc, a_host);
+            let d_ex = cross(dc, a_ex);
+            let sx = (sp - sm) / (2.0 * hx);
+            let area = ((c - a) * 0.5).cross(&sx).norm();
+            let dphi = 0.5 * (a - src).angle(&(c - src));
+            let _ = src;
+            line.push(Tp {
+                px: pts[j].px,
+                w: thread.form_coordinate(b.z, theta),
+                nrm,
+                scale,
+                bands: [
+                    BandPoint {
+                        c: pts[j].px,
+                        a: a_host,
+                        w: d_host,
+                    },
+                    BandPoint {
+                        c: pts[j].px,
+                        a: a_ex,
+                        w: d_ex,
+                    },
+                    BandPoint {
+                        c: pts[j].px,
+                        a: a_ex,
+                        w: dphi * d_ex / area,
+                    },
+                ],
+            });
+        }
+        lines.push(line);
+    }
+    println!("  projection check: worst {worst_proj:.2e} px");
+    let pitch = thread.pitch;
+    let mut acc = vec![[0.0f64; 5]; BINS];
+    let mut feet = vec![];
+    for (p, q) in raw.iter().zip(corrected) {
+        let mut best = (f64::INFINITY, 0usize, 0usize);
+        for (li, l) in lines.iter().enumerate() {
+            for (j, tp) in l.iter().enumerate() {
+                let d2 = (tp.px[0] - p.0).powi(2) + (tp.px[1] - p.1).powi(2);
+                if d2 < best.0 {
+                    best = (d2, li, j);
+                }
+            }
+        }
+        if best.0 > 4.0 {
+            continue;
+        }
+        let tp = &lines[best.1][best.2];
+        // Signed distance along the local normal (the line is straight to 1e-4 px
+        // over one sample step).
+        let e_raw = (p.0 - tp.px[0]) * tp.nrm[0] + (p.1 - tp.px[1]) * tp.nrm[1];
+        let e_cor = (q.0 - tp.px[0]) * tp.nrm[0] + (q.1 - tp.px[1]) * tp.nrm[1];
+        let bin = (((tp.w / pitch + 0.5) * BINS as f64) as usize).min(BINS - 1);
+        let bin = if std::env::var_os("SIDE").is_some_and(|v| v == "1") != (best.1 == 1) {
+            continue;
+        } else {
+            bin
+        };
+        feet.push((0, best.1, best.2, bin));
+        let a = &mut acc[bin];
+        a[0] += 1.0;
+        a[1] += e_raw;
+        a[2] += e_cor;
+        a[3] += e_raw / tp.scale * 1e3;
+        a[4] += e_cor / tp.scale * 1e3;
+    }
+    // Forward-model predictions at each centre's nearest truth sample.
+    let bands: Vec<Vec<Vec<BandPoint>>> = (0..3)
+        .map(|v| {
+            lines
+                .iter()
+                .map(|l| l.iter().map(|tp| tp.bands[v]).collect())
+                .collect()
+        })
+        .collect();
+    let mut pred = vec![[0.0f64; 4]; BINS];
+    for &(_, li, j, bin) in &feet {
+        let tp = &lines[li][j];
+        let o: Vec<Option<f64>> = (0..3)
+            .map(|v| band_ridge_offset(&bands[v][li], tp.px, tp.nrm, scene.blur_px, smooth))
+            .collect();
+        if let [Some(a), Some(b), Some(c)] = o[..] {
+            pred[bin][0] += 1.0;
+            pred[bin][1] += a;
+            pred[bin][2] += b;
+            pred[bin][3] += c;
+        }
+    }
+    println!(
+        "  along the profile (w/P, crest 0, roots +-0.5): n, raw px, corrected px, raw um, corrected um (+ outward); forward model px: a host w D, a exact w D, a exact w full"
+    );
+    for (b, (a, f)) in acc.iter().zip(&pred).enumerate() {
+        let n = a[0].max(1.0);
+        let m = f[0].max(1.0);
+        println!(
+            "   {:+.3} {:4} {:+.4} {:+.4} {:+6.2} {:+6.2}   {:+.4} {:+.4} {:+.4}",
+            (b as f64 + 0.5) / BINS as f64 - 0.5,
+            a[0],
+            a[1] / n,
+            a[2] / n,
+            a[3] / n,
+            a[4] / n,
+            f[1] / m,
+            f[2] / m,
+            f[3] / m
+        );
     }
 }
 

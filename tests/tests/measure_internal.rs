@@ -438,10 +438,11 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
 /// Issue 19 items 1-2: on PSF-model frames (the stripe imaged through the lens's
 /// blur, sigma 0.6-1.5 px) Steger's tooth height reads short (the blur moves the crest
 /// and root arcs' ridges towards their centres of curvature), and the host's blur
-/// correction (the truth rig's PSF and sheet) takes most of it off. Measured on the
-/// sweep's first 6 speckle-free frames (`internal_sweep -- 6 nospeckle [nodeblur]`):
-/// mean -18.5 um uncorrected, -5.5 um corrected, worst 8.25 um (20 frames: p95 23.1
-/// -> 8.3 um).
+/// correction (the truth rig's PSF and sheet; the forward model of the lit band,
+/// `blur::correct_forward`) takes most of it off. Measured on the sweep's first 6
+/// speckle-free frames (`internal_sweep -- 6 nospeckle [nodeblur]`): mean -18.5 um
+/// uncorrected, -3.2 um corrected, worst 4.64 um (the local rule before: -5.5 um,
+/// worst 8.25 um; 20 frames: p95 23.1 -> 4.6 um).
 /// TARGET MISSED (tooth height p95 <= 3 um): guarded at the corrected frames' worst
 /// measured error plus 25 % (never a wider target).
 #[test]
@@ -478,9 +479,9 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
         "{}",
         before.tooth_height_um.mean
     );
-    // ...and the correction takes off at least half of it.
+    // ...and the correction takes off at least three quarters of it (measured: 83 %).
     assert!(
-        after.tooth_height_um.mean.abs() < 0.5 * before.tooth_height_um.mean.abs(),
+        after.tooth_height_um.mean.abs() < 0.25 * before.tooth_height_um.mean.abs(),
         "{} vs {}",
         after.tooth_height_um.mean,
         before.tooth_height_um.mean
@@ -496,8 +497,9 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
 }
 
 /// Regression guard of the corrected PSF frames' tooth height (um): the worst of the
-/// first 6 speckle-free frames (measured 8.25 um) plus 25 %.
-const PSF_GUARD_UM: f64 = 10.3;
+/// first 6 speckle-free frames (measured 4.64 um with the forward model of the band,
+/// 8.25 um with the local rule before it) plus 25 %.
+const PSF_GUARD_UM: f64 = 5.8;
 
 /// Issue 19 item 4: a coupling seen from its narrow end (the diameter shrinks towards
 /// the camera) reads its taper as a magnitude with `taper_direction: away`, and the

@@ -18,12 +18,14 @@
 //!            ─► Steger (Normal) on the cleaned frame ─► Reconstructor ─► profile
 //! ```
 
-use super::blur::{CentreKind, Correction, Optics, correct};
+use super::blur::{
+    CentreKind, Correction, DENSITY_STEP_PX, Optics, background_free_sum, correct, correct_forward,
+};
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{Dropped, RealPoint, Reconstructor};
-use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, extract};
+use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre, extract};
 use std::time::Instant;
 
 /// The stripe-centre extractor of [`measure_grey`].
@@ -185,14 +187,68 @@ pub fn steger_centres(
     rec: &Reconstructor,
     opt: &StegerOptions,
 ) -> Result<(Extraction, Option<GhostEstimate>), StegerError> {
+    steger_centres_cleaned(img, rec, opt).map(|(e, g, _)| (e, g))
+}
+
+/// [`steger_centres`] with the frame less the ghost when one was taken off.
+fn steger_centres_cleaned(
+    img: &image::GrayImage,
+    rec: &Reconstructor,
+    opt: &StegerOptions,
+) -> Result<(Extraction, Option<GhostEstimate>, Option<image::GrayImage>), StegerError> {
     let e = extract(img, opt)?;
     if opt.mode != CentreMode::RigGhost {
-        return Ok((e, None));
+        return Ok((e, None, None));
     }
     match remove_ghost(img, rec, &e.points, e.stripe_sigma_px) {
-        Some((clean, ghost)) => Ok((extract(&clean, opt)?, Some(ghost))),
-        None => Ok((e, None)),
+        Some((clean, ghost)) => Ok((extract(&clean, opt)?, Some(ghost), Some(clean))),
+        None => Ok((e, None, None)),
     }
+}
+
+/// Half-length of the cross-profile [`line_density`] integrates, in stripe sigmas.
+pub const DENSITY_HALF_SIGMAS: f64 = 4.0;
+
+/// The half-length (px) [`line_density`] integrates over for the stripe sigma
+/// `stripe_sigma`.
+pub fn density_half_px(stripe_sigma: f64) -> f64 {
+    DENSITY_HALF_SIGMAS * stripe_sigma
+}
+
+/// The stripe's power per px of its length at each centre: the integral of the
+/// frame across the stripe along the centre's normal, over
+/// `+-DENSITY_HALF_SIGMAS * stripe_sigma` (Keys' cubic samples 0.25 px apart, as
+/// Steger reads its profiles: bilinear reads ripple with the pixel grid), less
+/// the straight background through the means of the two samples at either end.
+/// For a straight band of any profile this is the power per length (the image of
+/// a line of power `w` per length, blurred by any PSF, integrates to `w` across
+/// it); along a curve it is that, smoothed by the blur. 0 where the profile leaves
+/// the frame.
+pub fn line_density(
+    img: &image::GrayImage,
+    centres: &[StripeCentre],
+    stripe_sigma: f64,
+) -> Vec<f64> {
+    let (w, h) = img.dimensions();
+    let at = |x: f64, y: f64| -> Option<f64> {
+        (x >= 1.0 && y >= 1.0 && x + 2.0 < f64::from(w) && y + 2.0 < f64::from(h))
+            .then(|| super::steger::interpolate(img, x, y))
+    };
+    let k = (density_half_px(stripe_sigma) / DENSITY_STEP_PX).ceil() as i64;
+    centres
+        .iter()
+        .map(|c| {
+            let vals: Option<Vec<f64>> = (-k..=k)
+                .map(|j| {
+                    let s = j as f64 * DENSITY_STEP_PX;
+                    at(c.x + s * c.normal[0], c.y + s * c.normal[1])
+                })
+                .collect();
+            vals.map_or(0.0, |v| {
+                (background_free_sum(&v) * DENSITY_STEP_PX).max(0.0)
+            })
+        })
+        .collect()
 }
 
 /// The rig's ghost model from one stripe frame through the prism (a thread, or any
@@ -214,11 +270,15 @@ pub fn ghost_model(
 /// sheet (`smooth_px` the extractor's own smoothing along the normal), as they are
 /// when the rig has no PSF. The sheet's image direction at each centre is the laser
 /// plane's normal (the virtual sheet's thickness direction) through the projection.
+/// With `density` (the stripe's power per length at each centre, [`line_density`])
+/// ridge centres take the forward model of the band ([`correct_forward`]), else the
+/// local rule ([`correct`]).
 pub fn deblur(
     px: Vec<(f64, f64)>,
     rec: &Reconstructor,
     kind: CentreKind,
     smooth_px: f64,
+    density: Option<(&[f64], f64)>,
 ) -> (Vec<(f64, f64)>, Option<Correction>) {
     let rig = rec.rig();
     let Some(sigma_px) = rig.psf_sigma_px else {
@@ -238,7 +298,10 @@ pub fn deblur(
         let b = rec.project_virtual(&(v - n * h))?;
         Some([(a[0] - b[0]) / (2.0 * h), (a[1] - b[1]) / (2.0 * h)])
     };
-    let (out, c) = correct(&px, &optics, kind, &dir);
+    let (out, c) = match (kind, density) {
+        (CentreKind::Ridge, Some((d, half))) => correct_forward(&px, d, half, &optics, &dir),
+        _ => correct(&px, &optics, kind, &dir),
+    };
     (out, Some(c))
 }
 
@@ -251,16 +314,18 @@ pub fn measure_grey(
     opt: &ProfileOptions,
 ) -> Result<InternalRun, InternalMeasureError> {
     let t0 = Instant::now();
-    let (extraction, ghost, ghost_correction, points_px) = match extractor {
+    let (extraction, ghost, ghost_correction, points_px, density) = match extractor {
         Extractor::Steger(steger) => {
-            let (e, ghost) = steger_centres(img, rec, steger)?;
+            let (e, ghost, clean) = steger_centres_cleaned(img, rec, steger)?;
             let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
-            (Some(e), ghost, None, px)
+            let density = (rec.rig().psf_sigma_px.is_some() && steger.mode != CentreMode::Hessian)
+                .then(|| line_density(clean.as_ref().unwrap_or(img), &e.points, e.stripe_sigma_px));
+            (Some(e), ghost, None, px, density)
         }
         Extractor::Device(params) => {
             let points = device_stripe_points(img, params)?;
             let (px, corr) = device_centres(&points, rec, params, img.dimensions());
-            (None, None, corr, px)
+            (None, None, corr, px, None)
         }
     };
     // Steger's centres err along the stripe's image normal, the device's column
@@ -273,7 +338,15 @@ pub fn measure_grey(
     // centroids the column rule (blur.rs) was measured to overcorrect (PSF sweep,
     // BENCHMARKS.md: tooth height mean -2.3 um uncorrected, +7.6 um corrected).
     let (points_px, blur_correction) = match (extractor, &extraction) {
-        (Extractor::Steger(_), Some(e)) => deblur(points_px, rec, CentreKind::Ridge, e.sigma_px),
+        (Extractor::Steger(_), Some(e)) => deblur(
+            points_px,
+            rec,
+            CentreKind::Ridge,
+            e.sigma_px,
+            density
+                .as_deref()
+                .map(|d| (d, density_half_px(e.stripe_sigma_px))),
+        ),
         _ => (points_px, None),
     };
     let (real, dropped, measurement) = measure_points_as(&points_px, rec, opt, Some(errors))?;

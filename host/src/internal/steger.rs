@@ -253,7 +253,7 @@ fn keys_weights(f: f64) -> [f64; 4] {
 /// R`; 1 um radially at this rig's crests and roots, twice that off the tooth
 /// height). Keys' kernel reproduces quadratics, so that term vanishes (the same ring:
 /// module tests).
-fn interpolate(img: &GrayImage, x: f64, y: f64) -> f64 {
+pub(crate) fn interpolate(img: &GrayImage, x: f64, y: f64) -> f64 {
     let (x0, y0) = (x.floor(), y.floor());
     let (wx, wy) = (keys_weights(x - x0), keys_weights(y - y0));
     let (xi, yi) = (x0 as i64, y0 as i64);
