@@ -12,7 +12,12 @@
 //! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px), `SHEET` (mm), `MODEL=distance` override the scene; `MODE=normal|gaussramp`
 //! picks Steger's centre mode (default: the ghost model); `IMG=out.png`
 //! saves the frame; `NODEBLUR` measures without the blur correction; `DUMP=points.csv` writes each point's face, pixel, z (mm),
-//! feature (0 crest, 1 flank, 2 root) and radial error (mm).
+//! feature (0 crest, 1 flank, 2 root) and radial error (mm). `PROFILE` (truth every
+//! sample step) bins each Steger centre's offset from the true centre line's image,
+//! raw and corrected, by the form coordinate, beside the renderer's model evaluated on
+//! the exact line as Steger reads it (three variants: the host's band direction and
+//! the image area as power; the exact band direction; the exact power); `SIDE=0|1`
+//! keeps one side.
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
 use threadcam_host::internal::{
