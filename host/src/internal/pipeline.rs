@@ -270,9 +270,12 @@ pub fn ghost_model(
 /// sheet (`smooth_px` the extractor's own smoothing along the normal), as they are
 /// when the rig has no PSF. The sheet's image direction at each centre is the laser
 /// plane's normal (the virtual sheet's thickness direction) through the projection.
-/// With `density` (the stripe's power per length at each centre, [`line_density`])
-/// ridge centres take the forward model of the band ([`correct_forward`]), else the
-/// local rule ([`correct`]).
+/// With `density` (the stripe's power per length at each centre, [`line_density`],
+/// and the half-length it integrated over, px) ridge centres take the forward model
+/// of the band ([`correct_forward`]; it models Steger's Normal mode, which the ghost
+/// modes refine), else the local rule ([`correct`]). [`measure_grey`] measures the
+/// density on the frame the centres came from (less the ghost under
+/// [`CentreMode::RigGhost`]) for every mode but [`CentreMode::Hessian`].
 pub fn deblur(
     px: Vec<(f64, f64)>,
     rec: &Reconstructor,
