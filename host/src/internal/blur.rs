@@ -101,6 +101,11 @@
 //! the renderer's own model, evaluated on the exact centre line, under-predicts
 //! there (not identified: the model leaves out the renderer's `d1` term, the band's
 //! area change across the sheet, and the ends of the lit line at occlusions).
+//! Over the 20 speckle-free sweep frames (noise and ghost in): p95 8.25 -> 4.58 um,
+//! mean -5.65 -> -2.74 um. Under speckle (32 rotations combined) it is no better than
+//! the local rule (mean -6.1 against -5.7 um): the speckle multiplies the blurred
+//! image, so its grain reaches the measured power as gradients the band does not
+//! have (not resolved; smoothing the power along the stripe made both worse).
 
 /// Half-width of the neighbourhood of the local fit (px): inside the crest and root
 /// arcs of seed 001's rig (about +-7 px long) and long enough to average the
