@@ -501,6 +501,57 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
 /// 8.25 um with the local rule before it) plus 25 %.
 const PSF_GUARD_UM: f64 = 5.8;
 
+/// `--blur-model`: on a PSF frame with the truth rig (its PSF and sheet) Steger's
+/// centres are corrected by the forward model of the band by default and by the
+/// local rule with `local`; the JSON says which (`blur.correction.model`), both
+/// move centres, and a model that is neither is bad input (exit 2).
+#[test]
+fn the_blur_model_is_chosen_and_reported() {
+    let dir = tmpdir("mint", "blur-model");
+    let png = dir.join("psf.png");
+    let scene = threadcam_hil_sim::internal::InternalScene {
+        stripe_model: threadcam_hil_sim::internal::StripeModel::Psf,
+        speckle: 0.0,
+        ..threadcam_hil_sim::internal::InternalScene::default()
+    };
+    let (img, truth) = threadcam_hil_sim::internal::render_internal(&scene).unwrap();
+    img.save(&png).unwrap();
+    let tj = png.with_extension("json");
+    std::fs::write(&tj, truth.to_json().unwrap()).unwrap();
+    let measure = |extra: &[&str]| {
+        let mut a = vec![
+            "measure-internal",
+            png.to_str().unwrap(),
+            "--truth-rig",
+            tj.to_str().unwrap(),
+            "--extractor",
+            "steger",
+            "--json",
+        ];
+        a.extend_from_slice(extra);
+        let (code, out, err) = threadcam(&a);
+        (code, out, err)
+    };
+    for (extra, model) in [
+        (&[][..], "forward"),
+        (&["--blur-model", "local"][..], "local"),
+    ] {
+        let (code, out, err) = measure(extra);
+        assert_eq!(code, Some(0), "{err}");
+        let v: Value = serde_json::from_str(&out).unwrap();
+        let c = &v["blur"]["correction"];
+        assert_eq!(c["model"], model, "{}", v["blur"]);
+        assert!(c["corrected"].as_u64().unwrap() > 100, "{c}");
+        assert!(
+            v["blur"]["psf_sigma_px"].as_f64().is_some(),
+            "{}",
+            v["blur"]
+        );
+    }
+    let (code, _, err) = measure(&["--blur-model", "curvature"]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
 /// Issue 19 item 4: a coupling seen from its narrow end (the diameter shrinks towards
 /// the camera) reads its taper as a magnitude with `taper_direction: away`, and the
 /// taper passes the API limits (the signed -62.5 mm/m failed them);

@@ -15,6 +15,7 @@ use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::{Path, PathBuf};
 use threadcam_host::internal::TaperDirection;
+use threadcam_host::internal::blur::BlurModel;
 use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
 use threadcam_host::internal::{
@@ -52,6 +53,18 @@ pub enum CentreModeArg {
     /// Derivatives along the normal on the image less the mirror's ghost as the rig
     /// predicts it (one offset of the ghost's plane, one peak and width per frame).
     RigGhost,
+}
+
+/// How Steger's centres are corrected for the lens blur (when the rig has
+/// `psf_sigma_px`; `host/src/internal/blur.rs`, figures in BENCHMARKS.md, issue 19).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BlurModelArg {
+    /// The forward model of the lit band (the sheet's spread along the curve, the
+    /// stripe's power measured from the frame): better on speckle-free frames.
+    Forward,
+    /// The blurred ring's shift at each centre's local curvature: as good under
+    /// speckle, about a quarter of the time.
+    Local,
 }
 
 impl CentreModeArg {
@@ -113,6 +126,10 @@ pub struct RigArgs {
     /// With `--extractor steger`: where the sub-pixel centre comes from.
     #[arg(long, value_enum, default_value = "rig-ghost")]
     pub centre_mode: CentreModeArg,
+    /// With `--extractor steger` and a rig with `psf_sigma_px`: how the centres are
+    /// corrected for the lens blur.
+    #[arg(long, value_enum, default_value = "forward")]
+    pub blur_model: BlurModelArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// Default: 20 % of the image's bright-to-median range. With `device`: the
     /// device's stripe threshold (grey level, default 40).
@@ -133,6 +150,10 @@ impl RigArgs {
                 sigma_px: self.stripe_sigma,
                 threshold: self.threshold,
                 mode: self.centre_mode.mode(),
+                blur_model: match self.blur_model {
+                    BlurModelArg::Forward => BlurModel::Forward,
+                    BlurModelArg::Local => BlurModel::Local,
+                },
                 ..StegerOptions::default()
             }),
             ExtractorArg::Device => Extractor::Device(device_params(self.threshold)?),

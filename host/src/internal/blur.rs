@@ -157,12 +157,28 @@ pub fn ring_shift_px(r: f64, sigma: f64) -> f64 {
 /// What [`correct`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Correction {
+    /// The rule applied.
+    pub model: BlurModel,
     /// Centres moved.
     pub corrected: usize,
     /// Centres kept as measured (no usable local fit).
     pub kept: usize,
     /// Largest move (px).
     pub max_shift_px: f64,
+}
+
+/// Which rule corrects Steger's ridge centres (`measure-internal --blur-model`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BlurModel {
+    /// The forward model of the lit band ([`correct_forward`]): the sheet's spread
+    /// along the curve and the stripe's varying power, measured from the frame.
+    /// Better on speckle-free frames (BENCHMARKS.md, issue 19: tooth height p95 4.6
+    /// against 8.3 um), no better under speckle, about 4 times the time.
+    #[default]
+    Forward,
+    /// The blurred ring's shift at each centre's local curvature ([`correct`]).
+    Local,
 }
 
 /// The optics a correction is for.
@@ -187,7 +203,10 @@ pub fn correct(
     sheet_dir: &dyn Fn(usize) -> Option<[f64; 2]>,
 ) -> (Vec<(f64, f64)>, Correction) {
     let mut out = px.to_vec();
-    let mut c = Correction::default();
+    let mut c = Correction {
+        model: BlurModel::Local,
+        ..Correction::default()
+    };
     let sigma_px = optics.sigma_px;
     if sigma_px <= 0.0 || px.is_empty() {
         c.kept = px.len();
@@ -509,7 +528,10 @@ pub fn correct_forward(
     optics: &Optics,
     sheet_dir: &dyn Fn(usize) -> Option<[f64; 2]>,
 ) -> (Vec<(f64, f64)>, Correction) {
-    let mut c = Correction::default();
+    let mut c = Correction {
+        model: BlurModel::Forward,
+        ..Correction::default()
+    };
     let sigma = optics.sigma_px;
     if sigma <= 0.0 || px.is_empty() || density.len() != px.len() {
         c.kept = px.len();

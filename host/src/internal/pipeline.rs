@@ -322,7 +322,9 @@ pub fn measure_grey(
         Extractor::Steger(steger) => {
             let (e, ghost, clean) = steger_centres_cleaned(img, rec, steger)?;
             let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
-            let density = (rec.rig().psf_sigma_px.is_some() && steger.mode != CentreMode::Hessian)
+            let density = (rec.rig().psf_sigma_px.is_some()
+                && steger.mode != CentreMode::Hessian
+                && steger.blur_model == super::blur::BlurModel::Forward)
                 .then(|| line_density(clean.as_ref().unwrap_or(img), &e.points, e.stripe_sigma_px));
             (Some(e), ghost, None, px, density)
         }

@@ -126,6 +126,9 @@ pub struct StegerOptions {
     pub min_strength_fraction: f64,
     /// Where the derivatives are taken.
     pub mode: CentreMode,
+    /// How the centres are corrected for the lens blur when the rig has a PSF (the
+    /// pipeline applies it after the extraction).
+    pub blur_model: super::blur::BlurModel,
 }
 
 impl Default for StegerOptions {
@@ -135,6 +138,7 @@ impl Default for StegerOptions {
             threshold: None,
             min_strength_fraction: 0.25,
             mode: CentreMode::RigGhost,
+            blur_model: super::blur::BlurModel::Forward,
         }
     }
 }
