@@ -32,9 +32,21 @@ pub fn extractor_named(name: &str) -> Option<Extractor> {
     })
 }
 
-/// The first extractor named among `args`, else Steger's default.
+/// The first extractor named among `args`, else Steger's default; with `forward`
+/// among them, Steger's centres take the forward model of the band
+/// (`--blur-model forward`) instead of the local rule.
 pub fn extractor_in(args: &[String]) -> Extractor {
-    args.iter()
+    let e = args
+        .iter()
         .find_map(|a| extractor_named(a))
-        .unwrap_or(Extractor::Steger(StegerOptions::default()))
+        .unwrap_or(Extractor::Steger(StegerOptions::default()));
+    match e {
+        Extractor::Steger(o) if args.iter().any(|a| a == "forward") => {
+            Extractor::Steger(StegerOptions {
+                blur_model: threadcam_host::internal::blur::BlurModel::Forward,
+                ..o
+            })
+        }
+        e => e,
+    }
 }

@@ -440,15 +440,17 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
 /// and root arcs' ridges towards their centres of curvature), and the host's blur
 /// correction (the truth rig's PSF and sheet; the forward model of the lit band,
 /// `blur::correct_forward`) takes most of it off. Measured on the sweep's first 6
-/// speckle-free frames (`internal_sweep -- 6 nospeckle [nodeblur]`): mean -18.5 um
-/// uncorrected, -3.2 um corrected, worst 4.64 um (the local rule before: -5.5 um,
-/// worst 8.25 um; 20 frames: p95 23.1 -> 4.6 um).
+/// speckle-free frames (`internal_sweep -- 6 nospeckle [nodeblur|forward]`): mean
+/// -18.5 um uncorrected, -3.2 um with the forward model, worst 4.64 um (the local
+/// rule, the default: -5.5 um, worst 8.25 um; 20 frames: p95 23.1 -> 4.6 um forward,
+/// 8.25 um local).
 /// TARGET MISSED (tooth height p95 <= 3 um): guarded at the corrected frames' worst
 /// measured error plus 25 % (never a wider target).
 #[test]
 fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
+    use threadcam_host::internal::blur::BlurModel;
     let n = 6;
-    let run = |deblur: bool| {
+    let run = |deblur: bool, blur_model: BlurModel| {
         let optics = SweepOptics {
             deblur,
             ..SweepOptics::default()
@@ -457,12 +459,15 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
             .map(|i| {
                 let (f, _) = run_frame_optics(
                     i,
-                    &Extractor::Steger(StegerOptions::default()),
+                    &Extractor::Steger(StegerOptions {
+                        blur_model,
+                        ..StegerOptions::default()
+                    }),
                     0.0,
                     1.0,
                     &optics,
                 );
-                eprintln!("deblur {deblur}: {f:?}");
+                eprintln!("deblur {deblur} {blur_model:?}: {f:?}");
                 f
             })
             .collect();
@@ -471,15 +476,17 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
         assert_eq!(s.failed, 0);
         s
     };
-    let before = run(false);
-    let after = run(true);
+    let before = run(false, BlurModel::Local);
+    let after = run(true, BlurModel::Forward);
+    let local = run(true, BlurModel::Local);
     // The bias is there on PSF frames (the distance model shows none: -0.2 um)...
     assert!(
         before.tooth_height_um.mean < -10.0,
         "{}",
         before.tooth_height_um.mean
     );
-    // ...and the correction takes off at least three quarters of it (measured: 83 %).
+    // ...and the forward model takes off at least three quarters of it (measured:
+    // 83 %), the local rule (the default) at least half (measured: 70 %).
     assert!(
         after.tooth_height_um.mean.abs() < 0.25 * before.tooth_height_um.mean.abs(),
         "{} vs {}",
@@ -487,14 +494,32 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
         before.tooth_height_um.mean
     );
     assert!(
+        local.tooth_height_um.mean.abs() < 0.5 * before.tooth_height_um.mean.abs(),
+        "{} vs {}",
+        local.tooth_height_um.mean,
+        before.tooth_height_um.mean
+    );
+    assert!(
         after.tooth_height_um.max <= PSF_GUARD_UM,
         "{}",
         after.tooth_height_um.max
     );
+    assert!(
+        local.tooth_height_um.max <= PSF_LOCAL_GUARD_UM,
+        "{}",
+        local.tooth_height_um.max
+    );
     // Pitch and taper stay within their targets.
-    assert!(after.pitch_um.p95 <= targets::PITCH_UM);
-    assert!(after.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M);
+    for s in [&after, &local] {
+        assert!(s.pitch_um.p95 <= targets::PITCH_UM);
+        assert!(s.taper_mm_per_m.p95 <= targets::TAPER_MM_PER_M);
+    }
 }
+
+/// Regression guard of the PSF frames' tooth height (um) with the local rule (the
+/// default): the worst of the first 6 speckle-free frames (measured 8.25 um) plus
+/// 25 %.
+const PSF_LOCAL_GUARD_UM: f64 = 10.3;
 
 /// Regression guard of the corrected PSF frames' tooth height (um): the worst of the
 /// first 6 speckle-free frames (measured 4.64 um with the forward model of the band,
@@ -502,8 +527,8 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
 const PSF_GUARD_UM: f64 = 5.8;
 
 /// `--blur-model`: on a PSF frame with the truth rig (its PSF and sheet) Steger's
-/// centres are corrected by the forward model of the band by default and by the
-/// local rule with `local`; the JSON says which (`blur.correction.model`), both
+/// centres are corrected by the local rule by default and by the forward model of
+/// the band with `forward`; the JSON says which (`blur.correction.model`), both
 /// move centres, and a model that is neither is bad input (exit 2).
 #[test]
 fn the_blur_model_is_chosen_and_reported() {
@@ -533,8 +558,8 @@ fn the_blur_model_is_chosen_and_reported() {
         (code, out, err)
     };
     for (extra, model) in [
-        (&[][..], "forward"),
-        (&["--blur-model", "local"][..], "local"),
+        (&[][..], "local"),
+        (&["--blur-model", "forward"][..], "forward"),
     ] {
         let (code, out, err) = measure(extra);
         assert_eq!(code, Some(0), "{err}");

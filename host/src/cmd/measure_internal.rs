@@ -60,7 +60,8 @@ pub enum CentreModeArg {
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BlurModelArg {
     /// The forward model of the lit band (the sheet's spread along the curve, the
-    /// stripe's power measured from the frame): better on speckle-free frames.
+    /// stripe's power measured from the frame): better on speckle-free frames, not
+    /// robust yet (it lost a root on a half-size frame the local rule measures).
     Forward,
     /// The blurred ring's shift at each centre's local curvature: as good under
     /// speckle, about a quarter of the time.
@@ -128,7 +129,7 @@ pub struct RigArgs {
     pub centre_mode: CentreModeArg,
     /// With `--extractor steger` and a rig with `psf_sigma_px`: how the centres are
     /// corrected for the lens blur.
-    #[arg(long, value_enum, default_value = "forward")]
+    #[arg(long, value_enum, default_value = "local")]
     pub blur_model: BlurModelArg,
     /// With `--extractor steger`: local threshold (grey levels above the 15x15 mean).
     /// Default: 20 % of the image's bright-to-median range. With `device`: the

@@ -174,10 +174,14 @@ pub enum BlurModel {
     /// The forward model of the lit band ([`correct_forward`]): the sheet's spread
     /// along the curve and the stripe's varying power, measured from the frame.
     /// Better on speckle-free frames (BENCHMARKS.md, issue 19: tooth height p95 4.6
-    /// against 8.3 um), no better under speckle, about 4 times the time.
-    #[default]
+    /// against 8.3 um), no better under speckle, about 4 times the time, and not
+    /// robust yet: on a half-size frame with a calibrated rig it moved centres so
+    /// that a root was lost and the frame gave no measurement (the local rule
+    /// measures it; `calib_internal` test `the_cli_stores_psf_and_sheet`). Opt-in.
     Forward,
-    /// The blurred ring's shift at each centre's local curvature ([`correct`]).
+    /// The blurred ring's shift at each centre's local curvature ([`correct`]): the
+    /// default.
+    #[default]
     Local,
 }
 

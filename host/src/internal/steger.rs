@@ -138,7 +138,7 @@ impl Default for StegerOptions {
             threshold: None,
             min_strength_fraction: 0.25,
             mode: CentreMode::RigGhost,
-            blur_model: super::blur::BlurModel::Forward,
+            blur_model: super::blur::BlurModel::Local,
         }
     }
 }
