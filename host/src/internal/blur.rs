@@ -297,12 +297,10 @@ fn column_shift(nb: &[(f64, f64)], sigma: f64, sa: Option<[f64; 2]>) -> Option<(
     (b.abs() <= MAX_COLUMN_SLOPE).then_some((0.0, -c * (sigma * sigma + sx * sx)))
 }
 
-fn ridge_shift(nb: &[(f64, f64)], optics: &Optics, sa: Option<[f64; 2]>) -> Option<(f64, f64)> {
-    if nb.len() < MIN_NEIGHBOURS {
-        return None;
-    }
-    let sigma = optics.sigma_px;
-    // The principal axis of the neighbours: the local direction u, normal v.
+/// The principal axis of the neighbours `nb`: the local direction `u`, its normal
+/// `v`, and the neighbours in `(u, v)` coordinates.
+#[allow(clippy::type_complexity)]
+fn principal_frame(nb: &[(f64, f64)]) -> ((f64, f64), (f64, f64), Vec<(f64, f64)>) {
     let n = nb.len() as f64;
     let (mx, my) = (
         nb.iter().map(|p| p.0).sum::<f64>() / n,
@@ -318,10 +316,19 @@ fn ridge_shift(nb: &[(f64, f64)], optics: &Optics, sa: Option<[f64; 2]>) -> Opti
     let ang = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let u = (ang.cos(), ang.sin());
     let v = (-u.1, u.0);
-    let local: Vec<(f64, f64)> = nb
+    let local = nb
         .iter()
         .map(|p| (p.0 * u.0 + p.1 * u.1, p.0 * v.0 + p.1 * v.1))
         .collect();
+    (u, v, local)
+}
+
+fn ridge_shift(nb: &[(f64, f64)], optics: &Optics, sa: Option<[f64; 2]>) -> Option<(f64, f64)> {
+    if nb.len() < MIN_NEIGHBOURS {
+        return None;
+    }
+    let sigma = optics.sigma_px;
+    let (u, v, local) = principal_frame(nb);
     let (_, b, c, _) = quadratic(&local)?;
     let g = (1.0 + b * b).sqrt();
     let kappa = 2.0 * c / (g * g * g);
@@ -465,25 +472,7 @@ fn local_frame(p: (f64, f64), nb: &[(f64, f64)]) -> Option<Frame> {
     if nb.len() < MIN_NEIGHBOURS {
         return None;
     }
-    let n = nb.len() as f64;
-    let (mx, my) = (
-        nb.iter().map(|p| p.0).sum::<f64>() / n,
-        nb.iter().map(|p| p.1).sum::<f64>() / n,
-    );
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for q in nb {
-        let (dx, dy) = (q.0 - mx, q.1 - my);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    let ang = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-    let u = (ang.cos(), ang.sin());
-    let v = (-u.1, u.0);
-    let local: Vec<(f64, f64)> = nb
-        .iter()
-        .map(|q| (q.0 * u.0 + q.1 * u.1, q.0 * v.0 + q.1 * v.1))
-        .collect();
+    let (u, v, local) = principal_frame(nb);
     let (_, b, _, _) = quadratic(&local)?;
     // The curve's point at t = 0 by a quartic: the quadratic's value is off the
     // curve by its smoothing where the curvature changes within the window (frame 0,
