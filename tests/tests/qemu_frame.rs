@@ -357,6 +357,11 @@ fn report(label: &str, f: &Frame, run: &Run, config: &Config) -> f64 {
         (ipt - INSNS_PER_TICK).abs() < 0.1,
         "QEMU not in -icount shift=0 mode? {ipt} insns/tick"
     );
+    // The file's per-row ticks add up to the console's totals.
+    let sum = |pick: fn(&(u64, u64)) -> u64| run.rows.iter().map(pick).sum::<u64>();
+    assert_eq!(sum(|r| r.1), field(&run.frame_line, "push_row_ticks"));
+    assert_eq!(sum(|r| r.0), field(&run.frame_line, "stats_ticks"));
+    assert_eq!(run.finish_ticks, field(&run.frame_line, "finish_ticks"));
     let w = f.width as f64;
     let px = w * f.height as f64;
     let (stats, push, _) = rows_of(f, run, None, ipt);
@@ -475,6 +480,7 @@ fn whole_frames_on_the_mcu_give_the_desktop_features_and_their_counts() {
     let mut trim = Config::default();
     trim.vision.flank_end_trim = 2;
     let mut per_px = vec![];
+    let mut lines = vec![];
     for (label, f, config) in [
         ("noisy", &noisy, &default),
         ("clean", &clean, &default),
@@ -485,7 +491,10 @@ fn whole_frames_on_the_mcu_give_the_desktop_features_and_their_counts() {
         if label == "noisy" {
             println!("{}", run.memory_line);
         }
+        lines.push(run.features.vision.lines);
     }
+    // The configuration reaches the harness: the trim moves the noisy frame's lines.
+    assert_ne!(lines[0], lines[2], "flank_end_trim 2 changed nothing");
     let _ = std::fs::remove_dir_all(&dir);
     let noisy_px = per_px[0].1;
     if noisy_px > TARGET_INSNS_PER_PIXEL {
