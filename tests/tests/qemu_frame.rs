@@ -439,7 +439,8 @@ fn report(label: &str, f: &Frame, run: &Run, config: &Config) -> f64 {
     total / px
 }
 
-/// The harness image: `THREADCAM_FRAME_ELF`, or built beside the firmware's.
+/// The harness image: `THREADCAM_FRAME_ELF`, or built beside the firmware's (a
+/// prebuilt `THREADCAM_BOARD_ELF` without it beside it: skip).
 fn frame_elf() -> Result<PathBuf, String> {
     if let Some(elf) = std::env::var_os("THREADCAM_FRAME_ELF") {
         return Ok(PathBuf::from(elf));
@@ -448,6 +449,12 @@ fn frame_elf() -> Result<PathBuf, String> {
     if elf.is_file() {
         Ok(elf)
     } else {
+        // Built here, the board crate makes both images.
+        assert!(
+            std::env::var_os("THREADCAM_BOARD_ELF").is_some(),
+            "the board crate was built but {} is missing",
+            elf.display()
+        );
         Err(format!(
             "no {FRAME_BIN} beside the board image ({}; build the board crate for {TARGET}, \
              or set THREADCAM_FRAME_ELF)",
