@@ -22,6 +22,12 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let json = args.iter().any(|a| a == "--json");
     let n: u32 = args.iter().find_map(|a| a.parse().ok()).unwrap_or(30);
+    // `from=K`: frames K..K+n (the uncertainty's check uses frames the model terms
+    // were not measured on).
+    let from: u32 = args
+        .iter()
+        .find_map(|a| a.strip_prefix("from=").and_then(|v| v.parse().ok()))
+        .unwrap_or(0);
     let extractor = threadcam_tests::extractors::extractor_in(&args);
     let speckle_scale = if args.iter().any(|a| a == "nospeckle") {
         0.0
@@ -43,11 +49,11 @@ fn main() {
         if optics.deblur { "on" } else { "off" }
     );
     let mut frames = vec![];
-    for i in 0..n {
+    for i in from..from + n {
         let (f, _) = run_frame_optics(i, &extractor, speckle_scale, ghost_scale, &optics);
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:+.3}"));
         eprintln!(
-            "frame {i:2}: {} coupling, {}/{} points, apexes L/R {}/{}, {:.0} ms; pitch {} um, tooth height {} um, taper {} mm/m; se {}{}",
+            "frame {i:2}: {} coupling, {}/{} points, apexes L/R {}/{}, {:.0} ms; pitch {} um, tooth height {} um, taper {} mm/m; se {}; u(tooth height) {}{}",
             f.coupling,
             f.points.0,
             f.points.1,
@@ -59,6 +65,7 @@ fn main() {
             show(f.taper_mm_per_m),
             f.se.map(|(a, b, c)| format!("{a:.3} um, {b:.3} um, {c:.3} mm/m"))
                 .unwrap_or_default(),
+            f.u.map(|u| format!("{:.3} um", u.1)).unwrap_or_default(),
             f.failure
                 .as_deref()
                 .map(|e| format!("; FAILED: {e}"))
@@ -67,6 +74,11 @@ fn main() {
         frames.push(f);
     }
     let s = summarise(&frames);
+    let z = threadcam_tests::internal_sweep::z_rms(&frames);
+    eprintln!(
+        "rms(error / u), k = 1 (about 1 when the uncertainty is honest): pitch {:.2}, tooth height {:.2}, taper {:.2}",
+        z.0, z.1, z.2
+    );
     if json {
         println!("{}", serde_json::json!({ "summary": s, "frames": frames }));
     } else {

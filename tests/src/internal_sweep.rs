@@ -209,6 +209,8 @@ pub struct FrameErrors {
     pub taper_mm_per_m: Option<f64>,
     /// The fits' standard errors (pitch um, tooth height um, taper mm/m).
     pub se: Option<(f64, f64, f64)>,
+    /// The combined standard uncertainties, model terms included (the same units).
+    pub u: Option<(f64, f64, f64)>,
     /// Why the frame gave no measurement.
     pub failure: Option<String>,
 }
@@ -316,6 +318,7 @@ impl FrameErrors {
             tooth_height_um: None,
             taper_mm_per_m: None,
             se: None,
+            u: None,
             failure: None,
         }
     }
@@ -331,7 +334,33 @@ impl FrameErrors {
             p.tooth_height_se_mm * 1e3,
             p.taper_se_mm_per_m,
         ));
+        self.u = Some((
+            p.pitch_se_mm * 1e3,
+            p.tooth_height_u_mm() * 1e3,
+            p.taper_se_mm_per_m,
+        ));
     }
+
+    /// The errors over the combined standard uncertainties (pitch, tooth height,
+    /// taper), when measured.
+    pub fn z(&self) -> Option<(f64, f64, f64)> {
+        let u = self.u?;
+        Some((
+            self.pitch_um? / u.0,
+            self.tooth_height_um? / u.1,
+            self.taper_mm_per_m? / u.2,
+        ))
+    }
+}
+
+/// The root mean square of error / u over the measured frames (pitch, tooth height,
+/// taper; NaN without frames): about 1 when the uncertainties are honest.
+pub fn z_rms(frames: &[FrameErrors]) -> (f64, f64, f64) {
+    let z: Vec<(f64, f64, f64)> = frames.iter().filter_map(FrameErrors::z).collect();
+    let rms = |f: fn(&(f64, f64, f64)) -> f64| {
+        (z.iter().map(|v| f(v).powi(2)).sum::<f64>() / z.len() as f64).sqrt()
+    };
+    (rms(|v| v.0), rms(|v| v.1), rms(|v| v.2))
 }
 
 /// Summarises frames.

@@ -14,7 +14,7 @@
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::{Path, PathBuf};
-use threadcam_host::internal::TaperDirection;
+use threadcam_host::internal::{Parameters, TaperDirection};
 use threadcam_host::internal::blur::BlurModel;
 use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
@@ -331,8 +331,9 @@ impl Frames {
                             "k": 1,
                             "pitch_mm": m.pitch_se_mm,
                             "taper_mm_per_m": m.taper_se_mm_per_m,
-                            "tooth_height_mm": m.tooth_height_se_mm,
+                            "tooth_height_mm": m.parameters().tooth_height_u_mm(),
                             "lead_mm": m.lead_se_mm,
+                            "budget": budget_json(&m.parameters(), None),
                         },
                     })
                 })
@@ -346,12 +347,13 @@ impl Frames {
                 "tooth_height_mm": p.tooth_height_mm,
                 "uncertainty": {
                     "k": 1,
-                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)), never below what the frames' own fits predict for the mean (uncertainty.predicted_from_fits); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
+                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)), never below what the frames' own fits predict for the mean (uncertainty.predicted_from_fits); covers what varies between rotations (speckle, noise, the thread around its circumference); the tooth height's adds the blur bias the correction leaves (the frames' mean blur term: it repeats on every frame and does not average down; uncertainty.budget); calibration and other extractor bias that repeats not included; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
                     "pitch_mm": p.pitch_se_mm,
                     "taper_mm_per_m": p.taper_se_mm_per_m,
-                    "tooth_height_mm": p.tooth_height_se_mm,
+                    "tooth_height_mm": p.tooth_height_u_mm(),
                     "lead_mm": p.lead_se_mm,
                     "predicted_from_fits": c.predicted_se,
+                    "budget": budget_json(p, None),
                 },
                 "verdict": verdict,
                 "lead": {"threads": p.lead_threads, "mm": p.lead_mm},
@@ -403,7 +405,7 @@ impl Frames {
                 p.lead_se_mm,
                 st("lead_deviation_mm"),
                 p.tooth_height_mm,
-                p.tooth_height_se_mm,
+                p.tooth_height_u_mm(),
                 st("tooth_height_mm"),
                 p.taper_mm_per_m,
                 p.taper_se_mm_per_m,
@@ -507,11 +509,12 @@ pub fn json(
         "tooth_height_mm": m.tooth_height_mm,
         "uncertainty": {
             "k": 1,
-            "kind": "standard errors of the fits: tooth height and taper from the form fits over every point, inflated for neighbouring points' correlated errors (the apex lines' own, uninflated, where a side's form fit failed: sides[].form null); pitch and lead from the scatter of the apex and flank-crossing positions, one per feature; calibration, repeating extractor bias and form deviations not included",
+            "kind": "standard errors of the fits: tooth height and taper from the form fits over every point, inflated for neighbouring points' correlated errors (the apex lines' own, uninflated, where a side's form fit failed: sides[].form null); pitch and lead from the scatter of the apex and flank-crossing positions, one per feature; the tooth height's combined with the blur bias the correction leaves, when the rig has a PSF (uncertainty.budget); calibration, other repeating extractor bias and form deviations not included",
             "pitch_mm": m.pitch_se_mm,
             "taper_mm_per_m": m.taper_se_mm_per_m,
-            "tooth_height_mm": m.tooth_height_se_mm,
+            "tooth_height_mm": m.parameters().tooth_height_u_mm(),
             "lead_mm": m.lead_se_mm,
+            "budget": budget_json(&m.parameters(), Some(run)),
         },
         "verdict": verdict,
         "lead": {
@@ -582,7 +585,7 @@ fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
         },
         st("lead_deviation_mm"),
         m.tooth_height_mm,
-        m.tooth_height_se_mm,
+        m.parameters().tooth_height_u_mm(),
         st("tooth_height_mm"),
         m.taper_mm_per_m,
         m.taper_se_mm_per_m,
@@ -844,18 +847,15 @@ fn from_device(
             let size = (u32::from(f.width), u32::from(f.height));
             let (px, ghost_correction) =
                 threadcam_host::internal::device_centres(&points, rec, params, size);
-            // No blur correction on the device's column centroids (pipeline.rs).
-            let blur_correction = None;
             let name = match &args.inject {
                 Some(p) => format!("{} (frame {} of the device)", p.display(), f.frame_id),
                 None => format!("{} frame {}", port.display(), f.frame_id),
             };
-            let t0 = std::time::Instant::now();
-            let (real, dropped, measurement) = match threadcam_host::internal::measure_points_as(
-                &px,
+            let run = match threadcam_host::internal::measure_device_centres(
+                px,
+                ghost_correction,
                 rec,
                 opt,
-                Some(threadcam_host::internal::ImageErrors::Columns),
             ) {
                 Ok(r) => r,
                 Err(e) if args.combine => {
@@ -867,19 +867,6 @@ fn from_device(
                 Err(e) => {
                     return Err(NotMeasured(format!("{name}: no thread measured: {e}")).into());
                 }
-            };
-            let run = InternalRun {
-                extraction: None,
-                ghost: None,
-                ghost_correction,
-                psf_sigma_px: rec.rig().psf_sigma_px,
-                sheet_mm: rec.rig().sheet_mm,
-                blur_correction,
-                points_px: px,
-                real,
-                dropped,
-                measurement,
-                elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
             };
             let verdict = limits.verdict(&run.measurement);
             let mut overlay_path = None;
@@ -927,4 +914,34 @@ fn from_device(
         }
         Ok(())
     })()
+}
+
+/// The tooth height's uncertainty budget (k = 1, mm): the fit's standard error and the
+/// blur term, with how the blur term was evaluated when `run` tells (one frame).
+fn budget_json(p: &Parameters, run: Option<&InternalRun>) -> serde_json::Value {
+    let mut th = serde_json::json!({
+        "fit_se": p.tooth_height_se_mm,
+        "blur": p.tooth_height_blur_u_mm,
+    });
+    if let (Some(run), Some(obj)) = (run, th.as_object_mut()) {
+        let blur = match (&run.blur_budget, run.psf_sigma_px) {
+            (Some(b), _) => serde_json::json!({
+                "basis": b.basis,
+                "method": b.basis.describe(),
+                "uncorrected_tooth_height_mm": b.uncorrected_tooth_height_mm,
+                "applied_tooth_height_mm": b.applied_tooth_height_mm,
+                "other_tooth_height_mm": b.other_tooth_height_mm,
+            }),
+            (None, None) => serde_json::json!({
+                "basis": null,
+                "method": "not included: the rig has no psf_sigma_px (calibrate-internal step b)",
+            }),
+            (None, Some(_)) => serde_json::json!({
+                "basis": null,
+                "method": "not evaluated: the uncorrected centres gave no tooth height",
+            }),
+        };
+        obj.insert("blur_term".into(), blur);
+    }
+    serde_json::json!({ "tooth_height_mm": th })
 }

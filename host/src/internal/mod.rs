@@ -38,10 +38,12 @@ pub mod rig;
 pub mod steger;
 pub mod step;
 pub mod tolerance;
+pub mod uncertainty;
 
 pub use pipeline::{
     Extractor, InternalMeasureError, InternalRun, device_centres, device_points,
-    device_stripe_points, ghost_model, measure_grey, measure_points, measure_points_as,
+    device_stripe_points, ghost_model, measure_device_centres, measure_grey, measure_points,
+    measure_points_as,
 };
 pub use profile::{
     ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, TaperDirection,

@@ -19,13 +19,14 @@
 //! ```
 
 use super::blur::{
-    CentreKind, Correction, DENSITY_STEP_PX, Optics, background_free_sum, correct, correct_forward,
+    BlurModel, CentreKind, Correction, DENSITY_STEP_PX, Optics, background_free_sum, correct, correct_forward,
 };
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{Dropped, RealPoint, Reconstructor};
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre, extract};
+use super::uncertainty::BlurBudget;
 use std::time::Instant;
 
 /// The stripe-centre extractor of [`measure_grey`].
@@ -131,6 +132,10 @@ pub struct InternalRun {
     pub sheet_mm: Option<f64>,
     /// What the blur correction did (`None`: not corrected).
     pub blur_correction: Option<Correction>,
+    /// The blur term of the tooth height's uncertainty and how it was evaluated
+    /// ([`super::uncertainty`]; `None`: the rig has no PSF, or the uncorrected centres
+    /// gave no tooth height, and the term is not in the uncertainty).
+    pub blur_budget: Option<BlurBudget>,
     /// The stripe centres measured (px; blur-corrected when `psf_sigma_px` is given).
     pub points_px: Vec<(f64, f64)>,
     /// Their 3D points (those with one).
@@ -310,7 +315,10 @@ pub fn deblur(
 }
 
 /// The pipeline on a grey frame: stripe centres, blur correction (when the rig has
-/// a PSF), reconstruction, parameters.
+/// a PSF), reconstruction, parameters, and the blur term of the tooth height's
+/// uncertainty ([`super::uncertainty`]: the tooth height measured uncorrected and
+/// with the other correction too, so a frame with a PSF rig is measured two or three
+/// times; the extraction once).
 pub fn measure_grey(
     img: &image::GrayImage,
     rec: &Reconstructor,
@@ -318,15 +326,11 @@ pub fn measure_grey(
     opt: &ProfileOptions,
 ) -> Result<InternalRun, InternalMeasureError> {
     let t0 = Instant::now();
-    let (extraction, ghost, ghost_correction, points_px, density) = match extractor {
+    let (extraction, ghost, ghost_correction, points_px, clean) = match extractor {
         Extractor::Steger(steger) => {
             let (e, ghost, clean) = steger_centres_cleaned(img, rec, steger)?;
             let px: Vec<(f64, f64)> = e.points.iter().map(|p| (p.x, p.y)).collect();
-            let density = (rec.rig().psf_sigma_px.is_some()
-                && steger.mode != CentreMode::Hessian
-                && steger.blur_model == super::blur::BlurModel::Forward)
-                .then(|| line_density(clean.as_ref().unwrap_or(img), &e.points, e.stripe_sigma_px));
-            (Some(e), ghost, None, px, density)
+            (Some(e), ghost, None, px, clean)
         }
         Extractor::Device(params) => {
             let points = device_stripe_points(img, params)?;
@@ -334,28 +338,68 @@ pub fn measure_grey(
             (None, None, corr, px, None)
         }
     };
+    let frame = clean.as_ref().unwrap_or(img);
+    // The forward model needs the stripe's power along it, measured on the frame the
+    // centres came from; it models Steger's Normal mode (the ghost modes refine it),
+    // not the Hessian's.
+    let density = |e: &Extraction| -> Option<Vec<f64>> {
+        let Extractor::Steger(steger) = extractor else {
+            return None;
+        };
+        (rec.rig().psf_sigma_px.is_some() && steger.mode != CentreMode::Hessian)
+            .then(|| line_density(frame, &e.points, e.stripe_sigma_px))
+    };
+    let ridge = |px: &[(f64, f64)], e: &Extraction, d: Option<&[f64]>| {
+        deblur(
+            px.to_vec(),
+            rec,
+            CentreKind::Ridge,
+            e.sigma_px,
+            d.map(|d| (d, density_half_px(e.stripe_sigma_px))),
+        )
+    };
     // Steger's centres err along the stripe's image normal, the device's column
     // centroids along the columns.
     let errors = match extractor {
         Extractor::Steger(_) => ImageErrors::Normal,
         Extractor::Device(_) => ImageErrors::Columns,
     };
+    let tooth_height = |px: &[(f64, f64)]| {
+        measure_points_as(px, rec, opt, Some(errors))
+            .ok()
+            .map(|(_, _, m)| m.tooth_height_mm)
+    };
+    let applied_forward = matches!(extractor, Extractor::Steger(s) if s.blur_model == BlurModel::Forward);
     // The blur correction on Steger's ridge centres only: on the device's column
     // centroids the column rule (blur.rs) was measured to overcorrect (PSF sweep,
     // BENCHMARKS.md: tooth height mean -2.3 um uncorrected, +7.6 um corrected).
-    let (points_px, blur_correction) = match (extractor, &extraction) {
-        (Extractor::Steger(_), Some(e)) => deblur(
-            points_px,
-            rec,
-            CentreKind::Ridge,
-            e.sigma_px,
-            density
-                .as_deref()
-                .map(|d| (d, density_half_px(e.stripe_sigma_px))),
-        ),
-        _ => (points_px, None),
+    let raw_px = points_px;
+    let (points_px, blur_correction, forward_density) = match &extraction {
+        Some(e) => {
+            let d = density(e);
+            let (px, c) = ridge(&raw_px, e, d.as_deref().filter(|_| applied_forward));
+            (px, c, d)
+        }
+        None => (raw_px.clone(), None, None),
     };
-    let (real, dropped, measurement) = measure_points_as(&points_px, rec, opt, Some(errors))?;
+    let (real, dropped, mut measurement) = measure_points_as(&points_px, rec, opt, Some(errors))?;
+    let blur_budget = match (&extraction, rec.rig().psf_sigma_px) {
+        (_, None) => None,
+        (Some(e), Some(_)) => tooth_height(&raw_px).map(|raw| {
+            let other = if applied_forward {
+                None
+            } else {
+                forward_density
+                    .as_deref()
+                    .and_then(|d| tooth_height(&ridge(&raw_px, e, Some(d)).0))
+            };
+            BlurBudget::ridge(raw, measurement.tooth_height_mm, other, applied_forward)
+        }),
+        (None, Some(_)) => column_budget(&raw_px, rec, opt, measurement.tooth_height_mm),
+    };
+    if let Some(b) = &blur_budget {
+        measurement.tooth_height_blur_u_mm = b.tooth_height_u_mm;
+    }
     Ok(InternalRun {
         extraction,
         ghost,
@@ -363,7 +407,58 @@ pub fn measure_grey(
         psf_sigma_px: rec.rig().psf_sigma_px,
         sheet_mm: rec.rig().sheet_mm,
         blur_correction,
+        blur_budget,
         points_px,
+        real,
+        dropped,
+        measurement,
+        elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// The blur term of the device's uncorrected column centroids `px` whose tooth
+/// height is `measured` (mm): the column rule's correction as the bound
+/// ([`BlurBudget::columns`]); `None` when the rig has no PSF or the corrected
+/// centroids give no tooth height.
+fn column_budget(
+    px: &[(f64, f64)],
+    rec: &Reconstructor,
+    opt: &ProfileOptions,
+    measured: f64,
+) -> Option<BlurBudget> {
+    rec.rig().psf_sigma_px?;
+    let (col, _) = deblur(px.to_vec(), rec, CentreKind::Column, 0.0, None);
+    let (_, _, m) = measure_points_as(&col, rec, opt, Some(ImageErrors::Columns)).ok()?;
+    Some(BlurBudget::columns(measured, m.tooth_height_mm))
+}
+
+/// The run of the device's column centroids `px` (frame pixels, already corrected
+/// for the ghost by [`device_centres`], which gave `ghost_correction`): what
+/// [`measure_grey`] does with [`Extractor::Device`] after the extraction, for
+/// centroids that came from a device over the link (`measure-internal --port`).
+pub fn measure_device_centres(
+    px: Vec<(f64, f64)>,
+    ghost_correction: Option<GhostCorrection>,
+    rec: &Reconstructor,
+    opt: &ProfileOptions,
+) -> Result<InternalRun, ProfileError> {
+    let t0 = Instant::now();
+    let (real, dropped, mut measurement) =
+        measure_points_as(&px, rec, opt, Some(ImageErrors::Columns))?;
+    let blur_budget = column_budget(&px, rec, opt, measurement.tooth_height_mm);
+    if let Some(b) = &blur_budget {
+        measurement.tooth_height_blur_u_mm = b.tooth_height_u_mm;
+    }
+    Ok(InternalRun {
+        extraction: None,
+        ghost: None,
+        ghost_correction,
+        psf_sigma_px: rec.rig().psf_sigma_px,
+        sheet_mm: rec.rig().sheet_mm,
+        // No blur correction on the device's column centroids ([`measure_grey`]).
+        blur_correction: None,
+        blur_budget,
+        points_px: px,
         real,
         dropped,
         measurement,

@@ -47,7 +47,10 @@
 //! inflated). They cover the random part of stripe extraction within one frame. Not
 //! included: the rig calibration's uncertainty (camera, laser plane, mirrors), biases
 //! of the stripe extractor that repeat from tooth to tooth, deviations of the real
-//! thread form from its arcs, and temperature. Verdicts use `U = 2 se`.
+//! thread form from its arcs, and temperature. The blur bias that the correction
+//! leaves (it repeats on every tooth) is a model term beside the standard error,
+//! [`InternalMeasurement::tooth_height_blur_u_mm`] ([`super::uncertainty`]); verdicts
+//! use `U = 2 u` with `u` the combined standard uncertainty.
 
 use super::form_fit::{Form, FormFit, Metric, fit_form, radial_mm_per_px};
 use super::reconstruct::{Face, RealPoint};
@@ -316,6 +319,10 @@ pub struct InternalMeasurement {
     pub tooth_height_mm: f64,
     /// Its standard error (mm).
     pub tooth_height_se_mm: f64,
+    /// The blur bias's standard uncertainty (mm, k = 1; [`super::uncertainty`]): 0 as
+    /// [`measure`] gives it, set by [`super::pipeline::measure_grey`] when the rig has a
+    /// PSF.
+    pub tooth_height_blur_u_mm: f64,
     /// Pitch diameter (mm) at the middle of the measured length: twice the mean of
     /// the sides' pitch lines (mid of crest and root lines). Depends on the axis being
     /// in the laser plane (the clamp's job, seed 5.1).
@@ -352,8 +359,20 @@ pub struct Parameters {
     pub taper_se_mm_per_m: f64,
     /// Tooth height (mm).
     pub tooth_height_mm: f64,
-    /// Its standard error (mm).
+    /// Its standard error (mm): the random part (a combination's: from the frames'
+    /// scatter).
     pub tooth_height_se_mm: f64,
+    /// The blur bias's standard uncertainty (mm; [`super::uncertainty`]): systematic,
+    /// the same on every frame of a combination.
+    pub tooth_height_blur_u_mm: f64,
+}
+
+impl Parameters {
+    /// The tooth height's combined standard uncertainty (mm, k = 1): the standard
+    /// error and the blur term.
+    pub fn tooth_height_u_mm(&self) -> f64 {
+        super::uncertainty::combine(&[self.tooth_height_se_mm, self.tooth_height_blur_u_mm])
+    }
 }
 
 impl InternalMeasurement {
@@ -370,6 +389,7 @@ impl InternalMeasurement {
             taper_se_mm_per_m: self.taper_se_mm_per_m,
             tooth_height_mm: self.tooth_height_mm,
             tooth_height_se_mm: self.tooth_height_se_mm,
+            tooth_height_blur_u_mm: self.tooth_height_blur_u_mm,
         }
     }
 }
@@ -1128,6 +1148,7 @@ pub fn measure(
         taper_se_mm_per_m: taper_se * 1000.0,
         tooth_height_mm: h,
         tooth_height_se_mm: h_se,
+        tooth_height_blur_u_mm: 0.0,
         pitch_diameter_mm: pitch_line(&sides[0]) + pitch_line(&sides[1]),
         pitch_diameter_at_u_mm: uc,
         axis: Axis {

@@ -341,6 +341,13 @@ pub fn combine_parameters(params: &[Parameters]) -> Result<Combined, CombineErro
             taper_se_mm_per_m: c.se[2],
             tooth_height_mm: c.mean[1],
             tooth_height_se_mm: c.se[1],
+            // Systematic: the same optics on every frame, not averaged down.
+            tooth_height_blur_u_mm: c
+                .used
+                .iter()
+                .map(|&i| params[i].tooth_height_blur_u_mm)
+                .sum::<f64>()
+                / c.used.len().max(1) as f64,
         },
         frames: c.frames,
         used: c.used,
@@ -367,6 +374,7 @@ mod tests {
             taper_se_mm_per_m: 0.4,
             tooth_height_mm: h,
             tooth_height_se_mm: 0.008,
+            tooth_height_blur_u_mm: 0.0,
         }
     }
 

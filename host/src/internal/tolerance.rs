@@ -108,12 +108,13 @@ impl InternalLimits {
         })
     }
 
-    /// The verdict on a measurement (`U = 2 se` on each parameter).
+    /// The verdict on a measurement (`U = 2 u` on each parameter: the combined standard
+    /// uncertainty, [`super::uncertainty`]).
     pub fn verdict(&self, m: &InternalMeasurement) -> Verdict {
         self.verdict_of(&m.parameters())
     }
 
-    /// The verdict on a frame's or a combination's figures (`U = 2 se`).
+    /// The verdict on a frame's or a combination's figures (`U = 2 u`).
     pub fn verdict_of(&self, m: &Parameters) -> Verdict {
         let nominal_pitch = self.pitch_mm.nominal.unwrap_or(m.pitch_mm);
         let lead_dev = m.lead_mm - f64::from(m.lead_threads) * nominal_pitch;
@@ -135,22 +136,22 @@ impl InternalLimits {
                 "tooth_height_mm",
                 &self.tooth_height_mm,
                 m.tooth_height_mm,
-                m.tooth_height_se_mm,
+                m.tooth_height_u_mm(),
             ),
         ];
         let parameters: Vec<ParamVerdict> = rows
             .iter()
             .filter(|(_, l, _, _)| l.is_toleranced())
-            .map(|&(key, l, value, se)| {
+            .map(|&(key, l, value, u)| {
                 let meas = Measured {
                     value,
-                    uncertainty: Some(2.0 * se),
+                    uncertainty: Some(2.0 * u),
                 };
                 let (status, reason) = decide(Some(meas), l);
                 ParamVerdict {
                     parameter: key,
                     value: Some(value),
-                    uncertainty: Some(2.0 * se),
+                    uncertainty: Some(2.0 * u),
                     system_uncertainty: 0.0,
                     min: l.min,
                     max: l.max,
