@@ -516,6 +516,40 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
     }
 }
 
+/// Issue 19 item 5: on PSF frames the tooth height's combined standard uncertainty
+/// (the fit's standard error and the blur term, `threadcam_host::internal::
+/// uncertainty`) covers the error: rms(error / u) about 1 over speckle-free frames
+/// 20-25 (the blur term's constant was measured on frames 0-19; measured 0.88 here,
+/// 0.94 over frames 20-39 with `internal_sweep -- 20 from=20 nospeckle`), where the
+/// fit's standard error alone gives about 4 (measured 3.9).
+#[test]
+fn psf_frames_tooth_height_uncertainty_covers_the_error() {
+    let frames: Vec<FrameErrors> = (20..26)
+        .map(|i| {
+            let (f, _) = run_frame_optics(
+                i,
+                &Extractor::Steger(StegerOptions::default()),
+                0.0,
+                1.0,
+                &SweepOptics::default(),
+            );
+            eprintln!("{f:?}");
+            f
+        })
+        .collect();
+    assert!(frames.iter().all(|f| f.failure.is_none()));
+    let (_, z, _) = threadcam_tests::internal_sweep::z_rms(&frames);
+    let z_se = (frames
+        .iter()
+        .map(|f| (f.tooth_height_um.unwrap() / f.se.unwrap().1).powi(2))
+        .sum::<f64>()
+        / frames.len() as f64)
+        .sqrt();
+    eprintln!("rms(error / u) {z:.2}, rms(error / se) {z_se:.2}");
+    assert!(z_se > 2.5, "{z_se}");
+    assert!((0.5..=1.5).contains(&z), "{z}");
+}
+
 /// Regression guard of the PSF frames' tooth height (um) with the local rule (the
 /// default): the worst of the first 6 speckle-free frames (measured 8.25 um) plus
 /// 25 %.
@@ -572,6 +606,27 @@ fn the_blur_model_is_chosen_and_reported() {
             "{}",
             v["blur"]
         );
+        // Issue 19 item 5: the tooth height's uncertainty carries the blur term, and
+        // the verdict judges with U = 2u.
+        let th = &v["uncertainty"]["budget"]["tooth_height_mm"];
+        let (se, blur) = (th["fit_se"].as_f64().unwrap(), th["blur"].as_f64().unwrap());
+        let u = v["uncertainty"]["tooth_height_mm"].as_f64().unwrap();
+        assert!(blur > 0.0005, "{th}");
+        assert!((u - se.hypot(blur)).abs() < 1e-12, "{u} vs {th}");
+        let basis = if model == "local" {
+            "local_against_forward"
+        } else {
+            "forward_residual"
+        };
+        assert_eq!(th["blur_term"]["basis"], basis, "{th}");
+        let row = v["verdict"]["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["parameter"] == "tooth_height_mm")
+            .unwrap()
+            .clone();
+        assert!((row["uncertainty"].as_f64().unwrap() - 2.0 * u).abs() < 1e-12);
     }
     let (code, _, err) = measure(&["--blur-model", "curvature"]);
     assert_eq!(code, Some(2), "{err}");

@@ -14,7 +14,6 @@
 use super::print_json;
 use crate::{BadInput, NotMeasured};
 use std::path::{Path, PathBuf};
-use threadcam_host::internal::{Parameters, TaperDirection};
 use threadcam_host::internal::blur::BlurModel;
 use threadcam_host::internal::overlay;
 use threadcam_host::internal::tolerance::InternalLimits;
@@ -22,6 +21,7 @@ use threadcam_host::internal::{
     CentreMode, Extractor, InternalMeasureError, InternalMeasurement, InternalRig, InternalRun,
     ProfileOptions, Reconstructor, StegerOptions, combine, measure_grey, revolution,
 };
+use threadcam_host::internal::{Parameters, TaperDirection};
 use threadcam_host::measure::load_grey;
 use threadcam_host::tolerance::Verdict;
 

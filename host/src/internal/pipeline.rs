@@ -19,7 +19,8 @@
 //! ```
 
 use super::blur::{
-    BlurModel, CentreKind, Correction, DENSITY_STEP_PX, Optics, background_free_sum, correct, correct_forward,
+    BlurModel, CentreKind, Correction, DENSITY_STEP_PX, Optics, background_free_sum, correct,
+    correct_forward,
 };
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
@@ -369,7 +370,8 @@ pub fn measure_grey(
             .ok()
             .map(|(_, _, m)| m.tooth_height_mm)
     };
-    let applied_forward = matches!(extractor, Extractor::Steger(s) if s.blur_model == BlurModel::Forward);
+    let applied_forward =
+        matches!(extractor, Extractor::Steger(s) if s.blur_model == BlurModel::Forward);
     // The blur correction on Steger's ridge centres only: on the device's column
     // centroids the column rule (blur.rs) was measured to overcorrect (PSF sweep,
     // BENCHMARKS.md: tooth height mean -2.3 um uncorrected, +7.6 um corrected).

@@ -42,6 +42,10 @@
 //! A rig without a PSF (`psf_sigma_px` absent) gives no term: the JSON says the blur
 //! bias is not included.
 //!
+//! Checked on frames the constant was not measured on (`internal_sweep -- 20 from=20
+//! nospeckle`, and with speckle): rms(error / u) 0.94 speckle-free, 0.83 speckled
+//! (test: `psf_frames_tooth_height_uncertainty_covers_the_error`).
+//!
 //! Over several frames of one coupling ([`super::revolution`]) the blur term does not
 //! average down (the same optics on every frame): the combination carries the frames'
 //! mean term beside the scatter's standard error.
