@@ -20,35 +20,51 @@ use crate::vision::lanes::{opaque, uqadd8, uqsub8, usad8, usada8};
 /// `|left[i] - right[i]|` or `|up[i] - down[i]|` reaches [`MIN_GRADIENT`]; returns
 /// how many (the slices are at most [`SCAN_CHUNK`] long).
 ///
-/// A flag pass that vectorises, then the set flags collected eight at a time
-/// (almost all zero): the desktop's. The MCU's is [`collect_maxima_words`].
+/// A flag pass that vectorises (per byte `(|l - r| | |u - d|) & !(MIN_GRADIENT - 1)`:
+/// with [`MIN_GRADIENT`] a power of two, two differences below it have an OR below
+/// it, so the flag is non-zero exactly when one reaches it), then the flags read
+/// eight at a time as a word (almost all zero), the set bytes of a non-zero word
+/// picked out by their trailing zeros: the desktop's. The MCU's is
+/// [`collect_maxima_words`].
 pub(crate) fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
+    const _: () = assert!(MIN_GRADIENT > 0 && (MIN_GRADIENT & (MIN_GRADIENT - 1)) == 0);
+    const HIGH: u8 = !((MIN_GRADIENT - 1) as u8);
     let [left, right, up, down] = rows;
-    let min = MIN_GRADIENT as u8;
-    let mut n_hits = 0usize;
+    let n = left
+        .len()
+        .min(right.len())
+        .min(up.len())
+        .min(down.len())
+        .min(SCAN_CHUNK);
     let mut flags = [0u8; SCAN_CHUNK];
     for (f, ((&l, &r), (&u, &d))) in flags
         .iter_mut()
         .zip(left.iter().zip(right).zip(up.iter().zip(down)))
     {
-        *f = u8::from(l.abs_diff(r) >= min) | u8::from(u.abs_diff(d) >= min);
+        *f = (l.abs_diff(r) | u.abs_diff(d)) & HIGH;
     }
-    let n = left.len().min(SCAN_CHUNK);
-    for (w8, bytes) in flags.get(..n).unwrap_or(&[]).chunks(8).enumerate() {
-        let mut word = [0u8; 8];
-        for (o, &b) in word.iter_mut().zip(bytes) {
-            *o = b;
+    let mut n_hits = 0usize;
+    let mut push = |at: usize| {
+        if let Some(h) = hits.get_mut(n_hits) {
+            *h = at as u16;
+            n_hits += 1;
         }
-        if u64::from_ne_bytes(word) == 0 {
-            continue;
+    };
+    let flags = flags.get(..n).unwrap_or(&[]);
+    let words = flags.chunks_exact(8);
+    let tail = words.remainder();
+    for (w8, bytes) in words.enumerate() {
+        let mut set = bytes.try_into().map_or(0, u64::from_le_bytes);
+        while set != 0 {
+            let j = set.trailing_zeros() / 8;
+            set &= !(0xffu64 << (j * 8));
+            push(w8 * 8 + j as usize);
         }
-        for (j, &b) in bytes.iter().enumerate() {
-            if b != 0
-                && let Some(h) = hits.get_mut(n_hits)
-            {
-                *h = (w8 * 8 + j) as u16;
-                n_hits += 1;
-            }
+    }
+    let base = n - tail.len();
+    for (j, &b) in tail.iter().enumerate() {
+        if b != 0 {
+            push(base + j);
         }
     }
     n_hits
