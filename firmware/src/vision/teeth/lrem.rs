@@ -161,6 +161,60 @@ impl ApexCurve {
     }
 }
 
+/// An [`ApexCurve`]'s residual as a fraction, `N / d` with `N = v d - (A u^2 + B u +
+/// C)`: the same numerator and denominator as [`ApexCurve::residual`] computes, its
+/// Lagrange products expanded once per curve (four multiplications per point
+/// instead of a dozen). The least-median search needs no division per point: for an
+/// integer `m >= 0`, `|N / d|` truncated is below `m` exactly when `|N| < m |d|`, and
+/// truncation is monotone in `|N|`, so the median residual is the median `|N|`
+/// divided once. Same bounds as [`ApexCurve::residual`]: `|v d|`, `|B u|` below
+/// 2^100.
+struct ExpandedCurve {
+    d: i128,
+    a: i128,
+    b: i128,
+    c: i128,
+}
+
+impl ExpandedCurve {
+    fn of(curve: &ApexCurve) -> Self {
+        let [(u1, v1), (u2, v2), (u3, v3)] = curve.p;
+        match curve.n {
+            1 => ExpandedCurve {
+                d: 1,
+                a: 0,
+                b: 0,
+                c: v1,
+            },
+            2 => {
+                let d = u2 - u1;
+                let s = v2 - v1;
+                ExpandedCurve {
+                    d,
+                    a: 0,
+                    b: s,
+                    c: v1 * d - s * u1,
+                }
+            }
+            _ => {
+                let d = (u1 - u2) * (u1 - u3) * (u2 - u3);
+                let (k1, k2, k3) = (v1 * (u2 - u3), -v2 * (u1 - u3), v3 * (u1 - u2));
+                ExpandedCurve {
+                    d,
+                    a: k1 + k2 + k3,
+                    b: -(k1 * (u2 + u3) + k2 * (u1 + u3) + k3 * (u1 + u2)),
+                    c: k1 * u2 * u3 + k2 * u1 * u3 + k3 * u1 * u2,
+                }
+            }
+        }
+    }
+
+    /// `|N|` at `(u, v)`.
+    fn abs_numerator(&self, u: i128, v: i128) -> i128 {
+        (v * self.d - ((self.a * u + self.b) * u + self.c)).abs()
+    }
+}
+
 /// Least-median-of-squares apex curve of one profile's apexes `(index, u, v)`:
 /// every pair (fewer than [`MIN_TEETH_FOR_CURVE`] apexes) or triple of apexes is
 /// tried as the curve; the one whose median residual (counting past the zero
@@ -187,16 +241,20 @@ pub(super) fn lmeds_curve(pts: &[(usize, i128, i128)]) -> Option<ApexCurve> {
                 let Some(curve) = ApexCurve::through([a, b, c], m) else {
                     continue;
                 };
-                let res = |p: &(usize, i128, i128)| curve.residual(p.1, p.2).abs();
-                if let Some((med, _)) = best
-                    && pts.iter().filter(|p| res(p) < med).count() <= h
-                {
-                    continue;
+                // Residuals as numerators over |d| (ExpandedCurve).
+                let e = ExpandedCurve::of(&curve);
+                let d = e.d.abs().max(1);
+                let num = |p: &(usize, i128, i128)| e.abs_numerator(p.1, p.2);
+                if let Some((med, _)) = best {
+                    let below = med.saturating_mul(d);
+                    if pts.iter().filter(|p| num(p) < below).count() <= h {
+                        continue;
+                    }
                 }
                 let mut r: Vec<i128, { threadcam_protocol::features::MAX_TEETH }> =
-                    pts.iter().map(res).collect();
+                    pts.iter().map(num).collect();
                 insertion_sort_by_key(&mut r, |&d| d);
-                let med = r.get(h).copied().unwrap_or(i128::MAX);
+                let med = r.get(h).map_or(i128::MAX, |&m| m / d);
                 if best.is_none_or(|(m, _)| med < m) {
                     best = Some((med, curve));
                 }
@@ -305,4 +363,40 @@ pub(super) fn intersect(l: &FlankLine, r: &FlankLine) -> Option<Point> {
         x_q8: i32::try_from(x).ok()?,
         y_q8: i32::try_from(y).ok()?,
     })
+}
+
+#[cfg(test)]
+mod expanded_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Coordinates as the apexes have them: u16 pixels in 1/256 px.
+    fn coord() -> impl Strategy<Value = i128> {
+        prop_oneof![0i128..(1 << 24), Just(0), Just((1 << 24) - 1)]
+    }
+
+    proptest! {
+        /// The expanded numerator over |d|, truncated, is the residual's magnitude,
+        /// and `|N| < m |d|` decides `|residual| < m` exactly.
+        #[test]
+        fn expanded_curves_give_the_residuals_exactly(
+            p in proptest::array::uniform3((coord(), coord())),
+            n in 1u8..=3,
+            q in proptest::collection::vec((coord(), coord()), 1..8),
+            m in 0i128..(1 << 26),
+        ) {
+            let Some(curve) = ApexCurve::through(p, n) else {
+                return Ok(());
+            };
+            let e = ExpandedCurve::of(&curve);
+            let d = e.d.abs();
+            prop_assert!(d > 0);
+            for (u, v) in q {
+                let r = curve.residual(u, v).abs();
+                let num = e.abs_numerator(u, v);
+                prop_assert_eq!(num / d, r);
+                prop_assert_eq!(num < m * d, r < m);
+            }
+        }
+    }
 }
