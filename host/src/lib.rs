@@ -22,6 +22,7 @@ pub mod interrupt;
 pub mod measure;
 pub mod overlay;
 pub mod report;
+pub mod stats;
 pub mod tolerance;
 
 pub use client::{Client, ClientOptions};

@@ -34,6 +34,7 @@ use super::io::{Calibration, PoseRecord};
 use super::refine::{
     LmOptions, LmStop, levenberg_marquardt, scaled_condition_number, standard_deviations,
 };
+use crate::stats::median;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::Serialize;
 
@@ -575,18 +576,6 @@ fn jacobian(
 fn pixel_conditioning(views: &[Vec<(f64, f64)>]) -> Option<Matrix3<f64>> {
     let all: Vec<(f64, f64)> = views.iter().flatten().copied().collect();
     super::homography::normalising_transform(&all)
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        0.0
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 /// Validates the inputs and estimates one homography per view.

@@ -242,8 +242,8 @@ fn ghost_step(
     images: &[PathBuf],
     rig: &threadcam_host::internal::InternalRig,
 ) -> anyhow::Result<(
-    Option<threadcam_host::internal::ghost::GhostModel>,
-    Vec<Option<threadcam_host::internal::ghost::GhostModel>>,
+    Option<threadcam_host::internal::rig::GhostModel>,
+    Vec<Option<threadcam_host::internal::rig::GhostModel>>,
 )> {
     if images.is_empty() {
         return Ok((None, vec![]));
@@ -260,7 +260,7 @@ fn ghost_step(
     let found: Vec<_> = each.iter().flatten().copied().collect();
     // Each value's median lies within the range of the values, so it passes too.
     Ok((
-        threadcam_host::internal::ghost::GhostModel::median_of(&found),
+        threadcam_host::internal::rig::GhostModel::median_of(&found),
         each,
     ))
 }

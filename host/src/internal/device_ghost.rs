@@ -33,8 +33,9 @@
 //! p95, -0.10 um mean; corrected, 0.39 um p95 and -0.14 um mean with distances in mm
 //! (BENCHMARKS.md, "Internal-thread accuracy sweep").
 
-use super::ghost::{Centre, GhostModel, distance_field, faced, ghost_curve};
+use super::ghost::{Centre, distance_field, faced, ghost_curve};
 use super::reconstruct::Reconstructor;
+use super::rig::GhostModel;
 use std::collections::HashMap;
 use threadcam_protocol::StripePoint;
 use threadcam_protocol::config::StripeParams;

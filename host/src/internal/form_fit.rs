@@ -87,7 +87,7 @@
 
 use super::super::calib::refine::{LmOptions, levenberg_marquardt};
 use super::correlated::variance_factor;
-use super::profile::{kept, median};
+use crate::stats::{MAD_TO_SIGMA, kept, median};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -472,7 +472,7 @@ pub fn fit_form(
     };
     let first = run(pts, metric, start.to_vec())?;
     let mut abs: Vec<f64> = first.residuals.iter().map(|r| r.abs()).collect();
-    let limit = (REJECT_SIGMAS * 1.4826 * median(&mut abs)).max(REJECT_MIN_MM);
+    let limit = (REJECT_SIGMAS * MAD_TO_SIGMA * median(&mut abs)).max(REJECT_MIN_MM);
     let keep: Vec<bool> = first.residuals.iter().map(|r| r.abs() <= limit).collect();
     let kept_metric: Option<Vec<Metric>> = metric.map(|m| kept(m, &keep));
     let kept = kept(pts, &keep);

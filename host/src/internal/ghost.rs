@@ -29,15 +29,11 @@
 //! cross-profile is modelled as a Gaussian of the distance to its centre line, as the
 //! stripe's own; its peak and width are taken as constant over the frame.
 
-use super::profile::median;
 use super::reconstruct::{RealPoint, Reconstructor};
-use super::rig::Plane;
+use super::rig::{GHOST_SCAN_MM, GhostModel, Plane};
 use super::steger::StripeCentre;
+use crate::stats::median;
 use image::GrayImage;
-
-/// Half-range (mm) of the scan for the ghost plane's offset from the face: a prism's
-/// glass is thinner than this.
-pub const GHOST_SCAN_MM: f64 = 4.0;
 
 /// Step (mm) of the offset scan; the best step is refined by golden section.
 pub const GHOST_SCAN_STEP_MM: f64 = 0.02;
@@ -96,26 +92,6 @@ pub struct GhostEstimate {
     pub pixels: usize,
 }
 
-/// The ghost as a property of the rig (the prism's front surface), stored with the
-/// calibration (`"ghost"` in the rig file) so that points without an image, the
-/// device's column centroids, can be corrected for it ([`super::device_ghost`]). Grey
-/// levels are those of the frames it was estimated on: the same exposure and laser
-/// power.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct GhostModel {
-    /// Offset of the ghost's plane from the prism face along its normal (towards the
-    /// camera positive), mm.
-    pub offset_mm: f64,
-    /// The ghost's peak above the background, grey levels.
-    pub peak: f64,
-    /// The ghost's Gaussian sigma across its centre line, px.
-    pub sigma_px: f64,
-    /// The background grey level.
-    pub background: f64,
-    /// The stripe's own Gaussian sigma across its centre line, px.
-    pub stripe_sigma_px: f64,
-}
-
 impl GhostModel {
     /// The model of a frame's estimate, with the stripe's sigma of that frame.
     pub fn from_estimate(e: &GhostEstimate, stripe_sigma_px: f64) -> GhostModel {
@@ -125,53 +101,6 @@ impl GhostModel {
             sigma_px: e.sigma_px,
             background: e.background,
             stripe_sigma_px,
-        }
-    }
-
-    /// The per-value median of several estimates (each frame's speckle and noise
-    /// differ; one odd frame does not move it); `None` for none.
-    pub fn median_of(models: &[GhostModel]) -> Option<GhostModel> {
-        if models.is_empty() {
-            return None;
-        }
-        let m = |f: fn(&GhostModel) -> f64| {
-            let mut v: Vec<f64> = models.iter().map(f).collect();
-            median(&mut v)
-        };
-        Some(GhostModel {
-            offset_mm: m(|g| g.offset_mm),
-            peak: m(|g| g.peak),
-            sigma_px: m(|g| g.sigma_px),
-            background: m(|g| g.background),
-            stripe_sigma_px: m(|g| g.stripe_sigma_px),
-        })
-    }
-
-    /// `None` when every value is usable: finite, the offset within
-    /// [`GHOST_SCAN_MM`], the peak and background within 0-255 grey levels, the
-    /// sigmas within 0.1-20 px; else what is wrong.
-    pub fn problem(&self) -> Option<&'static str> {
-        let finite = [
-            self.offset_mm,
-            self.peak,
-            self.sigma_px,
-            self.background,
-            self.stripe_sigma_px,
-        ]
-        .iter()
-        .all(|v| v.is_finite());
-        if !finite {
-            Some("every value must be a finite number")
-        } else if self.offset_mm.abs() > GHOST_SCAN_MM {
-            Some("offset_mm must be within +-4 mm")
-        } else if !(0.0..=255.0).contains(&self.peak) || !(0.0..=255.0).contains(&self.background) {
-            Some("peak and background must be grey levels, 0-255")
-        } else if !(0.1..=20.0).contains(&self.sigma_px)
-            || !(0.1..=20.0).contains(&self.stripe_sigma_px)
-        {
-            Some("sigma_px and stripe_sigma_px must be within 0.1-20 px")
-        } else {
-            None
         }
     }
 }

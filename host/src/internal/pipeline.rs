@@ -22,9 +22,10 @@ use super::blur::{
     CentreKind, Correction, DENSITY_STEP_PX, Optics, background_free_sum, correct, correct_forward,
 };
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
-use super::ghost::{GhostEstimate, GhostModel, remove_ghost};
+use super::ghost::{GhostEstimate, remove_ghost};
 use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{Dropped, RealPoint, Reconstructor};
+use super::rig::GhostModel;
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre, extract};
 use std::time::Instant;
 

@@ -52,6 +52,7 @@
 use super::form_fit::{Form, FormFit, Metric, fit_form, radial_mm_per_px};
 use super::reconstruct::{Face, RealPoint};
 use super::rig::Plane;
+use crate::stats::{kept, median, percentile_of};
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Vector2, Vector3};
 use serde::Serialize;
 
@@ -390,34 +391,6 @@ fn lsq(a: &DMatrix<f64>, y: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>
     Some((x, inv * s2, (rss / n as f64).sqrt()))
 }
 
-/// The median (sorts `v`); 0 for no values. Shared by the internal-thread modules.
-/// The items of `v` whose `keep` is true, in order (`keep` has one entry per item).
-pub(super) fn kept<T: Copy>(v: &[T], keep: &[bool]) -> Vec<T> {
-    v.iter().zip(keep).filter(|k| *k.1).map(|k| *k.0).collect()
-}
-
-pub(super) fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
-
-fn percentile(v: &[f64], q: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    if s.is_empty() {
-        return 0.0;
-    }
-    s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Circle through points (u, e): algebraic (Kasa) start, then Gauss-Newton on the
 /// geometric distances. `(uc, ec, rho)`.
 fn fit_circle(pts: &[[f64; 2]]) -> Option<(f64, f64, f64)> {
@@ -513,7 +486,7 @@ fn apexes(pts: &[[f64; 2]], slope: f64, kind: Kind, opt: &ProfileOptions) -> Vec
         })
         .collect();
     // Now the apexes are maxima of e for both kinds.
-    let (lo, hi) = (percentile(&e, 0.02), percentile(&e, 0.98));
+    let (lo, hi) = (percentile_of(&e, 0.02), percentile_of(&e, 0.98));
     let amp = hi - lo;
     if amp.is_nan() || amp <= 0.0 {
         return vec![];
@@ -616,7 +589,7 @@ fn index(crests: &mut Vec<Apex>, roots: &mut Vec<Apex>) -> Option<f64> {
     }
     // Missing apexes make some gaps 2 P, 3 P: start from the lower quartile, then
     // the median of every gap divided by its multiple of it.
-    let p1 = percentile(&diffs, 0.25);
+    let p1 = percentile_of(&diffs, 0.25);
     if p1.is_nan() || p1 <= 0.0 {
         return None;
     }

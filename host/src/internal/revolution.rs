@@ -54,6 +54,7 @@
 
 use super::profile::TaperDirection;
 use super::profile::{InternalMeasurement, Parameters};
+use crate::stats::{median, robust_sigma};
 use serde::Serialize;
 
 /// Fewest frames a combination needs (one frame has no scatter to judge it by).
@@ -221,10 +222,10 @@ pub fn combine_figures<const N: usize>(
             break;
         }
         let figure: Vec<Figure> = frames.iter().map(|f| f[k]).collect();
-        let med = median(ok.iter().map(|&i| figure[i].1).collect());
-        let mad = median(ok.iter().map(|&i| (figure[i].1 - med).abs()).collect());
-        let se = median(ok.iter().map(|&i| figure[i].2).collect());
-        let sigma = (1.4826 * mad).max(se);
+        let values: Vec<f64> = ok.iter().map(|&i| figure[i].1).collect();
+        let med = median(&mut values.clone());
+        let se = median(&mut ok.iter().map(|&i| figure[i].2).collect::<Vec<_>>());
+        let sigma = robust_sigma(&values, med).max(se);
         if sigma.is_nan() || sigma <= 0.0 {
             continue;
         }
@@ -280,10 +281,6 @@ pub fn combine_figures<const N: usize>(
         rejected,
         independent,
     })
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    super::profile::median(&mut v)
 }
 
 /// Combines the frames of one coupling (module doc).

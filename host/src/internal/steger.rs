@@ -68,6 +68,7 @@
 //! peak and width a frame) and removes it from the image before the Normal-mode
 //! centres; it needs the rig, so [`super::pipeline::measure_grey`] runs it.
 
+use crate::stats::percentile;
 use image::GrayImage;
 
 /// Half-size of the local-threshold window (px): the mean is taken over
@@ -314,16 +315,6 @@ fn principal(a: f64, b: f64, c: f64) -> (f64, [f64; 2]) {
         [v2[0] / n2, v2[1] / n2]
     };
     (l, v)
-}
-
-/// Percentile (0..=1) of a list (sorted in place).
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() - 1) as f64 * q).round() as usize;
-    v[i.min(v.len() - 1)]
 }
 
 /// The integral image (sum table with a zero row and column), `(w + 1) * (h + 1)`.

@@ -48,10 +48,10 @@
 
 use super::correlated::variance_factor;
 use super::pipeline::{Extractor, device_centres, device_stripe_points, steger_centres};
-use super::profile::median;
 use super::reconstruct::{Face, RealPoint, Reconstructor};
 use super::rig::Plane;
 use super::steger::StegerError;
+use crate::stats::median;
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::time::Instant;

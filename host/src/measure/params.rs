@@ -39,6 +39,7 @@
 
 use super::Mapping;
 use super::outline::{self, HelixModel};
+use crate::stats::{median_of, robust_sigma};
 use serde::Serialize;
 use threadcam_protocol::{FlankLine, Hand, Side, Vision};
 
@@ -143,29 +144,13 @@ fn tls(points: &[V]) -> Option<Line> {
     })
 }
 
-fn median(v: &[f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let m = s.len() / 2;
-    Some(if s.len() % 2 == 1 {
-        s[m]
-    } else {
-        0.5 * (s[m - 1] + s[m])
-    })
-}
-
 /// Which values survive Hampel's rule (module doc).
 fn inliers(v: &[f64], floor: f64) -> Vec<bool> {
-    let Some(m) = median(v) else {
+    let Some(m) = median_of(v) else {
         return vec![];
     };
-    let dev: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
-    let sigma = 1.4826 * median(&dev).unwrap_or(0.0);
-    let cut = (REJECT_SIGMA * sigma).max(floor);
-    dev.iter().map(|&d| d <= cut).collect()
+    let cut = (REJECT_SIGMA * robust_sigma(v, m)).max(floor);
+    v.iter().map(|x| (x - m).abs() <= cut).collect()
 }
 
 /// Refits of [`robust_line`] at most: each drops the Hampel outliers of the residuals
@@ -364,7 +349,7 @@ fn index_pitch(gaps: &[f64]) -> Option<f64> {
         .iter()
         .filter_map(|&g| multiple(g, c).map(|k| g / k))
         .collect();
-    median(&per)
+    median_of(&per)
 }
 
 /// Pitch of one profile from its sorted axial apex positions, the teeth indexed by
@@ -683,7 +668,7 @@ fn correct_teeth(
             .filter(|t| t.side == side)
             .filter_map(|t| t.crest.map(|c| c.dot(nrm)))
             .collect();
-        median(&crest)
+        median_of(&crest)
     };
     let apex_median = |side: Side| -> Option<f64> {
         let a: Vec<f64> = prev
@@ -691,7 +676,7 @@ fn correct_teeth(
             .filter(|t| t.side == side)
             .map(|t| t.apex.dot(nrm))
             .collect();
-        median(&a)
+        median_of(&a)
     };
     let mid = match (side_median(Side::Upper), side_median(Side::Lower)) {
         (Some(a), Some(b)) => 0.5 * (a + b),
