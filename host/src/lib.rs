@@ -13,15 +13,12 @@
 
 pub mod calib;
 pub mod client;
-pub mod design;
 pub mod error;
 pub mod files;
 pub mod gauge;
-pub mod internal;
 pub mod interrupt;
 pub mod measure;
 pub mod overlay;
-pub mod report;
 pub mod stats;
 pub mod tolerance;
 

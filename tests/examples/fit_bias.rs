@@ -10,7 +10,7 @@
 //! ```
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{Face, ImageErrors, ProfileOptions, RealPoint, measure};
+use threadcam_internal::{Face, ImageErrors, ProfileOptions, RealPoint, measure};
 use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
 use threadcam_tests::stats::{Mix, mean_se_sd};
 
@@ -51,7 +51,7 @@ fn main() {
     let sigma_px = std::env::var("SIGMA_PX")
         .ok()
         .and_then(|v| v.parse::<f64>().ok());
-    let rec = threadcam_host::internal::Reconstructor::new(&rig).unwrap();
+    let rec = threadcam_internal::Reconstructor::new(&rig).unwrap();
     let column = std::env::var_os("COLUMN").is_some();
     let metric = std::env::var_os("METRIC").is_some();
     for _ in 0..n {

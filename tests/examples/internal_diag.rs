@@ -20,13 +20,13 @@
 //! keeps one side.
 use nalgebra::{Matrix3, Vector3};
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{
+use threadcam_internal::{
     CentreMode, Extractor, Face, ProfileOptions, RealPoint, Reconstructor, StegerOptions, measure,
     measure_grey,
 };
 use threadcam_tests::internal_sweep::{SweepOptics, frame_with, truth_rig};
 
-fn report(label: &str, m: &threadcam_host::internal::InternalMeasurement, th: f64, taper: f64) {
+fn report(label: &str, m: &threadcam_internal::InternalMeasurement, th: f64, taper: f64) {
     println!(
         "{label}: tooth height {:+.2} um (se {:.2}), taper {:+.3} mm/m (se {:.3})",
         (m.tooth_height_mm - th) * 1e3,
@@ -258,7 +258,7 @@ fn along_profile(
     corrected: &[(f64, f64)],
     smooth: f64,
 ) {
-    use threadcam_host::internal::blur::{BandPoint, band_ridge_offset};
+    use threadcam_internal::blur::{BandPoint, band_ridge_offset};
     let thread = scene.thread().expect("thread");
     const BINS: usize = 40;
     // Per truth point: pixel, form coordinate, the image of the in-plane outward

@@ -7,7 +7,7 @@
 //! ```
 
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{
+use threadcam_internal::{
     CentreMode, ProfileOptions, Reconstructor, StegerOptions, measure_points, steger,
 };
 use threadcam_tests::internal_sweep::{frame_scene, truth_rig};

@@ -23,7 +23,7 @@
 use std::path::PathBuf;
 use threadcam_hil_sim::internal::calib::{CalibScene, Steps};
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{InternalRig, ProfileOptions, Reconstructor, measure_grey};
+use threadcam_internal::{InternalRig, ProfileOptions, Reconstructor, measure_grey};
 use threadcam_tests::calib_internal::{LASER_TARGET, scratch, true_camera};
 use threadcam_tests::internal_sweep::{FrameErrors, SweepOptics, frame_with, summarise, truth_rig};
 
@@ -97,7 +97,7 @@ fn main() {
                     .iter()
                     .map(|v| (dir.join(&v.board_image), dir.join(&v.stripe_image)))
                     .collect();
-                match threadcam_host::internal::calib::fit_laser_plane(&cam, &pairs, &spec) {
+                match threadcam_internal::calib::fit_laser_plane(&cam, &pairs, &spec) {
                     Ok(laser) => {
                         if dx != 0.0 || zs != 1.0 {
                             eprintln!(
@@ -117,14 +117,14 @@ fn main() {
             continue;
         };
         let (fit, _) =
-            threadcam_host::internal::calib::blur::calibrate_blur(&cam, &laser).expect("readable");
+            threadcam_internal::calib::blur::calibrate_blur(&cam, &laser).expect("readable");
         let steger: Vec<f64> = pairs
             .iter()
             .filter_map(|(_, s)| {
                 let g = image::open(s).ok()?.to_luma8();
-                threadcam_host::internal::steger::extract(
+                threadcam_internal::steger::extract(
                     &g,
-                    &threadcam_host::internal::StegerOptions::default(),
+                    &threadcam_internal::StegerOptions::default(),
                 )
                 .ok()
                 .map(|e| e.stripe_sigma_px)

@@ -10,7 +10,7 @@
 //! fit's outlier limit; `MODE=normal|gaussramp|ghost` picks Steger's centre mode
 //! (default: the rig's ghost); `DEVICE=1` the device's extractor.
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::{
+use threadcam_internal::{
     CentreMode, Extractor, ProfileOptions, Reconstructor, StegerOptions, measure_grey,
 };
 use threadcam_tests::internal_sweep::truth_rig;

@@ -21,7 +21,7 @@ fn blocks(
     frames: u32,
     nospeckle: bool,
     steger: bool,
-    rig: Option<&threadcam_host::internal::InternalRig>,
+    rig: Option<&threadcam_internal::InternalRig>,
     json: bool,
 ) {
     let mut rows: Vec<BlockResult> = Vec::new();

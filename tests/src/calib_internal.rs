@@ -22,8 +22,8 @@ use threadcam_host::calib::detect::TargetSpec;
 use threadcam_host::calib::distortion::Distortion;
 use threadcam_host::calib::targets::calibrate_views;
 use threadcam_host::calib::{DistortionModel, ZhangOptions};
-use threadcam_host::internal::Plane;
-use threadcam_host::internal::calib::{
+use threadcam_internal::Plane;
+use threadcam_internal::calib::{
     CameraModel, Inputs, InternalCalibReport, calibrate_internal, normal_angle_deg,
 };
 
@@ -270,7 +270,7 @@ pub struct BlurOutcome {
     /// See `true_psf_px`.
     pub true_sheet_mm: f64,
     /// The fit.
-    pub fit: threadcam_host::internal::calib::blur::BlurFit,
+    pub fit: threadcam_internal::calib::blur::BlurFit,
     /// Per image: the truth's mean closed-form width (px, rms over the truth
     /// samples), the mean width measured (px, rms), Steger's `stripe_sigma_px`, the
     /// truth's rms `|a . n|` and the host's `g` (px/mm).
@@ -295,9 +295,9 @@ pub fn run_blur(scene: &CalibScene, name: &str) -> BlurOutcome {
         .map(|v| (dir.join(&v.board_image), dir.join(&v.stripe_image)))
         .collect();
     let spec: TargetSpec = LASER_TARGET.parse().expect("valid spec");
-    let laser = threadcam_host::internal::calib::fit_laser_plane(&cam, &pairs, &spec)
+    let laser = threadcam_internal::calib::fit_laser_plane(&cam, &pairs, &spec)
         .expect("the laser step calibrates");
-    let (fit, pts) = threadcam_host::internal::calib::blur::calibrate_blur(&cam, &laser)
+    let (fit, pts) = threadcam_internal::calib::blur::calibrate_blur(&cam, &laser)
         .expect("the laser images are readable");
     let mut images = Vec::new();
     for (v, p) in t.laser_views.iter().zip(&pts) {
@@ -318,9 +318,9 @@ pub fn run_blur(scene: &CalibScene, name: &str) -> BlurOutcome {
         let img = image::open(dir.join(&v.stripe_image))
             .expect("rendered")
             .to_luma8();
-        let steger = threadcam_host::internal::steger::extract(
+        let steger = threadcam_internal::steger::extract(
             &img,
-            &threadcam_host::internal::StegerOptions::default(),
+            &threadcam_internal::StegerOptions::default(),
         )
         .map_or(f64::NAN, |e| e.stripe_sigma_px);
         images.push([truth_w, got_w, steger, truth_g, got_g]);

@@ -1,7 +1,7 @@
 //! The extractor names the sweeps and probes take on their command lines (one
 //! spelling for all of them).
 
-use threadcam_host::internal::{CentreMode, Extractor, StegerOptions};
+use threadcam_internal::{CentreMode, Extractor, StegerOptions};
 
 /// Steger's centre mode by its name: `normal`, `gaussramp`, `ghost`, `rigghost`,
 /// `hessian`.
@@ -43,7 +43,7 @@ pub fn extractor_in(args: &[String]) -> Extractor {
     match e {
         Extractor::Steger(o) if args.iter().any(|a| a == "forward") => {
             Extractor::Steger(StegerOptions {
-                blur_model: threadcam_host::internal::blur::BlurModel::Forward,
+                blur_model: threadcam_internal::blur::BlurModel::Forward,
                 ..o
             })
         }

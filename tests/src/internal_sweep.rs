@@ -21,7 +21,7 @@ use serde::Serialize;
 use threadcam_hil_sim::internal::{
     Coupling, DEFAULT_SHEET_MM, InternalScene, InternalTruth, StripeModel, render_internal,
 };
-use threadcam_host::internal::{
+use threadcam_internal::{
     Extractor, InternalRig, InternalRun, Parameters, ProfileOptions, Reconstructor, StegerOptions,
     measure_grey,
 };

@@ -1,7 +1,7 @@
 //! Issue 7's targets over revolutions: each of the sweep's varied couplings
 //! ([`crate::internal_sweep`]'s frame `i`: coupling, pose, thread, noise levels) is
 //! measured over `n` rotations and the frames are combined
-//! ([`threadcam_host::internal::revolution`]); the errors of the combined figures are
+//! ([`threadcam_internal::revolution`]); the errors of the combined figures are
 //! what the targets are checked on.
 //!
 //! ```text
@@ -21,7 +21,7 @@ use crate::internal_sweep::{FrameErrors, SweepOptics, frame_scene, frame_with, t
 use crate::stats::Mix;
 use serde::Serialize;
 use threadcam_hil_sim::internal::{InternalScene, MM_PER_INCH, render_internal};
-use threadcam_host::internal::{
+use threadcam_internal::{
     Combined, Extractor, ProfileOptions, Reconstructor, combine, measure_grey,
 };
 
@@ -91,7 +91,7 @@ pub fn run_revolution_with(
             .ok()
             .map(|r| r.measurement)
     });
-    let measured: Vec<&threadcam_host::internal::InternalMeasurement> =
+    let measured: Vec<&threadcam_internal::InternalMeasurement> =
         results.iter().filter_map(|r| r.as_ref()).collect();
     let (_, truth) =
         render_internal(&rotation_scene_with(i, 0, n, optics)).expect("sweep scenes are valid");

@@ -25,10 +25,10 @@ use crate::stats::Mix;
 use serde::Serialize;
 use threadcam_hil_sim::internal::calib::MirrorName;
 use threadcam_hil_sim::internal::step_block::{StepScene, StepTruth, render_step};
-use threadcam_host::internal::step::{
+use threadcam_internal::step::{
     StepCombined, StepMeasurement, StepOptions, StepRun, combine_steps, measure_step,
 };
-use threadcam_host::internal::{Extractor, InternalRig, Reconstructor, StegerOptions};
+use threadcam_internal::{Extractor, InternalRig, Reconstructor, StegerOptions};
 
 /// The scene of frame `i` (module doc).
 pub fn frame_scene(i: u32) -> StepScene {

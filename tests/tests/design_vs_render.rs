@@ -10,7 +10,7 @@
 //! about a millimetre of strip, one tooth, not to rounding.
 
 use threadcam_hil_sim::internal::{InternalScene, render_internal};
-use threadcam_host::design::{Requirement, Structure, evaluate};
+use threadcam_internal::design::{Requirement, Structure, evaluate};
 
 #[test]
 fn design_model_and_renderer_agree_on_the_visible_strip_and_teeth() {

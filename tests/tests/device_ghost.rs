@@ -1,10 +1,10 @@
 //! The mirror's ghost taken off the device's column centroids by the rig's ghost model
-//! (`host/src/internal/device_ghost.rs`): against the renderer's exact centre line,
+//! (`internal/src/device_ghost.rs`): against the renderer's exact centre line,
 //! and with a model estimated as `calibrate-internal --ghost` does. (The sweep's
 //! speckle-free frames against the targets: tests/measure_internal.rs.)
 
 use threadcam_hil_sim::internal::{Feature, InternalScene, render_internal};
-use threadcam_host::internal::{InternalRig, Reconstructor, device_centres, device_stripe_points};
+use threadcam_internal::{InternalRig, Reconstructor, device_centres, device_stripe_points};
 use threadcam_protocol::config::StripeParams;
 use threadcam_tests::internal_sweep::truth_rig;
 
@@ -108,7 +108,7 @@ fn an_estimated_ghost_model_corrects_as_well_as_the_true_one() {
         ..exact.clone()
     };
     let rec = Reconstructor::new(&blind).unwrap();
-    let est = threadcam_host::internal::ghost_model(&img, &rec)
+    let est = threadcam_internal::ghost_model(&img, &rec)
         .unwrap()
         .expect("the default scene's ghost stands out");
     eprintln!("estimated {est:?}\ntrue      {true_ghost:?}");
@@ -139,11 +139,11 @@ fn an_estimated_ghost_model_corrects_as_well_as_the_true_one() {
         })
         .unwrap();
         let (px, _) = device_centres(&points, &rec, &params, img2.dimensions());
-        let (_, _, m) = threadcam_host::internal::measure_points_as(
+        let (_, _, m) = threadcam_internal::measure_points_as(
             &px,
             &rec,
-            &threadcam_host::internal::ProfileOptions::default(),
-            Some(threadcam_host::internal::ImageErrors::Columns),
+            &threadcam_internal::ProfileOptions::default(),
+            Some(threadcam_internal::ImageErrors::Columns),
         )
         .unwrap();
         (m.tooth_height_mm - truth2.tooth_height_mm) * 1e3

@@ -1,13 +1,13 @@
-//! The mirror ghost predicted through the rig (`host/src/internal/ghost.rs`) against
+//! The mirror ghost predicted through the rig (`internal/src/ghost.rs`) against
 //! the renderer's own ghost: on noise- and speckle-free sweep frames the estimated
 //! offset, peak and width are the scene's, and the image less the modelled ghost is
 //! the image rendered without one within 2 grey levels (away from the prism's ridge
 //! and the frame's border, which are reported).
 
 use threadcam_hil_sim::internal::render_internal;
-use threadcam_host::internal::ghost::remove_ghost;
-use threadcam_host::internal::steger::extract;
-use threadcam_host::internal::{CentreMode, Reconstructor, StegerOptions};
+use threadcam_internal::ghost::remove_ghost;
+use threadcam_internal::steger::extract;
+use threadcam_internal::{CentreMode, Reconstructor, StegerOptions};
 use threadcam_tests::internal_sweep::{frame_scene, truth_rig};
 
 /// Pixels this close to the prism's ridge (horizontally) are reported, not asserted:

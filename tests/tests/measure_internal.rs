@@ -13,7 +13,7 @@ mod common;
 
 use common::{threadcam, tmpdir};
 use serde_json::Value;
-use threadcam_host::internal::{
+use threadcam_internal::{
     Extractor, ImageErrors, ProfileOptions, Reconstructor, StegerOptions, measure_points,
 };
 use threadcam_protocol::config::StripeParams;
@@ -61,7 +61,7 @@ fn truth_pixels_reconstruct_to_the_truth_points_and_parameters() {
                 image_errors: errors,
                 ..ProfileOptions::default()
             };
-            let g = threadcam_host::internal::measure(&real, &rec.rig().laser_plane, &opt).unwrap();
+            let g = threadcam_internal::measure(&real, &rec.rig().laser_plane, &opt).unwrap();
             assert!(
                 (g.tooth_height_mm - truth.tooth_height_mm).abs() < 1e-5
                     && (g.taper_mm_per_m - truth.taper_mm_per_m).abs() < 1e-3,
@@ -448,7 +448,7 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
 /// measured error plus 25 % (never a wider target).
 #[test]
 fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
-    use threadcam_host::internal::blur::BlurModel;
+    use threadcam_internal::blur::BlurModel;
     let n = 6;
     let run = |deblur: bool, blur_model: BlurModel| {
         let optics = SweepOptics {

@@ -1,5 +1,5 @@
 //! Issue 7's targets over revolutions: one coupling measured at several rotations
-//! and the frames combined (`threadcam_host::internal::revolution`,
+//! and the frames combined (`threadcam_internal::revolution`,
 //! `threadcam measure-internal --combine`, `threadcam-sim render-internal
 //! --rotation-deg`).
 //!
@@ -18,7 +18,7 @@ mod common;
 use common::{bin, threadcam, tmpdir};
 use serde_json::Value;
 use std::process::Command;
-use threadcam_host::internal::{Extractor, StegerOptions};
+use threadcam_internal::{Extractor, StegerOptions};
 use threadcam_tests::internal_sweep::summarise;
 use threadcam_tests::revolution_sweep::run_revolution;
 

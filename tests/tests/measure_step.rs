@@ -16,8 +16,8 @@ mod common;
 use common::threadcam;
 use serde_json::Value;
 use threadcam_hil_sim::internal::step_block::{Surface, render_step};
-use threadcam_host::internal::Reconstructor;
-use threadcam_host::internal::step::{StepOptions, measure_points};
+use threadcam_internal::Reconstructor;
+use threadcam_internal::step::{StepOptions, measure_points};
 use threadcam_tests::step_sweep::{frame_scene, run_frame, truth_rig};
 
 /// The target (um).
