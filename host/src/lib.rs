@@ -7,7 +7,7 @@
 //!                     │  request ids, timeouts, retries, handshake
 //!                     ▼
 //!                  Features ─► measure: world mapping (calib), thread parameters
-//!  image file ─► measure::pipeline (the firmware's vision core, in-process) ─┘
+//!  image file ─► measure::image (the firmware's vision core, in-process) ─┘
 //! ```
 #![deny(missing_docs)]
 

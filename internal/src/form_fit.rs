@@ -2,7 +2,7 @@
 //! to every point of the side's profile by orthogonal distance, or by distance in the
 //! image (Levenberg-Marquardt).
 //!
-//! The apex analysis ([`super::profile`]) uses only the points near each crest and
+//! The apex analysis ([`super::parameters`]) uses only the points near each crest and
 //! root apex, about a fifth of the profile, and fits a free circle to each: with the
 //! stripe's speckle scatter (about 30 um a point radially) its crest and root lines
 //! scatter by several micrometres. Here every point counts, flanks included, and the
@@ -53,14 +53,14 @@
 //! trials: +0.3 +- 0.4 um and -0.8 +- 1.0 um, with a smaller scatter (tooth height sd
 //! 4.44 against 4.60 um, taper 0.25 against 0.28 mm/m). On the images the orthogonal
 //! fit's bias had been offset by the profile's tight outlier cut, which shortens the
-//! tooth height ([`super::profile::ProfileOptions::form_outlier_mm`]); the two are
+//! tooth height ([`super::parameters::ProfileOptions::form_outlier_mm`]); the two are
 //! changed together. The residuals are in px, scaled by the side's median radial mm per
 //! px so that the rejection limits and the RMS keep their meaning in mm (the caller
 //! gives that scale, [`radial_mm_per_px`]). (Rerun on the code of 2026-12-14, the
 //! 0.3 px trials give +1.25 +- 0.98 um in the image metric.)
 //!
 //! The device's column centroids err along the image columns instead. Their metric
-//! weighs the image's row direction 100 times (`profile::ImageErrors::Columns`), so
+//! weighs the image's row direction 100 times (`parameters::ImageErrors::Columns`), so
 //! a point's foot stays on its column and the residual is the column distance. Exact
 //! points moved along their columns by 0.3 px (`fit_bias` with `COLUMN=1`): +15.9 um in
 //! mm, +1.8 um in the image's own metric, +0.12 um in the column metric.

@@ -32,21 +32,21 @@ pub mod design;
 pub mod device_ghost;
 pub mod form_fit;
 pub mod ghost;
+pub mod measure;
 pub mod overlay;
-pub mod pipeline;
-pub mod profile;
+pub mod parameters;
 pub mod reconstruct;
 pub mod revolution;
 pub mod rig;
 pub mod steger;
 pub mod step;
-pub mod tolerance;
+pub mod verdict;
 
-pub use pipeline::{
+pub use measure::{
     Extractor, InternalMeasureError, InternalRun, device_centres, device_points,
     device_stripe_points, ghost_model, measure_grey, measure_points, measure_points_as,
 };
-pub use profile::{
+pub use parameters::{
     ImageErrors, InternalMeasurement, Parameters, ProfileError, ProfileOptions, TaperDirection,
     measure,
 };

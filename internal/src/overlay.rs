@@ -15,8 +15,8 @@
 //! └────────────────────────────────────────────────────────────────┘
 //! ```
 
-use super::pipeline::InternalRun;
-use super::profile::SideProfile;
+use super::measure::InternalRun;
+use super::parameters::SideProfile;
 use super::reconstruct::{Face, Reconstructor};
 use threadcam_host::overlay::canvas::{Canvas, Rgb};
 use threadcam_host::tolerance::{Status, Verdict};

@@ -91,7 +91,7 @@ pub struct RealPoint {
     pub real_mm: Vector3<f64>,
     /// The image's Jacobian at the real point, `d pixel / d real_mm` (px per mm, rows
     /// u and v), when the extractor's errors have a direction in the image and the
-    /// profile fit is to measure along it (`profile::ImageErrors`,
+    /// profile fit is to measure along it (`parameters::ImageErrors`,
     /// [`Reconstructor::with_jacobian`]); `None`: distances in mm.
     pub px_per_mm: Option<[[f64; 3]; 2]>,
 }

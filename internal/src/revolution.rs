@@ -52,8 +52,8 @@
 //! speckle: the part did not turn) and averaging them gains nothing: the standard
 //! errors are then one frame's, `sqrt(mean(se^2))`, and `independent` says so.
 
-use super::profile::TaperDirection;
-use super::profile::{InternalMeasurement, Parameters};
+use super::parameters::TaperDirection;
+use super::parameters::{InternalMeasurement, Parameters};
 use serde::Serialize;
 use threadcam_host::stats::{median, robust_sigma};
 

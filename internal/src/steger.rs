@@ -66,7 +66,7 @@
 //! fail (on sweep frame 7, 61 % without speckle, 76 % with). [`CentreMode::RigGhost`]
 //! predicts the ghost through the calibrated rig instead ([`super::ghost`]: one offset,
 //! peak and width a frame) and removes it from the image before the Normal-mode
-//! centres; it needs the rig, so [`super::pipeline::measure_grey`] runs it.
+//! centres; it needs the rig, so [`super::measure::measure_grey`] runs it.
 
 use image::GrayImage;
 use threadcam_host::stats::percentile;
@@ -106,7 +106,7 @@ pub enum CentreMode {
     Ghost,
     /// [`CentreMode::Normal`] on the image less the ghost predicted through the rig
     /// ([`super::ghost`]; the default). It needs the rig:
-    /// [`super::pipeline::steger_centres`] does it; [`extract`] alone gives the
+    /// [`super::measure::steger_centres`] does it; [`extract`] alone gives the
     /// Normal-mode centres.
     RigGhost,
 }

@@ -47,7 +47,7 @@
 //! RMS, and the standard deviation.
 
 use super::correlated::variance_factor;
-use super::pipeline::{Extractor, device_centres, device_stripe_points, steger_centres};
+use super::measure::{Extractor, device_centres, device_stripe_points, steger_centres};
 use super::reconstruct::{Face, RealPoint, Reconstructor};
 use super::rig::Plane;
 use super::steger::StegerError;

@@ -117,7 +117,7 @@ fn main() {
             continue;
         };
         let (fit, _) =
-            threadcam_internal::calib::blur::calibrate_blur(&cam, &laser).expect("readable");
+            threadcam_internal::calib::psf::calibrate_blur(&cam, &laser).expect("readable");
         let steger: Vec<f64> = pairs
             .iter()
             .filter_map(|(_, s)| {

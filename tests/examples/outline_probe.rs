@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 use threadcam_hil_sim::render::{Scene, render};
-use threadcam_host::measure::{HelixOptions, measure_grey_with, measure_vision_with, pipeline};
+use threadcam_host::measure::{HelixOptions, image, measure_grey_with, measure_vision_with};
 use threadcam_protocol::AxisMode;
 use threadcam_tests::sweep::truth_mapping;
 use threadcam_tests::sweep::{Sensor, frame_scene, truth_helix};
@@ -69,7 +69,7 @@ fn main() {
         );
     }
     // The model's own cost: the parameters from the same features, 15 times.
-    let vision = pipeline::run(&img, AxisMode::Auto).expect("pipeline");
+    let vision = image::run(&img, AxisMode::Auto).expect("pipeline");
     for planar in [true, false] {
         let opts = HelixOptions {
             planar,

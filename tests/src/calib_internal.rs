@@ -270,7 +270,7 @@ pub struct BlurOutcome {
     /// See `true_psf_px`.
     pub true_sheet_mm: f64,
     /// The fit.
-    pub fit: threadcam_internal::calib::blur::BlurFit,
+    pub fit: threadcam_internal::calib::psf::BlurFit,
     /// Per image: the truth's mean closed-form width (px, rms over the truth
     /// samples), the mean width measured (px, rms), Steger's `stripe_sigma_px`, the
     /// truth's rms `|a . n|` and the host's `g` (px/mm).
@@ -297,7 +297,7 @@ pub fn run_blur(scene: &CalibScene, name: &str) -> BlurOutcome {
     let spec: TargetSpec = LASER_TARGET.parse().expect("valid spec");
     let laser = threadcam_internal::calib::fit_laser_plane(&cam, &pairs, &spec)
         .expect("the laser step calibrates");
-    let (fit, pts) = threadcam_internal::calib::blur::calibrate_blur(&cam, &laser)
+    let (fit, pts) = threadcam_internal::calib::psf::calibrate_blur(&cam, &laser)
         .expect("the laser images are readable");
     let mut images = Vec::new();
     for (v, p) in t.laser_views.iter().zip(&pts) {

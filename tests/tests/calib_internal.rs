@@ -383,7 +383,7 @@ fn psf_scene(blur_px: f64, sheet_mm: f64) -> CalibScene {
 /// image the measured width is within 0.10 % of the closed form and the host's band
 /// factor `g` within 0.01 % of the renderer's `|a . n|`; Steger's `stripe_sigma_px`
 /// reads 9-11 % narrow here (why it is not used: module doc of
-/// `threadcam_internal::calib::blur`). Bounds: PSF 0.03 px, sheet 0.0015 mm
+/// `threadcam_internal::calib::psf`). Bounds: PSF 0.03 px, sheet 0.0015 mm
 /// (1.7 and 2.4 sd of this case; 1.2 and 2 times the sweep's worst errors).
 #[test]
 fn psf_and_sheet_from_psf_laser_frames() {

@@ -202,7 +202,7 @@ fn map_inverse_refuses_points_behind_the_camera() {
 /// The features of the rendered rod, and its mapping.
 fn rod_vision() -> (threadcam_protocol::Vision, u32, u32, Mapping) {
     let (img, _) = render(&thread_scene()).unwrap();
-    let v = measure::pipeline::run(&img, AxisMode::Auto).unwrap();
+    let v = measure::image::run(&img, AxisMode::Auto).unwrap();
     assert!(v.teeth.len() >= 6, "{} teeth", v.teeth.len());
     (v, img.width(), img.height(), Mapping::Scale(0.03))
 }

@@ -340,7 +340,7 @@ fn a_tooth_the_helix_model_cannot_be_built_for_is_left_out_and_counted() {
     // its uncorrected features among the corrected ones, silently. A measurement
     // refuses these features outright (the consistency check, issue 18); the helix
     // model's own guard is tested on them directly.
-    use threadcam_host::measure::{HelixModel, measure_vision_with, pipeline, thread_params_helix};
+    use threadcam_host::measure::{HelixModel, image, measure_vision_with, thread_params_helix};
     use threadcam_tests::sweep::{truth_helix, truth_mapping};
     let mut s = Scene::default();
     s.camera.width = 1370;
@@ -350,7 +350,7 @@ fn a_tooth_the_helix_model_cannot_be_built_for_is_left_out_and_counted() {
     s.camera.camera_distance_mm = 300.0;
     let (img, truth) = render(&s).expect("valid scene");
     let (map, opts) = (truth_mapping(&truth), truth_helix(&truth));
-    let vision = pipeline::run(&img, AxisMode::Auto).expect("pipeline");
+    let vision = image::run(&img, AxisMode::Auto).expect("pipeline");
     let (_, _, eye, offset) = map.optics();
     let model = HelixModel {
         eye,

@@ -220,7 +220,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The blur step (issue 19 item 3; [`threadcam_internal::calib::blur`]): the
+/// The blur step (issue 19 item 3; [`threadcam_internal::calib::psf`]): the
 /// lens PSF and the laser sheet separated by the least-squares fit of the straight
 /// stripe's width over the laser poses (seed 4.2 b's images), `w^2 = sigma_psf^2 +
 /// g^2 s^2` with `g` from each board's pose and the laser plane. Both are stored
@@ -229,8 +229,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
 fn blur_step(
     cam: &threadcam_internal::calib::CameraModel,
     laser: &threadcam_internal::calib::LaserFit,
-) -> anyhow::Result<threadcam_internal::calib::blur::BlurFit> {
-    let (fit, _) = threadcam_internal::calib::blur::calibrate_blur(cam, laser)
+) -> anyhow::Result<threadcam_internal::calib::psf::BlurFit> {
+    let (fit, _) = threadcam_internal::calib::psf::calibrate_blur(cam, laser)
         .map_err(|e| BadInput(e.to_string()))?;
     Ok(fit)
 }

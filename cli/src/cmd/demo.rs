@@ -18,7 +18,7 @@ use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::Instant;
-use threadcam_host::measure::{self, Mapping, report};
+use threadcam_host::measure::{self, Mapping, format};
 use threadcam_host::{Client, ClientOptions};
 use threadcam_host::{overlay, tolerance};
 use threadcam_protocol::message::PixelFormat;
@@ -192,8 +192,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "== measured from the device's features (frame over the link, device pipeline, \
          host parameters: {:.0} ms)\n{}\n{}",
         m.elapsed_ms,
-        report::text(&name, &m),
-        report::verdict_text(&verdict)
+        format::text(&name, &m),
+        format::verdict_text(&verdict)
     );
     let errors: Vec<String> = [
         ("pitch", m.params.pitch, "pitch_mm"),
@@ -233,7 +233,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     overlay::save(&img, &ov).map_err(BadInput)?;
     let json_path = args.out_dir.join("measurement.json");
-    let mut o = report::json(&name, report::mapping_json(&map, None), &m);
+    let mut o = format::json(&name, format::mapping_json(&map, None), &m);
     if let Some(obj) = o.as_object_mut() {
         obj.insert("verdict".into(), serde_json::to_value(&verdict)?);
     }

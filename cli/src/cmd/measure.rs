@@ -18,7 +18,7 @@ use std::time::Instant;
 use threadcam_host::calib::{Calibration, WorldMap};
 use threadcam_host::measure::batch::{csv_header, csv_row, summarise};
 use threadcam_host::measure::{
-    self, HelixOptions, Mapping, MeasureError, Measurement, ThreadHand, report,
+    self, HelixOptions, Mapping, MeasureError, Measurement, ThreadHand, format,
 };
 use threadcam_host::overlay;
 use threadcam_host::tolerance::{self, Tolerance, Verdict};
@@ -328,9 +328,9 @@ impl Outputs<'_> {
                     overlay_path = Some(path);
                 }
                 if self.args.json {
-                    let mut o = report::json(
+                    let mut o = format::json(
                         &f.name,
-                        report::mapping_json(self.map, self.cal_name.as_deref()),
+                        format::mapping_json(self.map, self.cal_name.as_deref()),
                         &m,
                     );
                     if let (Some(v), Some(obj)) = (&verdict, o.as_object_mut()) {
@@ -341,10 +341,10 @@ impl Outputs<'_> {
                     }
                     self.objects.push(o);
                 } else {
-                    let mut text = report::text(&f.name, &m);
+                    let mut text = format::text(&f.name, &m);
                     if let Some(v) = &verdict {
                         text.push('\n');
-                        text.push_str(&report::verdict_text(v));
+                        text.push_str(&format::verdict_text(v));
                     }
                     if let Some(p) = &overlay_path {
                         text.push_str(&format!("\n  overlay: {}", p.display()));
@@ -513,7 +513,7 @@ fn from_device(
             let (w, h) = g.dimensions();
             // As the in-process run would (issue 18 messages: a 1 x 1 image was exit 2
             // in-process, exit 3 over the port).
-            measure::pipeline::check_geometry(w, h).map_err(|e| {
+            measure::image::check_geometry(w, h).map_err(|e| {
                 BadInput(format!(
                     "{}: {e}",
                     args.inject.as_deref().unwrap_or(Path::new("")).display()

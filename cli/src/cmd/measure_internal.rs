@@ -19,7 +19,7 @@ use threadcam_host::tolerance::Verdict;
 use threadcam_internal::TaperDirection;
 use threadcam_internal::blur::BlurModel;
 use threadcam_internal::overlay;
-use threadcam_internal::tolerance::InternalLimits;
+use threadcam_internal::verdict::InternalLimits;
 use threadcam_internal::{
     CentreMode, Extractor, InternalMeasureError, InternalMeasurement, InternalRig, InternalRun,
     ProfileOptions, Reconstructor, StegerOptions, combine, measure_grey, revolution,

@@ -3,9 +3,9 @@
 //! parameters with their uncertainties.
 //!
 //! ```text
-//! image file ─► pipeline::load_grey ─► pipeline::run (Pipeline<5480>, row by row) ─► Vision
+//! image file ─► image::load_grey ─► image::run (Pipeline<5480>, row by row) ─► Vision
 //!   Vision + Mapping (plain scale, or calibration: undistort + H^-1)
-//!     ─► params::thread_params ─► ThreadParams ─► report (JSON object / text)
+//!     ─► params::thread_params ─► ThreadParams ─► format (JSON object / text)
 //! ```
 //!
 //! Units: device features in 1/256 px (frame coordinates, y down); everything after
@@ -13,21 +13,21 @@
 
 pub mod batch;
 pub mod consistency;
+pub mod format;
+pub mod image;
 pub mod outline;
 pub mod params;
-pub mod pipeline;
-pub mod report;
 
 use crate::calib::{MapError, WorldMap};
 use std::time::Instant;
 use threadcam_protocol::{AxisMode, Vision, VisionCounters};
 
 use crate::calib::Projection;
+pub use image::{ImageError, MAX_WIDTH, load_grey};
 pub use outline::{Eye, HelixModel, ThreadHand};
 pub use params::{
     Estimate, OutlineCorrection, ThreadParams, ToothParams, thread_params, thread_params_helix,
 };
-pub use pipeline::{ImageError, MAX_WIDTH, load_grey};
 
 /// Pixel -> world plane.
 #[derive(Clone, Debug)]
@@ -219,7 +219,7 @@ pub fn lost_at(v: &Vision) -> Option<String> {
 
 /// Measures one decoded grey frame (a right-hand single-start helix).
 pub fn measure_grey(
-    img: &image::GrayImage,
+    img: &::image::GrayImage,
     axis: AxisMode,
     map: &Mapping,
 ) -> Result<Measurement, MeasureError> {
@@ -228,14 +228,14 @@ pub fn measure_grey(
 
 /// Measures one decoded grey frame with the given thread model.
 pub fn measure_grey_with(
-    img: &image::GrayImage,
+    img: &::image::GrayImage,
     axis: AxisMode,
     map: &Mapping,
     opts: &HelixOptions,
 ) -> Result<Measurement, MeasureError> {
     let t0 = Instant::now();
     map.check_image_size(img.width(), img.height())?;
-    let vision = pipeline::run(img, axis)?;
+    let vision = image::run(img, axis)?;
     measure_vision_with(vision, img.width(), img.height(), map, t0, opts)
 }
 

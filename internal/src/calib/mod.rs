@@ -36,10 +36,10 @@
 //! mirrored in face k; in the seed's layout (fan perpendicular to the prism edge)
 //! both faces map the fan's plane onto itself.
 
-pub mod blur;
 pub mod laser;
 pub mod mirror;
 pub mod pnp;
+pub mod psf;
 pub mod stripe;
 
 use crate::rig::{InternalRig, Plane};

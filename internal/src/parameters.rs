@@ -332,7 +332,7 @@ pub struct InternalMeasurement {
 }
 
 /// The judged figures of a measurement, one frame's or several frames' combined
-/// ([`super::revolution`]): what the verdict ([`super::tolerance`]) reads.
+/// ([`super::revolution`]): what the verdict ([`super::verdict`]) reads.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Parameters {
     /// Pitch (mm).

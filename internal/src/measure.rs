@@ -23,7 +23,7 @@ use super::blur::{
 };
 use super::device_ghost::{GhostCorrection, correct_centroids, stripe_pixel};
 use super::ghost::{GhostEstimate, remove_ghost};
-use super::profile::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
+use super::parameters::{ImageErrors, InternalMeasurement, ProfileError, ProfileOptions, measure};
 use super::reconstruct::{Dropped, RealPoint, Reconstructor};
 use super::rig::GhostModel;
 use super::steger::{CentreMode, Extraction, StegerError, StegerOptions, StripeCentre, extract};

@@ -16,7 +16,7 @@
 //! | taper on diameter | 0.0625 in/in | +0.0030 / -0.0015 in/in | 61.0 .. 65.5 mm/m |
 //! | thread height | 0.07125 in | +0.002 / -0.004 in | 1.70815 .. 1.86055 mm |
 
-use super::profile::{InternalMeasurement, Parameters};
+use super::parameters::{InternalMeasurement, Parameters};
 use serde::Deserialize;
 use threadcam_host::tolerance::{Limits, Measured, ParamVerdict, Status, Verdict, decide};
 
