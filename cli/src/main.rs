@@ -1,12 +1,4 @@
-//! `threadcam`: the host tool. One module per subcommand in `cmd/`.
-//!
-//! Exit codes: 0 success; 2 bad input (arguments, files, configuration out of
-//! range, port missing); 3 device or link failure (timeout, device error, I/O), or
-//! no thread measured in an image (`measure`, `measure-internal`), no step height
-//! (`measure-step`); 4 a design that violates its
-//! constraints (`design --check`, or `design --optimise` that did not reach them);
-//! 128 + the signal number when SIGINT / SIGTERM / SIGHUP ended it (130 for Ctrl-C;
-//! an injection in progress is aborted on the device first); 1 anything else.
+#![doc = include_str!("../README.md")]
 
 /// `println!` for the CLI's output: a closed pipe (`threadcam ... | head`) ends the
 /// program quietly with success instead of a panic.

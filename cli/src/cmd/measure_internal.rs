@@ -296,7 +296,7 @@ struct Frames {
 impl Frames {
     /// The frames left out, on stderr.
     fn say_failed(&self) {
-        super::combined::say_left_out(&self.failed);
+        crate::report::combined::say_left_out(&self.failed);
     }
 
     /// Combines and reports (`--combine`); exit 3 when too few frames are usable.
@@ -337,8 +337,11 @@ impl Frames {
                     })
                 })
                 .collect();
-            let (rejected, failed) =
-                super::combined::rejected_and_failed_json(&c.rejected, name_of, &self.failed);
+            let (rejected, failed) = crate::report::combined::rejected_and_failed_json(
+                &c.rejected,
+                name_of,
+                &self.failed,
+            );
             let doc = serde_json::json!({
                 "combined": true,
                 "pitch_mm": p.pitch_mm,
@@ -387,7 +390,10 @@ impl Frames {
                 self.measured.len(),
                 c.used.len()
             );
-            t.push_str(&super::combined::rejected_text(&c.rejected, name_of));
+            t.push_str(&crate::report::combined::rejected_text(
+                &c.rejected,
+                name_of,
+            ));
             t.push_str(&format!(
                 "\n  pitch         {:.5} mm ± {:.2} um (k=1, {})  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}, {}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
                 p.pitch_mm,
@@ -744,7 +750,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 }
             }
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
-                let why = super::combined::left_out_reason(&name, &e);
+                let why = crate::report::combined::left_out_reason(&name, &e);
                 frames.failed.push((name, why));
             }
             Err(e) => {

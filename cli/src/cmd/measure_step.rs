@@ -168,7 +168,7 @@ fn combined_json(
         })
         .collect();
     let (rejected, failed_json) =
-        super::combined::rejected_and_failed_json(&c.rejected, name_of, failed);
+        crate::report::combined::rejected_and_failed_json(&c.rejected, name_of, failed);
     serde_json::json!({
         "combined": true,
         "step_height_mm": c.step_height_mm,
@@ -201,7 +201,7 @@ fn combined_text(c: &StepCombined, measured: &[(String, StepMeasurement)], given
         measured.len(),
         c.used.len()
     );
-    t.push_str(&super::combined::rejected_text(&c.rejected, |i| {
+    t.push_str(&crate::report::combined::rejected_text(&c.rejected, |i| {
         measured[i].0.as_str()
     }));
     t.push_str(&format!(
@@ -276,7 +276,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Ok(run) if args.json => objects.push(with_centre_mode(json(&name, &run, ex))),
             Ok(run) => out!("{}", text(&name, &run)),
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
-                let why = super::combined::left_out_reason(&name, &e);
+                let why = crate::report::combined::left_out_reason(&name, &e);
                 failed.push((name, why));
             }
             Err(e) => {
@@ -291,7 +291,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
     }
     if args.combine {
-        super::combined::say_left_out(&failed);
+        crate::report::combined::say_left_out(&failed);
         // Bad input (an unreadable image) is not combined around: exit 2.
         if let Some(e) = last_err {
             return Err(e);

@@ -3,7 +3,6 @@
 pub mod calibrate;
 pub mod calibrate_internal;
 pub mod capture;
-pub mod combined;
 pub mod config;
 pub mod demo;
 pub mod design;

@@ -1,4 +1,7 @@
-//! Human-readable and JSON renderings of what the device says.
+//! The CLI's renderings: the device's messages as text and JSON (this file), and what
+//! the combining subcommands report alike ([`combined`]).
+
+pub mod combined;
 
 use serde_json::{Value, json};
 use threadcam_protocol::message::{Info, Stats};
