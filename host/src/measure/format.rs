@@ -19,7 +19,7 @@
 //! decoding; with `--port`, from the request to the parameters (the frame's transfer
 //! and the device's processing included).
 
-use super::{Mapping, Measurement, params::Estimate};
+use super::{Mapping, Measurement, robust::Estimate};
 use serde_json::{Map, Value, json};
 use threadcam_protocol::Axis;
 

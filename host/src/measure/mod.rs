@@ -17,6 +17,8 @@ pub mod format;
 pub mod image;
 pub mod outline;
 pub mod params;
+pub mod pitch;
+pub mod robust;
 
 use crate::calib::{MapError, WorldMap};
 use std::time::Instant;
@@ -26,8 +28,9 @@ use crate::calib::Projection;
 pub use image::{ImageError, MAX_WIDTH, load_grey};
 pub use outline::{Eye, HelixModel, ThreadHand};
 pub use params::{
-    Estimate, OutlineCorrection, ThreadParams, ToothParams, thread_params, thread_params_helix,
+    OutlineCorrection, ThreadParams, ToothParams, thread_params, thread_params_helix,
 };
+pub use robust::Estimate;
 
 /// Pixel -> world plane.
 #[derive(Clone, Debug)]

@@ -31,7 +31,7 @@
 //!   two flank directions pointing inward from the apex; half angles `[left, right]`
 //!   between each flank and the normal to the axis.
 //!
-//! Robust estimates over teeth ([`Estimate`]): values farther than 3.5 sigma from the
+//! Robust estimates over teeth ([`Estimate`], [`super::robust`]): values farther than 3.5 sigma from the
 //! median (sigma = 1.4826 MAD, never below a floor of 0.1 um or 0.01 deg) are rejected
 //! and counted (Hampel's rule); the estimate is the mean of the rest, the uncertainty
 //! `2 s / sqrt(n)` (k = 2) from their spread. The pitch's uncertainty is that of the
@@ -39,211 +39,16 @@
 
 use super::Mapping;
 use super::outline::{self, HelixModel};
-use crate::stats::{median_of, robust_sigma};
+use super::pitch::{combine_pitch, index_pitch, row_pitch};
+use super::robust::{
+    Estimate, FLOOR_DEG, FLOOR_MM, Line, V, mean_of_two, robust_line, robust_mean, tls,
+};
+use crate::stats::median_of;
 use serde::Serialize;
 use threadcam_protocol::{FlankLine, Hand, Side, Vision};
 
-/// Rejection floor for lengths, mm (0.1 um).
-pub const FLOOR_MM: f64 = 1e-4;
-/// Rejection floor for angles, deg.
-pub const FLOOR_DEG: f64 = 0.01;
-/// Hampel's rejection limit, in robust standard deviations.
-pub const REJECT_SIGMA: f64 = 3.5;
 /// Points sampled along each flank segment to map it to the world plane.
 pub const LINE_SAMPLES: usize = 5;
-
-/// A 2-D point or vector, world mm.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct V {
-    /// x, mm.
-    pub x: f64,
-    /// y, mm.
-    pub y: f64,
-}
-
-impl V {
-    fn new(x: f64, y: f64) -> V {
-        V { x, y }
-    }
-    fn dot(self, o: V) -> f64 {
-        self.x * o.x + self.y * o.y
-    }
-    fn cross(self, o: V) -> f64 {
-        self.x * o.y - self.y * o.x
-    }
-    fn add(self, o: V) -> V {
-        V::new(self.x + o.x, self.y + o.y)
-    }
-    fn sub(self, o: V) -> V {
-        V::new(self.x - o.x, self.y - o.y)
-    }
-    fn scale(self, k: f64) -> V {
-        V::new(self.x * k, self.y * k)
-    }
-    fn perp(self) -> V {
-        V::new(-self.y, self.x)
-    }
-    fn unit(self) -> V {
-        let n = self.dot(self).sqrt();
-        if n > 0.0 { self.scale(1.0 / n) } else { self }
-    }
-    fn arr(self) -> [f64; 2] {
-        [self.x, self.y]
-    }
-}
-
-/// A line: a point on it and a unit direction.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Line {
-    /// A point (the centroid of the points it was fitted to), mm.
-    pub p: V,
-    /// Unit direction.
-    pub d: V,
-}
-
-impl Line {
-    /// Signed perpendicular distance of `q` (positive to the left of `d`).
-    fn offset(&self, q: V) -> f64 {
-        self.d.cross(q.sub(self.p))
-    }
-    fn intersect(&self, o: &Line) -> Option<V> {
-        let den = self.d.cross(o.d);
-        if den.abs() < 1e-12 {
-            return None;
-        }
-        let s = o.p.sub(self.p).cross(o.d) / den;
-        Some(self.p.add(self.d.scale(s)))
-    }
-}
-
-/// Total least-squares line through points (None for fewer than two or coincident
-/// points).
-fn tls(points: &[V]) -> Option<Line> {
-    if points.len() < 2 {
-        return None;
-    }
-    let n = points.len() as f64;
-    let c = points
-        .iter()
-        .fold(V::default(), |a, &p| a.add(p))
-        .scale(1.0 / n);
-    let (mut a, mut b, mut cc) = (0.0, 0.0, 0.0);
-    for p in points {
-        let q = p.sub(c);
-        a += q.x * q.x;
-        b += q.x * q.y;
-        cc += q.y * q.y;
-    }
-    if a + cc <= 0.0 {
-        return None;
-    }
-    let th = 0.5 * (2.0 * b).atan2(a - cc);
-    Some(Line {
-        p: c,
-        d: V::new(th.cos(), th.sin()),
-    })
-}
-
-/// Which values survive Hampel's rule (module doc).
-fn inliers(v: &[f64], floor: f64) -> Vec<bool> {
-    let Some(m) = median_of(v) else {
-        return vec![];
-    };
-    let cut = (REJECT_SIGMA * robust_sigma(v, m)).max(floor);
-    v.iter().map(|x| (x - m).abs() <= cut).collect()
-}
-
-/// Refits of [`robust_line`] at most: each drops the Hampel outliers of the residuals
-/// of every point from the previous line and refits the rest, until the kept set
-/// stops changing (two or three passes in practice).
-const ROBUST_LINE_PASSES: usize = 8;
-
-/// Robust TLS line: fitted, residual outliers dropped (Hampel), refitted, repeated
-/// until the inliers settle. One refit was not enough: two contaminated roots 60 and
-/// 90 um out of 25 (sweep frame 6) tilted the first line so that the second kept one
-/// of them, and the other profile's minor diameter moved by 2-5 um per tooth.
-fn robust_line(points: &[V], floor: f64) -> Option<Line> {
-    let mut l = tls(points)?;
-    if points.len() < 3 {
-        return Some(l);
-    }
-    let mut keep = vec![true; points.len()];
-    for _ in 0..ROBUST_LINE_PASSES {
-        let res: Vec<f64> = points.iter().map(|&p| l.offset(p)).collect();
-        let next = inliers(&res, floor);
-        if next == keep {
-            break;
-        }
-        let kept: Vec<V> = points
-            .iter()
-            .zip(&next)
-            .filter(|(_, k)| **k)
-            .map(|(p, _)| *p)
-            .collect();
-        match tls(&kept) {
-            Some(refit) => l = refit,
-            None => break,
-        }
-        keep = next;
-    }
-    Some(l)
-}
-
-/// A parameter estimated over teeth.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Estimate {
-    /// The estimate (mm or deg).
-    pub value: f64,
-    /// Expanded uncertainty, k = 2, same unit; `None` when the spread is unknown
-    /// (fewer than two values, or two points for a slope).
-    pub uncertainty: Option<f64>,
-    /// Values used.
-    pub n: usize,
-    /// Values rejected as outliers.
-    pub rejected: usize,
-}
-
-/// Hampel-filtered mean of `v` with its k = 2 uncertainty (module doc).
-pub fn robust_mean(v: &[f64], floor: f64) -> Option<Estimate> {
-    let keep = inliers(v, floor);
-    let kept: Vec<f64> = v
-        .iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(x, _)| *x)
-        .collect();
-    if kept.is_empty() {
-        return None;
-    }
-    let n = kept.len();
-    let mean = kept.iter().sum::<f64>() / n as f64;
-    let uncertainty = (n >= 2).then(|| {
-        let var = kept.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        2.0 * var.sqrt() / (n as f64).sqrt()
-    });
-    Some(Estimate {
-        value: mean,
-        uncertainty,
-        n,
-        rejected: v.len() - n,
-    })
-}
-
-/// The mean of two estimates of one quantity (the "both ways" of a diameter).
-fn mean_of_two(a: Option<Estimate>, b: Option<Estimate>) -> Option<Estimate> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some(Estimate {
-            value: 0.5 * (a.value + b.value),
-            uncertainty: a
-                .uncertainty
-                .zip(b.uncertainty)
-                .map(|(x, y)| 0.5 * (x * x + y * y).sqrt()),
-            n: a.n + b.n,
-            rejected: a.rejected + b.rejected,
-        }),
-        (a, b) => a.or(b),
-    }
-}
 
 /// One tooth in world mm, with its own parameters.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -275,153 +80,6 @@ pub struct ToothParams {
     pub left_line: u8,
     /// Index of the right flank.
     pub right_line: u8,
-}
-
-/// A profile's pitch regression.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct RowPitch {
-    pitch: f64,
-    /// Residual standard deviation, mm (None with two points).
-    s_res: Option<f64>,
-    /// Residual degrees of freedom.
-    dof: usize,
-    /// Sum of squared index deviations.
-    skk: f64,
-    n: usize,
-    rejected: usize,
-}
-
-impl RowPitch {
-    fn estimate(&self) -> Estimate {
-        Estimate {
-            value: self.pitch,
-            uncertainty: self.s_res.map(|s| 2.0 * s / self.skk.sqrt()),
-            n: self.n,
-            rejected: self.rejected,
-        }
-    }
-}
-
-/// Least-squares fit of `a = a0 + P k`; returns (P, a0).
-fn slope(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return None;
-    }
-    let km = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let am = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let skk: f64 = pts.iter().map(|p| (p.0 - km).powi(2)).sum();
-    if skk <= 0.0 {
-        return None;
-    }
-    let ska: f64 = pts.iter().map(|p| (p.0 - km) * (p.1 - am)).sum();
-    let p = ska / skk;
-    Some((p, am - p * km, skk))
-}
-
-/// Relative tolerance of `index_pitch`: a gap between adjacent apexes is an integer
-/// number of pitches within this fraction of a pitch.
-pub const INDEX_TOLERANCE: f64 = 0.15;
-
-/// The pitch that indexes the teeth: the gaps between adjacent apexes of a profile
-/// are whole numbers of pitches (a missing tooth leaves two). Of the candidates
-/// `gap / k` (k = 1..=4) the one that makes the most gaps whole (within
-/// [`INDEX_TOLERANCE`]) wins, the largest of equals (P/2 makes every gap whole
-/// too); the result is the median of `gap / k` over the gaps it explains. A plain
-/// median of the gaps is two pitches when most teeth of a short view are missing.
-fn index_pitch(gaps: &[f64]) -> Option<f64> {
-    let multiple = |g: f64, c: f64| {
-        let k = (g / c).round();
-        (k >= 1.0 && (g / c - k).abs() <= INDEX_TOLERANCE).then_some(k)
-    };
-    let mut best: Option<(usize, f64)> = None;
-    for &g in gaps.iter().filter(|g| **g > 0.0) {
-        for k in 1..=4 {
-            let c = g / f64::from(k);
-            let n = gaps.iter().filter(|&&h| multiple(h, c).is_some()).count();
-            if best.is_none_or(|(bn, bc)| n > bn || (n == bn && c > bc)) {
-                best = Some((n, c));
-            }
-        }
-    }
-    let (_, c) = best?;
-    let per: Vec<f64> = gaps
-        .iter()
-        .filter_map(|&g| multiple(g, c).map(|k| g / k))
-        .collect();
-    median_of(&per)
-}
-
-/// Pitch of one profile from its sorted axial apex positions, the teeth indexed by
-/// `p0` ([`index_pitch`]); also the per-tooth pitch to the next apex.
-fn row_pitch(axial: &[f64], p0: f64) -> (Option<RowPitch>, Vec<Option<f64>>) {
-    let mut per = vec![None; axial.len()];
-    let diffs: Vec<f64> = axial.windows(2).map(|w| w[1] - w[0]).collect();
-    if p0.is_nan() || p0 <= 0.0 || diffs.is_empty() {
-        return (None, per);
-    }
-    let mut k = 0.0;
-    let mut pts = vec![(0.0, axial[0])];
-    for (i, d) in diffs.iter().enumerate() {
-        let m = (d / p0).round().max(1.0);
-        per[i] = Some(d / m);
-        k += m;
-        pts.push((k, axial[i + 1]));
-    }
-    let Some((p, a0, _)) = slope(&pts) else {
-        return (None, per);
-    };
-    let res: Vec<f64> = pts.iter().map(|&(k, a)| a - a0 - p * k).collect();
-    let keep = inliers(&res, FLOOR_MM);
-    let kept: Vec<(f64, f64)> = pts
-        .iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(p, _)| *p)
-        .collect();
-    let Some((p, a0, skk)) = slope(&kept) else {
-        return (None, per);
-    };
-    let dof = kept.len().saturating_sub(2);
-    let s_res = (dof > 0).then(|| {
-        let ss: f64 = kept.iter().map(|&(k, a)| (a - a0 - p * k).powi(2)).sum();
-        (ss / dof as f64).sqrt()
-    });
-    (
-        Some(RowPitch {
-            pitch: p,
-            s_res,
-            dof,
-            skk,
-            n: kept.len(),
-            rejected: pts.len() - kept.len(),
-        }),
-        per,
-    )
-}
-
-/// Both profiles' pitches combined (module doc).
-fn combine_pitch(rows: &[RowPitch]) -> Option<Estimate> {
-    let skk: f64 = rows.iter().map(|r| r.skk).sum();
-    if rows.is_empty() || skk <= 0.0 {
-        return None;
-    }
-    let pitch = rows.iter().map(|r| r.skk * r.pitch).sum::<f64>() / skk;
-    let dof: usize = rows.iter().map(|r| r.dof).sum();
-    let uncertainty =
-        (dof > 0 && rows.iter().all(|r| r.dof == 0 || r.s_res.is_some())).then(|| {
-            let ss: f64 = rows
-                .iter()
-                .map(|r| r.s_res.unwrap_or(0.0).powi(2) * r.dof as f64)
-                .sum();
-            2.0 * (ss / dof as f64).sqrt() / skk.sqrt()
-        });
-    Some(Estimate {
-        value: pitch,
-        uncertainty,
-        n: rows.iter().map(|r| r.n).sum(),
-        rejected: rows.iter().map(|r| r.rejected).sum(),
-    })
 }
 
 /// Everything measured on one frame.
@@ -783,37 +441,7 @@ fn correct_teeth(
 
 /// The parameters of teeth in world coordinates (module doc).
 fn params_of(mut teeth: Vec<WTooth>, unmappable: usize) -> ThreadParams {
-    // Axis direction: the crest lines of both profiles (apex lines where a profile
-    // has fewer than two crest points).
-    let mut dirs: Vec<V> = vec![];
-    for side in [Side::Upper, Side::Lower] {
-        let crests: Vec<V> = teeth
-            .iter()
-            .filter(|t| t.side == side)
-            .filter_map(|t| t.crest)
-            .collect();
-        let pts = if crests.len() >= 2 {
-            crests
-        } else {
-            teeth
-                .iter()
-                .filter(|t| t.side == side)
-                .map(|t| t.apex)
-                .collect()
-        };
-        if let Some(l) = robust_line(&pts, FLOOR_MM) {
-            dirs.push(l.d);
-        }
-    }
-    let axis = match dirs.as_slice() {
-        [] => None,
-        [d] => Some(*d),
-        [a, b, ..] => {
-            let b = if a.dot(*b) < 0.0 { b.scale(-1.0) } else { *b };
-            Some(a.add(b).unit())
-        }
-    };
-    let Some(d) = axis else {
+    let Some(d) = axis_direction(&teeth) else {
         return ThreadParams {
             pitch: None,
             pitch_upper: None,
@@ -830,133 +458,21 @@ fn params_of(mut teeth: Vec<WTooth>, unmappable: usize) -> ThreadParams {
             unmappable_teeth: unmappable + teeth.len(),
         };
     };
-    let nrm = d.perp();
     teeth.sort_by(|a, b| {
         (a.side == Side::Lower)
             .cmp(&(b.side == Side::Lower))
             .then(a.apex.dot(d).total_cmp(&b.apex.dot(d)))
     });
+    let angles = tooth_angles(&teeth, d);
+    let (pitch, row_est, per_pitch) = pitches(&teeth, d);
+    let pitch_points = pitch_points(&teeth, &angles, pitch);
 
-    // Angles, and the per-tooth ridge width per unit depth.
-    struct Ang {
-        included: f64,
-        half: [f64; 2],
-        inward: V,
-        width_per_depth: f64,
-    }
-    let angles: Vec<Ang> = teeth
-        .iter()
-        .map(|t| {
-            let mid = t.left.p.add(t.right.p).scale(0.5);
-            let out = if t.apex.sub(mid).dot(nrm) >= 0.0 {
-                nrm
-            } else {
-                nrm.scale(-1.0)
-            };
-            let inward = |u: V| if u.dot(out) > 0.0 { u.scale(-1.0) } else { u };
-            let (ul, ur) = (inward(t.left.d), inward(t.right.d));
-            let half = |u: V| u.dot(d).abs().atan2(u.dot(nrm).abs()).to_degrees();
-            let axial_per_depth = |u: V| u.dot(d) / u.dot(out).abs().max(1e-12);
-            Ang {
-                included: ul.dot(ur).clamp(-1.0, 1.0).acos().to_degrees(),
-                half: [half(ul), half(ur)],
-                inward: out.scale(-1.0),
-                width_per_depth: (axial_per_depth(ur) - axial_per_depth(ul)).abs(),
-            }
-        })
-        .collect();
-
-    // Pitch per profile, the teeth of both indexed by one pitch.
-    let mut per_pitch = vec![None; teeth.len()];
-    let mut rows = vec![];
-    let mut row_est = [None, None];
-    let profile = |side: Side| -> Vec<usize> {
-        (0..teeth.len())
-            .filter(|&i| teeth[i].side == side)
-            .collect()
-    };
-    let gaps: Vec<f64> = [Side::Upper, Side::Lower]
-        .into_iter()
-        .flat_map(|side| {
-            let a: Vec<f64> = profile(side)
-                .iter()
-                .map(|&i| teeth[i].apex.dot(d))
-                .collect();
-            a.windows(2).map(|w| w[1] - w[0]).collect::<Vec<_>>()
-        })
-        .collect();
-    let p0 = index_pitch(&gaps).unwrap_or(f64::NAN);
-    for (si, side) in [Side::Upper, Side::Lower].into_iter().enumerate() {
-        let idx = profile(side);
-        if idx.len() < 2 {
-            continue;
-        }
-        let axial: Vec<f64> = idx.iter().map(|&i| teeth[i].apex.dot(d)).collect();
-        let (row, per) = row_pitch(&axial, p0);
-        for (j, &i) in idx.iter().enumerate() {
-            per_pitch[i] = per[j];
-        }
-        if let Some(r) = row {
-            row_est[si] = Some(r.estimate());
-            rows.push(r);
-        }
-    }
-    let pitch = combine_pitch(&rows);
-
-    // Pitch-line points.
-    let pitch_points: Vec<Option<V>> = teeth
-        .iter()
-        .zip(&angles)
-        .map(|(t, a)| {
-            let p = pitch?.value;
-            (a.width_per_depth > 1e-9)
-                .then(|| t.apex.add(a.inward.scale(0.5 * p / a.width_per_depth)))
-        })
-        .collect();
-
-    // Diameters: points of one profile against the line through the other's.
-    let diameter = |pts: &[Option<V>]| -> (Option<Estimate>, Vec<Option<f64>>) {
-        let mut per = vec![None; teeth.len()];
-        let of = |side: Side| -> Vec<(usize, V)> {
-            (0..teeth.len())
-                .filter(|&i| teeth[i].side == side)
-                .filter_map(|i| pts[i].map(|p| (i, p)))
-                .collect()
-        };
-        let (up, lo) = (of(Side::Upper), of(Side::Lower));
-        let line =
-            |v: &[(usize, V)]| robust_line(&v.iter().map(|p| p.1).collect::<Vec<_>>(), FLOOR_MM);
-        let (Some(lu), Some(ll)) = (line(&up), line(&lo)) else {
-            return (None, per);
-        };
-        let mut ways = [None, None];
-        for (w, (pts, other)) in [(&up, &ll), (&lo, &lu)].into_iter().enumerate() {
-            let vals: Vec<f64> = pts
-                .iter()
-                .map(|&(i, p)| {
-                    let v = other.offset(p).abs();
-                    per[i] = Some(v);
-                    v
-                })
-                .collect();
-            ways[w] = robust_mean(&vals, FLOOR_MM);
-        }
-        (mean_of_two(ways[0], ways[1]), per)
-    };
     let crests: Vec<Option<V>> = teeth.iter().map(|t| t.crest).collect();
     let roots: Vec<Option<V>> = teeth.iter().map(|t| t.root).collect();
-    let (major, per_major) = diameter(&crests);
-    let (minor, per_minor) = diameter(&roots);
-    let (pd, per_pd) = diameter(&pitch_points);
-    let effective = major.zip(minor).map(|(a, b)| Estimate {
-        value: 0.5 * (a.value + b.value),
-        uncertainty: a
-            .uncertainty
-            .zip(b.uncertainty)
-            .map(|(x, y)| 0.5 * (x * x + y * y).sqrt()),
-        n: a.n.min(b.n),
-        rejected: a.rejected.max(b.rejected),
-    });
+    let (major, per_major) = diameter(&teeth, &crests);
+    let (minor, per_minor) = diameter(&teeth, &roots);
+    let (pd, per_pd) = diameter(&teeth, &pitch_points);
+    let effective = effective_diameter(major, minor);
 
     let inc: Vec<f64> = angles.iter().map(|a| a.included).collect();
     let hl: Vec<f64> = angles.iter().map(|a| a.half[0]).collect();
@@ -1002,73 +518,167 @@ fn params_of(mut teeth: Vec<WTooth>, unmappable: usize) -> ThreadParams {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn robust_line_sheds_two_neighbouring_outliers() {
-        // 25 roots on y = 0 with 0.3-2 um of scatter, two neighbouring contaminated
-        // ones (dust on the root) 92 and 61 um out, anywhere along the profile, as on
-        // sweep frame 6.
-        for amp in [3e-4, 1e-3, 2e-3] {
-            for i in 0..24 {
-                let mut pts: Vec<V> = (0..25)
-                    .map(|k| V::new(3.0 * f64::from(k), amp * (f64::from(k) * 1.7).sin()))
-                    .collect();
-                pts[i].y += 0.092;
-                pts[i + 1].y += 0.061;
-                let l = robust_line(&pts, FLOOR_MM).unwrap();
-                for x in [0.0, 72.0] {
-                    let off = l.offset(V::new(x, 0.0)).abs();
-                    assert!(
-                        off < 2.0 * amp,
-                        "scatter {amp}, outliers at {i}: line {:.2} um off at x = {x}",
-                        off * 1e3
-                    );
-                }
-            }
+/// The axis direction: the crest lines of both profiles (apex lines where a profile
+/// has fewer than two crest points), averaged; `None` when neither gives a line.
+fn axis_direction(teeth: &[WTooth]) -> Option<V> {
+    let mut dirs: Vec<V> = vec![];
+    for side in [Side::Upper, Side::Lower] {
+        let crests: Vec<V> = teeth
+            .iter()
+            .filter(|t| t.side == side)
+            .filter_map(|t| t.crest)
+            .collect();
+        let pts = if crests.len() >= 2 {
+            crests
+        } else {
+            teeth
+                .iter()
+                .filter(|t| t.side == side)
+                .map(|t| t.apex)
+                .collect()
+        };
+        if let Some(l) = robust_line(&pts, FLOOR_MM) {
+            dirs.push(l.d);
         }
     }
-
-    #[test]
-    fn hampel_rejects_a_particle_and_keeps_the_rest() {
-        let mut v = vec![26.9, 26.9001, 26.8999, 26.9002, 26.8998, 26.9];
-        v.push(27.2);
-        let e = robust_mean(&v, FLOOR_MM).unwrap();
-        assert_eq!(e.rejected, 1);
-        assert!((e.value - 26.9).abs() < 1e-6);
-        assert!(e.uncertainty.unwrap() < 2e-4);
+    match dirs.as_slice() {
+        [] => None,
+        [d] => Some(*d),
+        [a, b, ..] => {
+            let b = if a.dot(*b) < 0.0 { b.scale(-1.0) } else { *b };
+            Some(a.add(b).unit())
+        }
     }
+}
 
-    #[test]
-    fn row_pitch_bridges_a_missing_tooth() {
-        let a = [0.0, 2.54, 5.08, 10.16, 12.7];
-        let gaps: Vec<f64> = a.windows(2).map(|w| w[1] - w[0]).collect();
-        let (r, per) = row_pitch(&a, index_pitch(&gaps).unwrap());
-        let r = r.unwrap();
-        assert!((r.pitch - 2.54).abs() < 1e-12);
-        assert_eq!(r.rejected, 0);
-        assert!((per[2].unwrap() - 2.54).abs() < 1e-12);
-        assert_eq!(per[4], None);
-    }
+/// A tooth's angles, and its ridge width per unit depth.
+struct Ang {
+    included: f64,
+    half: [f64; 2],
+    inward: V,
+    width_per_depth: f64,
+}
 
-    #[test]
-    fn teeth_are_indexed_when_most_gaps_are_two_pitches() {
-        // Sweep frame 26's upper profile: four of six gaps are two pitches.
-        let a = [-10.16, -5.08, 0.0, 2.54, 5.08, 10.16];
-        let gaps: Vec<f64> = a.windows(2).map(|w| w[1] - w[0]).collect();
-        let p0 = index_pitch(&gaps).unwrap();
-        assert!((p0 - 2.54).abs() < 1e-12, "{p0}");
-        let (r, _) = row_pitch(&a, p0);
-        assert!((r.unwrap().pitch - 2.54).abs() < 1e-12);
-    }
+/// Each tooth's angles against the axis direction `d`.
+fn tooth_angles(teeth: &[WTooth], d: V) -> Vec<Ang> {
+    let nrm = d.perp();
+    teeth
+        .iter()
+        .map(|t| {
+            let mid = t.left.p.add(t.right.p).scale(0.5);
+            let out = if t.apex.sub(mid).dot(nrm) >= 0.0 {
+                nrm
+            } else {
+                nrm.scale(-1.0)
+            };
+            let inward = |u: V| if u.dot(out) > 0.0 { u.scale(-1.0) } else { u };
+            let (ul, ur) = (inward(t.left.d), inward(t.right.d));
+            let half = |u: V| u.dot(d).abs().atan2(u.dot(nrm).abs()).to_degrees();
+            let axial_per_depth = |u: V| u.dot(d) / u.dot(out).abs().max(1e-12);
+            Ang {
+                included: ul.dot(ur).clamp(-1.0, 1.0).acos().to_degrees(),
+                half: [half(ul), half(ur)],
+                inward: out.scale(-1.0),
+                width_per_depth: (axial_per_depth(ur) - axial_per_depth(ul)).abs(),
+            }
+        })
+        .collect()
+}
 
-    #[test]
-    fn tls_is_orientation_free() {
-        let pts: Vec<V> = (0..5).map(|i| V::new(1.0, i as f64)).collect();
-        let l = tls(&pts).unwrap();
-        assert!(l.d.x.abs() < 1e-12);
-        assert!(l.offset(V::new(3.0, 7.0)).abs() - 2.0 < 1e-12);
+/// Pitch per profile, the teeth of both indexed by one pitch: the combined pitch,
+/// the upper and lower profiles' own, and each tooth's distance to the next apex.
+#[allow(clippy::type_complexity)]
+fn pitches(teeth: &[WTooth], d: V) -> (Option<Estimate>, [Option<Estimate>; 2], Vec<Option<f64>>) {
+    let mut per_pitch = vec![None; teeth.len()];
+    let mut rows = vec![];
+    let mut row_est = [None, None];
+    let profile = |side: Side| -> Vec<usize> {
+        (0..teeth.len())
+            .filter(|&i| teeth[i].side == side)
+            .collect()
+    };
+    let gaps: Vec<f64> = [Side::Upper, Side::Lower]
+        .into_iter()
+        .flat_map(|side| {
+            let a: Vec<f64> = profile(side)
+                .iter()
+                .map(|&i| teeth[i].apex.dot(d))
+                .collect();
+            a.windows(2).map(|w| w[1] - w[0]).collect::<Vec<_>>()
+        })
+        .collect();
+    let p0 = index_pitch(&gaps).unwrap_or(f64::NAN);
+    for (si, side) in [Side::Upper, Side::Lower].into_iter().enumerate() {
+        let idx = profile(side);
+        if idx.len() < 2 {
+            continue;
+        }
+        let axial: Vec<f64> = idx.iter().map(|&i| teeth[i].apex.dot(d)).collect();
+        let (row, per) = row_pitch(&axial, p0);
+        for (j, &i) in idx.iter().enumerate() {
+            per_pitch[i] = per[j];
+        }
+        if let Some(r) = row {
+            row_est[si] = Some(r.estimate());
+            rows.push(r);
+        }
     }
+    (combine_pitch(&rows), row_est, per_pitch)
+}
+
+/// Pitch-line points: on each tooth, the depth below its apex where its ridge is
+/// half a pitch wide.
+fn pitch_points(teeth: &[WTooth], angles: &[Ang], pitch: Option<Estimate>) -> Vec<Option<V>> {
+    teeth
+        .iter()
+        .zip(angles)
+        .map(|(t, a)| {
+            let p = pitch?.value;
+            (a.width_per_depth > 1e-9)
+                .then(|| t.apex.add(a.inward.scale(0.5 * p / a.width_per_depth)))
+        })
+        .collect()
+}
+
+/// A diameter: points of one profile against the line through the other's, both
+/// ways, and each tooth's own distance.
+fn diameter(teeth: &[WTooth], pts: &[Option<V>]) -> (Option<Estimate>, Vec<Option<f64>>) {
+    let mut per = vec![None; teeth.len()];
+    let of = |side: Side| -> Vec<(usize, V)> {
+        (0..teeth.len())
+            .filter(|&i| teeth[i].side == side)
+            .filter_map(|i| pts[i].map(|p| (i, p)))
+            .collect()
+    };
+    let (up, lo) = (of(Side::Upper), of(Side::Lower));
+    let line = |v: &[(usize, V)]| robust_line(&v.iter().map(|p| p.1).collect::<Vec<_>>(), FLOOR_MM);
+    let (Some(lu), Some(ll)) = (line(&up), line(&lo)) else {
+        return (None, per);
+    };
+    let mut ways = [None, None];
+    for (w, (pts, other)) in [(&up, &ll), (&lo, &lu)].into_iter().enumerate() {
+        let vals: Vec<f64> = pts
+            .iter()
+            .map(|&(i, p)| {
+                let v = other.offset(p).abs();
+                per[i] = Some(v);
+                v
+            })
+            .collect();
+        ways[w] = robust_mean(&vals, FLOOR_MM);
+    }
+    (mean_of_two(ways[0], ways[1]), per)
+}
+
+/// The effective diameter, (major + minor) / 2 (module doc).
+fn effective_diameter(major: Option<Estimate>, minor: Option<Estimate>) -> Option<Estimate> {
+    major.zip(minor).map(|(a, b)| Estimate {
+        value: 0.5 * (a.value + b.value),
+        uncertainty: a
+            .uncertainty
+            .zip(b.uncertainty)
+            .map(|(x, y)| 0.5 * (x * x + y * y).sqrt()),
+        n: a.n.min(b.n),
+        rejected: a.rejected.max(b.rejected),
+    })
 }
