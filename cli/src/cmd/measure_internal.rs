@@ -12,10 +12,10 @@
 //! than 2 frames given; 3 fewer than 2 frames measured.
 
 use super::print_json;
+use crate::report::internal_thread;
 use crate::{BadInput, NotMeasured};
 use std::path::{Path, PathBuf};
 use threadcam_host::measure::load_grey;
-use threadcam_host::tolerance::Verdict;
 use threadcam_internal::TaperDirection;
 use threadcam_internal::blur::BlurModel;
 use threadcam_internal::overlay;
@@ -311,64 +311,8 @@ impl Frames {
                 "threadcam: --combine: the frames scatter far less than one frame's own uncertainty (the same speckle: did the coupling turn between them?); one frame's standard error is kept"
             );
         }
-        let name_of = |i: usize| self.measured[i].0.as_str();
         if args.json {
-            let frames: Vec<serde_json::Value> = self
-                .measured
-                .iter()
-                .enumerate()
-                .map(|(i, (name, m, overlay))| {
-                    serde_json::json!({
-                        "image": name,
-                        "overlay": overlay.as_ref().map(|p| p.display().to_string()),
-                        "used": c.used.contains(&i),
-                        "pitch_mm": m.pitch_mm,
-                        "taper_mm_per_m": m.taper_mm_per_m,
-                        "taper_direction": m.taper_direction.name(),
-                        "tooth_height_mm": m.tooth_height_mm,
-                        "lead_mm": m.lead_mm,
-                        "uncertainty": {
-                            "k": 1,
-                            "pitch_mm": m.pitch_se_mm,
-                            "taper_mm_per_m": m.taper_se_mm_per_m,
-                            "tooth_height_mm": m.tooth_height_se_mm,
-                            "lead_mm": m.lead_se_mm,
-                        },
-                    })
-                })
-                .collect();
-            let (rejected, failed) = crate::report::combined::rejected_and_failed_json(
-                &c.rejected,
-                name_of,
-                &self.failed,
-            );
-            let doc = serde_json::json!({
-                "combined": true,
-                "pitch_mm": p.pitch_mm,
-                "taper_mm_per_m": p.taper_mm_per_m,
-                "tooth_height_mm": p.tooth_height_mm,
-                "uncertainty": {
-                    "k": 1,
-                    "kind": "Type A: standard error of the mean from the scatter of the frames used (sd / sqrt(n)), never below what the frames' own fits predict for the mean (uncertainty.predicted_from_fits); covers what varies between rotations (speckle, noise, the thread around its circumference), not calibration or extractor bias that repeats; one frame's fit standard error instead where the frames are not independent views (frames.independent false)",
-                    "pitch_mm": p.pitch_se_mm,
-                    "taper_mm_per_m": p.taper_se_mm_per_m,
-                    "tooth_height_mm": p.tooth_height_se_mm,
-                    "lead_mm": p.lead_se_mm,
-                    "predicted_from_fits": c.predicted_se,
-                },
-                "verdict": verdict,
-                "lead": {"threads": p.lead_threads, "mm": p.lead_mm},
-                "frame_sd": c.frame_sd,
-                "frames": {
-                    "given": self.measured.len() + self.failed.len(),
-                    "measured": self.measured.len(),
-                    "used": c.used.len(),
-                    "independent": c.independent,
-                    "rejected": rejected,
-                    "failed": failed,
-                    "each": frames,
-                },
-            });
+            let doc = internal_thread::combined_json(&c, &verdict, &self.measured, &self.failed);
             print_json(&with_taper_direction(
                 doc,
                 "--combine",
@@ -376,51 +320,8 @@ impl Frames {
                 args.expect_opening,
             ))?;
         } else {
-            let st = |key: &str| {
-                verdict
-                    .parameters
-                    .iter()
-                    .find(|v| v.parameter == key)
-                    .map_or("", |v| v.status.name())
-            };
             warn_direction("--combine", p.taper_direction, args.expect_opening);
-            let mut t = format!(
-                "combined over {} frames ({} measured, {} used)",
-                self.measured.len() + self.failed.len(),
-                self.measured.len(),
-                c.used.len()
-            );
-            t.push_str(&crate::report::combined::rejected_text(
-                &c.rejected,
-                name_of,
-            ));
-            t.push_str(&format!(
-                "\n  pitch         {:.5} mm ± {:.2} um (k=1, {})  {}\n  lead/{:<2}       {:.4} mm ± {:.4}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}, {}  {}\n  one frame's sd: pitch {:.2} um, tooth height {:.2} um, taper {:.3} mm/m\n  verdict ({}): {}",
-                p.pitch_mm,
-                p.pitch_se_mm * 1e3,
-                if c.independent {
-                    "the frames' scatter"
-                } else {
-                    "one frame's: the frames are not independent views"
-                },
-                st("pitch_mm"),
-                p.lead_threads,
-                p.lead_mm,
-                p.lead_se_mm,
-                st("lead_deviation_mm"),
-                p.tooth_height_mm,
-                p.tooth_height_se_mm,
-                st("tooth_height_mm"),
-                p.taper_mm_per_m,
-                p.taper_se_mm_per_m,
-                p.taper_direction.name(),
-                st("taper_mm_per_m"),
-                c.frame_sd.pitch_mm * 1e3,
-                c.frame_sd.tooth_height_mm * 1e3,
-                c.frame_sd.taper_mm_per_m,
-                verdict.standard,
-                verdict.overall.name()
-            ));
+            let t = internal_thread::combined_text(&c, &verdict, &self.measured, &self.failed);
             out!("{t}");
         }
         Ok(())
@@ -467,172 +368,6 @@ fn limits_of(args: &Args) -> Result<InternalLimits, BadInput> {
                 .map_err(|e| BadInput(format!("{}: {e}", p.display())))
         }
     }
-}
-
-/// The JSON object of one measured frame (keys: README "threadcam measure-internal").
-pub fn json(
-    name: &str,
-    run: &InternalRun,
-    verdict: &Verdict,
-    overlay: Option<&Path>,
-) -> serde_json::Value {
-    let m = &run.measurement;
-    let sides: Vec<serde_json::Value> = m
-        .sides
-        .iter()
-        .map(|s| {
-            serde_json::json!({
-                "side": s.face.side(),
-                "mirror": s.face.name(),
-                "points": s.profile.len(),
-                "outliers": s.outliers,
-                "crests": s.crests.len(),
-                "roots": s.roots.len(),
-                "tooth_height_mm": s.lines.tooth_height_mm,
-                "tooth_height_se_mm": s.lines.tooth_height_se_mm,
-                "slope": s.lines.slope,
-                "slope_se": s.lines.slope_se,
-                "crest_line_mm": [s.lines.crest_intercept_mm, s.lines.slope],
-                "root_line_mm": [s.lines.root_intercept_mm, s.lines.slope],
-                "line_rms_um": s.apex_lines.rms_mm * 1e3,
-                "apexes": s.crests.iter().chain(&s.roots).collect::<Vec<_>>(),
-                "apex_lines": s.apex_lines,
-                "form": s.form.as_ref().map(|f| serde_json::json!({
-                    "fit": f,
-                    "included_angle_deg": f.form.included_angle_deg(),
-                    "root_trunc_mm": f.form.root_trunc_mm(),
-                })),
-            })
-        })
-        .collect();
-    let ex = run.extraction.as_ref();
-    let mut o = serde_json::json!({
-        "image": name,
-        "pitch_mm": m.pitch_mm,
-        "taper_mm_per_m": m.taper_mm_per_m,
-        "tooth_height_mm": m.tooth_height_mm,
-        "uncertainty": {
-            "k": 1,
-            "kind": "standard errors of the fits: tooth height and taper from the form fits over every point, inflated for neighbouring points' correlated errors (the apex lines' own, uninflated, where a side's form fit failed: sides[].form null); pitch and lead from the scatter of the apex and flank-crossing positions, one per feature; calibration, repeating extractor bias and form deviations not included",
-            "pitch_mm": m.pitch_se_mm,
-            "taper_mm_per_m": m.taper_se_mm_per_m,
-            "tooth_height_mm": m.tooth_height_se_mm,
-            "lead_mm": m.lead_se_mm,
-        },
-        "verdict": verdict,
-        "lead": {
-            "threads": m.lead_threads,
-            "mm": m.lead_mm,
-            "in_view": m.lead_in_view,
-        },
-        "pitch_rms_um": m.pitch_rms_mm * 1e3,
-        "pitch_diameter_mm": m.pitch_diameter_mm,
-        "pitch_diameter_at_u_mm": m.pitch_diameter_at_u_mm,
-        "axis": m.axis,
-        "sides": sides,
-        "points": {
-            "extracted": run.points_px.len(),
-            "reconstructed": run.real.len(),
-            "outside_prism": run.dropped.outside_prism,
-            "beside_ridge": run.dropped.beside_ridge,
-        },
-        "extractor": {
-            "name": if ex.is_some() { "steger" } else { "device" },
-            "sigma_px": ex.map(|e| e.sigma_px),
-            "threshold": ex.map(|e| e.threshold),
-            "centre_mode": ex.map(|e| e.mode),
-            // The ghost taken off the frame (rig-ghost; null when none stood out).
-            "ghost": run.ghost,
-            // The ghost taken off the device's centroids (the rig's model; null
-            // without one).
-            "ghost_correction": run.ghost_correction,
-        },
-        // The lens PSF the centres were corrected for (the rig's psf_sigma_px; null:
-        // no correction: a rig file without it, or the device's centroids).
-        "blur": {
-            "psf_sigma_px": run.blur_correction.and(run.psf_sigma_px),
-            "rig_psf_sigma_px": run.psf_sigma_px,
-            "sheet_mm": run.blur_correction.and(run.sheet_mm),
-            "correction": run.blur_correction,
-        },
-        "elapsed_ms": run.elapsed_ms,
-    });
-    if let (Some(p), Some(obj)) = (overlay, o.as_object_mut()) {
-        obj.insert("overlay".into(), serde_json::json!(p.display().to_string()));
-    }
-    o
-}
-
-fn text(name: &str, run: &InternalRun, v: &Verdict) -> String {
-    let m = &run.measurement;
-    let st = |key: &str| {
-        v.parameters
-            .iter()
-            .find(|p| p.parameter == key)
-            .map_or("", |p| p.status.name())
-    };
-    let mut t = format!(
-        "{name}: {} stripe points ({} reconstructed)\n  pitch         {:.4} mm ± {:.4} (k=1)  {}\n  lead/{:<2}       {:.4} mm ± {:.4}{}  {}\n  tooth height  {:.4} mm ± {:.4}  {}\n  taper         {:.3} mm/m ± {:.3}, {}  {}",
-        run.points_px.len(),
-        run.real.len(),
-        m.pitch_mm,
-        m.pitch_se_mm,
-        st("pitch_mm"),
-        m.lead_threads,
-        m.lead_mm,
-        m.lead_se_mm,
-        if m.lead_in_view {
-            ""
-        } else {
-            " (extrapolated)"
-        },
-        st("lead_deviation_mm"),
-        m.tooth_height_mm,
-        m.tooth_height_se_mm,
-        st("tooth_height_mm"),
-        m.taper_mm_per_m,
-        m.taper_se_mm_per_m,
-        m.taper_direction.name(),
-        st("taper_mm_per_m"),
-    );
-    for s in &m.sides {
-        t.push_str(&format!(
-            "\n  {:<5} ({}): {} crests, {} roots, tooth height {:.4} mm, apex line rms {:.1} um",
-            s.face.side(),
-            s.face.name(),
-            s.crests.len(),
-            s.roots.len(),
-            s.lines.tooth_height_mm,
-            s.apex_lines.rms_mm * 1e3
-        ));
-        match &s.form {
-            Some(f) => t.push_str(&format!(
-                "; form fit: {} points, rms {:.1} um, flank angle {:.2} deg",
-                f.points,
-                f.rms_mm * 1e3,
-                f.form.included_angle_deg()
-            )),
-            None => t.push_str("; form fit failed: apex lines used"),
-        }
-    }
-    if let Some(g) = &run.ghost {
-        t.push_str(&format!(
-            "\n  ghost taken off the frame: offset {:+.3} mm, peak {:.1} grey levels, sigma {:.2} px",
-            g.offset_mm, g.peak, g.sigma_px
-        ));
-    }
-    if let Some(c) = &run.ghost_correction {
-        t.push_str(&format!(
-            "\n  ghost taken off the centroids (the rig's model, offset {:+.3} mm): {} points moved, by {:.3} px on average, {:.3} px at most",
-            c.model.offset_mm, c.corrected, c.mean_shift_px, c.max_shift_px
-        ));
-    }
-    t.push_str(&format!(
-        "\n  verdict ({}): {}",
-        v.standard,
-        v.overall.name()
-    ));
-    t
 }
 
 /// Runs `threadcam measure-internal`.
@@ -720,34 +455,20 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             });
         match result {
             Ok((img, run)) => {
-                let verdict = limits.verdict(&run.measurement);
-                let mut overlay_path = None;
-                if let Some(out) = &args.overlay {
-                    let p = overlays
+                let overlay_path = args.overlay.as_ref().map(|out| {
+                    overlays
                         .get(k)
                         .cloned()
-                        .unwrap_or_else(|| threadcam_host::overlay::path_for(out, path, count));
-                    let pic = overlay::draw(&img, &run, &rec, Some(&verdict), &name);
-                    threadcam_host::overlay::save(&pic, &p).map_err(BadInput)?;
-                    overlay_path = Some(p);
-                }
-                if args.combine {
-                    frames.measured.push((name, run.measurement, overlay_path));
-                } else if args.json {
-                    objects.push(with_taper_direction(
-                        json(&name, &run, &verdict, overlay_path.as_deref()),
-                        &name,
-                        run.measurement.taper_direction,
-                        args.expect_opening,
-                    ));
-                } else {
-                    warn_direction(&name, run.measurement.taper_direction, args.expect_opening);
-                    let mut t = text(&name, &run, &verdict);
-                    if let Some(p) = &overlay_path {
-                        t.push_str(&format!("\n  overlay: {}", p.display()));
-                    }
-                    out!("{t}");
-                }
+                        .unwrap_or_else(|| threadcam_host::overlay::path_for(out, path, count))
+                });
+                let frame = Frame {
+                    name,
+                    run,
+                    image: Some(&img),
+                    overlay: overlay_path,
+                    device_stripe: None,
+                };
+                take(args, &limits, &rec, frame, &mut frames, &mut objects)?;
             }
             Err(e) if args.combine && e.downcast_ref::<NotMeasured>().is_some() => {
                 let why = crate::report::combined::left_out_reason(&name, &e);
@@ -850,7 +571,7 @@ fn from_device(
             let size = (u32::from(f.width), u32::from(f.height));
             let (px, ghost_correction) =
                 threadcam_internal::device_centres(&points, rec, params, size);
-            // No blur correction on the device's column centroids (pipeline.rs).
+            // No blur correction on the device's column centroids (threadcam_internal::measure).
             let blur_correction = None;
             let name = match &args.inject {
                 Some(p) => format!("{} (frame {} of the device)", p.display(), f.frame_id),
@@ -887,39 +608,22 @@ fn from_device(
                 measurement,
                 elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
             };
-            let verdict = limits.verdict(&run.measurement);
-            let mut overlay_path = None;
-            if let (Some(out), Some(img)) = (&args.overlay, &inject) {
-                let p = threadcam_host::overlay::path_for(
+            let overlay_path = match (&args.overlay, &inject) {
+                (Some(out), Some(_)) => Some(threadcam_host::overlay::path_for(
                     out,
                     Path::new(&format!("frame{}", i + 1)),
                     args.count as usize,
-                );
-                let pic = overlay::draw(img, &run, rec, Some(&verdict), &name);
-                threadcam_host::overlay::save(&pic, &p).map_err(BadInput)?;
-                overlay_path = Some(p);
-            }
-            if args.combine {
-                frames.measured.push((name, run.measurement, overlay_path));
-            } else if args.json {
-                let mut o = with_taper_direction(
-                    json(&name, &run, &verdict, overlay_path.as_deref()),
-                    &name,
-                    run.measurement.taper_direction,
-                    args.expect_opening,
-                );
-                if let Some(obj) = o.as_object_mut() {
-                    obj.insert("device_stripe".into(), serde_json::json!(f.stripe));
-                }
-                objects.push(o);
-            } else {
-                warn_direction(&name, run.measurement.taper_direction, args.expect_opening);
-                let mut t = text(&name, &run, &verdict);
-                if let Some(p) = &overlay_path {
-                    t.push_str(&format!("\n  overlay: {}", p.display()));
-                }
-                out!("{t}");
-            }
+                )),
+                _ => None,
+            };
+            let frame = Frame {
+                name,
+                run,
+                image: inject.as_ref(),
+                overlay: overlay_path,
+                device_stripe: Some(serde_json::json!(f.stripe)),
+            };
+            take(args, limits, rec, frame, &mut frames, &mut objects)?;
         }
         if args.combine {
             return frames.report(args, limits);
@@ -933,4 +637,64 @@ fn from_device(
         }
         Ok(())
     })()
+}
+
+/// One measured frame, before its verdict and output.
+struct Frame<'a> {
+    name: String,
+    run: InternalRun,
+    /// The frame's pixels, when known (the overlay is drawn on them).
+    image: Option<&'a image::GrayImage>,
+    /// Where its overlay goes (`--overlay`, and pixels to draw it on).
+    overlay: Option<PathBuf>,
+    /// The device's stripe header (`--port`): a key of the JSON object.
+    device_stripe: Option<serde_json::Value>,
+}
+
+/// A measured frame's verdict, overlay and output, the same for image files and
+/// frames from a device: kept for `--combine`, a JSON object in `objects`, or text.
+fn take(
+    args: &Args,
+    limits: &InternalLimits,
+    rec: &Reconstructor,
+    f: Frame<'_>,
+    frames: &mut Frames,
+    objects: &mut Vec<serde_json::Value>,
+) -> anyhow::Result<()> {
+    let Frame {
+        name,
+        run,
+        image,
+        overlay: overlay_to,
+        device_stripe,
+    } = f;
+    let verdict = limits.verdict(&run.measurement);
+    let mut overlay_path = None;
+    if let (Some(p), Some(img)) = (overlay_to, image) {
+        let pic = overlay::draw(img, &run, rec, Some(&verdict), &name);
+        threadcam_host::overlay::save(&pic, &p).map_err(BadInput)?;
+        overlay_path = Some(p);
+    }
+    if args.combine {
+        frames.measured.push((name, run.measurement, overlay_path));
+    } else if args.json {
+        let mut o = with_taper_direction(
+            internal_thread::json(&name, &run, &verdict, overlay_path.as_deref()),
+            &name,
+            run.measurement.taper_direction,
+            args.expect_opening,
+        );
+        if let (Some(stripe), Some(obj)) = (device_stripe, o.as_object_mut()) {
+            obj.insert("device_stripe".into(), stripe);
+        }
+        objects.push(o);
+    } else {
+        warn_direction(&name, run.measurement.taper_direction, args.expect_opening);
+        let mut t = internal_thread::text(&name, &run, &verdict);
+        if let Some(p) = &overlay_path {
+            t.push_str(&format!("\n  overlay: {}", p.display()));
+        }
+        out!("{t}");
+    }
+    Ok(())
 }

@@ -2,6 +2,7 @@
 //! the combining subcommands report alike ([`combined`]).
 
 pub mod combined;
+pub mod internal_thread;
 
 use serde_json::{Value, json};
 use threadcam_protocol::message::{Info, Stats};
