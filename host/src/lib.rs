@@ -1,27 +1,15 @@
-//! threadcam host library: the serial client and, as they land, calibration,
-//! pixel-to-world mapping, thread parameters and reports. The `threadcam` CLI is a
-//! thin layer over it.
-//!
-//! ```text
-//!  threadcam CLI ─► Client ── serialport ──► device (camera or threadcam-sim)
-//!                     │  request ids, timeouts, retries, handshake
-//!                     ▼
-//!                  Features ─► measure: world mapping (calib), thread parameters
-//!  image file ─► measure::pipeline (the firmware's vision core, in-process) ─┘
-//! ```
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
 pub mod calib;
 pub mod client;
-pub mod design;
 pub mod error;
 pub mod files;
 pub mod gauge;
-pub mod internal;
 pub mod interrupt;
 pub mod measure;
 pub mod overlay;
-pub mod report;
+pub mod stats;
 pub mod tolerance;
 
 pub use client::{Client, ClientOptions};
