@@ -7,6 +7,8 @@
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
+use crate::render::lens;
+
 /// A point or direction in mm.
 pub type V3 = Vector3<f64>;
 
@@ -111,32 +113,8 @@ pub struct Camera {
 }
 
 /// Distorts normalised coordinates: radial `k1 r² + k2 r⁴ + k3 r⁶` and tangential
-/// `p1`, `p2` (seed 001 Eq. (1)).
-pub fn distort(d: &[f64; 5], x: f64, y: f64) -> (f64, f64) {
-    let [k1, k2, p1, p2, k3] = *d;
-    let r2 = x * x + y * y;
-    let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-    (
-        x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-        y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
-    )
-}
-
-/// Inverts [`distort`] by fixed-point iteration (converges for the moderate
-/// distortions the renderer accepts; 1e-15 in a few tens of steps).
-pub fn undistort(d: &[f64; 5], xd: f64, yd: f64) -> (f64, f64) {
-    let (mut x, mut y) = (xd, yd);
-    for _ in 0..100 {
-        let (ex, ey) = distort(d, x, y);
-        let (dx, dy) = (xd - ex, yd - ey);
-        x += dx;
-        y += dy;
-        if dx.abs() < 1e-16 && dy.abs() < 1e-16 {
-            break;
-        }
-    }
-    (x, y)
-}
+/// `p1`, `p2` (seed 001 Eq. (1)); hil-sim's one lens model, [`crate::render::lens`].
+pub use crate::render::lens::distort;
 
 impl Camera {
     /// The camera of the seed's structural parameters: `h`, `l` (mm), `phi` (rad),
@@ -194,11 +172,11 @@ impl Camera {
 
     /// Unit world direction of the ray through pixel `(u, v)`.
     pub fn ray(&self, u: f64, v: f64) -> V3 {
-        let (x, y) = undistort(
-            &self.distortion,
-            (u - self.cx) / self.fx,
-            (v - self.cy) / self.fy,
-        );
+        let (xd, yd) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+        // Where the model folds (outside any field the rig validates) the ray of the
+        // distorted point itself.
+        let (x, y) =
+            lens::undistort(&self.distortion, xd, yd, self.fx, self.fy).unwrap_or((xd, yd));
         let q = V3::new(x, y, 1.0);
         (self.rot.transpose() * q).normalize()
     }

@@ -87,11 +87,11 @@
 //! width. Noise is seeded and reproducible.
 
 pub mod calib;
-pub mod cli;
 pub mod geometry;
 pub mod optics;
 pub mod render;
 pub mod step_block;
+pub mod stripe_truth;
 pub mod thread;
 
 #[cfg(test)]
@@ -109,7 +109,7 @@ pub use thread::{Feature, MM_PER_INCH, RoundThread};
 pub const DEFAULT_SHEET_MM: f64 = 0.075;
 
 /// How the stripe image is formed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StripeModel {
     /// A Gaussian of the pixel's distance to the projected centre line, sigma
@@ -160,15 +160,13 @@ pub enum InternalError {
 /// API 5B tubing couplings the seed measures (section 5.1: 2-7/8 in and 3-1/2 in,
 /// 8 round, i.e. EUE). `r` is the pitch radius at the prism's top edge, from the upset
 /// pipe OD minus one thread height (an assumption: the seed gives no diameters).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Coupling {
     /// 2-7/8 in EUE tubing coupling (upset OD 3.094 in).
     #[serde(rename = "2-7/8")]
-    #[value(name = "2-7/8")]
     Tubing2_7_8,
     /// 3-1/2 in EUE tubing coupling (upset OD 3.750 in).
     #[serde(rename = "3-1/2")]
-    #[value(name = "3-1/2")]
     Tubing3_1_2,
 }
 

@@ -309,7 +309,7 @@ fn a_rotation_shifts_the_profile_along_the_axis_and_a_full_turn_changes_nothing(
     #[derive(Parser)]
     struct Cli {
         #[command(flatten)]
-        a: cli::RenderInternalArgs,
+        a: crate::cmd::render_internal::RenderInternalArgs,
     }
     let args = |extra: &[&str]| {
         let mut v = vec!["t", "--out", "x.png"];

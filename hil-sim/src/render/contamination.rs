@@ -27,8 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use super::geometry::V2;
 use super::lens::CameraMap;
-use super::profile::{Profile, ToothGeom};
-use super::truth::ProfileSide;
+use super::profile::{Profile, ProfileSide, ToothGeom};
 use super::{Scene, SceneError};
 
 /// How much contamination to scatter, and how big. Counts are exact; sizes are drawn

@@ -1,5 +1,9 @@
-//! Lens distortion of the thread camera (issue 5, "`threadcam measure --calibration
-//! FILE` uses the file end to end, distortion included").
+//! The lens model of every hil-sim renderer (issue 5, "`threadcam measure --calibration
+//! FILE` uses the file end to end, distortion included"; issue 20: one model, one
+//! inversion): the thread camera ([`Lens`], [`CameraMap`]), the calibration targets
+//! and gauge blocks ([`super::target::TargetCamera`]) and the internal-thread rig's
+//! camera ([`crate::internal::geometry::Camera`]) all distort with [`distort`] and
+//! undistort with [`undistort`].
 //!
 //! ```text
 //!  world (X, Y) mm ──H──► undistorted pixel ──K^-1──► (x, y) ──distort──► (x_d, y_d)
@@ -16,11 +20,19 @@
 //!  y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y
 //! ```
 //!
+//! The inversion is Newton's method with the analytic Jacobian, stopped when the step
+//! is below [`UNDISTORT_STEP_PX`] and accepted only if the point maps back to within
+//! [`UNDISTORT_RESIDUAL_PX`] (a unit test checks `distort(undistort(p)) = p` to 1e-9 px
+//! over whole frames with strong distortion).
+//!
 //! `H` (the truth's `homography`) maps world mm to **undistorted** pixels, as in the
 //! calibration file. The renderer samples each sensor pixel centre (a distorted pixel)
-//! at its undistorted pixel's world point, which is what a real camera does. This
-//! code is written independently of the host's (`host/src/calib/distortion.rs`), so
-//! that a test through both is an independent check.
+//! at its undistorted pixel's world point, which is what a real camera does.
+//!
+//! This code is written independently of the host's (`host/src/calib/distortion.rs`)
+//! and shares no code with it: the renderer makes the truth the host's methods are
+//! tested against, so a mistake or an assumption shared by both would pass every test
+//! unseen; two independent writings of the model only agree if both are right.
 //!
 //! Units: `fx, fy, cx, cy` in pixels (pixel-centre convention of [`super`]),
 //! coefficients dimensionless.
@@ -36,13 +48,80 @@ use super::geometry::{Homography, V2};
 /// 5480 x 3648 frame by about 160 px.
 pub const DEFAULT_FOCAL_PX: f64 = 16.0 / 0.0024;
 
-/// Newton iterations of [`Lens::undistort`] (it converges in 3 to 6 on any field the
-/// lens validates on).
+/// Newton iterations of [`undistort`] at most (it converges in 3 to 6 on any field a
+/// renderer validates its lens on).
 pub const UNDISTORT_ITERATIONS: usize = 40;
 
-/// [`Lens::undistort`] stops when the Newton step is below this (px; about 4 ulp of
-/// a pixel coordinate of 2000).
+/// [`undistort`] stops when the Newton step is below this (px; about 4 ulp of a pixel
+/// coordinate of 2000).
 pub const UNDISTORT_STEP_PX: f64 = 1e-12;
+
+/// [`undistort`] accepts its point only if it distorts back to within this of the
+/// input (px).
+pub const UNDISTORT_RESIDUAL_PX: f64 = 1e-10;
+
+/// Brown-Conrady coefficients `[k1, k2, p1, p2, k3]` (OpenCV's order; dimensionless).
+pub type Distortion = [f64; 5];
+
+/// The distortion of normalised coordinates `(x, y)` and its Jacobian
+/// `j[r][c] = d out_r / d in_c`.
+pub fn distort_with_jacobian(d: &Distortion, x: f64, y: f64) -> ((f64, f64), [[f64; 2]; 2]) {
+    let [k1, k2, p1, p2, k3] = *d;
+    let r2 = x * x + y * y;
+    let rad = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    // d rad / d r2
+    let drad = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
+    let out = (
+        x * rad + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+        y * rad + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+    );
+    let j = [
+        [
+            rad + 2.0 * x * x * drad + 2.0 * p1 * y + 6.0 * p2 * x,
+            2.0 * x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y,
+        ],
+        [
+            2.0 * x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y,
+            rad + 2.0 * y * y * drad + 6.0 * p1 * y + 2.0 * p2 * x,
+        ],
+    ];
+    (out, j)
+}
+
+/// Normalised coordinates -> distorted normalised coordinates.
+pub fn distort(d: &Distortion, x: f64, y: f64) -> (f64, f64) {
+    distort_with_jacobian(d, x, y).0
+}
+
+/// Distorted normalised coordinates `(xd, yd)` -> normalised coordinates, by Newton's
+/// method with the analytic Jacobian. `fx`, `fy` (px per normalised unit, the focal
+/// lengths) turn the tolerances into pixels: the iteration stops when the step is below
+/// [`UNDISTORT_STEP_PX`], and the point is returned only if it distorts back to within
+/// [`UNDISTORT_RESIDUAL_PX`] of `(xd, yd)`. `None` where the model folds (the Jacobian's
+/// determinant is not positive) or the iteration does not converge.
+pub fn undistort(d: &Distortion, xd: f64, yd: f64, fx: f64, fy: f64) -> Option<(f64, f64)> {
+    let (mut x, mut y) = (xd, yd);
+    let (tx, ty) = (UNDISTORT_STEP_PX / fx, UNDISTORT_STEP_PX / fy);
+    for _ in 0..UNDISTORT_ITERATIONS {
+        let ((dx, dy), j) = distort_with_jacobian(d, x, y);
+        let (ex, ey) = (dx - xd, dy - yd);
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        if !(det.is_finite() && det > 1e-6) {
+            return None;
+        }
+        let sx = (j[1][1] * ex - j[0][1] * ey) / det;
+        let sy = (-j[1][0] * ex + j[0][0] * ey) / det;
+        x -= sx;
+        y -= sy;
+        if sx.abs() <= tx && sy.abs() <= ty {
+            break;
+        }
+    }
+    // Converged or out of iterations (rounding can keep the last step just above the
+    // tolerance): accept the point only if it maps back.
+    let (bx, by) = distort(d, x, y);
+    (((bx - xd) * fx).hypot((by - yd) * fy) < UNDISTORT_RESIDUAL_PX).then_some((x, y))
+}
 
 /// A pinhole camera matrix and Brown distortion, as a calibration finds them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -96,29 +175,11 @@ impl Lens {
         [self.k1, self.k2, self.p1, self.p2, self.k3]
     }
 
-    /// The distortion of normalised coordinates and its Jacobian
-    /// `j[r][c] = d out_r / d in_c`.
+    /// The distortion of normalised coordinates and its Jacobian (as
+    /// [`distort_with_jacobian`]).
     fn distort_norm(&self, x: f64, y: f64) -> (V2, [[f64; 2]; 2]) {
-        let (k1, k2, k3, p1, p2) = (self.k1, self.k2, self.k3, self.p1, self.p2);
-        let r2 = x * x + y * y;
-        let rad = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        // d rad / d r2
-        let drad = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
-        let out = V2::new(
-            x * rad + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-            y * rad + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
-        );
-        let j = [
-            [
-                rad + 2.0 * x * x * drad + 2.0 * p1 * y + 6.0 * p2 * x,
-                2.0 * x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y,
-            ],
-            [
-                2.0 * x * y * drad + 2.0 * p1 * x + 2.0 * p2 * y,
-                rad + 2.0 * y * y * drad + 6.0 * p1 * y + 2.0 * p2 * x,
-            ],
-        ];
-        (out, j)
+        let ((dx, dy), j) = distort_with_jacobian(&self.distortion(), x, y);
+        (V2::new(dx, dy), j)
     }
 
     fn normalise(&self, p: V2) -> V2 {
@@ -135,34 +196,13 @@ impl Lens {
         self.denormalise(self.distort_norm(q.x, q.y).0)
     }
 
-    /// Sensor (distorted) pixel -> undistorted pixel, by Newton's method with the
-    /// analytic Jacobian, to [`UNDISTORT_STEP_PX`]; `None` if it does not converge
-    /// (the model folds there). Round trip `distort(undistort(p)) = p` to 1e-9 px over
-    /// any field [`Lens::validate_on`] accepted (a unit test).
+    /// Sensor (distorted) pixel -> undistorted pixel, by [`undistort`]; `None` if it
+    /// does not converge (the model folds there). Round trip `distort(undistort(p)) = p`
+    /// to 1e-9 px over any field [`Lens::validate_on`] accepted (a unit test).
     pub fn undistort_checked(&self, p: V2) -> Option<V2> {
         let qd = self.normalise(p);
-        let mut q = qd;
-        let (tx, ty) = (UNDISTORT_STEP_PX / self.fx, UNDISTORT_STEP_PX / self.fy);
-        for _ in 0..UNDISTORT_ITERATIONS {
-            let (d, j) = self.distort_norm(q.x, q.y);
-            let e = d - qd;
-            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-            if !(det.is_finite() && det > 1e-6) {
-                return None;
-            }
-            let step = V2::new(
-                (j[1][1] * e.x - j[0][1] * e.y) / det,
-                (-j[1][0] * e.x + j[0][0] * e.y) / det,
-            );
-            q = q - step;
-            if step.x.abs() <= tx && step.y.abs() <= ty {
-                break;
-            }
-        }
-        // Converged or out of iterations (rounding can keep the last step just above
-        // the tolerance): accept the point only if it maps back onto `p`.
-        let back = self.denormalise(self.distort_norm(q.x, q.y).0) - p;
-        (back.norm() < 1e-10).then(|| self.denormalise(q))
+        let (x, y) = undistort(&self.distortion(), qd.x, qd.y, self.fx, self.fy)?;
+        Some(self.denormalise(V2::new(x, y)))
     }
 
     /// [`Lens::undistort_checked`] on the per-pixel path: on a field the lens was
@@ -321,6 +361,41 @@ mod tests {
         }
         assert!(worst <= 1e-9, "round trip {worst} px");
         assert!(moved > 15.0, "the lens distorts by {moved} px");
+    }
+
+    /// The one inversion every renderer uses, on strong distortion over whole frames:
+    /// the calibration targets' default lens (about 60 px at the corners), a stronger
+    /// barrel with tangential terms, and the measurement test's lens.
+    #[test]
+    fn the_one_inversion_round_trips_to_1e_9_px_over_whole_frames() {
+        let target = crate::render::target::TargetCamera::default();
+        let cases = [
+            (target.distortion, target.fx, target.fy, 1280, 960),
+            ([-0.35, 0.15, 1e-3, -8e-4, -0.02], 1000.0, 1000.0, 1280, 960),
+            (lens().distortion(), lens().fx, lens().fy, 2740, 1824),
+        ];
+        for (d, fx, fy, w, h) in cases {
+            let (cx, cy) = (0.5 * (w as f64 - 1.0), 0.5 * (h as f64 - 1.0));
+            let mut worst: f64 = 0.0;
+            let mut moved: f64 = 0.0;
+            for p in field_grid(w, h, 201) {
+                let (xd, yd) = ((p.x - cx) / fx, (p.y - cy) / fy);
+                let (x, y) = undistort(&d, xd, yd, fx, fy).expect("converges");
+                let (bx, by) = distort(&d, x, y);
+                worst = worst.max(((bx - xd) * fx).hypot((by - yd) * fy));
+                moved = moved.max(((x - xd) * fx).hypot((y - yd) * fy));
+            }
+            assert!(worst <= 1e-9, "{d:?}: round trip {worst} px");
+            assert!(moved > 15.0, "{d:?}: the lens distorts by {moved} px");
+        }
+    }
+
+    #[test]
+    fn undistort_refuses_where_the_model_folds() {
+        // k1 = -1.5: r (1 - 1.5 r^2) has its maximum at r = 0.47 (distorted 0.31).
+        let d = [-1.5, 0.0, 0.0, 0.0, 0.0];
+        assert!(undistort(&d, 0.2, 0.0, 1000.0, 1000.0).is_some());
+        assert!(undistort(&d, 0.4, 0.0, 1000.0, 1000.0).is_none());
     }
 
     #[test]

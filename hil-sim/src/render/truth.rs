@@ -50,15 +50,9 @@ pub const TRUTH_FORMAT_VERSION: u32 = 2;
 /// The pixel convention, spelled out in every truth file.
 pub const PIXEL_CONVENTION: &str = "pixel centre of column i, row j is (x, y) = (i, j); x right, y down; image spans [-0.5, w-0.5) x [-0.5, h-0.5)";
 
-/// Which silhouette edge a tooth belongs to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ProfileSide {
-    /// World y > 0 (the top of the image for axis angle 0).
-    Upper,
-    /// World y < 0.
-    Lower,
-}
+/// Which silhouette edge a tooth belongs to (defined beside the profile, so that
+/// [`super::contamination`] and this module need not import each other).
+pub use super::profile::ProfileSide;
 
 /// Truth of one tooth (one ridge of one profile) and the groove on its +x side.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -48,7 +48,7 @@ use super::SceneError;
 use super::geometry::Homography;
 
 /// How the camera sees the thread (see the module doc).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum View {
     /// The axial section as a plane object (the old model; flat templates).

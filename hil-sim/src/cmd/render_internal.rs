@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 
-use super::{Coupling, InternalError, InternalScene, render_internal};
+use crate::internal::{Coupling, InternalError, InternalScene, render_internal};
 
 /// `threadcam-sim render-internal`: one frame of the laser stripes through the prism.
 #[derive(Debug, Clone, clap::Args)]
@@ -89,7 +89,7 @@ pub struct RenderInternalArgs {
     /// hypot(--stripe-width-px, --blur-px): no curvature shift, for comparison).
     /// Default psf; a `--scene` file without the key: distance.
     #[arg(long, value_enum)]
-    pub stripe_model: Option<super::StripeModel>,
+    pub stripe_model: Option<crate::internal::StripeModel>,
     /// Laser sheet thickness, Gaussian sigma (mm; the psf model). Default 0.075.
     #[arg(long, value_name = "MM")]
     pub sheet_mm: Option<f64>,
@@ -155,7 +155,7 @@ impl RenderInternalArgs {
             // The command line renders with the optics unless told otherwise (module
             // doc of `internal`, "Image formation").
             None => InternalScene {
-                stripe_model: super::StripeModel::Psf,
+                stripe_model: crate::internal::StripeModel::Psf,
                 ..InternalScene::default()
             },
         };

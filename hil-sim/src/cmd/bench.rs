@@ -34,7 +34,7 @@ pub struct BenchArgs {
     pub json: bool,
     /// View and helix of the rendered frame.
     #[command(flatten)]
-    pub view: crate::render::cli::ViewArgs,
+    pub view: super::args::ViewArgs,
 }
 
 /// The measured figures.

@@ -16,8 +16,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
-use super::{CalibScene, Steps, render_calib};
 use crate::internal::InternalError;
+use crate::internal::calib::{CalibScene, Steps, render_calib};
 
 /// `threadcam-sim render-internal-calib`: the three-step calibration images.
 #[derive(Debug, Clone, clap::Args)]
