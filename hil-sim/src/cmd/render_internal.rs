@@ -37,6 +37,11 @@ pub struct RenderInternalArgs {
     /// Feed depth dz: the coupling face is at Z = dz (mm). Default 20.
     #[arg(long, value_name = "MM")]
     pub dz_mm: Option<f64>,
+    /// The laser plane (and the rig) off the coupling's axis along X (mm, within
+    /// +-5): the stripe is the helicoid's section off the axis, the truth the axial
+    /// section's. Default 0 (the clamp's ideal).
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
+    pub axis_offset_mm: Option<f64>,
     /// Threads per inch. Default 8.
     #[arg(long, value_name = "TPI")]
     pub tpi: Option<f64>,
@@ -170,6 +175,7 @@ impl RenderInternalArgs {
         set!(
             coupling,
             dz_mm,
+            axis_offset_mm,
             tpi,
             phase_mm,
             h_mm,

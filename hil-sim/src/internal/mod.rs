@@ -108,6 +108,10 @@ pub use thread::{Feature, MM_PER_INCH, RoundThread};
 /// default `stripe_width_px`).
 pub const DEFAULT_SHEET_MM: f64 = 0.075;
 
+/// Largest `axis_offset_mm` (mm): a clamp that misses the axis by more than this is
+/// not a set-up the method is for.
+pub const MAX_AXIS_OFFSET_MM: f64 = 5.0;
+
 /// How the stripe image is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -206,6 +210,14 @@ pub struct InternalScene {
     pub r_mm: Option<f64>,
     /// Feed depth: the coupling face is at `Z = dz` (prism top edge at `Z = 0`).
     pub dz_mm: f64,
+    /// How far the laser plane (and the whole rig with it: camera, laser, prism) sits
+    /// off the coupling's axis, along `X` (mm; 0: the clamp's ideal, the axis in the
+    /// plane, seed 5.1). The stripe is then the section of the helicoid by the plane
+    /// `X = axis_offset_mm`, not the axial section: each side sees its surface
+    /// `asin(e / rho)` round from the axial plane, its profile shifted `P asin(e /
+    /// rho) / (2 pi)` along the axis, the two sides in opposite directions. The truth
+    /// stays the axial section's.
+    pub axis_offset_mm: f64,
     /// Threads per inch.
     pub tpi: f64,
     /// Taper on the diameter (1/16).
@@ -284,6 +296,7 @@ impl Default for InternalScene {
             coupling: Coupling::Tubing2_7_8,
             r_mm: None,
             dz_mm: 20.0,
+            axis_offset_mm: 0.0,
             tpi: 8.0,
             taper: 1.0 / 16.0,
             half_angle_deg: 30.0,
@@ -392,6 +405,9 @@ impl InternalScene {
         }
         if self.dz_mm < 0.0 || self.dz_mm >= self.l_mm {
             return rig("dz must be within 0..l");
+        }
+        if !(self.axis_offset_mm.is_finite() && self.axis_offset_mm.abs() <= MAX_AXIS_OFFSET_MM) {
+            return rig("axis offset must be within -5..=5 mm");
         }
         if self.prism_radius_mm.is_some_and(|p| p <= 0.0) {
             return rig("prism radius must be > 0");

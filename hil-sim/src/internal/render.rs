@@ -42,6 +42,9 @@ pub struct Rig {
     pub prism_radius: f64,
     /// Coupling face plane `Z = dz`.
     pub dz: f64,
+    /// The laser plane `X = sheet_x` (the scene's `axis_offset_mm`; the rig sits
+    /// there, the coupling's axis is the `Z` axis).
+    pub sheet_x: f64,
 }
 
 impl Rig {
@@ -61,6 +64,11 @@ impl Rig {
             s.height,
         );
         camera.distortion = s.distortion;
+        // The rig off the coupling's axis by `e` along X: its camera and laser move
+        // with it; the mirror planes (normals without an X part) and the prism's
+        // faces are the same planes.
+        let e = s.axis_offset_mm;
+        camera.centre.x += e;
         let o = V3::zeros();
         let i1 = Mirror {
             plane: Plane::through(o, V3::new(0.0, -1.0, 1.0)),
@@ -84,24 +92,33 @@ impl Rig {
                     mirror: i2,
                 },
             ],
-            laser: V3::new(0.0, 0.0, s.d1_mm),
+            laser: V3::new(e, 0.0, s.d1_mm),
             half_fan: 0.5 * s.gamma_deg.to_radians(),
             thread,
             prism_radius: s.prism_radius(),
             dz: s.dz_mm,
+            sheet_x: e,
         })
     }
 
     /// Whether a point of a mirror plane lies on side `side`'s prism face.
     pub(super) fn on_face(&self, side: &Side, m: &V3) -> bool {
-        m.z <= 1e-9 && m.y * side.sign >= -1e-9 && m.x.hypot(m.y) <= self.prism_radius
+        m.z <= 1e-9
+            && m.y * side.sign >= -1e-9
+            && (m.x - self.sheet_x).hypot(m.y) <= self.prism_radius
     }
 
-    /// The real stripe point of `side` at axial position `z` (on the laser plane X=0).
+    /// The real stripe point of `side` at axial position `z` (on the laser plane
+    /// `X = sheet_x`; `X = 0`, the axial section, in closed form).
     pub fn stripe_point(&self, side: &Side, z: f64) -> (V3, Feature) {
-        let theta = side.sign * std::f64::consts::FRAC_PI_2;
-        let (r, f) = self.thread.radius(z, theta);
-        (V3::new(0.0, side.sign * r, z), f)
+        if self.sheet_x == 0.0 {
+            let theta = side.sign * std::f64::consts::FRAC_PI_2;
+            let (r, f) = self.thread.radius(z, theta);
+            return (V3::new(0.0, side.sign * r, z), f);
+        }
+        let p = self.surface_point(side, z, self.sheet_x);
+        let (_, f) = self.thread.radius(z, p.y.atan2(p.x));
+        (p, f)
     }
 
     /// Whether the segment `a -> b` passes through thread material (ignoring the
@@ -232,21 +249,31 @@ struct Traced {
     band: Vec<Option<BandSample>>,
 }
 
+/// Most fixed-point steps of a surface point ([`Rig::surface_point`]).
+const MAX_SURFACE_STEPS: usize = 16;
+
 /// Half step (mm) of the finite differences across the sheet ([`optics`] module doc).
 const SHEET_DIFF_MM: f64 = 0.01;
 
 impl Rig {
-    /// The surface point of `side` at axial position `z`, `x` mm off the laser plane
-    /// (`X = x`): the thread's radius at the angle whose `cos` puts it there (three
-    /// fixed-point steps; the radius changes by the helix only).
+    /// The surface point of `side` at axial position `z` in the plane `X = x`: the
+    /// thread's radius at the angle whose `cos` puts it there, by fixed-point steps
+    /// until the angle repeats (the radius changes by the helix only: each step
+    /// shrinks the error by about `x / rho^2 * dr/dtheta`, 0.004 at x = 5 mm; a sheet's
+    /// `±SHEET_DIFF_MM` repeats after three or four).
     fn surface_point(&self, side: &Side, z: f64, x: f64) -> V3 {
         let mut rho = self
             .thread
             .radius(z, side.sign * std::f64::consts::FRAC_PI_2)
             .0;
-        let mut theta = 0.0;
-        for _ in 0..4 {
-            theta = side.sign * (std::f64::consts::FRAC_PI_2 - (x / rho).clamp(-1.0, 1.0).asin());
+        let mut theta = f64::NAN;
+        for _ in 0..MAX_SURFACE_STEPS {
+            let next =
+                side.sign * (std::f64::consts::FRAC_PI_2 - (x / rho).clamp(-1.0, 1.0).asin());
+            if next == theta {
+                break;
+            }
+            theta = next;
             rho = self.thread.radius(z, theta).0;
         }
         V3::new(rho * theta.cos(), rho * theta.sin(), z)
@@ -273,9 +300,9 @@ fn band_samples(rig: &Rig, side: &Side, z: &[f64], pts: &[StripePoint]) -> Vec<O
                 return None;
             }
             let s3 = [
-                rig.surface_point(side, zk, -h),
+                rig.surface_point(side, zk, rig.sheet_x - h),
                 V3::new(p.real_mm[0], p.real_mm[1], p.real_mm[2]),
-                rig.surface_point(side, zk, h),
+                rig.surface_point(side, zk, rig.sheet_x + h),
             ];
             let q = [img(&s3[0])?, p.px, img(&s3[2])?];
             Some((s3, q))
@@ -707,7 +734,7 @@ pub fn render_internal(s: &InternalScene) -> Result<(GrayImage, InternalTruth), 
         root_radius_mm: t.root_radius(),
         pitch_radius_mm: t.pitch_radius,
         prism_radius_mm: rig.prism_radius,
-        rig: RigTruth::of(&rig, ([1.0, 0.0, 0.0], 0.0)),
+        rig: RigTruth::of(&rig, ([1.0, 0.0, 0.0], rig.sheet_x)),
         sides,
         visible_points,
     };
@@ -715,7 +742,7 @@ pub fn render_internal(s: &InternalScene) -> Result<(GrayImage, InternalTruth), 
 }
 
 /// Backward trace of pixel `(u, v)` through the mirror of side `side` (0 left, 1
-/// right): the point where the reflected camera ray meets the laser plane `X = 0`
+/// right): the point where the reflected camera ray meets the laser plane `X = e`
 /// (seed Eq. (4)-(6) and the un-mirroring of Eq. (8), in the equivalent real-space
 /// form: intersecting the virtual ray with the virtual laser plane and reflecting back
 /// gives the same point). `None` if the ray misses the prism face. For a pixel on the
@@ -731,7 +758,7 @@ pub fn trace_pixel(s: &InternalScene, side: usize, u: f64, v: f64) -> Option<V3>
         return None;
     }
     let dr = sd.mirror.reflect_dir(&d);
-    let laser = Plane::through(V3::zeros(), V3::x());
+    let laser = Plane::through(V3::new(rig.sheet_x, 0.0, 0.0), V3::x());
     let tl = laser.intersect(&m, &dr)?;
     Some(m + dr * tl)
 }

@@ -334,3 +334,52 @@ fn a_rotation_shifts_the_profile_along_the_axis_and_a_full_turn_changes_nothing(
     assert_eq!(img_a.as_raw(), img_b.as_raw());
     assert!(args(&["--rotation-deg", "inf"]).is_err());
 }
+
+/// `axis_offset_mm`: the stripe is the helicoid's section by the plane `X = e`. Every
+/// truth point lies in that plane and on the thread surface, tracing back through the
+/// offset rig finds it, and each side's profile is the axial profile moved along the
+/// axis by the closed form `± P asin(e / rho) / (2 pi)` (the side at `theta = -90 deg +
+/// asin(e / rho)` and the one at `+90 deg - asin(e / rho)`) on the cone of the
+/// sampled `z`.
+#[test]
+fn an_offset_sheet_cuts_the_helicoid_off_its_axis() {
+    let e = 2.5;
+    let s = InternalScene {
+        axis_offset_mm: e,
+        ..small_scene()
+    };
+    let (_, t) = render(&s);
+    let thread = s.validate().unwrap();
+    let p_mm = 25.4 / s.tpi;
+    let mut n = 0;
+    for (k, sd) in t.sides.iter().enumerate() {
+        let sign = if k == 0 { -1.0 } else { 1.0 };
+        for p in sd.points.iter().filter(|p| p.visible).step_by(5) {
+            let [x, y, z] = p.real_mm;
+            assert!((x - e).abs() < 1e-12, "side {k}: x {x}");
+            let rho = x.hypot(y);
+            let (r, _) = thread.radius(z, y.atan2(x));
+            assert!(
+                (rho - r).abs() < 1e-9,
+                "side {k}: off the surface by {}",
+                rho - r
+            );
+            // The same radius as the axial section's at z shifted along the axis.
+            let shift = -sign * p_mm * (e / rho).asin() / (2.0 * std::f64::consts::PI);
+            // (the cone's radius is that at z: the form moves, the cone does not).
+            let (r_axial, _) = thread.radius(z - shift, sign * std::f64::consts::FRAC_PI_2);
+            let r_axial = r_axial + 0.5 * s.taper * shift;
+            assert!((r_axial - r).abs() < 1e-9, "side {k}: {r_axial} vs {r}");
+            let q = trace_pixel(&s, k, p.px[0], p.px[1]).unwrap();
+            assert!((q - V3::from(p.real_mm)).norm() < 1e-9);
+            n += 1;
+        }
+    }
+    assert!(n > 100, "{n} points checked");
+    assert_eq!(t.rig.laser_plane, ([1.0, 0.0, 0.0], e));
+    let bad = InternalScene {
+        axis_offset_mm: 6.0,
+        ..small_scene()
+    };
+    assert!(matches!(bad.validate(), Err(InternalError::Rig(_))));
+}
