@@ -65,6 +65,8 @@ pub struct SweepOptics {
     /// Whether the host corrects the centres for the blur (the truth rig's
     /// `psf_sigma_px`, PSF-model frames only); `false`: as before issue 19.
     pub deblur: bool,
+    /// The laser plane off the coupling's axis (mm; `axis_offset_mm` of the scene).
+    pub axis_offset_mm: f64,
 }
 
 impl Default for SweepOptics {
@@ -74,6 +76,7 @@ impl Default for SweepOptics {
             model: StripeModel::Psf,
             blur_px: (0.6, 1.5),
             deblur: true,
+            axis_offset_mm: 0.0,
         }
     }
 }
@@ -86,11 +89,13 @@ impl SweepOptics {
             model: StripeModel::Distance,
             blur_px: (0.6, 1.0),
             deblur: true,
+            axis_offset_mm: 0.0,
         }
     }
 
     /// From the sweep examples' arguments: `model=distance|psf` (distance: blur
-    /// 0.6-1.0 unless given), `blur=LO-HI`, `nodeblur` (no blur correction).
+    /// 0.6-1.0 unless given), `blur=LO-HI`, `nodeblur` (no blur correction),
+    /// `offset=MM` (the laser plane off the coupling's axis).
     pub fn from_args(args: &[String]) -> Self {
         let mut o = match args.iter().find_map(|a| a.strip_prefix("model=")) {
             Some("distance") => SweepOptics::distance(),
@@ -104,6 +109,12 @@ impl SweepOptics {
             o.blur_px = (lo, hi);
         }
         o.deblur = !args.iter().any(|a| a == "nodeblur");
+        if let Some(e) = args
+            .iter()
+            .find_map(|a| a.strip_prefix("offset=")?.parse().ok())
+        {
+            o.axis_offset_mm = e;
+        }
         o
     }
 }
@@ -123,6 +134,7 @@ pub fn frame_with(
         let (lo, hi) = optics.blur_px;
         scene.blur_px = lo + (scene.blur_px - 0.6) / 0.4 * (hi - lo);
         scene.sheet_mm = scene.stripe_width_px * DEFAULT_SHEET_MM / 1.33;
+        scene.axis_offset_mm = optics.axis_offset_mm;
         let (img, truth) = render_internal(&scene).expect("sweep scenes are valid");
         if stripes_in_view(&truth, FRAME_MARGIN_PX) {
             return (scene, img, truth);
