@@ -87,11 +87,11 @@
 //! width. Noise is seeded and reproducible.
 
 pub mod calib;
-pub mod cli;
 pub mod geometry;
 pub mod optics;
 pub mod render;
 pub mod step_block;
+pub mod stripe_truth;
 pub mod thread;
 
 #[cfg(test)]
@@ -108,8 +108,12 @@ pub use thread::{Feature, MM_PER_INCH, RoundThread};
 /// default `stripe_width_px`).
 pub const DEFAULT_SHEET_MM: f64 = 0.075;
 
+/// Largest `axis_offset_mm` (mm): a clamp that misses the axis by more than this is
+/// not a set-up the method is for.
+pub const MAX_AXIS_OFFSET_MM: f64 = 5.0;
+
 /// How the stripe image is formed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StripeModel {
     /// A Gaussian of the pixel's distance to the projected centre line, sigma
@@ -160,15 +164,13 @@ pub enum InternalError {
 /// API 5B tubing couplings the seed measures (section 5.1: 2-7/8 in and 3-1/2 in,
 /// 8 round, i.e. EUE). `r` is the pitch radius at the prism's top edge, from the upset
 /// pipe OD minus one thread height (an assumption: the seed gives no diameters).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Coupling {
     /// 2-7/8 in EUE tubing coupling (upset OD 3.094 in).
     #[serde(rename = "2-7/8")]
-    #[value(name = "2-7/8")]
     Tubing2_7_8,
     /// 3-1/2 in EUE tubing coupling (upset OD 3.750 in).
     #[serde(rename = "3-1/2")]
-    #[value(name = "3-1/2")]
     Tubing3_1_2,
 }
 
@@ -208,6 +210,14 @@ pub struct InternalScene {
     pub r_mm: Option<f64>,
     /// Feed depth: the coupling face is at `Z = dz` (prism top edge at `Z = 0`).
     pub dz_mm: f64,
+    /// How far the laser plane (and the whole rig with it: camera, laser, prism) sits
+    /// off the coupling's axis, along `X` (mm; 0: the clamp's ideal, the axis in the
+    /// plane, seed 5.1). The stripe is then the section of the helicoid by the plane
+    /// `X = axis_offset_mm`, not the axial section: each side sees its surface
+    /// `asin(e / rho)` round from the axial plane, its profile shifted `P asin(e /
+    /// rho) / (2 pi)` along the axis, the two sides in opposite directions. The truth
+    /// stays the axial section's.
+    pub axis_offset_mm: f64,
     /// Threads per inch.
     pub tpi: f64,
     /// Taper on the diameter (1/16).
@@ -286,6 +296,7 @@ impl Default for InternalScene {
             coupling: Coupling::Tubing2_7_8,
             r_mm: None,
             dz_mm: 20.0,
+            axis_offset_mm: 0.0,
             tpi: 8.0,
             taper: 1.0 / 16.0,
             half_angle_deg: 30.0,
@@ -394,6 +405,9 @@ impl InternalScene {
         }
         if self.dz_mm < 0.0 || self.dz_mm >= self.l_mm {
             return rig("dz must be within 0..l");
+        }
+        if !(self.axis_offset_mm.is_finite() && self.axis_offset_mm.abs() <= MAX_AXIS_OFFSET_MM) {
+            return rig("axis offset must be within -5..=5 mm");
         }
         if self.prism_radius_mm.is_some_and(|p| p <= 0.0) {
             return rig("prism radius must be > 0");

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 
-use super::{Coupling, InternalError, InternalScene, render_internal};
+use crate::internal::{Coupling, InternalError, InternalScene, render_internal};
 
 /// `threadcam-sim render-internal`: one frame of the laser stripes through the prism.
 #[derive(Debug, Clone, clap::Args)]
@@ -37,6 +37,11 @@ pub struct RenderInternalArgs {
     /// Feed depth dz: the coupling face is at Z = dz (mm). Default 20.
     #[arg(long, value_name = "MM")]
     pub dz_mm: Option<f64>,
+    /// The laser plane (and the rig) off the coupling's axis along X (mm, within
+    /// +-5): the stripe is the helicoid's section off the axis, the truth the axial
+    /// section's. Default 0 (the clamp's ideal).
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
+    pub axis_offset_mm: Option<f64>,
     /// Threads per inch. Default 8.
     #[arg(long, value_name = "TPI")]
     pub tpi: Option<f64>,
@@ -89,7 +94,7 @@ pub struct RenderInternalArgs {
     /// hypot(--stripe-width-px, --blur-px): no curvature shift, for comparison).
     /// Default psf; a `--scene` file without the key: distance.
     #[arg(long, value_enum)]
-    pub stripe_model: Option<super::StripeModel>,
+    pub stripe_model: Option<crate::internal::StripeModel>,
     /// Laser sheet thickness, Gaussian sigma (mm; the psf model). Default 0.075.
     #[arg(long, value_name = "MM")]
     pub sheet_mm: Option<f64>,
@@ -155,7 +160,7 @@ impl RenderInternalArgs {
             // The command line renders with the optics unless told otherwise (module
             // doc of `internal`, "Image formation").
             None => InternalScene {
-                stripe_model: super::StripeModel::Psf,
+                stripe_model: crate::internal::StripeModel::Psf,
                 ..InternalScene::default()
             },
         };
@@ -170,6 +175,7 @@ impl RenderInternalArgs {
         set!(
             coupling,
             dz_mm,
+            axis_offset_mm,
             tpi,
             phase_mm,
             h_mm,
