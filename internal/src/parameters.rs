@@ -321,7 +321,7 @@ pub struct InternalMeasurement {
     /// Its standard error (mm).
     pub tooth_height_se_mm: f64,
     /// The blur bias's standard uncertainty (mm, k = 1; [`super::uncertainty`]): 0 as
-    /// [`measure`] gives it, set by [`super::pipeline::measure_grey`] when the rig has a
+    /// [`measure`] gives it, set by [`super::measure::measure_grey`] when the rig has a
     /// PSF.
     pub tooth_height_blur_u_mm: f64,
     /// Pitch diameter (mm) at the middle of the measured length: twice the mean of

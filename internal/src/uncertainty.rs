@@ -34,7 +34,7 @@
 //! on frame 11), so the JSON names the basis it used ([`BlurBasis::WholeCorrection`]).
 //!
 //! The device's column centroids are not corrected (the column rule overcorrects,
-//! [`super::pipeline::measure_grey`]); their bias lies between none and the column
+//! [`super::measure::measure_grey`]); their bias lies between none and the column
 //! rule's correction `c`, so the term is that interval's standard deviation about
 //! zero, `|c| / sqrt(3)` (a rectangular distribution on `[0, c]`: mean `c/2`, variance
 //! `c^2/12`, second moment `c^2/3`).
