@@ -324,6 +324,12 @@ pub struct InternalMeasurement {
     /// [`measure`] gives it, set by [`super::pipeline::measure_grey`] when the rig has a
     /// PSF.
     pub tooth_height_blur_u_mm: f64,
+    /// How far the laser plane passes from the thread's axis (mm, >= 0), from the
+    /// two sides' phase ([`Section`]); the profiles were mapped to the axial section
+    /// with it before the parameters were taken.
+    pub axis_offset_mm: f64,
+    /// Its standard error (mm; NaN: too few apexes to tell).
+    pub axis_offset_se_mm: f64,
     /// Pitch diameter (mm) at the middle of the measured length: twice the mean of
     /// the sides' pitch lines (mid of crest and root lines). Depends on the axis being
     /// in the laser plane (the clamp's job, seed 5.1).
@@ -928,6 +934,100 @@ fn pitch_fit(sides: &[SideProfile; 2], with_flanks: bool) -> Option<(f64, f64, f
     Some((x[p - 1], cov[(p - 1, p - 1)].max(0.0).sqrt(), rms))
 }
 
+/// The laser plane's section of the helicoid, when it misses the thread's axis by
+/// `e` (the clamp's error; seed 5.1 takes it as 0). The plane then meets the surface
+/// of true radius `rho` at the in-plane distance `r = sqrt(rho^2 - e^2)` from the
+/// plane's line nearest the axis (the axis the profile finds), `asin(e / rho)` round
+/// the circumference from the axial plane, on opposite sides in opposite senses; on
+/// the helicoid that moves each side's profile along the axis by `P asin(e / rho) /
+/// (2 pi)`, one side forwards and the other back, so the sides' relative phase,
+/// `P / 2` in the axial section (either hand), is off by `Delta = ± P asin(e / rho_p)
+/// / pi` at the pitch radius. The pitch of the two sides together does not see it
+/// (the sides' shifts change along the cone in opposite senses), but the radii do:
+/// tooth height and taper read long by about `e^2 / (2 rho^2)` of themselves (+2.0 um
+/// and +0.09 mm/m at e = 2 mm on the 2-7/8 in coupling; hil-sim `--axis-offset-mm`).
+///
+/// Measured: `Delta` from each side's apexes (`u - P index`, averaged), `|e| = rho_p
+/// sin(pi |Delta| / P)` with `rho_p = sqrt(r_p^2 + e^2)`. Taken off: each point
+/// `(u, r)` goes to `rho = sqrt(r^2 + e^2)`, moved along the axis by `± (Delta / 2)
+/// asin(e / rho) / asin(e / rho_p)` so that the sides' phase becomes `P / 2` (the sign
+/// needs neither the hand nor which way `e` points), and its radius given the cone's
+/// change over that move (the form moves along the cone, the cone does not). A phase
+/// error of the sides of 3 um reads as e = 0.1 mm, whose mapping changes the radii by
+/// 0.01 um.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Section {
+    /// `Delta` (mm).
+    delta_mm: f64,
+    /// `|e|` (mm).
+    e_mm: f64,
+    /// Its standard error (mm).
+    e_se_mm: f64,
+    /// `rho_p` (mm).
+    rho_p_mm: f64,
+    /// Each side's cone slope `dr/du`.
+    slopes: [f64; 2],
+}
+
+impl Section {
+    /// From the sides' apexes and the pitch `p` (mm); `None` with fewer than two
+    /// apexes on a side.
+    fn of(sides: &[SideProfile; 2], p: f64) -> Option<Section> {
+        let phase = |s: &SideProfile| -> Option<(f64, f64)> {
+            let v: Vec<f64> = s
+                .crests
+                .iter()
+                .chain(&s.roots)
+                .map(|a| a.u_mm - p * a.index)
+                .collect();
+            if v.len() < 2 {
+                return None;
+            }
+            let n = v.len() as f64;
+            let mean = v.iter().sum::<f64>() / n;
+            let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            Some((mean, var / n))
+        };
+        let (l, r) = (phase(&sides[0])?, phase(&sides[1])?);
+        let d = r.0 - l.0 - 0.5 * p;
+        let delta = d - p * (d / p).round();
+        let r_p = 0.5
+            * sides
+                .iter()
+                .map(|s| s.lines.crest_intercept_mm + s.lines.root_intercept_mm)
+                .sum::<f64>()
+            / 2.0;
+        let angle = std::f64::consts::PI * delta.abs() / p;
+        let mut rho_p = r_p;
+        let mut e = 0.0;
+        for _ in 0..4 {
+            e = rho_p * angle.sin();
+            rho_p = r_p.hypot(e);
+        }
+        let e_se = rho_p * angle.cos() * std::f64::consts::PI / p * (l.1 + r.1).sqrt();
+        (e.is_finite() && rho_p > 0.0).then_some(Section {
+            delta_mm: delta,
+            e_mm: e,
+            e_se_mm: e_se,
+            rho_p_mm: rho_p,
+            slopes: [sides[0].lines.slope, sides[1].lines.slope],
+        })
+    }
+
+    /// Side `k`'s point `[u, r]` in the plane mapped to the axial section.
+    fn to_axial(&self, k: usize, [u, r]: [f64; 2]) -> [f64; 2] {
+        let rho = r.hypot(self.e_mm);
+        let ratio = if self.e_mm > 1e-9 {
+            (self.e_mm / rho).asin() / (self.e_mm / self.rho_p_mm).asin()
+        } else {
+            self.rho_p_mm / rho
+        };
+        let sign = if k == 0 { 1.0 } else { -1.0 };
+        let du = sign * 0.5 * self.delta_mm * ratio;
+        [u + du, rho + self.slopes[k.min(1)] * du]
+    }
+}
+
 /// An orthonormal basis `(e1, e2)` of a plane's directions.
 fn plane_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     let helper = if n.x.abs() < 0.9 {
@@ -1013,7 +1113,11 @@ pub fn measure(
     if a.dot(&(-q)) < 0.0 {
         a = -a;
     }
-    let side_in = |k: usize, a: &Vector2<f64>, q: &Vector2<f64>, slope: Option<f64>| {
+    let side_in = |k: usize,
+                   a: &Vector2<f64>,
+                   q: &Vector2<f64>,
+                   slope: Option<f64>,
+                   section: Option<&Section>| {
         let m = Vector2::new(-a.y, a.x);
         let uw: Vec<[f64; 2]> = side_pts[k]
             .iter()
@@ -1021,7 +1125,13 @@ pub fn measure(
             .collect();
         let mean_w = uw.iter().map(|p| p[1]).sum::<f64>() / uw.len() as f64;
         let sign = if mean_w < 0.0 { -1.0 } else { 1.0 };
-        let ur: Vec<[f64; 2]> = uw.iter().map(|p| [p[0], sign * p[1]]).collect();
+        let ur: Vec<[f64; 2]> = uw
+            .iter()
+            .map(|p| {
+                let ur = [p[0], sign * p[1]];
+                section.map_or(ur, |s| s.to_axial(k, ur))
+            })
+            .collect();
         // d pixel / d(u, r) = J [a, sign m]; the metric is its Gram matrix, the row
         // direction weighted for column errors; the residuals' px -> mm scale is the
         // unweighted metric's.
@@ -1053,7 +1163,10 @@ pub fn measure(
             s
         })
     };
-    let mut sides = [side_in(0, &a, &q, None)?, side_in(1, &a, &q, None)?];
+    let mut sides = [
+        side_in(0, &a, &q, None, None)?,
+        side_in(1, &a, &q, None, None)?,
+    ];
     let mut iterations = 1;
     loop {
         // Pitch lines in w: w = sign (mid + b u); the axis is their bisector.
@@ -1069,10 +1182,25 @@ pub fn measure(
         a = (a + m * slope_mid).normalize();
         let slopes = [Some(l.lines.slope), Some(r.lines.slope)];
         sides = [
-            side_in(0, &a, &q, slopes[0])?,
-            side_in(1, &a, &q, slopes[1])?,
+            side_in(0, &a, &q, slopes[0], None)?,
+            side_in(1, &a, &q, slopes[1], None)?,
         ];
         iterations += 1;
+    }
+    let too_few = ProfileError::TooFewTeeth {
+        side: "both",
+        crests: sides[0].crests.len() + sides[1].crests.len(),
+        roots: sides[0].roots.len() + sides[1].roots.len(),
+    };
+    let (p0, _, _) = pitch_fit(&sides, false).ok_or(too_few.clone())?;
+    // The section off the axis: map each side to the axial section and analyse again.
+    let section = Section::of(&sides, p0);
+    if let Some(sec) = &section {
+        let slopes = [Some(sides[0].lines.slope), Some(sides[1].lines.slope)];
+        sides = [
+            side_in(0, &a, &q, slopes[0], Some(sec))?,
+            side_in(1, &a, &q, slopes[1], Some(sec))?,
+        ];
     }
     let too_few = ProfileError::TooFewTeeth {
         side: "both",
@@ -1122,6 +1250,8 @@ pub fn measure(
         tooth_height_mm: h,
         tooth_height_se_mm: h_se,
         tooth_height_blur_u_mm: 0.0,
+        axis_offset_mm: section.as_ref().map_or(0.0, |s| s.e_mm),
+        axis_offset_se_mm: section.as_ref().map_or(f64::NAN, |s| s.e_se_mm),
         pitch_diameter_mm: pitch_line(&sides[0]) + pitch_line(&sides[1]),
         pitch_diameter_at_u_mm: uc,
         axis: Axis {

@@ -695,3 +695,59 @@ fn taper_is_a_magnitude_with_a_direction() {
     ]);
     assert_eq!(code, Some(2));
 }
+
+/// Issue 19 item 5: a laser plane that misses the coupling's axis (the clamp's error;
+/// hil-sim `axis_offset_mm`) cuts the helicoid off its axis: the sides' profiles move
+/// along the axis in opposite senses and the radii read `sqrt(rho^2 - e^2)`. The pitch
+/// of the two sides together does not see it; the tooth height and the taper did
+/// (measured before the mapping, noise-free distance-model frames, truth rig: +2.0 um
+/// and +0.09 mm/m at e = 2 mm, +15.1 um and +0.55 mm/m at 5 mm). The profile finds
+/// `|e|` from the sides' phase (measured 2.0014 and 5.0031 mm, se 0.009 and 0.019) and
+/// maps the points to the axial section: then -0.52 and -0.55 um, -0.001 and +0.001
+/// mm/m, as with the plane through the axis (-0.46 um, -0.008 mm/m).
+#[test]
+fn a_laser_plane_off_the_axis_is_found_and_taken_off() {
+    let measure = |e: f64| {
+        let scene = threadcam_hil_sim::internal::InternalScene {
+            axis_offset_mm: e,
+            speckle: 0.0,
+            noise: 0.0,
+            stray: 0.0,
+            ..threadcam_hil_sim::internal::InternalScene::default()
+        };
+        let (img, truth) = threadcam_hil_sim::internal::render_internal(&scene).unwrap();
+        let rig = truth_rig(&truth);
+        let rec = Reconstructor::new(&rig).unwrap();
+        let run = threadcam_internal::measure_grey(
+            &img,
+            &rec,
+            &Extractor::Steger(StegerOptions::default()),
+            &ProfileOptions::default(),
+        )
+        .unwrap();
+        let m = run.measurement;
+        (
+            m.axis_offset_mm,
+            (m.pitch_mm - truth.pitch_mm) * 1e3,
+            (m.tooth_height_mm - truth.tooth_height_mm) * 1e3,
+            m.taper_mm_per_m - truth.taper_mm_per_m,
+        )
+    };
+    let (e0, p0, h0, t0) = measure(0.0);
+    eprintln!(
+        "e = 0: found {e0:.4} mm, pitch {p0:+.3} um, tooth height {h0:+.2} um, taper {t0:+.3} mm/m"
+    );
+    assert!(e0 < 0.05, "{e0}");
+    for e in [3.0, -3.0] {
+        let (found, p, h, t) = measure(e);
+        eprintln!(
+            "e = {e}: found {found:.4} mm, pitch {p:+.3} um, tooth height {h:+.2} um, taper {t:+.3} mm/m"
+        );
+        assert!((found - e.abs()).abs() < 0.05, "{found} vs {e}");
+        // Unmapped, e = 3 mm would read the tooth height about +5.6 um and the taper
+        // +0.22 mm/m long (the e^2 scaling of the figures measured at 2 and 5 mm).
+        assert!((h - h0).abs() < 0.5, "{h} vs {h0}");
+        assert!((t - t0).abs() < 0.02, "{t} vs {t0}");
+        assert!((p - p0).abs() < 0.05, "{p} vs {p0}");
+    }
+}

@@ -64,6 +64,11 @@ pub fn json(
             "in_view": m.lead_in_view,
         },
         "pitch_rms_um": m.pitch_rms_mm * 1e3,
+        "axis_offset": {
+            "mm": m.axis_offset_mm,
+            "se_mm": m.axis_offset_se_mm,
+            "note": "how far the laser plane passed from the thread's axis, from the two sides' phase; the profiles were mapped to the axial section with it",
+        },
         "pitch_diameter_mm": m.pitch_diameter_mm,
         "pitch_diameter_at_u_mm": m.pitch_diameter_at_u_mm,
         "axis": m.axis,
