@@ -325,7 +325,7 @@ pub struct InternalMeasurement {
     /// PSF.
     pub tooth_height_blur_u_mm: f64,
     /// How far the laser plane passes from the thread's axis (mm, >= 0), from the
-    /// two sides' phase ([`Section`]); the profiles were mapped to the axial section
+    /// two sides' phase (module `parameters`, `Section`); the profiles were mapped to the axial section
     /// with it before the parameters were taken.
     pub axis_offset_mm: f64,
     /// Its standard error (mm; NaN: too few apexes to tell).
@@ -1015,7 +1015,7 @@ impl Section {
     }
 
     /// Side `k`'s point `[u, r]` in the plane mapped to the axial section.
-    fn to_axial(&self, k: usize, [u, r]: [f64; 2]) -> [f64; 2] {
+    fn axial_point(&self, k: usize, [u, r]: [f64; 2]) -> [f64; 2] {
         let rho = r.hypot(self.e_mm);
         let ratio = if self.e_mm > 1e-9 {
             (self.e_mm / rho).asin() / (self.e_mm / self.rho_p_mm).asin()
@@ -1129,7 +1129,7 @@ pub fn measure(
             .iter()
             .map(|p| {
                 let ur = [p[0], sign * p[1]];
-                section.map_or(ur, |s| s.to_axial(k, ur))
+                section.map_or(ur, |s| s.axial_point(k, ur))
             })
             .collect();
         // d pixel / d(u, r) = J [a, sign m]; the metric is its Gram matrix, the row
