@@ -1,7 +1,7 @@
 //! The whole internal-thread measurement of one frame, in-process:
 //!
 //! ```text
-//! grey frame ─► stripe extractor (px) ─► blur correction (px, the rig's PSF: blur.rs)
+//! grey frame ─► stripe extractor (px) ─► blur correction (px, the rig's PSF: blur/)
 //!            ─► Reconstructor (mm, camera frame) ─► profile
 //! ```
 //!
@@ -374,7 +374,7 @@ pub fn measure_grey(
     let applied_forward =
         matches!(extractor, Extractor::Steger(s) if s.blur_model == BlurModel::Forward);
     // The blur correction on Steger's ridge centres only: on the device's column
-    // centroids the column rule (blur.rs) was measured to overcorrect (PSF sweep,
+    // centroids the column rule (blur/) was measured to overcorrect (PSF sweep,
     // BENCHMARKS.md: tooth height mean -2.3 um uncorrected, +7.6 um corrected).
     let raw_px = points_px;
     let (points_px, blur_correction, forward_density) = match &extraction {

@@ -4,7 +4,7 @@
 //! (`threadcam measure-step --combine`, [`super::step::combine_steps`]).
 //!
 //! ```text
-//!  frame 1 ─► measure (profile.rs) ─► Parameters ─┐
+//!  frame 1 ─► measure (parameters/) ─► Parameters ─┐
 //!  frame 2 ─► measure ─────────────► Parameters ──┼─► reject outlying frames
 //!   ...                                            │   (median ± 5 robust sigmas)
 //!  frame N ─► measure ─────────────► Parameters ──┘─► means, Type A se (below)

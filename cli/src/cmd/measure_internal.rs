@@ -32,11 +32,11 @@ pub enum ExtractorArg {
     /// in-process: what the device reports in stripe mode.
     Device,
     /// The floating-point reference: local threshold + Steger's Hessian method
-    /// (internal/src/steger.rs).
+    /// (internal/src/steger/).
     Steger,
 }
 
-/// Where Steger's sub-pixel centre comes from (`internal/src/steger.rs`, module
+/// Where Steger's sub-pixel centre comes from (`internal/src/steger/`, module
 /// doc; figures in BENCHMARKS.md).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CentreModeArg {
@@ -56,7 +56,7 @@ pub enum CentreModeArg {
 }
 
 /// How Steger's centres are corrected for the lens blur (when the rig has
-/// `psf_sigma_px`; `internal/src/blur.rs`, figures in BENCHMARKS.md, issue 19).
+/// `psf_sigma_px`; `internal/src/blur/`, figures in BENCHMARKS.md, issue 19).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BlurModelArg {
     /// The forward model of the lit band (the sheet's spread along the curve, the

@@ -11,7 +11,7 @@
 //!      all poses ─► least-squares (total) plane ─► laser_plane           [laser.rs]
 //!      per pose: stripe widths w, band factor g (board pose, laser plane)
 //!      all poses ─► w^2 = sigma_psf^2 + g^2 s^2 (least squares)
-//!               ─► psf_sigma_px, sheet_mm (issue 19 item 3)          [blur.rs]
+//!               ─► psf_sigma_px, sheet_mm (issue 19 item 3)          [psf.rs]
 //!  (c) per image: dot grid A ─► mask ─► dot grid B (target and its mirror image)
 //!                ─► poses ─► 3D dots ─► label pairing (grid symmetries)
 //!                ─► perpendicular-bisector plane (SVD over pairs)          [mirror.rs]
