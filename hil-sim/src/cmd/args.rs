@@ -175,6 +175,10 @@ pub struct SceneArgs {
     /// Additive Gaussian noise sigma (grey levels). Default 1.0.
     #[arg(long, value_name = "LEVELS")]
     pub noise: Option<f64>,
+    /// Shot noise: variance per grey level of the expected level (grey levels^2 per
+    /// grey level, 0..=10). Default 0.
+    #[arg(long, value_name = "VAR_PER_LEVEL")]
+    pub shot: Option<f64>,
     /// Vignetting: relative drop of the backlight at the corners (0..1). Default 0.08.
     #[arg(long, value_name = "FRACTION")]
     pub vignetting: Option<f64>,
@@ -276,6 +280,7 @@ impl SceneArgs {
             perspective,
             blur_px,
             noise,
+            shot,
             vignetting,
             background,
             object

@@ -29,6 +29,13 @@ pub struct BenchArgs {
     /// Noise sigma, grey levels.
     #[arg(long, default_value_t = 1.0)]
     pub noise: f64,
+    /// Shot noise: variance per grey level of the expected level (grey levels^2 per
+    /// grey level; 0.1: a sensor at 10 electrons per grey level).
+    #[arg(long, default_value_t = 0.0)]
+    pub shot: f64,
+    /// Dust grains / iron filings on the crests and flanks.
+    #[arg(long, default_value_t = 0)]
+    pub dust: u32,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
@@ -60,6 +67,15 @@ pub struct BenchReport {
     pub edge_points: u32,
     /// Static RAM of the pipeline for this width class (5480 px), bytes.
     pub pipeline_bytes: usize,
+    /// The rows (`push_row`: smoothing, pre-scan, candidates, labelling), best and
+    /// median ms. Inside a row the stages interleave; their instructions are split by
+    /// callgrind (BENCHMARKS.md, "Instructions on the desktop").
+    pub rows_ms: [f64; 2],
+    /// The end of frame (`finish`: teeth, lines, apex curves), best and median ms.
+    pub finish_ms: [f64; 2],
+    /// What the pipeline counted: candidates and why they were rejected, edge points,
+    /// components.
+    pub counters: threadcam_protocol::features::VisionCounters,
 }
 
 /// Runs the benchmark.
@@ -69,6 +85,8 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     scene.camera.height = args.height;
     scene.camera.blur_px = args.blur_px;
     scene.camera.noise = args.noise;
+    scene.camera.shot = args.shot;
+    scene.contamination.dust = args.dust;
     args.view.apply(&mut scene);
     let (img, _truth) = render(&scene)?;
     let (w, h) = img.dimensions();
@@ -83,6 +101,8 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     let mut pipeline: Box<Pipeline<5480>> = Box::new(Pipeline::new());
     let mut vision = Vision::default();
     let mut times = Vec::new();
+    let mut rows_ms = Vec::new();
+    let mut finish_ms = Vec::new();
     for _ in 0..args.repeat.max(1) {
         let t = Instant::now();
         pipeline
@@ -91,9 +111,19 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
         for (y, row) in rows.iter().enumerate() {
             pipeline.push_row(y as u16, row);
         }
+        let t_rows = t.elapsed();
         pipeline.finish(&mut vision);
-        times.push(t.elapsed().as_secs_f64() * 1e3);
+        let t_all = t.elapsed();
+        times.push(t_all.as_secs_f64() * 1e3);
+        rows_ms.push(t_rows.as_secs_f64() * 1e3);
+        finish_ms.push((t_all - t_rows).as_secs_f64() * 1e3);
     }
+    let best_median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[0], v[v.len() / 2])
+    };
+    let (rows_best, rows_median) = best_median(&mut rows_ms);
+    let (finish_best, finish_median) = best_median(&mut finish_ms);
     times.sort_by(f64::total_cmp);
     let median_ms = times[times.len() / 2];
     let report = BenchReport {
@@ -106,18 +136,25 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
         teeth: vision.teeth.len(),
         lines: vision.lines.len(),
         edge_points: vision.counters.edge_points,
+        rows_ms: [rows_best, rows_median],
+        finish_ms: [finish_best, finish_median],
+        counters: vision.counters,
         pipeline_bytes: Pipeline::<5480>::RAM_BYTES,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "{} x {} px, {} runs: median {:.2} ms/frame (best {:.2}), {:.0} Mpx/s; {} teeth, {} lines, {} edge points; pipeline state {} B",
+            "{} x {} px, {} runs: median {:.2} ms/frame (best {:.2}; rows {:.2} / {:.2}, end of frame {:.2} / {:.2}), {:.0} Mpx/s; {} teeth, {} lines, {} edge points; pipeline state {} B",
             report.width,
             report.height,
             report.repeat,
             report.median_ms,
             report.best_ms,
+            report.rows_ms[1],
+            report.rows_ms[0],
+            report.finish_ms[1],
+            report.finish_ms[0],
             report.mpx_per_s,
             report.teeth,
             report.lines,

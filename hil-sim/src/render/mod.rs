@@ -245,6 +245,13 @@ pub struct CameraParams {
     pub blur_model: BlurModel,
     /// Standard deviation of the additive Gaussian noise (grey levels). Default 1.0.
     pub noise: f64,
+    /// Shot noise: variance per grey level of the pixel's expected level (grey
+    /// levels^2 per grey level; a sensor at `1 / shot` electrons per grey level), on
+    /// top of `noise`: the pixel's Gaussian then has the variance `noise^2 + shot v`.
+    /// Default 0 (none; not written then, so existing scene and truth files stay as
+    /// they were).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub shot: f64,
     /// Vignetting: relative drop of the background level at the image corners
     /// (quadratic in the distance from the image centre). Default 0.08.
     pub vignetting: f64,
@@ -269,6 +276,14 @@ pub struct CameraParams {
     pub camera_tilt_deg: [f64; 2],
 }
 
+/// Largest [`CameraParams::shot`]: 10 grey levels^2 per grey level (0.1 electrons
+/// per grey level) is far noisier than any sensor a gauge would use.
+pub const MAX_SHOT: f64 = 10.0;
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl Default for CameraParams {
     fn default() -> Self {
         Self {
@@ -282,6 +297,7 @@ impl Default for CameraParams {
             blur_px: 1.0,
             blur_model: BlurModel::Distance,
             noise: 1.0,
+            shot: 0.0,
             vignetting: 0.08,
             background: 230.0,
             object: 20.0,
@@ -328,6 +344,9 @@ impl CameraParams {
         }
         if self.blur_px < 0.0 || self.noise < 0.0 {
             return bad("blur and noise must be >= 0");
+        }
+        if !(self.shot.is_finite() && (0.0..=MAX_SHOT).contains(&self.shot)) {
+            return bad("shot noise must be within 0..=10 grey levels^2 per grey level");
         }
         if !(0.0..1.0).contains(&self.vignetting) {
             return bad("vignetting must be within 0..1");

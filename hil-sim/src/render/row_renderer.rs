@@ -188,15 +188,23 @@ impl RowRenderer {
     pub fn render_row(&self, y: u32, out: &mut [u8]) {
         let key = noise_key(self.scene.seed);
         let noise = self.scene.camera.noise;
+        let shot = self.scene.camera.shot;
         let n = out.len().min(self.width() as usize);
         let mut pair = [0.0; 2];
         self.row_values(y, n, |i, v| {
             let mut v = v;
-            if noise > 0.0 {
+            if noise > 0.0 || shot > 0.0 {
                 if i % 2 == 0 {
                     pair = gaussian_pair(key, (i / 2) as u32, y);
                 }
-                v += noise * pair[i % 2];
+                // Read noise and, with `shot`, the photon noise of the expected level
+                // (one Gaussian of the summed variance).
+                let sigma = if shot > 0.0 {
+                    (noise * noise + shot * v.max(0.0)).sqrt()
+                } else {
+                    noise
+                };
+                v += sigma * pair[i % 2];
             }
             if let Some(o) = out.get_mut(i) {
                 // Round half up on the clamped value (v >= 0 here, so + 0.5 then truncate).

@@ -689,3 +689,40 @@ fn flat_view_is_bit_identical_to_the_old_renderer() {
         assert_eq!(fnv1a(img.as_raw()), pinned[i], "scene {i}");
     }
 }
+
+/// `shot`: each pixel's noise has the variance `noise^2 + shot v` of its expected
+/// level `v` (photon noise), measured over whole rows of backlight and of shadow
+/// against the noiseless rows (rounding adds 1/12).
+#[test]
+fn shot_noise_has_the_variance_of_the_level() {
+    let mut scene = Scene::default();
+    scene.camera.noise = 1.5;
+    scene.camera.shot = 0.4;
+    scene.camera.vignetting = 0.0;
+    let r = RowRenderer::new(&scene).unwrap();
+    let w = r.width() as usize;
+    let (mut sum, mut expected, mut n) = (0.0, 0.0, 0.0);
+    let (mut bright, mut dark) = (0, 0);
+    for y in (0..r.height()).step_by(40) {
+        let mut out = vec![0u8; w];
+        let mut lin = vec![0.0; w];
+        r.render_row(y, &mut out);
+        r.render_row_linear(y, &mut lin);
+        for (&o, &v) in out.iter().zip(&lin) {
+            // Flat levels only (not an edge), away from the clamp at 0 and 255.
+            if (v - 230.0).abs() < 0.01 || (v - 20.0).abs() < 0.01 {
+                let d = f64::from(o) - v;
+                sum += d * d;
+                expected += 1.5 * 1.5 + 0.4 * v + 1.0 / 12.0;
+                n += 1.0;
+                if v > 100.0 { bright += 1 } else { dark += 1 }
+            }
+        }
+    }
+    assert!(bright > 10_000 && dark > 10_000, "{bright} {dark}");
+    let ratio = sum / expected;
+    assert!(
+        (ratio - 1.0).abs() < 0.02,
+        "variance ratio {ratio} over {n} pixels"
+    );
+}
