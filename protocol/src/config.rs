@@ -5,7 +5,6 @@
 //! by [`Config::validate`] against the sensor before the device applies it; a rejected
 //! configuration changes nothing.
 
-use crate::error::ConfigError;
 use core::fmt;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
@@ -375,6 +374,115 @@ impl Config {
             return Err(ConfigError::StripeParamsInconsistent);
         }
         Ok(())
+    }
+}
+
+/// How long an open injected frame may wait for its next row segment, milliseconds
+/// of the device's clock. A frame that gets no `InjectBegin` / `InjectRow` for longer
+/// is abandoned (counted in the `Stats` answer's `injections_abandoned`): a host that died or
+/// stalled mid-frame cannot leave the device refusing sensor captures with
+/// [`crate::error::DeviceError::Busy`]. 5 s: longer than the host's
+/// default retry span for one request (5 attempts of 1 s), so a host that is still
+/// retrying is never cut off; a `Hello` (a new session) abandons the frame at once.
+pub const INJECT_IDLE_TIMEOUT_MS: u32 = 5_000;
+
+/// Why a configuration was rejected. A rejected configuration changes nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum ConfigError {
+    /// The region of interest is empty or reaches outside the sensor.
+    RoiOutOfSensor {
+        /// Sensor width in pixels.
+        sensor_width: u16,
+        /// Sensor height in pixels.
+        sensor_height: u16,
+    },
+    /// A region of interest narrower or lower than the vision kernels need.
+    RoiTooSmall {
+        /// Minimum width and height in pixels.
+        min: u16,
+    },
+    /// The nominal included flank angle is outside the supported range.
+    FlankAngleOutOfRange {
+        /// Given value, millidegrees.
+        value: u32,
+        /// Smallest accepted value, millidegrees.
+        min: u32,
+        /// Largest accepted value, millidegrees.
+        max: u32,
+    },
+    /// A parameter is outside its documented range (see [`crate::VisionParams`]).
+    ParameterOutOfRange {
+        /// Which parameter (a [`crate::config::Param`] index, also its name).
+        param: crate::config::Param,
+    },
+    /// A fixed threshold of 0 or 255 would classify every pixel alike.
+    ThresholdOutOfRange {
+        /// Given level.
+        level: u8,
+    },
+    /// Stripe parameters that contradict each other: the minimum peak must exceed
+    /// the threshold, the minimum width must not exceed the maximum.
+    StripeParamsInconsistent,
+}
+
+impl ConfigError {
+    /// Stable numeric code, 200..=299.
+    pub const fn code(&self) -> u16 {
+        match self {
+            ConfigError::RoiOutOfSensor { .. } => 200,
+            ConfigError::RoiTooSmall { .. } => 201,
+            ConfigError::FlankAngleOutOfRange { .. } => 202,
+            ConfigError::ParameterOutOfRange { .. } => 203,
+            ConfigError::ThresholdOutOfRange { .. } => 204,
+            ConfigError::StripeParamsInconsistent => 205,
+        }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::RoiOutOfSensor {
+                sensor_width,
+                sensor_height,
+            } => write!(
+                f,
+                "ROI is empty or outside the {sensor_width}x{sensor_height} sensor"
+            ),
+            ConfigError::RoiTooSmall { min } => {
+                write!(f, "ROI smaller than {min}x{min} px")
+            }
+            ConfigError::FlankAngleOutOfRange { value, min, max } => write!(
+                f,
+                "flank angle {} deg outside {}..={} deg",
+                Milli(*value),
+                Milli(*min),
+                Milli(*max)
+            ),
+            ConfigError::ParameterOutOfRange { param } => {
+                let (lo, hi) = param.range();
+                write!(f, "{} outside {}..={}", param.name(), lo, hi)
+            }
+            ConfigError::ThresholdOutOfRange { level } => {
+                write!(f, "fixed threshold {level} outside 1..=254")
+            }
+            ConfigError::StripeParamsInconsistent => write!(
+                f,
+                "stripe parameters inconsistent (need min_peak > threshold and \
+                 min_width <= max_width)"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+/// A millidegree value printed in degrees.
+struct Milli(u32);
+
+impl fmt::Display for Milli {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}.{:03}", self.0 / 1000, self.0 % 1000)
     }
 }
 

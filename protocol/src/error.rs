@@ -3,6 +3,7 @@
 //! The codes are part of the protocol: a host script may match on them. Never reuse or
 //! renumber a code; add new ones at the end of their range.
 
+pub use crate::config::ConfigError;
 use crate::config::Roi;
 use core::fmt;
 use postcard::experimental::max_size::MaxSize;
@@ -84,106 +85,6 @@ impl fmt::Display for FrameError {
 }
 
 impl core::error::Error for FrameError {}
-
-/// Why a configuration was rejected. A rejected configuration changes nothing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
-pub enum ConfigError {
-    /// The region of interest is empty or reaches outside the sensor.
-    RoiOutOfSensor {
-        /// Sensor width in pixels.
-        sensor_width: u16,
-        /// Sensor height in pixels.
-        sensor_height: u16,
-    },
-    /// A region of interest narrower or lower than the vision kernels need.
-    RoiTooSmall {
-        /// Minimum width and height in pixels.
-        min: u16,
-    },
-    /// The nominal included flank angle is outside the supported range.
-    FlankAngleOutOfRange {
-        /// Given value, millidegrees.
-        value: u32,
-        /// Smallest accepted value, millidegrees.
-        min: u32,
-        /// Largest accepted value, millidegrees.
-        max: u32,
-    },
-    /// A parameter is outside its documented range (see [`crate::VisionParams`]).
-    ParameterOutOfRange {
-        /// Which parameter (a [`crate::config::Param`] index, also its name).
-        param: crate::config::Param,
-    },
-    /// A fixed threshold of 0 or 255 would classify every pixel alike.
-    ThresholdOutOfRange {
-        /// Given level.
-        level: u8,
-    },
-    /// Stripe parameters that contradict each other: the minimum peak must exceed
-    /// the threshold, the minimum width must not exceed the maximum.
-    StripeParamsInconsistent,
-}
-
-impl ConfigError {
-    /// Stable numeric code, 200..=299.
-    pub const fn code(&self) -> u16 {
-        match self {
-            ConfigError::RoiOutOfSensor { .. } => 200,
-            ConfigError::RoiTooSmall { .. } => 201,
-            ConfigError::FlankAngleOutOfRange { .. } => 202,
-            ConfigError::ParameterOutOfRange { .. } => 203,
-            ConfigError::ThresholdOutOfRange { .. } => 204,
-            ConfigError::StripeParamsInconsistent => 205,
-        }
-    }
-}
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ConfigError::RoiOutOfSensor {
-                sensor_width,
-                sensor_height,
-            } => write!(
-                f,
-                "ROI is empty or outside the {sensor_width}x{sensor_height} sensor"
-            ),
-            ConfigError::RoiTooSmall { min } => {
-                write!(f, "ROI smaller than {min}x{min} px")
-            }
-            ConfigError::FlankAngleOutOfRange { value, min, max } => write!(
-                f,
-                "flank angle {} deg outside {}..={} deg",
-                Milli(*value),
-                Milli(*min),
-                Milli(*max)
-            ),
-            ConfigError::ParameterOutOfRange { param } => {
-                let (lo, hi) = param.range();
-                write!(f, "{} outside {}..={}", param.name(), lo, hi)
-            }
-            ConfigError::ThresholdOutOfRange { level } => {
-                write!(f, "fixed threshold {level} outside 1..=254")
-            }
-            ConfigError::StripeParamsInconsistent => write!(
-                f,
-                "stripe parameters inconsistent (need min_peak > threshold and \
-                 min_width <= max_width)"
-            ),
-        }
-    }
-}
-
-impl core::error::Error for ConfigError {}
-
-/// A millidegree value printed in degrees.
-struct Milli(u32);
-
-impl fmt::Display for Milli {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}.{:03}", self.0 / 1000, self.0 % 1000)
-    }
-}
 
 /// Why an injected frame's size was refused ([`DeviceError::FrameSizeInvalid`]),
 /// with what the device expected.
@@ -354,7 +255,7 @@ impl fmt::Display for DeviceError {
                 f,
                 "device busy with an injected frame (it is abandoned by InjectAbort, a new \
                  session's Hello, or {} ms without a row)",
-                crate::message::INJECT_IDLE_TIMEOUT_MS
+                crate::config::INJECT_IDLE_TIMEOUT_MS
             ),
             DeviceError::NoStripePoints { frame_id, last } => write!(
                 f,
@@ -375,3 +276,56 @@ impl fmt::Display for DeviceError {
 }
 
 impl core::error::Error for DeviceError {}
+
+/// Frames dropped by kind, and frames accepted. Counters saturate at `u32::MAX`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct LinkCounters {
+    /// Frames that decoded to a message.
+    pub frames_ok: u32,
+    /// [`FrameError::Crc`].
+    pub crc: u32,
+    /// [`FrameError::TooLong`].
+    pub too_long: u32,
+    /// [`FrameError::Cobs`].
+    pub cobs: u32,
+    /// [`FrameError::TooShort`].
+    pub too_short: u32,
+    /// [`FrameError::Malformed`].
+    pub malformed: u32,
+    /// [`FrameError::UnknownVariant`].
+    pub unknown_variant: u32,
+}
+
+impl LinkCounters {
+    /// Counts one dropped frame of the kind of `e`.
+    pub fn record(&mut self, e: &FrameError) {
+        let c = match e {
+            FrameError::Crc { .. } => &mut self.crc,
+            FrameError::TooLong { .. } => &mut self.too_long,
+            FrameError::Cobs => &mut self.cobs,
+            FrameError::TooShort { .. } => &mut self.too_short,
+            FrameError::Malformed => &mut self.malformed,
+            FrameError::UnknownVariant { .. } => &mut self.unknown_variant,
+        };
+        *c = c.saturating_add(1);
+    }
+
+    /// Counts one good frame.
+    pub fn record_ok(&mut self) {
+        self.frames_ok = self.frames_ok.saturating_add(1);
+    }
+
+    /// All dropped frames.
+    pub fn errors(&self) -> u32 {
+        [
+            self.crc,
+            self.too_long,
+            self.cobs,
+            self.too_short,
+            self.malformed,
+            self.unknown_variant,
+        ]
+        .iter()
+        .fold(0u32, |a, &b| a.saturating_add(b))
+    }
+}

@@ -10,6 +10,7 @@
 //! counted in its [`LinkCounters`] by kind.
 
 use crate::error::FrameError;
+pub use crate::error::LinkCounters;
 use crate::message::{Request, RequestBody, Response, ResponseBody};
 use postcard::experimental::max_size::MaxSize;
 use postcard::ser_flavors::{Cobs, Slice, crc::CrcModifier};
@@ -48,59 +49,6 @@ const _: () = assert!(
     <crate::StripePage as MaxSize>::POSTCARD_MAX_SIZE
         <= <crate::Features as MaxSize>::POSTCARD_MAX_SIZE
 );
-
-/// Frames dropped by kind, and frames accepted. Counters saturate at `u32::MAX`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
-pub struct LinkCounters {
-    /// Frames that decoded to a message.
-    pub frames_ok: u32,
-    /// [`FrameError::Crc`].
-    pub crc: u32,
-    /// [`FrameError::TooLong`].
-    pub too_long: u32,
-    /// [`FrameError::Cobs`].
-    pub cobs: u32,
-    /// [`FrameError::TooShort`].
-    pub too_short: u32,
-    /// [`FrameError::Malformed`].
-    pub malformed: u32,
-    /// [`FrameError::UnknownVariant`].
-    pub unknown_variant: u32,
-}
-
-impl LinkCounters {
-    /// Counts one dropped frame of the kind of `e`.
-    pub fn record(&mut self, e: &FrameError) {
-        let c = match e {
-            FrameError::Crc { .. } => &mut self.crc,
-            FrameError::TooLong { .. } => &mut self.too_long,
-            FrameError::Cobs => &mut self.cobs,
-            FrameError::TooShort { .. } => &mut self.too_short,
-            FrameError::Malformed => &mut self.malformed,
-            FrameError::UnknownVariant { .. } => &mut self.unknown_variant,
-        };
-        *c = c.saturating_add(1);
-    }
-
-    /// Counts one good frame.
-    pub fn record_ok(&mut self) {
-        self.frames_ok = self.frames_ok.saturating_add(1);
-    }
-
-    /// All dropped frames.
-    pub fn errors(&self) -> u32 {
-        [
-            self.crc,
-            self.too_long,
-            self.cobs,
-            self.too_short,
-            self.malformed,
-            self.unknown_variant,
-        ]
-        .iter()
-        .fold(0u32, |a, &b| a.saturating_add(b))
-    }
-}
 
 /// The output buffer is too small for the message (cannot happen with a buffer of
 /// [`MAX_ENCODED_FRAME_LEN`] bytes and a valid message).

@@ -9,9 +9,9 @@
 //! captures started by the trigger input are sent as events under [`EVENT_ID`] too.
 
 use crate::config::Config;
+use crate::error::LinkCounters;
 use crate::error::{DeviceError, FrameError};
 use crate::features::{Features, StripePage};
-use crate::frame::LinkCounters;
 use core::fmt;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -25,14 +25,7 @@ pub const EVENT_ID: u32 = 0;
 /// 5480 px grey row needs only two segments.
 pub const MAX_ROW_SEGMENT_BYTES: usize = 4096;
 
-/// How long an open injected frame may wait for its next row segment, milliseconds
-/// of the device's clock. A frame that gets no `InjectBegin` / `InjectRow` for longer
-/// is abandoned (counted in [`Stats::injections_abandoned`]): a host that died or
-/// stalled mid-frame cannot leave the device refusing sensor captures with
-/// [`DeviceError::Busy`]. 5 s: longer than the host's
-/// default retry span for one request (5 attempts of 1 s), so a host that is still
-/// retrying is never cut off; a `Hello` (a new session) abandons the frame at once.
-pub const INJECT_IDLE_TIMEOUT_MS: u32 = 5_000;
+pub use crate::config::INJECT_IDLE_TIMEOUT_MS;
 
 /// Length of [`Info::board`] in bytes.
 pub const BOARD_NAME_LEN: usize = 24;
