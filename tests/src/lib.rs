@@ -1,5 +1,4 @@
-//! Shared pieces of threadcam's end-to-end tests and sweeps. The tests themselves live
-//! in `tests/`; the full accuracy sweep is `examples/measure_sweep.rs`.
+#![doc = include_str!("../README.md")]
 
 pub mod calib_internal;
 pub mod extractors;
