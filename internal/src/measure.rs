@@ -389,14 +389,17 @@ pub fn measure_grey(
     let blur_budget = match (&extraction, rec.rig().psf_sigma_px) {
         (_, None) => None,
         (Some(e), Some(_)) => tooth_height(&raw_px).map(|raw| {
-            let other = if applied_forward {
+            // The rule the correction applied (forward asked for but no density, as in
+            // the Hessian mode: the local rule).
+            let forward_used = blur_correction.is_some_and(|c| c.model == BlurModel::Forward);
+            let other = if forward_used {
                 None
             } else {
                 forward_density
                     .as_deref()
                     .and_then(|d| tooth_height(&ridge(&raw_px, e, Some(d)).0))
             };
-            BlurBudget::ridge(raw, measurement.tooth_height_mm, other, applied_forward)
+            BlurBudget::ridge(raw, measurement.tooth_height_mm, other, forward_used)
         }),
         (None, Some(_)) => column_budget(&raw_px, rec, opt, measurement.tooth_height_mm),
     };
