@@ -180,6 +180,25 @@ fn exit_code(e: &anyhow::Error) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::CommandFactory;
+
+    /// Every subcommand's long help, as `threadcam CMD --help` prints it, is plain text:
+    /// no rustdoc link syntax leaks from a doc comment into it.
+    #[test]
+    fn help_texts_have_no_rustdoc_links() {
+        let mut cli = Cli::command();
+        cli.build();
+        for sub in cli.get_subcommands_mut() {
+            let help = sub.render_long_help().to_string();
+            for bad in ["[`", "`]"] {
+                assert!(
+                    !help.contains(bad),
+                    "{}: help contains {bad}:\n{help}",
+                    sub.get_name()
+                );
+            }
+        }
+    }
 
     #[test]
     fn a_cause_is_said_once() {

@@ -79,3 +79,27 @@ fn main() -> std::process::ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    /// Every subcommand's long help, as `threadcam-sim CMD --help` prints it, is plain
+    /// text: no rustdoc link syntax leaks from a doc comment into it.
+    #[test]
+    fn help_texts_have_no_rustdoc_links() {
+        let mut cli = Cli::command();
+        cli.build();
+        for sub in cli.get_subcommands_mut() {
+            let help = sub.render_long_help().to_string();
+            for bad in ["[`", "`]"] {
+                assert!(
+                    !help.contains(bad),
+                    "{}: help contains {bad}:\n{help}",
+                    sub.get_name()
+                );
+            }
+        }
+    }
+}

@@ -63,7 +63,8 @@ fn main() {
         included_angle_mdeg: v.flank_angle_mdeg,
         thred1_q8: v.dedo_thred1_q8,
         thred2_q8: v.dedo_thred2_q8,
-        axes: [true, false],
+        // The classes of the axis direction the thread is drawn in.
+        axes: [axis_deg.abs() < 45.0, axis_deg.abs() >= 45.0],
         gate_mdeg: v.inclination_tolerance_mdeg,
         edge_threshold: threshold,
     };
@@ -87,7 +88,7 @@ fn main() {
         let Some((_, points)) = stage.push_row(row, &mut counters) else {
             continue;
         };
-        for q in points.iter().filter(|q| q.class < 4) {
+        for q in points.iter().filter(|q| q.class % 6 < 4) {
             let (ix, iy) = (
                 f64::from(q.x_q8) / 256.0 - cx,
                 cy - f64::from(q.y_q8) / 256.0,
@@ -127,19 +128,34 @@ fn main() {
             errors.len()
         );
     }
-    // Trimmed by count in streaming order (what a device could do): the first and
-    // last `h` points of each flank left out.
-    for h in [2usize, 3, 4, 5] {
-        let errors: Vec<f64> = flanks
-            .values()
-            .filter(|pts| pts.len() > 2 * h + 5)
-            .filter_map(|pts| half_angle_error(&pts[h..pts.len() - h], 0.0, 1.0))
-            .collect();
-        let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
-        println!(
-            "first and last {h} points left out: mean half-angle error {mean:+.4} deg over {} flanks",
-            errors.len()
-        );
+    // Trimmed by count in streaming order (what the device does): the first and last
+    // `h` points of each flank left out.
+    // The same with each flank's points in order along it (by radius), which is the
+    // streaming order only where a row holds one point of the flank.
+    for along in [false, true] {
+        for h in [2usize, 3, 4, 5] {
+            let errors: Vec<f64> = flanks
+                .values()
+                .filter(|pts| pts.len() > 2 * h + 5)
+                .filter_map(|pts| {
+                    let mut pts = pts.clone();
+                    if along {
+                        pts.sort_by(|a, b| a.1.total_cmp(&b.1));
+                    }
+                    half_angle_error(&pts[h..pts.len() - h], 0.0, 1.0)
+                })
+                .collect();
+            let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+            let order = if along {
+                "along the flank"
+            } else {
+                "in row order"
+            };
+            println!(
+                "first and last {h} points {order} left out: mean half-angle error {mean:+.4} deg over {} flanks",
+                errors.len()
+            );
+        }
     }
     println!("height  left residual (n)   right residual (n), px into the material");
     let mean = |b: (f64, u32)| {

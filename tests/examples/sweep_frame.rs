@@ -3,9 +3,15 @@
 //!
 //! ```sh
 //! cargo run --release -p threadcam-tests --example sweep_frame -- I [--png OUT.png]
+//! CLEAN=1 FLAT=1 PSF=1 BLUR=0.8 NOISE=0 cargo run --release -p threadcam-tests --example sweep_frame -- 21
 //! ```
+//!
+//! The scene can be changed to find what an error comes from: `CLEAN=1` no
+//! contamination, `NOISE=X` the read noise, `BLUR=X` the blur (px), `AXIS=DEG` the axis angle in the image, `FLAT=1` the flat
+//! axial-section view (measured planar), `PSF=1` the true 2-D blur
+//! (`BlurModel::Psf`).
 
-use threadcam_hil_sim::render::render;
+use threadcam_hil_sim::render::{BlurModel, View, render};
 use threadcam_host::measure::measure_grey_with;
 use threadcam_protocol::AxisMode;
 use threadcam_tests::sweep::{Sensor, errors, frame_scene, truth_helix, truth_mapping};
@@ -13,7 +19,29 @@ use threadcam_tests::sweep::{Sensor, errors, frame_scene, truth_helix, truth_map
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let i: u32 = args.first().and_then(|a| a.parse().ok()).unwrap_or(0);
-    let scene = frame_scene(i, Sensor::SEED);
+    let mut scene = frame_scene(i, Sensor::SEED);
+    let env = |k: &str| std::env::var(k).ok();
+    let num = |k: &str| env(k).and_then(|v| v.parse::<f64>().ok());
+    if env("CLEAN").is_some() {
+        scene.contamination.dust = 0;
+        scene.contamination.oil = 0;
+        scene.contamination.particles = 0;
+    }
+    if let Some(n) = num("NOISE") {
+        scene.camera.noise = n;
+    }
+    if let Some(b) = num("BLUR") {
+        scene.camera.blur_px = b;
+    }
+    if let Some(a) = num("AXIS") {
+        scene.camera.axis_angle_deg = a;
+    }
+    if env("FLAT").is_some() {
+        scene.camera.view = View::Flat;
+    }
+    if env("PSF").is_some() {
+        scene.camera.blur_model = BlurModel::Psf;
+    }
     let (img, truth) = render(&scene).expect("valid scene");
     if let Some(p) = args.iter().position(|a| a == "--png") {
         img.save(&args[p + 1]).expect("png written");

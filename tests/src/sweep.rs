@@ -22,7 +22,7 @@
 
 use crate::stats::{Mix, Stat, stat};
 use serde::Serialize;
-use threadcam_hil_sim::render::{Scene, Truth, View, render};
+use threadcam_hil_sim::render::{BlurModel, Scene, Truth, View, render};
 use threadcam_host::calib::{Calibration, WorldMap};
 use threadcam_host::measure::{
     Estimate, HelixOptions, Mapping, Measurement, ThreadHand, measure_grey_with,
@@ -239,7 +239,16 @@ pub fn run_frame(i: u32, sensor: Sensor) -> FrameErrors {
 /// Renders and measures sweep frame `i`; `planar`: as a flat object (the outline taken
 /// for the axial section, the method before issue 17), for the uncorrected figures.
 pub fn run_frame_as(i: u32, sensor: Sensor, planar: bool) -> FrameErrors {
-    let scene = frame_scene(i, sensor);
+    run_frame_blurred(i, sensor, planar, BlurModel::Distance)
+}
+
+/// [`run_frame_as`] with the renderer's blur model chosen: [`BlurModel::Psf`] forms the
+/// image as the lens does (the outline convolved with the PSF, exact at corners and
+/// narrow roots; about 30 s of CPU for a full frame), [`BlurModel::Distance`] is the
+/// sweep's default (exact for straight edges only).
+pub fn run_frame_blurred(i: u32, sensor: Sensor, planar: bool, blur: BlurModel) -> FrameErrors {
+    let mut scene = frame_scene(i, sensor);
+    scene.camera.blur_model = blur;
     let (img, truth) = render(&scene).expect("sweep scenes are valid");
     let helix = HelixOptions {
         planar,

@@ -10,9 +10,8 @@
 //!
 //! Asserts the issue's targets on the 95th percentile |error| (nearest rank over the
 //! eight frames, i.e. the largest) against the axial-section truth: pitch <= 0.25 um,
-//! major, minor and pitch diameter <= 2 um, every parameter of every frame measured;
-//! the included angle's 0.03 deg on the frames with at least 100 px per pitch (it is
-//! missed below, see the test). The full sweep (36 frames at 5480 x 3648) is `cargo
+//! major, minor and pitch diameter <= 2 um, included angle <= 0.03 deg, every
+//! parameter of every frame measured. The full sweep (36 frames at 5480 x 3648) is `cargo
 //! run --release -p threadcam-tests --example measure_sweep -- 36`; its figures are in
 //! BENCHMARKS.md. Figures are printed (`cargo test --test measure_sweep --
 //! --nocapture`).
@@ -27,9 +26,6 @@ const REDUCED: Sensor = Sensor {
 
 /// The frames (module doc).
 const FRAMES: [u32; 8] = [0, 2, 3, 6, 7, 13, 21, 26];
-
-/// Frames with at least this many pixels per pitch are held to the angle target.
-const ANGLE_MIN_PX_PER_PITCH: f64 = 100.0;
 
 #[test]
 fn reduced_sweep_meets_the_issue_4_targets() {
@@ -61,35 +57,13 @@ fn reduced_sweep_meets_the_issue_4_targets() {
             st.p95
         );
     }
-    // The included angle meets its target where the flanks are long enough...
-    let long: Vec<_> = FRAMES
-        .iter()
-        .zip(&frames)
-        .filter(|(i, _)| {
-            let sc = threadcam_tests::sweep::frame_scene(**i, REDUCED);
-            sc.thread.pitch_mm / sc.camera.mm_per_px >= ANGLE_MIN_PX_PER_PITCH
-        })
-        .map(|(_, f)| f.clone())
-        .collect();
-    assert!(long.len() >= 5, "{} frames with long flanks", long.len());
-    let sl = summarise(&long);
+    // The included angle meets its target on every frame, frame 21's short flanks
+    // (M12, 1.75 mm pitch at 0.029 mm/px: 60 px per pitch, a vertical axis) too: it
+    // read -0.057 deg while the flank end trim took a shallow flank's points in row
+    // order (`teeth::FLANK_REVERSED_MASK`), -0.154 without the trim.
     assert!(
-        sl.angle_deg.p95 <= targets::ANGLE_DEG,
-        "included angle p95 {} deg over {} frames with >= {ANGLE_MIN_PX_PER_PITCH} px per pitch",
-        sl.angle_deg.p95,
-        long.len()
-    );
-    // ...and misses it on short ones. TARGET MISSED: frame 21 (M12, 1.75 mm pitch at
-    // 0.029 mm/px: 60 px per pitch, flanks' straight parts about 33 px) reads -0.057
-    // deg (-0.154 without the device's flank end trim, `VisionParams::flank_end_trim`: the
-    // points next to a root or crest lie in the blur of the neighbouring edges; two
-    // of them off each end is what the labeller's RAM allows, see BENCHMARKS.md).
-    // A regression guard at the figure reached, not the target:
-    const ANGLE_GUARD_DEG: f64 = 0.07;
-    assert!(
-        s.angle_deg.p95 <= ANGLE_GUARD_DEG,
-        "included angle p95 {} deg (target {} deg)",
-        s.angle_deg.p95,
-        targets::ANGLE_DEG
+        s.angle_deg.p95 <= targets::ANGLE_DEG,
+        "included angle p95 {} deg",
+        s.angle_deg.p95
     );
 }

@@ -70,8 +70,11 @@ impl<const W: usize> Pipeline<W> {
         self.counters = VisionCounters::default();
         self.labeller = Labeller::new();
         self.labeller.set_chunk_points(super::teeth::PIECE_POINTS);
-        self.labeller
-            .set_end_trim(config.vision.flank_end_trim, super::teeth::FLANK_CLASS_MASK);
+        self.labeller.set_end_trim(
+            config.vision.flank_end_trim,
+            super::teeth::FLANK_CLASS_MASK,
+            super::teeth::FLANK_REVERSED_MASK,
+        );
         let v = &config.vision;
         let axes = match config.axis {
             AxisMode::Auto => [true, true],
@@ -613,8 +616,10 @@ mod tests {
         // The scenes do have teeth (the property is the hash).
         assert!(teeth > 20, "{teeth} teeth");
         assert_eq!(hash[0].0, 411_158_822_906_459_729, "pipeline output hash");
+        // Changed on purpose once: the trim taking right-to-left flanks right to left
+        // (`teeth::FLANK_REVERSED_MASK`; was 868_720_768_041_792_863).
         assert_eq!(
-            hash[1].0, 868_720_768_041_792_863,
+            hash[1].0, 663_852_368_067_792_359,
             "pipeline output hash, flank end trim 2"
         );
     }

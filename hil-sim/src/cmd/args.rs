@@ -163,10 +163,9 @@ pub struct SceneArgs {
     #[arg(long, value_name = "K1,K2,P1,P2,K3", value_parser = parse_distortion, allow_hyphen_values = true)]
     pub distortion: Option<[f64; 5]>,
     /// Focal length (px) of the `--distortion` lens. Default 6667: a 16 mm lens on the
-    /// seed camera's 2.4 um pixels ([`super::lens::DEFAULT_FOCAL_PX`]).
-    // The doc is the flag's help text, word for word as it was in `render/cli.rs`
-    // (where `super::lens` resolved); `threadcam-sim render --help` prints it.
-    #[allow(rustdoc::broken_intra_doc_links)]
+    /// seed camera's 2.4 um pixels.
+    // The doc is the flag's help text (`threadcam-sim render --help` prints it): no
+    // intra-doc link in it. The default is `render::lens::DEFAULT_FOCAL_PX`.
     #[arg(long, value_name = "PX", requires = "distortion")]
     pub focal_px: Option<f64>,
     /// Gaussian blur sigma (px); 0 = hard point-sampled edges. Default 1.0.

@@ -51,7 +51,8 @@ impl ValueEnum for BlurModel {
             ),
             BlurModel::Psf => PossibleValue::new("psf").help(
                 "The outline's transmittance convolved with the isotropic Gaussian PSF of sigma \
-                 `blur_px` in the image plane, at the pixel centre ([`psf`])",
+                 `--blur-px` in the image plane, at the pixel centre: the lens's blur, exact at \
+                 corners and narrow roots (slower)",
             ),
         })
     }
@@ -69,7 +70,7 @@ impl ValueEnum for StripeModel {
                  lies on the centre line however the line curves",
             ),
             StripeModel::Psf => PossibleValue::new("psf").help(
-                "The lit band on the surface imaged through a Gaussian PSF ([`optics`]): the \
+                "The lit band on the surface imaged through a Gaussian PSF: the \
                  ridge of a curved stripe moves towards its centre of curvature as optics move \
                  it. `render-internal`'s default",
             ),

@@ -28,11 +28,16 @@
 //!
 //! # End trim
 //!
-//! [`Labeller::set_end_trim`] leaves the first and last points (in row order) of the
-//! components of chosen classes out of their moments: with
+//! [`Labeller::set_end_trim`] leaves the first and last points (in order along the
+//! component: by row, and within a row in the direction the component runs as the rows
+//! go down) of the components of chosen classes out of their moments: with
 //! `VisionParams::flank_end_trim` 2 the pipeline trims two points off each end of
 //! every flank component (`teeth::FLANK_CLASS_MASK`), whose points next to a crest or
-//! root are pulled by the neighbouring edges' blur. The first points are skipped as
+//! root are pulled by the neighbouring edges' blur. A component that runs right to
+//! left (a class in the `reversed` mask) takes each row's run right to left: a
+//! shallow flank (a vertical thread axis: 1-2 points a row) then loses its two
+//! outermost points, not the two leftmost of its first row and the rightmost of its
+//! last. The first points are skipped as
 //! they come; the latest ones are held in the slot (packed, in its padding) and
 //! committed when later points push them out, dropped when the component closes.
 //! The moments stay exact sums over the points kept. The labeller is compiled twice
@@ -171,14 +176,18 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
 
     /// Leaves `points` (at most [`MAX_END_TRIM`]) out of each end of every component
     /// of the classes in `class_mask` (bit `c` for class `c`): the first points of a
-    /// component in row order, and the last ones before it closes. A merge keeps the
+    /// component in order along it, and the last ones before it closes. Along a
+    /// component is by row, and within a row by column, right to left for the
+    /// classes in `reversed_mask` (components that run right to left as the rows go
+    /// down) and left to right for the others. A merge keeps the
     /// start of both parts out and its junction in; a cut into pieces
     /// ([`Labeller::set_chunk_points`]) trims nothing. Only points of weight 1 (every
     /// edge point's) are held back at the end; heavier ones go in as they come. 0 (the
     /// default) trims nothing. Kept across frames.
-    pub fn set_end_trim(&mut self, points: u8, class_mask: u32) {
+    pub fn set_end_trim(&mut self, points: u8, class_mask: u32, reversed_mask: u32) {
         self.table.trim = points.min(MAX_END_TRIM);
         self.table.trim_mask = class_mask;
+        self.table.trim_reversed = reversed_mask;
     }
 
     /// This frame's counters so far.
@@ -249,7 +258,12 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
                 return;
             }
             if TRIM && run.moments.n > 1 && table.trim_of(run.class) > 0 {
-                table.ends = RunEnds::of(points, run);
+                let ends = RunEnds::of(points, run);
+                table.ends = if table.reversed(run.class) {
+                    ends.reversed()
+                } else {
+                    ends
+                };
             }
             let label = table.label_run::<TRIM>(run, prev_runs, &mut j, y, taint);
             if let Some(slot) = cur_buf.get_mut(*cur_len) {
@@ -338,15 +352,17 @@ impl<const MAX_OPEN: usize, const MAX_RUNS: usize> Labeller<MAX_OPEN, MAX_RUNS> 
         // (Exact without a trim too: nothing is held then.)
         self.table.close::<true>(0, true, false, sink);
         let stats = self.table.stats;
-        let (chunk, trim, mask) = (
+        let (chunk, trim, mask, reversed) = (
             self.table.chunk_points,
             self.table.trim,
             self.table.trim_mask,
+            self.table.trim_reversed,
         );
         *self = Self::new();
         self.table.chunk_points = chunk;
         self.table.trim = trim;
         self.table.trim_mask = mask;
+        self.table.trim_reversed = reversed;
         stats
     }
 }

@@ -71,6 +71,14 @@ impl RunEnds {
         RunEnds(e)
     }
 
+    /// The same ends of the run taken right to left: `[last, second to last, second,
+    /// first]` (with 1, 2 or 3 points the layout above read backwards is again that
+    /// layout, of the reversed run).
+    pub(super) fn reversed(self) -> RunEnds {
+        let [a, b, c, d] = self.0;
+        RunEnds([d, c, b, a])
+    }
+
     /// The run's point `i` from its start (of `n`), if it is one of the ends.
     pub(super) fn point(&self, n: u32, i: u32) -> Option<u64> {
         let slot = if i >= n {

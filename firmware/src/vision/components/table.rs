@@ -54,6 +54,9 @@ pub(super) struct Table<const MAX_OPEN: usize> {
     pub(super) trim: u8,
     /// Classes (bit `class`, classes below 32) whose components are end-trimmed.
     pub(super) trim_mask: u32,
+    /// Classes whose components run right to left as the rows go down: the end trim
+    /// takes their runs right to left ([`Labeller::set_end_trim`]).
+    pub(super) trim_reversed: u32,
     /// The ends of the run being labelled, when it has two points or more and its
     /// class is end-trimmed (set by [`Labeller::push_row`] just before).
     pub(super) ends: RunEnds,
@@ -70,6 +73,7 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
             chunk_points: 0,
             trim: 0,
             trim_mask: 0,
+            trim_reversed: 0,
             ends: RunEnds([0; 4]),
             stats: Stats {
                 rows: 0,
@@ -183,6 +187,11 @@ impl<const MAX_OPEN: usize> Table<MAX_OPEN> {
         } else {
             0
         }
+    }
+
+    /// Whether the end trim takes runs of `class` right to left.
+    pub(super) fn reversed(&self, class: u8) -> bool {
+        class < 32 && self.trim_reversed & (1 << class) != 0
     }
 
     pub(super) fn label_run<const TRIM: bool>(

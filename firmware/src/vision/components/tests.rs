@@ -458,8 +458,18 @@ fn capacity_overflow_is_counted_and_flagged() {
 /// Labels `rows` (each a row's points, in order) with an end trim of `trim`
 /// points on class 0 and pieces of `chunk` points (0: none).
 fn label_trimmed(rows: &[Vec<EdgePoint>], trim: u8, chunk: u32) -> Vec<Component> {
+    label_trimmed_as(rows, trim, chunk, 0)
+}
+
+/// [`label_trimmed`] with the classes of `reversed_mask` taken right to left.
+fn label_trimmed_as(
+    rows: &[Vec<EdgePoint>],
+    trim: u8,
+    chunk: u32,
+    reversed_mask: u32,
+) -> Vec<Component> {
     let mut l: Box<Labeller<16, 16>> = Box::default();
-    l.set_end_trim(trim, 1);
+    l.set_end_trim(trim, 1, reversed_mask);
     l.set_chunk_points(chunk);
     let mut out = Vec::new();
     let mut sink = |c: Component| out.push(c);
@@ -530,6 +540,52 @@ fn end_trim_leaves_out_the_first_and_last_points_in_row_order() {
         }
         assert_eq!(pieces, moments_of(&all[2..n - 2]));
     }
+}
+
+#[test]
+fn end_trim_takes_a_right_to_left_component_right_to_left() {
+    // A shallow line running right to left as the rows go down, runs of 1-3 points
+    // a row (points of a row in column order, as they come): with class 0 reversed
+    // it loses its two outermost points at each end, the rightmost of its first row
+    // and the leftmost of its last; in plain row order it would lose the leftmost
+    // of the first row and the rightmost of the last, which lie inside the line.
+    let rows: Vec<Vec<EdgePoint>> = (0..12u16)
+        .map(|y| {
+            let w = 1 + (y + 1) % 3;
+            let right = 80 - y;
+            (0..w)
+                .map(|k| point(right + 1 - w + k, y, 0, (u32::from(y + k) * 53) % 256))
+                .collect()
+        })
+        .collect();
+    // Along the line: row by row, right to left.
+    let along: Vec<EdgePoint> = rows.iter().flat_map(|r| r.iter().rev().copied()).collect();
+    let in_rows: Vec<EdgePoint> = rows.iter().flatten().copied().collect();
+    let n = along.len();
+    for trim in [1u8, 2] {
+        let t = usize::from(trim);
+        let got = label_trimmed_as(&rows, trim, 0, 1);
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].moments, moments_of(&along[t..n - t]), "trim {trim}");
+        // Not reversed: row order, which here differs.
+        let plain = label_trimmed_as(&rows, trim, 0, 0);
+        assert_eq!(plain[0].moments, moments_of(&in_rows[t..n - t]));
+        assert_ne!(plain[0].moments, got[0].moments);
+        // Pieces add up to the trimmed whole.
+        let mut pieces = Moments::default();
+        for c in label_trimmed_as(&rows, trim, 5, 1) {
+            pieces.add(&c.moments);
+        }
+        assert_eq!(pieces, moments_of(&along[t..n - t]));
+    }
+    // One point a row: the order within a row does not arise.
+    let steep: Vec<Vec<EdgePoint>> = (0..30u16)
+        .map(|y| vec![point(60 - y / 2, y, 0, (u32::from(y) * 37) % 256)])
+        .collect();
+    assert_eq!(
+        label_trimmed_as(&steep, 2, 0, 1)[0].moments,
+        label_trimmed_as(&steep, 2, 0, 0)[0].moments
+    );
 }
 
 #[test]

@@ -94,6 +94,22 @@ pub const FLANK_CLASS_MASK: u32 = {
     m
 };
 
+/// The flank classes (bit `class_id`) whose components run right to left as the rows
+/// go down, so that the end trim takes each row's points of them right to left
+/// ([`super::components::Labeller::set_end_trim`]): those whose outward normal (y up)
+/// has x and y components of opposite signs, for every half angle in (0, 90) deg
+/// (`edges::kind_normal_mdeg`): upper-left and lower-right of a horizontal axis
+/// (normals at 180 - a and -a deg), upper-right and lower-left of a vertical one
+/// (90 + a and 270 + a deg). A vertical axis's flanks are shallow in the image (1-2
+/// points a row): taken in plain row order, the trim of a right-to-left flank left its
+/// outermost points in and turned the half angle by up to -0.035 deg at 60 px per
+/// pitch (`edge_probe`); a horizontal axis's flanks have one point a row, where the
+/// order within a row does not arise.
+pub const FLANK_REVERSED_MASK: u32 = (1 << super::types::class_id(0, 0))
+    | (1 << super::types::class_id(0, 3))
+    | (1 << super::types::class_id(1, 1))
+    | (1 << super::types::class_id(1, 2));
+
 /// Smallest piece kept, points (the tail piece of a component may be short).
 pub const MIN_PIECE_POINTS: u32 = 8;
 

@@ -260,3 +260,30 @@ fn a_flank_at_the_roi_border_makes_its_tooth_partial() {
     assert_eq!(v.counters.partial_teeth, 1);
     assert_eq!(v.teeth.len(), 2);
 }
+
+#[test]
+fn reversed_flanks_are_those_whose_normal_has_opposite_x_and_y() {
+    // FLANK_REVERSED_MASK against the classes' nominal normals for every half angle:
+    // a flank runs right to left as the rows go down (y down) exactly when its
+    // outward normal (y up) has x and y components of opposite signs.
+    for half_deg in 1..90i64 {
+        for axis in 0..2u8 {
+            for kind in 0..crate::vision::types::UPPER_FLAT {
+                let deg = crate::vision::edges::kind_normal_mdeg(
+                    kind,
+                    i64::from(axis) * 90_000,
+                    half_deg * 1000,
+                ) as f64
+                    / 1000.0;
+                let (s, c) = deg.to_radians().sin_cos();
+                let class = crate::vision::types::class_id(axis, kind);
+                assert_eq!(
+                    FLANK_REVERSED_MASK & (1 << class) != 0,
+                    s * c < 0.0,
+                    "axis {axis}, kind {kind}, half angle {half_deg} deg: normal {deg} deg"
+                );
+                assert!(FLANK_CLASS_MASK & (1 << class) != 0);
+            }
+        }
+    }
+}
