@@ -11,7 +11,8 @@
 //! Environment: `CLEAN` (no speckle, noise or ghost), then `SPECKLE`, `NOISE`,
 //! `STRAY`, `SEED`, `STRIPE` (px), `BLUR` (px), `SHEET` (mm), `MODEL=distance` override the scene; `MODE=normal|gaussramp`
 //! picks Steger's centre mode (default: the ghost model); `IMG=out.png`
-//! saves the frame; `NODEBLUR` measures without the blur correction; `DUMP=points.csv` writes each point's face, pixel, z (mm),
+//! saves the frame; `FORWARD` corrects the blur by the forward model of the band
+//! (`--blur-model forward`; default the local rule); `NODEBLUR` measures without the blur correction; `DUMP=points.csv` writes each point's face, pixel, z (mm),
 //! feature (0 crest, 1 flank, 2 root) and radial error (mm). `PROFILE` (truth every
 //! sample step) bins each Steger centre's offset from the true centre line's image,
 //! raw and corrected, by the form coordinate, beside the renderer's model evaluated on
@@ -168,8 +169,14 @@ fn main() {
         .ok()
         .and_then(|m| threadcam_tests::extractors::centre_mode(&m))
         .unwrap_or(CentreMode::Ghost);
+    let blur_model = if std::env::var_os("FORWARD").is_some() {
+        threadcam_internal::blur::BlurModel::Forward
+    } else {
+        threadcam_internal::blur::BlurModel::Local
+    };
     let steger = Extractor::Steger(StegerOptions {
         mode,
+        blur_model,
         ..StegerOptions::default()
     });
     match measure_grey(&img, &rec, &steger, &opt) {
@@ -258,7 +265,7 @@ fn along_profile(
     corrected: &[(f64, f64)],
     smooth: f64,
 ) {
-    use threadcam_internal::blur::{BandPoint, band_ridge_offset};
+    use threadcam_internal::blur::{BandPoint, band_ridge_offset, steger_read};
     let thread = scene.thread().expect("thread");
     const BINS: usize = 40;
     // Per truth point: pixel, form coordinate, the image of the in-plane outward
@@ -409,7 +416,7 @@ fn along_profile(
         } else {
             bin
         };
-        feet.push((0, best.1, best.2, bin));
+        feet.push(([p.0, p.1], best.1, best.2, bin));
         let a = &mut acc[bin];
         a[0] += 1.0;
         a[1] += e_raw;
@@ -427,8 +434,19 @@ fn along_profile(
         })
         .collect();
     let mut pred = vec![[0.0f64; 4]; BINS];
-    for &(_, li, j, bin) in &feet {
+    let mut read = vec![(0.0f64, 0.0f64); BINS];
+    for &(p, li, j, bin) in &feet {
         let tp = &lines[li][j];
+        // Steger's own read of the exact model from the centre's pixel.
+        if let Some(r) = steger_read(
+            &bands[2][li],
+            [p[0].round(), p[1].round()],
+            scene.blur_px,
+            smooth,
+        ) {
+            read[bin].0 += 1.0;
+            read[bin].1 += (r[0] - tp.px[0]) * tp.nrm[0] + (r[1] - tp.px[1]) * tp.nrm[1];
+        }
         let o: Vec<Option<f64>> = (0..3)
             .map(|v| band_ridge_offset(&bands[v][li], tp.px, tp.nrm, scene.blur_px, smooth))
             .collect();
@@ -440,13 +458,13 @@ fn along_profile(
         }
     }
     println!(
-        "  along the profile (w/P, crest 0, roots +-0.5): n, raw px, corrected px, raw um, corrected um (+ outward); forward model px: a host w D, a exact w D, a exact w full"
+        "  along the profile (w/P, crest 0, roots +-0.5): n, raw px, corrected px, raw um, corrected um (+ outward); forward model px: a host w D, a exact w D, a exact w full; Steger's read of the last from the centre's pixel"
     );
-    for (b, (a, f)) in acc.iter().zip(&pred).enumerate() {
+    for (b, ((a, f), rd)) in acc.iter().zip(&pred).zip(&read).enumerate() {
         let n = a[0].max(1.0);
         let m = f[0].max(1.0);
         println!(
-            "   {:+.3} {:4} {:+.4} {:+.4} {:+6.2} {:+6.2}   {:+.4} {:+.4} {:+.4}",
+            "   {:+.3} {:4} {:+.4} {:+.4} {:+6.2} {:+6.2}   {:+.4} {:+.4} {:+.4} {:+.4}",
             (b as f64 + 0.5) / BINS as f64 - 0.5,
             a[0],
             a[1] / n,
@@ -455,7 +473,8 @@ fn along_profile(
             a[4] / n,
             f[1] / m,
             f[2] / m,
-            f[3] / m
+            f[3] / m,
+            rd.1 / rd.0.max(1.0)
         );
     }
 }

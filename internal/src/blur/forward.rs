@@ -108,6 +108,8 @@ struct Frame {
     s: [f64; 2],
     t: [f64; 2],
     n: [f64; 2],
+    /// Signed curvature along `n` (px^-1): the curve bends towards `+n` when > 0.
+    kappa: f64,
     lo: f64,
     hi: f64,
 }
@@ -117,7 +119,7 @@ fn local_frame(p: (f64, f64), nb: &[(f64, f64)]) -> Option<Frame> {
         return None;
     }
     let (u, v, local) = principal_frame(nb);
-    let (_, b, _, _) = quadratic(&local)?;
+    let (_, b, c2, _) = quadratic(&local)?;
     // The curve's point at t = 0 by a quartic: the quadratic's value is off the
     // curve by its smoothing where the curvature changes within the window (frame 0,
     // sheet 0.075 mm, clean: tooth height -1.9 um with the quadratic's point, -1.5 um
@@ -147,6 +149,7 @@ fn local_frame(p: (f64, f64), nb: &[(f64, f64)]) -> Option<Frame> {
         s: [p.0 + a * v.0, p.1 + a * v.1],
         t,
         n: nn,
+        kappa: 2.0 * c2 / (g * g * g),
         lo,
         hi,
     })
@@ -259,8 +262,16 @@ pub fn correct_forward(
                     let w = dens[j] * len / FORWARD_SUBSAMPLES as f64;
                     (0..FORWARD_SUBSAMPLES).map(move |q| {
                         let tau = fj.lo + len * (q as f64 + 0.5) / FORWARD_SUBSAMPLES as f64;
+                        // On the local curve, not its tangent: a tangent segment stands
+                        // kappa tau^2 / 2 outside the curve, kappa L^2 / 24 on average
+                        // (frame 0 clean: tooth height -1.55 um on tangents, -0.83 on
+                        // the curve).
+                        let bend = 0.5 * fj.kappa * tau * tau;
                         BandPoint {
-                            c: [m.0 + tau * fj.t[0], m.1 + tau * fj.t[1]],
+                            c: [
+                                m.0 + tau * fj.t[0] + bend * fj.n[0],
+                                m.1 + tau * fj.t[1] + bend * fj.n[1],
+                            ],
                             a: aj,
                             w,
                         }
@@ -269,8 +280,11 @@ pub fn correct_forward(
                 .collect();
             // The model's curve at i: the fitted point moved as the model was.
             let base = [fi.s[0] - shift[i] * fi.n[0], fi.s[1] - shift[i] * fi.n[1]];
-            if let Some(y) = band_ridge_offset(&samples, base, fi.n, sigma, optics.smooth_px) {
-                next[i] = y;
+            // Steger's read of the model from the pixel the centre was found at; the
+            // model moves by how far that read lies beyond the measured centre.
+            let pix = [px[i].0.round(), px[i].1.round()];
+            if let Some(r) = steger_read(&samples, pix, sigma, optics.smooth_px) {
+                next[i] = shift[i] + (r[0] - px[i].0) * fi.n[0] + (r[1] - px[i].1) * fi.n[1];
             }
             let got = cross_integral(&samples, base, fi.n, sigma, density_half_px);
             if got > 0.0 && density[i] > 0.0 {
@@ -476,4 +490,82 @@ pub fn band_ridge_offset(
     }
     let y = 0.5 * (lo + hi);
     Some(y * (m[0] * n[0] + m[1] * n[1]))
+}
+
+/// Where Steger's Normal mode reads the centre from the pixel `pix` on the image of
+/// the band `samples` (PSF `sigma`, the extractor's sigma `smooth`), as
+/// [`super::super::steger::extract`] does it on a frame: the stripe's normal `m` is
+/// the Hessian's eigenvector of the most negative eigenvalue at the pixel centre of
+/// the image smoothed in 2-D by `smooth`; the profile along `m` through the pixel
+/// centre, smoothed in 1-D by `smooth`, gives the first and second derivatives
+/// `r1`, `r2` at the pixel centre, and the centre is `pix - (r1 / r2) m` (one Newton
+/// step, not the profile's maximum). `None` when no sample is within reach or the
+/// profile is not a ridge there.
+pub fn steger_read(
+    samples: &[BandPoint],
+    pix: [f64; 2],
+    sigma: f64,
+    smooth: f64,
+) -> Option<[f64; 2]> {
+    let s2 = smooth * smooth;
+    let cov = |b: &BandPoint, extra: [f64; 3]| {
+        let (sxx, sxy, syy) = (
+            sigma * sigma + b.a[0] * b.a[0] + extra[0],
+            b.a[0] * b.a[1] + extra[1],
+            sigma * sigma + b.a[1] * b.a[1] + extra[2],
+        );
+        let det = sxx * syy - sxy * sxy;
+        ([syy / det, -sxy / det, sxx / det], det)
+    };
+    let mut h = [0.0f64; 3];
+    let mut any = false;
+    for b in samples {
+        let (inv, det) = cov(b, [s2, 0.0, s2]);
+        if det <= 0.0 {
+            continue;
+        }
+        let u = [pix[0] - b.c[0], pix[1] - b.c[1]];
+        let v = [inv[0] * u[0] + inv[1] * u[1], inv[1] * u[0] + inv[2] * u[1]];
+        let q = u[0] * v[0] + u[1] * v[1];
+        if q > 64.0 {
+            continue;
+        }
+        any = true;
+        let g = b.w / det.sqrt() * (-0.5 * q).exp();
+        h[0] += g * (v[0] * v[0] - inv[0]);
+        h[1] += g * (v[0] * v[1] - inv[1]);
+        h[2] += g * (v[1] * v[1] - inv[2]);
+    }
+    if !any {
+        return None;
+    }
+    let ang = 0.5 * (2.0 * h[1]).atan2(h[0] - h[2]);
+    let (e1, e2) = ([ang.cos(), ang.sin()], [-ang.sin(), ang.cos()]);
+    let quad =
+        |e: [f64; 2]| e[0] * (h[0] * e[0] + h[1] * e[1]) + e[1] * (h[1] * e[0] + h[2] * e[1]);
+    let m = if quad(e1) < quad(e2) { e1 } else { e2 };
+    let (mut r1, mut r2) = (0.0f64, 0.0f64);
+    for b in samples {
+        let (inv, det) = cov(b, [s2 * m[0] * m[0], s2 * m[0] * m[1], s2 * m[1] * m[1]]);
+        if det <= 0.0 {
+            continue;
+        }
+        let u = [pix[0] - b.c[0], pix[1] - b.c[1]];
+        let v = [inv[0] * u[0] + inv[1] * u[1], inv[1] * u[0] + inv[2] * u[1]];
+        let q = u[0] * v[0] + u[1] * v[1];
+        if q > 64.0 {
+            continue;
+        }
+        let g = b.w / det.sqrt() * (-0.5 * q).exp();
+        // Along m: d/ds of exp(-q/2) at s = 0 is -(m.v) g, the second ((m.v)^2 - m.inv.m) g.
+        let mv = m[0] * v[0] + m[1] * v[1];
+        let mim = m[0] * (inv[0] * m[0] + inv[1] * m[1]) + m[1] * (inv[1] * m[0] + inv[2] * m[1]);
+        r1 -= mv * g;
+        r2 += (mv * mv - mim) * g;
+    }
+    if r2 >= 0.0 {
+        return None;
+    }
+    let t = -r1 / r2;
+    Some([pix[0] + t * m[0], pix[1] + t * m[1]])
 }

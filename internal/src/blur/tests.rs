@@ -117,13 +117,42 @@ fn band_ridge_of_a_thin_ring_is_the_closed_form() {
     }
 }
 
-/// Ridge points of a stripe whose curvature jumps (a half ring of 6 px between
-/// two straight runs), lit by a sheared band and with its power varying along
-/// it, found as Steger's Normal mode finds them in the forward model, go back to
-/// the curve under [`correct_forward`] (given the cross-profile integrals the
-/// pipeline measures) to a tenth of the raw error, where the local rule leaves
-/// all of it (the sheared band's shift where the power varies is not local
-/// curvature).
+/// Steger's read ([`steger_read`]) of a straight Gaussian line from a pixel `t0` off
+/// its ridge is one Newton step on the profile of variance `S^2 = sigma^2 +
+/// smooth^2`: it lands at `-t0^3 / (S^2 - t0^2)` (not on the ridge), whatever the
+/// line's direction.
+#[test]
+fn steger_read_of_a_straight_line_is_one_newton_step() {
+    let (sigma, smooth) = (1.0, 1.4);
+    let s2 = sigma * sigma + smooth * smooth;
+    for &(ang, t0) in &[(0.0f64, 0.4f64), (0.7, -0.3), (2.0, 0.45)] {
+        let (dir, nrm) = ([ang.cos(), ang.sin()], [-ang.sin(), ang.cos()]);
+        let line: Vec<BandPoint> = (-1000..=1000)
+            .map(|k| {
+                let t = k as f64 * 0.02;
+                BandPoint {
+                    c: [t * dir[0], t * dir[1]],
+                    a: [0.0, 0.0],
+                    w: 0.02,
+                }
+            })
+            .collect();
+        let pix = [t0 * nrm[0], t0 * nrm[1]];
+        let r = steger_read(&line, pix, sigma, smooth).unwrap();
+        let got = r[0] * nrm[0] + r[1] * nrm[1];
+        let want = -t0.powi(3) / (s2 - t0 * t0);
+        assert!((got - want).abs() < 1e-6, "{ang} {t0}: {got} vs {want}");
+        assert!((r[0] * dir[0] + r[1] * dir[1]).abs() < 1e-6);
+    }
+}
+
+/// Stripe centres of a curve whose curvature jumps (a half ring of 6 px between two
+/// straight runs), lit by a sheared band and with its power varying along it, found
+/// as Steger's Normal mode finds them (from each pixel near the curve, [`steger_read`],
+/// kept where the centre lies in its pixel), go back to the curve under
+/// [`correct_forward`] (given the cross-profile integrals the pipeline measures) to
+/// a tenth of the raw mean error, where the local rule leaves most of it (the sheared
+/// band's shift where the power varies is not local curvature).
 #[test]
 fn forward_correction_takes_ridge_points_back_to_a_stadium() {
     let (r, sigma, smooth, half) = (6.0, 1.0, 1.4, 6.0);
@@ -142,6 +171,15 @@ fn forward_correction_takes_ridge_points_back_to_a_stadium() {
             ([-(s - 20.0 - arc), r], [0.0, -1.0])
         }
     };
+    // Signed distance from the curve (+ outwards) and the outward normal there.
+    let off = |p: [f64; 2]| -> (f64, [f64; 2]) {
+        if p[0] <= 0.0 {
+            (p[1].abs() - r, [0.0, p[1].signum()])
+        } else {
+            let h = p[0].hypot(p[1]);
+            (h - r, [p[0] / h, p[1] / h])
+        }
+    };
     let total = 40.0 + std::f64::consts::PI * r;
     let step = 0.02;
     let dense: Vec<BandPoint> = (0..(total / step) as usize)
@@ -154,19 +192,25 @@ fn forward_correction_takes_ridge_points_back_to_a_stadium() {
             }
         })
         .collect();
-    // "Measured" centres about 1 px apart, as the forward model's ridge.
+    // "Measured" centres: Steger's read from every pixel within 1 px of the curve
+    // (the candidates a threshold keeps), kept when it lies in its pixel.
     let mut px = vec![];
-    let mut truth = vec![];
     let mut density = vec![];
-    let mut s = 8.0;
-    while s < total - 8.0 {
-        let (c, n) = at(s);
-        let d = band_ridge_offset(&dense, c, n, sigma, smooth).unwrap();
-        let m = [c[0] + d * n[0], c[1] + d * n[1]];
-        px.push((m[0], m[1]));
-        truth.push((c, n));
-        density.push(cross_integral(&dense, m, n, sigma, half));
-        s += 0.93;
+    for y in -9..=9 {
+        for x in -21..=9 {
+            let pix = [f64::from(x), f64::from(y)];
+            if off(pix).0.abs() > 1.0 {
+                continue;
+            }
+            let Some(m) = steger_read(&dense, pix, sigma, smooth) else {
+                continue;
+            };
+            if (m[0] - pix[0]).abs() > 0.5 || (m[1] - pix[1]).abs() > 0.5 {
+                continue;
+            }
+            px.push((m[0], m[1]));
+            density.push(cross_integral(&dense, m, off(m).1, sigma, half));
+        }
     }
     let optics = Optics {
         sigma_px: sigma,
@@ -175,26 +219,36 @@ fn forward_correction_takes_ridge_points_back_to_a_stadium() {
     };
     let (fwd, c) = correct_forward(&px, &density, half, &optics, &|_| Some(sa));
     let (local, _) = correct(&px, &optics, CentreKind::Ridge, &|_| Some(sa));
-    assert!(c.corrected > px.len() - 4, "{c:?}");
+    // Every centre away from the runs' ends is corrected.
+    let inner_kept = px
+        .iter()
+        .zip(&fwd)
+        .filter(|(p, q)| p.0 > -12.0 && p == q)
+        .count();
+    assert_eq!(inner_kept, 0, "{c:?}");
     let err = |q: &[(f64, f64)]| -> (f64, f64) {
-        // Worst |offset| from the curve along its normal, away from the ends.
-        let mut worst: (f64, f64) = (0.0, 0.0);
-        let inner = q.len() - 14;
-        for (k, (p, (c, n))) in q.iter().zip(&truth).enumerate() {
-            let e = ((p.0 - c[0]) * n[0] + (p.1 - c[1]) * n[1]).abs();
-            if k > 6 && k + 7 < q.len() {
-                worst.0 = worst.0.max(e);
-                worst.1 += e / inner as f64;
-            }
-        }
-        worst
+        // Worst and mean |offset| from the curve, away from the runs' ends.
+        let inner: Vec<f64> = q
+            .iter()
+            .filter(|p| p.0 > -12.0)
+            .map(|p| off([p.0, p.1]).0.abs())
+            .collect();
+        (
+            inner.iter().copied().fold(0.0, f64::max),
+            inner.iter().sum::<f64>() / inner.len() as f64,
+        )
     };
     let (raw, f, l) = (err(&px), err(&fwd), err(&local));
-    eprintln!("stadium: worst / mean |error| raw {raw:?}, forward {f:?}, local rule {l:?}");
-    assert!(raw.0 > 0.05, "{raw:?}");
-    // Measured: raw 0.22 px, forward 0.012 px (mean 0.006), the local rule 0.23.
-    assert!(f.0 < 0.02, "{f:?}");
-    assert!(l.0 > 5.0 * f.0, "{l:?} vs {f:?}");
+    eprintln!(
+        "stadium ({} centres): worst / mean |error| raw {raw:?}, forward {f:?}, local rule {l:?}",
+        px.len()
+    );
+    // Measured: raw worst 0.22 px (mean 0.090), forward 0.043 (mean 0.0047; the
+    // worst where two centres from neighbouring pixels stand 0.45 px apart on the
+    // ring), the local rule 0.27 (mean 0.073).
+    assert!(raw.0 > 0.05 && raw.1 > 0.05, "{raw:?}");
+    assert!(f.0 < 0.05 && f.1 < 0.1 * raw.1, "{f:?}");
+    assert!(l.1 > 5.0 * f.1, "{l:?} vs {f:?}");
 }
 
 #[test]
