@@ -15,9 +15,12 @@
 //! the correction applied (`h`), and with the other correction:
 //!
 //! - the **forward model** of the lit band ([`super::blur::correct_forward`]) leaves a
-//!   residual of a stable fraction of its own correction: -0.20 (sd 0.07, 20 frames,
-//!   `internal_sweep -- 20 nospeckle forward` against `... nodeblur`; its residual
-//!   relative to its correction ranged -0.12 to -0.36). So with the forward model
+//!   residual of a small fraction of its own correction: mean -0.084, sd 0.055 (20
+//!   frames, `internal_sweep -- 20 nospeckle forward` against `... nodeblur`; it
+//!   ranged -0.194 to +0.006; before the model read its band as Steger does,
+//!   -0.20, sd 0.07). The residual is not taken off (a factor fitted to the sweep's
+//!   truth would be no model), so its standard uncertainty about zero is the
+//!   fraction's rms, `sqrt(0.084^2 + 0.055^2) = 0.10`: with the forward model
 //!   applied, `u = FORWARD_RESIDUAL_FRACTION |h_fwd - h_raw|`.
 //! - the **local rule** ([`super::blur::correct`], the default) leaves a residual that
 //!   does not scale with its correction (-0.19 to -2.4 of it, the same 20 frames: its
@@ -53,10 +56,10 @@
 use serde::Serialize;
 
 /// The forward model's residual tooth-height bias as a fraction of its own correction
-/// (module doc: -0.20, sd 0.07, on `internal_sweep -- 20 nospeckle forward`, frames
-/// 0-19; the test of the term, `tests/tests/measure_internal.rs`
+/// (module doc: the rms about zero of its mean -0.084 and sd 0.055 on `internal_sweep --
+/// 20 nospeckle forward`, frames 0-19; the test of the term, `tests/tests/measure_internal.rs`
 /// `psf_frames_tooth_height_uncertainty_covers_the_error`, uses other frames).
-pub const FORWARD_RESIDUAL_FRACTION: f64 = 0.20;
+pub const FORWARD_RESIDUAL_FRACTION: f64 = 0.10;
 
 /// How the blur term was evaluated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -77,10 +80,10 @@ impl BlurBasis {
     pub fn describe(self) -> &'static str {
         match self {
             BlurBasis::ForwardResidual => {
-                "forward model applied: its residual fraction (0.20) of its correction"
+                "forward model applied: its residual fraction (0.10) of its correction"
             }
             BlurBasis::LocalAgainstForward => {
-                "local rule applied: |forward - local| + 0.20 |forward - uncorrected| (one bias, added linearly)"
+                "local rule applied: |forward - local| + 0.10 |forward - uncorrected| (one bias, added linearly)"
             }
             BlurBasis::WholeCorrection => {
                 "the other blur model gave no tooth height on this frame: the whole correction taken as the term"
@@ -160,10 +163,12 @@ mod tests {
         // Local rule: raw -15.1 um, local -4.9, forward -2.6 (sweep frame 0, in mm).
         let b = BlurBudget::ridge(-0.0151, -0.0049, Some(-0.0026), false);
         assert_eq!(b.basis, BlurBasis::LocalAgainstForward);
-        assert!((b.tooth_height_u_mm - (0.0023 + 0.2 * 0.0125)).abs() < 1e-12);
+        assert!(
+            (b.tooth_height_u_mm - (0.0023 + FORWARD_RESIDUAL_FRACTION * 0.0125)).abs() < 1e-12
+        );
         let f = BlurBudget::ridge(-0.0151, -0.0026, Some(-0.0049), true);
         assert_eq!(f.basis, BlurBasis::ForwardResidual);
-        assert!((f.tooth_height_u_mm - 0.2 * 0.0125).abs() < 1e-12);
+        assert!((f.tooth_height_u_mm - FORWARD_RESIDUAL_FRACTION * 0.0125).abs() < 1e-12);
         let w = BlurBudget::ridge(-0.0151, -0.0049, None, false);
         assert!((w.tooth_height_u_mm - 0.0102).abs() < 1e-12);
         let c = BlurBudget::columns(-0.0023, 0.0076);

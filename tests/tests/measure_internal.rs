@@ -435,17 +435,17 @@ fn measure_internal_over_the_port_gives_the_in_process_numbers_and_restores_the_
     assert_eq!(code, Some(2), "{err}");
 }
 
-/// Issue 19 items 1-2: on PSF-model frames (the stripe imaged through the lens's
+/// Issue 19 items 1-2 and 6: on PSF-model frames (the stripe imaged through the lens's
 /// blur, sigma 0.6-1.5 px) Steger's tooth height reads short (the blur moves the crest
 /// and root arcs' ridges towards their centres of curvature), and the host's blur
 /// correction (the truth rig's PSF and sheet; the forward model of the lit band,
-/// `blur::correct_forward`) takes most of it off. Measured on the sweep's first 6
-/// speckle-free frames (`internal_sweep -- 6 nospeckle [nodeblur|forward]`): mean
-/// -18.5 um uncorrected, -3.2 um with the forward model, worst 4.64 um (the local
-/// rule, the default: -5.5 um, worst 8.25 um; 20 frames: p95 23.1 -> 4.6 um forward,
-/// 8.25 um local).
-/// TARGET MISSED (tooth height p95 <= 3 um): guarded at the corrected frames' worst
-/// measured error plus 25 % (never a wider target).
+/// `blur::correct_forward`, read as Steger reads) takes most of it off. Measured on
+/// the sweep's first 6 speckle-free frames (`internal_sweep -- 6 nospeckle
+/// [nodeblur|forward]`): mean -18.5 um uncorrected, -1.78 um with the forward model
+/// (90 % off), worst 3.05 um (the local rule, the default: -5.5 um, worst 8.25 um;
+/// 20 frames: p95 23.1 -> 2.31 um forward, 8.25 um local: issue 19 item 6's 3 um met
+/// by the forward model, MISSED by the local rule).
+/// Guarded at the worst measured error plus 25 % (a regression guard, not the target).
 #[test]
 fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
     use threadcam_internal::blur::BlurModel;
@@ -485,10 +485,10 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
         "{}",
         before.tooth_height_um.mean
     );
-    // ...and the forward model takes off at least three quarters of it (measured:
-    // 83 %), the local rule (the default) at least half (measured: 70 %).
+    // ...and the forward model takes off at least 85 % of it (measured: 90 %), the
+    // local rule (the default) at least half (measured: 70 %).
     assert!(
-        after.tooth_height_um.mean.abs() < 0.25 * before.tooth_height_um.mean.abs(),
+        after.tooth_height_um.mean.abs() < 0.15 * before.tooth_height_um.mean.abs(),
         "{} vs {}",
         after.tooth_height_um.mean,
         before.tooth_height_um.mean
@@ -556,9 +556,10 @@ fn psf_frames_tooth_height_uncertainty_covers_the_error() {
 const PSF_LOCAL_GUARD_UM: f64 = 10.3;
 
 /// Regression guard of the corrected PSF frames' tooth height (um): the worst of the
-/// first 6 speckle-free frames (measured 4.64 um with the forward model of the band,
-/// 8.25 um with the local rule before it) plus 25 %.
-const PSF_GUARD_UM: f64 = 5.8;
+/// first 6 speckle-free frames (measured 3.05 um with the forward model of the band
+/// read as Steger reads it; 4.64 um before that read, 8.25 um with the local rule)
+/// plus 25 %.
+const PSF_GUARD_UM: f64 = 3.8;
 
 /// `--blur-model`: on a PSF frame with the truth rig (its PSF and sheet) Steger's
 /// centres are corrected by the local rule by default and by the forward model of

@@ -240,6 +240,15 @@ pub fn correct_forward(
             None => vec![],
         })
         .collect();
+    // Each centre's window (px), for the model curve's local frames.
+    let wins: Vec<Vec<usize>> = px
+        .iter()
+        .zip(&frames)
+        .map(|(&p, f)| match f {
+            Some(_) => near(p, WINDOW_PX),
+            None => vec![],
+        })
+        .collect();
     let a = &a;
     // The model's power per length, updated so that its image's cross-profile
     // integrals match the measured ones (the measured density is the true one
@@ -249,13 +258,32 @@ pub fn correct_forward(
     let mut model: Vec<(f64, f64)> = px.to_vec();
     let mut dens_next = dens.clone();
     for _ in 0..FORWARD_ITERATIONS {
+        // The model curve's local frames, from the model's points (the measured
+        // centres less the shifts): its curvature for the sub-samples, and the
+        // smooth curve through its points that Steger's read is compared with.
+        let mframes: Vec<Option<Frame>> = (0..px.len())
+            .map(|i| {
+                let f0 = frames[i]?;
+                let m = model[i];
+                let nb: Vec<(f64, f64)> = wins[i]
+                    .iter()
+                    .map(|&j| (model[j].0 - m.0, model[j].1 - m.1))
+                    .collect();
+                Some(local_frame(m, &nb).unwrap_or(Frame {
+                    s: [f0.s[0] - shift[i] * f0.n[0], f0.s[1] - shift[i] * f0.n[1]],
+                    ..f0
+                }))
+            })
+            .collect();
         let mut next = shift.clone();
         for i in 0..px.len() {
-            let Some(fi) = frames[i] else { continue };
+            let (Some(f0), Some(fi)) = (frames[i], mframes[i]) else {
+                continue;
+            };
             let samples: Vec<BandPoint> = hoods[i]
                 .iter()
                 .flat_map(|&j| {
-                    let fj = frames[j].unwrap_or(fi);
+                    let fj = mframes[j].unwrap_or(fi);
                     let m = model[j];
                     let aj = a[j];
                     let len = fj.hi - fj.lo;
@@ -278,15 +306,18 @@ pub fn correct_forward(
                     })
                 })
                 .collect();
-            // The model's curve at i: the fitted point moved as the model was.
-            let base = [fi.s[0] - shift[i] * fi.n[0], fi.s[1] - shift[i] * fi.n[1]];
-            // Steger's read of the model from the pixel the centre was found at; the
-            // model moves by how far that read lies beyond the measured centre.
+            // The model's curve at i: the smooth curve through the model's points.
+            let base = fi.s;
+            // Steger's read of the model from the pixel the centre was found at: how
+            // far it lies from the model's curve is the read's shift there (the blur's
+            // and the Newton step's from that pixel), taken off the measured centre.
+            // Against the smooth curve, not the model's own point: the centres' noise
+            // stays noise (compared with the noisy point, each step added it again).
             let pix = [px[i].0.round(), px[i].1.round()];
             if let Some(r) = steger_read(&samples, pix, sigma, optics.smooth_px) {
-                next[i] = shift[i] + (r[0] - px[i].0) * fi.n[0] + (r[1] - px[i].1) * fi.n[1];
+                next[i] = (r[0] - base[0]) * f0.n[0] + (r[1] - base[1]) * f0.n[1];
             }
-            let got = cross_integral(&samples, base, fi.n, sigma, density_half_px);
+            let got = cross_integral(&samples, base, f0.n, sigma, density_half_px);
             if got > 0.0 && density[i] > 0.0 {
                 dens_next[i] = dens[i] * density[i] / got;
             }

@@ -78,34 +78,54 @@
 //! The stripe is modelled as the optics form it (the simulator's
 //! `internal::optics`): each centre `j` stands for its share of the curve (from
 //! half-way to its neighbour behind to half-way to the one ahead along the local
-//! quadratic's tangent; [`FORWARD_SUBSAMPLES`] sub-samples), with the band image `a_j`
-//! (`sheet_mm` times the laser plane normal's image, the rig) and its power, the
-//! measured cross-profile integral times its length; the image is the sum of
-//! Gaussians `N(u; sigma^2 I + a a^T)`, where Steger's Normal mode finds its ridge
-//! ([`band_ridge_offset`]: the Hessian's direction at `smooth_px`, the maximum of the
-//! profile along it smoothed in 1-D). With `y_i` the model ridge's offset from the
-//! model curve at `i` (the local quartic's point, moved with the model), the model is
-//! moved to `f_i = m_i - y_i n_i`; the fixed point, [`FORWARD_ITERATIONS`] steps, is
-//! a curve whose imaged ridge passes through the measured centres. The power is
-//! deconvolved the same way: each iteration scales it by the measured over the
-//! model's cross-profile integral (the measured one is the true one blurred along
-//! the stripe). Against the closed form: a thin ring's model ridge lies on the
-//! ring's root to 1e-3 px (tests); a stadium (a half ring of 6 px between straight
-//! runs) lit by a sheared band of varying power: raw ridge points 0.22 px off,
-//! corrected 0.012 px, the local rule 0.23 px. Cost: about 0.7 s a frame on 2 vCPUs
-//! (three passes of ~1400 ridge searches over ~100 model samples each).
+//! quadratic's tangent; [`FORWARD_SUBSAMPLES`] sub-samples on that quadratic, not on
+//! its tangent), with the band image `a_j` (`sheet_mm` times the laser plane normal's
+//! image, the rig) and its power, the measured cross-profile integral times its
+//! length; the image is the sum of Gaussians `N(u; sigma^2 I + a a^T)`, and the model
+//! is read as the extractor reads the frame ([`steger_read`]): from the pixel the
+//! centre was found at, the Hessian's normal there (the image smoothed by
+//! `smooth_px`), the profile along it smoothed in 1-D, one Newton step from the pixel
+//! centre. How far that read lies from the model's curve (the local quartic through
+//! the model's points) along the centre's normal is the read's shift there (the
+//! blur's and the Newton step's from that pixel), and the measured centre less that
+//! shift is the model's next point; the fixed point, [`FORWARD_ITERATIONS`] steps,
+//! is a curve whose image, read as Steger reads it, gives the measured centres (the
+//! read compared with the smooth curve, not with the noisy centre: compared with
+//! the centre, each step added the centres' noise again, on sweep frame 5 the fit's
+//! rms 9.9 -> 18.3 um and taper +0.14 mm/m). The power is deconvolved the same way: each
+//! iteration scales it by the measured over the model's cross-profile integral (the
+//! measured one is the true one blurred along the stripe). Against closed forms: a
+//! thin ring's model ridge lies on the ring's root to 1e-3 px; a straight line read
+//! from a pixel `t0` off its ridge lands at `-t0^3 / (S^2 - t0^2)`, the Newton step's
+//! closed form, to 1e-6 px (tests); a stadium (a half ring of 6 px between straight
+//! runs) lit by a sheared band of varying power, its centres read from each pixel:
+//! raw 0.090 px off on average (worst 0.22), corrected 0.0034 (worst 0.014), the local
+//! rule 0.073 (worst 0.27). Cost: about 0.7 s a frame on 2 vCPUs (three passes of
+//! ~1400 reads over ~100 model samples each).
 //!
-//! Measured after (frame 0 clean, truth rig; BENCHMARKS.md): sheet 0.02 / 0.068 /
-//! 0.075 mm at blur 1.05 px: -1.5 / -1.5 / -1.5 um (the local rule: -0.3 / -4.6 /
-//! -5.1 um); what is left sits at one flank's junctions (0.02-0.03 px), about what
-//! the renderer's own model, evaluated on the exact centre line, under-predicts
-//! there (not identified: the model leaves out the renderer's `d1` term, the band's
-//! area change across the sheet, and the ends of the lit line at occlusions).
-//! Over the 20 speckle-free sweep frames (noise and ghost in): p95 8.25 -> 4.58 um,
-//! mean -5.65 -> -2.74 um. Under speckle (32 rotations combined) it is no better than
-//! the local rule (mean -6.1 against -5.7 um): the speckle multiplies the blurred
-//! image, so its grain reaches the measured power as gradients the band does not
-//! have (not resolved; smoothing the power along the stripe made both worse).
+//! **Why the read matters** (frame 0 clean, `internal_diag` `PROFILE`, which reads the
+//! renderer's own exact model both ways): at the arc-flank junctions the maximum of
+//! the profile along the Hessian's normal at the curve point, the model's read
+//! before, under-predicted Steger's centres by 10-15 % (-0.155 against -0.177 px at the
+//! root-flank junction; and at two bins where the lit line ends at an occlusion it
+//! had the wrong sign: -0.023 against +0.043 px), while Steger's own read of the same
+//! model ([`steger_read`]) gives -0.173 and +0.041: the renderer is right, the model
+//! read was not Steger's. The tangent sub-samples stood `kappa L^2 / 24` outside the
+//! curve (`L` the centre spacing; 0.007 px at a 6 px radius).
+//!
+//! Measured after (frame 0 clean, truth rig): tooth height -0.07 um at sheet 0.068
+//! mm, blur 1.05 px (the tangent samples and the maximum read: -1.55 um; on the curve
+//! with the maximum read: -0.83 um); -0.47 to +0.06 um at sheets 0.02 / 0.075 mm and
+//! blurs 0.6 / 1.05 / 1.5 px (before: -1.35 to -1.78). What is left sits at single
+//! bins: one root-flank junction (-0.045 px on side I1) and where the lit line ends
+//! at occlusions (+0.065 px, the model built from the measured centres does not
+//! reproduce the line's end). Over the 20 speckle-free sweep frames (noise and ghost
+//! in): p95 8.25 (local rule) -> 2.29 um, mean -5.65 -> -1.02 um (the maximum read:
+//! 4.58, mean -2.74). Under speckle (32 rotations combined) the model with the
+//! maximum read was no better than the local rule (mean -6.1 against -5.7 um): the
+//! speckle multiplies the blurred image, so its grain reaches the measured power as
+//! gradients the band does not have (not resolved; smoothing the power along the
+//! stripe made both worse).
 
 /// Half-width of the neighbourhood of the local fit (px): inside the crest and root
 /// arcs of seed 001's rig (about +-7 px long) and long enough to average the
@@ -173,11 +193,11 @@ pub struct Correction {
 pub enum BlurModel {
     /// The forward model of the lit band ([`correct_forward`]): the sheet's spread
     /// along the curve and the stripe's varying power, measured from the frame.
-    /// Better on speckle-free frames (BENCHMARKS.md, issue 19: tooth height p95 4.6
-    /// against 8.3 um), no better under speckle, about 4 times the time, and not
-    /// robust yet: on a half-size frame with a calibrated rig it moved centres so
-    /// that a root was lost and the frame gave no measurement (the local rule
-    /// measures it; `calib_internal` test `the_cli_stores_psf_and_sheet`). Opt-in.
+    /// Better on speckle-free frames (BENCHMARKS.md, issue 19: tooth height p95 2.3
+    /// against 8.3 um), about 4 times the time. Opt-in (the default stays the local
+    /// rule until it is measured under speckle and on the half-size calibrated frame
+    /// where it once lost a root: `calib_internal` test
+    /// `the_cli_stores_psf_and_sheet`).
     Forward,
     /// The blurred ring's shift at each centre's local curvature ([`correct`]): the
     /// default.

@@ -243,11 +243,10 @@ fn forward_correction_takes_ridge_points_back_to_a_stadium() {
         "stadium ({} centres): worst / mean |error| raw {raw:?}, forward {f:?}, local rule {l:?}",
         px.len()
     );
-    // Measured: raw worst 0.22 px (mean 0.090), forward 0.043 (mean 0.0047; the
-    // worst where two centres from neighbouring pixels stand 0.45 px apart on the
-    // ring), the local rule 0.27 (mean 0.073).
+    // Measured: raw worst 0.22 px (mean 0.090), forward 0.014 (mean 0.0034), the
+    // local rule 0.27 (mean 0.073).
     assert!(raw.0 > 0.05 && raw.1 > 0.05, "{raw:?}");
-    assert!(f.0 < 0.05 && f.1 < 0.1 * raw.1, "{f:?}");
+    assert!(f.0 < 0.02 && f.1 < 0.1 * raw.1, "{f:?}");
     assert!(l.1 > 5.0 * f.1, "{l:?} vs {f:?}");
 }
 
