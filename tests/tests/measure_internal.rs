@@ -519,9 +519,10 @@ fn psf_frames_blur_correction_takes_off_most_of_the_tooth_height_bias() {
 /// Issue 19 item 5: on PSF frames the tooth height's combined standard uncertainty
 /// (the fit's standard error and the blur term, `threadcam_internal::
 /// uncertainty`) covers the error: rms(error / u) about 1 over speckle-free frames
-/// 20-25 (the blur term's constant was measured on frames 0-19; measured 0.90 here,
-/// 0.94 over frames 20-39 with `internal_sweep -- 20 from=20 nospeckle`), where the
-/// fit's standard error alone gives about 4 (measured 3.9).
+/// 20-25 (the blur term's constant was measured on frames 0-19; measured 0.91 here;
+/// 0.82 over frames 20-39 with the forward model applied, `internal_sweep -- 20
+/// from=20 nospeckle forward`), where the fit's standard error alone gives about 4
+/// (measured 4.0).
 #[test]
 fn psf_frames_tooth_height_uncertainty_covers_the_error() {
     let frames: Vec<FrameErrors> = (20..26)
