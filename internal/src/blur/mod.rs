@@ -115,14 +115,15 @@
 //! read was not Steger's. The tangent sub-samples stood `kappa L^2 / 24` outside the
 //! curve (`L` the centre spacing; 0.007 px at a 6 px radius).
 //!
-//! Measured after (frame 0 clean, truth rig): tooth height -0.07 um at sheet 0.068
+//! Measured after (frame 0 clean, truth rig): tooth height -0.44 um at sheet 0.068
 //! mm, blur 1.05 px (the tangent samples and the maximum read: -1.55 um; on the curve
-//! with the maximum read: -0.83 um); -0.47 to +0.06 um at sheets 0.02 / 0.075 mm and
+//! with the maximum read: -0.83 um); -0.44 to -0.04 um at sheets 0.02 / 0.075 mm and
 //! blurs 0.6 / 1.05 / 1.5 px (before: -1.35 to -1.78). What is left sits at single
-//! bins: one root-flank junction (-0.045 px on side I1) and where the lit line ends
-//! at occlusions (+0.065 px, the model built from the measured centres does not
-//! reproduce the line's end). Over the 20 speckle-free sweep frames (noise and ghost
-//! in): p95 8.25 (local rule) -> 2.29 um, mean -5.65 -> -1.02 um (the maximum read:
+//! bins: one root-flank junction (-0.033 px on side I1) and where the lit line ends
+//! at occlusions (+0.066 px on I1, -0.05 px on I2: the model built from the
+//! measured centres does not reproduce the line's end). Over the 20 speckle-free
+//! sweep frames (noise and ghost in): p95 8.25 (local rule) -> 2.31 um, mean -5.65
+//! -> -1.26 um (frames 20-39: 2.76, mean -1.21; the maximum read:
 //! 4.58, mean -2.74). Under speckle (32 rotations combined) the model with the
 //! maximum read was no better than the local rule (mean -6.1 against -5.7 um): the
 //! speckle multiplies the blurred image, so its grain reaches the measured power as
