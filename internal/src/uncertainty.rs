@@ -48,8 +48,9 @@
 //! Checked on frames the constant was not measured on (`internal_sweep -- 20 from=20
 //! nospeckle [forward]`): rms(error / u) with the constant 0.10, speckle-free: 0.82
 //! with the forward model applied (frames 20-39), 0.93 with the local rule (frames
-//! 20-39; 0.91 on 20-25, the test `psf_frames_tooth_height_uncertainty_covers_the_error`); with the
-//! constant 0.20 before: 0.94 speckle-free, 0.83 speckled (the local rule, 20-39).
+//! 20-39; 0.91 on 20-25, the test
+//! `psf_frames_tooth_height_uncertainty_covers_the_error`); with the constant 0.20
+//! before: 0.94 speckle-free, 0.83 speckled (the local rule, 20-39).
 //!
 //! Over several frames of one coupling ([`super::revolution`]) the blur term does not
 //! average down (the same optics on every frame): the combination carries the frames'
