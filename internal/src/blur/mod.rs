@@ -101,9 +101,9 @@
 //! runs) lit by a sheared band of varying power, its centres read from each pixel:
 //! raw 0.090 px off on average (worst 0.22), corrected 0.0034 (worst 0.014), the local
 //! rule 0.073 (worst 0.27). Cost: three passes of ~1400 reads over ~100 model
-//! samples each, one sum per read (the maximum read before took 40); on the sweep the
-//! pipeline with it takes 1.7 s a frame against 1.5 s uncorrected (median, shared 2
-//! vCPUs, the blur term's extra profile fit included).
+//! samples each, one sum per read (the maximum read before took 40); on the sweep's
+//! frames 0-5 the pipeline with it takes 1.2-1.6 s a frame, 0.36-0.47 s uncorrected
+//! (shared 2 vCPUs at load 3, the blur term's extra profile fit included).
 //!
 //! **Why the read matters** (frame 0 clean, `internal_diag` `PROFILE`, which reads the
 //! renderer's own exact model both ways): at the arc-flank junctions the maximum of
