@@ -60,11 +60,12 @@ pub enum CentreModeArg {
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BlurModelArg {
     /// The forward model of the lit band (the sheet's spread along the curve, the
-    /// stripe's power measured from the frame): better on speckle-free frames, not
-    /// robust yet (it lost a root on a half-size frame the local rule measures).
+    /// stripe's power measured from the frame, read as Steger reads it): tooth height
+    /// about 2.3 um p95 on speckle-free frames against 8.2 with the local rule; no
+    /// better under speckle; weaker where few crests and roots are seen.
     Forward,
-    /// The blurred ring's shift at each centre's local curvature: as good under
-    /// speckle, about a quarter of the time.
+    /// The blurred ring's shift at each centre's local curvature: the default; as good
+    /// under speckle.
     Local,
 }
 
