@@ -375,3 +375,176 @@ fn the_device_over_a_port_gives_the_in_process_numbers() {
     }
     assert_ne!(a[0]["image"], a[1]["image"], "frame ids differ");
 }
+
+/// The text output without the per-image timing (`, 12.3 ms` after the teeth), the
+/// one figure that differs between runs.
+fn without_ms(text: &str) -> String {
+    text.lines()
+        .map(|l| match (l.rfind(" teeth, "), l.ends_with(" ms")) {
+            (Some(i), true) => &l[..i + " teeth".len()],
+            _ => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// A CSV without its `elapsed_ms` column.
+fn without_elapsed(csv: &str) -> Vec<Vec<String>> {
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    let col = rows[0].iter().position(|h| h == "elapsed_ms").unwrap();
+    rows.into_iter()
+        .map(|mut r| {
+            r.remove(col);
+            r
+        })
+        .collect()
+}
+
+/// Two overlay PNGs that may differ only in their legend's timing line ("N TEETH,
+/// 12.3 MS"): the same size, and every differing pixel within one text line's rows
+/// (9 px x the text scale 2 of these frames' 1100 px side).
+fn same_but_the_timing(a: &[u8], b: &[u8], name: &str) {
+    let a = image::load_from_memory(a).unwrap().into_rgb8();
+    let b = image::load_from_memory(b).unwrap().into_rgb8();
+    assert_eq!(a.dimensions(), b.dimensions(), "{name}");
+    let rows: Vec<u32> = a
+        .enumerate_pixels()
+        .filter(|&(x, y, p)| b.get_pixel(x, y) != p)
+        .map(|(_, y, _)| y)
+        .collect();
+    if let (Some(lo), Some(hi)) = (rows.iter().min(), rows.iter().max()) {
+        assert!(hi - lo < 18, "{name}: differs on rows {lo}..={hi}");
+    }
+}
+
+#[test]
+fn a_batch_gives_the_same_output_with_any_number_of_jobs() {
+    let dir = tmpdir("mcli", "jobs");
+    let images = dir.join("images");
+    std::fs::create_dir_all(&images).unwrap();
+    // Frames of different sizes (so workers finish out of order), one unreadable
+    // file, one without a thread.
+    for i in 0..5u32 {
+        let mut s = scene(None);
+        s.thread.phase_mm = 0.4 * f64::from(i);
+        s.seed = u64::from(i) + 7;
+        s.camera.height = 1100 - 40 * (i % 3);
+        frame(&images, &format!("rod{i}.png"), &s);
+    }
+    std::fs::write(images.join("rod2b.png"), b"not a png").unwrap();
+    image::GrayImage::from_pixel(400, 300, image::Luma([128]))
+        .save(images.join("blank.png"))
+        .unwrap();
+    let images = images.to_str().unwrap();
+
+    // (exit code, stdout, stderr, CSV, summary, overlays) of one run.
+    let run = |jobs: Option<&str>, json: bool| {
+        let out = dir.join(format!("out-{}-{json}", jobs.unwrap_or("default")));
+        std::fs::create_dir_all(&out).unwrap();
+        let (csv, summary, overlay) = (
+            out.join("rows.csv"),
+            out.join("summary.json"),
+            out.join("ov.png"),
+        );
+        let mut args = vec![
+            "measure",
+            images,
+            "--mm-per-px",
+            "0.03",
+            "--standard",
+            "api-11b-1-1/16",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--summary-json",
+            summary.to_str().unwrap(),
+            "--overlay",
+            overlay.to_str().unwrap(),
+        ];
+        if json {
+            args.push("--json");
+        }
+        if let Some(n) = jobs {
+            args.extend(["--jobs", n]);
+        }
+        let (code, stdout, stderr) = threadcam(&args);
+        let stdout = if json {
+            let v: Value =
+                serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+            let a: Vec<Value> = v
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|o| {
+                    let mut o = o.clone();
+                    o.as_object_mut().unwrap().remove("elapsed_ms");
+                    // The overlay's path names the run's output folder.
+                    if let Some(p) = o.get_mut("overlay") {
+                        let name = Path::new(p.as_str().unwrap()).file_name().unwrap();
+                        *p = Value::from(name.to_str().unwrap());
+                    }
+                    o
+                })
+                .collect();
+            format!("{a:#?}")
+        } else {
+            without_ms(&stdout.replace(out.to_str().unwrap(), "OUT"))
+        };
+        let mut overlays: Vec<(String, Vec<u8>)> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.file_name().unwrap().to_str().unwrap().starts_with("ov-"))
+            .map(|p| {
+                (
+                    p.file_name().unwrap().to_str().unwrap().to_string(),
+                    std::fs::read(&p).unwrap(),
+                )
+            })
+            .collect();
+        overlays.sort();
+        (
+            code,
+            stdout,
+            stderr,
+            without_elapsed(&std::fs::read_to_string(&csv).unwrap()),
+            std::fs::read_to_string(&summary).unwrap(),
+            overlays,
+        )
+    };
+
+    for json in [false, true] {
+        let serial = run(Some("1"), json);
+        // The unreadable file: bad input, exit 2, the thread-less frame one line
+        // before it; four frames measured, in name order.
+        assert_eq!(serial.0, Some(2), "{}", serial.2);
+        assert_eq!(serial.2.lines().count(), 2, "{}", serial.2);
+        assert!(serial.2.contains("blank.png"), "{}", serial.2);
+        assert!(serial.2.contains("rod2b.png"), "{}", serial.2);
+        assert_eq!(serial.3.len(), 8, "{:?}", serial.3);
+        let names: Vec<&str> = serial.3[1..].iter().map(|r| r[0].as_str()).collect();
+        assert!(names[0].ends_with("blank.png") && names[4].ends_with("rod2b.png"));
+        assert_eq!(serial.5.len(), 5, "one overlay per measured frame");
+        for jobs in [Some("2"), Some("3"), Some("16"), None] {
+            let par = run(jobs, json);
+            assert_eq!(par.0, serial.0, "--jobs {jobs:?}: exit code");
+            assert_eq!(par.1, serial.1, "--jobs {jobs:?}: stdout");
+            assert_eq!(par.2, serial.2, "--jobs {jobs:?}: stderr");
+            assert_eq!(par.3, serial.3, "--jobs {jobs:?}: CSV");
+            assert_eq!(par.4, serial.4, "--jobs {jobs:?}: summary");
+            assert_eq!(par.5.len(), serial.5.len(), "--jobs {jobs:?}: overlays");
+            for ((name, a), (other, b)) in par.5.iter().zip(&serial.5) {
+                assert_eq!(name, other, "--jobs {jobs:?}: overlays");
+                same_but_the_timing(a, b, name);
+            }
+        }
+    }
+
+    // --jobs 0 is bad input: exit 2, one line.
+    let (code, out, err) = threadcam(&["measure", images, "--mm-per-px", "0.03", "--jobs", "0"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(out.is_empty(), "{out}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("--jobs"), "{err}");
+}

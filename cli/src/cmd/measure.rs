@@ -12,8 +12,11 @@
 
 use super::{PortArgs, print_json};
 use crate::{BadInput, NotMeasured};
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, PoisonError, mpsc};
 use std::time::Instant;
 use threadcam_host::calib::{Calibration, WorldMap};
 use threadcam_host::measure::batch::{csv_header, csv_row, summarise};
@@ -130,6 +133,11 @@ pub struct Args {
     /// matters only for tilted and perspective views.
     #[arg(long, value_name = "MM")]
     root_radius_mm: Option<f64>,
+    /// Images measured at once, at least 1 [default: every core]; 1 measures them one
+    /// after the other. The output is the same for every N (input order). Not with
+    /// --port (a device's frames come one at a time).
+    #[arg(long, value_name = "N", conflicts_with = "port", value_parser = clap::value_parser!(u32).range(1..))]
+    jobs: Option<u32>,
 }
 
 /// The plain scales `--mm-per-px` takes, mm/px (issue 18 item 9: a scale of 1e154
@@ -445,36 +453,154 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(port) = &args.port {
         from_device(args, port, axis, &map, &helix, &mut o, &pb)?;
     } else {
-        for path in &images {
-            // Non-UTF-8 names escaped, not replaced (files::path_text).
-            let name = threadcam_host::files::path_text(path);
-            pb.set_message(name.clone());
-            let frame = match measure::load_grey(path) {
-                Ok(img) => {
-                    let result = measure::measure_grey_with(
-                        &img,
-                        axis.unwrap_or(AxisMode::Auto),
-                        &map,
-                        &helix,
-                    );
-                    Frame {
-                        name,
-                        image: Some(img),
-                        result,
-                    }
-                }
-                Err(e) => Frame {
-                    name,
-                    image: None,
-                    result: Err(e.into()),
-                },
-            };
-            o.take(frame, Some(path), &pb)?;
-            pb.inc(1);
-        }
+        let jobs = args.jobs.map_or_else(
+            || std::thread::available_parallelism().map_or(1, usize::from),
+            |n| usize::try_from(n).unwrap_or(usize::MAX),
+        );
+        let job = FileJob {
+            axis: axis.unwrap_or(AxisMode::Auto),
+            map: &map,
+            helix: &helix,
+            keep_image: args.overlay.is_some(),
+        };
+        from_files(&images, jobs, &job, &mut o, &pb)?;
     }
     pb.finish_and_clear();
     finish(args, o, tol.as_ref())
+}
+
+/// How each image file is measured (shared by the workers of a batch).
+struct FileJob<'a> {
+    axis: AxisMode,
+    map: &'a Mapping,
+    helix: &'a HelixOptions,
+    /// Keep the decoded pixels in the frame (for its overlay).
+    keep_image: bool,
+}
+
+impl FileJob<'_> {
+    /// Reads and measures one image file: a pipeline of its own (boxed,
+    /// [`measure::image::run`]) and the decoded image, both dropped on return unless
+    /// the image is kept for the overlay.
+    fn frame(&self, path: &Path) -> Frame {
+        // Non-UTF-8 names escaped, not replaced (files::path_text).
+        let name = threadcam_host::files::path_text(path);
+        match measure::load_grey(path) {
+            Ok(img) => {
+                let result = measure::measure_grey_with(&img, self.axis, self.map, self.helix);
+                Frame {
+                    name,
+                    image: self.keep_image.then_some(img),
+                    result,
+                }
+            }
+            Err(e) => Frame {
+                name,
+                image: None,
+                result: Err(e.into()),
+            },
+        }
+    }
+}
+
+/// Frames a batch may hold at once per worker: one being measured, one measured and
+/// waiting for its turn in the input order.
+const FRAMES_PER_WORKER: usize = 2;
+
+/// The workers' shared state: how many frames the output has taken, and whether it
+/// stopped early (an output could not be written).
+struct Window {
+    taken: usize,
+    stop: bool,
+}
+
+/// Image files measured by `jobs` workers (`std::thread::scope`: a handful of coarse
+/// jobs, no crate needed), their results taken in input order, so that everything
+/// written is what one worker would have written. A worker starts frame `i` only when
+/// `i < taken + FRAMES_PER_WORKER x jobs`: the frames held while an early slow one
+/// holds the output up are bounded.
+fn from_files(
+    images: &[PathBuf],
+    jobs: usize,
+    job: &FileJob<'_>,
+    o: &mut Outputs<'_>,
+    pb: &indicatif::ProgressBar,
+) -> anyhow::Result<()> {
+    let jobs = jobs.clamp(1, images.len().max(1));
+    if jobs == 1 {
+        for path in images {
+            pb.set_message(threadcam_host::files::path_text(path));
+            o.take(job.frame(path), Some(path), pb)?;
+            pb.inc(1);
+        }
+        return Ok(());
+    }
+    let limit = FRAMES_PER_WORKER.saturating_mul(jobs);
+    let next = AtomicUsize::new(0);
+    let window = (
+        Mutex::new(Window {
+            taken: 0,
+            stop: false,
+        }),
+        Condvar::new(),
+    );
+    let lock = || window.0.lock().unwrap_or_else(PoisonError::into_inner);
+    std::thread::scope(|scope| {
+        let (tx, rx) = mpsc::channel::<(usize, Frame)>();
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let (next, window) = (&next, &window);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(path) = images.get(i) else { break };
+                    let mut w = window.0.lock().unwrap_or_else(PoisonError::into_inner);
+                    while !w.stop && i >= w.taken.saturating_add(limit) {
+                        w = window.1.wait(w).unwrap_or_else(PoisonError::into_inner);
+                    }
+                    if w.stop {
+                        break;
+                    }
+                    drop(w);
+                    // The receiver is gone only when the output stopped.
+                    if tx.send((i, job.frame(path))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut done: BTreeMap<usize, Frame> = BTreeMap::new();
+        let mut result = Ok(());
+        for (i, path) in images.iter().enumerate() {
+            pb.set_message(threadcam_host::files::path_text(path));
+            let frame = loop {
+                if let Some(f) = done.remove(&i) {
+                    break Some(f);
+                }
+                match rx.recv() {
+                    Ok((j, f)) => {
+                        done.insert(j, f);
+                    }
+                    // Every worker ended without frame i: one panicked (the scope
+                    // passes the panic on).
+                    Err(_) => break None,
+                }
+            };
+            let Some(frame) = frame else { break };
+            if let Err(e) = o.take(frame, Some(path), pb) {
+                result = Err(e);
+                break;
+            }
+            pb.inc(1);
+            lock().taken = i + 1;
+            window.1.notify_all();
+        }
+        lock().stop = true;
+        window.1.notify_all();
+        drop(rx);
+        result
+    })
 }
 
 /// Refuses outputs that are inputs or named twice (issue 18 item 11), before anything
