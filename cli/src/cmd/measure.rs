@@ -514,6 +514,19 @@ struct Window {
     stop: bool,
 }
 
+/// Stops the other workers when one panics: they would otherwise wait for a window
+/// that no longer moves, and the output for a frame that never comes.
+struct StopOnPanic<'a>(&'a (Mutex<Window>, Condvar));
+
+impl Drop for StopOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.0.lock().unwrap_or_else(PoisonError::into_inner).stop = true;
+            self.0.1.notify_all();
+        }
+    }
+}
+
 /// Image files measured by `jobs` workers (`std::thread::scope`: a handful of coarse
 /// jobs, no crate needed), their results taken in input order, so that everything
 /// written is what one worker would have written. A worker starts frame `i` only when
@@ -551,6 +564,7 @@ fn from_files(
             let tx = tx.clone();
             let (next, window) = (&next, &window);
             scope.spawn(move || {
+                let _guard = StopOnPanic(window);
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(path) = images.get(i) else { break };
@@ -582,8 +596,8 @@ fn from_files(
                     Ok((j, f)) => {
                         done.insert(j, f);
                     }
-                    // Every worker ended without frame i: one panicked (the scope
-                    // passes the panic on).
+                    // Every worker ended without frame i: one panicked and stopped
+                    // the others (the scope passes the panic on).
                     Err(_) => break None,
                 }
             };
