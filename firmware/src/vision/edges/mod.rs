@@ -64,7 +64,7 @@ use super::trig::sin_cos_q30;
 use super::types::{EdgePoint, KINDS};
 use classify::{AxisKernels, Classifier, crossing_q8, isqrt_newton, round_q30_to_q14};
 use prescan::{
-    COL_MAX, HIT_INDEX, ROW_MAX, collect_hits, collect_maxima_words, copy_row_words, levels_words,
+    COL_MAX, HIT_INDEX, ROW_MAX, collect_maxima, collect_maxima_words, copy_row_words, levels_words,
 };
 use smooth::{smooth_row, smooth_row_swar};
 use threadcam_protocol::VisionCounters;
@@ -386,8 +386,9 @@ impl<const W: usize> EdgeStage<W> {
         let at = |r: &[u8; W], x: usize| i32::from(r.get(x).copied().unwrap_or(0));
         let x_lo = k + 2;
         let x_hi = w.saturating_sub(k + 2);
-        // Fast pass over a chunk: which columns have any gradient at all
-        // ([`collect_hits`]); the rest runs only there.
+        // Fast pass over a chunk: which columns have any gradient at all, and of
+        // those the local maxima ([`collect_maxima`], [`collect_maxima_words`]);
+        // the rest runs only there.
         let mut start = x_lo;
         let word_scan = self.word_scan();
         let hits = &mut self.scan_hits;
@@ -404,11 +405,11 @@ impl<const W: usize> EdgeStage<W> {
                 break;
             };
             let rows = [left, right, up, down];
+            let column = [sm2, sm1, s0, sp1, sp2].map(|r| r.as_slice());
             let n_hits = if word_scan {
-                let column = [sm2, sm1, s0, sp1, sp2].map(|r| r.as_slice());
                 collect_maxima_words(rows, (column, start), hits, marked)
             } else {
-                collect_hits(rows, hits)
+                collect_maxima(rows, (column, start), hits)
             };
             let chunk_start = start;
             start = end;
@@ -424,27 +425,10 @@ impl<const W: usize> EdgeStage<W> {
                     continue;
                 };
                 let m = m.map(i32::from);
-                let (a2, a1, b1, b2) = (at(sm2, x), at(sm1, x), at(sp1, x), at(sp2, x));
-                let gx = m[4] - m[2];
-                let gy = b1 - a1;
-                // The local-maximum tests along the row and the column (the word
-                // scan made them already: bits 15 and 14 of the hit); which one
-                // applies (the Sobel direction) is asked only if one passes.
-                let (row_max, col_max) = if word_scan {
-                    (hit & ROW_MAX != 0, hit & COL_MAX != 0)
-                } else {
-                    (
-                        gx.abs() >= MIN_GRADIENT
-                            && gx.abs() > (m[3] - m[1]).abs()
-                            && gx.abs() >= (m[5] - m[3]).abs(),
-                        gy.abs() >= MIN_GRADIENT
-                            && gy.abs() > (m[3] - a2).abs()
-                            && gy.abs() >= (b2 - m[3]).abs(),
-                    )
-                };
-                if !row_max && !col_max {
-                    continue;
-                }
+                // The local-maximum tests along the row and the column (the
+                // pre-scan made them: bits 15 and 14 of the hit, one of them set);
+                // which one applies is the Sobel direction's.
+                let (row_max, col_max) = (hit & ROW_MAX != 0, hit & COL_MAX != 0);
                 let (Some(u), Some(d)) = (
                     sm1.get(x - 1..x + 2)
                         .and_then(|px| <&[u8; 3]>::try_from(px).ok()),
@@ -467,7 +451,15 @@ impl<const W: usize> EdgeStage<W> {
                 let p: [i32; 7] = if along_row {
                     m
                 } else {
-                    [at(sm3, x), a2, a1, m[3], b1, b2, at(sp3, x)]
+                    [
+                        at(sm3, x),
+                        at(sm2, x),
+                        at(sm1, x),
+                        m[3],
+                        at(sp1, x),
+                        at(sp2, x),
+                        at(sp3, x),
+                    ]
                 };
                 let (l, r) = (p[0], p[6]);
                 if (r - l).abs() < contrast_min || l.min(r) > object_max {

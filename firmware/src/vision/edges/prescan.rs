@@ -24,8 +24,9 @@ use crate::vision::lanes::{opaque, uqadd8, uqsub8, usad8, usada8};
 /// with [`MIN_GRADIENT`] a power of two, two differences below it have an OR below
 /// it, so the flag is non-zero exactly when one reaches it), then the flags read
 /// eight at a time as a word (almost all zero), the set bytes of a non-zero word
-/// picked out by their trailing zeros: the desktop's. The MCU's is
-/// [`collect_maxima_words`].
+/// picked out by their trailing zeros. The plain reference of the tests (the
+/// desktop runs [`collect_maxima`], the MCU [`collect_maxima_words`]).
+#[cfg(test)]
 pub(crate) fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> usize {
     const _: () = assert!(MIN_GRADIENT > 0 && (MIN_GRADIENT & (MIN_GRADIENT - 1)) == 0);
     const HIGH: u8 = !((MIN_GRADIENT - 1) as u8);
@@ -68,6 +69,193 @@ pub(crate) fn collect_hits(rows: [&[u8]; 4], hits: &mut [u16; SCAN_CHUNK]) -> us
         }
     }
     n_hits
+}
+
+/// Columns of a block of [`collect_maxima`]: sixteen bytes, one SSE2 register.
+pub(crate) const BLOCK: usize = 16;
+
+/// The desktop's pre-scan with the local-maximum tests of `find_edges` (what
+/// [`collect_maxima_words`] is on the MCU, and the same output): the hits in order,
+/// each with [`ROW_MAX`] and [`COL_MAX`] set as `find_edges` would set them, and
+/// only those with one of them.
+///
+/// Byte arithmetic that vectorises, no branch per column: the flags of
+/// [`collect_hits`] for two blocks of [`BLOCK`] columns at a time, tested as
+/// words (almost all zero); for a block with a flag, the local-maximum tests of
+/// all its columns at once ([`block_maxima`]), the columns with a maximum picked
+/// out of its mask by their trailing zeros. The last one to 31 columns go column
+/// by column. Arguments as for [`collect_maxima_words`].
+pub(crate) fn collect_maxima<'a>(
+    rows: [&'a [u8]; 4],
+    (column, first): ([&'a [u8]; 5], usize),
+    hits: &mut [u16; SCAN_CHUNK],
+) -> usize {
+    const HIGH: u8 = !((MIN_GRADIENT - 1) as u8);
+    const PAIR: usize = 2 * BLOCK;
+    let [left, right, up, down] = rows;
+    let n = left
+        .len()
+        .min(right.len())
+        .min(up.len())
+        .min(down.len())
+        .min(SCAN_CHUNK);
+    let mut n_hits = 0usize;
+    let mut push = |hit: u16| {
+        if let Some(h) = hits.get_mut(n_hits) {
+            *h = hit;
+            n_hits += 1;
+        }
+    };
+    let [sm2, sm1, s0, sp1, sp2] = column;
+    let row = |r: &'a [u8], x0: usize| {
+        r.get(x0..x0 + BLOCK)
+            .and_then(|r| <&[u8; BLOCK]>::try_from(r).ok())
+    };
+    // The maxima of the block of columns `i0 .. i0 + BLOCK` (it has a flag), those
+    // from `i0 + from` on.
+    let mut block = |i0: usize, from: usize| {
+        let x0 = first + i0;
+        let (Some(c), Some(a2), Some(a1), Some(b1), Some(b2)) = (
+            x0.checked_sub(2)
+                .and_then(|x| s0.get(x..x + BLOCK + 4))
+                .and_then(|r| <&[u8; BLOCK + 4]>::try_from(r).ok()),
+            row(sm2, x0),
+            row(sm1, x0),
+            row(sp1, x0),
+            row(sp2, x0),
+        ) else {
+            return;
+        };
+        let mask = block_maxima(c, [a2, a1, b1, b2]);
+        for (half, bytes) in mask.as_chunks::<8>().0.iter().enumerate() {
+            let skip = from.saturating_sub(8 * half);
+            let mut set =
+                u64::from_le_bytes(*bytes) & u64::MAX.checked_shl(8 * skip as u32).unwrap_or(0);
+            while set != 0 {
+                let j = set.trailing_zeros() / 8;
+                let v = (set >> (8 * j)) as u16;
+                set &= !(0xffu64 << (8 * j));
+                let i = i0 + half * 8 + j as usize;
+                push(i as u16 | (ROW_MAX * (v & 1)) | (COL_MAX * ((v >> 1) & 1)));
+            }
+        }
+    };
+    // The flags of two blocks in registers, as two words (almost always zero).
+    let flags = |l: &[u8; PAIR], r: &[u8; PAIR], u: &[u8; PAIR], d: &[u8; PAIR]| {
+        let mut f = [0u8; PAIR];
+        for (f, ((&l, &r), (&u, &d))) in f.iter_mut().zip(l.iter().zip(r).zip(u.iter().zip(d))) {
+            *f = (l.abs_diff(r) | u.abs_diff(d)) & HIGH;
+        }
+        let words = f.as_chunks::<8>().0;
+        let any = |w: &[[u8; 8]]| w.iter().fold(0u64, |a, c| a | u64::from_ne_bytes(*c));
+        (
+            any(words.get(..2).unwrap_or(&[])),
+            any(words.get(2..).unwrap_or(&[])),
+        )
+    };
+    fn chunks(r: &[u8], n: usize) -> &[[u8; 2 * BLOCK]] {
+        r.get(..n).unwrap_or(&[]).as_chunks::<{ 2 * BLOCK }>().0
+    }
+    let pairs = chunks(left, n)
+        .iter()
+        .zip(chunks(right, n))
+        .zip(chunks(up, n).iter().zip(chunks(down, n)));
+    let mut done = 0usize;
+    for ((l, r), (u, d)) in pairs {
+        let (w0, w1) = flags(l, r, u, d);
+        if w0 | w1 != 0 {
+            if w0 != 0 {
+                block(done, 0);
+            }
+            if w1 != 0 {
+                block(done + BLOCK, 0);
+            }
+        }
+        done += PAIR;
+    }
+    // The last 1 to 31 columns: the last two blocks again, the columns done
+    // before left out.
+    if let Some(i0) = n.checked_sub(PAIR).filter(|_| done < n) {
+        let last = |r: &'a [u8]| r.get(i0..n).and_then(|r| <&[u8; PAIR]>::try_from(r).ok());
+        if let (Some(l), Some(r), Some(u), Some(d)) =
+            (last(left), last(right), last(up), last(down))
+        {
+            let (w0, w1) = flags(l, r, u, d);
+            if w0 != 0 {
+                block(i0, done - i0);
+            }
+            if w1 != 0 {
+                block(i0 + BLOCK, (done - i0).saturating_sub(BLOCK));
+            }
+            done = n;
+        }
+    }
+    let min = MIN_GRADIENT as u8;
+    let px = |r: &[u8], x: usize| i32::from(r.get(x).copied().unwrap_or(0));
+    for (i, ((&l, &r), (&u, &d))) in left
+        .iter()
+        .zip(right)
+        .zip(up.iter().zip(down))
+        .enumerate()
+        .take(n)
+        .skip(done)
+    {
+        if l.abs_diff(r) < min && u.abs_diff(d) < min {
+            continue;
+        }
+        let x = first + i;
+        let at = |o: usize| px(s0, (x + o).saturating_sub(2));
+        let (gx, gy) = ((at(3) - at(1)).abs(), (px(sp1, x) - px(sm1, x)).abs());
+        let row = gx >= MIN_GRADIENT && gx > (at(2) - at(0)).abs() && gx >= (at(4) - at(2)).abs();
+        let col = gy >= MIN_GRADIENT
+            && gy > (at(2) - px(sm2, x)).abs()
+            && gy >= (px(sp2, x) - at(2)).abs();
+        if row || col {
+            push(i as u16 | (ROW_MAX * u16::from(row)) | (COL_MAX * u16::from(col)));
+        }
+    }
+    n_hits
+}
+
+/// The local-maximum tests of a block of [`collect_maxima`]: `c` the centre row's
+/// columns `x0 - 2 .. x0 + BLOCK + 2`, `rows` the rows -2, -1, +1, +2 at
+/// `x0 .. x0 + BLOCK`. Byte `j` of the result: bit 0 if column `x0 + j` is a local
+/// maximum of `|gx|` along the row, bit 1 if of `|gy|` along the column (the tests
+/// of `find_edges`: at least [`MIN_GRADIENT`], above the one before, not below
+/// the one after). Byte arithmetic only (absolute differences from two saturating
+/// subtractions, comparisons as saturating subtractions tested for zero), written
+/// so that it vectorises: one SSE2 instruction per step for the sixteen columns.
+#[inline(always)]
+fn block_maxima(c: &[u8; BLOCK + 4], rows: [&[u8; BLOCK]; 4]) -> [u8; BLOCK] {
+    const HIGH: u8 = !((MIN_GRADIENT - 1) as u8);
+    fn absd(a: &[u8], b: &[u8]) -> [u8; BLOCK] {
+        let mut o = [0u8; BLOCK];
+        for ((o, &a), &b) in o.iter_mut().zip(a).zip(b) {
+            *o = a.saturating_sub(b) | b.saturating_sub(a);
+        }
+        o
+    }
+    let [a2, a1, b1, b2] = rows;
+    let at = |o: usize| c.get(o..).unwrap_or(&[]);
+    // |gx| at x, x - 1, x + 1; |gy| at x and one row up and down.
+    let (gx, gx_before, gx_after) = (absd(at(3), at(1)), absd(at(2), at(0)), absd(at(4), at(2)));
+    let (gy, gy_before, gy_after) = (absd(b1, a1), absd(at(2), a2), absd(b2, at(2)));
+    let is_max = |g: u8, before: u8, after: u8| {
+        (g & HIGH != 0) & (g.saturating_sub(before) != 0) & (after.saturating_sub(g) == 0)
+    };
+    let mut out = [0u8; BLOCK];
+    for (j, o) in out.iter_mut().enumerate() {
+        let (Some(&g), Some(&gb), Some(&ga)) = (gx.get(j), gx_before.get(j), gx_after.get(j))
+        else {
+            continue;
+        };
+        let (Some(&h), Some(&hb), Some(&ha)) = (gy.get(j), gy_before.get(j), gy_after.get(j))
+        else {
+            continue;
+        };
+        *o = u8::from(is_max(g, gb, ga)) | (u8::from(is_max(h, hb, ha)) << 1);
+    }
+    out
 }
 
 /// Bit of a word-scan hit: the column is a local maximum of `|gx|` along the row.
@@ -321,7 +509,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn word_scan_finds_the_hits_and_maxima_of_the_plain_tests() {
+    fn word_and_block_scans_find_the_hits_and_maxima_of_the_plain_tests() {
         let mut seed = 0x1357_9bdf_2468_ace0u64;
         let mut next = move || {
             seed ^= seed << 13;
@@ -348,6 +536,8 @@ mod tests {
                 let mut marks = [0u8; SCAN_CHUNK / 4];
                 let column = [sm2, sm1, s0, sp1, sp2];
                 let na = collect_maxima_words(r, (column, start), &mut a, &mut marks);
+                let mut c = [0u16; SCAN_CHUNK];
+                let nc = collect_maxima(r, (column, start), &mut c);
                 let nb = collect_hits(r, &mut b);
                 // The plain tests of `find_edges` on the plain hits.
                 let v = |r: &[u8], x: usize| i32::from(r[x]);
@@ -368,6 +558,7 @@ mod tests {
                     })
                     .collect();
                 assert_eq!(a[..na], want[..], "n {n} spread {spread}");
+                assert_eq!(c[..nc], want[..], "blocks: n {n} spread {spread}");
             }
         }
     }
