@@ -2,7 +2,9 @@
 //! `USAD8`, `USADA8`, `SMLAD`) as functions, each an `asm!` on `arm` with its
 //! portable model in plain Rust beside it, so that the host runs and tests the very
 //! word-parallel paths the MCU runs (the edge stage's pre-scan and smoothing, the
-//! packed DEDO kernels). Every `unsafe` block of the vision core is here.
+//! packed DEDO kernels). Every `unsafe` block of the vision core is here, and
+//! so is the desktop's choice of vector width ([`vectorised`]: the same loops
+//! compiled for AVX2 when the CPU has it).
 
 /// `v`, hidden from the optimiser on `arm` (an empty `asm!`: no instruction), the
 /// identity elsewhere.
@@ -186,4 +188,83 @@ pub(crate) fn smlad(a: u32, b: u32, acc: i32) -> i32 {
         let hi = i32::from((a >> 16) as u16 as i16) * i32::from((b >> 16) as u16 as i16);
         acc.wrapping_add(lo).wrapping_add(hi)
     }
+}
+
+/// Whether this CPU runs AVX2 code: CPUID reports AVX2, AVX and OSXSAVE, and
+/// XGETBV that the OS saves the SSE and AVX registers. Asked once (cached); `false`
+/// on every target but `x86_64` (where only the host tests ask).
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+pub(crate) fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::sync::atomic::{AtomicU8, Ordering};
+        // 0 not asked yet, 1 no, 2 yes.
+        static AVX2: AtomicU8 = AtomicU8::new(0);
+        match AVX2.load(Ordering::Relaxed) {
+            1 => return false,
+            2 => return true,
+            _ => {}
+        }
+        use core::arch::x86_64::{__cpuid, __cpuid_count};
+        let leaf1 = __cpuid(1).ecx;
+        let (osxsave, avx) = ((leaf1 >> 27) & 1 == 1, (leaf1 >> 28) & 1 == 1);
+        let avx2 = __cpuid(0).eax >= 7 && (__cpuid_count(7, 0).ebx >> 5) & 1 == 1;
+        // XCR0 bits 1 and 2: the XMM and YMM state.
+        let ok = osxsave && avx && avx2 && xcr0() & 0b110 == 0b110;
+        AVX2.store(if ok { 2 } else { 1 }, Ordering::Relaxed);
+        ok
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// XCR0, the OS's register state enable mask (only asked once CPUID reported
+/// OSXSAVE).
+#[cfg(target_arch = "x86_64")]
+fn xcr0() -> u64 {
+    #[target_feature(enable = "xsave")]
+    fn read() -> u64 {
+        // SAFETY: XGETBV with ECX 0 reads XCR0; it needs OSXSAVE (CR4.OSXSAVE),
+        // which the caller checked in CPUID leaf 1. Registers only.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::arch::x86_64::_xgetbv(0)
+        }
+    }
+    // SAFETY: `read` needs the XSAVE instructions, which OSXSAVE implies.
+    #[allow(unsafe_code)]
+    unsafe {
+        read()
+    }
+}
+
+/// A loop of the desktop for [`vectorised`]. `run` must be `#[inline(always)]`
+/// (and so must what it calls): it is compiled into both builds.
+pub(crate) trait Kernel {
+    /// What the loop returns.
+    type Out;
+    /// Runs the loop.
+    fn run(self) -> Self::Out;
+}
+
+/// `k.run()`, compiled for AVX2 if `wide` and the CPU has it ([`avx2`]), else
+/// as the target is (SSE2 on `x86_64`): the same Rust code, twice as many bytes a
+/// vector step where it vectorises. Integer arithmetic, so both builds give the
+/// same bits (the host tests run both).
+#[inline(always)]
+pub(crate) fn vectorised<K: Kernel>(wide: bool, k: K) -> K::Out {
+    #[cfg(target_arch = "x86_64")]
+    if wide && avx2() {
+        #[target_feature(enable = "avx2")]
+        fn with_avx2<K: Kernel>(k: K) -> K::Out {
+            k.run()
+        }
+        // SAFETY: the CPU has AVX2 and the OS saves its registers (`avx2`).
+        #[allow(unsafe_code)]
+        return unsafe { with_avx2(k) };
+    }
+    let _ = wide;
+    k.run()
 }

@@ -380,14 +380,15 @@ mod tests {
     }
 
     /// The pipeline's output on a frame (with `roi` and `axis`), through the
-    /// MCU's word scan (`word`) or not, and the edge stage's points and levels per
-    /// row, all as `Debug` text.
+    /// MCU's word scan (`word`) or not, with the desktop's loops in their AVX2
+    /// build where the CPU has it (`wide`) or not, and the edge stage's points and
+    /// levels per row, all as `Debug` text.
     fn output(
         p: &mut Pipeline<1040>,
         (w, h, px): (usize, usize, &[u8]),
         roi: Roi,
         axis: AxisMode,
-        word: bool,
+        (word, wide): (bool, bool),
         flank_end_trim: u8,
     ) -> std::string::String {
         use core::fmt::Write;
@@ -400,6 +401,7 @@ mod tests {
         let started = p.begin(&config, roi).is_ok();
         if started {
             p.edges.set_word_scan(word);
+            p.edges.set_wide(wide);
         }
         for y in 0..h {
             p.push_row(y as u16, &px[y * w..(y + 1) * w]);
@@ -410,6 +412,7 @@ mod tests {
         // The edge points themselves, row by row.
         if p.begin(&config, roi).is_ok() {
             p.edges.set_word_scan(word);
+            p.edges.set_wide(wide);
             let mut counters = threadcam_protocol::VisionCounters::default();
             let (x0, x1) = (
                 usize::from(roi.x),
@@ -446,9 +449,9 @@ mod tests {
     /// optimisation. Recorded again for deliberate changes of the output only
     /// (issue 17: 2-point crest and root fragments kept, `MIN_NARROW_FLAT_POINTS`).
     /// A second hash covers the flank end trim (`VisionParams::flank_end_trim` 2),
-    /// recorded with its first implementation. Both edge-stage
-    /// paths (the word scan of the MCU, and the plain one) are run and must
-    /// agree.
+    /// recorded with its first implementation. The edge stage's paths (the word
+    /// scan of the MCU, the desktop's in its SSE2 build and, where the CPU has it,
+    /// its AVX2 build) are run and must agree.
     #[test]
     fn pipeline_output_hash_is_unchanged() {
         let mut seed = 0x5eed_0f15_5e06_u64;
@@ -598,9 +601,11 @@ mod tests {
             for roi in rois {
                 for axis in [AxisMode::Auto, AxisMode::Horizontal, AxisMode::Vertical] {
                     for (hash, trim) in hash.iter_mut().zip([0, 2]) {
-                        let a = output(&mut p, (w, h, px), roi, axis, true, trim);
-                        let b = output(&mut p, (w, h, px), roi, axis, false, trim);
+                        let a = output(&mut p, (w, h, px), roi, axis, (true, false), trim);
+                        let b = output(&mut p, (w, h, px), roi, axis, (false, false), trim);
+                        let c = output(&mut p, (w, h, px), roi, axis, (false, true), trim);
                         assert_eq!(a, b, "frame {i} ({w} x {h}), {roi:?}, {axis:?}");
+                        assert_eq!(a, c, "AVX2: frame {i} ({w} x {h}), {roi:?}, {axis:?}");
                         if i < n_scenes && roi.x == 0 {
                             teeth += a.matches("Tooth {").count();
                         }
@@ -612,6 +617,9 @@ mod tests {
         }
         // The scenes do have teeth (the property is the hash).
         assert!(teeth > 20, "{teeth} teeth");
+        if !crate::vision::lanes::avx2() {
+            std::eprintln!("no AVX2 on this CPU: its build of the desktop's loops not run");
+        }
         assert_eq!(hash[0].0, 411_158_822_906_459_729, "pipeline output hash");
         assert_eq!(
             hash[1].0, 868_720_768_041_792_863,

@@ -60,13 +60,14 @@ pub use classify::{FLAT_GATE_MDEG, kind_normal_mdeg};
 pub use width::{MIN_WIDTH_SAMPLES, WIDTH_BINS, WIDTH_LIMIT_Q8};
 
 use super::dedo::{DEDO_SIZE, DedoBank, DedoParams};
+use super::lanes::vectorised;
 use super::trig::sin_cos_q30;
 use super::types::{EdgePoint, KINDS};
 use classify::{AxisKernels, Classifier, crossing_q8, isqrt_newton, round_q30_to_q14};
 use prescan::{
-    COL_MAX, HIT_INDEX, ROW_MAX, collect_maxima, collect_maxima_words, copy_row_words, levels_words,
+    COL_MAX, HIT_INDEX, Maxima, ROW_MAX, collect_maxima_words, copy_row_words, levels_words,
 };
-use smooth::{smooth_row, smooth_row_swar};
+use smooth::{SmoothRow, smooth_row_swar};
 use threadcam_protocol::VisionCounters;
 use width::WidthStats;
 
@@ -148,9 +149,15 @@ pub struct EdgeStage<const W: usize> {
     /// [`WORD_SCAN`], set by `begin`: a field so that a host test can run both
     /// paths (`false` until then, to keep the stage all zero bits).
     word_scan: bool,
+    /// Whether the desktop's loops may run compiled for AVX2 when the CPU has it
+    /// ([`vectorised`]), set by `begin`: a field so that a host test can run
+    /// both widths.
+    wide: bool,
     /// Scratch of `find_edges`: a chunk's hits and the words of the word scan
     /// with one (576 B). In the stage rather than on the stack, where they were
-    /// cleared every row (measured on the MCU: 0.25 insns/px).
+    /// cleared every row (measured on the MCU: 0.25 insns/px). The desktop's
+    /// smoothing borrows `scan_hits` for its vertical sums before `find_edges`
+    /// runs (the same reason: its 2 KB stack buffer was cleared every row).
     scan_hits: [u16; SCAN_CHUNK],
     scan_marks: [u8; SCAN_CHUNK / 4],
 }
@@ -203,6 +210,7 @@ impl<const W: usize> EdgeStage<W> {
             n_points: 0,
             widths: WidthStats::EMPTY,
             word_scan: false,
+            wide: false,
             scan_hits: [0; SCAN_CHUNK],
             scan_marks: [0; SCAN_CHUNK / 4],
         }
@@ -226,6 +234,13 @@ impl<const W: usize> EdgeStage<W> {
         self.word_scan = on;
     }
 
+    /// Allows or forbids the AVX2 build of the desktop's loops for the frame
+    /// begun (tests of its exactness).
+    #[cfg(test)]
+    pub(super) fn set_wide(&mut self, on: bool) {
+        self.wide = on;
+    }
+
     /// Starts a frame of ROI rows `width` pixels wide (at most `W`) whose top-left
     /// pixel is at `origin` in the frame. Returns `false` (and processes nothing) if
     /// the width or the DEDO parameters are unusable.
@@ -239,6 +254,7 @@ impl<const W: usize> EdgeStage<W> {
         self.n_points = 0;
         self.widths = WidthStats::EMPTY;
         self.word_scan = WORD_SCAN;
+        self.wide = true;
         if width > W || width < 2 * (LEVEL_OFFSET + 2) + 1 {
             return false;
         }
@@ -360,13 +376,15 @@ impl<const W: usize> EdgeStage<W> {
             smooth_row_swar(r0, r1, r2, w, out);
             levels_words(out.get(1..w.saturating_sub(1)).unwrap_or(&[]), levels)
         } else {
-            smooth_row(r0, r1, r2, w, out);
-            let (mut dark, mut bright) = levels;
-            for &v in out.get(1..w.saturating_sub(1)).unwrap_or(&[]) {
-                dark = dark.min(v);
-                bright = bright.max(v);
-            }
-            (dark, bright)
+            // The hit buffer (used by `find_edges` only) as scratch.
+            let smooth = SmoothRow {
+                rows: [r0, r1, r2],
+                w,
+                out,
+                v: &mut self.scan_hits,
+                levels,
+            };
+            vectorised(self.wide, smooth)
         };
         self.smooth_rows = self.smooth_rows.saturating_add(1);
     }
@@ -391,6 +409,7 @@ impl<const W: usize> EdgeStage<W> {
         // the rest runs only there.
         let mut start = x_lo;
         let word_scan = self.word_scan();
+        let wide = self.wide;
         let hits = &mut self.scan_hits;
         // Scratch of the word scan: the words with hits.
         let marked = &mut self.scan_marks;
@@ -409,7 +428,8 @@ impl<const W: usize> EdgeStage<W> {
             let n_hits = if word_scan {
                 collect_maxima_words(rows, (column, start), hits, marked)
             } else {
-                collect_maxima(rows, (column, start), hits)
+                let column = (column, start);
+                vectorised(wide, Maxima { rows, column, hits })
             };
             let chunk_start = start;
             start = end;
@@ -618,7 +638,7 @@ mod tests {
     /// Every row's output and the levels of a frame through a stage.
     fn run_stage(
         stage: &mut EdgeStage<5760>,
-        word_scan: bool,
+        (word_scan, wide): (bool, bool),
         (w, h, px): &(usize, usize, Vec<u8>),
         axes: [bool; 2],
     ) -> Vec<RowOut> {
@@ -632,6 +652,7 @@ mod tests {
         };
         assert!(stage.begin(*w, (3, 5), params) || *w < 11);
         stage.set_word_scan(word_scan);
+        stage.set_wide(wide);
         let mut out = vec![];
         for row in px.chunks(*w).take(*h) {
             let mut counters = VisionCounters::default();
@@ -650,11 +671,18 @@ mod tests {
         let mut points = 0usize;
         for (i, f) in test_frames().iter().enumerate() {
             for axes in [[true, true], [true, false], [false, true]] {
-                let with = run_stage(&mut a, true, f, axes);
-                let without = run_stage(&mut b, false, f, axes);
+                let with = run_stage(&mut a, (true, false), f, axes);
+                let without = run_stage(&mut b, (false, false), f, axes);
                 assert_eq!(
                     with, without,
                     "frame {i} ({} x {}), axes {axes:?}",
+                    f.0, f.1
+                );
+                // The desktop's loops in their AVX2 build (where the CPU has it).
+                let wide = run_stage(&mut b, (false, true), f, axes);
+                assert_eq!(
+                    with, wide,
+                    "AVX2: frame {i} ({} x {}), axes {axes:?}",
                     f.0, f.1
                 );
                 points += with.iter().map(|r| r.1.len()).sum::<usize>();

@@ -14,7 +14,7 @@
 //! the instructions modelled in plain Rust).
 
 use super::{MIN_GRADIENT, SCAN_CHUNK};
-use crate::vision::lanes::{opaque, uqadd8, uqsub8, usad8, usada8};
+use crate::vision::lanes::{Kernel, opaque, uqadd8, uqsub8, usad8, usada8};
 
 /// The gradient pre-scan of a chunk: the indices `i` (into `hits`, in order) where
 /// `|left[i] - right[i]|` or `|up[i] - down[i]|` reaches [`MIN_GRADIENT`]; returns
@@ -79,12 +79,17 @@ pub(crate) const BLOCK: usize = 16;
 /// each with [`ROW_MAX`] and [`COL_MAX`] set as `find_edges` would set them, and
 /// only those with one of them.
 ///
-/// Byte arithmetic that vectorises, no branch per column: the flags of
-/// [`collect_hits`] for two blocks of [`BLOCK`] columns at a time, tested as
-/// words (almost all zero); for a block with a flag, the local-maximum tests of
-/// all its columns at once ([`block_maxima`]), the columns with a maximum picked
-/// out of its mask by their trailing zeros. The last one to 31 columns go column
-/// by column. Arguments as for [`collect_maxima_words`].
+/// Byte arithmetic that vectorises, no branch per column: the flags
+/// `(|l - r| | |u - d|) & !(MIN_GRADIENT - 1)` (non-zero where one difference
+/// reaches [`MIN_GRADIENT`], a power of two) of two blocks of [`BLOCK`] columns
+/// at a time, tested as words (almost all zero); for a block with a flag, the
+/// local-maximum tests of all its columns at once ([`block_maxima`]), the
+/// columns with a maximum picked out of its mask by their trailing zeros. The
+/// last 1 to 31 columns by the last two blocks again (their columns done before
+/// masked out); a chunk narrower than two blocks column by column. Arguments as
+/// for [`collect_maxima_words`]. Inlined: into
+/// [`vectorised`](crate::vision::lanes::vectorised)'s AVX2 build too.
+#[inline(always)]
 pub(crate) fn collect_maxima<'a>(
     rows: [&'a [u8]; 4],
     (column, first): ([&'a [u8]; 5], usize),
@@ -217,6 +222,26 @@ pub(crate) fn collect_maxima<'a>(
     n_hits
 }
 
+/// [`collect_maxima`] as a loop for
+/// [`vectorised`](crate::vision::lanes::vectorised): its arguments.
+pub(crate) struct Maxima<'a, 'h> {
+    /// The pre-scan's slices.
+    pub rows: [&'a [u8]; 4],
+    /// The smoothed rows -2..=2 and the chunk's first column.
+    pub column: ([&'a [u8]; 5], usize),
+    /// The hits found.
+    pub hits: &'h mut [u16; SCAN_CHUNK],
+}
+
+impl Kernel for Maxima<'_, '_> {
+    type Out = usize;
+
+    #[inline(always)]
+    fn run(self) -> usize {
+        collect_maxima(self.rows, self.column, self.hits)
+    }
+}
+
 /// The local-maximum tests of a block of [`collect_maxima`]: `c` the centre row's
 /// columns `x0 - 2 .. x0 + BLOCK + 2`, `rows` the rows -2, -1, +1, +2 at
 /// `x0 .. x0 + BLOCK`. Byte `j` of the result: bit 0 if column `x0 + j` is a local
@@ -228,6 +253,7 @@ pub(crate) fn collect_maxima<'a>(
 #[inline(always)]
 fn block_maxima(c: &[u8; BLOCK + 4], rows: [&[u8; BLOCK]; 4]) -> [u8; BLOCK] {
     const HIGH: u8 = !((MIN_GRADIENT - 1) as u8);
+    #[inline(always)]
     fn absd(a: &[u8], b: &[u8]) -> [u8; BLOCK] {
         let mut o = [0u8; BLOCK];
         for ((o, &a), &b) in o.iter_mut().zip(a).zip(b) {
@@ -267,12 +293,12 @@ pub(crate) const COL_MAX: u16 = 1 << 14;
 /// The column (index into the chunk) of a word-scan hit.
 pub(crate) const HIT_INDEX: u16 = COL_MAX - 1;
 
-/// [`collect_hits`] four columns at a time, and the local-maximum tests of
+/// The gradient pre-scan (the flags of [`collect_maxima`]) four columns at a time, and the local-maximum tests of
 /// `find_edges` with it (module docs, "The gradient pre-scan"): the hits in the
 /// same order, each with [`ROW_MAX`] and [`COL_MAX`] set as `find_edges` would set
 /// them, and only those with one of them (the others `find_edges` drops).
 ///
-/// `rows` are the pre-scan's slices (as for [`collect_hits`]); `column` the
+/// `rows` are the pre-scan's slices (as for [`collect_maxima`]); `column` the
 /// smoothed rows `-2..=2` around the centre row and the chunk's first column.
 /// A byte of `|l - r| | |u - d|` (per byte, from [`uqsub8`]) reaches
 /// [`MIN_GRADIENT`] (8) exactly when one of its bits 3..7 is set: a word without

@@ -4,25 +4,43 @@
 //! their neighbour; the first and last rows of the ROI produce no smoothed row.
 
 use super::SCAN_CHUNK;
-use crate::vision::lanes::word;
+use crate::vision::lanes::{Kernel, word};
+
+/// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`
+/// ([`smooth_row_in`] with a buffer on the stack).
+pub(crate) fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
+    let mut v = [0u16; SCAN_CHUNK + 2];
+    smooth_row_in(r0, r1, r2, w, out, &mut v);
+}
 
 /// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
 ///
-/// In blocks: the vertical `[1 2 1]` sums of a block (plus one column each side) go
-/// to a stack buffer, then the horizontal `[1 2 1]`; both loops are plain slice
-/// arithmetic that vectorises. Sums stay below `16 * 255 + 8 < 2^16`.
-pub(crate) fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
+/// In blocks of `v.len() - 2` columns: the vertical `[1 2 1]` sums of a block (plus
+/// one column each side) go to `v`, then the horizontal `[1 2 1]`; both loops are
+/// plain slice arithmetic that vectorises. Sums stay below `16 * 255 + 8 < 2^16`.
+/// `v` is scratch (the edge stage lends its hit buffer: no buffer to clear a row);
+/// shorter than 3, nothing is smoothed. Inlined: into
+/// [`vectorised`](crate::vision::lanes::vectorised)'s AVX2 build too.
+#[inline(always)]
+pub(crate) fn smooth_row_in(
+    r0: &[u8],
+    r1: &[u8],
+    r2: &[u8],
+    w: usize,
+    out: &mut [u8],
+    v: &mut [u16],
+) {
     let (Some(r0), Some(r1), Some(r2)) = (r0.get(..w), r1.get(..w), r2.get(..w)) else {
         return;
     };
     let Some(out) = out.get_mut(..w) else { return };
-    if w < 3 {
+    let block = v.len().saturating_sub(2);
+    if w < 3 || block == 0 {
         return;
     }
-    let mut v = [0u16; SCAN_CHUNK + 2];
     let mut x0 = 0;
     while x0 < w {
-        let x1 = x0.saturating_add(SCAN_CHUNK).min(w);
+        let x1 = x0.saturating_add(block).min(w);
         // Columns x0-1 ..= x1 (mirrored at the frame's ends) into v[0 ..= n+1].
         let lo = x0.saturating_sub(1);
         let hi = x1.saturating_add(1).min(w);
@@ -60,6 +78,45 @@ pub(crate) fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u
             *o = ((l + 2 * m + r + 8) >> 4) as u8;
         }
         x0 = x1;
+    }
+}
+
+/// The desktop's smoothing of a row and its levels, a loop for
+/// [`vectorised`](crate::vision::lanes::vectorised): [`smooth_row_in`], then the
+/// darkest and brightest of `out[1..w - 1]` (the edge columns repeat a
+/// neighbour) widened by `levels`.
+pub(crate) struct SmoothRow<'a> {
+    /// The three raw rows, oldest first.
+    pub rows: [&'a [u8]; 3],
+    /// Row width, pixels.
+    pub w: usize,
+    /// The smoothed row.
+    pub out: &'a mut [u8],
+    /// Scratch of [`smooth_row_in`].
+    pub v: &'a mut [u16],
+    /// The levels so far `(dark, bright)`.
+    pub levels: (u8, u8),
+}
+
+impl Kernel for SmoothRow<'_> {
+    type Out = (u8, u8);
+
+    #[inline(always)]
+    fn run(self) -> (u8, u8) {
+        let SmoothRow {
+            rows: [r0, r1, r2],
+            w,
+            out,
+            v,
+            levels,
+        } = self;
+        smooth_row_in(r0, r1, r2, w, out, v);
+        let (mut dark, mut bright) = levels;
+        for &v in out.get(1..w.saturating_sub(1)).unwrap_or(&[]) {
+            dark = dark.min(v);
+            bright = bright.max(v);
+        }
+        (dark, bright)
     }
 }
 
@@ -157,6 +214,12 @@ mod tests {
                 .collect();
             let mut out = vec![0u8; w];
             smooth_row(&rows[0], &rows[1], &rows[2], w, &mut out);
+            // Any block length gives the same row.
+            for len in [3usize, 4, 19, 256, 1024] {
+                let (mut o, mut v) = (vec![0u8; w], vec![0u16; len]);
+                smooth_row_in(&rows[0], &rows[1], &rows[2], w, &mut o, &mut v);
+                assert_eq!(o, out, "w {w} buffer {len}");
+            }
             let col = |x: isize| {
                 // Mirror at the ends: column -1 is column 1, column w is w - 2.
                 let x = if x < 0 {
