@@ -112,38 +112,12 @@ pub(crate) fn collect_maxima<'a>(
         }
     };
     let [sm2, sm1, s0, sp1, sp2] = column;
-    let row = |r: &'a [u8], x0: usize| {
-        r.get(x0..x0 + BLOCK)
-            .and_then(|r| <&[u8; BLOCK]>::try_from(r).ok())
-    };
     // The maxima of the block of columns `i0 .. i0 + BLOCK` (it has a flag), those
     // from `i0 + from` on.
     let mut block = |i0: usize, from: usize| {
-        let x0 = first + i0;
-        let (Some(c), Some(a2), Some(a1), Some(b1), Some(b2)) = (
-            x0.checked_sub(2)
-                .and_then(|x| s0.get(x..x + BLOCK + 4))
-                .and_then(|r| <&[u8; BLOCK + 4]>::try_from(r).ok()),
-            row(sm2, x0),
-            row(sm1, x0),
-            row(sp1, x0),
-            row(sp2, x0),
-        ) else {
-            return;
-        };
-        let mask = block_maxima(c, [a2, a1, b1, b2]);
-        for (half, bytes) in mask.as_chunks::<8>().0.iter().enumerate() {
-            let skip = from.saturating_sub(8 * half);
-            let mut set =
-                u64::from_le_bytes(*bytes) & u64::MAX.checked_shl(8 * skip as u32).unwrap_or(0);
-            while set != 0 {
-                let j = set.trailing_zeros() / 8;
-                let v = (set >> (8 * j)) as u16;
-                set &= !(0xffu64 << (8 * j));
-                let i = i0 + half * 8 + j as usize;
-                push(i as u16 | (ROW_MAX * (v & 1)) | (COL_MAX * ((v >> 1) & 1)));
-            }
-        }
+        let mut hit =
+            |i: usize, v: u16| push(i as u16 | (ROW_MAX * (v & 1)) | (COL_MAX * ((v >> 1) & 1)));
+        block_hits(column, (first, i0, from), &mut hit);
     };
     // The flags of two blocks in registers, as two words (almost always zero).
     let flags = |l: &[u8; PAIR], r: &[u8; PAIR], u: &[u8; PAIR], d: &[u8; PAIR]| {
@@ -239,6 +213,45 @@ impl Kernel for Maxima<'_, '_> {
     #[inline(always)]
     fn run(self) -> usize {
         collect_maxima(self.rows, self.column, self.hits)
+    }
+}
+
+/// The maxima of one block of [`collect_maxima`]: `hit(i, v)` for each column
+/// `i0 + j` (`j >= from`) of the chunk that is one, `v` its bits from
+/// [`block_maxima`], in order. Inlined: the block loop of the pre-scan calls it.
+#[inline(always)]
+fn block_hits(
+    [sm2, sm1, s0, sp1, sp2]: [&[u8]; 5],
+    (first, i0, from): (usize, usize, usize),
+    hit: &mut impl FnMut(usize, u16),
+) {
+    fn row(r: &[u8], x0: usize) -> Option<&[u8; BLOCK]> {
+        r.get(x0..x0 + BLOCK)
+            .and_then(|r| <&[u8; BLOCK]>::try_from(r).ok())
+    }
+    let x0 = first + i0;
+    let (Some(c), Some(a2), Some(a1), Some(b1), Some(b2)) = (
+        x0.checked_sub(2)
+            .and_then(|x| s0.get(x..x + BLOCK + 4))
+            .and_then(|r| <&[u8; BLOCK + 4]>::try_from(r).ok()),
+        row(sm2, x0),
+        row(sm1, x0),
+        row(sp1, x0),
+        row(sp2, x0),
+    ) else {
+        return;
+    };
+    let mask = block_maxima(c, [a2, a1, b1, b2]);
+    for (half, bytes) in mask.as_chunks::<8>().0.iter().enumerate() {
+        let skip = from.saturating_sub(8 * half);
+        let mut set =
+            u64::from_le_bytes(*bytes) & u64::MAX.checked_shl(8 * skip as u32).unwrap_or(0);
+        while set != 0 {
+            let j = set.trailing_zeros() / 8;
+            let v = (set >> (8 * j)) as u16;
+            set &= !(0xffu64 << (8 * j));
+            hit(i0 + half * 8 + j as usize, v);
+        }
     }
 }
 
