@@ -445,10 +445,14 @@ impl<const W: usize> EdgeStage<W> {
                     continue;
                 };
                 let m = m.map(i32::from);
+                let (a2, a1, b1, b2) = (at(sm2, x), at(sm1, x), at(sp1, x), at(sp2, x));
                 // The local-maximum tests along the row and the column (the
-                // pre-scan made them: bits 15 and 14 of the hit, one of them set);
-                // which one applies is the Sobel direction's.
+                // pre-scan made them: bits 15 and 14 of the hit); which one
+                // applies (the Sobel direction) is asked only if one passes.
                 let (row_max, col_max) = (hit & ROW_MAX != 0, hit & COL_MAX != 0);
+                if !row_max && !col_max {
+                    continue;
+                }
                 let (Some(u), Some(d)) = (
                     sm1.get(x - 1..x + 2)
                         .and_then(|px| <&[u8; 3]>::try_from(px).ok()),
@@ -471,15 +475,7 @@ impl<const W: usize> EdgeStage<W> {
                 let p: [i32; 7] = if along_row {
                     m
                 } else {
-                    [
-                        at(sm3, x),
-                        at(sm2, x),
-                        at(sm1, x),
-                        m[3],
-                        at(sp1, x),
-                        at(sp2, x),
-                        at(sp3, x),
-                    ]
+                    [at(sm3, x), a2, a1, m[3], b1, b2, at(sp3, x)]
                 };
                 let (l, r) = (p[0], p[6]);
                 if (r - l).abs() < contrast_min || l.min(r) > object_max {

@@ -6,14 +6,67 @@
 use super::SCAN_CHUNK;
 use crate::vision::lanes::{Kernel, word};
 
-/// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`
-/// ([`smooth_row_in`] with a buffer on the stack).
+/// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
+///
+/// In blocks: the vertical `[1 2 1]` sums of a block (plus one column each side) go
+/// to a stack buffer, then the horizontal `[1 2 1]`; both loops are plain slice
+/// arithmetic that vectorises. Sums stay below `16 * 255 + 8 < 2^16`.
 pub(crate) fn smooth_row(r0: &[u8], r1: &[u8], r2: &[u8], w: usize, out: &mut [u8]) {
+    let (Some(r0), Some(r1), Some(r2)) = (r0.get(..w), r1.get(..w), r2.get(..w)) else {
+        return;
+    };
+    let Some(out) = out.get_mut(..w) else { return };
+    if w < 3 {
+        return;
+    }
     let mut v = [0u16; SCAN_CHUNK + 2];
-    smooth_row_in(r0, r1, r2, w, out, &mut v);
+    let mut x0 = 0;
+    while x0 < w {
+        let x1 = x0.saturating_add(SCAN_CHUNK).min(w);
+        // Columns x0-1 ..= x1 (mirrored at the frame's ends) into v[0 ..= n+1].
+        let lo = x0.saturating_sub(1);
+        let hi = x1.saturating_add(1).min(w);
+        let (Some(a), Some(b), Some(c)) = (r0.get(lo..hi), r1.get(lo..hi), r2.get(lo..hi)) else {
+            return;
+        };
+        let first = usize::from(x0 == 0); // v[0] is mirrored below when x0 == 0
+        for (d, ((&a, &b), &c)) in v.iter_mut().skip(first).zip(a.iter().zip(b).zip(c)) {
+            *d = u16::from(a) + 2 * u16::from(b) + u16::from(c);
+        }
+        let n = x1 - x0;
+        if x0 == 0 {
+            // Column -1 mirrors column 1.
+            let m = v.get(2).copied().unwrap_or(0);
+            if let Some(v0) = v.get_mut(0) {
+                *v0 = m;
+            }
+        }
+        if x1 == w {
+            // Column w mirrors column w - 2.
+            let m = v.get(n - 1).copied().unwrap_or(0);
+            if let Some(vn) = v.get_mut(n + 1) {
+                *vn = m;
+            }
+        }
+        let (Some(left), Some(mid), Some(right), Some(dst)) = (
+            v.get(..n),
+            v.get(1..n + 1),
+            v.get(2..n + 2),
+            out.get_mut(x0..x1),
+        ) else {
+            return;
+        };
+        for (o, ((&l, &m), &r)) in dst.iter_mut().zip(left.iter().zip(mid).zip(right)) {
+            *o = ((l + 2 * m + r + 8) >> 4) as u8;
+        }
+        x0 = x1;
+    }
 }
 
-/// One smoothed row from three raw rows (module docs): `out[x]` for `x < w`.
+/// [`smooth_row`] with the caller's scratch: the desktop's smoothing (the same
+/// loops; kept apart so that the MCU's build of [`smooth_row`] and
+/// [`smooth_row_swar`], which inlines it, stays as it was: sharing the body moved
+/// the register allocation of the SWAR loop, +0.3 insns/px under QEMU).
 ///
 /// In blocks of `v.len() - 2` columns: the vertical `[1 2 1]` sums of a block (plus
 /// one column each side) go to `v`, then the horizontal `[1 2 1]`; both loops are
