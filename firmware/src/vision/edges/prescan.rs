@@ -139,18 +139,20 @@ pub(crate) fn collect_maxima<'a>(
         .iter()
         .zip(chunks(right, n))
         .zip(chunks(up, n).iter().zip(chunks(down, n)));
+    // First a bit per block with a flag (no branch: on noise about one pair in
+    // seven has one, at random, a mispredicted branch each), then those blocks.
+    const _: () = assert!(SCAN_CHUNK / BLOCK <= 64, "a block's bit in a u64");
+    let mut with_flag = 0u64;
     let mut done = 0usize;
-    for ((l, r), (u, d)) in pairs {
+    for (p, ((l, r), (u, d))) in pairs.enumerate() {
         let (w0, w1) = flags(l, r, u, d);
-        if w0 | w1 != 0 {
-            if w0 != 0 {
-                block(done, 0);
-            }
-            if w1 != 0 {
-                block(done + BLOCK, 0);
-            }
-        }
+        with_flag |= (u64::from(w0 != 0) | (u64::from(w1 != 0) << 1)) << (2 * p);
         done += PAIR;
+    }
+    while with_flag != 0 {
+        let b = with_flag.trailing_zeros() as usize;
+        with_flag &= with_flag - 1;
+        block(b * BLOCK, 0);
     }
     // The last 1 to 31 columns: the last two blocks again, the columns done
     // before left out.
