@@ -350,24 +350,8 @@ pub(super) fn faced(rec: &Reconstructor, centres: &[Centre]) -> Vec<Seen> {
 }
 
 /// The minimum of a unimodal `f` on `lo..hi` by golden section ([`GOLDEN_STEPS`]).
-fn golden_section(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
-    let (mut fa, mut fb) = (f(a), f(b));
-    for _ in 0..GOLDEN_STEPS {
-        if fa <= fb {
-            hi = b;
-            (b, fb) = (a, fa);
-            a = hi - g * (hi - lo);
-            fa = f(a);
-        } else {
-            lo = a;
-            (a, fa) = (b, fb);
-            b = lo + g * (hi - lo);
-            fb = f(b);
-        }
-    }
-    0.5 * (lo + hi)
+fn golden_section(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+    crate::search::golden_min(f, lo, hi, GOLDEN_STEPS)
 }
 
 /// The ghost of `centres` (frame pixels, with their normals) estimated through the

@@ -14,6 +14,7 @@ pub mod parameters;
 pub mod reconstruct;
 pub mod revolution;
 pub mod rig;
+pub mod search;
 pub mod steger;
 pub mod step;
 pub mod uncertainty;

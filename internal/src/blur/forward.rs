@@ -44,26 +44,7 @@ pub fn forward_ridge_offset(kappa: f64, sa: [f64; 2], sigma: f64, smooth: f64) -
             .sum()
     };
     // Golden section on [-1, 1] px (the shifts are hundredths of a px).
-    let gr = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut lo, mut hi) = (-1.0f64, 1.0f64);
-    let (mut a, mut b) = (hi - gr * (hi - lo), lo + gr * (hi - lo));
-    let (mut fa, mut fb) = (profile(a), profile(b));
-    for _ in 0..48 {
-        if fa > fb {
-            hi = b;
-            b = a;
-            fb = fa;
-            a = hi - gr * (hi - lo);
-            fa = profile(a);
-        } else {
-            lo = a;
-            a = b;
-            fa = fb;
-            b = lo + gr * (hi - lo);
-            fb = profile(b);
-        }
-    }
-    0.5 * (lo + hi)
+    crate::search::golden_max(profile, -1.0, 1.0, 48)
 }
 
 /// Fixed-point iterations of [`correct_forward`].
@@ -500,26 +481,7 @@ pub fn band_ridge_offset(
             })
             .sum()
     };
-    let gr = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut lo, mut hi) = (-1.5f64, 1.5f64);
-    let (mut a, mut b) = (hi - gr * (hi - lo), lo + gr * (hi - lo));
-    let (mut fa, mut fb) = (profile(a), profile(b));
-    for _ in 0..40 {
-        if fa > fb {
-            hi = b;
-            b = a;
-            fb = fa;
-            a = hi - gr * (hi - lo);
-            fa = profile(a);
-        } else {
-            lo = a;
-            a = b;
-            fa = fb;
-            b = lo + gr * (hi - lo);
-            fb = profile(b);
-        }
-    }
-    let y = 0.5 * (lo + hi);
+    let y = crate::search::golden_max(profile, -1.5, 1.5, 40);
     Some(y * (m[0] * n[0] + m[1] * n[1]))
 }
 
